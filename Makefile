@@ -1,0 +1,49 @@
+# pyfusion: the two commands of the README do all set-up on a fresh clone.
+#   make demo   - run the main job (simulated experiments through the C filter)
+#   make test   - install what is missing, build, run every test
+# Other targets: build, bench, firmware, clean.
+
+PY      ?= python3
+VENV    := .venv
+VPY     := $(VENV)/bin/python
+STAMP   := $(VENV)/.stamp-deps
+# Extras the tests need (scipy/hypothesis for references, unicorn & co for the
+# emulated Cortex-M3); bench adds the peer libraries measured against.
+EXTRAS  ?= test,firmware
+
+.PHONY: demo test build bench firmware sysdeps deps clean
+
+$(VPY):
+	$(PY) -m venv $(VENV)
+
+$(STAMP): pyproject.toml setup.py | $(VPY)
+	$(VPY) -m pip install -q --disable-pip-version-check -U pip "setuptools>=64" wheel "cython>=3" "numpy>=2"
+	$(VPY) -m pip install -q --disable-pip-version-check --no-build-isolation -e ".[$(EXTRAS)]"
+	touch $@
+
+deps: $(STAMP)
+
+# System packages (cross compiler, newlib, QEMU): installed with apt when
+# missing and we are root; otherwise the firmware tests skip (and fail in CI).
+sysdeps:
+	@bash .ci/sysdeps.sh
+
+# Rebuild the extension in place when csrc/ or pyx/ changed. flock serialises
+# concurrent builds in one tree.
+build: deps
+	@flock .build.lock $(VPY) setup.py -q build_ext --inplace -j 2 >/dev/null
+
+test: sysdeps build
+	$(VPY) -m pytest -q tests
+
+demo: build
+	$(VPY) -m pyfusion demo
+
+bench: sysdeps
+	$(MAKE) build EXTRAS=test,firmware,bench,plot STAMP=$(VENV)/.stamp-bench
+	$(VPY) -m pip install -q --disable-pip-version-check ".[bench]" --no-build-isolation --no-deps >/dev/null 2>&1 || true
+	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
+	$(VPY) bench/host_speed.py
+
+clean:
+	rm -rf build pyfusion/*.so pyx/*.c .build.lock

@@ -1,0 +1,14 @@
+/*
+ * pf.h - umbrella header of the pyfusion C module. Include this, or the
+ * single module headers you need.
+ */
+#ifndef PF_H
+#define PF_H
+
+#include "pf_config.h"
+#include "pf_status.h"
+#include "pf_math.h"
+#include "pf_fusion.h"
+#include "pf_euler.h"
+
+#endif /* PF_H */

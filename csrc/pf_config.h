@@ -1,0 +1,43 @@
+/*
+ * pf_config.h - compile-time options of the pyfusion C module.
+ *
+ * Every option can be overridden with -D on the compiler command line (or by
+ * defining it before including any pf_*.h header). The Python extension and
+ * the firmware build use the same defaults, so what the tests prove is what
+ * runs on the chip.
+ */
+#ifndef PF_CONFIG_H
+#define PF_CONFIG_H
+
+/*
+ * PF_ASSERT(cond): checks programmer errors (NULL pointers). Runtime input
+ * errors are never asserted; they are returned as negative pf_status codes.
+ * Default: no-op, so firmware carries no assert strings. Define it as
+ * assert(cond) or as a call into your fault handler while developing.
+ */
+#ifndef PF_ASSERT
+#define PF_ASSERT(cond) ((void)0)
+#endif
+
+/*
+ * PF_INLINE: how pure math helpers are declared. They are small and called
+ * in the per-sample path; `static inline` lets each translation unit inline
+ * them without needing a separate object.
+ */
+#ifndef PF_INLINE
+#define PF_INLINE static inline
+#endif
+
+/*
+ * PF_RSQRT_INTEGER: 1 computes 1/sqrt(x) with an integer-seeded Newton
+ * iteration in Q31 fixed point (three steps of 32x32->64 multiplies, at most
+ * 1 ulp from the exact value, about 60 instructions on a Cortex-M3); 0 uses
+ * 1.0f / sqrtf(x) (correctly rounded, about 470 instructions on a Cortex-M3
+ * without FPU). Both give identical results on every target, since both are
+ * built from exactly rounded or integer operations only.
+ */
+#ifndef PF_RSQRT_INTEGER
+#define PF_RSQRT_INTEGER 1
+#endif
+
+#endif /* PF_CONFIG_H */

@@ -1,0 +1,70 @@
+/*
+ * pf_euler.c - eq. (20) with a polynomial atan2. See pf_euler.h.
+ */
+#include "pf_euler.h"
+
+#define PF_PI 3.14159265f
+#define PF_HALF_PI_F 1.57079633f
+#define PF_TWO_PI 6.28318531f
+
+float pf_atan2f(float y, float x)
+{
+    /* atan(z) = z P(z^2) on [0, 1]; coefficients fitted to the minimax
+     * error (weighted least squares, Lawson iteration) in float64 and rounded
+     * to float; the float32 evaluation error is below 1.8e-6 rad. */
+    const float c0 = 0.99997723f, c1 = -0.33262315f, c2 = 0.19354251f,
+                c3 = -0.11643203f, c4 = 0.05265356f, c5 = -0.01172163f;
+    float ax = pf_absf(x), ay = pf_absf(y);
+    float z, z2, p, r;
+    if (!(ax == ax) || !(ay == ay)) {
+        return x + y; /* NaN */
+    }
+    if (ax >= ay) {
+        if (ax == 0.0f) {
+            return 0.0f;
+        }
+        z = ay / ax;
+    } else {
+        z = ax / ay;
+    }
+    if (!pf_isfinite(z)) {
+        z = 1.0f; /* both infinite */
+    }
+    z2 = z * z;
+    p = ((((c5 * z2 + c4) * z2 + c3) * z2 + c2) * z2 + c1) * z2 + c0;
+    r = p * z;
+    if (ay > ax) {
+        r = PF_HALF_PI_F - r;
+    }
+    if (x < 0.0f) {
+        r = PF_PI - r;
+    }
+    return (y < 0.0f) ? -r : r;
+}
+
+pf_euler_t pf_euler_from_quat(pf_quat_t q)
+{
+    pf_euler_t e;
+    float r00 = 1.0f - 2.0f * (q.y * q.y + q.z * q.z);
+    float r10 = 2.0f * (q.w * q.z + q.x * q.y);
+    float s = 2.0f * (q.w * q.y - q.z * q.x); /* -R20 = sin(pitch) */
+    /* cos(pitch) = |(R00, R10)| = |(R21, R22)|; the former is reused from
+     * the yaw terms. */
+    e.yaw_rad = pf_atan2f(r10, r00);
+    e.pitch_rad = pf_atan2f(s, pf_sqrtf(r00 * r00 + r10 * r10));
+    e.roll_rad = pf_atan2f(2.0f * (q.w * q.x + q.y * q.z), 1.0f - 2.0f * (q.x * q.x + q.y * q.y));
+    return e;
+}
+
+float pf_euler_heading(pf_quat_t q)
+{
+    float yaw = pf_atan2f(2.0f * (q.w * q.z + q.x * q.y), 1.0f - 2.0f * (q.y * q.y + q.z * q.z));
+    float h = PF_HALF_PI_F - yaw; /* in [-pi/2, 3 pi/2] */
+    if (h < 0.0f) {
+        h += PF_TWO_PI;
+    }
+    if (h >= PF_TWO_PI) {
+        h = 0.0f;
+    }
+    return h;
+}

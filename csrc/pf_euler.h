@@ -1,0 +1,53 @@
+/*
+ * pf_euler.h - ZYX Euler angles and compass heading from a quaternion,
+ * eq. (20) with the roll misprint corrected (NOTES.md).
+ *
+ * Angles in radians. yaw about earth z (up), counter-clockwise from earth x
+ * (east); pitch about y; roll about x; applied in the order z, y, x.
+ */
+#ifndef PF_EULER_H
+#define PF_EULER_H
+
+#include "pf_config.h"
+#include "pf_math.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct {
+    float roll_rad;  /* in [-pi, pi] */
+    float pitch_rad; /* in [-pi/2, pi/2] */
+    float yaw_rad;   /* in [-pi, pi] */
+} pf_euler_t;
+
+/* Worst-case error of pf_atan2f against the exact atan2 of its float
+ * arguments, in radians (measured over a dense grid in tests): 2e-6 rad,
+ * 1.1e-4 deg. */
+#define PF_ATAN2F_MAX_ERR_RAD 2.0e-6f
+
+/* atan2(y, x) in [-pi, pi] from a degree-11 odd minimax polynomial on
+ * [0, 1] after octant reduction: one division, no libm. atan2(0, 0) = 0;
+ * NaN in gives NaN out. About a fifth of newlib's atan2f on a Cortex-M3. */
+float pf_atan2f(float y, float x);
+
+/* eq. (20), corrected: q = [w, x, y, z], unit, body to earth.
+ *   yaw   = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))
+ *   pitch = asin(2 (w y - z x)), computed as atan2(2 (w y - z x),
+ *           sqrt(R00^2 + R10^2)), which equals the clamped asin and keeps
+ *           full accuracy near +-90 deg where asin loses it
+ *   roll  = atan2(2 (w x + y z), 1 - 2 (x^2 + y^2))
+ * Error at most 2e-6 rad per angle plus float rounding of the matrix terms.
+ * At pitch = +-90 deg (gimbal lock) roll and yaw are not separable; the
+ * formulas then give a finite split of their sum. */
+pf_euler_t pf_euler_from_quat(pf_quat_t q);
+
+/* Compass heading in [0, 2 pi): clockwise from magnetic north, i.e.
+ * pi/2 - yaw wrapped into range. */
+float pf_euler_heading(pf_quat_t q);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PF_EULER_H */

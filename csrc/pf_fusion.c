@@ -1,0 +1,315 @@
+/*
+ * pf_fusion.c - the paper's attitude solver, eq. (7)-(19). See pf_fusion.h.
+ *
+ * Numerics: only IEEE add, subtract, multiply and divide on floats, plus
+ * integer operations (pf_rsqrtf). These are exactly rounded on every target,
+ * so with -ffp-contract=off the host build and the Cortex-M3 build give
+ * bit-identical attitudes.
+ */
+#include "pf_fusion.h"
+
+/* sin^2 of the smallest angle between acc and mag for which the plane normal
+ * of eq. (9) is trusted: below sin = 0.01 (0.57 deg) its direction is noise. */
+#define PF_PARALLEL_SIN2 1.0e-4f
+
+/* pi/2 as the float just above it, so that a float(pi/2) argument passes. */
+#define PF_HALF_PI 1.57079637f
+
+static const pf_fusion_params_t pf_fusion_defaults = PF_FUSION_PARAMS_DEFAULT;
+
+/* Unit vector of v and |v|^2 > 0 finite, else 0 (caller maps to a status). */
+static int pf_unit(pf_vec3_t v, pf_vec3_t *u)
+{
+    float n2;
+    if (!pf_vec3_isfinite(v)) {
+        return 0;
+    }
+    n2 = pf_vec3_dot(v, v);
+    /* n2 overflows to Inf for components beyond ~1.8e19, and underflows to
+     * a subnormal or 0 below ~1e-19; neither gives a usable direction. */
+    if (!(n2 >= 1.0e-30f) || !pf_isfinite(n2)) {
+        return 0;
+    }
+    *u = pf_vec3_scale(v, pf_rsqrtf(n2));
+    return 1;
+}
+
+pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
+{
+    const pf_fusion_params_t *p = params;
+    pf_status_t st = PF_OK;
+    PF_ASSERT(f != 0 && params != 0);
+
+    if (!pf_isfinite(p->dt_s) || !(p->dt_s > 0.0f) || !pf_isfinite(p->alpha) ||
+        !(p->alpha >= 0.0f && p->alpha <= 1.0f) ||
+        (pf_isfinite(p->inclination_rad) && pf_absf(p->inclination_rad) > PF_HALF_PI) ||
+        (!pf_isfinite(p->inclination_rad) && p->inclination_rad == p->inclination_rad)) {
+        /* The last test rejects +-Inf (not finite, but equal to itself); NaN
+         * asks for the dip to be estimated. */
+        st = PF_E_PARAM;
+        p = &pf_fusion_defaults;
+    }
+
+    f->q = pf_quat_identity();
+    f->half_dt_s = 0.5f * p->dt_s;
+    f->alpha = p->alpha;
+    f->flags = 0u;
+    f->ref = pf_fusion_ref_from_dip(0.0f, 1.0f);
+    if (pf_isfinite(p->inclination_rad)) {
+        /* Trigonometry once at init, never per sample. */
+        float s = sinf(p->inclination_rad);
+        float c = cosf(p->inclination_rad);
+        if (c > 1.0e-3f) {
+            f->ref = pf_fusion_ref_from_dip(s, c);
+            f->flags = PF_FUSION_FLAG_REF;
+        } else {
+            /* At +-90 deg dip the field is parallel to gravity: no heading
+             * can ever be computed. */
+            st = PF_E_PARAM;
+        }
+    }
+    return st;
+}
+
+pf_status_t pf_fusion_set_quat(pf_fusion_t *f, pf_quat_t q)
+{
+    float n2;
+    PF_ASSERT(f != 0);
+    n2 = pf_quat_dot(q, q);
+    if (!pf_quat_isfinite(q) || !(n2 >= 1.0e-30f) || !pf_isfinite(n2)) {
+        return PF_E_PARAM;
+    }
+    f->q = pf_quat_normalize(q);
+    f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
+    return PF_OK;
+}
+
+pf_fusion_ref_t pf_fusion_ref_from_dip(float sin_i, float cos_i)
+{
+    /* eq. (11)-(12) with a_c = [0, 0, 1], h_c = [0, cos I, -sin I]:
+     * d_c = [0, cos I, 1 - sin I], e_c = h_c - a_c = [0, cos I, -1 - sin I]. */
+    pf_fusion_ref_t r;
+    float dz = 1.0f - sin_i;
+    float ez = -1.0f - sin_i;
+    float sd = pf_rsqrtf(cos_i * cos_i + dz * dz);
+    float se = pf_rsqrtf(cos_i * cos_i + ez * ez);
+    r.dy = cos_i * sd;
+    r.dz = dz * sd;
+    r.ey = cos_i * se;
+    r.ez = ez * se;
+    return r;
+}
+
+/* eq. (7)-(8) */
+pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
+{
+    pf_vec3_t h = pf_vec3_scale(gyr_rad_s, half_dt_s);
+    float h2 = pf_vec3_dot(h, h);
+    float rad = 1.0f - h2; /* eq. (7) radicand, 1 - dt^2 |w|^2 / 4 */
+    pf_quat_t r;
+    if (rad >= 0.0f) {
+        r = pf_quat(pf_sqrtf(rad), h.x, h.y, h.z);
+    } else {
+        /* Clamped at 0 (NOTES.md): the increment is [0, h / |h|]. h2 may be
+         * Inf for absurd rates; then the axis is taken from the scaled
+         * vector so it stays finite. */
+        float s;
+        if (!pf_isfinite(h2)) {
+            float m = pf_absf(h.x);
+            if (pf_absf(h.y) > m) m = pf_absf(h.y);
+            if (pf_absf(h.z) > m) m = pf_absf(h.z);
+            h = pf_vec3_scale(h, 1.0f / m);
+            h2 = pf_vec3_dot(h, h);
+        }
+        s = pf_rsqrtf(h2);
+        r = pf_quat(0.0f, h.x * s, h.y * s, h.z * s);
+    }
+    /* A product of unit quaternions is unit up to rounding; eq. (19)
+     * normalises it, and the gyro-only paths below do so explicitly. */
+    return pf_quat_mul(q, r);
+}
+
+/* Rotation matrix from the triads to a quaternion (Shepperd's method): pick
+ * the largest of the trace and the diagonal so the square root is taken of a
+ * number >= 1 and the divisions are well conditioned. One reciprocal square
+ * root serves both: 0.5 sqrt(t) = 0.5 t / sqrt(t). */
+static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2)
+{
+    float tr = r0.x + r1.y + r2.z;
+    float t, s;
+    pf_quat_t q;
+    if (tr >= r0.x && tr >= r1.y && tr >= r2.z) {
+        t = 1.0f + tr;
+        s = 0.5f * pf_rsqrtf(t);
+        q = pf_quat(t * s, (r2.y - r1.z) * s, (r0.z - r2.x) * s, (r1.x - r0.y) * s);
+    } else if (r0.x >= r1.y && r0.x >= r2.z) {
+        t = 1.0f + r0.x - r1.y - r2.z;
+        s = 0.5f * pf_rsqrtf(t);
+        q = pf_quat((r2.y - r1.z) * s, t * s, (r0.y + r1.x) * s, (r0.z + r2.x) * s);
+    } else if (r1.y >= r2.z) {
+        t = 1.0f - r0.x + r1.y - r2.z;
+        s = 0.5f * pf_rsqrtf(t);
+        q = pf_quat((r0.z - r2.x) * s, (r0.y + r1.x) * s, t * s, (r1.z + r2.y) * s);
+    } else {
+        t = 1.0f - r0.x - r1.y + r2.z;
+        s = 0.5f * pf_rsqrtf(t);
+        q = pf_quat((r1.x - r0.y) * s, (r0.z + r2.x) * s, (r1.z + r2.y) * s, t * s);
+    }
+    return q;
+}
+
+/* eq. (9)-(18) */
+pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
+                             pf_quat_t *q_out)
+{
+    pf_vec3_t a, h, n, d, e, r1, r2;
+    float n2;
+    PF_ASSERT(ref != 0 && q_out != 0);
+
+    if (!pf_unit(acc, &a)) {
+        return PF_E_ACC;
+    }
+    if (!pf_unit(mag, &h)) {
+        return PF_E_MAG;
+    }
+    /* eq. (9): the plane normal, |n| = sin(angle(a, h)). */
+    n = pf_vec3_cross(a, h);
+    n2 = pf_vec3_dot(n, n);
+    if (!(n2 >= PF_PARALLEL_SIN2)) {
+        return PF_E_MAG_PARALLEL;
+    }
+    n = pf_vec3_scale(n, pf_rsqrtf(n2));
+    /* eq. (10): the bisector a + h, and the difference h - a, both normal to
+     * n and to each other. The shorter of the two loses digits to
+     * cancellation, so it is taken as the cross product of the other with n
+     * (the triad (n, d, e) is right-handed: n x d = e, e x n = d). */
+    if (pf_vec3_dot(a, h) < 0.0f) {
+        e = pf_vec3_sub(h, a);
+        e = pf_vec3_scale(e, pf_rsqrtf(pf_vec3_dot(e, e)));
+        d = pf_vec3_cross(e, n);
+    } else {
+        d = pf_vec3_add(a, h);
+        d = pf_vec3_scale(d, pf_rsqrtf(pf_vec3_dot(d, d)));
+        e = pf_vec3_cross(n, d);
+    }
+    /* R = sum over the triad of ref_i body_i^T, with the reference normal
+     * [-1, 0, 0], bisector [0, dy, dz] and difference [0, ey, ez]. Rotating
+     * n onto the reference normal (eq. (15)) and then the bisector in the
+     * common plane (eq. (16)-(17)) is exactly this rotation (eq. (18)). */
+    r1 = pf_vec3_add(pf_vec3_scale(d, ref->dy), pf_vec3_scale(e, ref->ey));
+    r2 = pf_vec3_add(pf_vec3_scale(d, ref->dz), pf_vec3_scale(e, ref->ez));
+    *q_out = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), r1, r2);
+    return PF_OK;
+}
+
+/* Smallest rotation taking unit v onto z: normalise([1 + v.z, v x z]). */
+static pf_quat_t pf_quat_to_up(pf_vec3_t v)
+{
+    float w = 1.0f + v.z;
+    if (w < 1.0e-6f) {
+        /* v points down: any horizontal axis; take x. */
+        return pf_quat(0.0f, 1.0f, 0.0f, 0.0f);
+    }
+    return pf_quat_normalize(pf_quat(w, v.y, -v.x, 0.0f));
+}
+
+pf_status_t pf_fusion_acc_tilt(pf_vec3_t acc, pf_quat_t *q_out)
+{
+    pf_vec3_t a;
+    PF_ASSERT(q_out != 0);
+    if (!pf_unit(acc, &a)) {
+        return PF_E_ACC;
+    }
+    *q_out = pf_quat_to_up(a);
+    return PF_OK;
+}
+
+/* eq. (19) */
+pf_quat_t pf_fusion_interp(pf_quat_t q_gyr, pf_quat_t q_am, float alpha)
+{
+    float b = 1.0f - alpha;
+    float a = (pf_quat_dot(q_gyr, q_am) < 0.0f) ? -alpha : alpha;
+    pf_quat_t t = pf_quat(a * q_am.w + b * q_gyr.w, a * q_am.x + b * q_gyr.x,
+                          a * q_am.y + b * q_gyr.y, a * q_am.z + b * q_gyr.z);
+    /* Aligned hemispheres make |t| >= sqrt(1 - 2 alpha (1 - alpha)) >= 0.7,
+     * so the normalisation is always well defined. */
+    return pf_quat_normalize(t);
+}
+
+/* The 6-axis correction target for a predicted attitude q: the tilt error
+ * between R(q) a and z removed by an earth-frame rotation on the left. */
+static pf_quat_t pf_tilt_target(pf_quat_t q, pf_vec3_t a_unit)
+{
+    return pf_quat_mul(pf_quat_to_up(pf_quat_rotate(q, a_unit)), q);
+}
+
+static pf_status_t pf_step_imu(pf_fusion_t *f, pf_quat_t q_gyr, pf_vec3_t acc)
+{
+    pf_vec3_t a;
+    if (!pf_unit(acc, &a)) {
+        f->q = pf_quat_normalize(q_gyr);
+        return PF_E_ACC;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_TILT)) {
+        f->q = pf_quat_to_up(a);
+        f->flags |= PF_FUSION_FLAG_TILT;
+        return PF_OK;
+    }
+    f->q = pf_fusion_interp(q_gyr, pf_tilt_target(q_gyr, a), f->alpha);
+    return PF_OK;
+}
+
+pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
+{
+    PF_ASSERT(f != 0);
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    return pf_step_imu(f, pf_fusion_gyro_step(f->q, gyr_rad_s, f->half_dt_s), acc);
+}
+
+pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
+{
+    pf_quat_t q_gyr, q_am;
+    pf_status_t st;
+    PF_ASSERT(f != 0);
+
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    q_gyr = pf_fusion_gyro_step(f->q, gyr_rad_s, f->half_dt_s); /* eq. (7)-(8) */
+
+    if (!(f->flags & PF_FUSION_FLAG_REF)) {
+        /* Dip from the first usable pair: a^ . h^ = a_c . h_c = -sin I. */
+        pf_vec3_t a, h;
+        float k, c2;
+        if (pf_unit(acc, &a) && pf_unit(mag, &h)) {
+            k = pf_vec3_dot(a, h);
+            c2 = 1.0f - k * k;
+            if (c2 >= PF_PARALLEL_SIN2) {
+                f->ref = pf_fusion_ref_from_dip(-k, pf_sqrtf(c2));
+                f->flags |= PF_FUSION_FLAG_REF;
+            }
+        }
+    }
+
+    st = pf_fusion_accmag(acc, mag, &f->ref, &q_am); /* eq. (9)-(18) */
+    if (st == PF_OK && !(f->flags & PF_FUSION_FLAG_REF)) {
+        st = PF_E_MAG_PARALLEL; /* no dip could be taken from this pair */
+    }
+    if (st == PF_E_ACC) {
+        f->q = pf_quat_normalize(q_gyr);
+        return st;
+    }
+    if (st != PF_OK) {
+        (void)pf_step_imu(f, q_gyr, acc);
+        return st;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_HEADING)) {
+        f->q = pf_quat_normalize(q_am);
+        f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
+        return PF_OK;
+    }
+    f->q = pf_fusion_interp(q_gyr, q_am, f->alpha); /* eq. (19) */
+    return PF_OK;
+}

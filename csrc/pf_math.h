@@ -1,0 +1,226 @@
+/*
+ * pf_math.h - small vector and quaternion math, passed by value.
+ *
+ * Conventions (../shared/paper/NOTES.md): quaternions are [w, x, y, z];
+ * q rotates body-frame vectors into the earth frame: v_E = q * v_A * conj(q).
+ * Everything is single precision; every literal carries an `f` so nothing is
+ * promoted to double (the Cortex-M3 has no FPU, and a double costs several
+ * times a float there).
+ */
+#ifndef PF_MATH_H
+#define PF_MATH_H
+
+#include <stdint.h>
+#include <string.h>
+#include <math.h>
+
+#include "pf_config.h"
+
+typedef struct {
+    float x, y, z;
+} pf_vec3_t;
+
+typedef struct {
+    float w, x, y, z;
+} pf_quat_t;
+
+/* ---- scalars ----------------------------------------------------------- */
+
+/* Bits of a float, without type punning through a union (C99 aliasing). */
+PF_INLINE uint32_t pf_float_bits(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+PF_INLINE float pf_bits_float(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+/* 1 when f is neither NaN nor +-Inf: exponent field not all ones. An integer
+ * test, so it costs the same on every target and needs no libm. */
+PF_INLINE int pf_isfinite(float f)
+{
+    return (pf_float_bits(f) & 0x7f800000u) != 0x7f800000u;
+}
+
+PF_INLINE float pf_absf(float f)
+{
+    return pf_bits_float(pf_float_bits(f) & 0x7fffffffu);
+}
+
+/*
+ * 1/sqrt(x) for x > 0.
+ *
+ * Integer path (PF_RSQRT_INTEGER): write x = m * 2^e with m in [1, 4) and e
+ * even, seed 1/sqrt(m) from a 48-entry table (relative error below 1.6 %),
+ * then three Newton steps y <- y (3 - m y^2) / 2 in unsigned Q31 with
+ * 32x32->64 multiplies (a single UMULL on the Cortex-M3). The error after
+ * three steps is below 1e-9 relative, so the final rounding to 24 bits gives
+ * at most 1 ulp. Zero, subnormal, infinite and NaN inputs take the float
+ * path, which returns +Inf for 0 and NaN for NaN as 1/sqrtf does.
+ */
+PF_INLINE float pf_rsqrtf(float x)
+{
+#if PF_RSQRT_INTEGER
+    /* seed[i] = round(2^31 / sqrt(1 + (i + 0.5) / 16)), i = 0..47, m in [1, 4) */
+    static const uint32_t seed[48] = {
+        2114695713u, 2053387115u, 1997119227u, 1945237133u, 1897199172u, 1852552937u,
+        1810917218u, 1771968208u, 1735428857u, 1701060526u, 1668656406u, 1638036256u,
+        1609042172u, 1581535151u, 1555392273u, 1530504391u, 1506774204u, 1484114654u,
+        1462447584u, 1441702596u, 1421816090u, 1402730445u, 1384393311u, 1366757007u,
+        1349778000u, 1333416450u, 1317635818u, 1302402522u, 1287685637u, 1273456629u,
+        1259689126u, 1246358707u, 1233442724u, 1220920139u, 1208771378u, 1196978204u,
+        1185523604u, 1174391680u, 1163567563u, 1153037323u, 1142787899u, 1132807028u,
+        1123083182u, 1113605518u, 1104363818u, 1095348453u, 1086550331u, 1077960865u,
+    };
+    uint32_t u = pf_float_bits(x);
+    uint32_t ebits = (u >> 23) & 0xffu;
+    if (ebits != 0u && ebits != 0xffu && (u & 0x80000000u) == 0u) {
+        int32_t e = (int32_t)ebits - 127;
+        uint32_t mant = (u & 0x007fffffu) | 0x00800000u; /* m * 2^23, m in [1, 2) */
+        uint32_t m;                                      /* Q30, m in [1, 4) */
+        uint32_t y, y2, my2, t;
+        int32_t i;
+        if (e & 1) {
+            m = mant << 8; /* x = (2 m) 2^(e - 1) */
+            e -= 1;
+        } else {
+            m = mant << 7;
+        }
+        y = seed[(m >> 26) - 16u]; /* Q31, y in (0.5, 1] */
+        for (i = 0; i < 3; ++i) {
+            y2 = (uint32_t)(((uint64_t)y * y) >> 31);        /* Q31, y^2 in (0.25, 1] */
+            my2 = (uint32_t)(((uint64_t)m * y2) >> 30);      /* Q31, m y^2 near 1 */
+            t = 0xC0000000u - (my2 >> 1);                    /* Q31, (3 - m y^2) / 2 */
+            y = (uint32_t)(((uint64_t)y * t) >> 31);
+        }
+        /* y in [2^30, 2^31] is 1/sqrt(m) in Q31. Round to a 24-bit mantissa;
+         * a carry out of the mantissa lands in the exponent field, which is
+         * exactly right (0.99999... rounds up to 1.0). */
+        return pf_bits_float(((uint32_t)(126 - e / 2) << 23) + ((y + 64u) >> 7) - 0x00800000u);
+    }
+#endif
+    return 1.0f / sqrtf(x);
+}
+
+/* sqrt(x) for x >= 0 from the reciprocal square root: x * (1/sqrt(x)).
+ * Within 2 ulp of sqrtf, and about a fifth of its cost on a Cortex-M3. */
+PF_INLINE float pf_sqrtf(float x)
+{
+    return (x > 0.0f) ? x * pf_rsqrtf(x) : 0.0f;
+}
+
+/* ---- vectors ----------------------------------------------------------- */
+
+PF_INLINE pf_vec3_t pf_vec3(float x, float y, float z)
+{
+    pf_vec3_t v;
+    v.x = x;
+    v.y = y;
+    v.z = z;
+    return v;
+}
+
+PF_INLINE pf_vec3_t pf_vec3_add(pf_vec3_t a, pf_vec3_t b)
+{
+    return pf_vec3(a.x + b.x, a.y + b.y, a.z + b.z);
+}
+
+PF_INLINE pf_vec3_t pf_vec3_sub(pf_vec3_t a, pf_vec3_t b)
+{
+    return pf_vec3(a.x - b.x, a.y - b.y, a.z - b.z);
+}
+
+PF_INLINE pf_vec3_t pf_vec3_scale(pf_vec3_t a, float s)
+{
+    return pf_vec3(a.x * s, a.y * s, a.z * s);
+}
+
+PF_INLINE float pf_vec3_dot(pf_vec3_t a, pf_vec3_t b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+PF_INLINE pf_vec3_t pf_vec3_cross(pf_vec3_t a, pf_vec3_t b)
+{
+    return pf_vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+
+PF_INLINE float pf_vec3_norm(pf_vec3_t a)
+{
+    return pf_sqrtf(pf_vec3_dot(a, a));
+}
+
+PF_INLINE int pf_vec3_isfinite(pf_vec3_t a)
+{
+    return pf_isfinite(a.x) && pf_isfinite(a.y) && pf_isfinite(a.z);
+}
+
+/* ---- quaternions ------------------------------------------------------- */
+
+PF_INLINE pf_quat_t pf_quat(float w, float x, float y, float z)
+{
+    pf_quat_t q;
+    q.w = w;
+    q.x = x;
+    q.y = y;
+    q.z = z;
+    return q;
+}
+
+PF_INLINE pf_quat_t pf_quat_identity(void)
+{
+    return pf_quat(1.0f, 0.0f, 0.0f, 0.0f);
+}
+
+/* Hamilton product a (x) b: apply b first, then a. */
+PF_INLINE pf_quat_t pf_quat_mul(pf_quat_t a, pf_quat_t b)
+{
+    return pf_quat(a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
+                   a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+                   a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+                   a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w);
+}
+
+PF_INLINE pf_quat_t pf_quat_conj(pf_quat_t q)
+{
+    return pf_quat(q.w, -q.x, -q.y, -q.z);
+}
+
+PF_INLINE float pf_quat_dot(pf_quat_t a, pf_quat_t b)
+{
+    return a.w * b.w + a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+PF_INLINE int pf_quat_isfinite(pf_quat_t q)
+{
+    return pf_isfinite(q.w) && pf_isfinite(q.x) && pf_isfinite(q.y) && pf_isfinite(q.z);
+}
+
+/* q / |q|; the caller guarantees |q| > 0 and finite. */
+PF_INLINE pf_quat_t pf_quat_normalize(pf_quat_t q)
+{
+    float s = pf_rsqrtf(pf_quat_dot(q, q));
+    return pf_quat(q.w * s, q.x * s, q.y * s, q.z * s);
+}
+
+/* R(q) v = q * v * conj(q) for unit q, as v + 2 w (u x v) + 2 u x (u x v). */
+PF_INLINE pf_vec3_t pf_quat_rotate(pf_quat_t q, pf_vec3_t v)
+{
+    pf_vec3_t u = pf_vec3(q.x, q.y, q.z);
+    pf_vec3_t t = pf_vec3_scale(pf_vec3_cross(u, v), 2.0f);
+    return pf_vec3_add(pf_vec3_add(v, pf_vec3_scale(t, q.w)), pf_vec3_cross(u, t));
+}
+
+/* The inverse rotation conj(q) * v * q: earth-frame vectors into the body. */
+PF_INLINE pf_vec3_t pf_quat_rotate_inv(pf_quat_t q, pf_vec3_t v)
+{
+    return pf_quat_rotate(pf_quat_conj(q), v);
+}
+
+#endif /* PF_MATH_H */

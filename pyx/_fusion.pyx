@@ -1,0 +1,203 @@
+# distutils: sources = csrc/pf_fusion.c csrc/pf_euler.c
+# cython: language_level=3
+"""Low-level wrapper of csrc/pf_fusion.c and csrc/pf_euler.c.
+
+Arguments here are already validated, float32 and C-contiguous: the public
+API in ``pyfusion.fusion`` and ``pyfusion.euler`` does that and is what users
+call. Every loop runs with the GIL released.
+"""
+from libc.stdint cimport uint32_t, int8_t, uint8_t
+from pf_math cimport *
+from pf_fusion cimport *
+
+STATUS_CODES = {
+    "OK": PF_OK,
+    "E_PARAM": PF_E_PARAM,
+    "E_GYR": PF_E_GYR,
+    "E_ACC": PF_E_ACC,
+    "E_MAG": PF_E_MAG,
+    "E_MAG_PARALLEL": PF_E_MAG_PARALLEL,
+}
+FLAG_TILT = PF_FUSION_FLAG_TILT
+FLAG_HEADING = PF_FUSION_FLAG_HEADING
+FLAG_REF = PF_FUSION_FLAG_REF
+ATAN2F_MAX_ERR_RAD = PF_ATAN2F_MAX_ERR_RAD
+STATE_SIZE = sizeof(pf_fusion_t)
+
+
+cdef inline pf_vec3_t _v(const float[:, ::1] a, Py_ssize_t i) noexcept nogil:
+    return pf_vec3(a[i, 0], a[i, 1], a[i, 2])
+
+
+cdef inline pf_quat_t _q(const float[:, ::1] a, Py_ssize_t i) noexcept nogil:
+    return pf_quat(a[i, 0], a[i, 1], a[i, 2], a[i, 3])
+
+
+cdef inline void _put(float[:, ::1] out, Py_ssize_t i, pf_quat_t q) noexcept nogil:
+    out[i, 0] = q.w
+    out[i, 1] = q.x
+    out[i, 2] = q.y
+    out[i, 3] = q.z
+
+
+cdef class FusionCore:
+    """pf_fusion_t held by value."""
+    cdef pf_fusion_t f
+    cdef public int init_status
+
+    def __cinit__(self, float dt_s, float alpha, float inclination_rad):
+        cdef pf_fusion_params_t p
+        p.dt_s = dt_s
+        p.alpha = alpha
+        p.inclination_rad = inclination_rad
+        self.init_status = pf_fusion_init(&self.f, &p)
+
+    def update(self, float gx, float gy, float gz, float ax, float ay, float az,
+               float mx, float my, float mz):
+        return pf_fusion_update(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az),
+                                pf_vec3(mx, my, mz))
+
+    def update_imu(self, float gx, float gy, float gz, float ax, float ay, float az):
+        return pf_fusion_update_imu(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az))
+
+    def update_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                     const float[:, ::1] mag, const uint8_t[::1] use_mag,
+                     float[:, ::1] q_out, int8_t[::1] status_out):
+        cdef Py_ssize_t i, n = gyr.shape[0]
+        cdef pf_status_t st
+        with nogil:
+            for i in range(n):
+                if use_mag[i]:
+                    st = pf_fusion_update(&self.f, _v(gyr, i), _v(acc, i), _v(mag, i))
+                else:
+                    st = pf_fusion_update_imu(&self.f, _v(gyr, i), _v(acc, i))
+                status_out[i] = <int8_t>st
+                _put(q_out, i, self.f.q)
+
+    def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                         float[:, ::1] q_out, int8_t[::1] status_out):
+        cdef Py_ssize_t i, n = gyr.shape[0]
+        with nogil:
+            for i in range(n):
+                status_out[i] = <int8_t>pf_fusion_update_imu(&self.f, _v(gyr, i), _v(acc, i))
+                _put(q_out, i, self.f.q)
+
+    def quat(self):
+        return (self.f.q.w, self.f.q.x, self.f.q.y, self.f.q.z)
+
+    def set_quat(self, float w, float x, float y, float z):
+        return pf_fusion_set_quat(&self.f, pf_quat(w, x, y, z))
+
+    @property
+    def flags(self):
+        return self.f.flags
+
+    @property
+    def ref(self):
+        return (self.f.ref.dy, self.f.ref.dz, self.f.ref.ey, self.f.ref.ez)
+
+    @property
+    def half_dt_s(self):
+        return self.f.half_dt_s
+
+    @property
+    def alpha(self):
+        return self.f.alpha
+
+    def state_bytes(self):
+        return bytes((<unsigned char *>&self.f)[:sizeof(pf_fusion_t)])
+
+
+# ---- the equations one by one, over arrays ---------------------------------
+
+def gyro_step(const float[:, ::1] q, const float[:, ::1] gyr, float half_dt_s,
+              float[:, ::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(q.shape[0]):
+            _put(out, i, pf_fusion_gyro_step(_q(q, i), _v(gyr, i), half_dt_s))
+
+
+def ref_from_dip(float sin_i, float cos_i):
+    cdef pf_fusion_ref_t r = pf_fusion_ref_from_dip(sin_i, cos_i)
+    return (r.dy, r.dz, r.ey, r.ez)
+
+
+def accmag(const float[:, ::1] acc, const float[:, ::1] mag, float sin_i, float cos_i,
+           float[:, ::1] out, int8_t[::1] status_out):
+    cdef Py_ssize_t i
+    cdef pf_fusion_ref_t r = pf_fusion_ref_from_dip(sin_i, cos_i)
+    cdef pf_quat_t q
+    with nogil:
+        for i in range(acc.shape[0]):
+            q = pf_quat(0.0, 0.0, 0.0, 0.0)
+            status_out[i] = <int8_t>pf_fusion_accmag(_v(acc, i), _v(mag, i), &r, &q)
+            _put(out, i, q)
+
+
+def acc_tilt(const float[:, ::1] acc, float[:, ::1] out, int8_t[::1] status_out):
+    cdef Py_ssize_t i
+    cdef pf_quat_t q
+    with nogil:
+        for i in range(acc.shape[0]):
+            q = pf_quat(0.0, 0.0, 0.0, 0.0)
+            status_out[i] = <int8_t>pf_fusion_acc_tilt(_v(acc, i), &q)
+            _put(out, i, q)
+
+
+def interp(const float[:, ::1] q_gyr, const float[:, ::1] q_am, float alpha,
+           float[:, ::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(q_gyr.shape[0]):
+            _put(out, i, pf_fusion_interp(_q(q_gyr, i), _q(q_am, i), alpha))
+
+
+def quat_mul(const float[:, ::1] a, const float[:, ::1] b, float[:, ::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(a.shape[0]):
+            _put(out, i, pf_quat_mul(_q(a, i), _q(b, i)))
+
+
+def quat_rotate(const float[:, ::1] q, const float[:, ::1] v, float[:, ::1] out):
+    cdef Py_ssize_t i
+    cdef pf_vec3_t r
+    with nogil:
+        for i in range(q.shape[0]):
+            r = pf_quat_rotate(_q(q, i), _v(v, i))
+            out[i, 0] = r.x
+            out[i, 1] = r.y
+            out[i, 2] = r.z
+
+
+def euler_from_quat(const float[:, ::1] q, float[:, ::1] out):
+    cdef Py_ssize_t i
+    cdef pf_euler_t e
+    with nogil:
+        for i in range(q.shape[0]):
+            e = pf_euler_from_quat(_q(q, i))
+            out[i, 0] = e.roll_rad
+            out[i, 1] = e.pitch_rad
+            out[i, 2] = e.yaw_rad
+
+
+def euler_heading(const float[:, ::1] q, float[::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(q.shape[0]):
+            out[i] = pf_euler_heading(_q(q, i))
+
+
+def atan2f(const float[::1] y, const float[::1] x, float[::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(y.shape[0]):
+            out[i] = pf_atan2f(y[i], x[i])
+
+
+def rsqrtf(const float[::1] x, float[::1] out):
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(x.shape[0]):
+            out[i] = pf_rsqrtf(x[i])

@@ -1,0 +1,60 @@
+"""Build of the pyfusion extension modules.
+
+Each ``pyx/_<name>.pyx`` becomes ``pyfusion._<name>``. The C sources an
+extension needs are named in its own ``# distutils: sources = ...`` header
+line, so a module links only what it wraps. The numerics flags come from
+``csrc/numerics.flags``, the same file the Cortex-M3 firmware build reads:
+there is one truth for how floats are compiled (no fast-math, no FMA
+contraction), which is what makes host and firmware results bit-identical.
+"""
+import glob
+import os
+import sys
+
+import numpy as np
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _flags(name):
+    with open(os.path.join(HERE, "csrc", name)) as fh:
+        return fh.read().split()
+
+
+NUMERICS = _flags("numerics.flags")
+# -std=c99 applies to the C sources; Cython's generated C needs GNU extensions
+# on some Pythons, so the extension's own file is compiled as gnu99 (the
+# numerics flags are identical otherwise).
+compile_args = ["-O2"] + ["-std=gnu99" if f == "-std=c99" else f for f in NUMERICS]
+if sys.platform == "win32":  # pragma: no cover - MSVC spells these differently
+    compile_args = ["/O2", "/fp:strict"]
+
+macros = [("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")]
+
+extensions = []
+for pyx in sorted(glob.glob(os.path.join("pyx", "_*.pyx"))):
+    stem = os.path.splitext(os.path.basename(pyx))[0]
+    extensions.append(
+        Extension(
+            "pyfusion." + stem,
+            [pyx],
+            include_dirs=["csrc", "pyx", np.get_include()],
+            define_macros=macros,
+            extra_compile_args=compile_args,
+        )
+    )
+
+setup(
+    ext_modules=cythonize(
+        extensions,
+        compiler_directives={
+            "language_level": 3,
+            "boundscheck": False,
+            "wraparound": False,
+            "cdivision": True,
+            "initializedcheck": False,
+        },
+    ),
+)
