@@ -10,5 +10,6 @@
 #include "pf_math.h"
 #include "pf_fusion.h"
 #include "pf_euler.h"
+#include "pf_sensors.h"
 
 #endif /* PF_H */

@@ -18,8 +18,15 @@ typedef enum {
     PF_E_GYR = -2,          /* update: gyro sample not finite; attitude held */
     PF_E_ACC = -3,          /* update: accelerometer not finite or zero; gyro-only step */
     PF_E_MAG = -4,          /* update: magnetometer not finite or zero; accelerometer-only step */
-    PF_E_MAG_PARALLEL = -5  /* update: acc and mag (anti)parallel, no plane normal;
+    PF_E_MAG_PARALLEL = -5, /* update: acc and mag (anti)parallel, no plane normal;
                                accelerometer-only step */
+
+    /* ---- sensor parsing ---- */
+    PF_E_SENSOR_PARAM = -40,     /* scale_init: full-scale or gain setting out of range */
+    PF_E_SENSOR_SATURATED = -41, /* MPU6050: an axis at -32768 or +32767 (sample still converted) */
+    PF_E_MAG_OVERFLOW = -42,     /* HMC5883L: an axis read -4096 (ADC overflow); sample unusable */
+    PF_E_SENSOR_RANGE = -43,     /* HMC5883L: an axis outside -2048..2047 (bus error); unusable */
+    PF_E_SENSOR_ID = -44         /* identification register does not match the chip */
 } pf_status_t;
 
 #endif /* PF_STATUS_H */

@@ -9,6 +9,11 @@ cdef extern from "pf_status.h" nogil:
         PF_E_ACC
         PF_E_MAG
         PF_E_MAG_PARALLEL
+        PF_E_SENSOR_PARAM
+        PF_E_SENSOR_SATURATED
+        PF_E_MAG_OVERFLOW
+        PF_E_SENSOR_RANGE
+        PF_E_SENSOR_ID
 
 cdef extern from "pf_math.h" nogil:
     ctypedef struct pf_vec3_t:
