@@ -1,1 +1,22 @@
+"""pyfusion: the MPU6050 + HMC5883L attitude solver of Jin et al., as one
+float C99 module that runs on a Cortex-M3 and is proven from Python.
 
+Conventions: quaternions [w, x, y, z], body to earth; earth frame x = east,
+y = magnetic north, z = up; gyro in rad/s; accelerometer and magnetometer in
+any unit. See ``Fusion`` for the filter, ``quat_to_euler`` and ``heading``
+for outputs.
+"""
+from .fusion import Fusion, Status
+from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Fusion",
+    "Status",
+    "quat_to_euler",
+    "heading",
+    "to_scipy",
+    "from_scipy",
+    "ATAN2_MAX_ERR_RAD",
+]

@@ -1,0 +1,59 @@
+"""Argument checking shared by the public API.
+
+Everything is converted once, here, to C-contiguous float32 (the C module is
+single precision), and rejected with an exception that names the argument.
+"""
+import numbers
+
+import numpy as np
+
+
+def as_float32_rows(value, name, width, n=None, allow_1d=True):
+    """Return ``value`` as a C-contiguous float32 array of shape (N, width).
+
+    A 1-D input of length ``width`` is taken as one row when ``allow_1d``.
+    Raises TypeError for non-numeric input and ValueError for a wrong shape
+    or a length different from ``n``.
+    """
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise TypeError(f"{name}: cannot be converted to an array ({exc})") from None
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.floating)
+        or np.issubdtype(arr.dtype, np.integer)
+        or arr.dtype == np.bool_
+    ):
+        raise TypeError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
+    if arr.ndim == 1 and allow_1d and arr.shape[0] == width:
+        arr = arr.reshape(1, width)
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise ValueError(f"{name}: expected shape (N, {width}), got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name}: expected {n} rows to match the gyro samples, got {arr.shape[0]}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def as_vec3(value, name):
+    """One 3-vector as three Python floats (float32-representable values)."""
+    arr = as_float32_rows(value, name, 3)
+    if arr.shape[0] != 1:
+        raise ValueError(f"{name}: expected one 3-vector, got shape {np.shape(value)}")
+    return tuple(float(v) for v in arr[0])
+
+
+def as_mask(value, name, n):
+    """A boolean mask of length n as C-contiguous uint8."""
+    arr = np.asarray(value)
+    if arr.dtype == object or not (arr.dtype == np.bool_ or np.issubdtype(arr.dtype, np.integer)):
+        raise TypeError(f"{name}: expected a boolean array, got dtype {arr.dtype}")
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},), got {arr.shape}")
+    return np.ascontiguousarray(arr != 0, dtype=np.uint8)
+
+
+def as_real(value, name):
+    """A real scalar as float; bool and non-numbers are TypeError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
+    return float(value)
