@@ -39,7 +39,8 @@ float pf_atan2f(float y, float x)
     if (x < 0.0f) {
         r = PF_PI - r;
     }
-    return (y < 0.0f) ? -r : r;
+    /* The sign of y, including -0 (atan2(-0, -1) = -pi). */
+    return (pf_float_bits(y) & 0x80000000u) ? -r : r;
 }
 
 pf_euler_t pf_euler_from_quat(pf_quat_t q)

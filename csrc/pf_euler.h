@@ -37,9 +37,12 @@ float pf_atan2f(float y, float x);
  *           sqrt(R00^2 + R10^2)), which equals the clamped asin and keeps
  *           full accuracy near +-90 deg where asin loses it
  *   roll  = atan2(2 (w x + y z), 1 - 2 (x^2 + y^2))
- * Error at most 2e-6 rad per angle plus float rounding of the matrix terms.
- * At pitch = +-90 deg (gimbal lock) roll and yaw are not separable; the
- * formulas then give a finite split of their sum. */
+ * Error at most 2e-6 rad per angle from pf_atan2f, plus the float rounding
+ * of the matrix terms (about 1.2e-7 absolute), which roll and yaw amplify
+ * by 1 / cos(pitch): worst case 1e-3 deg for |pitch| <= 89.5 deg (measured
+ * against scipy in the tests). At pitch = +-90 deg (gimbal lock) roll and
+ * yaw are not separable; the formulas then give a finite split of their
+ * sum, and pitch stays accurate to the pole. */
 pf_euler_t pf_euler_from_quat(pf_quat_t q);
 
 /* Compass heading in [0, 2 pi): clockwise from magnetic north, i.e.
