@@ -21,6 +21,18 @@ typedef enum {
     PF_E_MAG_PARALLEL = -5, /* update: acc and mag (anti)parallel, no plane normal;
                                accelerometer-only step */
 
+    /* ---- calibration ---- */
+    PF_E_CALIB_PARAM = -20,    /* init/solve: a parameter is out of range or not finite */
+    PF_E_CALIB_SAMPLE = -21,   /* add: sample not finite or absurd; rejected, counted */
+    PF_E_CALIB_OVERFLOW = -22, /* add: sensor overflow / saturation marker; rejected, counted */
+    PF_E_CALIB_FULL = -23,     /* add: accumulator holds its maximum number of samples */
+    PF_E_CALIB_FEW = -24,      /* solve: fewer samples than required */
+    PF_E_CALIB_MOTION = -25,   /* gyro solve: spread above the rest threshold, or saturation */
+    PF_E_CALIB_SINGULAR = -26, /* solve: normal matrix singular or too ill-conditioned
+                                  (identical samples, samples on a plane) */
+    PF_E_CALIB_SHAPE = -27,    /* solve: the best quadric is not an ellipsoid */
+    PF_E_CALIB_COVERAGE = -28, /* solve: directions cover too little of the sphere */
+
     /* ---- sensor parsing ---- */
     PF_E_SENSOR_PARAM = -40,     /* scale_init: full-scale or gain setting out of range */
     PF_E_SENSOR_SATURATED = -41, /* MPU6050: an axis at -32768 or +32767 (sample still converted) */

@@ -9,6 +9,15 @@ cdef extern from "pf_status.h" nogil:
         PF_E_ACC
         PF_E_MAG
         PF_E_MAG_PARALLEL
+        PF_E_CALIB_PARAM
+        PF_E_CALIB_SAMPLE
+        PF_E_CALIB_OVERFLOW
+        PF_E_CALIB_FULL
+        PF_E_CALIB_FEW
+        PF_E_CALIB_MOTION
+        PF_E_CALIB_SINGULAR
+        PF_E_CALIB_SHAPE
+        PF_E_CALIB_COVERAGE
         PF_E_SENSOR_PARAM
         PF_E_SENSOR_SATURATED
         PF_E_MAG_OVERFLOW
