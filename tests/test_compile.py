@@ -1,0 +1,89 @@
+"""Every C file compiles warning-free (warnings as errors) for the host and
+for the Cortex-M3, and the Cortex-M3 objects pull in no double precision."""
+import glob
+import os
+import re
+import shutil
+import subprocess
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CSRC = os.path.join(ROOT, "csrc")
+SOURCES = sorted(glob.glob(os.path.join(CSRC, "*.c")))
+
+
+def flags(name):
+    with open(os.path.join(CSRC, name)) as fh:
+        return fh.read().split()
+
+
+STRICT = flags("numerics.flags") + flags("warnings.flags")
+# Double-precision soft-float helpers and double libm entry points.
+DOUBLE_SYMS = re.compile(
+    r"^(__aeabi_d\w+|__aeabi_[fil]2d|__aeabi_ul2d|__(add|sub|mul|div)df3|__extendsfdf2|__truncdfsf2|"
+    r"(sin|cos|tan|asin|acos|atan|atan2|sqrt|pow|exp|log|log10|fabs|floor|ceil|fmod|hypot|round)$)"
+)
+
+
+def need(tool):
+    path = shutil.which(tool)
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{tool} is required in CI (apt package installed by .ci/sysdeps.sh)")
+        pytest.skip(f"{tool} not installed")
+    return path
+
+
+def compile_one(cc, src, out, extra):
+    cmd = [cc, *extra, *STRICT, "-I", CSRC, "-c", src, "-o", str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, f"{' '.join(cmd)}\n{res.stderr}"
+    assert res.stderr.strip() == "", res.stderr
+
+
+def test_sources_exist():
+    names = {os.path.basename(s) for s in SOURCES}
+    assert {"pf_fusion.c", "pf_euler.c"} <= names
+
+
+@pytest.mark.parametrize("src", SOURCES, ids=os.path.basename)
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+def test_host_compiles_clean(src, opt, tmp_path):
+    compile_one(need("gcc"), src, tmp_path / "x.o", [opt])
+
+
+@pytest.mark.parametrize("src", SOURCES, ids=os.path.basename)
+@pytest.mark.parametrize("opt", ["-O2", "-Os"])
+def test_cortex_m3_compiles_clean_without_doubles(src, opt, tmp_path):
+    cc = need("arm-none-eabi-gcc")
+    obj = tmp_path / "x.o"
+    compile_one(cc, src, obj, ["-mcpu=cortex-m3", "-mthumb", opt])
+    nm = need("arm-none-eabi-nm")
+    undef = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
+    bad = [s for s in undef if DOUBLE_SYMS.match(s)]
+    assert not bad, f"{os.path.basename(src)} references double precision: {bad}"
+
+
+def test_headers_compile_as_cplusplus(tmp_path):
+    """pf.h has its extern "C" guards: a C++ firmware can include it."""
+    cxx = shutil.which("g++")
+    if cxx is None:
+        pytest.skip("g++ not installed")
+    src = tmp_path / "t.cpp"
+    src.write_text('#include "pf.h"\nint main() { pf_fusion_t f; pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;'
+                   ' return (int)pf_fusion_init(&f, &p); }\n')
+    res = subprocess.run([cxx, "-std=c++11", "-Wall", "-Werror", "-I", CSRC, "-c", str(src), "-o",
+                          str(tmp_path / "t.o")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_double_detector_is_not_blind(tmp_path):
+    """The symbol check really catches a double: compile a deliberate one."""
+    cc = need("arm-none-eabi-gcc")
+    src = tmp_path / "d.c"
+    src.write_text("double f(double x) { return x * 3.0; }\n")
+    obj = tmp_path / "d.o"
+    subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-O2", "-c", str(src), "-o", str(obj)], check=True)
+    undef = subprocess.run([need("arm-none-eabi-nm"), "-u", str(obj)], capture_output=True, text=True).stdout.split()
+    assert any(DOUBLE_SYMS.match(s) for s in undef)
