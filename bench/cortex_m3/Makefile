@@ -1,0 +1,47 @@
+# Bare-metal Cortex-M3 build of csrc/ for the STM32F103ZET6, at -O2 and -Os,
+# plus the same objects linked for QEMU's mps2-an385 (cross-check only).
+#   make -C bench/cortex_m3            all images, with map files, in build/
+# The module sources are compiled with csrc/numerics.flags and
+# csrc/warnings.flags: the numerics flags the Python extension uses.
+CC      := arm-none-eabi-gcc
+SIZE    := arm-none-eabi-size
+ROOT    := ../..
+CSRC    := $(ROOT)/csrc
+NUMERICS := $(shell cat $(CSRC)/numerics.flags)
+WARNINGS := $(shell cat $(CSRC)/warnings.flags)
+ARCH    := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
+CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I.
+LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections -L.
+
+MODULE_SRC := $(sort $(wildcard $(CSRC)/*.c))
+HARNESS_SRC := startup.c bench_shims.c bench_main.c vectors.c
+OPTS    := O2 Os
+BOARDS  := stm32f103 qemu_an385
+LD_stm32f103  := stm32f103ze.ld
+LD_qemu_an385 := mps2_an385.ld
+
+B := build
+objs = $(addprefix $(B)/$(1)/,$(notdir $(MODULE_SRC:.c=.o)) $(HARNESS_SRC:.c=.o))
+ELFS := $(foreach o,$(OPTS),$(foreach b,$(BOARDS),$(B)/$(b)_$(o).elf))
+
+.PHONY: all clean
+all: $(ELFS)
+
+define opt_rules
+$(B)/$(1)/%.o: $(CSRC)/%.c $(wildcard $(CSRC)/*.h) | $(B)/$(1)
+	$$(CC) $$(CFLAGS) -$(1) -c $$< -o $$@
+$(B)/$(1)/%.o: %.c bench.h vectors.h $(wildcard $(CSRC)/*.h) | $(B)/$(1)
+	$$(CC) $$(CFLAGS) -$(1) -c $$< -o $$@
+$(B)/$(1):
+	mkdir -p $$@
+endef
+$(foreach o,$(OPTS),$(eval $(call opt_rules,$(o))))
+
+define link_rule
+$(B)/$(1)_$(2).elf: $(call objs,$(2)) $(LD_$(1)) sections.ld
+	$$(CC) $$(LDFLAGS) -T $(LD_$(1)) -Wl,-Map=$$(@:.elf=.map) $(call objs,$(2)) -lm -o $$@
+endef
+$(foreach o,$(OPTS),$(foreach b,$(BOARDS),$(eval $(call link_rule,$(b),$(o)))))
+
+clean:
+	rm -rf $(B)
