@@ -1,0 +1,185 @@
+"""Raw MPU6050 / HMC5883L register bytes into SI units (``csrc/pf_sensors.c``).
+
+The parsers take the bytes an I2C burst read returns, exactly as the firmware
+sees them, and run the same C code as the device:
+
+* MPU6050: 14 bytes from ACCEL_XOUT_H (0x3B), big-endian int16
+  AX, AY, AZ, TEMP, GX, GY, GZ. Gyro in rad/s, accelerometer in m/s^2
+  (+1 g along up at rest), temperature in deg C. An axis at -32768 or +32767
+  is flagged as saturated (status ``E_SENSOR_SATURATED``; still converted).
+* HMC5883L: 6 bytes from DATA X MSB (0x03) in the chip's order X, Z, Y;
+  returned as body X, Y, Z in uT. An axis reading -4096 (ADC overflow) makes
+  the whole sample unusable: status ``E_MAG_OVERFLOW`` and NaN field, which
+  the filter treats as "no magnetometer this step".
+
+Mixed rates: the magnetometer runs at its own rate (75 Hz at most); the filter
+runs at the IMU rate and uses a magnetometer sample only on the IMU step where
+it is new. :func:`mag_hold` builds that per-step mask from time stamps.
+"""
+import enum
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _sensors
+
+__all__ = [
+    "SensorStatus",
+    "GYRO_LSB_PER_DPS",
+    "ACCEL_LSB_PER_G",
+    "MAG_LSB_PER_GAUSS",
+    "MAG_RATES_HZ",
+    "MPU6050_REG",
+    "HMC5883L_REG",
+    "Mpu6050Samples",
+    "Hmc5883lSamples",
+    "mpu6050_parse",
+    "hmc5883l_parse",
+    "mag_hold",
+]
+
+#: LSB per deg/s for GYRO_CONFIG FS_SEL 0..3 (+-250/500/1000/2000 deg/s).
+GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
+#: LSB per g for ACCEL_CONFIG AFS_SEL 0..3 (+-2/4/8/16 g).
+ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
+#: LSB per gauss for HMC5883L config register B gain 0..7.
+MAG_LSB_PER_GAUSS = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
+#: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
+MAG_RATES_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
+MPU6050_REG = dict(_sensors.MPU6050_REG)
+HMC5883L_REG = dict(_sensors.HMC5883L_REG)
+
+
+class SensorStatus(enum.IntEnum):
+    """Statuses of the sensor parsers (pf_status.h range -40..-59).
+
+    OK                  sample converted, nothing flagged
+    E_SENSOR_PARAM      full-scale / gain setting out of range
+    E_SENSOR_SATURATED  MPU6050 axis at a rail (-32768/+32767); still converted
+    E_MAG_OVERFLOW      HMC5883L axis read -4096; sample unusable (NaN)
+    E_SENSOR_RANGE      HMC5883L axis outside -2048..2047 (bus error); NaN
+    E_SENSOR_ID         identification register mismatch
+    """
+
+    OK = 0
+    E_SENSOR_PARAM = _sensors.STATUS_CODES["E_SENSOR_PARAM"]
+    E_SENSOR_SATURATED = _sensors.STATUS_CODES["E_SENSOR_SATURATED"]
+    E_MAG_OVERFLOW = _sensors.STATUS_CODES["E_MAG_OVERFLOW"]
+    E_SENSOR_RANGE = _sensors.STATUS_CODES["E_SENSOR_RANGE"]
+    E_SENSOR_ID = _sensors.STATUS_CODES["E_SENSOR_ID"]
+
+
+class Mpu6050Samples(NamedTuple):
+    acc_m_s2: np.ndarray   #: (N, 3) float32
+    gyr_rad_s: np.ndarray  #: (N, 3) float32
+    temp_degc: np.ndarray  #: (N,) float32
+    raw: np.ndarray        #: (N, 7) int16: AX AY AZ TEMP GX GY GZ
+    saturated: np.ndarray  #: (N,) uint8: bit i acc axis i, bit 3+i gyro axis i
+    status: np.ndarray     #: (N,) int8: 0 or E_SENSOR_SATURATED
+
+
+class Hmc5883lSamples(NamedTuple):
+    mag_ut: np.ndarray  #: (N, 3) float32, body X Y Z; NaN where unusable
+    raw: np.ndarray     #: (N, 3) int16, X Y Z order
+    status: np.ndarray  #: (N,) int8: 0, E_MAG_OVERFLOW or E_SENSOR_RANGE
+
+
+def _as_rows(buf, width, name):
+    if isinstance(buf, (bytes, bytearray, memoryview)):
+        arr = np.frombuffer(bytes(buf), dtype=np.uint8)
+        if arr.size % width:
+            raise ValueError(f"{name}: length {arr.size} is not a multiple of {width} bytes")
+        arr = arr.reshape(-1, width)
+    else:
+        arr = np.asarray(buf)
+        if arr.dtype != np.uint8:
+            if not np.issubdtype(arr.dtype, np.integer) or arr.size and (
+                    arr.min() < 0 or arr.max() > 255):
+                raise TypeError(f"{name}: expected bytes or uint8 values 0..255")
+            arr = arr.astype(np.uint8)
+        if arr.ndim == 1:
+            arr = arr.reshape(1, -1)
+        if arr.ndim != 2 or arr.shape[1] != width:
+            raise ValueError(f"{name}: expected shape (N, {width}), got {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def _setting(value, n, name):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < n:
+        raise ValueError(f"{name}: must be an integer register value 0..{n - 1}, got {value!r}")
+    return int(value)
+
+
+def mpu6050_parse(buf, gyro_fs=0, accel_fs=0):
+    """Parse MPU6050 14-byte bursts (``pf_mpu6050_parse``).
+
+    Parameters
+    ----------
+    buf : bytes of length 14 N, or array (N, 14) / (14,) of uint8
+        The bytes read from ACCEL_XOUT_H onwards.
+    gyro_fs, accel_fs : int
+        FS_SEL (0..3: +-250..2000 deg/s) and AFS_SEL (0..3: +-2..16 g)
+        as written to GYRO_CONFIG / ACCEL_CONFIG bits 4:3.
+    """
+    b = _as_rows(buf, 14, "buf")
+    g = _setting(gyro_fs, 4, "gyro_fs")
+    a = _setting(accel_fs, 4, "accel_fs")
+    n = b.shape[0]
+    raw = np.empty((n, 7), np.int16)
+    acc = np.empty((n, 3), np.float32)
+    gyr = np.empty((n, 3), np.float32)
+    temp = np.empty(n, np.float32)
+    sat = np.empty(n, np.uint8)
+    st = np.empty(n, np.int8)
+    _sensors.mpu6050_parse_batch(b, g, a, raw, acc, gyr, temp, sat, st)
+    return Mpu6050Samples(acc, gyr, temp, raw, sat, st)
+
+
+def hmc5883l_parse(buf, gain=1):
+    """Parse HMC5883L 6-byte data reads (``pf_hmc5883l_parse``).
+
+    Parameters
+    ----------
+    buf : bytes of length 6 N, or array (N, 6) / (6,) of uint8
+        Registers 0x03..0x08: X, Z, Y, each MSB first.
+    gain : int
+        Config register B bits 7:5 (0..7: 1370..230 LSB/gauss; 1 = 1090,
+        the power-on default).
+    """
+    b = _as_rows(buf, 6, "buf")
+    g = _setting(gain, 8, "gain")
+    n = b.shape[0]
+    raw = np.empty((n, 3), np.int16)
+    mag = np.empty((n, 3), np.float32)
+    st = np.empty(n, np.int8)
+    _sensors.hmc5883l_parse_batch(b, g, raw, mag, st)
+    return Hmc5883lSamples(mag, raw, st)
+
+
+def mag_hold(t_imu_s, t_mag_s, mag):
+    """Put magnetometer samples onto the IMU time grid.
+
+    For IMU step k the magnetometer sample is new when one was taken in
+    (t_imu[k-1], t_imu[k]] (for k = 0: at or before t_imu[0]); the latest such
+    sample is used, as firmware that polls the data-ready flag once per IMU
+    step would. Between new samples the last one is held.
+
+    Returns ``(mag_on_imu (N, 3) float64, mag_new (N,) bool)``; rows before the
+    first magnetometer sample are NaN with mag_new False. Pass both to
+    ``Fusion.update_batch(gyr, acc, mag_on_imu, mag_new=mag_new)``.
+    """
+    t_imu = np.asarray(t_imu_s, dtype=np.float64).reshape(-1)
+    t_mag = np.asarray(t_mag_s, dtype=np.float64).reshape(-1)
+    m = np.asarray(mag, dtype=np.float64)
+    if m.ndim != 2 or m.shape[1] != 3 or m.shape[0] != t_mag.size:
+        raise ValueError(f"mag: expected shape ({t_mag.size}, 3), got {m.shape}")
+    if np.any(np.diff(t_imu) <= 0) or np.any(np.diff(t_mag) < 0):
+        raise ValueError("t_imu_s must increase strictly and t_mag_s must not decrease")
+    # index of the last magnetometer sample at or before each IMU time
+    idx = np.searchsorted(t_mag, t_imu, side="right") - 1
+    have = idx >= 0
+    out = np.full((t_imu.size, 3), np.nan)
+    out[have] = m[idx[have]]
+    prev = np.concatenate(([-1], idx[:-1]))
+    new = have & (idx != prev)
+    return out, new

@@ -1,0 +1,623 @@
+"""A seeded simulator of the MPU6050 + HMC5883L with exactly known attitude.
+
+Frames (../shared/paper/NOTES.md): quaternions [w, x, y, z] rotate body
+vectors into the earth frame; earth x = east, y = magnetic north, z = up; an
+accelerometer at rest reads +1 g along up.
+
+Trajectories are defined by a body angular velocity that is constant over
+each sample interval, and integrated with the exact exponential map, so the
+true attitude and the true gyro rate agree exactly:
+``quat[k] = quat[k-1] (x) exp(gyr[k] dt / 2)``, i.e. ``gyr[k]`` is the rate
+over (t[k-1], t[k]] -- the interval the filter integrates at step k. Linear
+acceleration is given in the earth frame at the sample times.
+
+The sensor models follow the data sheets (FACTS.md): white noise from the
+noise densities, turn-on bias, a first-order Gauss-Markov bias whose Allan
+deviation peak reads as the configured bias instability, scale and
+cross-axis errors, the gyro's linear-acceleration sensitivity, quantisation
+to LSB, saturation at the int16 rails; for the HMC5883L its own sample clock
+(up to 75 Hz), hard and soft iron, motor interference proportional to a
+current profile, and the -4096 overflow marker. Output is raw counts and the
+register bytes the chips send, so ``pyfusion.sensors`` parses exactly what
+firmware would read.
+
+Everything random comes from one ``numpy.random.Generator`` seeded by the
+caller: the same seed gives the same bytes.
+"""
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .sensors import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, MAG_LSB_PER_GAUSS
+
+__all__ = [
+    "G_M_S2",
+    "EarthField",
+    "SHIJIAZHUANG",
+    "MUNICH",
+    "Trajectory",
+    "static",
+    "rotation",
+    "steps",
+    "translation",
+    "accel_pulses",
+    "sustained_accel",
+    "vibration",
+    "sphere_poses",
+    "concat",
+    "Mpu6050Config",
+    "Hmc5883lConfig",
+    "Recording",
+    "simulate",
+    "encode_mpu6050",
+    "encode_hmc5883l",
+    "gm_sigma_from_bias_instability",
+    "quat_mul",
+    "quat_exp",
+    "quat_rotate",
+    "quat_conj",
+]
+
+G_M_S2 = 9.80665
+DEG = math.pi / 180.0
+
+
+# ---- quaternion helpers, float64 -------------------------------------------
+
+def quat_mul(a, b):
+    """Hamilton product of (..., 4) arrays [w, x, y, z]."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def quat_conj(q):
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_exp(rotvec):
+    """Unit quaternion of rotation vector(s) (..., 3) (angle * axis, rad)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    ang = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * ang
+    # sin(x/2)/x with its series near 0, so a zero rotation is exact
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(ang > 1e-8, np.sin(half) / np.where(ang > 0, ang, 1.0),
+                     0.5 - ang * ang / 48.0)
+    return np.concatenate([np.cos(half), v * k], axis=-1)
+
+
+def quat_log(q):
+    """Rotation vector(s) (..., 3) of unit quaternion(s), angle in [0, pi]."""
+    q = np.asarray(q, dtype=np.float64)
+    q = np.where(q[..., :1] < 0, -q, q)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    ang = 2.0 * np.arctan2(s, q[..., :1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(s > 1e-12, ang / np.where(s > 0, s, 1.0), 2.0)
+    return q[..., 1:] * k
+
+
+def quat_rotate(q, v):
+    """v_E = q v_A conj(q) for (..., 4) q and (..., 3) v."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _rotate_inv(q, v):
+    return quat_rotate(quat_conj(q), v)
+
+
+# ---- the earth -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class EarthField:
+    """Geomagnetic field at a place (IGRF/WMM figures of FACTS.md).
+
+    ``vector_ut`` is the field in the project's earth frame, which is tied to
+    magnetic north: [0, B cos I, -B sin I]. Declination is kept for users who
+    want true north; the filter never needs it.
+    """
+
+    field_ut: float = 54.2
+    inclination_deg: float = 57.4
+    declination_deg: float = -6.5
+
+    @property
+    def vector_ut(self):
+        i = self.inclination_deg * DEG
+        return np.array([0.0, self.field_ut * math.cos(i), -self.field_ut * math.sin(i)])
+
+
+SHIJIAZHUANG = EarthField(54.2, 57.4, -6.5)
+MUNICH = EarthField(48.7, 64.4, 4.2)
+
+
+# ---- trajectories ----------------------------------------------------------
+
+@dataclass
+class Trajectory:
+    """Attitude, body rate and linear acceleration at a fixed sample rate.
+
+    quat[k]        true attitude at t[k] = k / rate_hz, body to earth (N, 4)
+    gyr_rad_s[k]   body angular velocity over (t[k-1], t[k]] (N, 3)
+    acc_lin_m_s2   linear acceleration in the earth frame at t[k] (N, 3)
+    q_start        attitude at t[-1] (from which quat[0] was integrated)
+    """
+
+    rate_hz: float
+    quat: np.ndarray
+    gyr_rad_s: np.ndarray
+    acc_lin_m_s2: np.ndarray
+    q_start: np.ndarray
+
+    @property
+    def n(self):
+        return self.quat.shape[0]
+
+    @property
+    def dt_s(self):
+        return 1.0 / self.rate_hz
+
+    @property
+    def t_s(self):
+        return np.arange(self.n) / self.rate_hz
+
+    def specific_force_body(self):
+        """What an ideal accelerometer reads, m/s^2: R^T (a_lin + g up)."""
+        f_earth = self.acc_lin_m_s2 + np.array([0.0, 0.0, G_M_S2])
+        return _rotate_inv(self.quat, f_earth)
+
+    def quat_at(self, t_s):
+        """Exact attitude at arbitrary times within the trajectory: the
+        piecewise-constant rate integrated from the previous sample."""
+        t = np.asarray(t_s, dtype=np.float64)
+        k = np.clip(np.ceil(t * self.rate_hz - 1e-9).astype(np.int64), 0, self.n - 1)
+        prev = np.where((k - 1)[..., None] >= 0, self.quat[np.maximum(k - 1, 0)], self.q_start)
+        tau = t - (k - 1) / self.rate_hz  # time since t[k-1]
+        return quat_mul(prev, quat_exp(self.gyr_rad_s[k] * tau[..., None]))
+
+    @classmethod
+    def from_body_rate(cls, rate_hz, gyr_rad_s, q_start=None, acc_lin_m_s2=None):
+        """Integrate piecewise-constant body rates exactly (exponential map)."""
+        w = np.asarray(gyr_rad_s, dtype=np.float64).reshape(-1, 3)
+        n = w.shape[0]
+        q0 = np.array([1.0, 0.0, 0.0, 0.0]) if q_start is None else _unit(q_start)
+        inc = quat_exp(w / rate_hz)
+        quat = np.empty((n, 4))
+        q = q0
+        moving = np.any(w != 0.0, axis=1)
+        for k in range(n):
+            if moving[k]:
+                q = quat_mul(q, inc[k])
+                q = q / np.linalg.norm(q)
+            quat[k] = q
+        acc = np.zeros((n, 3)) if acc_lin_m_s2 is None else np.broadcast_to(
+            np.asarray(acc_lin_m_s2, dtype=np.float64), (n, 3)).copy()
+        return cls(float(rate_hz), quat, w.copy(), acc, q0)
+
+
+def _unit(q):
+    q = np.asarray(q, dtype=np.float64).reshape(4)
+    return q / np.linalg.norm(q)
+
+
+def _n(duration_s, rate_hz):
+    n = int(round(duration_s * rate_hz))
+    if n < 1:
+        raise ValueError("duration_s * rate_hz must give at least one sample")
+    return n
+
+
+def _mid_times(n, rate_hz):
+    """Midpoints of the intervals (t[k-1], t[k]]: where a smooth rate profile
+    is sampled to make the piecewise-constant one."""
+    return (np.arange(n) - 0.5) / rate_hz
+
+
+def static(duration_s, rate_hz, q_start=None):
+    """At rest at attitude q_start (default identity: level, body y north)."""
+    n = _n(duration_s, rate_hz)
+    return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start)
+
+
+def rotation(duration_s, rate_hz, peak_rate_dps=30.0, freqs_hz=(0.11, 0.17, 0.23),
+             q_start=None, phase_rad=(0.0, 1.0, 2.0), ramp_s=1.0):
+    """Smooth rotation about all three axes: body rate
+    peak * sin(2 pi f_i t + phase_i) per axis, faded in and out over ramp_s.
+    30 deg/s gives tens of degrees of attitude change (slow); use a few
+    hundred deg/s for fast rotation."""
+    n = _n(duration_s, rate_hz)
+    t = _mid_times(n, rate_hz)
+    env = _envelope(t, duration_s, ramp_s)
+    w = np.stack([np.sin(2 * math.pi * f * t + p) for f, p in zip(freqs_hz, phase_rad)], axis=1)
+    return Trajectory.from_body_rate(rate_hz, w * (peak_rate_dps * DEG) * env[:, None], q_start)
+
+
+def _envelope(t, duration_s, ramp_s):
+    if ramp_s <= 0:
+        return np.ones_like(t)
+    up = np.clip(t / ramp_s, 0.0, 1.0)
+    down = np.clip((duration_s - t) / ramp_s, 0.0, 1.0)
+    return np.minimum(0.5 - 0.5 * np.cos(math.pi * up), 0.5 - 0.5 * np.cos(math.pi * down))
+
+
+def steps(rate_hz, step_deg, n_steps, hold_s=2.0, move_s=0.2, axis=(1.0, 0.0, 0.0),
+          q_start=None, lead_s=2.0):
+    """A staircase: rest lead_s, then n_steps rotations of step_deg about the
+    body axis (each at constant rate over move_s), each followed by hold_s of
+    rest. For the effective-resolution test."""
+    ax = np.asarray(axis, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax)
+    n_lead = _n(lead_s, rate_hz)
+    n_move = _n(move_s, rate_hz)
+    n_hold = _n(hold_s, rate_hz)
+    rate = step_deg * DEG / (n_move / rate_hz)
+    seg = np.concatenate([np.tile(ax * rate, (n_move, 1)), np.zeros((n_hold, 3))])
+    w = np.concatenate([np.zeros((n_lead, 3)), np.tile(seg, (n_steps, 1))])
+    return Trajectory.from_body_rate(rate_hz, w, q_start)
+
+
+def translation(duration_s, rate_hz, peak_acc_g=5.0, freq_hz=1.0, direction=(1.0, 0.0, 0.0),
+                q_start=None, ramp_s=0.5):
+    """At fixed attitude, moved back and forth: earth-frame linear
+    acceleration peak * sin(2 pi f t) along direction."""
+    n = _n(duration_s, rate_hz)
+    t = np.arange(n) / rate_hz
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    a = peak_acc_g * G_M_S2 * np.sin(2 * math.pi * freq_hz * t) * _envelope(t, duration_s, ramp_s)
+    return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start, a[:, None] * d)
+
+
+def accel_pulses(duration_s, rate_hz, peak_g=5.0, width_s=0.05, period_s=1.0,
+                 direction=(1.0, 0.0, 0.0), first_s=1.0, q_start=None):
+    """Brief shocks at fixed attitude: half-sine linear-acceleration pulses of
+    peak_g and width_s every period_s, starting at first_s."""
+    n = _n(duration_s, rate_hz)
+    t = np.arange(n) / rate_hz
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    ph = np.mod(t - first_s, period_s)
+    on = (t >= first_s) & (ph < width_s)
+    a = np.where(on, peak_g * G_M_S2 * np.sin(math.pi * ph / width_s), 0.0)
+    return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start, a[:, None] * d)
+
+
+def sustained_accel(duration_s, rate_hz, acc_g=5.0, direction=(1.0, 0.0, 0.0), start_s=1.0,
+                    hold_s=3.0, ramp_s=0.5, q_start=None):
+    """A sustained linear acceleration of acc_g along an earth direction,
+    raised-cosine ramped in and out over ramp_s, held hold_s (as in a
+    centrifuge or a lift, without the rotation)."""
+    n = _n(duration_s, rate_hz)
+    t = np.arange(n) / rate_hz
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    up = np.clip((t - start_s) / ramp_s, 0.0, 1.0)
+    down = np.clip((start_s + 2 * ramp_s + hold_s - t) / ramp_s, 0.0, 1.0)
+    env = np.minimum(0.5 - 0.5 * np.cos(math.pi * up), 0.5 - 0.5 * np.cos(math.pi * down))
+    return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start,
+                                     (acc_g * G_M_S2 * env)[:, None] * d)
+
+
+def vibration(duration_s, rate_hz, acc_amp_g=1.0, freq_hz=37.0, ang_amp_deg=0.1,
+              q_start=None, seed_phase=0.3):
+    """Mounted on a vibrating frame: linear acceleration acc_amp_g at freq_hz
+    along all three earth axes (different phases) and a small angular
+    oscillation of ang_amp_deg about every body axis."""
+    n = _n(duration_s, rate_hz)
+    t = np.arange(n) / rate_hz
+    tm = _mid_times(n, rate_hz)
+    wf = 2 * math.pi * freq_hz
+    # angle amp*sin(wf t) -> rate amp*wf*cos(wf t)
+    w = np.stack([ang_amp_deg * DEG * wf * np.cos(wf * tm + seed_phase * i) for i in range(3)], 1)
+    a = np.stack([acc_amp_g * G_M_S2 * np.sin(wf * t + 2.1 * i) for i in range(3)], 1)
+    return Trajectory.from_body_rate(rate_hz, w, q_start, a)
+
+
+def sphere_poses(rate_hz, n_poses=26, hold_s=1.0, move_s=1.0, q_start=None):
+    """A rotation sequence that points the body up axis at n_poses directions
+    spread evenly over the sphere (Fibonacci lattice), each with a different
+    yaw, holding each pose hold_s: for accelerometer / magnetometer
+    calibration. Moves between poses are constant-rate rotations, so the
+    attitude is exact."""
+    q0 = np.array([1.0, 0.0, 0.0, 0.0]) if q_start is None else _unit(q_start)
+    k = np.arange(n_poses) + 0.5
+    z = 1.0 - 2.0 * k / n_poses
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * k
+    up_body = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+    n_move = _n(move_s, rate_hz)
+    n_hold = _n(hold_s, rate_hz)
+    rates = [np.zeros((n_hold, 3))]
+    q = q0
+    for i, u in enumerate(up_body):
+        # attitude whose conj maps earth up onto u, then a yaw about up
+        tilt = _from_to(u, np.array([0.0, 0.0, 1.0]))
+        yaw = quat_exp(np.array([0.0, 0.0, 2.399963 * i]))
+        target = quat_mul(yaw, tilt)
+        rel = quat_mul(quat_conj(q), target)
+        rv = quat_log(rel)
+        rates.append(np.tile(rv / (n_move / rate_hz), (n_move, 1)))
+        rates.append(np.zeros((n_hold, 3)))
+        q = quat_mul(q, quat_exp(rv))
+    return Trajectory.from_body_rate(rate_hz, np.concatenate(rates), q0)
+
+
+def _from_to(f, t):
+    """Smallest rotation taking unit f onto unit t."""
+    f = f / np.linalg.norm(f)
+    t = t / np.linalg.norm(t)
+    c = float(np.dot(f, t))
+    if c < -1 + 1e-12:
+        perp = np.cross(f, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(f, [0.0, 1.0, 0.0])
+        return np.concatenate([[0.0], perp / np.linalg.norm(perp)])
+    q = np.concatenate([[1.0 + c], np.cross(f, t)])
+    return q / np.linalg.norm(q)
+
+
+def concat(*trajs):
+    """Join trajectories of one rate end to end. Each is re-based onto the
+    attitude where the previous one ended (body rates are unchanged; the
+    earth-frame linear acceleration is rotated with it)."""
+    if not trajs:
+        raise ValueError("concat: no trajectory given")
+    rate = trajs[0].rate_hz
+    quats, gyrs, accs = [], [], []
+    q_end = trajs[0].q_start
+    for tr in trajs:
+        if tr.rate_hz != rate:
+            raise ValueError("concat: all trajectories need the same rate_hz")
+        # left-multiplying by a fixed earth rotation keeps body rates
+        re = quat_mul(q_end, quat_conj(tr.q_start))
+        quats.append(quat_mul(re, tr.quat))
+        gyrs.append(tr.gyr_rad_s)
+        accs.append(quat_rotate(np.broadcast_to(re, tr.acc_lin_m_s2.shape[:-1] + (4,)),
+                                tr.acc_lin_m_s2))
+        q_end = quats[-1][-1]
+    return Trajectory(rate, np.concatenate(quats), np.concatenate(gyrs), np.concatenate(accs),
+                      trajs[0].q_start.copy())
+
+
+# ---- sensor configurations --------------------------------------------------
+
+@dataclass
+class Mpu6050Config:
+    """MPU6050 error model; defaults from the data sheet (FACTS.md).
+
+    Standard deviations of the per-device errors drawn at start-up are chosen
+    so the data sheet's limits are about 3 sigma. Set a field to 0 to remove
+    that error. Noise densities are the Allan-variance coefficients: a sample
+    at rate f has standard deviation density * sqrt(f).
+    """
+
+    gyro_fs: int = 1                        # FS_SEL: +-500 deg/s
+    accel_fs: int = 2                       # AFS_SEL: +-8 g (5 g claims need it)
+    gyro_noise_dps_rthz: float = 0.005
+    gyro_bias_instability_dph: float = 4.5
+    gyro_bias_corr_s: float = 100.0         # Gauss-Markov correlation time
+    gyro_turn_on_bias_dps: float = 2.0      # std per axis (data sheet: up to +-20)
+    gyro_scale_err: float = 0.01            # std (tolerance +-3 %)
+    gyro_cross_axis: float = 0.005          # std of each off-diagonal (max +-2 %)
+    gyro_g_sens_dps_per_g: float = 0.1      # rate offset per g of specific force
+    acc_noise_ug_rthz: float = 400.0
+    acc_bias_mg: tuple = (17.0, 17.0, 27.0)  # std per axis (data sheet: 50, 50, 80)
+    acc_scale_err: float = 0.01
+    acc_cross_axis: float = 0.005
+    temp_degc: float = 25.0
+
+    @classmethod
+    def ideal(cls, **kw):
+        """No errors but quantisation and saturation."""
+        base = dict(gyro_noise_dps_rthz=0.0, gyro_bias_instability_dph=0.0,
+                    gyro_turn_on_bias_dps=0.0, gyro_scale_err=0.0, gyro_cross_axis=0.0,
+                    gyro_g_sens_dps_per_g=0.0, acc_noise_ug_rthz=0.0, acc_bias_mg=(0.0, 0.0, 0.0),
+                    acc_scale_err=0.0, acc_cross_axis=0.0)
+        base.update(kw)
+        return cls(**base)
+
+
+@dataclass
+class Hmc5883lConfig:
+    """HMC5883L error model (FACTS.md). Fields in uT in the body frame."""
+
+    gain: int = 1                  # config B: 1090 LSB/gauss
+    rate_hz: float = 75.0          # continuous-mode output rate
+    clock_err: float = 0.002       # relative error of the chip's own clock
+    noise_ut: float = 0.2          # std per axis per sample (about 2 mG)
+    hard_iron_ut: tuple = (0.0, 0.0, 0.0)
+    soft_iron: Optional[np.ndarray] = None   # 3x3, applied to the body field; None = I
+    scale_err: float = 0.0         # std of per-axis gain error
+    cross_axis: float = 0.0        # std of each off-diagonal
+    motor_ut_per_a: tuple = (0.0, 0.0, 0.0)  # interference field per amp of current
+    motor_current_a: Optional[object] = None  # callable t_s -> A, or None
+
+    @classmethod
+    def ideal(cls, **kw):
+        base = dict(clock_err=0.0, noise_ut=0.0)
+        base.update(kw)
+        return cls(**base)
+
+
+def gm_sigma_from_bias_instability(b, corr_s):
+    """Standard deviation of a first-order Gauss-Markov process whose Allan
+    deviation peaks at 0.664 b, the value the flat floor of a flicker-noise
+    bias instability b has (sigma_A = b sqrt(2 ln 2 / pi)). The peak of a
+    GM process is 0.6174 sigma at tau = 1.89 T, independent of T."""
+    return b * math.sqrt(2.0 * math.log(2.0) / math.pi) / _GM_PEAK
+
+
+def _gm_avar_unit(x):
+    """Allan variance of a unit-variance Gauss-Markov process at tau = x T."""
+    return (2.0 / x) * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))
+
+
+_GM_PEAK = float(np.sqrt(np.max(_gm_avar_unit(np.linspace(0.5, 5.0, 20001)))))
+
+
+def _gauss_markov(rng, n, dt, corr_s, sigma, dims=3):
+    """Exact discretisation of a stationary first-order Gauss-Markov process:
+    b[k] = phi b[k-1] + w[k], phi = exp(-dt / T), var(w) = sigma^2 (1 - phi^2).
+    Run blockwise with cumulative sums (numpy only) so long records are fast."""
+    out = np.zeros((n, dims))
+    if sigma == 0.0 or n == 0:
+        return out
+    phi = math.exp(-dt / corr_s)
+    w = rng.standard_normal((n, dims)) * (sigma * math.sqrt(1.0 - phi * phi))
+    w[0] = rng.standard_normal(dims) * sigma
+    # block length with phi^-L <= e^5 keeps the scaled sums well conditioned
+    blk = max(1, min(n, int(5.0 * corr_s / dt)))
+    j = np.arange(blk)
+    b_prev = np.zeros(dims)
+    first = True
+    for s in range(0, n, blk):
+        m = min(blk, n - s)
+        pw = phi ** j[:m]
+        if first:
+            acc = np.cumsum(w[s:s + m] / pw[:, None], axis=0)
+            out[s:s + m] = pw[:, None] * acc
+            first = False
+        else:
+            acc = np.cumsum(w[s:s + m] / pw[:, None] / phi, axis=0)
+            out[s:s + m] = (phi * pw)[:, None] * (b_prev + acc)
+        b_prev = out[s + m - 1]
+    return out
+
+
+def _misalign(rng, scale_std, cross_std):
+    m = np.eye(3) + np.diag(rng.standard_normal(3) * scale_std)
+    off = rng.standard_normal((3, 3)) * cross_std
+    np.fill_diagonal(off, 0.0)
+    return m + off
+
+
+def _quantise(x, lo, hi):
+    return np.clip(np.rint(x), lo, hi).astype(np.int16)
+
+
+# ---- byte encoders ---------------------------------------------------------
+
+def encode_mpu6050(raw):
+    """(N, 7) int16 counts AX AY AZ TEMP GX GY GZ -> (N, 14) uint8 burst."""
+    r = np.ascontiguousarray(np.asarray(raw, dtype=np.int16).reshape(-1, 7))
+    return r.astype(">i2").view(np.uint8).reshape(-1, 14).copy()
+
+
+def encode_hmc5883l(raw_xyz):
+    """(N, 3) int16 counts in X, Y, Z -> (N, 6) uint8 in the chip's X, Z, Y."""
+    r = np.asarray(raw_xyz, dtype=np.int16).reshape(-1, 3)[:, [0, 2, 1]]
+    return np.ascontiguousarray(r).astype(">i2").view(np.uint8).reshape(-1, 6).copy()
+
+
+# ---- the simulation --------------------------------------------------------
+
+@dataclass
+class Recording:
+    """What the simulated device produced, and the truth behind it."""
+
+    traj: Trajectory
+    imu_bytes: np.ndarray      # (N, 14) uint8: one burst per IMU sample
+    imu_raw: np.ndarray        # (N, 7) int16
+    mag_bytes: np.ndarray      # (N, 6) uint8: the data registers as polled at each IMU step
+    mag_new: np.ndarray        # (N,) bool: a new magnetometer sample arrived this step
+    t_mag_s: np.ndarray        # (M,) times of the magnetometer samples
+    mag_raw: np.ndarray        # (M, 3) int16, X Y Z
+    imu: Mpu6050Config
+    mag: Hmc5883lConfig
+    earth: EarthField
+    truth: dict = field(default_factory=dict)  # drawn errors: gyro bias etc.
+
+    @property
+    def rate_hz(self):
+        return self.traj.rate_hz
+
+
+def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
+    """Run the sensor models over a trajectory.
+
+    Returns a :class:`Recording`; ``truth`` holds the per-device errors drawn
+    (``gyro_bias_rad_s`` (N, 3) including turn-on and Gauss-Markov parts,
+    ``gyro_matrix``, ``acc_bias_m_s2``, ``acc_matrix``, ``mag_matrix``,
+    ``mag_offset_ut``) so tests can check the estimates against them.
+    """
+    imu = Mpu6050Config() if imu is None else imu
+    mag = Hmc5883lConfig() if mag is None else mag
+    rng = np.random.default_rng(seed) if rng is None else rng
+    n, fs, dt = traj.n, traj.rate_hz, traj.dt_s
+    truth = {}
+
+    # -- MPU6050 -- one draw order, so a seed means the same device
+    g_lsb = GYRO_LSB_PER_DPS[imu.gyro_fs] / DEG           # LSB per rad/s
+    a_lsb = ACCEL_LSB_PER_G[imu.accel_fs] / G_M_S2        # LSB per m/s^2
+    gyro_m = _misalign(rng, imu.gyro_scale_err, imu.gyro_cross_axis)
+    acc_m = _misalign(rng, imu.acc_scale_err, imu.acc_cross_axis)
+    b_on = rng.standard_normal(3) * imu.gyro_turn_on_bias_dps * DEG
+    acc_b = rng.standard_normal(3) * np.asarray(imu.acc_bias_mg) * 1e-3 * G_M_S2
+    sig_gm = gm_sigma_from_bias_instability(imu.gyro_bias_instability_dph / 3600.0 * DEG,
+                                            imu.gyro_bias_corr_s)
+    b_gm = _gauss_markov(rng, n, dt, imu.gyro_bias_corr_s, sig_gm)
+    f_body = traj.specific_force_body()
+    g_sens = imu.gyro_g_sens_dps_per_g * DEG / G_M_S2 * f_body
+    gyr = (traj.gyr_rad_s @ gyro_m.T + b_on + b_gm + g_sens
+           + rng.standard_normal((n, 3)) * imu.gyro_noise_dps_rthz * DEG * math.sqrt(fs))
+    acc = (f_body @ acc_m.T + acc_b
+           + rng.standard_normal((n, 3)) * imu.acc_noise_ug_rthz * 1e-6 * G_M_S2 * math.sqrt(fs))
+    temp = np.full(n, (imu.temp_degc - 36.53) * 340.0)
+    raw = np.empty((n, 7), np.int16)
+    raw[:, 0:3] = _quantise(acc * a_lsb, -32768, 32767)
+    raw[:, 3] = _quantise(temp, -32768, 32767)
+    raw[:, 4:7] = _quantise(gyr * g_lsb, -32768, 32767)
+    truth.update(gyro_bias_rad_s=b_on + b_gm, gyro_turn_on_rad_s=b_on, gyro_matrix=gyro_m,
+                 acc_bias_m_s2=acc_b, acc_matrix=acc_m)
+
+    # -- HMC5883L on its own clock --
+    period = 1.0 / (mag.rate_hz * (1.0 + mag.clock_err))
+    t0 = rng.uniform(0.0, period)  # phase relative to the IMU
+    t_end = (n - 1) / fs
+    t_mag = t0 + period * np.arange(int(math.floor((t_end - t0) / period)) + 1) if t0 <= t_end \
+        else np.zeros(0)
+    mag_m = _misalign(rng, mag.scale_err, mag.cross_axis)
+    if mag.soft_iron is not None:
+        mag_m = mag_m @ np.asarray(mag.soft_iron, dtype=np.float64)
+    off = np.asarray(mag.hard_iron_ut, dtype=np.float64)
+    h_body = _rotate_inv(traj.quat_at(t_mag), earth.vector_ut)
+    m = h_body @ mag_m.T + off
+    if mag.motor_current_a is not None:
+        cur = np.asarray(mag.motor_current_a(t_mag), dtype=np.float64).reshape(-1, 1)
+        m = m + cur * np.asarray(mag.motor_ut_per_a, dtype=np.float64)
+    m = m + rng.standard_normal(m.shape) * mag.noise_ut
+    counts = np.rint(m / 100.0 * MAG_LSB_PER_GAUSS[mag.gain])
+    over = (counts < -2048) | (counts > 2047)
+    mraw = np.where(over, -4096, counts).astype(np.int16)
+    truth.update(mag_matrix=mag_m, mag_offset_ut=off)
+
+    # polled once per IMU step: the latest sample at or before t[k]
+    t_imu = traj.t_s
+    idx = np.searchsorted(t_mag, t_imu + 1e-12, side="right") - 1
+    prev = np.concatenate(([-1], idx[:-1]))
+    new = (idx >= 0) & (idx != prev)
+    held = np.zeros((n, 3), np.int16)
+    held[idx >= 0] = mraw[idx[idx >= 0]]
+    return Recording(traj, encode_mpu6050(raw), raw, encode_hmc5883l(held), new, t_mag, mraw,
+                     imu, mag, earth, truth)
+
+
+def replace(cfg, **kw):
+    """dataclasses.replace, re-exported for convenience."""
+    return dataclasses.replace(cfg, **kw)
