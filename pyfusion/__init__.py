@@ -5,8 +5,15 @@ Conventions: quaternions [w, x, y, z], body to earth; earth frame x = east,
 y = magnetic north, z = up; gyro in rad/s; accelerometer and magnetometer in
 any unit. See ``Fusion`` for the filter, ``quat_to_euler`` and ``heading``
 for outputs.
+
+Calibration (``pyfusion.calib``)::
+
+    cal = pyfusion.fit_ellipsoid(mag_raw, field=1.0, reject=-4096)
+    mag = cal.apply(mag_raw); header = cal.to_c_header("PF_CAL_MAG")
 """
 from .fusion import Fusion, Status
+from .sensors import *  # noqa
+from .calib import *  # noqa  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
 
 __version__ = "0.1.0"
