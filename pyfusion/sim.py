@@ -202,7 +202,9 @@ class Trajectory:
         quat = np.empty((n, 4))
         q = q0
         moving = np.any(w != 0.0, axis=1)
-        for k in range(n):
+        if not moving.any():  # at rest throughout: skip the loop
+            quat[:] = q0
+        for k in (range(n) if moving.any() else ()):
             if moving[k]:
                 q = quat_mul(q, inc[k])
                 q = q / np.linalg.norm(q)
