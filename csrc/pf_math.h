@@ -57,26 +57,36 @@ PF_INLINE float pf_absf(float f)
  * 1/sqrt(x) for x > 0.
  *
  * Integer path (PF_RSQRT_INTEGER): write x = m * 2^e with m in [1, 4) and e
- * even, seed 1/sqrt(m) from a 48-entry table (relative error below 1.6 %),
- * then three Newton steps y <- y (3 - m y^2) / 2 in unsigned Q31 with
- * 32x32->64 multiplies (a single UMULL on the Cortex-M3). The error after
- * three steps is below 1e-9 relative, so the final rounding to 24 bits gives
- * at most 1 ulp. Zero, subnormal, infinite and NaN inputs take the float
- * path, which returns +Inf for 0 and NaN for NaN as 1/sqrtf does.
+ * even, seed 1/sqrt(m) from a 192-entry table (relative error below 0.4 %),
+ * then two Newton steps y <- y (3 - m y^2) / 2 in unsigned Q31 with
+ * 32x32->64 multiplies (a single UMULL on the Cortex-M3). Two steps take the
+ * error to 1.5^3 (0.0039)^4 = 8e-10 relative (each step squares it), so the
+ * final rounding to 24 bits is within 0.52 ulp (checked exhaustively over
+ * every mantissa and exponent parity in the tests). Zero, subnormal,
+ * negative, infinite and NaN inputs take the float path, which returns +Inf
+ * for 0 and NaN for NaN as 1/sqrtf does.
  */
 PF_INLINE float pf_rsqrtf(float x)
 {
 #if PF_RSQRT_INTEGER
-    /* seed[i] = round(2^31 / sqrt(1 + (i + 0.5) / 16)), i = 0..47, m in [1, 4) */
-    static const uint32_t seed[48] = {
-        2114695713u, 2053387115u, 1997119227u, 1945237133u, 1897199172u, 1852552937u,
-        1810917218u, 1771968208u, 1735428857u, 1701060526u, 1668656406u, 1638036256u,
-        1609042172u, 1581535151u, 1555392273u, 1530504391u, 1506774204u, 1484114654u,
-        1462447584u, 1441702596u, 1421816090u, 1402730445u, 1384393311u, 1366757007u,
-        1349778000u, 1333416450u, 1317635818u, 1302402522u, 1287685637u, 1273456629u,
-        1259689126u, 1246358707u, 1233442724u, 1220920139u, 1208771378u, 1196978204u,
-        1185523604u, 1174391680u, 1163567563u, 1153037323u, 1142787899u, 1132807028u,
-        1123083182u, 1113605518u, 1104363818u, 1095348453u, 1086550331u, 1077960865u,
+    /* seed[i] = round(2^15 / sqrt(1 + (i + 0.5) / 64)), i = 0..191, m in [1, 4) */
+    static const uint16_t seed[192] = {
+        32641, 32391, 32146, 31907, 31673, 31445, 31221, 31002, 30787, 30577, 30371, 30169,
+        29972, 29778, 29587, 29401, 29217, 29038, 28861, 28688, 28518, 28350, 28186, 28024,
+        27866, 27709, 27556, 27405, 27256, 27110, 26966, 26825, 26686, 26548, 26413, 26280,
+        26149, 26020, 25893, 25767, 25644, 25522, 25402, 25283, 25167, 25051, 24938, 24826,
+        24715, 24606, 24498, 24392, 24287, 24184, 24081, 23980, 23881, 23782, 23685, 23589,
+        23494, 23400, 23307, 23216, 23125, 23036, 22947, 22860, 22774, 22688, 22604, 22520,
+        22437, 22356, 22275, 22195, 22116, 22037, 21960, 21883, 21808, 21732, 21658, 21585,
+        21512, 21440, 21368, 21298, 21228, 21159, 21090, 21022, 20955, 20888, 20822, 20757,
+        20692, 20628, 20564, 20501, 20439, 20377, 20316, 20255, 20195, 20135, 20076, 20017,
+        19959, 19902, 19845, 19788, 19732, 19676, 19621, 19566, 19512, 19458, 19405, 19352,
+        19299, 19247, 19196, 19144, 19093, 19043, 18993, 18943, 18894, 18845, 18797, 18749,
+        18701, 18653, 18606, 18560, 18513, 18467, 18422, 18376, 18331, 18287, 18242, 18198,
+        18155, 18111, 18068, 18025, 17983, 17941, 17899, 17857, 17816, 17775, 17734, 17694,
+        17654, 17614, 17574, 17535, 17496, 17457, 17418, 17380, 17342, 17304, 17267, 17229,
+        17192, 17155, 17119, 17082, 17046, 17010, 16974, 16939, 16904, 16869, 16834, 16799,
+        16765, 16731, 16697, 16663, 16629, 16596, 16563, 16530, 16497, 16465, 16432, 16400,
     };
     uint32_t u = pf_float_bits(x);
     uint32_t ebits = (u >> 23) & 0xffu;
@@ -92,8 +102,8 @@ PF_INLINE float pf_rsqrtf(float x)
         } else {
             m = mant << 7;
         }
-        y = seed[(m >> 26) - 16u]; /* Q31, y in (0.5, 1] */
-        for (i = 0; i < 3; ++i) {
+        y = (uint32_t)seed[(m >> 24) - 64u] << 16; /* Q31, y in (0.5, 1] */
+        for (i = 0; i < 2; ++i) {
             y2 = (uint32_t)(((uint64_t)y * y) >> 31);        /* Q31, y^2 in (0.25, 1] */
             my2 = (uint32_t)(((uint64_t)m * y2) >> 30);      /* Q31, m y^2 near 1 */
             t = 0xC0000000u - (my2 >> 1);                    /* Q31, (3 - m y^2) / 2 */

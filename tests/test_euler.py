@@ -151,3 +151,17 @@ def test_rsqrt_is_within_one_ulp():
     _fusion.rsqrtf(edge, o)
     assert o[0] == np.inf and o[1] == 0.0 and o[3] == 1.0 and o[4] == 0.5
     assert abs(o[2] / (1 / np.sqrt(float(edge[2]))) - 1) < 1e-6
+
+
+def test_rsqrt_exhaustive_over_mantissas():
+    """1/sqrt(m 2^e) = 2^(-e/2)/sqrt(m): the integer path depends only on the
+    mantissa and the parity of the exponent, so two exponents cover every
+    normal float. Bound: 0.52 ulp (two Newton steps from a 0.4 % seed)."""
+    m = np.arange(2**23, dtype=np.uint32)
+    for ebits in (127, 128):
+        x = ((np.uint32(ebits) << 23) | m).view(np.float32)
+        out = np.empty_like(x)
+        _fusion.rsqrtf(x, out)
+        exact = 1 / np.sqrt(x.astype(np.float64))
+        ulp = np.abs(out - exact) / np.spacing(exact.astype(np.float32)).astype(float)
+        assert ulp.max() < 0.52, ulp.max()

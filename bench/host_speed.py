@@ -1,0 +1,127 @@
+"""Host speed: ns per sample of pyfusion's batch and per-sample paths next to
+VQF (C++ updateBatch), imufusion (per-sample loop from Python) and the ahrs
+package's Madgwick (pure Python), on the same generated 9-axis data, in one
+process. A benchmark, not a test: it prints figures and asserts nothing.
+
+    .venv/bin/python bench/host_speed.py [--n 200000] [--out bench/results/host_speed.md]
+"""
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
+
+import pyfusion  # noqa: E402
+import trajectory  # noqa: E402
+
+
+def best_of(fn, repeat):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200000, help="samples for the fast paths")
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "host_speed.md"))
+    args = ap.parse_args(argv)
+
+    dt = 0.005
+    d = trajectory.make(n=args.n, dt=dt, rate_rad_s=1.5, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5, seed=3)
+    gyr, acc, mag = (np.ascontiguousarray(d[k]) for k in ("gyr", "acc", "mag"))
+    rows = []  # (name, ns/sample, n)
+
+    f = pyfusion.Fusion(dt, 0.01)
+    t = best_of(lambda: pyfusion.Fusion(dt, 0.01).update_batch(gyr, acc, mag), 5)
+    rows.append(("pyfusion update_batch (C loop, GIL released)", t / args.n * 1e9, args.n))
+
+    g32, a32, m32 = (x.astype(np.float32) for x in (gyr, acc, mag))
+    import pyfusion._fusion as _f
+    q = np.empty((args.n, 4), np.float32)
+    st = np.empty(args.n, np.int8)
+    use = np.ones(args.n, np.uint8)
+
+    def core_batch():
+        c = _f.FusionCore(dt, 0.01, float("nan"))
+        c.update_batch(g32, a32, m32, use, q, st)
+    t = best_of(core_batch, 5)
+    rows.append(("pyfusion C loop only (float32 in, no conversion)", t / args.n * 1e9, args.n))
+
+    m_loop = min(args.n, 20000)
+
+    def per_sample():
+        ff = pyfusion.Fusion(dt, 0.01)
+        for i in range(m_loop):
+            ff.update(gyr[i], acc[i], mag[i])
+    t = best_of(per_sample, 3)
+    rows.append(("pyfusion Fusion.update per-sample loop", t / m_loop * 1e9, m_loop))
+
+    peers = {}
+    try:
+        from vqf import VQF
+
+        def vqf_batch():
+            VQF(dt).updateBatch(gyr, acc, mag)
+        t = best_of(vqf_batch, 5)
+        rows.append(("VQF(Ts).updateBatch (C++ batch)", t / args.n * 1e9, args.n))
+        peers["vqf"] = t / args.n * 1e9
+    except ImportError:
+        print("vqf not installed (pip install vqf)")
+    try:
+        import imufusion
+
+        def imuf():
+            ahrs_ = imufusion.Ahrs()
+            ahrs_.set_sample_period(dt)  # imufusion 1.3: the period is a setting
+            gd, ag = gyr * 57.29577951308232, acc / 9.80665
+            for i in range(m_loop):
+                ahrs_.update(gd[i], ag[i], mag[i])
+        t = best_of(imuf, 3)
+        rows.append(("imufusion Ahrs.update per-sample loop", t / m_loop * 1e9, m_loop))
+    except ImportError:
+        print("imufusion not installed (pip install imufusion)")
+    try:
+        from ahrs.filters import Madgwick
+        k = 2000
+
+        def madg():
+            Madgwick(gyr=gyr[:k], acc=acc[:k], mag=mag[:k], frequency=1 / dt)
+        t = best_of(madg, 2)
+        rows.append(("ahrs Madgwick (pure Python, batch constructor)", t / k * 1e9, k))
+    except ImportError:
+        print("ahrs not installed (pip install ahrs)")
+
+    base = rows[0][1]
+    lines = [
+        "# Host speed, ns per 9-axis sample",
+        "",
+        f"Machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
+        f"numpy {np.__version__}; one process, same generated data, best of repeated runs. "
+        "Wall-clock figures: they vary with the machine and its load.",
+        "",
+        "| path | ns/sample | samples | x pyfusion batch |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, ns, n in rows:
+        lines.append(f"| {name} | {ns:,.1f} | {n:,} | {ns / base:,.2f} |")
+    if "vqf" in peers:
+        lines += ["", f"VQF batch / pyfusion batch = {peers['vqf'] / base:.1f}x (target: at least 5x)."]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as fh:
+        fh.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
