@@ -449,18 +449,23 @@ static void pf_cal_coeffs(const float th[PF_CAL_NTHETA], float pc[PF_CAL_N], pf_
     }
 }
 
-/* p^T M p: the objective U / n of eq. (6) (normalised field). */
-static float pf_cal_objective(pf_cal_mat_t mm, const float pc[PF_CAL_N])
+/* p^T M p: the objective U / n of eq. (6) (normalised field). At a good fit
+ * it is a small difference of O(1) terms, so *bound receives the scale of
+ * its rounding error, 64 ulp of |p|^T |M| |p| (a sum of 100 products). */
+static float pf_cal_objective(pf_cal_mat_t mm, const float pc[PF_CAL_N], float *bound)
 {
-    float u = 0.0f;
+    float u = 0.0f, mag = 0.0f;
     uint32_t i, j;
     for (i = 0; i < PF_CAL_N; ++i) {
-        float r = 0.0f;
+        float r = 0.0f, ra = 0.0f;
         for (j = 0; j < PF_CAL_N; ++j) {
             r += mm[i][j] * pc[j];
+            ra += pf_absf(mm[i][j] * pc[j]);
         }
         u += pc[i] * r;
+        mag += pf_absf(pc[i]) * ra;
     }
+    *bound = 64.0f * 1.1920929e-7f * mag;
     return u;
 }
 
@@ -474,7 +479,7 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
     float mom[PF_CALIB_NMOM];
     pf_cal_mat_t mm, h, tmp, jac, vec;
     float g[PF_CAL_N], t[PF_CAL_N], qv[PF_CAL_N], pc[PF_CAL_N];
-    float am[3][3], mean[3], u_cur, lmax, lmin, inv_n;
+    float am[3][3], mean[3], u_cur, u_tol, lmax, lmin, inv_n;
     const uint8_t *fre = model ? pf_ellipsoid_free : pf_sphere_free;
     const uint8_t *sel = model ? pf_ellipsoid_theta : pf_sphere_theta;
     uint32_t nf = model ? 9u : 6u;
@@ -580,9 +585,12 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
 
     /* Gauss-Newton on the exact objective: U / n = p^T M p, gradient
      * 2 J^T M p, Gauss-Newton matrix 2 J^T M J, all exact from the moments.
-     * A step is kept only when U does not grow (halved up to 4 times). */
+     * From the linear solution Gauss-Newton is in its region of quadratic
+     * convergence, so full steps are taken; a step that raises U by more than
+     * U's own rounding bound (near the optimum U is a difference of O(1)
+     * terms and cannot tell better from worse there) is halved, up to 4 times. */
     pf_cal_coeffs(th, pc, 0, sel, nf);
-    u_cur = pf_cal_objective(mm, pc);
+    u_cur = pf_cal_objective(mm, pc, &u_tol);
     qo->rms_linear_pct = 50.0f * pf_sqrtf(u_cur);
     qo->iterations = 0u;
     for (it = 0; it < sp->iterations; ++it) {
@@ -630,8 +638,8 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
                 trial[sel[j]] += t[j];
             }
             pf_cal_coeffs(trial, ptrial, 0, sel, nf);
-            u_new = pf_cal_objective(mm, ptrial);
-            if (u_new <= u_cur) {
+            u_new = pf_cal_objective(mm, ptrial, &u_tol);
+            if (u_new <= u_cur + u_tol) {
                 u_cur = u_new;
                 accepted = 1;
                 for (i = 0; i < PF_CAL_NTHETA; ++i) {

@@ -381,7 +381,9 @@ def _accumulate(samples, prior, reject):
         centre = 0.5 * (lo + hi)
         radius = float(np.mean(0.5 * (hi - lo)))
         if not radius > 0.0:
-            radius = 0.0  # all samples identical: let the C module refuse the fit
+            # All samples identical: any positive radius; the C solve then
+            # refuses the fit as singular.
+            radius = max(float(np.max(np.abs(centre))), 1.0)
     else:
         try:
             centre, radius = prior
