@@ -1,0 +1,164 @@
+"""``python -m pyfusion calibrate FILE.csv``: fit calibration, print it, write a C header.
+
+The CSV has a header row naming its columns (order free, other columns such
+as a time stamp are ignored, lines starting with # are comments):
+
+  gx,gy,gz   raw MPU6050 gyro counts (int16), taken AT REST -> gyro bias, eq. (1)-(2)
+  ax,ay,az   accelerometer, raw counts or any unit       -> sphere fit (paper, eq. (3)-(6))
+  mx,my,mz   magnetometer, raw counts or any unit        -> ellipsoid fit (or --mag-model sphere)
+
+Each group present is fitted. The accelerometer and magnetometer fits need
+the sensor turned through many orientations (rest between moves helps the
+accelerometer); the gyro group needs the sensor still, so give the gyro
+rows of a still period with --gyro-rows (default: all rows).
+
+Exit status: 0 all fits accepted and the header written; 1 a fit was refused
+(its reason printed; no header written, so no partial calibration reaches
+firmware); 2 bad usage or unreadable file.
+"""
+import argparse
+import os
+import sys
+
+import numpy as np
+
+from . import calib
+
+GROUPS = {"gyro": ("gx", "gy", "gz"), "acc": ("ax", "ay", "az"), "mag": ("mx", "my", "mz")}
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="python -m pyfusion calibrate",
+                                description=__doc__.split("\n\n")[0],
+                                epilog="CSV columns: gx,gy,gz (raw gyro counts at rest), "
+                                       "ax,ay,az, mx,my,mz (any unit); see README 'Calibration'.")
+    p.add_argument("csv", help="CSV file with a header row")
+    p.add_argument("--header", help="C header to write (default: FILE stem + '_calib.h')")
+    p.add_argument("--prefix", default="PF_CAL", help="prefix of the C constants (default PF_CAL)")
+    p.add_argument("--acc-field", type=float, default=1.0,
+                   help="|a| after calibration, output units (default 1.0 = g; 9.80665 for m/s^2)")
+    p.add_argument("--mag-field", type=float, default=1.0,
+                   help="|h| after calibration, output units (default 1.0 = normalised)")
+    p.add_argument("--acc-model", choices=("sphere", "ellipsoid"), default="sphere")
+    p.add_argument("--mag-model", choices=("sphere", "ellipsoid"), default="ellipsoid")
+    p.add_argument("--mag-reject", default="-4096",
+                   help="magnetometer overflow marker, rows with it on any axis are skipped "
+                        "(default -4096, the HMC5883L's; 'none' to keep every row)")
+    p.add_argument("--gyro-fs", type=int, default=250, choices=(250, 500, 1000, 2000),
+                   help="MPU6050 gyro full scale, deg/s (default 250)")
+    p.add_argument("--gyro-rows", default=":",
+                   help="rows START:STOP (0-based, Python slice) taken at rest for the gyro bias")
+    p.add_argument("--gyro-max-std", type=float, default=0.25,
+                   help="rest threshold, deg/s standard deviation per axis (default 0.25)")
+    p.add_argument("--min-coverage", type=float, default=0.1,
+                   help="least accepted coverage of directions, 0..1 (default 0.1)")
+    return p
+
+
+def read_csv(path):
+    """Column name -> float64 array, from a CSV with a header row."""
+    with open(path, newline="") as fh:
+        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise ValueError(f"{path}: empty")
+    names = [n.strip().lower() for n in lines[0].strip().split(",")]
+    rows = []
+    for k, ln in enumerate(lines[1:], start=2):
+        fields = ln.strip().split(",")
+        if len(fields) != len(names):
+            raise ValueError(f"{path}: data line {k} has {len(fields)} fields, header has {len(names)}")
+        try:
+            rows.append([float(f) if f.strip() else np.nan for f in fields])
+        except ValueError:
+            raise ValueError(f"{path}: data line {k} is not numeric: {ln.strip()!r}") from None
+    data = np.array(rows, dtype=np.float64).reshape(-1, len(names))
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def _slice(spec, n):
+    try:
+        parts = [int(p) if p.strip() else None for p in spec.split(":")]
+    except ValueError:
+        raise ValueError(f"--gyro-rows: expected START:STOP, got {spec!r}") from None
+    if len(parts) != 2:
+        raise ValueError(f"--gyro-rows: expected START:STOP, got {spec!r}")
+    return slice(*parts).indices(n)
+
+
+def _print_field(label, cal):
+    q = cal.quality
+    print(f"{label}: {type(cal).__name__.replace('Calibration', '').lower()} fit, |c| = {cal.field:g}")
+    print(f"  offset o      = [{', '.join('%.6g' % v for v in cal.offset)}]   (c = W (m + o))")
+    if isinstance(cal, calib.SphereCalibration):
+        print(f"  gain g        = [{', '.join('%.6g' % v for v in cal.gain)}]")
+    else:
+        for i, row in enumerate(cal.matrix):
+            print(f"  {'W' if i == 0 else ' '}             {'=' if i == 0 else ' '} [{', '.join('%+.6g' % v for v in row)}]")
+    print(f"  residual rms  = {q.rms_pct:.3f} % of G   (linear solution {q.rms_linear_pct:.3f} %, "
+          f"{q.iterations} Gauss-Newton steps)")
+    print(f"  coverage      = {q.coverage:.3f}   (1 whole sphere, 0.25 hemisphere; mean direction {q.mean_dir:.3f})")
+    print(f"  condition     = {q.condition:.3g}")
+    print(f"  samples       = {q.n} used, {q.n_rejected} rejected")
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        cols = read_csv(args.csv)
+    except (OSError, ValueError) as exc:
+        print(f"calibrate: {exc}", file=sys.stderr)
+        return 2
+    present = {g: c for g, c in GROUPS.items() if all(n in cols for n in c)}
+    if not present:
+        print("calibrate: no column group gx,gy,gz / ax,ay,az / mx,my,mz in the header",
+              file=sys.stderr)
+        return 2
+    n_rows = len(next(iter(cols.values())))
+    print(f"{args.csv}: {n_rows} rows; fitting {', '.join(present)}")
+    results, failed = {}, False
+    for group, names in present.items():
+        data = np.stack([cols[n] for n in names], axis=1)
+        try:
+            if group == "gyro":
+                lo, hi, _ = _slice(args.gyro_rows, n_rows)
+                cal = calib.calibrate_gyro(data[lo:hi], full_scale_dps=args.gyro_fs,
+                                           max_std_dps=args.gyro_max_std)
+                print(f"gyro: bias = [{', '.join('%.3f' % b for b in cal.bias_lsb)}] LSB = "
+                      f"[{', '.join('%.4f' % np.degrees(b) for b in cal.bias_rad_s)}] deg/s; "
+                      f"std [{', '.join('%.2f' % s for s in cal.std_lsb)}] LSB; gain "
+                      f"{cal.gain_rad_s_lsb:.6g} rad/s per LSB (+-{args.gyro_fs} deg/s); "
+                      f"{cal.n} samples (rows {lo}..{hi - 1})")
+            else:
+                model = args.acc_model if group == "acc" else args.mag_model
+                fit = calib.fit_sphere if model == "sphere" else calib.fit_ellipsoid
+                field = args.acc_field if group == "acc" else args.mag_field
+                reject = None
+                if group == "mag" and args.mag_reject.lower() != "none":
+                    reject = float(args.mag_reject)
+                cal = fit(data, field=field, reject=reject, min_coverage=args.min_coverage)
+                _print_field(group, cal)
+            results[f"{args.prefix}_{group.upper()}"] = cal
+        except calib.CalibrationError as exc:
+            print(f"{group}: REFUSED - {exc}")
+            failed = True
+        except (ValueError, TypeError) as exc:
+            print(f"{group}: bad data - {exc}", file=sys.stderr)
+            failed = True
+    if failed:
+        print("calibrate: no header written (a fit was refused)")
+        return 1
+    path = args.header or os.path.splitext(args.csv)[0] + "_calib.h"
+    guard = "".join(ch if ch.isalnum() else "_" for ch in os.path.basename(path)).upper()
+    if guard[0].isdigit():
+        guard = "_" + guard
+    text = calib.c_header(results, guard=guard,
+                          comment=f"From {os.path.basename(args.csv)} ({n_rows} rows) by "
+                                  f"'python -m pyfusion calibrate'.")
+    with open(path, "w") as fh:
+        fh.write(text)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
