@@ -47,6 +47,7 @@ __all__ = [
     "sustained_accel",
     "vibration",
     "sphere_poses",
+    "slew",
     "concat",
     "Mpu6050Config",
     "Hmc5883lConfig",
@@ -59,6 +60,8 @@ __all__ = [
     "quat_exp",
     "quat_rotate",
     "quat_conj",
+    "quat_log",
+    "quat_from_euler_deg",
 ]
 
 G_M_S2 = 9.80665
@@ -360,6 +363,24 @@ def sphere_poses(rate_hz, n_poses=26, hold_s=1.0, move_s=1.0, q_start=None):
     return Trajectory.from_body_rate(rate_hz, np.concatenate(rates), q0)
 
 
+def slew(rate_hz, q_from, q_to, move_s=1.0):
+    """Rotate from attitude q_from to q_to at constant body rate in move_s (the
+    shortest way); the last sample is exactly q_to up to rounding."""
+    q0 = _unit(q_from)
+    rv = quat_log(quat_mul(quat_conj(q0), _unit(q_to)))
+    n = _n(move_s, rate_hz)
+    return Trajectory.from_body_rate(rate_hz, np.tile(rv / (n / rate_hz), (n, 1)), q0)
+
+
+def quat_from_euler_deg(roll, pitch, yaw):
+    """[w, x, y, z] of ZYX Euler angles (eq. (20) convention), degrees."""
+    r, p, y = (math.radians(a) / 2.0 for a in (roll, pitch, yaw))
+    qz = np.array([math.cos(y), 0.0, 0.0, math.sin(y)])
+    qy = np.array([math.cos(p), 0.0, math.sin(p), 0.0])
+    qx = np.array([math.cos(r), math.sin(r), 0.0, 0.0])
+    return quat_mul(quat_mul(qz, qy), qx)
+
+
 def _from_to(f, t):
     """Smallest rotation taking unit f onto unit t."""
     f = f / np.linalg.norm(f)
@@ -586,6 +607,7 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
     raw[:, 3] = _quantise(temp, -32768, 32767)
     raw[:, 4:7] = _quantise(gyr * g_lsb, -32768, 32767)
     truth.update(gyro_bias_rad_s=b_on + b_gm, gyro_turn_on_rad_s=b_on, gyro_matrix=gyro_m,
+                 gyro_offset_rad_s=b_on + b_gm + g_sens,
                  acc_bias_m_s2=acc_b, acc_matrix=acc_m)
 
     # -- HMC5883L on its own clock --

@@ -1,0 +1,440 @@
+"""``python -m pyfusion demo``: the paper's validation, re-run on a simulated device.
+
+One simulated MPU6050 + HMC5883L (data-sheet errors, hard and soft iron, the
+magnetometer on its own 75 Hz clock) is switched on once and taken through a
+session: a rest period and a sequence of poses covering the sphere for
+calibration, then the paper's experiments. Every sample goes the way it goes
+on the device: register bytes -> ``pf_sensors`` parsers -> calibration
+(``pyfusion.calib``: gyro bias of eq. (1)-(2), ellipsoid fits of the
+accelerometer and magnetometer) -> the C filter at the IMU rate, using a
+magnetometer sample only on the step where it is new.
+
+The table compares each claim of the paper (section 4-5) with the figure
+measured here. "Each 5s" is read as 1,000 samples at 200 Hz (NOTES.md).
+Figures like the paper's Fig. 1 and Fig. 2 are written as PNG to ``--out``
+(default ``demo_out/``) when matplotlib is installed (``pip install
+.[plot]``).
+"""
+import argparse
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _fusion, sensors, sim
+
+RATE_HZ = 200.0
+ALPHA = 0.01
+# staircase timing: the filter restarts at each experiment and converges with
+# a time constant dt / alpha = 0.5 s, so the first plateau is taken after 3 s
+STEP_LEAD_S = 3.0
+# rest before each experiment: 5 time constants of the heading correction,
+# which runs at the magnetometer's 75 Hz: 5 * (1 / 75) / alpha = 6.7 s
+SETTLE_S = 7.0
+DEG = 180.0 / math.pi
+
+
+@dataclass
+class Row:
+    claim: str
+    paper: str
+    value: float      # the measured figure, in unit
+    unit: str
+    text: str         # how the value reads in the table
+    method: str
+
+
+@dataclass
+class Experiment:
+    """One experiment's arrays: the truth and what the pipeline produced."""
+
+    t_s: np.ndarray
+    q_true: np.ndarray     # (N, 4) float64
+    q_fused: np.ndarray    # (N, 4) float32 from the C filter
+    q_accmag: np.ndarray   # (N, 4) acc/mag-only attitude (eq. (9)-(18)); NaN where none
+    status: np.ndarray     # (N,) int8 filter statuses
+    euler_fused: np.ndarray  # (N, 3) roll, pitch, yaw rad, C eq. (20)
+    acc: np.ndarray        # (N, 3) calibrated accelerometer fed to the filter
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class DemoResult:
+    rows: list
+    experiments: dict
+    notes: list
+    calibration: dict
+
+
+# ---- the session -------------------------------------------------------------
+
+def _device(seed):
+    """The simulated device: data-sheet MPU6050, an HMC5883L with hard and soft
+    iron as mounted near electronics."""
+    imu = sim.Mpu6050Config(gyro_fs=1, accel_fs=2)
+    soft = np.array([[1.03, 0.02, -0.01], [0.02, 0.98, 0.015], [-0.01, 0.015, 1.01]])
+    mag = sim.Hmc5883lConfig(gain=1, rate_hz=75.0, hard_iron_ut=(12.0, -8.0, 20.0),
+                             soft_iron=soft, scale_err=0.01, cross_axis=0.0)
+    return imu, mag
+
+
+def _session(quick):
+    """The segments of the session, in order, as (name, trajectory)."""
+    r = RATE_HZ
+    segs = []
+    q_level = np.array([1.0, 0.0, 0.0, 0.0])
+    q_static = sim.quat_from_euler_deg(10.0, -5.0, 30.0)
+    end = [q_level]
+
+    def put(name, tr):
+        segs.append((name, tr))
+        re = sim.quat_mul(end[0], sim.quat_conj(tr.q_start))
+        end[0] = sim.quat_mul(re, tr.quat[-1])
+
+    def add(name, tr):
+        # concat re-bases each segment onto the previous end: go back to the
+        # experiment attitude first, then rest so the (continuously running)
+        # filter has settled from the previous experiment before this one
+        if not name.startswith("cal_"):
+            put("move", sim.slew(r, end[0], q_static, 0.5))
+            put("settle", sim.static(SETTLE_S, r, q_static))
+        put(name, tr)
+
+    add("cal_rest", sim.static(3.0 if quick else 5.0, r, q_level))
+    add("cal_sphere", sim.sphere_poses(r, n_poses=20 if quick else 32,
+                                       hold_s=0.4 if quick else 0.8, move_s=0.6, q_start=q_level))
+    add("static", sim.static(5.0, r, q_static))  # 1000 samples at 200 Hz
+    add("static_long", sim.static(10.0 if quick else 30.0, r, q_static))
+    sizes = (0.05, 0.1, 0.2) if quick else (0.02, 0.05, 0.1, 0.2)
+    n_steps = 3 if quick else 5
+    for s in sizes:
+        add(f"steps_{s:g}", sim.steps(r, s, n_steps, hold_s=1.5, move_s=0.1, lead_s=STEP_LEAD_S,
+                                      q_start=q_static))
+    add("sustained_vertical", sim.sustained_accel(6.0, r, 5.0, (0, 0, 1), start_s=1.0,
+                                                  hold_s=3.0, ramp_s=0.5, q_start=q_static))
+    add("sustained_horizontal", sim.sustained_accel(6.0, r, 5.0, (1, 0, 0), start_s=1.0,
+                                                    hold_s=3.0, ramp_s=0.5, q_start=q_static))
+    add("pulses", sim.accel_pulses(4.0 if quick else 6.0, r, 5.0, width_s=0.05, period_s=1.0,
+                                   direction=(1, 1, 0), first_s=1.0, q_start=q_static))
+    add("dynamic", sim.rotation(5.0, r, peak_rate_dps=60.0, q_start=q_static, ramp_s=0.5))
+    add("dynamic_fast", sim.rotation(4.0 if quick else 6.0, r, peak_rate_dps=300.0,
+                                     freqs_hz=(0.4, 0.55, 0.7), q_start=q_static, ramp_s=0.5))
+    return segs
+
+
+def _simulate(quick, seed):
+    segs = _session(quick)
+    traj = sim.concat(*[tr for _, tr in segs])
+    imu, mag = _device(seed)
+    rec = sim.simulate(traj, imu, mag, sim.SHIJIAZHUANG, seed=seed)
+    spans, i = {}, 0
+    for name, tr in segs:
+        if name not in ("move", "settle"):
+            spans[name] = slice(i, i + tr.n)
+        i += tr.n
+    return rec, spans
+
+
+# ---- the device-side pipeline ------------------------------------------------
+
+def _parse(rec):
+    imu = sensors.mpu6050_parse(rec.imu_bytes, rec.imu.gyro_fs, rec.imu.accel_fs)
+    mag = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain)
+    return imu, mag
+
+
+def _calibrate(rec, spans, imu, mag, notes):
+    """Calibration from the session's first segments. Returns functions mapping
+    parsed data to what the filter gets, and a dict describing the fits."""
+    gyr_raw = imu.raw[:, 4:7]
+    acc_raw = imu.raw[:, 0:3].astype(np.float64)
+    mag_raw = mag.raw.astype(np.float64)
+    info = {}
+    try:
+        from . import calib
+    except ImportError:
+        calib = None
+    if calib is None:
+        notes.append("calibration skipped: pyfusion.calib is not available; the filter gets "
+                     "the data-sheet scaling only (errors vs truth include the sensor errors)")
+        k_g = math.radians(1.0) / sensors.GYRO_LSB_PER_DPS[rec.imu.gyro_fs]
+        return (lambda r: r * k_g, lambda a: a, lambda m: m, info)
+    fs_dps = (250, 500, 1000, 2000)[rec.imu.gyro_fs]
+    rest = spans["cal_rest"]
+    gcal = calib.calibrate_gyro(gyr_raw[rest], full_scale_dps=fs_dps)
+    sph = spans["cal_sphere"]
+    acal = calib.fit_ellipsoid(acc_raw[sph], field=1.0)
+    sel = np.zeros(len(mag_raw), bool)
+    sel[sph] = True
+    sel &= rec.mag_new
+    mcal = calib.fit_ellipsoid(mag_raw[sel], field=1.0, reject=-4096)
+    info.update(gyro=gcal, acc=acal, mag=mcal)
+    true_bias = rec.truth["gyro_offset_rad_s"][rest].mean(axis=0)
+    notes.append(
+        "calibration (pyfusion.calib): gyro bias from %d samples at rest (error vs truth %.3f "
+        "deg/s); accelerometer ellipsoid fit rms %.3f %%, magnetometer ellipsoid fit rms %.3f %% "
+        "(%d samples) over %d poses covering the sphere"
+        % (gcal.n, float(np.max(np.abs(gcal.bias_rad_s - true_bias))) * DEG,
+           acal.quality.rms_pct, mcal.quality.rms_pct, mcal.quality.n,
+           20 if (sph.stop - sph.start) < 9000 else 32))
+    return gcal.apply, acal.apply, mcal.apply, info
+
+
+def _run_filter(gyr, acc, mag, use_mag, inclination_rad):
+    f = _fusion.FusionCore(1.0 / RATE_HZ, ALPHA, inclination_rad)
+    n = gyr.shape[0]
+    q = np.empty((n, 4), np.float32)
+    st = np.empty(n, np.int8)
+    f.update_batch(np.ascontiguousarray(gyr, np.float32), np.ascontiguousarray(acc, np.float32),
+                   np.ascontiguousarray(mag, np.float32), np.ascontiguousarray(use_mag, np.uint8),
+                   q, st)
+    return q, st
+
+
+def _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, sl):
+    """use_mag for a filter started at sl.start: at start-up the firmware reads
+    the magnetometer's latest sample, new or not."""
+    um = use_mag[sl].copy()
+    um[0] = bool(mag_ok[sl][0] and np.isfinite(magc[sl][0]).all() and t_first_mag <= t[sl][0])
+    return um
+
+
+def _accmag(acc, mag, valid, inclination_rad):
+    n = acc.shape[0]
+    out = np.full((n, 4), np.nan, np.float32)
+    st = np.empty(n, np.int8)
+    _fusion.accmag(np.ascontiguousarray(acc, np.float32), np.ascontiguousarray(mag, np.float32),
+                   math.sin(inclination_rad), math.cos(inclination_rad), out, st)
+    out[(st != 0) | ~valid] = np.nan
+    return out
+
+
+def _euler(q):
+    out = np.empty((q.shape[0], 3), np.float32)
+    _fusion.euler_from_quat(np.ascontiguousarray(q, np.float32), out)
+    return out
+
+
+def angle_error_deg(q_est, q_true):
+    """Total rotation angle between attitudes, degrees (NaN rows stay NaN)."""
+    d = np.abs(np.sum(np.asarray(q_est, np.float64) * np.asarray(q_true, np.float64), axis=1))
+    n = np.linalg.norm(q_est, axis=1) * np.linalg.norm(q_true, axis=1)
+    return 2.0 * np.degrees(np.arccos(np.clip(d / n, 0.0, 1.0)))
+
+
+def _wrap_deg(a):
+    return (a + 180.0) % 360.0 - 180.0
+
+
+# ---- the measurements ----------------------------------------------------------
+
+def _rows(ex, quick):
+    rows = []
+    st = ex["static"]
+    roll = st.euler_fused[:, 0].astype(np.float64) * DEG
+    n = roll.size
+    drift = float(roll.max() - roll.min())
+    late = float(roll[n // 2:].max() - roll[n // 2:].min())
+    rows.append(Row(
+        "static drift", "about 0.15 deg, decreasing", drift, "deg", f"{drift:.3f} deg",
+        f"peak-to-peak roll over {n} samples at 200 Hz (5 ms each), filter started at sample 0 "
+        f"(Fig. 1); over the last {n - n // 2} samples {late:.3f} deg"))
+    lg = ex["static_long"]
+    e = lg.euler_fused.astype(np.float64) * DEG
+    e[:, 2] = _wrap_deg(e[:, 2] - e[0, 2])
+    sd = e.std(axis=0, ddof=1)
+    prec = float(sd.max())
+    rows.append(Row(
+        "precision", "0.01 deg", prec, "deg", f"{prec:.4f} deg",
+        "std of the settled static output over %d samples (%.0f s), worst of roll %.4f / "
+        "pitch %.4f / yaw %.4f" % (e.shape[0], e.shape[0] / RATE_HZ, sd[0], sd[1], sd[2])))
+    # effective resolution: staircases of roll steps
+    resolved, detail = None, []
+    for name in sorted((k for k in ex if k.startswith("steps_")), key=lambda k: float(k[6:])):
+        s = float(name[6:])
+        e = ex[name]
+        plateaus = e.extra["plateaus"]
+        r = e.euler_fused[:, 0].astype(np.float64) * DEG
+        means = np.array([r[a:b].mean() for a, b in plateaus])
+        steps = np.diff(means)
+        ok = bool(np.all(np.abs(steps - s) < 0.5 * s))
+        detail.append(f"{s:g}: {'yes' if ok else 'no'} (worst {np.abs(steps - s).max():.3f})")
+        if ok and resolved is None:
+            resolved = s
+    res = float("nan") if resolved is None else resolved
+    rows.append(Row(
+        "effective resolution", "0.1 deg", res, "deg",
+        "none resolved" if resolved is None else f"{resolved:g} deg",
+        "smallest roll step of a staircase whose every step, from 1 s plateau means, is "
+        "within 50 %% of its size: %s" % "; ".join(detail)))
+    for name, label in (("sustained_vertical", "5 g sustained, along gravity"),
+                        ("sustained_horizontal", "5 g sustained, horizontal"),
+                        ("pulses", "5 g brief pulses (50 ms)")):
+        e = ex[name]
+        err = angle_error_deg(e.q_fused, e.q_true)
+        base = e.extra["baseline"]
+        win = e.extra["window"]
+        mx = float(err[win].max() - err[base].mean())
+        rows.append(Row(
+            label, "stays stable", mx, "deg", f"{mx:.2f} deg",
+            "max attitude error while accelerated minus the error before it (%.2f deg)"
+            % err[base].mean()))
+    for name, label in (("dynamic", "dynamic tracking, 60 deg/s"),
+                        ("dynamic_fast", "dynamic tracking, 300 deg/s")):
+        e = ex[name]
+        err = angle_error_deg(e.q_fused, e.q_true)
+        am = angle_error_deg(e.q_accmag, e.q_true)
+        rms = float(np.sqrt(np.mean(err ** 2)))
+        rows.append(Row(
+            label, "good (Fig. 2, no figure)", rms, "deg", f"{rms:.2f} deg rms",
+            "total attitude error vs truth over %.0f s: rms %.2f, max %.2f deg; acc/mag only rms "
+            "%.2f deg" % (e.t_s[-1] - e.t_s[0], rms, err.max(), np.sqrt(np.nanmean(am ** 2)))))
+    acc_err = angle_error_deg(lg.q_fused, lg.q_true)
+    rows.append(Row("static accuracy (not claimed)", "-", float(acc_err.mean()), "deg",
+                    f"{acc_err.mean():.3f} deg",
+                    "mean total error vs truth over the settled static run: "
+                    "calibration residuals, not noise"))
+    return rows
+
+
+def run(quick=False, seed=0):
+    """Simulate, calibrate, fuse and measure. Returns a :class:`DemoResult`."""
+    notes = []
+    rec, spans = _simulate(quick, seed)
+    imu, mag = _parse(rec)
+    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes)
+    gyr = gyr_f(imu.raw[:, 4:7])
+    acc = acc_f(imu.raw[:, 0:3].astype(np.float64))
+    mag_ok = mag.status == 0
+    m = mag.raw.astype(np.float64)
+    magc = mag_f(m)
+    use_mag = rec.mag_new & mag_ok
+    incl = math.radians(rec.earth.inclination_deg)
+    t = rec.traj.t_s
+    t_first_mag = rec.t_mag_s[0] if rec.t_mag_s.size else np.inf
+    # one filter runs from the end of calibration to the end of the session, as
+    # on a device; Fig. 1's static run also gets a filter started at its first sample
+    # (the paper's "drift ... gradually decreases" is that start-up)
+    s0 = spans["cal_sphere"].stop
+    run_sl = slice(s0, t.size)
+    q_run, st_run = _run_filter(gyr[run_sl], acc[run_sl], magc[run_sl],
+                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, run_sl), incl)
+    ex = {}
+    for name, sl in spans.items():
+        if name.startswith("cal_"):
+            continue
+        if name == "static":
+            q, st = _run_filter(gyr[sl], acc[sl], magc[sl],
+                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, sl), incl)
+        else:
+            q, st = q_run[sl.start - s0:sl.stop - s0], st_run[sl.start - s0:sl.stop - s0]
+        # the acc/mag attitude of the latest magnetometer sample, as Fig. 2's green curve
+        qam = _accmag(acc[sl], magc[sl], np.isfinite(magc[sl]).all(axis=1) & mag_ok[sl], incl)
+        e = Experiment(t[sl] - t[sl][0], rec.traj.quat[sl], q, qam, st, _euler(q), acc[sl])
+        fs = RATE_HZ
+        if name.startswith("steps_"):
+            # plateau k: the last 1 s before step k + 1 starts (step 0.1 s + hold 1.5 s)
+            n_lead, n_step = int(STEP_LEAD_S * fs), int(1.6 * fs)
+            k_max = (e.t_s.size - n_lead) // n_step
+            e.extra["plateaus"] = [(n_lead + k * n_step - int(fs), n_lead + k * n_step)
+                                   for k in range(k_max + 1)]
+        elif name.startswith("sustained"):
+            e.extra["baseline"] = slice(int(0.5 * fs), int(1.0 * fs))
+            e.extra["window"] = slice(int(1.0 * fs), int(5.5 * fs))  # ramp in, hold, ramp out
+        elif name == "pulses":
+            e.extra["baseline"] = slice(int(0.5 * fs), int(1.0 * fs))
+            e.extra["window"] = slice(int(1.0 * fs), e.t_s.size)
+        ex[name] = e
+    n_mag = int(rec.mag_new.sum())
+    notes.append("IMU at %.0f Hz, magnetometer on its own clock at %.1f Hz (%d samples used, "
+                 "%d overflowed); alpha = %g; dip %.1f deg; seed %d"
+                 % (RATE_HZ, n_mag / (t[-1] - t[0]), int(use_mag.sum()),
+                    int((rec.mag_new & ~mag_ok).sum()), ALPHA, rec.earth.inclination_deg, seed))
+    return DemoResult(_rows(ex, quick), ex, notes, cal)
+
+
+# ---- output ------------------------------------------------------------------
+
+def format_table(rows):
+    head = ("claim", "paper", "measured here", "how")
+    body = [(r.claim, r.paper, r.text, r.method) for r in rows]
+    w = [max(len(x[i]) for x in [head] + body) for i in range(3)]
+    lines = ["  ".join(h.ljust(w[i]) if i < 3 else h for i, h in enumerate(head))]
+    lines.append("  ".join("-" * w[i] if i < 3 else "---" for i in range(4)))
+    for b in body:
+        lines.append("  ".join(c.ljust(w[i]) if i < 3 else c for i, c in enumerate(b)))
+    return "\n".join(lines)
+
+
+def save_figures(result, out_dir):
+    """Fig. 1 (static roll) and Fig. 2 (dynamic) like the paper's, as PNG.
+    Returns the paths written, or None when matplotlib is missing."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    st = result.experiments["static"]
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    n = np.arange(st.t_s.size)
+    ax.plot(n, st.euler_fused[:, 0] * DEG, lw=0.8, label="fused roll")
+    ax.axhline(_euler(st.q_true.astype(np.float32))[0, 0] * DEG, color="k", lw=0.8, ls="--",
+               label="truth")
+    ax.set_xlabel("sample (200 Hz)")
+    ax.set_ylabel("roll (deg)")
+    ax.set_title("Fig. 1 (simulated): static output, 1,000 samples")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(os.path.join(out_dir, "fig1_static_roll.png"))
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    dyn = result.experiments["dynamic"]
+    fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    e_true = _euler(dyn.q_true.astype(np.float32)) * DEG
+    e_am = _euler(np.nan_to_num(dyn.q_accmag, nan=1.0).astype(np.float32)) * DEG
+    e_am[np.isnan(dyn.q_accmag[:, 0])] = np.nan
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        axs[i].plot(dyn.t_s, e_am[:, i], color="#7fd37f", lw=0.8, label="acc/mag only")
+        axs[i].plot(dyn.t_s, dyn.euler_fused[:, i] * DEG, color="r", lw=0.9, label="fused")
+        axs[i].plot(dyn.t_s, e_true[:, i], color="k", lw=0.7, ls="--", label="truth")
+        axs[i].set_ylabel(name + " (deg)")
+    axs[0].legend(loc="upper right", fontsize=8)
+    axs[0].set_title("Fig. 2 (simulated): dynamic output")
+    axs[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    paths.append(os.path.join(out_dir, "fig2_dynamic.png"))
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m pyfusion demo", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="demo_out", help="directory for the figures (demo_out)")
+    ap.add_argument("--seed", type=int, default=0, help="simulator seed (0)")
+    ap.add_argument("--quick", action="store_true", help="shorter session (for tests)")
+    ap.add_argument("--no-plots", action="store_true", help="do not write figures")
+    args = ap.parse_args(argv)
+    res = run(quick=args.quick, seed=args.seed)
+    print("pyfusion demo: the paper's claims on a simulated MPU6050 + HMC5883L\n")
+    print(format_table(res.rows))
+    print()
+    for n in res.notes:
+        print("note:", n)
+    if not args.no_plots:
+        paths = save_figures(res, args.out)
+        if paths is None:
+            print("figures: matplotlib not installed; pip install 'pyfusion-ahrs[plot]' "
+                  "(or .venv/bin/pip install matplotlib) to get Fig. 1 and Fig. 2")
+        else:
+            print("figures:", ", ".join(paths))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
