@@ -17,7 +17,7 @@ $(VPY):
 	$(PY) -m venv $(VENV)
 
 $(STAMP): pyproject.toml setup.py | $(VPY)
-	$(VPY) -m pip install -q --disable-pip-version-check -U pip "setuptools>=64" wheel "cython>=3" "numpy>=2"
+	$(VPY) -m pip install -q --disable-pip-version-check -U pip "setuptools>=77" wheel "cython>=3" "numpy>=2"
 	$(VPY) -m pip install -q --disable-pip-version-check --no-build-isolation -e ".[$(EXTRAS)]"
 	touch $@
 
