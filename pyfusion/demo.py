@@ -66,6 +66,8 @@ class DemoResult:
     experiments: dict
     notes: list
     calibration: dict
+    recording: object = None  # the sim.Recording of the whole session
+    spans: dict = None        # experiment name -> slice of the recording
 
 
 # ---- the session -------------------------------------------------------------
@@ -333,6 +335,7 @@ def run(quick=False, seed=0):
         # the acc/mag attitude of the latest magnetometer sample, as Fig. 2's green curve
         qam = _accmag(acc[sl], magc[sl], np.isfinite(magc[sl]).all(axis=1) & mag_ok[sl], incl)
         e = Experiment(t[sl] - t[sl][0], rec.traj.quat[sl], q, qam, st, _euler(q), acc[sl])
+        e.extra["acc_lin_m_s2"] = rec.traj.acc_lin_m_s2[sl]
         fs = RATE_HZ
         if name.startswith("steps_"):
             # plateau k: the last 1 s before step k + 1 starts (step 0.1 s + hold 1.5 s)
@@ -340,19 +343,20 @@ def run(quick=False, seed=0):
             k_max = (e.t_s.size - n_lead) // n_step
             e.extra["plateaus"] = [(n_lead + k * n_step - int(fs), n_lead + k * n_step)
                                    for k in range(k_max + 1)]
-        elif name.startswith("sustained"):
-            e.extra["baseline"] = slice(int(0.5 * fs), int(1.0 * fs))
-            e.extra["window"] = slice(int(1.0 * fs), int(5.5 * fs))  # ramp in, hold, ramp out
-        elif name == "pulses":
-            e.extra["baseline"] = slice(int(0.5 * fs), int(1.0 * fs))
-            e.extra["window"] = slice(int(1.0 * fs), e.t_s.size)
+        elif name.startswith("sustained") or name == "pulses":
+            # accelerated: from the first sample with linear acceleration to 0.5 s
+            # after the last; the baseline is the 0.5 s before
+            on = np.flatnonzero(np.linalg.norm(rec.traj.acc_lin_m_s2[sl], axis=1) > 0.0)
+            half = int(0.5 * fs)
+            e.extra["baseline"] = slice(max(on[0] - half, 0), on[0])
+            e.extra["window"] = slice(on[0], min(on[-1] + 1 + half, e.t_s.size))
         ex[name] = e
     n_mag = int(rec.mag_new.sum())
     notes.append("IMU at %.0f Hz, magnetometer on its own clock at %.1f Hz (%d samples used, "
                  "%d overflowed); alpha = %g; dip %.1f deg; seed %d"
                  % (RATE_HZ, n_mag / (t[-1] - t[0]), int(use_mag.sum()),
                     int((rec.mag_new & ~mag_ok).sum()), ALPHA, rec.earth.inclination_deg, seed))
-    return DemoResult(_rows(ex, quick), ex, notes, cal)
+    return DemoResult(_rows(ex, quick), ex, notes, cal, rec, spans)
 
 
 # ---- output ------------------------------------------------------------------

@@ -1,0 +1,163 @@
+"""The demo's table is computed, not written: a shortened demo runs once, and
+each figure is recomputed here from the truth and the filter output with
+independent code (scipy's Rotation for angles and errors, definitions
+re-implemented from the demo's stated methods). The pipeline itself is
+re-run from the recorded register bytes with struct, numpy calibration
+formulas and the bare C filter.
+
+Tolerances: the demo's Euler angles come from the C eq. (20) with the
+polynomial atan2 (max error 7e-4 deg, pf_euler.h), scipy's are float64, so
+angle statistics agree within 2e-3 deg; errors computed in float64 from the
+same quaternions agree within 1e-3 deg (float32 quaternion rounding).
+"""
+import math
+import struct
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pyfusion import _fusion, demo
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+
+
+@pytest.fixture(scope="module")
+def result():
+    return demo.run(quick=True, seed=3)
+
+
+def rot(q):
+    q = np.asarray(q, dtype=np.float64)
+    return Rotation.from_quat(q[:, [1, 2, 3, 0]])
+
+
+def euler_deg(q):
+    """[roll, pitch, yaw] from scipy's intrinsic ZYX (yaw, pitch, roll)."""
+    return rot(q).as_euler("ZYX", degrees=True)[:, ::-1]
+
+
+def err_deg(q_est, q_true):
+    return np.degrees((rot(q_est).inv() * rot(q_true)).magnitude())
+
+
+def row(result, claim):
+    (r,) = [r for r in result.rows if r.claim == claim]
+    return r
+
+
+def test_static_drift_and_precision(result):
+    st = result.experiments["static"]
+    roll = euler_deg(st.q_fused)[:, 0]
+    assert len(roll) == 1000  # 1,000 samples at 200 Hz (NOTES.md reading of "each 5s")
+    assert row(result, "static drift").value == pytest.approx(np.ptp(roll), abs=2e-3)
+    lg = result.experiments["static_long"]
+    e = euler_deg(lg.q_fused)
+    e[:, 2] = (e[:, 2] - e[0, 2] + 180) % 360 - 180
+    assert row(result, "precision").value == pytest.approx(e.std(axis=0, ddof=1).max(), abs=2e-3)
+    assert row(result, "static accuracy (not claimed)").value == pytest.approx(
+        err_deg(lg.q_fused, lg.q_true).mean(), abs=1e-3)
+
+
+def test_effective_resolution(result):
+    # plateaus found from the truth: the last 1 s of each run of constant attitude
+    found = None
+    names = sorted((k for k in result.experiments if k.startswith("steps_")),
+                   key=lambda k: float(k[6:]))
+    assert names
+    for name in names:
+        size = float(name[6:])
+        e = result.experiments[name]
+        moving = np.r_[True, err_deg(e.q_true[1:], e.q_true[:-1]) > 1e-9]
+        ends = [i for i in range(1, len(moving)) if moving[i] and not moving[i - 1]] + [len(moving)]
+        roll = euler_deg(e.q_fused)[:, 0]
+        means = np.array([roll[j - 200:j].mean() for j in ends])
+        true_steps = np.diff([euler_deg(e.q_true[j - 1:j])[0, 0] for j in ends])
+        assert np.allclose(true_steps, size, atol=1e-6)
+        if found is None and np.all(np.abs(np.diff(means) - size) < 0.5 * size):
+            found = size
+    got = row(result, "effective resolution").value
+    assert (math.isnan(got) and found is None) or got == found
+
+
+@pytest.mark.parametrize("name,claim", [
+    ("sustained_vertical", "5 g sustained, along gravity"),
+    ("sustained_horizontal", "5 g sustained, horizontal"),
+    ("pulses", "5 g brief pulses (50 ms)"),
+])
+def test_acceleration_rows(result, name, claim):
+    e = result.experiments[name]
+    a = np.linalg.norm(e.extra["acc_lin_m_s2"], axis=1)
+    on = np.flatnonzero(a > 0)
+    # the experiment really reaches 5 g of linear acceleration
+    assert a.max() == pytest.approx(5 * 9.80665, rel=1e-3)
+    err = err_deg(e.q_fused, e.q_true)
+    base = err[on[0] - 100:on[0]].mean()
+    want = err[on[0]:on[-1] + 101].max() - base
+    assert row(result, claim).value == pytest.approx(want, abs=1e-3)
+
+
+@pytest.mark.parametrize("name,claim", [("dynamic", "dynamic tracking, 60 deg/s"),
+                                        ("dynamic_fast", "dynamic tracking, 300 deg/s")])
+def test_dynamic_rows(result, name, claim):
+    e = result.experiments[name]
+    rms = np.sqrt(np.mean(err_deg(e.q_fused, e.q_true) ** 2))
+    assert row(result, claim).value == pytest.approx(rms, abs=1e-3)
+    # the truth really moves by tens of degrees
+    assert err_deg(e.q_true, e.q_true[:1].repeat(len(e.q_true), 0)).max() > 20
+
+
+def test_pipeline_from_the_register_bytes(result):
+    """Re-run Fig. 1's static experiment from the recorded bytes with struct
+    parsing, the calibration formulas in float64 and the bare C filter."""
+    rec, sl = result.recording, result.spans["static"]
+    cal = result.calibration
+    if not cal:
+        pytest.skip("pyfusion.calib not available: the demo ran uncalibrated")
+    imu = np.array([struct.unpack(">7h", bytes(b)) for b in rec.imu_bytes[sl]], np.float64)
+    mag_xzy = np.array([struct.unpack(">3h", bytes(b)) for b in rec.mag_bytes[sl]], np.float64)
+    mag = mag_xzy[:, [0, 2, 1]]
+    g, a, m = cal["gyro"], cal["acc"], cal["mag"]
+    gyr = (imu[:, 4:7] - g.bias_lsb) * g.gain_rad_s_lsb
+    acc = (imu[:, 0:3] + a.offset) @ np.asarray(a.matrix).T
+    mg = (mag + m.offset) @ np.asarray(m.matrix).T
+    use = rec.mag_new[sl] & ~np.any(mag == -4096, axis=1)
+    use[0] = rec.t_mag_s[0] <= rec.traj.t_s[sl][0]  # start-up reads the latest sample
+    f = _fusion.FusionCore(1 / 200, 0.01, math.radians(rec.earth.inclination_deg))
+    q = np.empty((len(gyr), 4), np.float32)
+    st = np.empty(len(gyr), np.int8)
+    f32 = lambda x: np.ascontiguousarray(x, np.float32)  # noqa: E731
+    f.update_batch(f32(gyr), f32(acc), f32(mg), use.astype(np.uint8), q, st)
+    # float64 vs float32 calibration arithmetic: inputs differ by ~1e-7 relative,
+    # the filter is contracting, so outputs agree to well below 1e-3 deg
+    assert err_deg(q, result.experiments["static"].q_fused).max() < 1e-3
+    assert np.all(st == 0)
+
+
+def test_main_prints_the_table(capsys, tmp_path):
+    assert demo.main(["--quick", "--no-plots", "--seed", "3", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for claim in ("static drift", "precision", "effective resolution", "5 g brief pulses",
+                  "dynamic tracking"):
+        assert claim in out
+    assert "1000 samples at 200 Hz" in out
+    assert not any(tmp_path.iterdir())
+
+
+def test_figures_or_how_to_get_them(result, tmp_path, monkeypatch, capsys):
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        paths = demo.save_figures(result, str(tmp_path))
+        assert [p.rsplit("/", 1)[1] for p in paths] == ["fig1_static_roll.png", "fig2_dynamic.png"]
+        for p in paths:
+            with open(p, "rb") as fh:
+                assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    import sys
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if not installed
+    assert demo.save_figures(result, str(tmp_path / "none")) is None
+    monkeypatch.setattr(demo, "run", lambda quick, seed: result)
+    demo.main(["--out", str(tmp_path / "none")])
+    assert "matplotlib not installed" in capsys.readouterr().out
