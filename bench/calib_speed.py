@@ -1,0 +1,167 @@
+"""Host time of the calibration fits (csrc/pf_calib.c through pyfusion.calib) on
+10,000-sample inputs, next to a float64 scipy least_squares fit of the same
+paper objective and numpy's linear ellipsoid fit, and, when the cross compiler
+and unicorn are installed, Cortex-M3 instruction counts of the per-sample
+accumulate and of each solve. A benchmark, not a test: it prints figures and
+asserts nothing.
+
+    .venv/bin/python bench/calib_speed.py [--n 10000] [--repeat 7] [--no-m3]
+
+Cortex-M3 counts come from tests/test_calib_m3.py's Unicorn runner (per-
+instruction hook): lower bounds, since Unicorn does not report instructions
+in a failed IT condition; bench/cortex_m3's harness gives exact counts.
+"""
+import argparse
+import math
+import os
+import platform
+import struct
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
+
+import pyfusion  # noqa: E402
+from pyfusion import _calib  # noqa: E402
+
+
+def best_of(fn, repeat):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def samples(n, seed=1):
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    s = np.array([[1.02, 0.05, 0.05], [0.05, 0.97, 0.05], [0.05, 0.05, 1.01]])
+    return np.round(u @ s.T * 590.0 + [62.0, -118.0, 35.0] + rng.normal(size=u.shape) * 2.0)
+
+
+def host(n, repeat):
+    m = samples(n)
+    rows = []
+    t = best_of(lambda: pyfusion.fit_sphere(m), repeat)
+    rows.append(("pyfusion.fit_sphere (C, float32, streaming accumulate + solve)", t))
+    t = best_of(lambda: pyfusion.fit_ellipsoid(m), repeat)
+    rows.append(("pyfusion.fit_ellipsoid (C, float32)", t))
+    m32 = np.ascontiguousarray(m, dtype=np.float32)
+    st = np.empty(n, np.int8)
+
+    def acc_only():
+        core = _calib.FitCore(0.0, 0.0, 0.0, 0.0, math.nan)
+        core.add_batch(m32, st)
+        return core
+
+    t_acc = best_of(acc_only, repeat)
+    rows.append(("  of which: accumulate only (C batch loop, GIL released)", t_acc))
+    core = acc_only()
+    t = best_of(lambda: core.solve_sphere(1.0, 0, 0.1, 1e4, 8), repeat)
+    rows.append(("  of which: sphere solve only", t))
+    t = best_of(lambda: core.solve_ellipsoid(1.0, 0, 0.1, 1e4, 8), repeat)
+    rows.append(("  of which: ellipsoid solve only", t))
+    try:
+        from scipy.optimize import least_squares
+
+        def scipy_fit():
+            def res(x):
+                return np.sum(((m + x[:3]) * x[3:]) ** 2, axis=1) - 1.0
+            x0 = np.r_[-m.mean(axis=0), 1.0 / (np.std(m, axis=0) * math.sqrt(3.0))]
+            return least_squares(res, x0, method="lm")
+
+        t = best_of(scipy_fit, repeat)
+        rows.append(("scipy least_squares, paper objective (float64, reference)", t))
+    except ImportError:  # pragma: no cover
+        pass
+
+    def numpy_ellipsoid():
+        x, y, z = m.T
+        d = np.c_[x * x, y * y, z * z, x * y, x * z, y * z, x, y, z, np.ones_like(x)]
+        return np.linalg.svd(d, full_matrices=False)
+
+    t = best_of(numpy_ellipsoid, repeat)
+    rows.append(("numpy SVD linear ellipsoid fit (float64, no refine)", t))
+    raw = np.round(np.random.default_rng(2).normal(size=(n, 3)) * 6.5 + [400, -1600, 90]).astype(np.int16)
+    t = best_of(lambda: pyfusion.calibrate_gyro(raw), repeat)
+    rows.append(("pyfusion.calibrate_gyro (C, exact integer sums)", t))
+    return rows
+
+
+def m3_counts(n_add=300):
+    try:
+        import pytest  # the runner's fixture helpers raise pytest outcomes
+        import test_calib_m3 as t
+    except ImportError as exc:
+        return None, f"not run ({exc})"
+    import shutil
+    import subprocess
+    import tempfile
+    cc = shutil.which("arm-none-eabi-gcc")
+    if cc is None:
+        return None, "not run (arm-none-eabi-gcc missing)"
+    d = tempfile.mkdtemp(prefix="calm3_")
+    with open(os.path.join(d, "calib.ld"), "w") as fh:
+        fh.write(t.LINKER)
+    elf = os.path.join(d, "calib.elf")
+    subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft", "-O2", *t._flags("numerics.flags"),
+                    "-ffunction-sections", "-I", os.path.join(t.ROOT, "csrc"), "-nostartfiles",
+                    "--specs=nano.specs", "--specs=nosys.specs", "-T", os.path.join(d, "calib.ld"),
+                    os.path.join(t.ROOT, "csrc", "pf_calib.c"), "-lm", "-o", elf], check=True)
+    dev = t.Device(elf)
+    m = samples(n_add).astype(np.float32)
+    a = dev.alloc(_calib.FIT_STATE_SIZE)
+    p = dev.alloc(20)
+    dev.write(p, t.fit_params())
+    dev.call("pf_calib_fit_init", a, p)
+    counts = [dev.call("pf_calib_fit_add", a, *(t.f32bits(v) for v in row))[1] for row in m]
+    sp = dev.alloc(20)
+    dev.write(sp, t.solve_params())
+    out = dev.alloc(128)
+    st_s, n_s = dev.call("pf_calib_sphere_solve", a, sp, out)
+    st_e, n_e = dev.call("pf_calib_ellipsoid_solve", a, sp, out)
+    c = dev.alloc(_calib.GYRO_STATE_SIZE)
+    dev.write(p, struct.pack("<IfI", 0, 0.25, 200))
+    dev.call("pf_calib_gyro_init", c, p)
+    g = [dev.call("pf_calib_gyro_add", c, 400 + (k % 7), -1600, 90)[1] for k in range(300)]
+    st_g, n_g = dev.call("pf_calib_gyro_solve", c, out)
+    del pytest
+    rows = [("pf_calib_fit_add (per sample, median of %d)" % n_add, int(np.median(counts))),
+            ("pf_calib_sphere_solve (status %d)" % st_s, n_s),
+            ("pf_calib_ellipsoid_solve (status %d)" % st_e, n_e),
+            ("pf_calib_gyro_add (per sample, median of 300)", int(np.median(g))),
+            ("pf_calib_gyro_solve (status %d)" % st_g, n_g)]
+    return rows, "ok"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10000)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--no-m3", action="store_true")
+    args = ap.parse_args(argv)
+    print(f"Host: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+          f"numpy {np.__version__}; {args.n} samples, best of {args.repeat}")
+    print("| fit | time (ms) | per sample (ns) |\n|---|---|---|")
+    for name, t in host(args.n, args.repeat):
+        print(f"| {name} | {t * 1e3:.3f} | {t / args.n * 1e9:.0f} |")
+    if not args.no_m3:
+        rows, why = m3_counts()
+        if rows is None:
+            print(f"\nCortex-M3 counts: {why}")
+        else:
+            print("\nCortex-M3 (arm-none-eabi-gcc -O2, soft float; Unicorn per-instruction hook, "
+                  "lower bounds)\n| function | instructions | at 72 MHz, 1 instr/cycle (ms) |\n|---|---|---|")
+            for name, n in rows:
+                print(f"| {name} | {n} | {n / 72e3:.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
