@@ -44,6 +44,13 @@ bench: sysdeps
 	$(VPY) -m pip install -q --disable-pip-version-check ".[bench]" --no-build-isolation --no-deps >/dev/null 2>&1 || true
 	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
 	$(VPY) bench/host_speed.py
+	$(MAKE) firmware
+	$(VPY) bench/cortex_m3/m3bench.py --no-build
+
+# Bare-metal STM32F103ZET6 images of csrc/ (-O2 and -Os, map files) and their
+# QEMU mps2-an385 links, in bench/cortex_m3/build/.
+firmware: sysdeps
+	$(MAKE) -C bench/cortex_m3
 
 clean:
 	rm -rf build pyfusion/*.so pyx/*.c .build.lock

@@ -10,11 +10,13 @@ CSRC    := $(ROOT)/csrc
 NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH    := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I.
+CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE)
 LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections -L.
 
 MODULE_SRC := $(sort $(wildcard $(CSRC)/*.c))
-HARNESS_SRC := startup.c bench_shims.c bench_main.c vectors.c
+HARNESS_SRC := startup.c bench_shims.c bench_modules.c bench_main.c vectors.c
+# Shims for the optional modules are compiled when the module exists.
+HAVE    := $(foreach m,calib sensors robust,$(if $(wildcard $(CSRC)/pf_$(m).c),-DPF_BENCH_HAVE_$(shell echo $(m) | tr a-z A-Z)))
 OPTS    := O2 Os
 BOARDS  := stm32f103 qemu_an385
 LD_stm32f103  := stm32f103ze.ld

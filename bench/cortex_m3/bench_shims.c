@@ -37,7 +37,7 @@ int32_t bench_nop(void *ctx, const float *in, float *out)
 /* ctx = pf_fusion_t; in = dt_s, alpha, inclination_rad. */
 int32_t bench_fusion_init(void *ctx, const float *in, float *out)
 {
-    pf_fusion_params_t p;
+    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
     (void)out;
     p.dt_s = in[0];
     p.alpha = in[1];
@@ -132,6 +132,11 @@ int32_t bench_rsqrtf(void *ctx, const float *in, float *out)
     out[0] = pf_rsqrtf(in[0]);
     return 0;
 }
+
+/* sizeof of every state struct, for the RAM table (kept by the linker
+ * script: KEEP .rodata.bench_*). */
+const uint32_t bench_sizeof_pf_fusion_t = (uint32_t)sizeof(pf_fusion_t);
+const uint32_t bench_sizeof_pf_fusion_ref_t = (uint32_t)sizeof(pf_fusion_ref_t);
 
 void bench_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
 {

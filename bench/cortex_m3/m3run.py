@@ -126,6 +126,7 @@ class M3:
         self._insns = {}
         self._heap = XRAM_BASE
         self._st = None
+        self._last_count = "none"
         self._stdout = []
         self.halt = self.symbols["bench_halt"]
         uc.hook_add(UC_HOOK_INTR, self._hook_intr)
@@ -326,6 +327,13 @@ class M3:
         uc = self.uc
         hooks = []
         self._st = _Count(entry, global_mode)
+        # Translated blocks keep the hooks they were translated with: code
+        # translated during an uncounted run would run uncounted later (and
+        # counted code would keep calling hooks). Start from an empty cache
+        # whenever the set of hooks changes.
+        if count != self._last_count:
+            uc.ctl_flush_tb()
+            self._last_count = count
         if count == "block":
             hooks.append(uc.hook_add(UC_HOOK_BLOCK, self._hook_block))
         elif count == "exact":
@@ -339,9 +347,12 @@ class M3:
             for h in hooks:
                 uc.hook_del(h)
         st = self._st
-        if count and st.prev is not None:  # a final block ending in a branch
-            if st.prev.kind == "always":
-                st.taken += 1
+        # The return into `until` runs no hook: resolve the last branch here
+        # (a conditional one can only have been taken, since we left).
+        if count == "block" and st.prev is not None and st.prev.kind is not None:
+            st.taken += 1
+        elif count == "exact" and st.last is not None:
+            st.taken += 1
         return st
 
     def call(self, fn, *args, count=None, target=None, paint=True):

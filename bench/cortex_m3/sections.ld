@@ -17,6 +17,7 @@ SECTIONS
         . = ALIGN(4);
         /* Entry points the host harness calls directly (m3run.py). */
         KEEP(*(.text.bench_*))
+        KEEP(*(.rodata.bench_*))
         *(.text .text.*)
         *(.rodata .rodata.*)
         . = ALIGN(4);

@@ -1,0 +1,146 @@
+/*
+ * bench_modules.c - call shims for the modules beside the fusion: sensor
+ * parsing, calibration, robust mode. Each block is compiled when its module
+ * exists in csrc/ (the Makefile defines PF_BENCH_HAVE_<MODULE>), so the
+ * benchmark grows with the C module without edits here beyond one shim.
+ */
+#include <string.h>
+
+#include "bench.h"
+
+/* ISO C forbids an empty translation unit. */
+typedef int pf_bench_modules_nonempty_t;
+
+#ifdef PF_BENCH_HAVE_SENSORS
+#include "pf_sensors.h"
+
+const uint32_t bench_sizeof_pf_mpu6050_scale_t = (uint32_t)sizeof(pf_mpu6050_scale_t);
+const uint32_t bench_sizeof_pf_hmc5883l_scale_t = (uint32_t)sizeof(pf_hmc5883l_scale_t);
+
+/* ctx = pf_mpu6050_scale_t, initialised to +-2000 deg/s, +-16 g. */
+int32_t bench_mpu6050_init(void *ctx, const float *in, float *out)
+{
+    (void)in;
+    (void)out;
+    return (int32_t)pf_mpu6050_scale_init((pf_mpu6050_scale_t *)ctx, PF_MPU6050_GYRO_FS_2000,
+                                          PF_MPU6050_ACCEL_FS_16G);
+}
+
+/* ctx = pf_mpu6050_scale_t; in = the 14 burst bytes; out = pf_mpu6050_sample_t. */
+int32_t bench_mpu6050_parse(void *ctx, const float *in, float *out)
+{
+    return (int32_t)pf_mpu6050_parse((const uint8_t *)(const void *)in,
+                                     (const pf_mpu6050_scale_t *)ctx,
+                                     (pf_mpu6050_sample_t *)(void *)out);
+}
+
+/* ctx = pf_hmc5883l_scale_t, default gain. */
+int32_t bench_hmc5883l_init(void *ctx, const float *in, float *out)
+{
+    (void)in;
+    (void)out;
+    return (int32_t)pf_hmc5883l_scale_init((pf_hmc5883l_scale_t *)ctx, PF_HMC5883L_GAIN_1090);
+}
+
+/* ctx = pf_hmc5883l_scale_t; in = the 6 data bytes; out = pf_hmc5883l_sample_t. */
+int32_t bench_hmc5883l_parse(void *ctx, const float *in, float *out)
+{
+    return (int32_t)pf_hmc5883l_parse((const uint8_t *)(const void *)in,
+                                      (const pf_hmc5883l_scale_t *)ctx,
+                                      (pf_hmc5883l_sample_t *)(void *)out);
+}
+#endif
+
+#ifdef PF_BENCH_HAVE_CALIB
+#include "pf_calib.h"
+
+const uint32_t bench_sizeof_pf_calib_gyro_t = (uint32_t)sizeof(pf_calib_gyro_t);
+const uint32_t bench_sizeof_pf_calib_fit_t = (uint32_t)sizeof(pf_calib_fit_t);
+
+/* ctx = pf_calib_gyro_t, default parameters. */
+int32_t bench_calib_gyro_init(void *ctx, const float *in, float *out)
+{
+    pf_calib_gyro_params_t p = PF_CALIB_GYRO_PARAMS_DEFAULT;
+    (void)in;
+    (void)out;
+    return (int32_t)pf_calib_gyro_init((pf_calib_gyro_t *)ctx, &p);
+}
+
+/* ctx = pf_calib_gyro_t; in = 3 int16 raw counts. */
+int32_t bench_calib_gyro_add(void *ctx, const float *in, float *out)
+{
+    int16_t g[3];
+    (void)out;
+    memcpy(g, in, sizeof g);
+    return (int32_t)pf_calib_gyro_add((pf_calib_gyro_t *)ctx, g[0], g[1], g[2]);
+}
+
+/* ctx = pf_calib_gyro_t; out = pf_calib_gyro_result_t. */
+int32_t bench_calib_gyro_solve(void *ctx, const float *in, float *out)
+{
+    (void)in;
+    return (int32_t)pf_calib_gyro_solve((const pf_calib_gyro_t *)ctx,
+                                        (pf_calib_gyro_result_t *)(void *)out);
+}
+
+/* ctx = pf_calib_fit_t, default parameters. */
+int32_t bench_calib_fit_init(void *ctx, const float *in, float *out)
+{
+    pf_calib_fit_params_t p = PF_CALIB_FIT_PARAMS_DEFAULT;
+    (void)in;
+    (void)out;
+    return (int32_t)pf_calib_fit_init((pf_calib_fit_t *)ctx, &p);
+}
+
+/* ctx = pf_calib_fit_t; in = m[3]. */
+int32_t bench_calib_fit_add(void *ctx, const float *in, float *out)
+{
+    (void)out;
+    return (int32_t)pf_calib_fit_add((pf_calib_fit_t *)ctx, in[0], in[1], in[2]);
+}
+
+/* ctx = pf_calib_fit_t; in = field G; out = pf_calib_sphere_t. */
+int32_t bench_calib_sphere_solve(void *ctx, const float *in, float *out)
+{
+    pf_calib_solve_params_t sp = PF_CALIB_SOLVE_PARAMS_DEFAULT;
+    sp.field = in[0];
+    return (int32_t)pf_calib_sphere_solve((const pf_calib_fit_t *)ctx, &sp,
+                                          (pf_calib_sphere_t *)(void *)out);
+}
+
+/* ctx = pf_calib_fit_t; in = field G; out = pf_calib_ellipsoid_t. */
+int32_t bench_calib_ellipsoid_solve(void *ctx, const float *in, float *out)
+{
+    pf_calib_solve_params_t sp = PF_CALIB_SOLVE_PARAMS_DEFAULT;
+    sp.field = in[0];
+    return (int32_t)pf_calib_ellipsoid_solve((const pf_calib_fit_t *)ctx, &sp,
+                                             (pf_calib_ellipsoid_t *)(void *)out);
+}
+#endif
+
+#ifdef PF_BENCH_HAVE_ROBUST
+#include "pf_robust.h"
+
+/* ctx = pf_fusion_t; in = dt_s. Robust mode with its defaults. */
+int32_t bench_robust_init(void *ctx, const float *in, float *out)
+{
+    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+    (void)out;
+    p.dt_s = in[0];
+    return (int32_t)pf_robust_init((pf_fusion_t *)ctx, &p);
+}
+
+/* ctx = pf_fusion_t; in = gyr[3], acc[3], mag[3]; out = q[4]. */
+int32_t bench_robust_update(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+                                      pf_vec3(in[6], in[7], in[8]), 1);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
+}
+#endif

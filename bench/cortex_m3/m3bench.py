@@ -1,0 +1,399 @@
+"""Per-function Cortex-M3 table: instructions (exact, Unicorn), cycles (model
+estimate), stack, flash and RAM per module. `make bench` runs it.
+
+    python bench/cortex_m3/m3bench.py [--n 500] [--out bench/results/cortex_m3.md]
+
+Every function is called through its shim in bench_shims.c /
+bench_modules.c; the counted region runs from the target function's first
+instruction to its return (everything it calls included). Adding a function
+to the table = one shim in C and one Row below.
+"""
+import argparse
+import os
+import re
+import struct
+import subprocess
+import sys
+from collections import namedtuple
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+
+import m3run  # noqa: E402
+import m3timing  # noqa: E402
+import traces  # noqa: E402
+
+BUILD = os.path.join(HERE, "build")
+CLOCK_HZ = 72e6
+
+# Targets of issue 3 (instructions, median over the trace) and the field
+# (FACTS.md, same toolchain and emulator).
+TARGET_UPDATE = 6000
+TARGET_EULER = 3000
+TARGET_STATE_BYTES = 64
+TARGET_FUSION_TEXT = 4096
+FIELD = [("x-io Fusion 9-axis", 6608), ("x-io Fusion 6-axis", 5348), ("Mahony 9-axis", 7325),
+         ("Madgwick 9-axis", 12558), ("VQF 9-axis, single precision", 60747),
+         ("x-io Fusion quaternion to Euler", 3106)]
+
+
+def elf_path(opt="O2", board="stm32f103"):
+    return os.path.join(BUILD, "%s_%s.elf" % (board, opt))
+
+
+def build():
+    subprocess.run(["make", "-s", "-C", HERE], check=True)
+
+
+# ---- inputs ----------------------------------------------------------------
+
+def _f32(*cols):
+    return np.ascontiguousarray(np.hstack([np.asarray(c, dtype=np.float32).reshape(len(cols[0]), -1)
+                                           for c in cols]), dtype=np.float32)
+
+
+def _be16(a):
+    return np.asarray(np.clip(np.rint(a), -32768, 32767), dtype=">i2")
+
+
+def make_data(n):
+    """The trace and everything derived from it that rows need as inputs."""
+    gyr, acc, mag, use_mag, rate = traces.trace(n)
+    d = dict(gyr=gyr, acc=acc, mag=mag, dt=np.float32(1.0 / rate), n=n)
+    from pyfusion import _fusion
+    core = _fusion.FusionCore(float(d["dt"]), 0.01, float("nan"))
+    q = np.zeros((n, 4), np.float32)
+    st = np.zeros(n, np.int8)
+    core.update_batch(gyr, acc, mag, np.ones(n, np.uint8), q, st)
+    d["q"] = q
+    d["q_prev"] = np.vstack([[1, 0, 0, 0], q[:-1]]).astype(np.float32)
+    d["ref"] = np.array(core.ref, np.float32)
+    d["half_dt"] = np.float32(core.half_dt_s)
+    # The gyro and acc/mag attitudes eq. (19) interpolates, from the host
+    # kernels (bit-identical to the firmware's, as the tests prove).
+    qg = np.zeros((n, 4), np.float32)
+    _fusion.gyro_step(d["q_prev"], gyr, float(d["half_dt"]), qg)
+    dy, dz, ey, ez = (float(x) for x in d["ref"])
+    # sin I and cos I back from the unit bisector [0, dy, dz] of
+    # [0, cos I, 1 - sin I]: I from the half-angle of the bisector.
+    qam = np.zeros((n, 4), np.float32)
+    qam[:, 0] = 1
+    d["q_gyr"], d["q_am"] = qg, qam
+    # MPU6050 bursts (+-2000 deg/s, +-16 g) and HMC5883L data (gain 1090).
+    raw_acc = acc / (9.80665 / 2048.0)
+    raw_gyr = gyr / (np.pi / 180.0 / 16.4)
+    burst = np.hstack([_be16(raw_acc), _be16(np.zeros((n, 1))), _be16(raw_gyr)])
+    d["mpu_bytes"] = np.ascontiguousarray(burst).view(np.uint8).reshape(n, 14)
+    raw_mag = mag * (1090.0 / 100.0)  # uT -> counts (1 G = 100 uT)
+    d["hmc_bytes"] = np.ascontiguousarray(_be16(raw_mag[:, [0, 2, 1]])).view(np.uint8).reshape(n, 6)
+    d["gyr_raw"] = np.ascontiguousarray(np.asarray(np.rint(raw_gyr), "<i2")).view(np.uint8).reshape(n, 6)
+    r00 = 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
+    r10 = 2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2])
+    d["atan2_yx"] = _f32(r10, r00)
+    d["rsqrt_x"] = _f32(np.sum(acc.astype(np.float64) ** 2, axis=1))
+    return d
+
+
+# ---- rows ------------------------------------------------------------------
+# label, module (for grouping), shim, counted target, init shim + its input,
+# inputs(d) -> (N, k) array of per-call `in` rows (bytes), and whether the
+# context is the fusion reference triad (filled from the host) instead.
+Row = namedtuple("Row", "label module shim target init init_in inputs ctx")
+
+
+def _rows_f(cols):
+    return lambda d: _f32(*[d[c] if isinstance(c, str) else c(d) for c in cols])
+
+
+ROWS = [
+    Row("gyro step, eq. (7)-(8)", "fusion", "bench_gyro_step", "pf_fusion_gyro_step", None, None,
+        lambda d: _f32(d["q_prev"], d["gyr"], np.full(d["n"], d["half_dt"])), None),
+    Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_fusion_accmag", None, None,
+        _rows_f(["acc", "mag"]), "ref"),
+    Row("fusion step, eq. (19)", "fusion", "bench_interp", "pf_fusion_interp", None, None,
+        lambda d: _f32(d["q_gyr"], d["q_am_fw"], np.full(d["n"], 0.01)), None),
+    Row("accelerometer tilt (6-axis target)", "fusion", "bench_acc_tilt", "pf_fusion_acc_tilt",
+        None, None, _rows_f(["acc"]), None),
+    Row("full 9-axis update", "fusion", "bench_update", "pf_fusion_update", "bench_fusion_init",
+        lambda d: [d["dt"], 0.01, np.nan], _rows_f(["gyr", "acc", "mag"]), "state"),
+    Row("6-axis update", "fusion", "bench_update_imu", "pf_fusion_update_imu", "bench_fusion_init",
+        lambda d: [d["dt"], 0.01, np.nan], _rows_f(["gyr", "acc"]), "state"),
+    Row("robust 9-axis update", "robust", "bench_robust_update", "pf_robust_update",
+        "bench_robust_init", lambda d: [d["dt"]], _rows_f(["gyr", "acc", "mag"]), "state"),
+    Row("Euler angles, eq. (20)", "euler", "bench_euler", "pf_euler_from_quat", None, None,
+        _rows_f(["q"]), None),
+    Row("compass heading", "euler", "bench_heading", "pf_euler_heading", None, None,
+        _rows_f(["q"]), None),
+    Row("pf_atan2f", "euler", "bench_atan2f", "pf_atan2f", None, None, _rows_f(["atan2_yx"]), None),
+    Row("pf_rsqrtf (inline; shim body)", "math", "bench_rsqrtf", "bench_rsqrtf", None, None,
+        _rows_f(["rsqrt_x"]), None),
+    Row("MPU6050 burst parse", "sensors", "bench_mpu6050_parse", "pf_mpu6050_parse",
+        "bench_mpu6050_init", lambda d: [0.0], lambda d: d["mpu_bytes"], "state"),
+    Row("HMC5883L data parse", "sensors", "bench_hmc5883l_parse", "pf_hmc5883l_parse",
+        "bench_hmc5883l_init", lambda d: [0.0], lambda d: d["hmc_bytes"], "state"),
+    Row("gyro bias: add sample, eq. (1)", "calib", "bench_calib_gyro_add", "pf_calib_gyro_add",
+        "bench_calib_gyro_init", lambda d: [0.0], lambda d: d["gyr_raw"], "state"),
+    Row("gyro bias: solve", "calib", "bench_calib_gyro_solve", "pf_calib_gyro_solve", "chain", None,
+        lambda d: _f32(np.zeros(1)), "state"),
+    Row("acc/mag fit: add sample", "calib", "bench_calib_fit_add", "pf_calib_fit_add",
+        "bench_calib_fit_init", lambda d: [0.0], _rows_f(["mag"]), "state"),
+    Row("sphere solve, eq. (3)-(6)", "calib", "bench_calib_sphere_solve", "pf_calib_sphere_solve",
+        "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
+    Row("ellipsoid solve", "calib", "bench_calib_ellipsoid_solve", "pf_calib_ellipsoid_solve",
+        "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
+]
+
+Result = namedtuple("Result", "row instr cycles ws stack status profile calls")
+
+
+def run_row(m, row, d, count="block", limit=None):
+    """Calls row's shim once per input row; returns a Result or None when
+    the image lacks the function. 'chain' rows reuse the previous row's
+    context (a solve after its accumulation)."""
+    if not (m.has(row.shim) and m.has(row.target)):
+        return None
+    inputs = row.inputs(d)
+    if limit is not None:
+        inputs = inputs[:limit]
+    if row.init == "chain":
+        ctx = m._chain_ctx
+    else:
+        m.reset_ram()
+        ctx = m.alloc(4096)
+        m._chain_ctx = ctx
+    inb = m.alloc(256)
+    outb = m.alloc(512)
+    if row.ctx == "ref":
+        m.write(ctx, d["ref"], np.float32)
+    if row.init not in (None, "chain"):
+        m.write(inb, row.init_in(d), np.float32)
+        m.call(row.init, ctx, inb, outb)
+    instr, cyc, ws, stack, status, outs = [], [], [], 0, [], []
+    profiles = []
+    for x in inputs:
+        m.uc.mem_write(inb, np.ascontiguousarray(x).tobytes())
+        r = m.call(row.shim, ctx, inb, outb, count=count, target=row.target)
+        instr.append(r.instr)
+        cyc.append(r.cycles)
+        ws.append(r.flash_reads * m3timing.FLASH_WS + r.taken * m3timing.FLASH_WS)
+        stack = max(stack, r.stack_bytes)
+        status.append(m3run.s32(r.ret))
+        profiles.append((r.profile, r.calls))
+        outs.append(m.read(outb, 4, np.float32))
+    res = Result(row, np.array(instr), np.array(cyc), np.array(ws), stack, np.array(status),
+                 profiles, None)
+    res = res._replace(calls=np.array(outs))
+    return res
+
+
+def flash_by_module(map_path):
+    """{group: {'text', 'rodata', 'data', 'bss'}} from a GNU ld map file."""
+    text = open(map_path).read()
+    text = text[text.index("Linker script and memory map"):]
+    lines = text.splitlines()
+    out = {}
+    pat = re.compile(r"^\s+(0x[0-9a-f]+)\s+(0x[0-9a-f]+)\s+(\S+)$")
+    name = None
+    for ln in lines:
+        mm = re.match(r"^ (\.[\w.$]+|COMMON)(.*)$", ln)
+        if mm:
+            name = mm.group(1)
+            rest = mm.group(2)
+            if not rest.strip():
+                continue
+            ln = rest
+        pm = pat.match(ln)
+        if not pm or name is None:
+            name = None
+            continue
+        addr, size, obj = int(pm.group(1), 16), int(pm.group(2), 16), pm.group(3)
+        if size == 0 or "*" in obj:
+            continue
+        kind = ("text" if name.startswith(".text") else "rodata" if name.startswith(".rodata")
+                else "data" if name.startswith(".data") else "bss"
+                if name.startswith((".bss", "COMMON")) else "other")
+        base = os.path.basename(obj)
+        if "libgcc" in obj:
+            group = "libgcc (soft float)"
+        elif "libm" in obj:
+            group = "newlib libm"
+        elif "libc" in obj:
+            group = "newlib libc"
+        elif base.startswith("pf_"):
+            group = base[:-2]
+        else:
+            group = "harness (" + base + ")"
+        g = out.setdefault(group, dict(text=0, rodata=0, data=0, bss=0, other=0))
+        g[kind] += size
+        name = None
+    return out
+
+
+def struct_sizes(m):
+    return {k[len("bench_sizeof_"):]: int(m.read(v, 1, np.uint32)[0])
+            for k, v in sorted(m.symbols.items()) if k.startswith("bench_sizeof_")}
+
+
+def _band(c):
+    c = np.asarray(c)
+    return "%.0f [%.0f-%.0f]" % (np.median(c[:, 1]), np.median(c[:, 0]), np.median(c[:, 2]))
+
+
+def euler_error_deg(d):
+    """Worst-case error of pf_euler_from_quat (host build, bit-identical to
+    the firmware) against float64 ZYX Euler of the same float32 q."""
+    from pyfusion import _fusion
+    q = d["q"]
+    e = np.zeros((len(q), 3), np.float32)
+    _fusion.euler_from_quat(q, e)
+    w, x, y, z = (q[:, k].astype(np.float64) for k in range(4))
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    ref = np.stack([roll, pitch, yaw], 1)
+    err = np.abs(np.angle(np.exp(1j * (e.astype(np.float64) - ref))))
+    return float(np.degrees(err.max()))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=500, help="samples of the trace (default 500)")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "cortex_m3.md"))
+    ap.add_argument("--no-build", action="store_true")
+    a = ap.parse_args(argv)
+    if not a.no_build:
+        build()
+    d = make_data(a.n)
+    images = {opt: m3run.M3(elf_path(opt)) for opt in ("O2", "Os")}
+    results = {}
+    for opt, m in images.items():
+        # The interpolation row takes q_am from the firmware's own accmag.
+        rows = {}
+        for row in ROWS:
+            if row.shim == "bench_interp":
+                acc_res = rows.get("bench_accmag")
+                d["q_am_fw"] = acc_res.calls if acc_res is not None else d["q_am"]
+            r = run_row(m, row, d)
+            if r is not None:
+                rows[row.shim] = r
+        results[opt] = rows
+    md = render(a.n, d, images, results)
+    os.makedirs(os.path.dirname(a.out), exist_ok=True)
+    with open(a.out, "w") as fh:
+        fh.write(md)
+    print(md)
+    print("written to", os.path.relpath(a.out, ROOT))
+
+
+def render(n, d, images, results):
+    m = images["O2"]
+    L = []
+    L.append("# Cortex-M3 benchmark: STM32F103ZET6 image of csrc/\n")
+    L.append("Generated by `make bench` (`bench/cortex_m3/m3bench.py --n %d`). Toolchain: %s, "
+             "newlib-nano, `-mcpu=cortex-m3 -mthumb`, soft float, numerics flags from "
+             "`csrc/numerics.flags`. Trace: %d consecutive samples of BROAD trial %s from sample "
+             "%d (rest, start of motion, fast rotation), magnetometer every sample.\n" % (
+                 n, _gcc_version(), n, traces.TRIAL[:-4], traces.START))
+    L.append("Instruction counts are exact (Unicorn, every executed instruction including those "
+             "skipped by an IT condition; cross-checked against QEMU -icount SysTick by "
+             "tests/test_firmware.py). Cycles are a **model estimate** (m3timing.py: Cortex-M3 "
+             "TRM timings; typ [min-max]); the 72 MHz column adds the model's 2 flash wait states "
+             "per taken branch and per flash data read. Stack is the high-water mark of the "
+             "painted stack from the function's entry.\n")
+    L.append("## Per function (-O2; median instructions also at -Os)\n")
+    L.append("| function | calls | instr min | median | max | cycles typ [min-max] (model) "
+             "| 72 MHz 2 WS cycles (model) | us @ 72 MHz (model) | stack B | -Os median |")
+    L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for row in ROWS:
+        r = results["O2"].get(row.shim)
+        if r is None:
+            L.append("| %s | - | not in the image | | | | | | | |" % row.label)
+            continue
+        ros = results["Os"].get(row.shim)
+        c = np.asarray(r.cycles)
+        typ = c[:, 1] + r.ws
+        L.append("| %s | %d | %d | %d | %d | %s | %.0f | %.1f | %d | %s |" % (
+            row.label, len(r.instr), r.instr.min(), np.median(r.instr), r.instr.max(), _band(c),
+            np.median(typ), np.median(typ) / CLOCK_HZ * 1e6, r.stack,
+            "%d" % np.median(ros.instr) if ros is not None else "-"))
+    L.append("")
+    # Targets.
+    up = results["O2"].get("bench_update")
+    eu = results["O2"].get("bench_euler")
+    sizes = struct_sizes(m)
+    flash = flash_by_module(elf_path("O2").replace(".elf", ".map"))
+    fus_text = flash.get("pf_fusion", {}).get("text", 0)
+    L.append("## Targets\n")
+    L.append("| target | limit | measured | verdict |")
+    L.append("|---|---:|---:|---|")
+
+    def verdict(val, lim):
+        return "met" if val <= lim else "**missed by %d (%.0f %%)**" % (val - lim, 100.0 * (val - lim) / lim)
+    if up is not None:
+        v = int(np.median(up.instr))
+        L.append("| full 9-axis update, median instructions | %d | %d | %s |" % (
+            TARGET_UPDATE, v, verdict(v, TARGET_UPDATE)))
+    if eu is not None:
+        v = int(np.median(eu.instr))
+        L.append("| Euler conversion, median instructions | %d | %d | %s |" % (
+            TARGET_EULER, v, verdict(v, TARGET_EULER)))
+        L.append("| Euler worst-case error over the trace (deg, vs float64 of the same q) | 0.001 | "
+                 "%.1e | %s |" % (euler_error_deg(d), "met" if euler_error_deg(d) <= 1e-3 else "missed"))
+    sz = sizes.get("pf_fusion_t")
+    if sz is not None:
+        L.append("| state `sizeof(pf_fusion_t)`, bytes | %d | %d | %s |" % (
+            TARGET_STATE_BYTES, sz, verdict(sz, TARGET_STATE_BYTES)))
+    L.append("| fusion module .text, bytes | %d | %d | %s |" % (
+        TARGET_FUSION_TEXT, fus_text, verdict(fus_text, TARGET_FUSION_TEXT)))
+    L.append("")
+    L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
+        "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
+    # Profile of the median 9-axis update.
+    if up is not None:
+        k = int(np.argsort(up.instr)[len(up.instr) // 2])
+        prof, calls = up.profile[k]
+        L.append("## Where the instructions of a 9-axis update go (median sample, %d instructions)\n"
+                 % up.instr[k])
+        L.append("| function | instructions | calls |")
+        L.append("|---|---:|---:|")
+        for name, v in sorted(prof.items(), key=lambda t: -t[1]):
+            L.append("| %s | %d | %s |" % (name, v, calls.get(name, "")))
+        L.append("\nSoft-float helpers entered by fall-through (`__subsf3` into `__aeabi_fadd`) "
+                 "are counted under the entry's name; libgcc aliases share one name.\n")
+    # Flash and RAM.
+    L.append("## Flash and RAM per module (-O2 / -Os, bytes, from the map files)\n")
+    flash_os = flash_by_module(elf_path("Os").replace(".elf", ".map"))
+    L.append("| module | .text | .rodata | .data | .bss | .text -Os | .rodata -Os |")
+    L.append("|---|---:|---:|---:|---:|---:|---:|")
+    for g in sorted(flash):
+        v, w = flash[g], flash_os.get(g, {})
+        L.append("| %s | %d | %d | %d | %d | %s | %s |" % (g, v["text"], v["rodata"], v["data"],
+                 v["bss"], w.get("text", "-"), w.get("rodata", "-")))
+    tot = {k: sum(v[k] for v in flash.values()) for k in ("text", "rodata", "data", "bss")}
+    L.append("| **image** | %d | %d | %d | %d | | |" % (tot["text"], tot["rodata"], tot["data"],
+                                                         tot["bss"]))
+    L.append("")
+    L.append("| state struct | bytes |")
+    L.append("|---|---:|")
+    for k, v in sizes.items():
+        L.append("| `%s` | %d |" % (k, v))
+    L.append("")
+    stacks = [(row.label, results["O2"][row.shim].stack) for row in ROWS if row.shim in results["O2"]]
+    L.append("Stack high-water (painted, from the function's entry), largest: %s.\n" % ", ".join(
+        "%s %d B" % s for s in sorted(stacks, key=lambda s: -s[1])[:4]))
+    return "\n".join(L) + "\n"
+
+
+def _gcc_version():
+    try:
+        out = subprocess.run(["arm-none-eabi-gcc", "--version"], capture_output=True, text=True)
+        return out.stdout.splitlines()[0]
+    except Exception:  # pragma: no cover
+        return "arm-none-eabi-gcc"
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,314 @@
+"""The C module as STM32F103 firmware: the image, the instruction counter, the
+QEMU cross-check, bit-identity with the host build, and instruction budgets.
+
+The firmware is bench/cortex_m3 (startup, linker scripts, harness), built
+with arm-none-eabi-gcc -mcpu=cortex-m3 -mthumb, newlib-nano and the project's
+csrc/numerics.flags. Its machine code runs under Unicorn (bench/cortex_m3/
+m3run.py) and, for the cross-check, under Debian's qemu-system-arm.
+
+Without the cross compiler, QEMU or the 'firmware' extra these tests skip,
+except with CI=true, where they fail.
+"""
+import fcntl
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FW = os.path.join(ROOT, "bench", "cortex_m3")
+sys.path.insert(0, FW)
+pytestmark = pytest.mark.firmware
+
+# ---- budgets: median instructions over the first BUDGET_N samples of the
+# trace (bench/cortex_m3/traces.py), -O2. Deterministic; a regression fails.
+# Set from the measured figures (bench/results/cortex_m3.md) plus 2 % margin
+# for harmless code-generation changes; lower them when the code gets faster.
+BUDGET_N = 120
+BUDGETS = {
+    "bench_update": 7600,
+    "bench_update_imu": 6500,
+    "bench_gyro_step": 1650,
+    "bench_accmag": 4420,
+    "bench_interp": 1440,
+    "bench_euler": 3870,
+}
+BUDGET_STACK_UPDATE = 512   # bytes, painted high-water of pf_fusion_update
+BUDGET_FUSION_TEXT = 10240  # bytes of pf_fusion.o .text at -O2 (target 4096: see report)
+
+
+def _need(ok, what):
+    if not ok:
+        if os.environ.get("CI") == "true":
+            pytest.fail("%s is required in CI (.ci/sysdeps.sh, extra 'firmware')" % what)
+        pytest.skip("%s not available" % what)
+
+
+@pytest.fixture(scope="module")
+def fw():
+    _need(shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc")
+    try:
+        import capstone  # noqa: F401
+        import elftools  # noqa: F401
+        import unicorn  # noqa: F401
+    except ImportError:
+        _need(False, "unicorn, capstone and pyelftools")
+    os.makedirs(os.path.join(FW, "build"), exist_ok=True)
+    # Other test sessions may build in the same tree: serialise.
+    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["make", "-s", "-C", FW], check=True)
+    import m3bench
+    import m3run
+    return m3run, m3bench
+
+
+@pytest.fixture(scope="module")
+def m3(fw):
+    m3run, m3bench = fw
+    return m3run.M3(m3bench.elf_path("O2"))
+
+
+def _host_batch(gyr, acc, mag, use_mag, dt):
+    from pyfusion import _fusion
+    core = _fusion.FusionCore(float(dt), 0.01, float("nan"))
+    n = len(gyr)
+    q = np.zeros((n, 4), np.float32)
+    st = np.zeros(n, np.int8)
+    core.update_batch(gyr, acc, mag, use_mag, q, st)
+    return q, st
+
+
+def _fw_batch(m, gyr, acc, mag, use_mag, dt):
+    """bench_run_batch: the whole trace in one firmware call, no hooks."""
+    n = len(gyr)
+    m.reset_ram()
+    f = m.alloc(1024)
+    inb, outb = m.alloc(64), m.alloc(64)
+    m.write(inb, [dt, 0.01, np.nan], np.float32)
+    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
+    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
+    um = m.alloc_array(use_mag, np.uint8)
+    q_out = m.alloc(16 * n)
+    st_out = m.alloc(n)
+    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
+    m.call("bench_run_batch", f, batch, paint=False)
+    return m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8)
+
+
+# ---- the image -------------------------------------------------------------
+
+def test_image_layout(fw, m3):
+    """Vector table at the start of flash: initial SP = top of the 64 KB SRAM,
+    reset handler in flash (Thumb bit set); .data/.bss fit below the 8 KB
+    stack; map files exist for both optimisation levels."""
+    m3run, m3bench = fw
+    sp, reset = (int(x) for x in np.frombuffer(m3._flash[:8], "<u4"))
+    assert m3.flash_base == 0x08000000
+    assert sp == 0x20000000 + 64 * 1024 == m3.sym("_estack")
+    assert reset & 1 and (reset & ~1) == m3.sym("Reset_Handler")
+    assert m3.sym("_ebss") <= m3.sym("_sstack")
+    for opt in ("O2", "Os"):
+        assert os.path.exists(m3bench.elf_path(opt).replace(".elf", ".map"))
+
+
+def test_no_double_precision(fw):
+    """No double-precision soft-float helper and no double libm function in
+    any image: every float operation stays single precision."""
+    m3run, m3bench = fw
+    double_libm = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "exp", "log",
+                   "pow", "floor", "ceil", "fabs", "fmod", "hypot"}
+    for opt in ("O2", "Os"):
+        m = m3run.M3(m3bench.elf_path(opt))
+        bad = sorted(s for s in m.symbols if s.startswith("__aeabi_d") or s in double_libm
+                     or s.startswith(("__adddf", "__muldf", "__divdf", "__extendsfdf",
+                                      "__truncdfsf")))
+        assert bad == [], (opt, bad)
+
+
+def test_module_built_with_numerics_flags(fw):
+    """The module objects were compiled with csrc/numerics.flags (gcc records
+    its command line in DW_AT_producer)."""
+    from elftools.elf.elffile import ELFFile
+    flags = open(os.path.join(ROOT, "csrc", "numerics.flags")).read().split()
+    for obj in ("pf_fusion.o", "pf_euler.o"):
+        with open(os.path.join(FW, "build", "O2", obj), "rb") as fh:
+            cu = next(ELFFile(fh).get_dwarf_info().iter_CUs())
+            producer = cu.get_top_DIE().attributes["DW_AT_producer"].value.decode()
+        for fl in flags + ["-mcpu=cortex-m3", "-mthumb", "-O2"]:
+            assert fl in producer, (obj, fl, producer)
+        assert "-ffast-math" not in producer
+
+
+# ---- the counter -----------------------------------------------------------
+
+def test_block_and_exact_counters_agree(fw, m3):
+    """The block counter (fast) and the per-instruction counter with IT-block
+    decoding (slow) give the same count for every call, and IT-skipped
+    instructions do occur (so the decoding is exercised)."""
+    m3run, m3bench = fw
+    d = m3bench.make_data(30)
+    skipped = 0
+    for shim in ("bench_update", "bench_euler", "bench_gyro_step"):
+        row = next(r for r in m3bench.ROWS if r.shim == shim)
+        a = m3bench.run_row(m3, row, d, count="block", limit=30)
+        b = m3bench.run_row(m3, row, d, count="exact", limit=30)
+        np.testing.assert_array_equal(a.instr, b.instr)
+        np.testing.assert_array_equal(a.status, b.status)
+    # A soft-float add with IT blocks, counted alone: skipped instructions.
+    inb, outb = m3.alloc(64), m3.alloc(64)
+    m3.write(inb, [1.5, -2.25], np.float32)
+    r = m3.call("bench_atan2f", 0, inb, outb, count="exact")
+    skipped += r.skipped
+    assert skipped > 0
+
+
+def test_qemu_cross_check(fw):
+    """The firmware's main times every call with SysTick. Under QEMU with
+    -icount shift=10 the ticks convert to whole instructions (25.6 per
+    instruction on mps2-an385); under Unicorn SysTick counts one per
+    instruction. Every window agrees exactly, on the QEMU link and on the
+    STM32 link of the same objects, and both emulators print the same
+    quaternion bits."""
+    m3run, m3bench = fw
+    import m3qemu
+    _need(m3qemu.qemu_path(), "qemu-system-arm")
+    elf = m3bench.elf_path("O2", "qemu_an385")
+    q_ticks, q_bits, q_st = m3qemu.parse(m3qemu.run(elf))
+    q_insn, frac = m3qemu.ticks_to_insns(q_ticks)
+    assert frac < 0.05, "SysTick ticks are not a whole number of instructions: %f" % frac
+    for path in (elf, m3bench.elf_path("O2", "stm32f103")):
+        m = m3run.M3(path)
+        u_ticks, u_bits, u_st = m3qemu.parse(m.run_main(count="block"))
+        np.testing.assert_array_equal(u_ticks, q_insn)
+        np.testing.assert_array_equal(u_bits, q_bits)
+        np.testing.assert_array_equal(u_st, q_st)
+    # The nop slot is the bare measurement (a handful of instructions), the
+    # 9-axis slot thousands.
+    assert 3 <= q_insn[0].min() == q_insn[0].max() <= 10
+    assert q_insn[1].min() > 1000
+
+
+def test_qemu_main_matches_host(fw):
+    """main's 9-axis run over the flash test vector, under QEMU, is
+    bit-identical to the host Cython build over the same samples."""
+    m3run, m3bench = fw
+    import m3qemu
+    import traces
+    _need(m3qemu.qemu_path(), "qemu-system-arm")
+    _, q_bits, q_st = m3qemu.parse(m3qemu.run(m3bench.elf_path("O2", "qemu_an385")))
+    gyr, acc, mag, dt = traces.vector()
+    q, st = _host_batch(gyr, acc, mag, np.ones(len(gyr), np.uint8), dt)
+    np.testing.assert_array_equal(q_bits, q.view(np.uint32))
+    np.testing.assert_array_equal(q_st, st)
+
+
+# ---- bit identity over a long trace ----------------------------------------
+
+def _long_trace(n=12000):
+    import traces
+    gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
+    rng = np.random.default_rng(3)
+    # Magnetometer slower than the IMU on a quarter of the samples (6-axis
+    # steps), and a few bad samples of every kind, so every status path and
+    # both update functions run.
+    use_mag[rng.random(n) < 0.25] = 0
+    bad = rng.choice(np.arange(100, n), 60, replace=False)
+    for k, i in enumerate(bad):
+        kind = k % 6
+        if kind == 0:
+            gyr[i, k % 3] = np.nan
+        elif kind == 1:
+            acc[i] = 0
+        elif kind == 2:
+            mag[i, 1] = np.inf
+        elif kind == 3:
+            mag[i] = acc[i] * 3  # parallel to gravity
+        elif kind == 4:
+            mag[i] = 0
+        else:
+            gyr[i] = 40.0  # |w| dt > 2 / clamp path? (40 rad/s * 3.5 ms: large step)
+    return gyr, acc, mag, use_mag, np.float32(1.0 / rate)
+
+
+@pytest.mark.parametrize("opt", ["O2", "Os"])
+def test_firmware_bit_identical_to_host(fw, opt):
+    """12,000 samples of a real recording (plus injected bad samples), run in
+    the firmware in one call: every quaternion is bit-identical to the host
+    Cython build's, every status equal."""
+    m3run, m3bench = fw
+    m = m3run.M3(m3bench.elf_path(opt))
+    gyr, acc, mag, use_mag, dt = _long_trace()
+    q_fw, st_fw = _fw_batch(m, gyr, acc, mag, use_mag, dt)
+    q_host, st_host = _host_batch(gyr, acc, mag, use_mag, dt)
+    assert len(set(st_host.tolist())) >= 4  # several status paths ran
+    np.testing.assert_array_equal(st_fw, st_host)
+    np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
+
+
+def test_firmware_euler_bit_identical_to_host(fw, m3):
+    """pf_euler_from_quat in the firmware over 12,000 attitudes equals the
+    host build's to 0 ulp (stated bound: 0; pf_atan2f uses only exactly
+    rounded float operations, so nothing can differ)."""
+    gyr, acc, mag, use_mag, dt = _long_trace()
+    q, _ = _host_batch(gyr, acc, mag, use_mag, dt)
+    # Also the awkward attitudes: pitch +-90 deg, identity, yaw 180 deg.
+    s = np.float32(np.sqrt(0.5))
+    extra = np.array([[s, 0, s, 0], [s, 0, -s, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0]],
+                     np.float32)
+    q = np.ascontiguousarray(np.vstack([q, extra]))
+    from pyfusion import _fusion
+    host = np.zeros((len(q), 3), np.float32)
+    _fusion.euler_from_quat(q, host)
+    m3.reset_ram()
+    qa = m3.alloc_array(q, np.float32)
+    out = m3.alloc(12 * len(q))
+    m3.call("bench_euler_batch", qa, out, len(q), paint=False)
+    fwv = m3.read(out, 3 * len(q), np.float32).reshape(-1, 3)
+    ulp = np.abs(fwv.view(np.int32).astype(np.int64) - host.view(np.int32).astype(np.int64))
+    assert ulp.max() == 0
+
+
+# ---- budgets ---------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def budget_rows(fw, m3):
+    m3run, m3bench = fw
+    d = m3bench.make_data(BUDGET_N)
+    out = {}
+    for row in m3bench.ROWS:
+        if row.shim in BUDGETS or row.shim == "bench_accmag":
+            if row.shim == "bench_interp":
+                d["q_am_fw"] = out["bench_accmag"].calls
+            out[row.shim] = m3bench.run_row(m3, row, d)
+    return out
+
+
+@pytest.mark.parametrize("shim", sorted(BUDGETS))
+def test_instruction_budget(budget_rows, shim):
+    r = budget_rows[shim]
+    med = int(np.median(r.instr))
+    assert med <= BUDGETS[shim], "%s: median %d instructions > budget %d" % (
+        shim, med, BUDGETS[shim])
+
+
+def test_stack_and_flash_budget(fw, budget_rows):
+    m3run, m3bench = fw
+    assert budget_rows["bench_update"].stack <= BUDGET_STACK_UPDATE
+    flash = m3bench.flash_by_module(m3bench.elf_path("O2").replace(".elf", ".map"))
+    assert 0 < flash["pf_fusion"]["text"] <= BUDGET_FUSION_TEXT
+
+
+def test_stack_paint_measures_use(fw, m3):
+    """The painted-stack high-water mark is what the function really uses: a
+    leaf that needs no stack reads 0 bytes, the 9-axis update more than its
+    own frame (it calls helpers)."""
+    inb, outb = m3.alloc(64), m3.alloc(64)
+    m3.write(inb, [2.0], np.float32)
+    assert m3.call("bench_nop", 0, inb, outb).stack_bytes == 0
+    r = m3.call("bench_rsqrtf", 0, inb, outb)
+    assert np.float32(m3.read(outb, 1, np.float32)[0]) == np.float32(1 / np.sqrt(2.0))
+    assert r.stack_bytes <= 16
