@@ -121,7 +121,7 @@ def m3_counts(n_add=300):
     dev.write(p, t.fit_params())
     dev.call("pf_calib_fit_init", a, p)
     counts = [dev.call("pf_calib_fit_add", a, *(t.f32bits(v) for v in row))[1] for row in m]
-    sp = dev.alloc(20)
+    sp = dev.alloc(24)
     dev.write(sp, t.solve_params())
     out = dev.alloc(128)
     st_s, n_s = dev.call("pf_calib_sphere_solve", a, sp, out)

@@ -488,7 +488,8 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
 
     if (!pf_isfinite(sp->field) || !(sp->field > 0.0f) || !(sp->min_coverage >= 0.0f) ||
         !(sp->min_coverage <= 1.0f) || !pf_isfinite(sp->max_condition) ||
-        !(sp->max_condition > 1.0f) || sp->iterations > 100u) {
+        !(sp->max_condition > 1.0f) || sp->iterations > 100u || !pf_isfinite(sp->max_rms_pct) ||
+        !(sp->max_rms_pct > 0.0f)) {
         return PF_E_CALIB_PARAM;
     }
     if (a->n < min_n || a->n < 10u) {
@@ -734,6 +735,9 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
     }
     qo->n = a->n;
     qo->n_rejected = a->n_nonfinite + a->n_overflow;
+    if (!(qo->rms_pct <= sp->max_rms_pct)) {
+        return PF_E_CALIB_RESIDUAL;
+    }
     if (!(qo->coverage >= sp->min_coverage)) {
         return PF_E_CALIB_COVERAGE;
     }

@@ -181,9 +181,14 @@ typedef struct {
                                3 of its 7 digits) */
     uint32_t iterations;    /* most Gauss-Newton steps on the exact objective U;
                                0 = the linear solution only; default 8 */
+    float max_rms_pct;      /* largest accepted rms_pct, > 0; default 5 (NXP's 4-5 %
+                               acceptance, FACTS.md). Coverage is measured about the
+                               fitted centre, so a cloud of samples from one pose
+                               can fit a tiny sphere whose directions look spread;
+                               its residual (tens of percent) gives it away */
 } pf_calib_solve_params_t;
 
-#define PF_CALIB_SOLVE_PARAMS_DEFAULT { 1.0f, 0u, 0.1f, 1.0e4f, 8u }
+#define PF_CALIB_SOLVE_PARAMS_DEFAULT { 1.0f, 0u, 0.1f, 1.0e4f, 8u, 5.0f }
 
 /* How good a fit is. */
 typedef struct {
@@ -222,7 +227,8 @@ typedef struct {
  *   PF_E_CALIB_SINGULAR  normal matrix singular or above max_condition
  *                        (identical samples, samples on a plane);
  *   PF_E_CALIB_SHAPE     the best quadric is not an axis-aligned ellipsoid;
- *   PF_E_CALIB_COVERAGE  coverage below min_coverage. */
+ *   PF_E_CALIB_COVERAGE  coverage below min_coverage;
+ *   PF_E_CALIB_RESIDUAL  rms_pct above max_rms_pct. */
 pf_status_t pf_calib_sphere_solve(const pf_calib_fit_t *a, const pf_calib_solve_params_t *sp,
                                   pf_calib_sphere_t *out);
 

@@ -66,6 +66,7 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SINGULAR  normal matrix singular or too ill-conditioned
     E_CALIB_SHAPE     the best quadric is not an ellipsoid
     E_CALIB_COVERAGE  the samples' directions cover too little of the sphere
+    E_CALIB_RESIDUAL  the residual rms is above the accepted limit
     """
 
     OK = _calib.STATUS_CODES["OK"]
@@ -78,6 +79,7 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SINGULAR = _calib.STATUS_CODES["E_CALIB_SINGULAR"]
     E_CALIB_SHAPE = _calib.STATUS_CODES["E_CALIB_SHAPE"]
     E_CALIB_COVERAGE = _calib.STATUS_CODES["E_CALIB_COVERAGE"]
+    E_CALIB_RESIDUAL = _calib.STATUS_CODES["E_CALIB_RESIDUAL"]
 
 
 class CalibrationError(ValueError):
@@ -95,6 +97,7 @@ _WHY = {
     CalibStatus.E_CALIB_SHAPE: "the samples do not lie on an ellipsoid",
     CalibStatus.E_CALIB_COVERAGE: "the samples cover too little of the sphere of directions; rotate the sensor through more orientations",
     CalibStatus.E_CALIB_PARAM: "a parameter is out of range",
+    CalibStatus.E_CALIB_RESIDUAL: "the samples lie far from any sphere/ellipsoid (residual above max_rms_pct): motion, disturbance, or samples from one pose only",
 }
 
 
@@ -405,7 +408,7 @@ def _accumulate(samples, prior, reject):
     return core
 
 
-def _solve_args(field, min_samples, min_coverage, max_condition, iterations):
+def _solve_args(field, min_samples, min_coverage, max_condition, iterations, max_rms_pct):
     f = _as_pos(field, "field")
     mn = 0 if min_samples is None else _as_uint(min_samples, "min_samples", 10, _calib.FIT_MAX_SAMPLES)
     cov = as_real(min_coverage, "min_coverage")
@@ -415,7 +418,8 @@ def _solve_args(field, min_samples, min_coverage, max_condition, iterations):
     if not cond > 1.0:
         raise ValueError(f"max_condition: must be > 1, got {max_condition}")
     it = _as_uint(iterations, "iterations", 0, 100)
-    return f, mn, cov, cond, it
+    rms = _as_pos(max_rms_pct, "max_rms_pct")
+    return f, mn, cov, cond, it, rms
 
 
 def _raise(status, core):
@@ -441,18 +445,19 @@ def _doc_common():
     min_coverage : least accepted ``quality.coverage`` in [0, 1] (default 0.1).
     max_condition : largest accepted condition number (default 1e4).
     iterations : Gauss-Newton steps on the exact objective (0 = linear only).
+    max_rms_pct : largest accepted ``quality.rms_pct`` (default 5 %).
 
     Raises ``CalibrationError`` (E_CALIB_FEW, E_CALIB_SINGULAR, E_CALIB_SHAPE,
-    E_CALIB_COVERAGE) when the fit cannot be trusted, ValueError/TypeError for
+    E_CALIB_COVERAGE, E_CALIB_RESIDUAL) when the fit cannot be trusted, ValueError/TypeError for
     malformed arguments (non-finite samples are an error, not skipped).
     """
 
 
 def fit_sphere(samples, field=1.0, *, reject=None, prior=None, min_samples=None,
-               min_coverage=0.1, max_condition=1e4, iterations=8):
+               min_coverage=0.1, max_condition=1e4, iterations=8, max_rms_pct=5.0):
     core = _accumulate(samples, prior, reject)
     status, res = core.solve_sphere(*_solve_args(field, min_samples, min_coverage, max_condition,
-                                                 iterations))
+                                                 iterations, max_rms_pct))
     if status != 0:
         _raise(status, core)
     return SphereCalibration(np.array(res["offset"]), np.array(res["gain"]), float(field),
@@ -460,10 +465,10 @@ def fit_sphere(samples, field=1.0, *, reject=None, prior=None, min_samples=None,
 
 
 def fit_ellipsoid(samples, field=1.0, *, reject=None, prior=None, min_samples=None,
-                  min_coverage=0.1, max_condition=1e4, iterations=8):
+                  min_coverage=0.1, max_condition=1e4, iterations=8, max_rms_pct=5.0):
     core = _accumulate(samples, prior, reject)
     status, res = core.solve_ellipsoid(*_solve_args(field, min_samples, min_coverage,
-                                                    max_condition, iterations))
+                                                    max_condition, iterations, max_rms_pct))
     if status != 0:
         _raise(status, core)
     return EllipsoidCalibration(np.array(res["offset"]), np.array(res["w"]), float(field),

@@ -23,6 +23,7 @@ STATUS_CODES = {
     "E_CALIB_SINGULAR": PF_E_CALIB_SINGULAR,
     "E_CALIB_SHAPE": PF_E_CALIB_SHAPE,
     "E_CALIB_COVERAGE": PF_E_CALIB_COVERAGE,
+    "E_CALIB_RESIDUAL": PF_E_CALIB_RESIDUAL,
 }
 NMOM = PF_CALIB_NMOM
 BLOCK = PF_CALIB_BLOCK
@@ -105,13 +106,15 @@ def gyro_apply(const int16_t[:, ::1] raw, float bx, float by, float bz, float ga
 
 
 cdef pf_calib_solve_params_t _sp(float field, uint32_t min_samples, float min_coverage,
-                                 float max_condition, uint32_t iterations):
+                                 float max_condition, uint32_t iterations,
+                 float max_rms_pct=5.0):
     cdef pf_calib_solve_params_t sp
     sp.field = field
     sp.min_samples = min_samples
     sp.min_coverage = min_coverage
     sp.max_condition = max_condition
     sp.iterations = iterations
+    sp.max_rms_pct = max_rms_pct
     return sp
 
 
@@ -142,9 +145,10 @@ cdef class FitCore:
         return [mom[t] for t in range(35)]
 
     def solve_sphere(self, float field, uint32_t min_samples, float min_coverage,
-                     float max_condition, uint32_t iterations):
+                     float max_condition, uint32_t iterations,
+                 float max_rms_pct=5.0):
         cdef pf_calib_solve_params_t sp = _sp(field, min_samples, min_coverage, max_condition,
-                                              iterations)
+                                              iterations, max_rms_pct)
         cdef pf_calib_sphere_t c
         cdef pf_status_t st
         with nogil:
@@ -155,9 +159,10 @@ cdef class FitCore:
                     "gain": (c.gain.x, c.gain.y, c.gain.z), "quality": _quality(c.quality)}
 
     def solve_ellipsoid(self, float field, uint32_t min_samples, float min_coverage,
-                        float max_condition, uint32_t iterations):
+                        float max_condition, uint32_t iterations,
+                 float max_rms_pct=5.0):
         cdef pf_calib_solve_params_t sp = _sp(field, min_samples, min_coverage, max_condition,
-                                              iterations)
+                                              iterations, max_rms_pct)
         cdef pf_calib_ellipsoid_t c
         cdef pf_status_t st
         with nogil:

@@ -56,6 +56,7 @@ cdef extern from "pf_calib.h" nogil:
         float min_coverage
         float max_condition
         uint32_t iterations
+        float max_rms_pct
     ctypedef struct pf_calib_quality_t:
         float rms_pct
         float coverage

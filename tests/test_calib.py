@@ -158,10 +158,14 @@ def test_sphere_magnetometer_with_overflow_rows():
     assert np.max(np.abs(cal.gain / g_true - 1.0)) < 2e-3
     assert np.max(np.abs(cal.offset + HARD_IRON_LSB) * g_true) < 2e-3
     # Without reject the -4096 rows are taken as data: three outliers 7 field
-    # radii away dominate U, and the fit is refused (here for coverage: the
-    # fitted sphere is huge, so the true samples all lie in a small cap).
+    # radii away dominate U, and the fit is refused (the residual; with the
+    # residual limit lifted, for coverage: the fitted sphere is huge, so the
+    # true samples all lie in a small cap of it).
     with pytest.raises(CalibrationError) as ei:
         pyfusion.fit_sphere(m, field=1.0)
+    assert ei.value.status == CalibStatus.E_CALIB_RESIDUAL
+    with pytest.raises(CalibrationError) as ei:
+        pyfusion.fit_sphere(m, field=1.0, max_rms_pct=1e3)
     assert ei.value.status in (CalibStatus.E_CALIB_COVERAGE, CalibStatus.E_CALIB_SHAPE)
 
 
@@ -372,7 +376,7 @@ def test_solve_param_errors_are_statuses_in_c():
     core = _calib.FitCore(0.0, 0.0, 0.0, np.nan, np.nan)
     assert core.init_status == 0
     for args in [(0.0, 0, 0.1, 1e4, 8), (1.0, 0, -0.1, 1e4, 8), (1.0, 0, 0.1, 0.5, 8),
-                 (1.0, 0, 0.1, 1e4, 1000), (np.nan, 0, 0.1, 1e4, 8)]:
+                 (1.0, 0, 0.1, 1e4, 1000), (np.nan, 0, 0.1, 1e4, 8), (1.0, 0, 0.1, 1e4, 8, 0.0)]:
         assert core.solve_sphere(*args) == (_calib.STATUS_CODES["E_CALIB_PARAM"], None)
     bad = _calib.FitCore(0.0, np.inf, 0.0, 1.0, np.nan)
     assert bad.init_status == _calib.STATUS_CODES["E_CALIB_PARAM"]
@@ -536,3 +540,48 @@ def test_c_header_compiles_and_applies_bit_exact(tmp_path):
         for v in (acc.apply(a[None]), mg.apply(mm[None]), gyro.apply(g[None])):
             want.append(" ".join("%08x" % x for x in v.astype(np.float32).view(np.uint32)[0]))
     assert out[: len(want)] == want
+
+
+# ---- pose sets a user really produces ------------------------------------------
+
+def test_single_pose_cloud_refused_by_residual():
+    # Samples from one pose only (a device left lying): noise and vibration
+    # make a small cloud, and a tiny sphere through the cloud has directions
+    # that look spread about its own centre. The residual gives it away.
+    rng = np.random.default_rng(40)
+    raw = np.round(np.array([120.0, -340.0, 16500.0]) + rng.normal(size=(2000, 3)) * 200.0)
+    for fit in (pyfusion.fit_sphere, pyfusion.fit_ellipsoid):
+        with pytest.raises(CalibrationError) as ei:
+            fit(raw)
+        assert ei.value.status in (CalibStatus.E_CALIB_RESIDUAL, CalibStatus.E_CALIB_SINGULAR,
+                                   CalibStatus.E_CALIB_SHAPE)
+
+
+def test_real_single_pose_recording_refused():
+    # BROAD trial 07's rest phases: the IMU lay in one pose (FACTS: real data).
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared",
+                        "data", "broad_dev", "07_undisturbed_fast_rotation_B.npz")
+    if not os.path.exists(path):
+        pytest.skip("BROAD development recordings not present")
+    d = np.load(path)
+    acc = d["acc"][~d["movement"]]
+    with pytest.raises(CalibrationError) as ei:
+        pyfusion.fit_sphere(acc, field=9.80665)
+    assert ei.value.status in (CalibStatus.E_CALIB_RESIDUAL, CalibStatus.E_CALIB_COVERAGE,
+                               CalibStatus.E_CALIB_SINGULAR)
+
+
+def test_six_position_calibration():
+    # The classic six-position accelerometer calibration (+-x, +-y, +-z, 80
+    # samples each): determines the paper's 6 parameters, not the 9 of the
+    # ellipsoid (cross terms are unobservable from axis-aligned poses).
+    rng = np.random.default_rng(41)
+    poses = np.repeat(np.vstack([np.eye(3), -np.eye(3)]), 80, axis=0)
+    raw, o, g = sim_acc(41, u=poses)
+    cal = pyfusion.fit_sphere(raw)
+    assert np.max(np.abs(cal.offset - o) * g) * 100 < 0.2
+    assert np.max(np.abs(cal.gain / g - 1)) * 100 < 0.1
+    with pytest.raises(CalibrationError) as ei:
+        pyfusion.fit_ellipsoid(raw)
+    assert ei.value.status in (CalibStatus.E_CALIB_SINGULAR, CalibStatus.E_CALIB_SHAPE)
+    del rng

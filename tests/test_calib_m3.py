@@ -143,8 +143,8 @@ def fit_params(centre=(0.0, 0.0, 0.0), radius=float("nan"), reject=float("nan"))
     return struct.pack("<5f", *centre, radius, reject)
 
 
-def solve_params(field=1.0, min_samples=0, min_cov=0.1, max_cond=1e4, iterations=8):
-    return struct.pack("<fIffI", field, min_samples, min_cov, max_cond, iterations)
+def solve_params(field=1.0, min_samples=0, min_cov=0.1, max_cond=1e4, iterations=8, max_rms_pct=5.0):
+    return struct.pack("<fIffIf", field, min_samples, min_cov, max_cond, iterations, max_rms_pct)
 
 
 def test_stream_on_device_equals_python_batch(device):
@@ -164,7 +164,7 @@ def test_stream_on_device_equals_python_batch(device):
         if k % 97 == 0 or k == len(m) - 1:  # the state, byte for byte, as it streams
             assert device.read(a, _calib.FIT_STATE_SIZE) == host.state_bytes()
     assert st == 0 and host.n_overflow == 1
-    sp = device.alloc(20)
+    sp = device.alloc(24)
     device.write(sp, solve_params())
     out = device.alloc(128)
     st, n_sph = device.call("pf_calib_sphere_solve", a, sp, out)
