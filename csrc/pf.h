@@ -11,5 +11,6 @@
 #include "pf_fusion.h"
 #include "pf_euler.h"
 #include "pf_sensors.h"
+#include "pf_calib.h"
 
 #endif /* PF_H */
