@@ -88,7 +88,8 @@ def test_pitch_argument_past_one_does_not_nan():
     s = np.nextafter(np.float32(np.sqrt(0.5)), np.float32(1))
     q = np.array([[s, 0, s, 0]], np.float32)  # pitch 90 deg, |q| = 1 + 1e-7
     assert np.float32(2) * (s * s) > 1.0  # the float32 argument really exceeds 1
-    assert np.isnan(np.arcsin(np.float32(2) * (s * s)))
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(np.arcsin(np.float32(2) * (s * s)))
     e = pyfusion.quat_to_euler(q)
     assert np.isfinite(e).all() and abs(e[0, 1] - np.pi / 2) < 1e-6
 
