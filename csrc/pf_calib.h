@@ -126,7 +126,10 @@ float pf_calib_gyro_gain(uint32_t fs_sel);
 
 /* What the user tunes: the prior that centres and scales the sums. It needs
  * to be right only roughly (within about one field radius); it changes the
- * rounding, not the fit. */
+ * rounding, not the fit. Measured (tests/test_calib.py): a centre off by one
+ * field radius gives condition ~200 instead of ~7, by two radii ~1.6e3 (gain
+ * still within 2e-5 of the float64 optimum), by four ~1.7e4, which the
+ * default max_condition refuses. */
 typedef struct {
     pf_vec3_t centre;  /* prior centre, sample units; default 0 (accelerometers and
                           magnetometers without strong hard iron are centred near 0;

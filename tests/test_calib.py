@@ -585,3 +585,25 @@ def test_six_position_calibration():
         pyfusion.fit_ellipsoid(raw)
     assert ei.value.status in (CalibStatus.E_CALIB_SINGULAR, CalibStatus.E_CALIB_SHAPE)
     del rng
+
+
+def test_prior_only_changes_conditioning():
+    # The sums are taken about a prior centre. The firmware default (origin,
+    # first sample's distance) is right for accelerometers; with hard iron
+    # twice the field it costs conditioning (measured 1.6e3 vs 7) and digits
+    # (gain 2e-5 vs 1e-7 from the float64 optimum), and at 4x the field the
+    # default max_condition 1e4 refuses it: give the previous offset as prior.
+    rng = np.random.default_rng(3)
+    m = np.round(directions(rng, 1000) * 590 + rng.normal(size=(1000, 3)) * 2
+                 + np.array([0.6, -0.7, 0.4]) * 590 * 2.0)
+    o_ref, g_ref = paper_objective_fit(m.astype(np.float32))
+    dev = pyfusion.fit_sphere(m, prior=((0, 0, 0), 0.0))
+    good = pyfusion.fit_sphere(m, prior=(-o_ref, 590.0))
+    assert dev.quality.condition > 100 * good.quality.condition
+    assert np.max(np.abs(good.gain / g_ref - 1)) < 3e-6
+    assert np.max(np.abs(dev.gain / g_ref - 1)) < 1e-4
+    far = m + np.array([0.6, -0.7, 0.4]) * 590 * 2.0
+    with pytest.raises(CalibrationError) as ei:
+        pyfusion.fit_sphere(far, prior=((0, 0, 0), 0.0))
+    assert ei.value.status == CalibStatus.E_CALIB_SINGULAR
+    assert pyfusion.fit_sphere(far).quality.condition < 20
