@@ -695,7 +695,14 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
     }
 
     /* Coverage: covariance of the calibrated directions W (x - e), from the
-     * first and second moments (c / G has length 1 to within the residual). */
+     * first and second moments (c / G has length 1 to within the residual).
+     * Chosen over a bitmask of occupied direction cells because it needs no
+     * state beyond the sums, it is taken about the fitted centre (cells would
+     * have to be binned about the prior centre, before any fit), and its
+     * smallest eigenvalue is what makes the offset and gain along that
+     * direction observable. It is measured about the fitted centre, so a
+     * wrong fit (a tiny sphere through a one-pose cloud) can look covered:
+     * the residual check below catches that case. */
     mean[0] = mom[1] * inv_n;
     mean[1] = mom[2] * inv_n;
     mean[2] = mom[3] * inv_n;
