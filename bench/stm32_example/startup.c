@@ -1,0 +1,136 @@
+/*
+ * startup.c - reset handler and vector table of the STM32F103ZET6 example.
+ *
+ * The table holds the initial stack pointer, the 15 Cortex-M3 system
+ * exceptions and the 60 interrupts of the high-density STM32F103 (RM0008
+ * table 63). Only TIM2 is used; everything else goes to Default_Handler,
+ * which stops in a loop a debugger can see.
+ */
+#include <stdint.h>
+
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+
+int main(void);
+void Reset_Handler(void);
+void Default_Handler(void);
+void TIM2_IRQHandler(void);
+void HardFault_Handler(void);
+
+void Default_Handler(void)
+{
+    for (;;) {
+    }
+}
+
+/* A separate handler, so a fault is distinguishable from a stray interrupt. */
+void HardFault_Handler(void)
+{
+    for (;;) {
+    }
+}
+
+void Reset_Handler(void)
+{
+    uint32_t *src = &_sidata;
+    uint32_t *dst = &_sdata;
+    while (dst < &_edata) {
+        *dst++ = *src++;
+    }
+    for (dst = &_sbss; dst < &_ebss; ++dst) {
+        *dst = 0u;
+    }
+    (void)main();
+    for (;;) {
+    }
+}
+
+typedef void (*vector_t)(void);
+
+#define N_IRQ 60
+
+/* ISO C forbids converting a data pointer to a function pointer, so the
+ * initial stack pointer goes in through a union member of integer type. */
+typedef union {
+    vector_t fn;
+    uint32_t *sp;
+} vector_entry_t;
+
+/* Every entry is filled: an unexpected interrupt lands in Default_Handler,
+ * not at address 0. */
+__attribute__((section(".isr_vector"), used))
+const vector_entry_t g_vectors[16 + N_IRQ] = {
+    {.sp = &_estack},
+    {.fn = Reset_Handler},
+    {.fn = Default_Handler},   /* NMI */
+    {.fn = HardFault_Handler},
+    {.fn = Default_Handler},   /* MemManage */
+    {.fn = Default_Handler},   /* BusFault */
+    {.fn = Default_Handler},   /* UsageFault */
+    {.fn = 0}, {.fn = 0}, {.fn = 0}, {.fn = 0}, /* reserved */
+    {.fn = Default_Handler},   /* SVCall */
+    {.fn = Default_Handler},   /* DebugMon */
+    {.fn = 0},                 /* reserved */
+    {.fn = Default_Handler},   /* PendSV */
+    {.fn = Default_Handler},   /* SysTick */
+    /* interrupts 0..59 (RM0008 table 63) */
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = TIM2_IRQHandler},  /* IRQ 28: TIM2 */
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+    {.fn = Default_Handler},
+};
