@@ -216,3 +216,31 @@ def test_gyro_stream_on_device_equals_python(device):
     assert int(np.median(counts)) < 200 and n_solve < 20_000
     print(f"\nCortex-M3 (Unicorn, lower bound): gyro_add median {int(np.median(counts))}, "
           f"gyro_solve {n_solve} instructions")
+
+
+def test_refused_solve_writes_nothing(device):
+    # "Nothing partial applied": a refused solve leaves the caller's
+    # calibration untouched, so firmware keeps using its previous constants.
+    a = device.alloc(_calib.FIT_STATE_SIZE)
+    p = device.alloc(20)
+    device.write(p, fit_params())
+    device.call("pf_calib_fit_init", a, p)
+    for row in np.tile([[100.0, -200.0, 16000.0]], (300, 1)).astype(np.float32):  # one pose
+        device.call("pf_calib_fit_add", a, *(f32bits(v) for v in row))
+    sp = device.alloc(24)
+    device.write(sp, solve_params())
+    out = device.alloc(128)
+    pattern = bytes(range(128))
+    for fn in ("pf_calib_sphere_solve", "pf_calib_ellipsoid_solve"):
+        device.write(out, pattern)
+        st, _ = device.call(fn, a, sp, out)
+        assert st == _calib.STATUS_CODES["E_CALIB_SINGULAR"]
+        assert device.read(out, 128) == pattern
+    g = device.alloc(_calib.GYRO_STATE_SIZE)
+    device.write(p, struct.pack("<IfI", 0, 0.25, 200))
+    device.call("pf_calib_gyro_init", g, p)
+    for k in range(300):
+        device.call("pf_calib_gyro_add", g, 131 * (k % 2) * 5, 0, 0)  # 2.5 deg/s std: moving
+    device.write(out, pattern)
+    assert device.call("pf_calib_gyro_solve", g, out)[0] == _calib.STATUS_CODES["E_CALIB_MOTION"]
+    assert device.read(out, 128) == pattern
