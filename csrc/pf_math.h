@@ -54,6 +54,28 @@ PF_INLINE float pf_absf(float f)
 }
 
 /*
+ * Float comparisons as integer comparisons. On a core without FPU every
+ * float compare is a call into the soft-float library (25-40 instructions on
+ * a Cortex-M3); these are 2-4 instructions and give the same answer for the
+ * arguments stated.
+ */
+
+/* 1 when f < 0 (f not NaN); -0 is not below 0, as with the float compare. */
+PF_INLINE int pf_lt0(float f)
+{
+    return pf_float_bits(f) > 0x80000000u;
+}
+
+/* A key that orders floats as they compare: for a, b not NaN, a < b exactly
+ * when pf_float_key(a) < pf_float_key(b), except that -0 orders below +0.
+ * (Negative floats map to ~bits, non-negative ones to bits + 2^31.) */
+PF_INLINE uint32_t pf_float_key(float f)
+{
+    uint32_t u = pf_float_bits(f);
+    return u ^ ((0u - (u >> 31)) | 0x80000000u);
+}
+
+/*
  * 1/sqrt(x) for x > 0.
  *
  * Integer path (PF_RSQRT_INTEGER): write x = m * 2^e with m in [1, 4) and e
@@ -122,7 +144,8 @@ PF_INLINE float pf_rsqrtf(float x)
  * Within 2 ulp of sqrtf, and about a fifth of its cost on a Cortex-M3. */
 PF_INLINE float pf_sqrtf(float x)
 {
-    return (x > 0.0f) ? x * pf_rsqrtf(x) : 0.0f;
+    /* x > 0 as an integer test: bits in [1, +Inf] (NaN and negatives give 0). */
+    return (pf_float_bits(x) - 1u < 0x7f800000u) ? x * pf_rsqrtf(x) : 0.0f;
 }
 
 /* ---- vectors ----------------------------------------------------------- */
