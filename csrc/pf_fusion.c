@@ -7,10 +7,15 @@
  * bit-identical attitudes.
  */
 #include "pf_fusion.h"
+#include "pf_robust.h"
 
 /* sin^2 of the smallest angle between acc and mag for which the plane normal
  * of eq. (9) is trusted: below sin = 0.01 (0.57 deg) its direction is noise. */
 #define PF_PARALLEL_SIN2 1.0e-4f
+
+/* Largest |h|^2 of eq. (7) for which the square root is replaced by its
+ * series (see pf_fusion_gyro_step). */
+#define PF_GYRO_SERIES_MAX 0.0078f
 
 /* pi/2 as the float just above it, so that a float(pi/2) argument passes. */
 #define PF_HALF_PI 1.57079637f
@@ -43,7 +48,8 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     if (!pf_isfinite(p->dt_s) || !(p->dt_s > 0.0f) || !pf_isfinite(p->alpha) ||
         !(p->alpha >= 0.0f && p->alpha <= 1.0f) ||
         (pf_isfinite(p->inclination_rad) && pf_absf(p->inclination_rad) > PF_HALF_PI) ||
-        (!pf_isfinite(p->inclination_rad) && p->inclination_rad == p->inclination_rad)) {
+        (!pf_isfinite(p->inclination_rad) && p->inclination_rad == p->inclination_rad) ||
+        p->mode > PF_FUSION_MODE_ROBUST) {
         /* The last test rejects +-Inf (not finite, but equal to itself); NaN
          * asks for the dip to be estimated. */
         st = PF_E_PARAM;
@@ -54,6 +60,12 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     f->half_dt_s = 0.5f * p->dt_s;
     f->alpha = p->alpha;
     f->flags = 0u;
+    f->mode = p->mode;
+    /* The robust mode's coefficients and state are always written, so the
+     * struct never holds garbage whatever the mode. */
+    if (pf_robust_init(f, p) != PF_OK && p->mode == PF_FUSION_MODE_ROBUST) {
+        st = PF_E_PARAM;
+    }
     f->ref = pf_fusion_ref_from_dip(0.0f, 1.0f);
     if (pf_isfinite(p->inclination_rad)) {
         /* Trigonometry once at init, never per sample. */
@@ -107,7 +119,14 @@ pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
     float h2 = pf_vec3_dot(h, h);
     float rad = 1.0f - h2; /* eq. (7) radicand, 1 - dt^2 |w|^2 / 4 */
     pf_quat_t r;
-    if (rad >= 0.0f) {
+    if (h2 < PF_GYRO_SERIES_MAX) {
+        /* sqrt(1 - x) = 1 - x/2 - x^2/8 - x^3/16 - ...: the three terms
+         * leave x^3/16 < 3e-8, below half an ulp of 1, so this equals the
+         * square root of eq. (7) to float precision at a tenth of its cost
+         * on the Cortex-M3. x = |w dt / 2|^2 < 0.0078 is |w| dt < 0.177 rad
+         * per sample (35 rad/s at 200 Hz). */
+        r = pf_quat(1.0f - h2 * (0.5f + 0.125f * h2), h.x, h.y, h.z);
+    } else if (rad >= 0.0f) {
         r = pf_quat(pf_sqrtf(rad), h.x, h.y, h.z);
     } else {
         /* Clamped at 0 (NOTES.md): the increment is [0, h / |h|]. h2 may be
@@ -262,17 +281,24 @@ static pf_status_t pf_step_imu(pf_fusion_t *f, pf_quat_t q_gyr, pf_vec3_t acc)
 pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
 {
     PF_ASSERT(f != 0);
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+        return pf_robust_update(f, gyr_rad_s, acc, acc, 0);
+    }
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
     return pf_step_imu(f, pf_fusion_gyro_step(f->q, gyr_rad_s, f->half_dt_s), acc);
 }
 
-pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
+/* The paper-mode 9-axis step. When have_am is set, (st_am, q_am) is the
+ * result of pf_fusion_accmag(acc, mag, &f->ref) computed beforehand (the
+ * batch path does that for several samples at once); it is a pure function
+ * of its inputs, so the result is bit-identical either way. */
+static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                   pf_vec3_t mag, int have_am, pf_status_t st_am, pf_quat_t q_am)
 {
-    pf_quat_t q_gyr, q_am;
-    pf_status_t st;
-    PF_ASSERT(f != 0);
+    pf_quat_t q_gyr;
+    pf_status_t st = st_am;
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
@@ -283,6 +309,7 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         /* Dip from the first usable pair: a^ . h^ = a_c . h_c = -sin I. */
         pf_vec3_t a, h;
         float k, c2;
+        have_am = 0; /* the reference is about to change */
         if (pf_unit(acc, &a) && pf_unit(mag, &h)) {
             k = pf_vec3_dot(a, h);
             c2 = 1.0f - k * k;
@@ -293,7 +320,9 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         }
     }
 
-    st = pf_fusion_accmag(acc, mag, &f->ref, &q_am); /* eq. (9)-(18) */
+    if (!have_am) {
+        st = pf_fusion_accmag(acc, mag, &f->ref, &q_am); /* eq. (9)-(18) */
+    }
     if (st == PF_OK && !(f->flags & PF_FUSION_FLAG_REF)) {
         st = PF_E_MAG_PARALLEL; /* no dip could be taken from this pair */
     }
@@ -312,4 +341,67 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     }
     f->q = pf_fusion_interp(q_gyr, q_am, f->alpha); /* eq. (19) */
     return PF_OK;
+}
+
+pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
+{
+    PF_ASSERT(f != 0);
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, 1);
+    }
+    return pf_paper_update(f, gyr_rad_s, acc, mag, 0, PF_OK, pf_quat_identity());
+}
+
+/* Samples per block of the batch path: the acc/mag attitudes of a block do
+ * not depend on the filter state, so they are computed first, back to back,
+ * where a superscalar host core overlaps them; only the short gyro +
+ * interpolation recursion then runs sample after sample. 16 quaternions and
+ * statuses are 320 bytes of stack. */
+#define PF_BATCH_BLOCK 16u
+
+static pf_vec3_t pf_row3(const float *p, uint32_t i)
+{
+    return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
+}
+
+void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+                            const float *mag, const uint8_t *mag_new, float *q_out,
+                            int8_t *status_out)
+{
+    pf_quat_t q_am[PF_BATCH_BLOCK];
+    pf_status_t st_am[PF_BATCH_BLOCK];
+    uint32_t i0, i, m;
+    PF_ASSERT(f != 0);
+    for (i0 = 0u; i0 < n; i0 += PF_BATCH_BLOCK) {
+        int pre = (mag != 0) && (f->mode != PF_FUSION_MODE_ROBUST) &&
+                  (f->flags & PF_FUSION_FLAG_REF) != 0u;
+        m = (n - i0 < PF_BATCH_BLOCK) ? n - i0 : PF_BATCH_BLOCK;
+        if (pre) {
+            for (i = 0u; i < m; ++i) {
+                st_am[i] = PF_OK;
+                q_am[i] = pf_quat_identity();
+                if (mag_new == 0 || mag_new[i0 + i]) {
+                    st_am[i] = pf_fusion_accmag(pf_row3(acc, i0 + i), pf_row3(mag, i0 + i),
+                                                &f->ref, &q_am[i]);
+                }
+            }
+        }
+        for (i = 0u; i < m; ++i) {
+            uint32_t k = i0 + i;
+            pf_status_t st;
+            pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
+            if (mag == 0 || (mag_new != 0 && !mag_new[k])) {
+                st = pf_fusion_update_imu(f, g, a);
+            } else if (pre) {
+                st = pf_paper_update(f, g, a, pf_row3(mag, k), 1, st_am[i], q_am[i]);
+            } else {
+                st = pf_fusion_update(f, g, a, pf_row3(mag, k));
+            }
+            status_out[k] = (int8_t)st;
+            q_out[4u * k] = f->q.w;
+            q_out[4u * k + 1u] = f->q.x;
+            q_out[4u * k + 2u] = f->q.y;
+            q_out[4u * k + 3u] = f->q.z;
+        }
+    }
 }

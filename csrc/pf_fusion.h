@@ -33,18 +33,53 @@
 extern "C" {
 #endif
 
-/* What the user tunes. */
+/* Filter modes (pf_fusion_params_t.mode). */
+#define PF_FUSION_MODE_PAPER 0u  /* the paper's method as printed, eq. (7)-(19) */
+#define PF_FUSION_MODE_ROBUST 1u /* separate inclination and heading corrections with
+                                    time constants, disturbance rejection and gyro
+                                    bias estimation (pf_robust.c) */
+
+/* What the user tunes. The fields after `mode` are used by the robust mode
+ * only (the paper mode ignores them, and uses alpha and inclination_rad).
+ * Thresholds on the accelerometer and magnetometer are relative, so the
+ * sensors may be in any unit. */
 typedef struct {
     float dt_s;            /* sample period in s; finite and > 0 */
     float alpha;           /* eq. (19) interpolation coefficient in [0, 1]; 0 = gyro only */
     float inclination_rad; /* reference dip I in [-pi/2, pi/2] (positive: field points
                               down, northern hemisphere); NaN = take it from the
                               first valid accelerometer + magnetometer sample */
+    uint32_t mode;         /* PF_FUSION_MODE_PAPER or PF_FUSION_MODE_ROBUST */
+
+    /* ---- robust mode (every time in s, > 0 unless stated) ---- */
+    float tau_acc_s;        /* inclination correction time constant (3 s): the double
+                               pole of the accelerometer loop, which low-passes the
+                               earth-frame acceleration twice before correcting */
+    float tau_mag_s;        /* heading correction time constant (7 s), about earth z only */
+    float acc_reject;       /* |a| deviating from the rest magnitude by more than this
+                               fraction (0.5) suspends the inclination correction; 0 = never */
+    float acc_reject_max_s; /* longest suspension before the correction resumes anyway (2 s) */
+    float mag_reject;       /* horizontal and vertical field components deviating from
+                               their reference by more than this fraction of the field
+                               (0.12) suspend the heading correction; 0 = never */
+    float mag_reject_max_s; /* longest full suspension; then the gain is halved (60 s) */
+    float mag_new_s;        /* a new field that stays consistent while the body turns
+                               for this long replaces the reference (20 s) */
+    float rest_gyr_rad_s;   /* rest: bias-corrected rate below this (2 deg/s) ... */
+    float rest_acc;         /* ... and accelerometer steady within this fraction (0.05) ... */
+    float rest_min_s;       /* ... for this long (1.5 s) */
+    float tau_bias_rest_s;  /* gyro bias learning time constant at rest (2 s); 0 = off */
+    float tau_bias_motion_s;/* time constant of the bias integrator in motion (100 s); 0 = off */
+    float bias_clip_rad_s;  /* |bias| limit per axis, >= 0 (5 deg/s) */
 } pf_fusion_params_t;
 
-/* Defaults: 200 Hz, alpha 0.01, dip taken from the first sample (NAN is a
- * float constant in C99 <math.h>). */
-#define PF_FUSION_PARAMS_DEFAULT { 0.005f, 0.01f, NAN }
+/* Defaults: 200 Hz, the paper's mode with alpha 0.01 and the dip taken from
+ * the first sample (NAN is a float constant in C99 <math.h>); the robust
+ * mode's defaults, chosen on the development recordings and simulated
+ * scenarios, for when mode is set to PF_FUSION_MODE_ROBUST. */
+#define PF_FUSION_PARAMS_DEFAULT                                                          \
+    { 0.005f, 0.01f, NAN, PF_FUSION_MODE_PAPER, 3.0f, 7.0f, 0.5f, 2.0f, 0.12f, 60.0f,      \
+      20.0f, 0.0349066f, 0.05f, 1.5f, 2.0f, 100.0f, 0.0872665f }
 
 /* The reference triad of eq. (11)-(12) in the earth frame, normalised. The
  * plane normal a_c x h_c is always [-1, 0, 0] (for cos I > 0), so only the
@@ -57,6 +92,62 @@ typedef struct {
 #define PF_FUSION_FLAG_TILT 1u     /* attitude has been set from the accelerometer */
 #define PF_FUSION_FLAG_HEADING 2u  /* attitude has been set from acc + mag */
 #define PF_FUSION_FLAG_REF 4u      /* reference field known */
+#define PF_FUSION_FLAG_REST 8u     /* robust: the body is at rest (bias being learned) */
+#define PF_FUSION_FLAG_ACC_DIST 16u /* robust: last accelerometer sample set aside */
+#define PF_FUSION_FLAG_MAG_DIST 32u /* robust: magnetic disturbance detected */
+
+/* Robust mode: the slow supervisor (magnetic disturbance state machine,
+ * field reference, rest detection, gyro bias) runs on every
+ * PF_ROBUST_SLOW-th sample; its time scales are 0.5 s and more, so 8 samples
+ * (40 ms at 200 Hz) lose nothing and save most of its cost on the others.
+ * A power of two from 1 to 64. */
+#ifndef PF_ROBUST_SLOW
+#define PF_ROBUST_SLOW 8u
+#endif
+
+/* Robust mode: coefficients derived by pf_fusion_init from the params.
+ * "Per tick" coefficients belong to the slow supervisor (field reference,
+ * rest detection, bias), which runs every PF_ROBUST_SLOW-th sample. */
+typedef struct {
+    float b_lp;          /* earth-frame acceleration low-pass, per sample */
+    float k_acc;         /* inclination feedback gain, 1/s */
+    float k_mag;         /* heading feedback gain, 1/s */
+    float k_ref;         /* field reference tracking, per tick */
+    float k_rest;        /* bias learning at rest, per tick */
+    float k_bias;        /* bias integrator in motion, per tick (s) */
+    float acc_th;        /* 2 acc_reject: bound on | |a|^2 / g^2 - 1 | */
+    float mag_th;        /* mag_reject */
+    float rest_gyr2;     /* rest_gyr_rad_s^2 */
+    float rest_acc;      /* rest_acc */
+    uint32_t bias_clip;  /* bit pattern of bias_clip_rad_s (compared as an integer) */
+    uint32_t n_acc_max;  /* acc_reject_max_s in samples */
+    uint32_t n_mag_max;  /* mag_reject_max_s in ticks */
+    uint32_t n_mag_new;  /* mag_new_s in ticks */
+    uint32_t n_mag_ok;   /* ticks of undisturbed field before it is trusted again */
+    uint32_t n_rest;     /* rest_min_s in ticks */
+} pf_robust_coef_t;
+
+/* Robust mode: state changed by the updates. */
+typedef struct {
+    pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
+    pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
+    float lp1x, lp1y;   /* earth-frame horizontal acceleration, first low-pass */
+    float lp2x, lp2y;   /* second low-pass: what the inclination loop corrects */
+    float g2;           /* |a|^2 of the first sample (the reference magnitude) */
+    float k_acc_g;      /* k_acc / |g| */
+    float acc_lim;      /* acc_th g2 */
+    float rest_dg;      /* 2 rest_acc g2 */
+    float rest_dev;     /* rest_acc^2 g2 */
+    float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
+    float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
+    float h_new, v_new; /* candidate for a new reference */
+    uint32_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
+    uint32_t n_mag_ok;  /* consecutive undisturbed ticks */
+    uint32_t n_mag_new; /* ticks the candidate field has held while turning */
+    uint32_t n_mag_rej; /* ticks of suspended heading correction (budget) */
+    uint32_t n_rest;    /* consecutive rest-like ticks */
+    uint32_t tick;      /* sample counter modulo PF_ROBUST_SLOW */
+} pf_robust_state_t;
 
 /* Filter state: caller-owned, may be placed statically. Every field is
  * written by pf_fusion_init. */
@@ -66,14 +157,24 @@ typedef struct {
     float alpha;         /* coefficient: eq. (19) */
     pf_fusion_ref_t ref; /* reference triad (valid when PF_FUSION_FLAG_REF) */
     uint32_t flags;      /* PF_FUSION_FLAG_* */
+    uint32_t mode;       /* PF_FUSION_MODE_* */
+    pf_robust_coef_t rc; /* robust mode coefficients */
+    pf_robust_state_t rs; /* robust mode state */
 } pf_fusion_t;
 
 /* ---- the filter -------------------------------------------------------- */
 
 /* Checks params and initialises f: attitude identity, nothing seen yet.
  * Returns PF_OK, or PF_E_PARAM (dt_s not finite or <= 0, alpha not in
- * [0, 1], inclination infinite or outside [-pi/2, pi/2]); on error f is
- * still initialised, with the defaults, so it never holds garbage. */
+ * [0, 1], inclination infinite or outside [-pi/2, pi/2], mode unknown, or
+ * in the robust mode a time constant not finite and > 0 where required, a
+ * threshold negative or not finite); on error f is still initialised, with
+ * the defaults, so it never holds garbage.
+ *
+ * In the robust mode (pf_robust.c) the update functions below keep their
+ * contracts (statuses, finite unit attitude, first usable sample sets the
+ * attitude) but the correction is the robust one; alpha and
+ * inclination_rad are not used. */
 pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params);
 
 /* One 9-axis step: eq. (7)-(8) with gyr_rad_s, then eq. (9)-(18) from acc
@@ -96,10 +197,28 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
  * Returns PF_OK, PF_E_GYR (attitude held) or PF_E_ACC (gyro-only step). */
 pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
 
+/* n steps over row-major arrays: gyr_rad_s, acc and mag are n x 3 floats,
+ * q_out n x 4 ([w, x, y, z] after each step), status_out n statuses. mag may
+ * be NULL (6-axis steps throughout); mag_new, when not NULL, holds n flags:
+ * 0 runs a 6-axis step for that row (no new magnetometer sample). The
+ * result is bit-identical to calling pf_fusion_update / _update_imu per
+ * sample; the paper mode computes the acc/mag attitudes of 16 samples ahead,
+ * which lets a pipelined host core overlap them. */
+void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+                            const float *mag, const uint8_t *mag_new, float *q_out,
+                            int8_t *status_out);
+
 /* The current attitude, body to earth, [w, x, y, z]. */
 PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
 {
     return f->q;
+}
+
+/* Robust mode: the gyro bias estimate in rad/s (body frame), subtracted
+ * from every gyro sample; zero in the paper mode. */
+PF_INLINE pf_vec3_t pf_fusion_bias(const pf_fusion_t *f)
+{
+    return f->rs.bias;
 }
 
 /* Sets the attitude (normalised; a zero or non-finite q is ignored and

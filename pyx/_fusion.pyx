@@ -1,6 +1,6 @@
-# distutils: sources = csrc/pf_fusion.c csrc/pf_euler.c
+# distutils: sources = csrc/pf_fusion.c csrc/pf_robust.c csrc/pf_euler.c
 # cython: language_level=3
-"""Low-level wrapper of csrc/pf_fusion.c and csrc/pf_euler.c.
+"""Low-level wrapper of csrc/pf_fusion.c, csrc/pf_robust.c and csrc/pf_euler.c.
 
 Arguments here are already validated, float32 and C-contiguous: the public
 API in ``pyfusion.fusion`` and ``pyfusion.euler`` does that and is what users
@@ -21,8 +21,35 @@ STATUS_CODES = {
 FLAG_TILT = PF_FUSION_FLAG_TILT
 FLAG_HEADING = PF_FUSION_FLAG_HEADING
 FLAG_REF = PF_FUSION_FLAG_REF
+FLAG_REST = PF_FUSION_FLAG_REST
+FLAG_ACC_DIST = PF_FUSION_FLAG_ACC_DIST
+FLAG_MAG_DIST = PF_FUSION_FLAG_MAG_DIST
+MODE_PAPER = PF_FUSION_MODE_PAPER
+MODE_ROBUST = PF_FUSION_MODE_ROBUST
+ROBUST_SLOW = PF_ROBUST_SLOW
+
+
+cdef extern from *:
+    """
+    static pf_fusion_params_t pf_pyx_default_params(void)
+    {
+        pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+        return p;
+    }
+    """
+    pf_fusion_params_t pf_pyx_default_params() nogil
+
+# PF_FUSION_PARAMS_DEFAULT as a dict {field: value} (Cython converts structs).
+DEFAULT_PARAMS = pf_pyx_default_params()
+# The robust mode's tuning fields, in header order.
+ROBUST_PARAMS = tuple(k for k in DEFAULT_PARAMS
+                      if k not in ("dt_s", "alpha", "inclination_rad", "mode"))
 ATAN2F_MAX_ERR_RAD = PF_ATAN2F_MAX_ERR_RAD
 STATE_SIZE = sizeof(pf_fusion_t)
+# The robust mode's parts of pf_fusion_t: coefficients derived once by init,
+# and the state its updates change.
+ROBUST_COEF_SIZE = sizeof(pf_robust_coef_t)
+ROBUST_STATE_SIZE = sizeof(pf_robust_state_t)
 
 
 cdef inline pf_vec3_t _v(const float[:, ::1] a, Py_ssize_t i) noexcept nogil:
@@ -45,11 +72,21 @@ cdef class FusionCore:
     cdef pf_fusion_t f
     cdef public int init_status
 
-    def __cinit__(self, float dt_s, float alpha, float inclination_rad):
+    def __cinit__(self, float dt_s, float alpha, float inclination_rad, mode=None, **robust):
+        """mode: MODE_PAPER / MODE_ROBUST (None: PF_FUSION_PARAMS_DEFAULT's);
+        robust: any of ROBUST_PARAMS (others keep their defaults)."""
         cdef pf_fusion_params_t p
-        p.dt_s = dt_s
-        p.alpha = alpha
-        p.inclination_rad = inclination_rad
+        d = dict(DEFAULT_PARAMS)
+        for k in robust:
+            if k not in ROBUST_PARAMS:
+                raise TypeError(f"FusionCore: unknown parameter {k!r}")
+        d.update(robust)
+        d["dt_s"] = dt_s
+        d["alpha"] = alpha
+        d["inclination_rad"] = inclination_rad
+        if mode is not None:
+            d["mode"] = mode
+        p = d
         self.init_status = pf_fusion_init(&self.f, &p)
 
     def update(self, float gx, float gy, float gz, float ax, float ay, float az,
@@ -63,8 +100,31 @@ cdef class FusionCore:
     def update_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                      const float[:, ::1] mag, const uint8_t[::1] use_mag,
                      float[:, ::1] q_out, int8_t[::1] status_out):
+        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        if n == 0:
+            return
+        with nogil:
+            pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], &mag[0, 0],
+                                   &use_mag[0], &q_out[0, 0], &status_out[0])
+
+    def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                         float[:, ::1] q_out, int8_t[::1] status_out):
+        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        if n == 0:
+            return
+        with nogil:
+            pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], NULL, NULL,
+                                   &q_out[0, 0], &status_out[0])
+
+    def update_batch_diag(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                          const float[:, ::1] mag, const uint8_t[::1] use_mag,
+                          float[:, ::1] q_out, int8_t[::1] status_out,
+                          float[:, ::1] bias_out, uint32_t[::1] flags_out):
+        """update_batch, also recording the bias estimate and the flags
+        (FLAG_REST, FLAG_ACC_DIST, FLAG_MAG_DIST, ...) after each sample."""
         cdef Py_ssize_t i, n = gyr.shape[0]
         cdef pf_status_t st
+        cdef pf_vec3_t b
         with nogil:
             for i in range(n):
                 if use_mag[i]:
@@ -73,17 +133,44 @@ cdef class FusionCore:
                     st = pf_fusion_update_imu(&self.f, _v(gyr, i), _v(acc, i))
                 status_out[i] = <int8_t>st
                 _put(q_out, i, self.f.q)
-
-    def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
-                         float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef Py_ssize_t i, n = gyr.shape[0]
-        with nogil:
-            for i in range(n):
-                status_out[i] = <int8_t>pf_fusion_update_imu(&self.f, _v(gyr, i), _v(acc, i))
-                _put(q_out, i, self.f.q)
+                b = pf_fusion_bias(&self.f)
+                bias_out[i, 0] = b.x
+                bias_out[i, 1] = b.y
+                bias_out[i, 2] = b.z
+                flags_out[i] = self.f.flags
 
     def quat(self):
         return (self.f.q.w, self.f.q.x, self.f.q.y, self.f.q.z)
+
+    @property
+    def mode(self):
+        return self.f.mode
+
+    @property
+    def bias(self):
+        """Gyro bias estimate (rad/s, body frame); zeros in the paper mode."""
+        cdef pf_vec3_t b = pf_fusion_bias(&self.f)
+        return (b.x, b.y, b.z)
+
+    @property
+    def rest(self):
+        return bool(self.f.flags & PF_FUSION_FLAG_REST)
+
+    @property
+    def acc_disturbed(self):
+        return bool(self.f.flags & PF_FUSION_FLAG_ACC_DIST)
+
+    @property
+    def mag_disturbed(self):
+        return bool(self.f.flags & PF_FUSION_FLAG_MAG_DIST)
+
+    @property
+    def robust_coef(self):
+        return self.f.rc
+
+    @property
+    def robust_state(self):
+        return self.f.rs
 
     def set_quat(self, float w, float x, float y, float z):
         return pf_fusion_set_quat(&self.f, pf_quat(w, x, y, z))

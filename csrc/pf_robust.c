@@ -1,0 +1,424 @@
+/*
+ * pf_robust.c - the robust fusion mode. See pf_robust.h for the method and
+ * pf_fusion.h for the parameters.
+ *
+ * Numerics: as pf_fusion.c, only exactly rounded float operations and
+ * integer operations per sample (expf only in init), so the host and the
+ * Cortex-M3 give bit-identical attitudes. Per 9-axis sample: one quaternion
+ * product and normalisation, one rotation matrix, two reciprocal square
+ * roots, no division, no trigonometry; the slow supervisor adds a little on
+ * every PF_ROBUST_SLOW-th sample.
+ */
+#include "pf_robust.h"
+
+/* Time constant of the field reference's slow tracking (as VQF's). */
+#define PF_MAG_REF_TAU_S 20.0f
+/* The field must look undisturbed this long before the reference is trusted
+ * again after a disturbance. */
+#define PF_MAG_OK_S 0.5f
+/* A candidate field counts as tested only while the body turns faster than
+ * this (20 deg/s): a field that stays consistent under rotation is the
+ * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
+#define PF_MAG_NEW_GYR2 0.121847f
+
+static const pf_fusion_params_t pf_robust_defaults = PF_FUSION_PARAMS_DEFAULT;
+
+/* 1 - exp(-dt / tau): the per-step coefficient of a first-order low-pass
+ * with time constant tau (exact for a signal held over each step). */
+static float pf_lp_coef(float dt_s, float tau_s)
+{
+    return 1.0f - expf(-dt_s / tau_s);
+}
+
+/* t_s in steps of dt_s, rounded, saturated. */
+static uint32_t pf_steps(float t_s, float dt_s)
+{
+    float n = t_s / dt_s + 0.5f;
+    return (n >= 4.0e9f) ? 4000000000u : (uint32_t)n;
+}
+
+/* x clamped to [-lim, lim], lim given as the bits of a non-negative float.
+ * Non-negative floats order like their bit patterns, so the test is an
+ * integer compare (cheap without an FPU); NaN clamps to +-lim. */
+static float pf_clip_abs(float x, uint32_t lim_bits)
+{
+    uint32_t u = pf_float_bits(x);
+    if ((u & 0x7fffffffu) > lim_bits) {
+        return pf_bits_float((u & 0x80000000u) | lim_bits);
+    }
+    return x;
+}
+
+/* 1 when the float is +-0 (an integer test). */
+static int pf_is_zero(float x)
+{
+    return (pf_float_bits(x) & 0x7fffffffu) == 0u;
+}
+
+static int pf_ok_tau(float t)
+{
+    return pf_isfinite(t) && t > 0.0f;
+}
+
+static int pf_ok_nonneg(float t)
+{
+    return pf_isfinite(t) && t >= 0.0f;
+}
+
+static int pf_params_ok(const pf_fusion_params_t *p)
+{
+    return pf_ok_tau(p->tau_acc_s) && pf_ok_tau(p->tau_mag_s) && pf_ok_nonneg(p->acc_reject) &&
+           pf_ok_nonneg(p->acc_reject_max_s) && pf_ok_nonneg(p->mag_reject) &&
+           pf_ok_nonneg(p->mag_reject_max_s) && pf_ok_nonneg(p->mag_new_s) &&
+           pf_ok_nonneg(p->rest_gyr_rad_s) && pf_ok_nonneg(p->rest_acc) &&
+           pf_ok_nonneg(p->rest_min_s) && pf_ok_nonneg(p->tau_bias_rest_s) &&
+           pf_ok_nonneg(p->tau_bias_motion_s) && pf_ok_nonneg(p->bias_clip_rad_s);
+}
+
+pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
+{
+    const pf_fusion_params_t *p = params;
+    pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    float dt = 2.0f * f->half_dt_s; /* already checked by pf_fusion_init */
+    float tick = dt * (float)PF_ROBUST_SLOW;
+    pf_status_t st = PF_OK;
+    PF_ASSERT(f != 0 && params != 0);
+
+    if (!pf_params_ok(p)) {
+        st = PF_E_PARAM;
+        p = &pf_robust_defaults;
+    }
+    /* Inclination loop: two first-order low-passes with b = 3 / tau_acc,
+     * then a feedback gain k. Linearised, s^3 + 2 b s^2 + b^2 s + k b^2 = 0.
+     * k = 4 b / 27 would give a double root at -b/3 = -1/tau_acc (no
+     * overshoot); twice that, k = 8 b / 27 = 8 / (9 tau_acc), puts a pair at
+     * (-0.274 +- 0.359 i) b (damping 0.61) and one at -1.45 b: a faster
+     * loop for the same low-pass, and the better of the two on the
+     * development recordings (0.64 against 0.66 deg inclination RMSE). */
+    c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 3.0f);
+    c->k_acc = 8.0f / (9.0f * p->tau_acc_s);
+    c->k_mag = 1.0f / p->tau_mag_s;
+    c->k_ref = pf_lp_coef(tick, PF_MAG_REF_TAU_S);
+    c->k_rest = (p->tau_bias_rest_s > 0.0f) ? pf_lp_coef(tick, p->tau_bias_rest_s) : 0.0f;
+    /* The integrator's time constant: a bias error beta makes the loops
+     * settle at a correction rate of -beta, which the integrator removes at
+     * the rate 1 / tau_bias_motion. Per tick, hence the tick length. */
+    c->k_bias = (p->tau_bias_motion_s > 0.0f) ? tick / p->tau_bias_motion_s : 0.0f;
+    c->acc_th = 2.0f * p->acc_reject; /* |a|^2 / g^2 - 1 = 2 (|a| / g - 1) + ... */
+    c->mag_th = p->mag_reject;
+    c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
+    c->rest_acc = p->rest_acc;
+    c->bias_clip = pf_float_bits(p->bias_clip_rad_s);
+    c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
+    c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
+    c->n_mag_new = pf_steps(p->mag_new_s, tick);
+    c->n_mag_ok = pf_steps(PF_MAG_OK_S, tick);
+    c->n_rest = pf_steps(p->rest_min_s, tick);
+
+    s->bias = pf_vec3(0.0f, 0.0f, 0.0f);
+    s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+    s->lp1x = 0.0f;
+    s->lp1y = 0.0f;
+    s->lp2x = 0.0f;
+    s->lp2y = 0.0f;
+    s->g2 = 0.0f;
+    s->k_acc_g = 0.0f;
+    s->acc_lim = 0.0f;
+    s->rest_dg = 0.0f;
+    s->rest_dev = 0.0f;
+    s->k_head = c->k_mag;
+    s->h_ref = 0.0f;
+    s->v_ref = 0.0f;
+    s->h_new = 0.0f;
+    s->v_new = 0.0f;
+    s->n_acc_rej = 0u;
+    s->n_mag_ok = 0u;
+    s->n_mag_new = 0u;
+    s->n_mag_rej = 0u;
+    s->n_rest = 0u;
+    s->tick = 0u;
+    return st;
+}
+
+/* Rows of the rotation matrix of unit q (body to earth). */
+typedef struct {
+    pf_vec3_t r0, r1, r2;
+} pf_mat3_t;
+
+static pf_mat3_t pf_mat3_from_quat(pf_quat_t q)
+{
+    pf_mat3_t m;
+    float x2 = 2.0f * q.x, y2 = 2.0f * q.y, z2 = 2.0f * q.z;
+    float xx = q.x * x2, yy = q.y * y2, zz = q.z * z2;
+    float xy = q.x * y2, xz = q.x * z2, yz = q.y * z2;
+    float wx = q.w * x2, wy = q.w * y2, wz = q.w * z2;
+    m.r0 = pf_vec3(1.0f - (yy + zz), xy - wz, xz + wy);
+    m.r1 = pf_vec3(xy + wz, 1.0f - (xx + zz), yz - wx);
+    m.r2 = pf_vec3(xz - wy, yz + wx, 1.0f - (xx + yy));
+    return m;
+}
+
+/* The rotation about earth z taking the horizontal direction (hx, hy) onto
+ * +y (magnetic north): normalise([1 + cos, 0, 0, sin]) of the angle from
+ * +y, the trigonometry-free half-angle form (NOTES.md, eq. (14)). */
+static pf_quat_t pf_heading_quat(float hx, float hy)
+{
+    float r = pf_rsqrtf(hx * hx + hy * hy);
+    float w = 1.0f + hy * r;
+    if (w < 1.0e-6f) {
+        return pf_quat(0.0f, 0.0f, 0.0f, 1.0f); /* pointing south: half a turn */
+    }
+    return pf_quat_normalize(pf_quat(w, 0.0f, 0.0f, hx * r));
+}
+
+/* Fast start: the first usable sample sets the attitude outright, the
+ * inclination from the accelerometer alone and the heading from the
+ * horizontal part of the field alone (so neither error leaks into the
+ * other), and with it the references |a| and the field components. */
+static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_vec3_t mag,
+                                   int mag_ok)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    pf_vec3_t mE;
+    float h2;
+    if (!(f->flags & PF_FUSION_FLAG_TILT)) {
+        (void)pf_fusion_acc_tilt(acc, &f->q);
+        s->g2 = n2a;
+        s->k_acc_g = c->k_acc * pf_rsqrtf(n2a);
+        s->acc_lim = c->acc_th * n2a;
+        s->rest_dg = 2.0f * c->rest_acc * n2a;
+        s->rest_dev = c->rest_acc * c->rest_acc * n2a;
+        f->flags |= PF_FUSION_FLAG_TILT;
+    }
+    if (!mag_ok) {
+        return PF_E_MAG;
+    }
+    mE = pf_quat_rotate(f->q, mag);
+    h2 = mE.x * mE.x + mE.y * mE.y;
+    if (!(h2 > 1.0e-4f * (h2 + mE.z * mE.z))) {
+        return PF_E_MAG_PARALLEL; /* field (anti)parallel to gravity: no heading */
+    }
+    f->q = pf_quat_mul(pf_heading_quat(mE.x, mE.y), f->q);
+    s->h_ref = pf_sqrtf(h2);
+    s->v_ref = mE.z;
+    s->h_new = s->h_ref;
+    s->v_new = s->v_ref;
+    s->n_mag_ok = c->n_mag_ok;
+    f->flags |= PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF;
+    return PF_OK;
+}
+
+/* The magnetic disturbance state machine (one tick) on the horizontal field
+ * magnitude h and vertical component v; sets the heading gain k_head and
+ * the PF_FUSION_FLAG_MAG_DIST flag. */
+static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    int dist;
+
+    f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
+    if (c->mag_th <= 0.0f) {
+        s->k_head = c->k_mag; /* rejection disabled */
+        return;
+    }
+    /* Deviation from the reference, both components against the same
+     * fraction of the field (|h| + |v| is within sqrt(2) of |m|). */
+    if (pf_absf(h - s->h_ref) + pf_absf(v - s->v_ref) <
+        c->mag_th * (s->h_ref + pf_absf(s->v_ref))) {
+        if (s->n_mag_ok < c->n_mag_ok) {
+            s->n_mag_ok++;
+        } else {
+            /* Undisturbed: follow slow changes of the field over the room. */
+            s->h_ref += c->k_ref * (h - s->h_ref);
+            s->v_ref += c->k_ref * (v - s->v_ref);
+        }
+    } else {
+        s->n_mag_ok = 0u;
+    }
+    dist = s->n_mag_ok < c->n_mag_ok;
+
+    /* A candidate new field, accepted once it has held while turning. */
+    if (pf_absf(h - s->h_new) + pf_absf(v - s->v_new) <
+        c->mag_th * (s->h_new + pf_absf(s->v_new))) {
+        if (w2 >= PF_MAG_NEW_GYR2) {
+            s->n_mag_new++;
+        }
+        s->h_new += c->k_ref * (h - s->h_new);
+        s->v_new += c->k_ref * (v - s->v_new);
+        if (dist && s->n_mag_new >= c->n_mag_new) {
+            s->h_ref = s->h_new;
+            s->v_ref = s->v_new;
+            s->n_mag_ok = c->n_mag_ok;
+            dist = 0;
+        }
+    } else {
+        s->n_mag_new = 0u;
+        s->h_new = h;
+        s->v_new = v;
+    }
+
+    if (dist) {
+        f->flags |= PF_FUSION_FLAG_MAG_DIST;
+        if (s->n_mag_rej < c->n_mag_max) {
+            s->n_mag_rej++;
+            s->k_head = 0.0f;
+        } else {
+            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
+        }
+        return;
+    }
+    /* Recover the suspension budget twice as fast as it was spent. */
+    s->n_mag_rej = (s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u;
+    s->k_head = c->k_mag;
+}
+
+/* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
+ * its square; dev2: earth-frame horizontal acceleration change against its
+ * first low-pass; dg2: | |a|^2 - g^2 |; d: the body-frame correction rate. */
+static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float dg2, pf_vec3_t d)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    if (w2 < c->rest_gyr2 && dg2 < s->rest_dg && dev2 < s->rest_dev) {
+        if (s->n_rest < c->n_rest) {
+            s->n_rest++;
+        }
+    } else {
+        s->n_rest = 0u;
+    }
+    if (s->n_rest >= c->n_rest) {
+        /* At rest the gyro reads its bias: follow it. */
+        f->flags |= PF_FUSION_FLAG_REST;
+        s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, c->k_rest));
+    } else {
+        /* In motion: integrate the correction (Mahony's integral term). */
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
+        s->bias = pf_vec3_sub(s->bias, pf_vec3_scale(d, c->k_bias));
+    }
+    s->bias.x = pf_clip_abs(s->bias.x, c->bias_clip);
+    s->bias.y = pf_clip_abs(s->bias.y, c->bias_clip);
+    s->bias.z = pf_clip_abs(s->bias.z, c->bias_clip);
+}
+
+pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                             int use_mag)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    pf_status_t st = PF_OK;
+    pf_vec3_t w, h, cE, d;
+    pf_quat_t q;
+    pf_mat3_t R;
+    float n2a, ax, ay, dx, dy, dg2;
+    int acc_ok, mag_ok, slow;
+    PF_ASSERT(f != 0);
+
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    n2a = pf_vec3_dot(acc, acc);
+    acc_ok = pf_vec3_isfinite(acc) && n2a >= 1.0e-30f && pf_isfinite(n2a);
+    mag_ok = 0;
+    if (use_mag) {
+        /* Zero and non-finite by integer tests; a field too weak for a
+         * direction ends as PF_E_MAG_PARALLEL below (no horizontal part). */
+        mag_ok = pf_vec3_isfinite(mag) &&
+                 !(pf_is_zero(mag.x) && pf_is_zero(mag.y) && pf_is_zero(mag.z));
+        if (!mag_ok) {
+            st = PF_E_MAG;
+        }
+    }
+    if (!acc_ok) {
+        st = PF_E_ACC;
+    }
+
+    /* Fast start (and a late first magnetometer sample). */
+    if (acc_ok && (!(f->flags & PF_FUSION_FLAG_TILT) ||
+                   (mag_ok && !(f->flags & PF_FUSION_FLAG_HEADING)))) {
+        pf_status_t st0 = pf_robust_first(f, acc, n2a, mag, mag_ok);
+        return use_mag ? st0 : PF_OK;
+    }
+
+    /* eq. (7)-(8) with the bias removed and last step's correction added:
+     * q (x) [1, h], then normalised. The first-order increment turns by
+     * 2 atan(|h|) instead of 2 |h|, a relative error |h|^2 / 3 (3e-5 at
+     * 5 rad/s and 285 Hz), far below the gyro's scale tolerance (3 %). */
+    w = pf_vec3_sub(gyr_rad_s, s->bias);
+    h = pf_vec3_scale(pf_vec3_add(w, s->corr), f->half_dt_s);
+    q = f->q;
+    q = pf_quat(q.w - (q.x * h.x + q.y * h.y + q.z * h.z),
+                q.x + (q.w * h.x + q.y * h.z - q.z * h.y),
+                q.y + (q.w * h.y - q.x * h.z + q.z * h.x),
+                q.z + (q.w * h.z + q.x * h.y - q.y * h.x));
+    q = pf_quat_normalize(q);
+    f->q = q;
+    if (!acc_ok) {
+        s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+        return st;
+    }
+    R = pf_mat3_from_quat(q);
+    slow = (s->tick & (PF_ROBUST_SLOW - 1u)) == 0u;
+    s->tick++;
+
+    /* ---- inclination ---- */
+    ax = pf_vec3_dot(R.r0, acc);
+    ay = pf_vec3_dot(R.r1, acc);
+    dx = ax - s->lp1x;
+    dy = ay - s->lp1y;
+    s->lp1x += c->b_lp * dx;
+    s->lp1y += c->b_lp * dy;
+    s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
+    s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
+    dg2 = pf_absf(n2a - s->g2);
+    cE = pf_vec3(0.0f, 0.0f, 0.0f);
+    f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
+    if (dg2 > s->acc_lim && c->acc_th > 0.0f && s->n_acc_rej < c->n_acc_max) {
+        /* |a| says the body accelerates: suspend the correction. The
+         * low-pass still sees the sample, so the earth-frame mean of the
+         * acceleration stays zero. The counter falls by one per accepted
+         * sample, so at most n_acc_max more samples than were accepted can
+         * ever be set aside: a long disturbance cannot stop the correction. */
+        s->n_acc_rej++;
+        f->flags |= PF_FUSION_FLAG_ACC_DIST;
+    } else {
+        if (s->n_acc_rej > 0u) {
+            s->n_acc_rej--;
+        }
+        /* Rotate the filtered up direction onto z: the rate about
+         * (lp x z) / g = [lp2y, -lp2x, 0] / g, as pf_quat_to_up's axis. */
+        cE.x = s->k_acc_g * s->lp2y;
+        cE.y = -s->k_acc_g * s->lp2x;
+    }
+
+    /* ---- heading ---- */
+    if (mag_ok) {
+        float mx = pf_vec3_dot(R.r0, mag);
+        float my = pf_vec3_dot(R.r1, mag);
+        float h2 = mx * mx + my * my;
+        if (pf_isfinite(h2) && h2 >= 1.0e-30f) {
+            float rh = pf_rsqrtf(h2);
+            /* sin of the angle from +y to the field, turning towards +y;
+             * beyond 90 deg the full rate (sin saturated at 1). */
+            float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
+            if (slow) {
+                pf_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
+            }
+            cE.z = s->k_head * e;
+        } else {
+            st = PF_E_MAG_PARALLEL;
+        }
+    }
+
+    /* Correction rate into the body frame for the next step: R^T cE. */
+    d = pf_vec3_add(pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y)),
+                    pf_vec3_scale(R.r2, cE.z));
+    s->corr = d;
+
+    if (slow) {
+        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, dg2, d);
+    }
+    return st;
+}

@@ -1,0 +1,56 @@
+/*
+ * pf_robust.h - internal entry points of the robust fusion mode
+ * (PF_FUSION_MODE_ROBUST). Users call pf_fusion_init / pf_fusion_update /
+ * pf_fusion_update_imu, which dispatch here; this header is for pf_fusion.c,
+ * the tests and the benchmark.
+ *
+ * The structure stays the paper's (gyro integration, an attitude from the
+ * accelerometer and the magnetometer, a blend of the two), with the blend
+ * split in two and made rate independent:
+ *   - inclination: the accelerometer rotated into the earth frame is low-passed
+ *     twice (time constant tau_acc / 3 each) and its horizontal part fed back
+ *     as an earth-frame rotation rate about a horizontal axis; the loop has a
+ *     double pole at -1 / tau_acc, and the low-pass removes most linear
+ *     acceleration (its earth-frame mean is zero when the velocity is bounded);
+ *   - heading: the horizontal part of the earth-frame field is fed back as a
+ *     rate about earth z only (gain 1 / tau_mag), so a magnetic error can
+ *     never tilt roll or pitch;
+ *   - samples whose |a| says the body accelerates are set aside, for a bounded
+ *     share of the time; the field's horizontal and vertical components are
+ *     tracked against a reference, the heading correction is suspended when
+ *     they deviate, and a new field that persists while the body turns
+ *     becomes the reference;
+ *   - the gyro bias is learned at rest (from the gyro itself) and in motion
+ *     (integral of the correction rate, as in Mahony's filter), clamped.
+ * Both corrections are converted to a body-frame rate and added to the next
+ * gyro sample, so each update costs one quaternion product, one rotation
+ * matrix and no trigonometry.
+ */
+#ifndef PF_ROBUST_H
+#define PF_ROBUST_H
+
+#include "pf_fusion.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Checks the robust-mode fields of p and writes f->rc and f->rs (the rest of
+ * f is pf_fusion_init's). Returns PF_OK or PF_E_PARAM; on PF_E_PARAM the
+ * coefficients are those of PF_FUSION_PARAMS_DEFAULT with p->dt_s when that
+ * is valid. */
+pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *p);
+
+/* One step; use_mag = 0 is a 6-axis step (mag ignored). Statuses as
+ * pf_fusion_update / pf_fusion_update_imu:
+ *   PF_OK, PF_E_GYR (attitude held), PF_E_ACC (gyro-only step),
+ *   PF_E_MAG (mag not finite or zero: no heading correction),
+ *   PF_E_MAG_PARALLEL (the field has no horizontal part: no heading correction). */
+pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                             int use_mag);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PF_ROBUST_H */
