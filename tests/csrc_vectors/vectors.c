@@ -1,0 +1,340 @@
+/*
+ * vectors.c - runs test vectors through every public function of csrc/,
+ * built with AddressSanitizer and UndefinedBehaviorSanitizer
+ * (tests/test_sanitizers.py builds it, writes the vectors, runs it and
+ * compares its output bit for bit with the Python extension's).
+ *
+ * Input on stdin, one command per line; floats are the hexadecimal bit
+ * patterns of float32 values, integers decimal. Output: one line per
+ * command, statuses and integers decimal, floats as 8 hex digits.
+ *
+ *   rsqrt X                      -> r
+ *   atan2 Y X                    -> r
+ *   euler W X Y Z                -> roll pitch yaw heading
+ *   gstep W X Y Z GX GY GZ HDT   -> w x y z
+ *   ref SIN COS                  -> dy dz ey ez
+ *   accmag AX AY AZ MX MY MZ SIN COS -> status w x y z   (q 0 when not ok)
+ *   tilt AX AY AZ                -> status w x y z
+ *   interp W X Y Z W X Y Z ALPHA -> w x y z
+ *   finit DT ALPHA INCL MODE     -> status w x y z       (one filter per run)
+ *   fupd GX GY GZ AX AY AZ MX MY MZ -> status w x y z
+ *   fimu GX GY GZ AX AY AZ       -> status w x y z
+ *   fset W X Y Z                 -> status w x y z
+ *   fbatch N USE_MAG  then N lines of 9 floats and a flag -> per row: status w x y z
+ *   mpu GFS AFS B0..B13          -> status ax ay az gx gy gz temp raw0..raw6 sat
+ *   hmc GAIN B0..B5              -> status mx my mz raw0 raw1 raw2
+ *   mpuid V / hmcid B0 B1 B2     -> status
+ *   ggain FS                     -> gain
+ *   ginit FS MAXSTD MINN         -> status
+ *   gadd GX GY GZ                -> status
+ *   gsolve                       -> status [bx by bz gain sx sy sz n]
+ *   gapply BX BY BZ GAIN GX GY GZ -> x y z
+ *   cinit CX CY CZ RADIUS REJECT -> status
+ *   cadd X Y Z                   -> status
+ *   cmom                         -> 35 moments
+ *   csphere FIELD MINN MINCOV MAXCOND ITERS MAXRMS -> status [ox oy oz gx gy gz quality]
+ *   cellip  FIELD MINN MINCOV MAXCOND ITERS MAXRMS -> status [ox oy oz w00..w22 quality]
+ *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
+ *
+ * Test code: stdio and double are fine here.
+ */
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "pf.h"
+#include "pf_calib.h"
+
+static char *tok(void)
+{
+    return strtok(NULL, " \t\r\n");
+}
+
+static float rf(void)
+{
+    char *t = tok();
+    uint32_t u = t ? (uint32_t)strtoul(t, NULL, 16) : 0u;
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+static long ri(void)
+{
+    char *t = tok();
+    return t ? strtol(t, NULL, 10) : 0;
+}
+
+static pf_vec3_t rv(void)
+{
+    float x = rf(), y = rf();
+    return pf_vec3(x, y, rf());
+}
+
+static pf_quat_t rq(void)
+{
+    float w = rf(), x = rf(), y = rf();
+    return pf_quat(w, x, y, rf());
+}
+
+static void pf(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    printf(" %08x", (unsigned)u);
+}
+
+static void pv(pf_vec3_t v)
+{
+    pf(v.x);
+    pf(v.y);
+    pf(v.z);
+}
+
+static void pq(pf_quat_t q)
+{
+    pf(q.w);
+    pf(q.x);
+    pf(q.y);
+    pf(q.z);
+}
+
+static void pquality(const pf_calib_quality_t *q)
+{
+    pf(q->rms_pct);
+    pf(q->coverage);
+    pf(q->mean_dir);
+    pf(q->condition);
+    pf(q->rms_linear_pct);
+    printf(" %u %u %u", (unsigned)q->n, (unsigned)q->n_rejected, (unsigned)q->iterations);
+}
+
+static pf_calib_solve_params_t rsp(void)
+{
+    pf_calib_solve_params_t sp = PF_CALIB_SOLVE_PARAMS_DEFAULT;
+    sp.field = rf();
+    sp.min_samples = (uint32_t)ri();
+    sp.min_coverage = rf();
+    sp.max_condition = rf();
+    sp.iterations = (uint32_t)ri();
+    sp.max_rms_pct = rf();
+    return sp;
+}
+
+int main(void)
+{
+    static char line[4096];
+    static pf_fusion_t filt;
+    static pf_calib_gyro_t cg;
+    static pf_calib_fit_t cf;
+    pf_fusion_params_t fp0 = PF_FUSION_PARAMS_DEFAULT;
+    pf_calib_gyro_params_t gp0 = PF_CALIB_GYRO_PARAMS_DEFAULT;
+    pf_calib_fit_params_t cp0 = PF_CALIB_FIT_PARAMS_DEFAULT;
+    (void)pf_fusion_init(&filt, &fp0);
+    (void)pf_calib_gyro_init(&cg, &gp0);
+    (void)pf_calib_fit_init(&cf, &cp0);
+
+    while (fgets(line, sizeof line, stdin)) {
+        char *op = strtok(line, " \t\r\n");
+        if (op == NULL) continue;
+        if (!strcmp(op, "rsqrt")) {
+            pf(pf_rsqrtf(rf()));
+        } else if (!strcmp(op, "atan2")) {
+            float y = rf();
+            pf(pf_atan2f(y, rf()));
+        } else if (!strcmp(op, "euler")) {
+            pf_quat_t q = rq();
+            pf_euler_t e = pf_euler_from_quat(q);
+            pf(e.roll_rad);
+            pf(e.pitch_rad);
+            pf(e.yaw_rad);
+            pf(pf_euler_heading(q));
+        } else if (!strcmp(op, "gstep")) {
+            pf_quat_t q = rq();
+            pf_vec3_t g = rv();
+            pq(pf_fusion_gyro_step(q, g, rf()));
+        } else if (!strcmp(op, "ref")) {
+            float s = rf();
+            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf(r.dy);
+            pf(r.dz);
+            pf(r.ey);
+            pf(r.ez);
+        } else if (!strcmp(op, "accmag")) {
+            pf_vec3_t a = rv(), m = rv();
+            float s = rf();
+            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
+            printf("%d", (int)pf_fusion_accmag(a, m, &r, &q));
+            pq(q);
+        } else if (!strcmp(op, "tilt")) {
+            pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
+            printf("%d", (int)pf_fusion_acc_tilt(rv(), &q));
+            pq(q);
+        } else if (!strcmp(op, "interp")) {
+            pf_quat_t a = rq(), b = rq();
+            pq(pf_fusion_interp(a, b, rf()));
+        } else if (!strcmp(op, "finit")) {
+            pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+            p.dt_s = rf();
+            p.alpha = rf();
+            p.inclination_rad = rf();
+            p.mode = (uint32_t)ri();
+            printf("%d", (int)pf_fusion_init(&filt, &p));
+            pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fupd")) {
+            pf_vec3_t g = rv(), a = rv(), m = rv();
+            printf("%d", (int)pf_fusion_update(&filt, g, a, m));
+            pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fimu")) {
+            pf_vec3_t g = rv(), a = rv();
+            printf("%d", (int)pf_fusion_update_imu(&filt, g, a));
+            pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fset")) {
+            printf("%d", (int)pf_fusion_set_quat(&filt, rq()));
+            pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fbatch")) {
+            /* heap buffers of exactly n rows, so ASan sees any overrun */
+            uint32_t n = (uint32_t)ri(), i, k;
+            int use_mag = (int)ri();
+            float *g = malloc(3u * n * sizeof *g + 1u), *a = malloc(3u * n * sizeof *a + 1u);
+            float *m = malloc(3u * n * sizeof *m + 1u), *q = malloc(4u * n * sizeof *q + 1u);
+            uint8_t *nw = malloc(n + 1u);
+            int8_t *st = malloc(n + 1u);
+            if (!g || !a || !m || !q || !nw || !st) return 2;
+            for (i = 0u; i < n; ++i) {
+                if (!fgets(line, sizeof line, stdin)) return 3;
+                (void)strtok(line, " \t\r\n"); /* "row" */
+                for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
+                nw[i] = (uint8_t)ri();
+            }
+            pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
+                                   use_mag == 2 ? nw : NULL, q, st);
+            for (i = 0u; i < n; ++i) {
+                printf("%d", (int)st[i]);
+                for (k = 0u; k < 4u; ++k) pf(q[4u * i + k]);
+                if (i + 1u < n) printf("\n");
+            }
+            free(g); free(a); free(m); free(q); free(nw); free(st);
+        } else if (!strcmp(op, "mpu")) {
+            uint8_t b[14];
+            pf_mpu6050_scale_t s;
+            pf_mpu6050_sample_t out;
+            long gfs = ri(), afs = ri();
+            int i, st;
+            for (i = 0; i < 14; ++i) b[i] = (uint8_t)ri();
+            st = (int)pf_mpu6050_scale_init(&s, (pf_mpu6050_gyro_fs_t)gfs, (pf_mpu6050_accel_fs_t)afs);
+            if (st != 0) {
+                printf("%d", st);
+            } else {
+                printf("%d", (int)pf_mpu6050_parse(b, &s, &out));
+                pv(out.acc_m_s2);
+                pv(out.gyr_rad_s);
+                pf(out.temp_degc);
+                for (i = 0; i < 3; ++i) printf(" %d", out.raw.acc[i]);
+                printf(" %d", out.raw.temp);
+                for (i = 0; i < 3; ++i) printf(" %d", out.raw.gyr[i]);
+                printf(" %u", (unsigned)out.saturated);
+            }
+        } else if (!strcmp(op, "hmc")) {
+            uint8_t b[6];
+            pf_hmc5883l_scale_t s;
+            pf_hmc5883l_sample_t out;
+            long gain = ri();
+            int i, st;
+            for (i = 0; i < 6; ++i) b[i] = (uint8_t)ri();
+            st = (int)pf_hmc5883l_scale_init(&s, (pf_hmc5883l_gain_t)gain);
+            if (st != 0) {
+                printf("%d", st);
+            } else {
+                printf("%d", (int)pf_hmc5883l_parse(b, &s, &out));
+                pv(out.mag_ut);
+                for (i = 0; i < 3; ++i) printf(" %d", out.raw[i]);
+            }
+        } else if (!strcmp(op, "mpuid")) {
+            printf("%d", (int)pf_mpu6050_check_id((uint8_t)ri()));
+        } else if (!strcmp(op, "hmcid")) {
+            uint8_t id[3];
+            id[0] = (uint8_t)ri();
+            id[1] = (uint8_t)ri();
+            id[2] = (uint8_t)ri();
+            printf("%d", (int)pf_hmc5883l_check_id(id));
+        } else if (!strcmp(op, "ggain")) {
+            pf(pf_calib_gyro_gain((uint32_t)ri()));
+        } else if (!strcmp(op, "ginit")) {
+            pf_calib_gyro_params_t p;
+            p.fs_sel = (uint32_t)ri();
+            p.max_std_dps = rf();
+            p.min_samples = (uint32_t)ri();
+            printf("%d", (int)pf_calib_gyro_init(&cg, &p));
+        } else if (!strcmp(op, "gadd")) {
+            int16_t x = (int16_t)ri(), y = (int16_t)ri();
+            printf("%d", (int)pf_calib_gyro_add(&cg, x, y, (int16_t)ri()));
+        } else if (!strcmp(op, "gsolve")) {
+            pf_calib_gyro_result_t r;
+            pf_status_t st = pf_calib_gyro_solve(&cg, &r);
+            printf("%d", (int)st);
+            if (st == PF_OK) {
+                pv(r.bias_lsb);
+                pf(r.gain_rad_s_lsb);
+                pv(r.std_lsb);
+                printf(" %u", (unsigned)r.n);
+            }
+        } else if (!strcmp(op, "gapply")) {
+            pf_calib_gyro_result_t r;
+            int16_t x, y;
+            memset(&r, 0, sizeof r);
+            r.bias_lsb = rv();
+            r.gain_rad_s_lsb = rf();
+            x = (int16_t)ri();
+            y = (int16_t)ri();
+            pv(pf_calib_gyro_apply(&r, x, y, (int16_t)ri()));
+        } else if (!strcmp(op, "cinit")) {
+            pf_calib_fit_params_t p;
+            p.centre = rv();
+            p.radius = rf();
+            p.reject = rf();
+            printf("%d", (int)pf_calib_fit_init(&cf, &p));
+        } else if (!strcmp(op, "cadd")) {
+            float x = rf(), y = rf();
+            printf("%d", (int)pf_calib_fit_add(&cf, x, y, rf()));
+        } else if (!strcmp(op, "cmom")) {
+            float mom[PF_CALIB_NMOM];
+            int i;
+            pf_calib_fit_moments(&cf, mom);
+            printf("m");
+            for (i = 0; i < PF_CALIB_NMOM; ++i) pf(mom[i]);
+        } else if (!strcmp(op, "csphere")) {
+            pf_calib_solve_params_t sp = rsp();
+            pf_calib_sphere_t c;
+            pf_status_t st = pf_calib_sphere_solve(&cf, &sp, &c);
+            printf("%d", (int)st);
+            if (st == PF_OK) {
+                pv(c.offset);
+                pv(c.gain);
+                pquality(&c.quality);
+            }
+        } else if (!strcmp(op, "cellip")) {
+            pf_calib_solve_params_t sp = rsp();
+            pf_calib_ellipsoid_t c;
+            pf_status_t st = pf_calib_ellipsoid_solve(&cf, &sp, &c);
+            int i, j;
+            printf("%d", (int)st);
+            if (st == PF_OK) {
+                pv(c.offset);
+                for (i = 0; i < 3; ++i) {
+                    for (j = 0; j < 3; ++j) pf(c.w[i][j]);
+                }
+                pquality(&c.quality);
+            }
+        } else {
+            fprintf(stderr, "vectors: unknown command %s\n", op);
+            return 1;
+        }
+        printf("\n");
+    }
+    return 0;
+}

@@ -1,0 +1,358 @@
+"""Every public C function, under AddressSanitizer + UndefinedBehaviorSanitizer,
+gives bit for bit what the Python extension (gcc -O2) gives.
+
+tests/csrc_vectors/vectors.c is built with clang -O1 -fsanitize=address,undefined
+-fno-sanitize-recover=all and the project's numerics flags. This test writes
+the vectors (the edge cases of the Python tests: the bad-input table, NaN/Inf,
+zero and parallel vectors, rails and overflow markers, plus random and
+simulated samples), runs the program, and compares each output line with
+the line formatted from the extension's result for the same inputs. Any
+sanitizer report aborts the program, which fails the test.
+"""
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from pyfusion import _calib, _fusion, _sensors
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CSRC = os.path.join(ROOT, "csrc")
+PROG = os.path.join(ROOT, "tests", "csrc_vectors", "vectors.c")
+
+NAN, INF = float("nan"), float("inf")
+F32 = np.float32
+EDGE = [0.0, -0.0, 1.0, -1.0, 0.5, 2.0, 1e-45, 1e-38, 1.1754944e-38, 1e-30, 1e-20, 1e-7,
+        3e19, 1e30, 3.4028235e38, -3.4028235e38, INF, -INF, NAN]
+
+
+def need(tool):
+    path = shutil.which(tool)
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
+        pytest.skip(f"{tool} not installed")
+    return path
+
+
+def flags(name):
+    with open(os.path.join(CSRC, name)) as fh:
+        return fh.read().split()
+
+
+@pytest.fixture(scope="module")
+def program(tmp_path_factory):
+    cc = need("clang")
+    out = str(tmp_path_factory.mktemp("vectors") / "vectors")
+    cmd = [cc, "-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+           "-fno-sanitize-recover=all", *flags("numerics.flags"), *flags("warnings.flags"),
+           "-I", CSRC, *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
+           PROG, "-lm", "-o", out]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+# ---- formatting: inputs and expected outputs in the program's notation ------
+
+def hx(v):
+    return "%08x" % int(np.asarray(F32(v)).view(np.uint32))
+
+
+def hxs(vals):
+    return " ".join(hx(v) for v in vals)
+
+
+def rows(a, width):
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float32).reshape(-1, width))
+
+
+class Script:
+    def __init__(self):
+        self.lines, self.expect = [], []
+
+    def add(self, cmd, *out):
+        self.lines.append(cmd)
+        self.expect.append(" ".join(str(o) for o in out).strip())
+
+
+def quats(rng, n):
+    q = rng.standard_normal((n, 4))
+    return (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32)
+
+
+def build_script():
+    rng = np.random.default_rng(8)
+    s = Script()
+
+    # pf_rsqrtf, pf_atan2f
+    x = np.concatenate([EDGE, [4.0, 0.25, 3.9999998, 1.0000001, -2.0],
+                        10.0 ** rng.uniform(-40, 38, 200)]).astype(np.float32)
+    out = np.empty_like(x)
+    _fusion.rsqrtf(x, out)
+    for a, b in zip(x, out):
+        s.add(f"rsqrt {hx(a)}", hx(b))
+    y = np.concatenate([np.repeat(EDGE, len(EDGE)), rng.standard_normal(200) * 10]).astype(np.float32)
+    xx = np.concatenate([np.tile(EDGE, len(EDGE)), rng.standard_normal(200) * 10]).astype(np.float32)
+    out = np.empty_like(y)
+    _fusion.atan2f(y, xx, out)
+    for a, b, c in zip(y, xx, out):
+        s.add(f"atan2 {hx(a)} {hx(b)}", hx(c))
+
+    # Euler and heading: random, gimbal lock, non-unit, zero, NaN
+    h = np.float32(0.70710677)
+    q = np.concatenate([quats(rng, 200), [[h, 0, h, 0], [h, 0, -h, 0], [0.5, 0.5, 0.5, 0.5],
+                                          [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0], [2, 0, 0, 0],
+                                          [NAN, 0, 0, 0], [INF, 0, 0, 0]]]).astype(np.float32)
+    e = np.empty((q.shape[0], 3), np.float32)
+    hd = np.empty(q.shape[0], np.float32)
+    _fusion.euler_from_quat(q, e)
+    _fusion.euler_heading(q, hd)
+    for qi, ei, hi in zip(q, e, hd):
+        s.add(f"euler {hxs(qi)}", hxs(ei), hx(hi))
+
+    # eq. (7)-(8): ordinary, fast, clamped (|w| dt > 2), non-finite |h|^2
+    q = quats(rng, 60)
+    g = np.concatenate([rng.standard_normal((40, 3)), rng.standard_normal((10, 3)) * 1e3,
+                        [[1e30, 1e30, 1e30], [3.4e38, -3.4e38, 3.4e38], [0, 0, 0], [1e-45, 0, 0],
+                         [5, 0, 0], [0, 400, 0], [1e19, 0, 1e19], [0, 0, -1e20], [2, 2, 2],
+                         [100, 100, 100]]]).astype(np.float32)
+    for hdt in (0.0025, 0.5, 1.0):
+        out = np.empty_like(q)
+        _fusion.gyro_step(q, g, hdt, out)
+        for qi, gi, oi in zip(q, g, out):
+            s.add(f"gstep {hxs(qi)} {hxs(gi)} {hx(hdt)}", hxs(oi))
+
+    # reference triad; accmag; tilt (the bad-input table's vectors + random)
+    dips = [0.0, 0.3, 1.0017, -0.9, 1.5697963, -1.5697963]
+    for d in dips:
+        sd, cd = float(F32(np.sin(d))), float(F32(np.cos(d)))
+        s.add(f"ref {hx(sd)} {hx(cd)}", hxs(_fusion.ref_from_dip(sd, cd)))
+    a0, m0 = [0.1, 0.2, 9.8], [0.0, 29.0, -45.0]
+    acc = [a0, [NAN, 0, 9.8], [0, INF, 9.8], [0, 0, 0], [1e-30, 0, 0], [3e19, 3e19, 3e19],
+           a0, a0, a0, a0, a0, [NAN] * 3, [0, 0, -9.8], [1e-45, 1e-45, 1e-45], [3.4e38] * 3]
+    mag = [m0, m0, m0, m0, m0, m0, [NAN, 1, 1], [1, 1, -INF], [0, 0, 0], [0.2, 0.4, 19.6],
+           [-0.1, -0.2, -9.8], [NAN] * 3, [0, 1, 0], [0, 1e-45, 0], [-3.4e38, 3.4e38, 0]]
+    acc = rows(np.concatenate([acc, rng.standard_normal((100, 3)) * 9.8]), 3)
+    mag = rows(np.concatenate([mag, rng.standard_normal((100, 3)) * 50]), 3)
+    for d in (1.0017, -0.5):
+        sd, cd = float(F32(np.sin(d))), float(F32(np.cos(d)))
+        out = np.empty((acc.shape[0], 4), np.float32)
+        st = np.empty(acc.shape[0], np.int8)
+        _fusion.accmag(acc, mag, sd, cd, out, st)
+        for ai, mi, oi, si in zip(acc, mag, out, st):
+            s.add(f"accmag {hxs(ai)} {hxs(mi)} {hx(sd)} {hx(cd)}", int(si), hxs(oi))
+    out = np.empty((acc.shape[0], 4), np.float32)
+    st = np.empty(acc.shape[0], np.int8)
+    _fusion.acc_tilt(acc, out, st)
+    for ai, oi, si in zip(acc, out, st):
+        s.add(f"tilt {hxs(ai)}", int(si), hxs(oi))
+
+    # eq. (19)
+    q1, q2 = quats(rng, 50), quats(rng, 50)
+    q2[:5] = -q1[:5]
+    for al in (0.0, 0.01, 0.5, 1.0):
+        out = np.empty_like(q1)
+        _fusion.interp(q1, q2, al, out)
+        for a, b, o in zip(q1, q2, out):
+            s.add(f"interp {hxs(a)} {hxs(b)} {hx(al)}", hxs(o))
+
+    # the filter, both modes: init cases, a moving recording with the bad-input
+    # table spliced in, set_quat, and the batch path in its three mask forms
+    from pyfusion import sim
+    traj = sim.rotation(4.0, 200.0, peak_rate_dps=90.0)
+    rec = sim.simulate(traj, seed=3)
+    from pyfusion.sensors import hmc5883l_parse, mpu6050_parse
+    imu = mpu6050_parse(rec.imu_bytes)
+    mg = hmc5883l_parse(rec.mag_bytes).mag_ut
+    n = imu.gyr_rad_s.shape[0]
+    for dt, al, inc, mode in [(NAN, 0.01, NAN, 0), (0.0, 0.01, NAN, 0), (0.005, 1.5, NAN, 0),
+                              (0.005, 0.01, INF, 0), (0.005, 0.01, 1.5707964, 0),
+                              (0.005, 0.01, NAN, 7)]:
+        core = _fusion.FusionCore(dt, al, inc, mode=mode)
+        s.add(f"finit {hx(dt)} {hx(al)} {hx(inc)} {mode}", core.init_status, hxs(core.quat()))
+    bad = [([NAN, 0, 0], a0, m0), ([0, -INF, 0], a0, m0), ([1e30, 1e30, 1e30], a0, m0),
+           ([0.01, 0, 0], [NAN, 0, 9.8], m0), ([0.01, 0, 0], [0, 0, 0], m0),
+           ([0.01, 0, 0], [3e19, 3e19, 3e19], m0), ([0.01, 0, 0], a0, [NAN, 1, 1]),
+           ([0.01, 0, 0], a0, [0, 0, 0]), ([0.01, 0, 0], a0, [0.2, 0.4, 19.6]),
+           ([0.01, 0, 0], a0, [-0.1, -0.2, -9.8]), ([0.01, 0, 0], [NAN] * 3, [NAN] * 3)]
+    for mode in (_fusion.MODE_PAPER, _fusion.MODE_ROBUST):
+        for al, inc in ((0.02, NAN), (0.01, 1.0017)):
+            core = _fusion.FusionCore(0.005, al, inc, mode=mode)
+            s.add(f"finit {hx(0.005)} {hx(al)} {hx(inc)} {mode}", core.init_status, hxs(core.quat()))
+            for k in range(n):
+                gk, ak, mk = imu.gyr_rad_s[k], imu.acc_m_s2[k], mg[k]
+                if k % 97 == 50:
+                    for gb, ab, mb in bad:
+                        st = core.update(*rows(gb, 3)[0], *rows(ab, 3)[0], *rows(mb, 3)[0])
+                        s.add(f"fupd {hxs(gb)} {hxs(ab)} {hxs(mb)}", st, hxs(core.quat()))
+                if rec.mag_new[k]:
+                    st = core.update(*gk, *ak, *mk)
+                    s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
+                else:
+                    st = core.update_imu(*gk, *ak)
+                    s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+                if k == n // 2:
+                    for qs in ([0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [0.5, 0.5, 0.5, 0.5],
+                               [3e38, 3e38, 0, 0]):
+                        st = core.set_quat(*rows(qs, 4)[0])
+                        s.add(f"fset {hxs(qs)}", st, hxs(core.quat()))
+            for use in (0, 1, 2):
+                sl = slice(use * 100, use * 100 + 100)
+                g_b, a_b = rows(imu.gyr_rad_s[sl], 3), rows(imu.acc_m_s2[sl], 3)
+                m_b = rows(mg[sl], 3)
+                g_b[7] = NAN
+                a_b[9] = 0.0
+                new = rec.mag_new[sl].astype(np.uint8)
+                qo = np.empty((100, 4), np.float32)
+                so = np.empty(100, np.int8)
+                if use == 0:
+                    core.update_imu_batch(g_b, a_b, qo, so)
+                else:
+                    core.update_batch(g_b, a_b, m_b, new if use == 2 else np.ones(100, np.uint8), qo, so)
+                s.lines.append(f"fbatch 100 {use}")
+                s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]}" for i in range(100))
+                s.expect.extend(f"{so[i]} {hxs(qo[i])}" for i in range(100))
+
+    # sensors: random bursts, rails, overflow and range markers, every setting
+    bursts = rng.integers(0, 256, (60, 14), dtype=np.uint8)
+    bursts[0] = np.frombuffer(np.array([-32768, 32767, 0, 0, 32767, -32768, 1], ">i2").tobytes(), np.uint8)
+    bursts[1] = 0
+    for gfs in range(5):
+        for afs in (0, 1, 2, 3, 4):
+            n = bursts.shape[0]
+            raw, a_o, g_o = np.empty((n, 7), np.int16), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32)
+            t_o, sat, st = np.empty(n, np.float32), np.empty(n, np.uint8), np.empty(n, np.int8)
+            st0 = _sensors.mpu6050_parse_batch(bursts, gfs, afs, raw, a_o, g_o, t_o, sat, st)
+            for i in range(n):
+                cmd = f"mpu {gfs} {afs} " + " ".join(str(b) for b in bursts[i])
+                if st0 != 0:
+                    s.add(cmd, st0)
+                else:
+                    s.add(cmd, int(st[i]), hxs(a_o[i]), hxs(g_o[i]), hx(t_o[i]),
+                          " ".join(str(r) for r in raw[i]), int(sat[i]))
+    mb = rng.integers(0, 256, (40, 6), dtype=np.uint8)
+    for i, v in enumerate([(-4096, 0, 0), (0, -4096, 5), (2047, -2048, 0), (2048, 0, 0), (0, 0, -2049),
+                           (-32768, 32767, 0)]):
+        mb[i] = np.frombuffer(np.array(v, ">i2").tobytes(), np.uint8)
+    for gain in range(9):
+        n = mb.shape[0]
+        raw, m_o, st = np.empty((n, 3), np.int16), np.empty((n, 3), np.float32), np.empty(n, np.int8)
+        st0 = _sensors.hmc5883l_parse_batch(mb, gain, raw, m_o, st)
+        for i in range(n):
+            cmd = f"hmc {gain} " + " ".join(str(b) for b in mb[i])
+            if st0 != 0:
+                s.add(cmd, st0)
+            else:
+                s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(r) for r in raw[i]))
+    for v in (0x68, 0x69, 0, 255):
+        s.add(f"mpuid {v}", _sensors.mpu6050_check_id(v))
+    for ident in (b"H43", b"H44", b"\0\0\0"):
+        s.add("hmcid " + " ".join(str(b) for b in ident), _sensors.hmc5883l_check_id(ident))
+
+    # gyro calibration: rest, motion, saturation, too few, bad parameters
+    for fs in range(5):
+        s.add(f"ggain {fs}", hx(_calib.gyro_gain(fs)))
+    for fs, std, mn, data in [
+            (0, 0.25, 200, rng.normal([10, -20, 30], 3, (300, 3))),
+            (1, 0.25, 200, rng.normal([10, -20, 30], 300, (300, 3))),
+            (2, 0.25, 2, np.array([[32767, 0, 0], [1, 2, 3], [1, 2, 3]])),
+            (0, 0.25, 200, rng.normal(0, 3, (50, 3))),
+            (3, 2.0, 2, np.array([[-32767, 32766, 0], [32766, -32767, 0]])),
+            (7, NAN, 1, np.zeros((3, 3)))]:
+        core = _calib.GyroCore(fs, std, mn)
+        s.add(f"ginit {fs} {hx(std)} {mn}", core.init_status)
+        data = np.clip(np.rint(data), -32768, 32767).astype(np.int16)
+        for r in data:
+            s.add(f"gadd {r[0]} {r[1]} {r[2]}", core.add(*r))
+        st, res = core.solve()
+        if st == 0:
+            s.add("gsolve", st, hxs(res["bias_lsb"]), hx(res["gain_rad_s_lsb"]), hxs(res["std_lsb"]),
+                  res["n"])
+        else:
+            s.add("gsolve", st)
+    raw = rng.integers(-32768, 32768, (30, 3)).astype(np.int16)
+    out = np.empty((30, 3), np.float32)
+    _calib.gyro_apply(raw, 10.5, -3.25, 0.0, 1.3323e-4, out)
+    for r, o in zip(raw, out):
+        s.add(f"gapply {hxs([10.5, -3.25, 0.0])} {hx(1.3323e-4)} {r[0]} {r[1]} {r[2]}", hxs(o))
+
+    # field fits: a noisy ellipsoid (magnetometer counts), a cap, a plane,
+    # rejected samples, degenerate priors
+    u = rng.standard_normal((400, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    ell = (u * [480.0, 510.0, 450.0] + [60.0, -35.0, 20.0] + rng.normal(0, 2, (400, 3))).astype(np.float32)
+    uc = rng.standard_normal((300, 3))
+    uc /= np.linalg.norm(uc, axis=1, keepdims=True)
+    uc[:, 2] = np.abs(uc[:, 2]) + 1.0  # within about 60 deg of +z
+    uc /= np.linalg.norm(uc, axis=1, keepdims=True)
+    cap = (uc * 500.0 + rng.normal(0, 1, (300, 3))).astype(np.float32)
+    plane = ell.copy()
+    plane[:, 2] = 20.0
+    spec = [((0, 0, 0), NAN, NAN, ell), ((50, -30, 20), 500.0, -4096.0, ell),
+            ((0, 0, 0), NAN, NAN, cap), ((0, 0, 0), NAN, NAN, plane),
+            ((0, 0, 0), 0.0, -4096.0, np.concatenate([[[-4096, 0, 0], [NAN, 0, 0], [0, 0, 0]], ell[:200]])),
+            ((NAN, 0, 0), -1.0, NAN, ell[:10]), ((0, 0, 0), 1e-45, NAN, ell[:200])]
+    for centre, radius, reject, data in spec:
+        core = _calib.FitCore(*centre, radius, reject)
+        s.add(f"cinit {hxs(centre)} {hx(radius)} {hx(reject)}", core.init_status)
+        for r in rows(data, 3):
+            s.add(f"cadd {hxs(r)}", core.add(*r))
+        s.add("cmom", "m " + hxs(core.moments()))
+        for field, mn, cov, cond, it, rms in [(1.0, 0, 0.1, 1e4, 8, 5.0), (54.2, 0, 0.0, 1e6, 0, 100.0),
+                                              (1.0, 500, 0.1, 1e4, 8, 5.0), (0.0, 0, 0.1, 1e4, 8, 5.0),
+                                              (1.0, 0, 0.5, 1e9, 8, 100.0)]:
+            args = f"{hx(field)} {mn} {hx(cov)} {hx(cond)} {it} {hx(rms)}"
+            st, res = core.solve_sphere(field, mn, cov, cond, it, rms)
+            if st == 0:
+                q = res["quality"]
+                s.add(f"csphere {args}", st, hxs(res["offset"]), hxs(res["gain"]),
+                      hxs([q["rms_pct"], q["coverage"], q["mean_dir"], q["condition"], q["rms_linear_pct"]]),
+                      q["n"], q["n_rejected"], q["iterations"])
+            else:
+                s.add(f"csphere {args}", st)
+            st, res = core.solve_ellipsoid(field, mn, cov, cond, it, rms)
+            if st == 0:
+                q = res["quality"]
+                s.add(f"cellip {args}", st, hxs(res["offset"]), hxs(np.ravel(res["w"])),
+                      hxs([q["rms_pct"], q["coverage"], q["mean_dir"], q["condition"], q["rms_linear_pct"]]),
+                      q["n"], q["n_rejected"], q["iterations"])
+            else:
+                s.add(f"cellip {args}", st)
+    return s
+
+
+def test_vectors_bit_exact_under_sanitizers(program):
+    s = build_script()
+    res = subprocess.run([program], input="\n".join(s.lines) + "\n", capture_output=True, text=True,
+                         timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
+                                               UBSAN_OPTIONS="print_stacktrace=1"))
+    assert res.returncode == 0, res.stderr[-4000:]
+    assert "runtime error" not in res.stderr and "Sanitizer" not in res.stderr, res.stderr[-4000:]
+    got = [line.strip() for line in res.stdout.splitlines()]
+    assert len(got) == len(s.expect)
+    bad = [(i, e, g) for i, (e, g) in enumerate(zip(s.expect, got)) if e != g]
+    assert not bad, f"{len(bad)} of {len(got)} lines differ; first: expected {bad[0][1]!r}, got {bad[0][2]!r}"
+    # the vectors reach every status of every function family
+    statuses = {int(line.split()[0]) for line in got if line and line.split()[0].lstrip("-").isdigit()}
+    for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -40, -41, -42, -43, -44):
+        assert code in statuses, code
+
+
+def test_sanitizer_build_catches_an_overrun(program, tmp_path):
+    """The build really instruments: a batch told it has more rows than it
+    was given reads past the heap buffer, and ASan must stop it."""
+    src = tmp_path / "overrun.c"
+    src.write_text('#include <stdlib.h>\n#include "pf.h"\nint main(void){pf_fusion_t f;'
+                   'pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT; float *g = calloc(3, sizeof *g);'
+                   'float a[6] = {0,0,1,0,0,1}; float q[8]; int8_t st[2]; pf_fusion_init(&f, &p);'
+                   'pf_fusion_update_batch(&f, 2u, g, a, NULL, NULL, q, st); free(g); return 0;}\n')
+    exe = str(tmp_path / "overrun")
+    cmd = [need("clang"), "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+           *flags("numerics.flags"), "-I", CSRC, str(src), os.path.join(CSRC, "pf_fusion.c"),
+           os.path.join(CSRC, "pf_robust.c"), "-lm", "-o", exe]
+    subprocess.run(cmd, check=True, capture_output=True)
+    res = subprocess.run([exe], capture_output=True, text=True)
+    assert res.returncode != 0 and "heap-buffer-overflow" in res.stderr
