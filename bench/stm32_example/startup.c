@@ -8,7 +8,10 @@
  */
 #include <stdint.h>
 
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+/* Linker-script symbols: only their addresses mean anything. Declared as
+ * arrays and compared as integers, since comparing pointers into different
+ * objects is undefined in C. */
+extern uint32_t _sidata[], _sdata[], _edata[], _sbss[], _ebss[], _estack[];
 
 int main(void);
 void Reset_Handler(void);
@@ -31,13 +34,14 @@ void HardFault_Handler(void)
 
 void Reset_Handler(void)
 {
-    uint32_t *src = &_sidata;
-    uint32_t *dst = &_sdata;
-    while (dst < &_edata) {
-        *dst++ = *src++;
+    uint32_t n_data = (uint32_t)(((uintptr_t)_edata - (uintptr_t)_sdata) / 4u);
+    uint32_t n_bss = (uint32_t)(((uintptr_t)_ebss - (uintptr_t)_sbss) / 4u);
+    uint32_t i;
+    for (i = 0u; i < n_data; ++i) {
+        _sdata[i] = _sidata[i];
     }
-    for (dst = &_sbss; dst < &_ebss; ++dst) {
-        *dst = 0u;
+    for (i = 0u; i < n_bss; ++i) {
+        _sbss[i] = 0u;
     }
     (void)main();
     for (;;) {
@@ -59,7 +63,7 @@ typedef union {
  * not at address 0. */
 __attribute__((section(".isr_vector"), used))
 const vector_entry_t g_vectors[16 + N_IRQ] = {
-    {.sp = &_estack},
+    {.sp = _estack},
     {.fn = Reset_Handler},
     {.fn = Default_Handler},   /* NMI */
     {.fn = HardFault_Handler},
