@@ -7,9 +7,11 @@ asserts nothing.
 
     .venv/bin/python bench/calib_speed.py [--n 10000] [--repeat 7] [--no-m3]
 
-Cortex-M3 counts come from tests/test_calib_m3.py's Unicorn runner (per-
-instruction hook): lower bounds, since Unicorn does not report instructions
-in a failed IT condition; bench/cortex_m3's harness gives exact counts.
+Cortex-M3 counts are exact when the firmware harness image is built
+(make -C bench/cortex_m3): its runner counts every instruction, IT-skipped ones
+included. Otherwise they come from tests/test_calib_m3.py's Unicorn runner
+(per-instruction hook): lower bounds, since Unicorn does not report
+instructions in a failed IT condition.
 """
 import argparse
 import math
@@ -94,6 +96,50 @@ def host(n, repeat):
     return rows
 
 
+def m3_exact(n_add=500):
+    """Exact counts (every instruction, IT-skipped ones too) with the firmware
+    harness's runner on its STM32F103 image (make -C bench/cortex_m3)."""
+    elf = os.path.join(HERE, "cortex_m3", "build", "stm32f103_O2.elf")
+    if not os.path.exists(elf):
+        return None, f"harness image {elf} not built (make -C bench/cortex_m3)"
+    sys.path.insert(0, os.path.join(HERE, "cortex_m3"))
+    try:
+        import m3run
+        import test_calib_m3 as t
+    except ImportError as exc:
+        return None, f"not run ({exc})"
+    dev = m3run.M3(elf)
+    if not dev.has("pf_calib_sphere_solve"):
+        return None, "harness image has no pf_calib functions"
+
+    def put(b):
+        addr = dev.alloc(len(b))
+        dev.write(addr, np.frombuffer(b, np.uint8), np.uint8)
+        return addr
+
+    a = dev.alloc(_calib.FIT_STATE_SIZE)
+    dev.call("pf_calib_fit_init", a, put(t.fit_params()))
+    m = samples(n_add).astype(np.float32)
+    add = [dev.call("pf_calib_fit_add", a, *(t.f32bits(v) for v in row), count="exact") for row in m]
+    sp, out = put(t.solve_params()), dev.alloc(128)
+    rs = dev.call("pf_calib_sphere_solve", a, sp, out, count="exact")
+    re_ = dev.call("pf_calib_ellipsoid_solve", a, sp, out, count="exact")
+    g = dev.alloc(_calib.GYRO_STATE_SIZE)
+    dev.call("pf_calib_gyro_init", g, put(struct.pack("<IfI", 0, 0.25, 200)))
+    gadd = [dev.call("pf_calib_gyro_add", g, 400 + (k % 7), -1600, 90, count="exact") for k in range(300)]
+    rg = dev.call("pf_calib_gyro_solve", g, out, count="exact")
+    med = lambda rs_: int(np.median([r.instr for r in rs_]))  # noqa: E731
+    typ = lambda rs_: float(np.median([r.cycles[1] for r in rs_]))  # noqa: E731
+    rows = [(f"pf_calib_fit_add (median of {n_add}; max {max(r.instr for r in add)} at a block flush)",
+             med(add), typ(add), max(r.stack_bytes for r in add)),
+            (f"pf_calib_sphere_solve, {n_add} samples (status {rs.ret})", rs.instr, rs.cycles[1], rs.stack_bytes),
+            (f"pf_calib_ellipsoid_solve, {n_add} samples (status {re_.ret})", re_.instr, re_.cycles[1],
+             re_.stack_bytes),
+            ("pf_calib_gyro_add (median of 300)", med(gadd), typ(gadd), max(r.stack_bytes for r in gadd)),
+            (f"pf_calib_gyro_solve, 300 samples (status {rg.ret})", rg.instr, rg.cycles[1], rg.stack_bytes)]
+    return rows, "ok"
+
+
 def m3_counts(n_add=300):
     try:
         import pytest  # the runner's fixture helpers raise pytest outcomes
@@ -152,6 +198,15 @@ def main(argv=None):
     for name, t in host(args.n, args.repeat):
         print(f"| {name} | {t * 1e3:.3f} | {t / args.n * 1e9:.0f} |")
     if not args.no_m3:
+        rows, why = m3_exact()
+        if rows is not None:
+            print("\nCortex-M3 (bench/cortex_m3 STM32F103 image, -O2, soft float; exact instruction counts; "
+                  "cycles from the harness's TRM model, typical, 0 wait states)\n"
+                  "| function | instructions | cycles (model) | ms @ 72 MHz (model) | stack B |\n|---|---|---|---|---|")
+            for name, n, cyc, stack in rows:
+                print(f"| {name} | {n} | {cyc:.0f} | {cyc / 72e3:.3f} | {stack} |")
+            return 0
+        print(f"\nexact counts: {why}; falling back to the test runner (lower bounds)")
         rows, why = m3_counts()
         if rows is None:
             print(f"\nCortex-M3 counts: {why}")

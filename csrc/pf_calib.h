@@ -35,7 +35,10 @@
  *     then per sample: c = pf_calib_sphere_apply(&cal, m);
  *
  * Memory: pf_calib_gyro_t 72 bytes, pf_calib_fit_t 320 bytes (both on a
- * 32-bit target). Solve uses about 2.5 KB of stack and no other memory.
+ * 32-bit target). Solve uses 2.9 KB of stack (measured, Cortex-M3 -O2) and
+ * no other memory. Cortex-M3 cost (exact, -O2, bench/calib_speed.py): add
+ * 3,740 instructions per sample (median), sphere solve 0.50 M, ellipsoid
+ * solve 0.98 M instructions (about 9 and 17 ms at 72 MHz by the cycle model).
  */
 #ifndef PF_CALIB_H
 #define PF_CALIB_H
