@@ -607,3 +607,39 @@ def test_prior_only_changes_conditioning():
         pyfusion.fit_sphere(far, prior=((0, 0, 0), 0.0))
     assert ei.value.status == CalibStatus.E_CALIB_SINGULAR
     assert pyfusion.fit_sphere(far).quality.condition < 20
+
+
+# ---- exact recovery, any parameters (property) --------------------------------------
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale_exp=st.integers(-6, 6),
+       spread=st.floats(0.0, 0.4), offset_radii=st.floats(0.0, 5.0), diagonal=st.booleans())
+def test_noise_free_samples_give_exact_parameters(seed, scale_exp, spread, offset_radii, diagonal):
+    # Samples exactly on an ellipsoid c = W (m + o), |c| = 1: both fits must
+    # return (o, W) to float32 accuracy for any unit (radius 10^scale_exp),
+    # gains within a factor 1.5, offsets up to 5 radii (batch prior), cross
+    # terms up to 0.4 * spread. Tolerance 2e-5 relative: about 150 ulp,
+    # the condition (up to ~50 here) times the rounding of the sums.
+    rng = np.random.default_rng(seed)
+    radius = 10.0 ** scale_exp
+    a = np.diag(rng.uniform(1.0 - spread, 1.0 + spread, 3))
+    if not diagonal:
+        k = rng.uniform(-0.4, 0.4, 3) * spread
+        a[0, 1] = a[1, 0] = k[0]
+        a[0, 2] = a[2, 0] = k[1]
+        a[1, 2] = a[2, 1] = k[2]
+    w = a / radius                       # c = W (m + o)
+    o = -rng.normal(size=3) / math.sqrt(3) * offset_radii * radius
+    u = directions(rng, 300)
+    m = (np.linalg.solve(w, u.T).T - o).astype(np.float32)
+    if diagonal:
+        cal = pyfusion.fit_sphere(m)
+        np.testing.assert_allclose(cal.gain, np.diag(w), rtol=2e-5)
+    else:
+        cal = pyfusion.fit_ellipsoid(m)
+        assert np.max(np.abs(cal.matrix - w)) < 2e-5 * np.max(np.abs(w))
+    assert np.max(np.abs(cal.offset - o)) < 2e-5 * radius
+    assert cal.quality.rms_pct < 0.05   # float32 floor of U, ~0.01 %
