@@ -16,6 +16,7 @@ Figures like the paper's Fig. 1 and Fig. 2 are written as PNG to ``--out``
 .[plot]``).
 """
 import argparse
+import importlib
 import math
 import os
 import sys
@@ -155,7 +156,7 @@ def _calibrate(rec, spans, imu, mag, notes):
     mag_raw = mag.raw.astype(np.float64)
     info = {}
     try:
-        from . import calib
+        calib = importlib.import_module("pyfusion.calib")
     except ImportError:
         calib = None
     if calib is None:

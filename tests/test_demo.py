@@ -161,3 +161,17 @@ def test_figures_or_how_to_get_them(result, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(demo, "run", lambda quick, seed: result)
     demo.main(["--out", str(tmp_path / "none")])
     assert "matplotlib not installed" in capsys.readouterr().out
+
+
+def test_runs_without_calibration(monkeypatch):
+    """Without pyfusion.calib the demo skips calibration, says so, and still
+    computes every row (errors vs truth then include the raw sensor errors)."""
+    import sys
+    monkeypatch.setitem(sys.modules, "pyfusion.calib", None)
+    res = demo.run(quick=True, seed=3)
+    assert any("calibration skipped" in n for n in res.notes)
+    assert not res.calibration
+    st = res.experiments["static"]
+    assert row(res, "static drift").value == pytest.approx(np.ptp(euler_deg(st.q_fused)[:, 0]),
+                                                            abs=2e-3)
+    assert all(np.isfinite(r.value) or r.claim == "effective resolution" for r in res.rows)

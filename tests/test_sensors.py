@@ -201,3 +201,34 @@ def test_mag_hold_marks_new_samples():
     assert np.all(np.isnan(held[0]))
     np.testing.assert_array_equal(held[4], mag[2])  # latest of the two in (0.015, 0.020]
     np.testing.assert_array_equal(held[9], mag[3])
+
+
+@pytest.mark.parametrize("imu_hz", [100.0, 1000.0])
+def test_mixed_rates_through_the_byte_path(imu_hz):
+    """IMU at 100 or 1000 Hz, magnetometer on its own 75 Hz clock: the filter
+    runs at the IMU rate and takes each magnetometer sample once (mag_new).
+    Physical truth: a device with the data-sheet noise and bias instability
+    (no fixed errors, nothing to calibrate) turning at up to 60 deg/s is
+    tracked within 1 deg once the start-up has settled (the acc/mag attitude
+    alone is off by a few tenths of a degree per sample from noise)."""
+    from scipy.spatial.transform import Rotation
+    from pyfusion import _fusion
+    tr = sim.concat(sim.static(3.0, imu_hz), sim.rotation(6.0, imu_hz, 60.0))
+    cfg = sim.Mpu6050Config.ideal(gyro_noise_dps_rthz=0.005, gyro_bias_instability_dph=4.5,
+                                  acc_noise_ug_rthz=400.0)
+    rec = sim.simulate(tr, cfg, sim.Hmc5883lConfig(), seed=9)
+    imu = sensors.mpu6050_parse(rec.imu_bytes, cfg.gyro_fs, cfg.accel_fs)
+    mag = sensors.hmc5883l_parse(rec.mag_bytes, 1)
+    new = rec.mag_new & (mag.status == 0)
+    # 75 Hz (+0.2 % clock error) whatever the IMU rate
+    assert new.sum() / (tr.n / imu_hz) == pytest.approx(75.0 * 1.002, rel=0.01)
+    alpha = 0.01 * 200.0 / imu_hz  # the same 0.5 s time constant at every rate
+    f = _fusion.FusionCore(1.0 / imu_hz, alpha, math.radians(57.4))
+    q = np.empty((tr.n, 4), np.float32)
+    st = np.empty(tr.n, np.int8)
+    f.update_batch(imu.gyr_rad_s, imu.acc_m_s2, np.nan_to_num(mag.mag_ut), new.astype(np.uint8),
+                   q, st)
+    err = np.degrees((Rotation.from_quat(q[:, [1, 2, 3, 0]].astype(float)).inv()
+                      * Rotation.from_quat(tr.quat[:, [1, 2, 3, 0]])).magnitude())
+    assert err[int(2 * imu_hz):].max() < 1.0
+    assert set(np.unique(st[~new])) <= {0}  # 6-axis steps between magnetometer samples
