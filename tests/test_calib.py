@@ -26,6 +26,7 @@ from scipy.spatial.transform import Rotation
 import pyfusion
 from pyfusion import _calib
 from pyfusion.calib import CalibrationError, CalibStatus
+from pyfusion.score import broad_dir
 
 ACC_LSB_PER_G = 16384.0
 ACC_NOISE_G = 400e-6 * math.sqrt(10.0 * math.pi / 2.0)
@@ -559,8 +560,7 @@ def test_single_pose_cloud_refused_by_residual():
 
 def test_real_single_pose_recording_refused():
     # BROAD trial 07's rest phases: the IMU lay in one pose (FACTS: real data).
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared",
-                        "data", "broad_dev", "07_undisturbed_fast_rotation_B.npz")
+    path = os.path.join(str(broad_dir()), "07_undisturbed_fast_rotation_B.npz")
     if not os.path.exists(path):
         pytest.skip("BROAD development recordings not present")
     d = np.load(path)
@@ -569,6 +569,22 @@ def test_real_single_pose_recording_refused():
         pyfusion.fit_sphere(acc, field=9.80665)
     assert ei.value.status in (CalibStatus.E_CALIB_RESIDUAL, CalibStatus.E_CALIB_COVERAGE,
                                CalibStatus.E_CALIB_SINGULAR)
+
+
+def test_real_calibrated_magnetometer_fits_near_identity():
+    # BROAD trial 02 (slow rotations, clean field): the recording's
+    # magnetometer is already calibrated (uT), so the fit must accept it and
+    # stay near the identity. The indoor field is not homogeneous (README of
+    # the data): the residual is ~1.8 % and the gains within ~2.5 % of 1.
+    path = os.path.join(str(broad_dir()), "02_undisturbed_slow_rotation_B.npz")
+    if not os.path.exists(path):
+        pytest.skip("BROAD development recordings not present")
+    mag = np.load(path)["mag"]
+    field = float(np.median(np.linalg.norm(mag, axis=1)))
+    cal = pyfusion.fit_ellipsoid(mag, field=field)
+    assert cal.quality.rms_pct < 3.0 and cal.quality.coverage > 0.15
+    assert np.max(np.abs(cal.matrix - np.eye(3))) < 0.04
+    assert np.max(np.abs(cal.offset)) < 0.03 * field
 
 
 def test_six_position_calibration():
