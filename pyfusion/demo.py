@@ -121,7 +121,10 @@ def _session(quick):
                                                     hold_s=3.0, ramp_s=0.5, q_start=q_static))
     add("pulses", sim.accel_pulses(4.0 if quick else 6.0, r, 5.0, width_s=0.05, period_s=1.0,
                                    direction=(1, 1, 0), first_s=1.0, q_start=q_static))
-    add("dynamic", sim.rotation(5.0, r, peak_rate_dps=60.0, q_start=q_static, ramp_s=0.5))
+    # tens of degrees on every axis, pitch within +-40 deg and no angle near
+    # +-180 deg, so the Euler plot of Fig. 2 has no gimbal-lock or wrap jumps
+    add("dynamic", sim.rotation(5.0, r, peak_rate_dps=40.0, phase_rad=(0.0, 2.0, 2.0),
+                                q_start=q_static, ramp_s=0.5))
     add("dynamic_fast", sim.rotation(4.0 if quick else 6.0, r, peak_rate_dps=300.0,
                                      freqs_hz=(0.4, 0.55, 0.7), q_start=q_static, ramp_s=0.5))
     return segs
@@ -284,7 +287,7 @@ def _rows(ex, quick):
             label, "stays stable", mx, "deg", f"{mx:.2f} deg",
             "max attitude error while accelerated minus the error before it (%.2f deg)"
             % err[base].mean()))
-    for name, label in (("dynamic", "dynamic tracking, 60 deg/s"),
+    for name, label in (("dynamic", "dynamic tracking, 40 deg/s"),
                         ("dynamic_fast", "dynamic tracking, 300 deg/s")):
         e = ex[name]
         err = angle_error_deg(e.q_fused, e.q_true)

@@ -97,7 +97,7 @@ def test_acceleration_rows(result, name, claim):
     assert row(result, claim).value == pytest.approx(want, abs=1e-3)
 
 
-@pytest.mark.parametrize("name,claim", [("dynamic", "dynamic tracking, 60 deg/s"),
+@pytest.mark.parametrize("name,claim", [("dynamic", "dynamic tracking, 40 deg/s"),
                                         ("dynamic_fast", "dynamic tracking, 300 deg/s")])
 def test_dynamic_rows(result, name, claim):
     e = result.experiments[name]
