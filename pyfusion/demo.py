@@ -34,6 +34,7 @@ STEP_LEAD_S = 3.0
 # rest before each experiment: 5 time constants of the heading correction,
 # which runs at the magnetometer's 75 Hz: 5 * (1 / 75) / alpha = 6.7 s
 SETTLE_S = 7.0
+MOTOR_A, MOTOR_ON_S, MOTOR_FRACTION = 10.0, 2.0, 0.3
 DEG = 180.0 / math.pi
 
 
@@ -119,6 +120,7 @@ def _session(quick):
                                                   hold_s=3.0, ramp_s=0.5, q_start=q_static))
     add("sustained_horizontal", sim.sustained_accel(6.0, r, 5.0, (1, 0, 0), start_s=1.0,
                                                     hold_s=3.0, ramp_s=0.5, q_start=q_static))
+    add("motor", sim.static(1.0 + MOTOR_ON_S + 2.0, r, q_static))
     add("pulses", sim.accel_pulses(4.0 if quick else 6.0, r, 5.0, width_s=0.05, period_s=1.0,
                                    direction=(1, 1, 0), first_s=1.0, q_start=q_static))
     # tens of degrees on every axis, pitch within +-40 deg and no angle near
@@ -133,13 +135,19 @@ def _session(quick):
 def _simulate(quick, seed):
     segs = _session(quick)
     traj = sim.concat(*[tr for _, tr in segs])
-    imu, mag = _device(seed)
-    rec = sim.simulate(traj, imu, mag, sim.SHIJIAZHUANG, seed=seed)
     spans, i = {}, 0
     for name, tr in segs:
         if name not in ("move", "settle"):
             spans[name] = slice(i, i + tr.n)
         i += tr.n
+    imu, mag = _device(seed)
+    # a motor next to the magnetometer: MOTOR_A for MOTOR_ON_S during the
+    # "motor" experiment, each amp adding a field along body x, so that full
+    # current is MOTOR_FRACTION of the earth field (FACTS.md: 5 % to 60 %)
+    t_on = spans["motor"].start / RATE_HZ + 1.0
+    mag.motor_current_a = lambda t: np.where((t >= t_on) & (t < t_on + MOTOR_ON_S), MOTOR_A, 0.0)
+    mag.motor_ut_per_a = (MOTOR_FRACTION * sim.SHIJIAZHUANG.field_ut / MOTOR_A, 0.0, 0.0)
+    rec = sim.simulate(traj, imu, mag, sim.SHIJIAZHUANG, seed=seed)
     return rec, spans
 
 
@@ -287,6 +295,17 @@ def _rows(ex, quick):
             label, "stays stable", mx, "deg", f"{mx:.2f} deg",
             "max attitude error while accelerated minus the error before it (%.2f deg)"
             % err[base].mean()))
+    e = ex["motor"]
+    err = angle_error_deg(e.q_fused, e.q_true)
+    am = angle_error_deg(e.q_accmag, e.q_true)
+    base, win = e.extra["baseline"], e.extra["window"]
+    mx = float(err[win].max() - err[base].mean())
+    rows.append(Row(
+        "motor interference", "improved (no figure)", mx, "deg", f"{mx:.2f} deg",
+        "a field of %.0f %% of the earth's on body x for %.0f s: max fused error minus the error "
+        "before (%.2f deg); acc/mag-only attitude %.2f deg" % (
+            100 * MOTOR_FRACTION, MOTOR_ON_S, err[base].mean(),
+            np.nanmax(am[win]) - np.nanmean(am[base]))))
     for name, label in (("dynamic", "dynamic tracking, 40 deg/s"),
                         ("dynamic_fast", "dynamic tracking, 300 deg/s")):
         e = ex[name]
@@ -347,6 +366,12 @@ def run(quick=False, seed=0):
             k_max = (e.t_s.size - n_lead) // n_step
             e.extra["plateaus"] = [(n_lead + k * n_step - int(fs), n_lead + k * n_step)
                                    for k in range(k_max + 1)]
+        elif name == "motor":
+            fs_ = RATE_HZ
+            on = np.flatnonzero(rec.mag.motor_current_a(t[sl]) > 0)
+            e.extra["baseline"] = slice(max(on[0] - int(0.5 * fs_), 0), on[0])
+            e.extra["window"] = slice(on[0], e.t_s.size)  # on, and the recovery after
+            e.extra["motor_a"] = rec.mag.motor_current_a(t[sl])
         elif name.startswith("sustained") or name == "pulses":
             # accelerated: from the first sample with linear acceleration to 0.5 s
             # after the last; the baseline is the 0.5 s before

@@ -175,3 +175,15 @@ def test_runs_without_calibration(monkeypatch):
     assert row(res, "static drift").value == pytest.approx(np.ptp(euler_deg(st.q_fused)[:, 0]),
                                                             abs=2e-3)
     assert all(np.isfinite(r.value) or r.claim == "effective resolution" for r in res.rows)
+
+
+def test_motor_row(result):
+    e = result.experiments["motor"]
+    on = np.flatnonzero(e.extra["motor_a"] > 0)
+    assert on.size == int(round(demo.MOTOR_ON_S * 200))
+    err = err_deg(e.q_fused, e.q_true)
+    want = err[on[0]:].max() - err[on[0] - 100:on[0]].mean()
+    assert row(result, "motor interference").value == pytest.approx(want, abs=1e-3)
+    # the disturbance really reaches the magnetometer: the acc/mag attitude moves
+    am = err_deg(np.nan_to_num(e.q_accmag, nan=1.0), e.q_true)
+    assert am[on].mean() > 5 * am[on[0] - 100:on[0]].mean()
