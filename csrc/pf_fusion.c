@@ -134,7 +134,13 @@ pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
          * vector so it stays finite. */
         float s;
         if (!pf_isfinite(h2)) {
-            float m = pf_absf(h.x);
+            float m;
+            if (!pf_vec3_isfinite(h)) {
+                /* h itself overflowed (a finite rate times a huge dt): the
+                 * rate has the same axis and is finite (found by fuzzing). */
+                h = (half_dt_s < 0.0f) ? pf_vec3_scale(gyr_rad_s, -1.0f) : gyr_rad_s;
+            }
+            m = pf_absf(h.x);
             if (pf_absf(h.y) > m) m = pf_absf(h.y);
             if (pf_absf(h.z) > m) m = pf_absf(h.z);
             h = pf_vec3_scale(h, 1.0f / m);

@@ -1,0 +1,738 @@
+/*
+ * fuzz_pf.c - libFuzzer harness over the whole public C API of csrc/.
+ *
+ * Build and run: tests/fuzz/build.sh, then
+ *     build/fuzz/fuzz_pf -max_total_time=60 <scratch corpus dir> tests/fuzz/corpus
+ * (tests/test_fuzz.py does that in CI with a bounded time).
+ *
+ * The input's first byte picks a target; the rest is a little program read
+ * by a byte cursor: configurations, SI samples (float bit patterns, a table
+ * of edge values, or small perturbations of a plausible pose), MPU6050 /
+ * HMC5883L register bursts and calibration sample streams. A byte stream
+ * that runs out reads as zeros, so every input is a valid program.
+ *
+ * Invariants, checked after every call (a violation prints what and aborts,
+ * which libFuzzer reports as a crash and saves as a reproducer):
+ *   - AddressSanitizer / UndefinedBehaviorSanitizer stay silent (built with
+ *     -fno-sanitize-recover=all, so any report aborts);
+ *   - every status returned is one the prototype documents;
+ *   - the filter's attitude is a finite unit quaternion (|q| within 1e-5 of
+ *     1) after init and after every update, whatever the inputs; an E_GYR
+ *     step leaves it bit-identical ("attitude held");
+ *   - pf_fusion_update_batch gives, bit for bit, the per-sample result;
+ *   - a calibration solve that returns PF_OK gives finite parameters and
+ *     quality figures (and a positive definite / positive gain result);
+ *   - parsed sensor samples are finite, and the HMC5883L field is NaN
+ *     exactly when the status says the sample is unusable;
+ *   - Euler angles and heading of a finite unit quaternion are finite and
+ *     in their documented ranges.
+ *
+ * The harness is test code: it may use double and stdio; csrc/ may not.
+ */
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "pf.h"
+#include "pf_calib.h"
+
+/* PF_FUZZ_CANARY: every invariant check fails. Built only by the test that
+ * proves the checks run on the corpus (tests/test_fuzz.py). */
+#ifdef PF_FUZZ_CANARY
+#define PF_FUZZ_NORM_TOL (-1.0)
+#else
+#define PF_FUZZ_NORM_TOL 1.0e-5
+#endif
+
+#define CHECK(cond, ...)                                                                    \
+    do {                                                                                    \
+        if (!(cond)) {                                                                      \
+            fprintf(stderr, "fuzz_pf invariant failed (%s:%d): %s\n  ", __FILE__, __LINE__, \
+                    #cond);                                                                 \
+            fprintf(stderr, __VA_ARGS__);                                                   \
+            fprintf(stderr, "\n");                                                          \
+            abort();                                                                        \
+        }                                                                                   \
+    } while (0)
+
+/* ---- byte cursor -------------------------------------------------------- */
+
+typedef struct {
+    const uint8_t *p;
+    size_t n, i;
+} cursor_t;
+
+static int more(const cursor_t *c)
+{
+    return c->i < c->n;
+}
+
+static uint8_t u8(cursor_t *c)
+{
+    return (c->i < c->n) ? c->p[c->i++] : 0u;
+}
+
+static uint16_t u16(cursor_t *c)
+{
+    uint16_t hi = u8(c);
+    return (uint16_t)((hi << 8) | u8(c));
+}
+
+static uint32_t u32(cursor_t *c)
+{
+    uint32_t v = u16(c);
+    return (v << 16) | u16(c);
+}
+
+static float bits_float(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+static uint32_t float_bits(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+static const float edge[] = {
+    0.0f, -0.0f, 1.0f, -1.0f, 2.0f, 0.5f, 9.80665f, -9.80665f, 0.005f, 0.001f, 1.0e-3f,
+    3.14159265f, 1.57079633f, -1.57079633f, 1.5697963f, 1.0e-5f, 1.0e-7f, 1.0e-20f, 1.0e-30f,
+    1.0e-38f, 1.0e-45f, FLT_MIN, FLT_EPSILON, 1.0e3f, 1.0e6f, 1.0e10f, 1.0e19f, 3.0e19f,
+    1.0e30f, FLT_MAX, -FLT_MAX, INFINITY, -INFINITY, NAN, -NAN, 4096.0f, -4096.0f, 2047.0f,
+    -2048.0f, 32767.0f, -32768.0f, 54.2f, 0.99999994f, 1.00000012f, 1.0e-4f, 0.0349066f,
+    100.0f, 3600.0f, 4.0e9f, 16777216.0f,
+};
+#define N_EDGE (sizeof edge / sizeof edge[0])
+
+/* One float: tag < 96 an edge value, < 192 a small value (int8 / 16), else
+ * the raw bit pattern of the next four bytes. */
+static float f32(cursor_t *c)
+{
+    uint8_t t = u8(c);
+    if (t < 96u) {
+        return edge[t % N_EDGE];
+    }
+    if (t < 192u) {
+        return (float)(int8_t)u8(c) * 0.0625f;
+    }
+    return bits_float(u32(c));
+}
+
+static pf_vec3_t vec3(cursor_t *c)
+{
+    float x = f32(c), y = f32(c);
+    return pf_vec3(x, y, f32(c));
+}
+
+/* ---- checks --------------------------------------------------------------- */
+
+static int finite_q(pf_quat_t q)
+{
+    return isfinite(q.w) && isfinite(q.x) && isfinite(q.y) && isfinite(q.z);
+}
+
+static int finite_v(pf_vec3_t v)
+{
+    return isfinite(v.x) && isfinite(v.y) && isfinite(v.z);
+}
+
+static double norm_q(pf_quat_t q)
+{
+    return sqrt((double)q.w * q.w + (double)q.x * q.x + (double)q.y * q.y + (double)q.z * q.z);
+}
+
+static void check_unit(pf_quat_t q, const char *what)
+{
+    double n = norm_q(q);
+    CHECK(finite_q(q) && fabs(n - 1.0) <= PF_FUZZ_NORM_TOL, "%s: q = [%a %a %a %a], |q| - 1 = %g",
+          what, (double)q.w, (double)q.x, (double)q.y, (double)q.z, n - 1.0);
+}
+
+static int same_q(pf_quat_t a, pf_quat_t b)
+{
+    return float_bits(a.w) == float_bits(b.w) && float_bits(a.x) == float_bits(b.x) &&
+           float_bits(a.y) == float_bits(b.y) && float_bits(a.z) == float_bits(b.z);
+}
+
+static int st_update(pf_status_t s)
+{
+    return s == PF_OK || s == PF_E_GYR || s == PF_E_ACC || s == PF_E_MAG ||
+           s == PF_E_MAG_PARALLEL;
+}
+
+static int st_imu(pf_status_t s)
+{
+    return s == PF_OK || s == PF_E_GYR || s == PF_E_ACC;
+}
+
+/* ---- target 0: the filter --------------------------------------------------- */
+
+#define BATCH_MAX 64u
+
+typedef struct {
+    pf_fusion_t start;            /* state before the recorded rows */
+    uint32_t n;
+    float gyr[3u * BATCH_MAX], acc[3u * BATCH_MAX], mag[3u * BATCH_MAX];
+    uint8_t mag_new[BATCH_MAX];
+    float q[4u * BATCH_MAX];      /* per-sample results */
+    int8_t st[BATCH_MAX];
+    int all_mag;                  /* every row 9-axis so far */
+    int no_mag;                   /* every row 6-axis so far */
+} batch_t;
+
+static void put3(float *dst, pf_vec3_t v)
+{
+    dst[0] = v.x;
+    dst[1] = v.y;
+    dst[2] = v.z;
+}
+
+/* Replays the recorded rows through pf_fusion_update_batch from the saved
+ * state and compares with the per-sample run, row by row, bit for bit. Three
+ * mask forms are exercised: explicit mask, NULL mask (all 9-axis), NULL mag. */
+static void batch_flush(batch_t *b, const pf_fusion_t *now)
+{
+    float q[4u * BATCH_MAX];
+    int8_t st[BATCH_MAX];
+    pf_fusion_t f;
+    uint32_t i;
+    if (b->n == 0u) {
+        return;
+    }
+    memcpy(&f, &b->start, sizeof f);
+    if (b->no_mag) {
+        pf_fusion_update_batch(&f, b->n, b->gyr, b->acc, 0, 0, q, st);
+    } else if (b->all_mag) {
+        pf_fusion_update_batch(&f, b->n, b->gyr, b->acc, b->mag, 0, q, st);
+    } else {
+        pf_fusion_update_batch(&f, b->n, b->gyr, b->acc, b->mag, b->mag_new, q, st);
+    }
+    for (i = 0u; i < b->n; ++i) {
+        CHECK(st[i] == b->st[i], "batch row %u: status %d, per-sample %d", i, st[i], b->st[i]);
+        CHECK(memcmp(&q[4u * i], &b->q[4u * i], 4u * sizeof(float)) == 0,
+              "batch row %u: quaternion differs from the per-sample path", i);
+    }
+    CHECK(same_q(f.q, now->q) && f.flags == now->flags, "batch end state differs");
+    b->n = 0u;
+}
+
+static void batch_start(batch_t *b, const pf_fusion_t *f)
+{
+    memcpy(&b->start, f, sizeof *f);
+    b->n = 0u;
+    b->all_mag = 1;
+    b->no_mag = 1;
+}
+
+static void batch_record(batch_t *b, pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m,
+                         int use_mag, pf_status_t st)
+{
+    uint32_t i = b->n;
+    put3(&b->gyr[3u * i], g);
+    put3(&b->acc[3u * i], a);
+    put3(&b->mag[3u * i], m);
+    b->mag_new[i] = (uint8_t)(use_mag ? 1u + (i & 7u) : 0u); /* any non-zero means new */
+    b->q[4u * i] = f->q.w;
+    b->q[4u * i + 1u] = f->q.x;
+    b->q[4u * i + 2u] = f->q.y;
+    b->q[4u * i + 3u] = f->q.z;
+    b->st[i] = (int8_t)st;
+    b->all_mag &= use_mag;
+    b->no_mag &= !use_mag;
+    if (++b->n == BATCH_MAX) {
+        batch_flush(b, f);
+        batch_start(b, f);
+    }
+}
+
+static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
+{
+    pf_fusion_params_t d = PF_FUSION_PARAMS_DEFAULT;
+    uint8_t sel = u8(c);
+    *p = d;
+    p->mode = (sel & 1u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
+    if (sel & 2u) p->dt_s = f32(c);
+    if (sel & 4u) p->alpha = f32(c);
+    if (sel & 8u) p->inclination_rad = f32(c);
+    if (sel & 16u) p->mode = u8(c); /* unknown modes too */
+    if (sel & 32u) {
+        /* robust fields: a mask of which of the 13 to replace */
+        uint16_t m = u16(c);
+        float *fields[13];
+        int k;
+        fields[0] = &p->tau_acc_s;
+        fields[1] = &p->tau_mag_s;
+        fields[2] = &p->acc_reject;
+        fields[3] = &p->acc_reject_max_s;
+        fields[4] = &p->mag_reject;
+        fields[5] = &p->mag_reject_max_s;
+        fields[6] = &p->mag_new_s;
+        fields[7] = &p->rest_gyr_rad_s;
+        fields[8] = &p->rest_acc;
+        fields[9] = &p->rest_min_s;
+        fields[10] = &p->tau_bias_rest_s;
+        fields[11] = &p->tau_bias_motion_s;
+        fields[12] = &p->bias_clip_rad_s;
+        for (k = 0; k < 13; ++k) {
+            if (m & (1u << k)) *fields[k] = f32(c);
+        }
+    }
+}
+
+/* A plausible sample: a pose given by a quaternion from the cursor (or the
+ * last one), gravity and a dipping field rotated into the body frame, plus
+ * small perturbations. Reaches the filter's normal paths (rest detection,
+ * disturbance rejection) that raw floats rarely hit. */
+static void plausible(cursor_t *c, pf_quat_t *pose, pf_vec3_t *g, pf_vec3_t *a, pf_vec3_t *m)
+{
+    uint8_t t = u8(c);
+    pf_quat_t inv;
+    if (t & 1u) {
+        pf_quat_t r = pf_quat((float)(int8_t)u8(c), (float)(int8_t)u8(c),
+                              (float)(int8_t)u8(c), (float)(int8_t)u8(c));
+        if (pf_quat_dot(r, r) > 0.0f) *pose = pf_quat_normalize(r);
+    }
+    inv = pf_quat_conj(*pose);
+    *g = pf_vec3((float)(int8_t)u8(c) * 1.0e-3f, (float)(int8_t)u8(c) * 1.0e-3f,
+                 (float)(int8_t)u8(c) * 1.0e-3f);
+    *a = pf_quat_rotate(inv, pf_vec3(0.0f, 0.0f, 9.80665f));
+    *m = pf_quat_rotate(inv, pf_vec3(0.0f, 29.2f, -45.6f));
+    if (t & 2u) *a = pf_vec3_add(*a, pf_vec3_scale(vec3(c), 0.01f)); /* shake, or a glitch */
+    if (t & 4u) *m = pf_vec3_add(*m, pf_vec3_scale(vec3(c), 0.1f));  /* iron, or a glitch */
+    if (t & 8u) *a = pf_vec3_scale(*a, 1.0f + (float)(int8_t)u8(c) * 0.02f); /* 0..3.5 g */
+}
+
+static void fuzz_fusion(cursor_t *c)
+{
+    static pf_fusion_t f;   /* static: the harness's state, not the library's */
+    static batch_t b;
+    pf_fusion_params_t p;
+    pf_status_t st;
+    pf_quat_t pose = pf_quat_identity();
+    pf_vec3_t g = pf_vec3(0.0f, 0.0f, 0.0f), a = pf_vec3(0.0f, 0.0f, 9.80665f),
+              m = pf_vec3(0.0f, 29.2f, -45.6f);
+    int use_mag = 1;
+    uint32_t steps = 0u;
+
+    fuzz_params(c, &p);
+    st = pf_fusion_init(&f, &p);
+    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    check_unit(f.q, "after init");
+    CHECK(isfinite(f.half_dt_s) && f.half_dt_s >= 0.0f, "init: half_dt_s %g", (double)f.half_dt_s);
+    batch_start(&b, &f);
+
+    while (more(c) && steps < 20000u) {
+        uint8_t op = u8(c);
+        uint32_t reps = 1u, r;
+        switch (op & 7u) {
+        case 0: g = vec3(c); break;                       /* new gyro only */
+        case 1: a = vec3(c); break;                       /* new accelerometer only */
+        case 2: m = vec3(c); break;                       /* new magnetometer only */
+        case 3: g = vec3(c); a = vec3(c); m = vec3(c); break;
+        case 4: plausible(c, &pose, &g, &a, &m); break;
+        case 5: reps = 1u + (uint32_t)u16(c) % 2000u; break; /* hold the sample (stuck sensor) */
+        case 6: {                                         /* set_quat */
+            pf_quat_t q0 = f.q, qs;
+            float w = f32(c), x = f32(c), y = f32(c);
+            qs = pf_quat(w, x, y, f32(c));
+            batch_flush(&b, &f);
+            st = pf_fusion_set_quat(&f, qs);
+            CHECK(st == PF_OK || st == PF_E_PARAM, "set_quat status %d", st);
+            if (st != PF_OK) CHECK(same_q(q0, f.q), "set_quat refused but changed q");
+            check_unit(f.q, "after set_quat");
+            batch_start(&b, &f);
+            continue;
+        }
+        default: use_mag = !use_mag; break;               /* toggle 9 / 6 axis */
+        }
+        for (r = 0u; r < reps && steps < 20000u; ++r, ++steps) {
+            pf_quat_t q0 = f.q;
+            if (use_mag) {
+                st = pf_fusion_update(&f, g, a, m);
+                CHECK(st_update(st), "update status %d", st);
+            } else {
+                st = pf_fusion_update_imu(&f, g, a);
+                CHECK(st_imu(st), "update_imu status %d", st);
+            }
+            check_unit(f.q, use_mag ? "after update" : "after update_imu");
+            if (st == PF_E_GYR) CHECK(same_q(q0, f.q), "E_GYR but the attitude moved");
+            if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
+            CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
+            batch_record(&b, &f, g, a, m, use_mag, st);
+        }
+    }
+    batch_flush(&b, &f);
+}
+
+/* ---- target 1: the equations one by one --------------------------------- */
+
+static void fuzz_equations(cursor_t *c)
+{
+    while (more(c)) {
+        uint8_t op = u8(c);
+        switch (op % 7u) {
+        case 0: {
+            float w = f32(c), x = f32(c), y = f32(c);
+            pf_quat_t q = pf_quat(w, x, y, f32(c));
+            pf_vec3_t g = vec3(c);
+            float h = f32(c);
+            pf_quat_t r = pf_fusion_gyro_step(q, g, h);
+            /* unit in, finite rate and step: unit out up to rounding */
+            if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1.0e-6 && finite_v(g) && isfinite(h)) {
+                CHECK(finite_q(r) && fabs(norm_q(r) - 1.0) < 1.0e-5, "gyro_step not unit");
+            }
+            break;
+        }
+        case 1: {
+            float s = f32(c), co = f32(c);
+            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, co);
+            if (isfinite(s) && isfinite(co) && co > 1.0e-3f && fabs((double)s * s + (double)co * co - 1.0) < 1e-6) {
+                CHECK(isfinite(r.dy) && isfinite(r.dz) && isfinite(r.ey) && isfinite(r.ez),
+                      "ref_from_dip(%g, %g) not finite", (double)s, (double)co);
+            }
+            break;
+        }
+        case 2: {
+            pf_vec3_t a = vec3(c), m = vec3(c);
+            float incl = f32(c);
+            pf_fusion_ref_t ref = pf_fusion_ref_from_dip(0.8433914f, 0.5372996f);
+            pf_quat_t q = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), q0 = q;
+            pf_status_t st;
+            if (isfinite(incl) && fabsf(incl) < 1.5f) {
+                ref = pf_fusion_ref_from_dip(sinf(incl), cosf(incl));
+            }
+            st = pf_fusion_accmag(a, m, &ref, &q);
+            CHECK(st == PF_OK || st == PF_E_ACC || st == PF_E_MAG || st == PF_E_MAG_PARALLEL,
+                  "accmag status %d", st);
+            if (st == PF_OK) check_unit(q, "accmag");
+            else CHECK(same_q(q, q0), "accmag failed but wrote q_out");
+            break;
+        }
+        case 3: {
+            pf_vec3_t a = vec3(c);
+            pf_quat_t q = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), q0 = q;
+            pf_status_t st = pf_fusion_acc_tilt(a, &q);
+            CHECK(st == PF_OK || st == PF_E_ACC, "acc_tilt status %d", st);
+            if (st == PF_OK) check_unit(q, "acc_tilt");
+            else CHECK(same_q(q, q0), "acc_tilt failed but wrote q_out");
+            break;
+        }
+        case 4: {
+            float w = f32(c), x = f32(c), y = f32(c);
+            pf_quat_t q1 = pf_quat(w, x, y, f32(c));
+            pf_quat_t q2, r;
+            float al;
+            w = f32(c); x = f32(c); y = f32(c);
+            q2 = pf_quat(w, x, y, f32(c));
+            al = f32(c);
+            r = pf_fusion_interp(q1, q2, al);
+            if (finite_q(q1) && finite_q(q2) && fabs(norm_q(q1) - 1.0) < 1e-6 &&
+                fabs(norm_q(q2) - 1.0) < 1e-6 && al >= 0.0f && al <= 1.0f) {
+                check_unit(r, "interp");
+            }
+            break;
+        }
+        case 5: {
+            float w = f32(c), x = f32(c), y = f32(c);
+            pf_quat_t q = pf_quat(w, x, y, f32(c));
+            pf_euler_t e = pf_euler_from_quat(q);
+            float hd = pf_euler_heading(q);
+            if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1e-5) {
+                const float pi = 3.14159274f; /* float(pi), rounded up */
+                CHECK(isfinite(e.roll_rad) && isfinite(e.pitch_rad) && isfinite(e.yaw_rad),
+                      "euler not finite");
+                CHECK(fabsf(e.roll_rad) <= pi && fabsf(e.yaw_rad) <= pi &&
+                      fabsf(e.pitch_rad) <= 0.5f * pi, "euler out of range");
+                CHECK(isfinite(hd) && hd >= 0.0f && hd <= 2.0f * pi, "heading %g", (double)hd);
+            }
+            break;
+        }
+        default: {
+            float y = f32(c), x = f32(c);
+            float r = pf_atan2f(y, x);
+            float s = pf_rsqrtf(x);
+            if (isfinite(y) && isfinite(x)) {
+                CHECK(isfinite(r) && fabsf(r) <= 3.14159274f, "atan2f(%a, %a) = %a", (double)y,
+                      (double)x, (double)r);
+                /* documented: atan2(+-0, +-0) = 0 (not C's +-pi for x = -0) */
+                CHECK((x == 0.0f && y == 0.0f) ? r == 0.0f
+                                               : fabs((double)r - atan2((double)y, (double)x)) <=
+                                                     2.0e-6 + 1e-7,
+                      "atan2f(%a, %a) error", (double)y, (double)x);
+            }
+            if (isfinite(x) && x >= FLT_MIN) {
+                double ex = 1.0 / sqrt((double)x);
+                CHECK(fabs((double)s - ex) <= 0.52 * ex * FLT_EPSILON, "rsqrtf(%a) = %a", (double)x,
+                      (double)s);
+            }
+            break;
+        }
+        }
+    }
+}
+
+/* ---- target 2: sensor register bursts into the filter -------------------- */
+
+static void fuzz_sensors(cursor_t *c)
+{
+    static pf_fusion_t f;
+    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+    pf_mpu6050_scale_t is;
+    pf_hmc5883l_scale_t ms;
+    pf_status_t st;
+    uint8_t cfg = u8(c), id[3];
+    uint32_t steps = 0u;
+
+    st = pf_mpu6050_scale_init(&is, (pf_mpu6050_gyro_fs_t)(cfg & 7u),
+                               (pf_mpu6050_accel_fs_t)((cfg >> 3) & 7u));
+    CHECK(st == PF_OK || st == PF_E_SENSOR_PARAM, "mpu scale_init %d", st);
+    CHECK(st == PF_OK || ((cfg & 7u) > 3u || ((cfg >> 3) & 7u) > 3u), "valid setting refused");
+    st = pf_hmc5883l_scale_init(&ms, (pf_hmc5883l_gain_t)(u8(c) & 15u));
+    CHECK(st == PF_OK || st == PF_E_SENSOR_PARAM, "hmc scale_init %d", st);
+    CHECK(isfinite(is.gyr_rad_s_per_lsb) && isfinite(is.acc_m_s2_per_lsb) &&
+          isfinite(ms.mag_ut_per_lsb), "scale not finite");
+    st = pf_mpu6050_check_id(u8(c));
+    CHECK(st == PF_OK || st == PF_E_SENSOR_ID, "mpu check_id %d", st);
+    id[0] = u8(c);
+    id[1] = u8(c);
+    id[2] = u8(c);
+    st = pf_hmc5883l_check_id(id);
+    CHECK(st == PF_OK || st == PF_E_SENSOR_ID, "hmc check_id %d", st);
+    CHECK((st == PF_OK) == (id[0] == 'H' && id[1] == '4' && id[2] == '3'), "hmc id mismatch");
+
+    p.mode = (cfg & 0x40u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
+    st = pf_fusion_init(&f, &p);
+    CHECK(st == PF_OK, "default init %d", st);
+
+    while (more(c) && steps++ < 4000u) {
+        uint8_t buf[14], mbuf[6];
+        pf_mpu6050_sample_t s;
+        pf_hmc5883l_sample_t hs;
+        pf_mpu6050_raw_t raw;
+        pf_status_t sm;
+        uint8_t op = u8(c);
+        size_t k;
+        for (k = 0; k < sizeof buf; ++k) buf[k] = u8(c);
+        if (op & 1u) {
+            /* a glitched read: the same burst with a few bits flipped */
+            buf[u8(c) % 14u] ^= u8(c);
+        }
+        pf_mpu6050_parse_raw(buf, &raw);
+        st = pf_mpu6050_parse(buf, &is, &s);
+        CHECK(st == PF_OK || st == PF_E_SENSOR_SATURATED, "mpu parse %d", st);
+        CHECK(finite_v(s.acc_m_s2) && finite_v(s.gyr_rad_s) && isfinite(s.temp_degc),
+              "mpu sample not finite");
+        CHECK((st == PF_E_SENSOR_SATURATED) == (s.saturated != 0u), "saturation flags");
+        CHECK(memcmp(&raw, &s.raw, sizeof raw) == 0, "parse_raw differs from parse");
+        if (op & 2u) {
+            for (k = 0; k < sizeof mbuf; ++k) mbuf[k] = u8(c);
+            sm = pf_hmc5883l_parse(mbuf, &ms, &hs);
+            CHECK(sm == PF_OK || sm == PF_E_MAG_OVERFLOW || sm == PF_E_SENSOR_RANGE,
+                  "hmc parse %d", sm);
+            CHECK((sm == PF_OK) == finite_v(hs.mag_ut), "hmc NaN iff unusable");
+            CHECK(sm == PF_OK || (isnan(hs.mag_ut.x) && isnan(hs.mag_ut.y) && isnan(hs.mag_ut.z)),
+                  "unusable sample not NaN on every axis");
+            st = pf_fusion_update(&f, s.gyr_rad_s, s.acc_m_s2, hs.mag_ut);
+            CHECK(st_update(st), "update status %d", st);
+            if (sm != PF_OK) CHECK(st == PF_E_MAG || st == PF_E_ACC, "NaN field gave %d", st);
+        } else {
+            st = pf_fusion_update_imu(&f, s.gyr_rad_s, s.acc_m_s2);
+            CHECK(st_imu(st) && st != PF_E_GYR, "update_imu status %d", st);
+        }
+        check_unit(f.q, "sensor path");
+        if (op & 4u) {
+            pf_euler_t e = pf_euler_from_quat(f.q);
+            CHECK(isfinite(e.roll_rad) && isfinite(e.pitch_rad) && isfinite(e.yaw_rad) &&
+                  isfinite(pf_euler_heading(f.q)), "euler of the filter's attitude");
+        }
+    }
+}
+
+/* ---- target 3: gyro bias calibration ------------------------------------- */
+
+static void fuzz_calib_gyro(cursor_t *c)
+{
+    static pf_calib_gyro_t cg;
+    pf_calib_gyro_params_t p = PF_CALIB_GYRO_PARAMS_DEFAULT;
+    pf_calib_gyro_result_t r;
+    pf_status_t st;
+    uint8_t sel = u8(c);
+    int16_t s[3] = { 0, 0, 0 };
+    uint32_t total = 0u;
+    if (sel & 1u) p.fs_sel = u8(c);
+    if (sel & 2u) p.max_std_dps = f32(c);
+    if (sel & 4u) p.min_samples = u32(c) % 100000u;
+    st = pf_calib_gyro_init(&cg, &p);
+    CHECK(st == PF_OK || st == PF_E_CALIB_PARAM, "gyro init %d", st);
+    CHECK(isfinite(pf_calib_gyro_gain(p.fs_sel)), "gyro_gain");
+
+    while (more(c)) {
+        uint8_t op = u8(c);
+        uint32_t reps = 1u, k;
+        if (op & 1u) {
+            s[0] = (int16_t)u16(c);
+            s[1] = (int16_t)u16(c);
+            s[2] = (int16_t)u16(c);
+        } else if (op & 2u) {
+            s[u8(c) % 3u] = (int16_t)(s[0] + (int8_t)u8(c));
+        }
+        if (op & 4u) reps = 1u + (uint32_t)u16(c) * 2u; /* up to 131071: reaches FULL */
+        for (k = 0u; k < reps && total < 200000u; ++k, ++total) {
+            st = pf_calib_gyro_add(&cg, s[0], s[1], s[2]);
+            CHECK(st == PF_OK || st == PF_E_CALIB_OVERFLOW || st == PF_E_CALIB_FULL,
+                  "gyro add %d", st);
+            CHECK(cg.n <= PF_CALIB_GYRO_MAX_SAMPLES, "gyro n %u", cg.n);
+        }
+        if (op & 8u) {
+            memset(&r, 0x5a, sizeof r);
+            st = pf_calib_gyro_solve(&cg, &r);
+            CHECK(st == PF_OK || st == PF_E_CALIB_FEW || st == PF_E_CALIB_MOTION,
+                  "gyro solve %d", st);
+            if (st == PF_OK) {
+                pf_vec3_t v;
+                CHECK(finite_v(r.bias_lsb) && finite_v(r.std_lsb) && isfinite(r.gain_rad_s_lsb) &&
+                      r.gain_rad_s_lsb > 0.0f && r.n >= 2u, "gyro result not finite");
+                v = pf_calib_gyro_apply(&r, s[0], s[1], s[2]);
+                CHECK(finite_v(v), "gyro apply not finite");
+            }
+        }
+    }
+}
+
+/* ---- target 4: field fits ------------------------------------------------- */
+
+static void check_quality(const pf_calib_quality_t *q, const char *what)
+{
+    CHECK(isfinite(q->rms_pct) && isfinite(q->coverage) && isfinite(q->mean_dir) &&
+          isfinite(q->condition) && isfinite(q->rms_linear_pct),
+          "%s: quality not finite (rms %g cov %g mean %g cond %g lin %g)", what,
+          (double)q->rms_pct, (double)q->coverage, (double)q->mean_dir, (double)q->condition,
+          (double)q->rms_linear_pct);
+}
+
+static void fuzz_calib_fit(cursor_t *c)
+{
+    static pf_calib_fit_t fa;
+    pf_calib_fit_params_t p = PF_CALIB_FIT_PARAMS_DEFAULT;
+    pf_calib_solve_params_t sp = PF_CALIB_SOLVE_PARAMS_DEFAULT;
+    pf_status_t st;
+    uint8_t sel = u8(c);
+    /* a generating ellipsoid, so that solves also succeed */
+    pf_vec3_t o = pf_vec3(0.0f, 0.0f, 0.0f), gain = pf_vec3(1.0f, 1.0f, 1.0f);
+    uint32_t total = 0u, rng = 12345u;
+
+    if (sel & 1u) p.centre = vec3(c);
+    if (sel & 2u) p.radius = f32(c);
+    if (sel & 4u) p.reject = f32(c);
+    if (sel & 8u) {
+        o = pf_vec3_scale(vec3(c), 1.0f);
+        gain = pf_vec3(1.0f + (float)(int8_t)u8(c) / 256.0f, 1.0f + (float)(int8_t)u8(c) / 256.0f,
+                       1.0f + (float)(int8_t)u8(c) / 256.0f);
+    }
+    st = pf_calib_fit_init(&fa, &p);
+    CHECK(st == PF_OK || st == PF_E_CALIB_PARAM, "fit init %d", st);
+
+    while (more(c)) {
+        uint8_t op = u8(c);
+        uint32_t k, reps = 1u;
+        pf_vec3_t m = pf_vec3(0.0f, 0.0f, 0.0f);
+        switch (op & 3u) {
+        case 0: m = vec3(c); break;               /* a raw sample */
+        case 1:                                   /* points on the generating ellipsoid */
+        case 2:
+            reps = 1u + u8(c);
+            break;
+        default: {                                /* solve parameters */
+            uint8_t ss = u8(c);
+            if (ss & 1u) sp.field = f32(c);
+            if (ss & 2u) sp.min_samples = u16(c);
+            if (ss & 4u) sp.min_coverage = f32(c);
+            if (ss & 8u) sp.max_condition = f32(c);
+            if (ss & 16u) sp.iterations = u8(c);
+            if (ss & 32u) sp.max_rms_pct = f32(c);
+            reps = 0u;
+            break;
+        }
+        }
+        for (k = 0u; k < reps && total < 20000u; ++k, ++total) {
+            if ((op & 3u) != 0u) {
+                /* deterministic point on the unit sphere from an LCG, optionally
+                 * restricted to a cap (op bit 2) to reach the coverage check */
+                float u, v, z, r, x, y;
+                rng = rng * 1664525u + 1013904223u;
+                u = (float)(rng >> 8) * (1.0f / 16777216.0f);
+                rng = rng * 1664525u + 1013904223u;
+                v = (float)(rng >> 8) * (1.0f / 16777216.0f);
+                z = (op & 4u) ? 1.0f - 0.2f * u : 2.0f * u - 1.0f;
+                r = sqrtf(fmaxf(0.0f, 1.0f - z * z));
+                x = r * cosf(6.2831853f * v);
+                y = r * sinf(6.2831853f * v);
+                m = pf_vec3(x / gain.x - o.x, y / gain.y - o.y, z / gain.z - o.z);
+                if ((op & 3u) == 2u) m = pf_vec3_scale(m, 1000.0f); /* raw-count scale */
+            }
+            st = pf_calib_fit_add(&fa, m.x, m.y, m.z);
+            CHECK(st == PF_OK || st == PF_E_CALIB_SAMPLE || st == PF_E_CALIB_OVERFLOW ||
+                  st == PF_E_CALIB_FULL, "fit add %d", st);
+        }
+        if (op & 0x80u) {
+            pf_calib_sphere_t sc;
+            pf_calib_ellipsoid_t ec;
+            float mom[PF_CALIB_NMOM];
+            pf_calib_fit_moments(&fa, mom);
+            st = pf_calib_sphere_solve(&fa, &sp, &sc);
+            CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
+                  st == PF_E_CALIB_SINGULAR || st == PF_E_CALIB_SHAPE || st == PF_E_CALIB_COVERAGE ||
+                  st == PF_E_CALIB_RESIDUAL,
+                  "sphere solve %d", st);
+            if (st == PF_OK) {
+                CHECK(finite_v(sc.offset) && finite_v(sc.gain), "sphere: parameters not finite");
+                CHECK(sc.gain.x > 0.0f && sc.gain.y > 0.0f && sc.gain.z > 0.0f,
+                      "sphere: gain not positive");
+                check_quality(&sc.quality, "sphere");
+                CHECK(finite_v(pf_calib_sphere_apply(&sc, m)) || !finite_v(m), "sphere apply");
+            }
+            st = pf_calib_ellipsoid_solve(&fa, &sp, &ec);
+            CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
+                  st == PF_E_CALIB_SINGULAR || st == PF_E_CALIB_SHAPE || st == PF_E_CALIB_COVERAGE ||
+                  st == PF_E_CALIB_RESIDUAL,
+                  "ellipsoid solve %d", st);
+            if (st == PF_OK) {
+                int i, j;
+                CHECK(finite_v(ec.offset), "ellipsoid: offset not finite");
+                for (i = 0; i < 3; ++i) {
+                    for (j = 0; j < 3; ++j) CHECK(isfinite(ec.w[i][j]), "ellipsoid: W not finite");
+                }
+                CHECK(ec.w[0][0] > 0.0f && ec.w[1][1] > 0.0f && ec.w[2][2] > 0.0f,
+                      "ellipsoid: W diagonal not positive");
+                check_quality(&ec.quality, "ellipsoid");
+            }
+        }
+    }
+}
+
+/* ---- entry ---------------------------------------------------------------- */
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    cursor_t c;
+    c.p = data;
+    c.n = size;
+    c.i = 0u;
+    switch (u8(&c) % 5u) {
+    case 0: fuzz_fusion(&c); break;
+    case 1: fuzz_equations(&c); break;
+    case 2: fuzz_sensors(&c); break;
+    case 3: fuzz_calib_gyro(&c); break;
+    default: fuzz_calib_fit(&c); break;
+    }
+    return 0;
+}

@@ -1,0 +1,222 @@
+"""Writes the seed corpus of tests/fuzz/fuzz_pf.c: one file per edge case.
+
+    .venv/bin/python tests/fuzz/make_corpus.py
+
+The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
+picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
+4 field fits), then a program. Seeds named ``seed-*`` are generated here;
+reproducers of fixed findings are committed as ``finding-*`` and kept.
+"""
+import os
+import struct
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+CORPUS = os.path.join(HERE, "corpus")
+
+# f32() tags: <96 edge table index, 96..191 int8/16, >=192 raw bits.
+EDGE = ["0", "-0", "1", "-1", "2", "0.5", "g", "-g", "0.005", "0.001", "1e-3", "pi", "pi/2",
+        "-pi/2", "1.5697963", "1e-5", "1e-7", "1e-20", "1e-30", "1e-38", "1e-45", "FLT_MIN",
+        "FLT_EPSILON", "1e3", "1e6", "1e10", "1e19", "3e19", "1e30", "FLT_MAX", "-FLT_MAX", "inf",
+        "-inf", "nan", "-nan", "4096", "-4096", "2047", "-2048", "32767", "-32768", "54.2",
+        "0.99999994", "1.00000012", "1e-4", "0.0349066", "100", "3600", "4e9", "16777216"]
+
+
+def e(name):
+    """An edge value by name."""
+    return bytes([EDGE.index(name)])
+
+
+def small(v):
+    """A value v = k / 16, k in -128..127."""
+    k = int(round(v * 16))
+    assert -128 <= k <= 127
+    return bytes([96, k & 0xFF])
+
+
+def raw(f):
+    """A float by bit pattern."""
+    return bytes([192]) + struct.pack(">f", f)
+
+
+def vec(*xs):
+    return b"".join(x if isinstance(x, bytes) else small(x) for x in xs)
+
+
+G0, A0, M0 = vec(0.0625, -0.125, 0.0625), vec(0.125, 0.25, 7.9375), vec(0, 2.9, -4.5)
+
+
+def fusion(sel, params=b"", program=b""):
+    return bytes([0, sel]) + params + program
+
+
+def full(g, a, m):
+    return bytes([3]) + g + a + m
+
+
+def hold(n):
+    return bytes([5]) + struct.pack(">H", n - 1)
+
+
+def seeds():
+    s = {}
+    ok = full(G0, A0, M0)
+    # ---- filter: configurations
+    s["fusion-default"] = fusion(0, b"", ok + hold(50))
+    s["fusion-robust"] = fusion(1, b"", ok + hold(600))
+    s["fusion-dt-nan"] = fusion(2, e("nan"), ok)
+    s["fusion-dt-zero"] = fusion(2, e("0"), ok)
+    s["fusion-dt-negzero"] = fusion(2, e("-0"), ok)
+    s["fusion-dt-denormal"] = fusion(2, e("1e-45"), ok + hold(10))
+    s["fusion-dt-huge"] = fusion(2, e("FLT_MAX"), ok + hold(10))
+    s["fusion-dt-huge-robust"] = fusion(3, e("1e30"), ok + hold(10))
+    s["fusion-dt-tiny-robust"] = fusion(3, e("1e-45"), ok + hold(10))
+    s["fusion-dt-inf"] = fusion(2, e("inf"), ok)
+    s["fusion-alpha-one"] = fusion(4, e("1"), ok + hold(20))
+    s["fusion-alpha-above"] = fusion(4, e("1.00000012"), ok)
+    s["fusion-alpha-nan"] = fusion(4, e("nan"), ok)
+    s["fusion-incl-pi2"] = fusion(8, e("pi/2"), ok)
+    s["fusion-incl-near-pi2"] = fusion(8, e("1.5697963"), ok + hold(5))
+    s["fusion-incl-inf"] = fusion(8, e("-inf"), ok)
+    s["fusion-mode-unknown"] = fusion(16, b"\x07", ok)
+    # robust: every field at an edge (mask 0x1fff), zero time constants
+    s["fusion-robust-zero-taus"] = fusion(33, b"\x1f\xff" + e("0") * 13, ok)
+    s["fusion-robust-tiny-taus"] = fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30))
+    s["fusion-robust-huge-taus"] = fusion(33, b"\x1f\xff" + e("FLT_MAX") * 13, ok + hold(30))
+    s["fusion-robust-nan-field"] = fusion(33, b"\x00\x01" + e("nan"), ok)
+    s["fusion-robust-no-reject"] = fusion(33, b"\x00\x14" + e("0") + e("0"), ok + hold(300))
+    # ---- filter: bad samples (the bad-input table)
+    for name, g, a, m in [
+        ("gyr-nan", vec(e("nan"), 0, 0), A0, M0),
+        ("gyr-inf", vec(0, e("-inf"), 0), A0, M0),
+        ("gyr-huge", vec(e("1e30"), e("1e30"), e("1e30")), A0, M0),
+        ("gyr-max", vec(e("FLT_MAX"), e("-FLT_MAX"), e("FLT_MAX")), A0, M0),
+        ("acc-nan", G0, vec(e("nan"), 0, 7.5), M0),
+        ("acc-zero", G0, vec(0, 0, 0), M0),
+        ("acc-tiny", G0, vec(e("1e-30"), 0, 0), M0),
+        ("acc-denormal", G0, vec(e("1e-45"), e("1e-45"), e("1e-45")), M0),
+        ("acc-overflow-square", G0, vec(e("3e19"), e("3e19"), e("3e19")), M0),
+        ("acc-max", G0, vec(e("FLT_MAX"), e("FLT_MAX"), e("FLT_MAX")), M0),
+        ("mag-nan", G0, A0, vec(e("nan"), 1, 1)),
+        ("mag-zero", G0, A0, vec(0, 0, 0)),
+        ("mag-parallel", G0, A0, vec(0.125, 0.25, 7.9375)),
+        ("mag-antiparallel", G0, A0, vec(-0.125, -0.25, -7.9375)),
+        ("mag-max", G0, A0, vec(e("-FLT_MAX"), e("FLT_MAX"), 0)),
+        ("both-nan", G0, vec(e("nan"), e("nan"), e("nan")), vec(e("nan"), e("nan"), e("nan"))),
+        ("acc-down", G0, vec(0, 0, -7.9375), M0),
+    ]:
+        s["fusion-" + name] = fusion(0, b"", full(g, a, m) + ok + full(g, a, m))
+        s["fusion-robust-" + name] = fusion(1, b"", ok + hold(400) + full(g, a, m) + hold(3) + ok)
+        s["fusion-first-" + name] = fusion(0, b"", full(g, a, m) + b"\x07" + full(g, a, m) + ok)
+    # stuck sensor and 6-axis runs, set_quat
+    s["fusion-stuck"] = fusion(0, b"", ok + hold(2000) + b"\x07" + hold(100))
+    s["fusion-imu-only"] = fusion(0, b"", b"\x07" + ok + hold(40))
+    s["fusion-set-quat"] = fusion(0, b"", ok + b"\x06" + vec(0, 0, 0, 0) + b"\x06" +
+                                  vec(e("nan"), 1, 0, 0) + b"\x06" + vec(e("1e-30"), 0, 0, 0) +
+                                  b"\x06" + vec(e("FLT_MAX"), e("FLT_MAX"), 0, 0) + ok)
+    s["fusion-spin"] = fusion(0, b"", full(vec(7.9, -7.9, 7.9), A0, M0) + hold(500))
+    s["fusion-wild-dt"] = fusion(2, e("1e3"), full(vec(7.9, 3, -2), A0, M0) + hold(100))
+    # plausible poses (op 4)
+    s["fusion-plausible"] = fusion(0, b"", bytes([4, 1, 10, 20, 30, 40, 1, 2, 3]) * 8 + hold(64))
+    s["fusion-plausible-robust"] = fusion(1, b"", bytes([4, 1, 100, 0, 0, 0, 0, 0, 0]) + hold(700) +
+                                          bytes([4, 8, 1, 2, 3, 60]) + hold(500) +
+                                          bytes([4, 4, 2, 3, 4]) + small(7) + small(-7) + small(7) +
+                                          hold(1500))
+    # ---- equations
+    s["eq-gyro-step"] = bytes([1, 0]) + vec(1, 0, 0, 0) + vec(e("1e30"), 0, 0) + e("0.005") + \
+        bytes([0]) + vec(1, 0, 0, 0) + vec(e("FLT_MAX"), e("FLT_MAX"), e("FLT_MAX")) + e("FLT_MAX") + \
+        bytes([0]) + vec(1, 0, 0, 0) + vec(3, 4, 0) + e("1")
+    s["eq-ref"] = bytes([1, 1]) + e("0") + e("1") + bytes([1]) + e("1") + e("0") + bytes([1]) + \
+        e("-1") + e("1e-3")
+    s["eq-accmag"] = bytes([1, 2]) + A0 + M0 + e("1") + bytes([2]) + A0 + vec(0.25, 0.5, 7) + e("0") + \
+        bytes([2]) + vec(e("1e-45"), 0, 0) + vec(0, e("1e-45"), 0) + e("nan")
+    s["eq-tilt"] = bytes([1, 3]) + vec(0, 0, -1) + bytes([3]) + vec(0, 0, 0) + bytes([3]) + \
+        vec(e("-FLT_MAX"), 0, e("1e-45"))
+    s["eq-interp"] = bytes([1, 4]) + vec(1, 0, 0, 0) + vec(-1, 0, 0, 0) + e("0.5") + bytes([4]) + \
+        vec(1, 0, 0, 0) + vec(0, 1, 0, 0) + e("1") + bytes([4]) + vec(1, 0, 0, 0) + \
+        vec(e("nan"), 0, 0, 0) + e("0.5")
+    s["eq-euler"] = bytes([1, 5]) + vec(0.5, 0.5, 0.5, 0.5) + bytes([5]) + \
+        raw(0.70710677) + small(0) + raw(0.70710677) + small(0) + bytes([5]) + vec(0, 0, 0, 0) + \
+        bytes([5]) + vec(e("nan"), 0, 0, 0) + bytes([5]) + vec(e("FLT_MAX"), e("FLT_MAX"), 0, 0)
+    s["eq-atan2-rsqrt"] = bytes([1, 6]) + e("0") + e("-0") + bytes([6]) + e("-0") + e("-1") + \
+        bytes([6]) + e("1e-45") + e("FLT_MAX") + bytes([6]) + e("inf") + e("inf") + bytes([6]) + \
+        e("1") + e("FLT_MIN") + bytes([6]) + raw(1.0) + raw(3.9999998)
+    # ---- sensors: (cfg, gain, who_am_i, id[3]) then bursts
+    mpu_rest = struct.pack(">7h", 0, 0, 16384, 0, 0, 0, 0)
+    mpu_rail = struct.pack(">7h", -32768, 32767, 32767, 32767, -32768, 32767, 0)
+    hmc_ok = struct.pack(">3h", 100, -400, 200)
+    hmc_ovf = struct.pack(">3h", -4096, 0, 0)
+    hmc_rng = struct.pack(">3h", 2048, 0, -2049)
+    hdr = bytes([2, 0x00, 1, 0x68]) + b"H43"
+    s["sensors-rest"] = hdr + (bytes([2]) + mpu_rest + hmc_ok) * 4
+    s["sensors-rail"] = hdr + bytes([2]) + mpu_rail + hmc_ok + bytes([0]) + mpu_rail
+    s["sensors-hmc-overflow"] = hdr + bytes([2]) + mpu_rest + hmc_ovf + bytes([6]) + mpu_rest + hmc_rng
+    s["sensors-bad-settings"] = bytes([2, 0x3F, 0x0F, 0x00]) + b"H44" + bytes([3]) + mpu_rest + \
+        b"\x05\x80" + hmc_ok
+    s["sensors-robust-zero"] = bytes([2, 0x40 | 0x1B, 7, 0x69]) + b"\0\0\0" + \
+        (bytes([2]) + b"\0" * 14 + b"\0" * 6) * 3
+    s["sensors-glitch"] = hdr + bytes([3]) + mpu_rest + b"\x04\xff" + hmc_ok
+    # ---- gyro calibration
+    s["gyro-rest"] = bytes([3, 0, 1]) + struct.pack(">3h", 10, -20, 30) + bytes([4 | 8]) + \
+        struct.pack(">H", 150)
+    s["gyro-saturated"] = bytes([3, 0, 1]) + struct.pack(">3h", 32767, 0, 0) + bytes([1 | 4 | 8]) + \
+        struct.pack(">3h", 1, 2, 3) + struct.pack(">H", 300)
+    s["gyro-full"] = bytes([3, 0, 4 | 8]) + struct.pack(">H", 40000) + bytes([8])
+    s["gyro-bad-params"] = bytes([3, 7, 9]) + e("nan") + struct.pack(">I", 1) + bytes([9]) + \
+        struct.pack(">3h", 1, 1, 1)
+    s["gyro-min-two"] = bytes([3, 4]) + struct.pack(">I", 2) + bytes([1]) + \
+        struct.pack(">3h", -32767, 32766, 0) + bytes([1 | 8]) + struct.pack(">3h", 32766, -32767, 0)
+    s["gyro-motion"] = bytes([3, 0]) + (bytes([2 | 4]) + b"\x00\x40" + struct.pack(">H", 100)) * 3 + \
+        bytes([8])
+    # ---- field fits: op & 3: 0 raw sample, 1/2 sphere points (x1 / x1000), 3 solve params;
+    # op & 4 cap; op & 0x80 solve
+    s["fit-sphere"] = bytes([4, 0]) + bytes([1, 255]) + bytes([0x81, 0])
+    s["fit-ellipsoid-offset"] = bytes([4, 8]) + vec(0.5, -1, 2) + bytes([20, 0xF0, 7]) + \
+        bytes([2, 200]) + bytes([0x82, 0])
+    s["fit-cap"] = bytes([4, 0]) + bytes([5, 255]) + bytes([0x85, 100])
+    s["fit-few"] = bytes([4, 0]) + bytes([1, 5]) + bytes([0x80]) + vec(0.5, 0.5, 0.5)
+    s["fit-identical"] = bytes([4, 2]) + e("1") + bytes([0x80 | 0]) + vec(1, 0, 0) + \
+        (bytes([0]) + vec(1, 0, 0)) * 200 + bytes([0x80]) + vec(1, 0, 0)
+    s["fit-nonfinite"] = bytes([4, 4]) + e("-4096") + bytes([0]) + vec(e("nan"), 0, 0) + \
+        bytes([0]) + vec(e("-4096"), 1, 1) + bytes([0]) + vec(e("inf"), 0, 0) + bytes([1, 200]) + \
+        bytes([0x80]) + vec(0, 0, 0)
+    s["fit-bad-prior"] = bytes([4, 3]) + vec(e("nan"), 0, 0) + e("-1") + bytes([1, 200, 0x80]) + \
+        vec(1, 1, 1)
+    s["fit-solve-params"] = bytes([4, 0, 1, 255, 3, 31]) + e("0") + b"\x00\x00" + e("nan") + e("1") + \
+        b"\xff" + bytes([0x81, 0]) + bytes([3, 31]) + e("FLT_MAX") + b"\xff\xff" + e("1") + \
+        e("FLT_MAX") + b"\x00" + bytes([0x80]) + vec(0, 0, 0)
+    s["fit-huge-values"] = bytes([4, 0]) + (bytes([0]) + vec(e("1e30"), e("-FLT_MAX"), e("1e19"))) * 3 + \
+        bytes([0]) + vec(e("FLT_MAX"), 0, 0) + bytes([1, 255, 0x80]) + vec(0, 0, 0)
+    s["fit-radius-tiny"] = bytes([4, 2]) + e("1e-45") + bytes([1, 255, 0x81, 0])
+    return s
+
+
+def findings():
+    """Reproducers of the bugs fuzzing found (fixed; see the commit log)."""
+    ok = full(G0, A0, M0)
+    return {
+        # paper gyro_step: rate x huge dt overflowed h; the axis came out NaN
+        "gyro-step-overflow": fusion(2, e("FLT_MAX"), ok + full(vec(7.9, 0.5, -3), A0, M0)),
+        "gyro-step-overflow-eq": bytes([1, 0]) + vec(1, 0, 0, 0) + vec(7.9, 0.5, -3) + e("FLT_MAX"),
+        # robust: a 1e30 rad/s sample overflowed q, which normalised to zero
+        "robust-gyr-huge": fusion(1, b"", ok + hold(3) + full(vec(e("1e30"), 0, 0), A0, M0) + ok),
+        # robust: a huge dt, same overflow
+        "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
+        # robust: denormal time constants give infinite gains, then a NaN attitude
+        "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
+    }
+
+
+def main():
+    os.makedirs(CORPUS, exist_ok=True)
+    for name in os.listdir(CORPUS):
+        if name.startswith(("seed-", "finding-")):
+            os.remove(os.path.join(CORPUS, name))
+    for prefix, table in (("seed-", seeds()), ("finding-", findings())):
+        for name, data in sorted(table.items()):
+            with open(os.path.join(CORPUS, prefix + name), "wb") as fh:
+                fh.write(data)
+    print(f"{len(seeds())} seeds, {len(findings())} findings in {CORPUS}")
+
+
+if __name__ == "__main__":
+    main()

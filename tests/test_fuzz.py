@@ -1,0 +1,101 @@
+"""libFuzzer + AddressSanitizer + UndefinedBehaviorSanitizer over the C API.
+
+The harness (tests/fuzz/fuzz_pf.c) turns bytes into configurations, SI
+samples, register bursts and calibration streams, and aborts on any
+sanitizer report or broken invariant (documented statuses only, finite unit
+attitude, batch == per-sample, finite parameters from a successful solve).
+
+Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
+reproducers of fixed findings) replays clean; a canary build whose checks
+always fail is caught on that corpus (so the checks do run); then a bounded
+fuzzing run, PF_FUZZ_SECONDS long (default 60 s), finds nothing. A longer
+run by hand:
+
+    tests/fuzz/build.sh && mkdir -p /tmp/fz && \\
+        build/fuzz/fuzz_pf -max_total_time=3600 -max_len=4096 /tmp/fz tests/fuzz/corpus
+"""
+import os
+import re
+import shutil
+import subprocess
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FUZZ = os.path.join(ROOT, "tests", "fuzz")
+CORPUS = os.path.join(FUZZ, "corpus")
+SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "60"))
+
+
+def need(tool):
+    path = shutil.which(tool)
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
+        pytest.skip(f"{tool} not installed")
+    return path
+
+
+def build(out, extra=""):
+    need("clang")
+    env = dict(os.environ, EXTRA_CFLAGS=extra)
+    res = subprocess.run(["bash", os.path.join(FUZZ, "build.sh"), str(out)], capture_output=True,
+                         text=True, env=env)
+    if res.returncode != 0 and "libclang_rt.fuzzer" in res.stderr and os.environ.get("CI") != "true":
+        pytest.skip("clang's libFuzzer runtime (libclang-rt-14-dev) not installed")
+    assert res.returncode == 0, res.stderr
+    return str(out)
+
+
+@pytest.fixture(scope="module")
+def fuzzer(tmp_path_factory):
+    return build(tmp_path_factory.mktemp("fuzz") / "fuzz_pf")
+
+
+def run(binary, *args, timeout):
+    return subprocess.run([binary, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_corpus_is_committed():
+    names = os.listdir(CORPUS)
+    assert len([n for n in names if n.startswith("seed-")]) >= 50
+    # the seeds cover every target (byte 0 mod 5)
+    targets = set()
+    for n in names:
+        with open(os.path.join(CORPUS, n), "rb") as fh:
+            b = fh.read(1)
+        targets.add(b[0] % 5 if b else 0)
+    assert targets == {0, 1, 2, 3, 4}
+
+
+def test_corpus_replays_clean(fuzzer):
+    res = run(fuzzer, "-runs=0", CORPUS, timeout=300)
+    assert res.returncode == 0, res.stderr[-4000:]
+    m = re.search(r"INITED cov: (\d+) ft: (\d+)", res.stderr)
+    assert m, res.stderr[-2000:]
+    # the edge-case seeds alone reach a good part of the code (edges counted by
+    # libFuzzer's 8-bit counters; the harness has about 2100)
+    assert int(m.group(1)) > 700, m.group(0)
+
+
+def test_canary_build_is_caught(tmp_path):
+    """With PF_FUZZ_CANARY every unit-norm check fails: the corpus must crash it."""
+    canary = build(tmp_path / "fuzz_canary", "-DPF_FUZZ_CANARY")
+    res = run(canary, "-runs=0", f"-artifact_prefix={tmp_path}/", CORPUS, timeout=300)
+    assert res.returncode != 0
+    assert "fuzz_pf invariant failed" in res.stderr
+
+
+def test_bounded_fuzzing_finds_nothing(fuzzer, tmp_path):
+    scratch = tmp_path / "corpus"
+    scratch.mkdir()
+    res = run(fuzzer, f"-max_total_time={SECONDS}", "-max_len=4096", "-timeout=20",
+              "-rss_limit_mb=2048", "-print_final_stats=1", f"-artifact_prefix={tmp_path}/",
+              str(scratch), CORPUS, timeout=SECONDS + 300)
+    crashes = [p.name for p in tmp_path.iterdir() if p.name.startswith(("crash-", "timeout-", "oom-", "leak-"))]
+    assert res.returncode == 0 and not crashes, (
+        f"fuzzer found {crashes} (save it to tests/fuzz/corpus/finding-*):\n" + res.stderr[-6000:])
+    m = re.search(r"stat::number_of_executed_units: (\d+)", res.stderr)
+    assert m and int(m.group(1)) > 0
+    print(f"\nfuzz: {m.group(1)} executions in {SECONDS} s; "
+          + (re.findall(r"cov: \d+ ft: \d+", res.stderr) or ["?"])[-1])
