@@ -31,8 +31,10 @@ static int pf_unit(pf_vec3_t v, pf_vec3_t *u)
     }
     n2 = pf_vec3_dot(v, v);
     /* n2 overflows to Inf for components beyond ~1.8e19, and underflows to
-     * a subnormal or 0 below ~1e-19; neither gives a usable direction. */
-    if (!(n2 >= 1.0e-30f) || !pf_isfinite(n2)) {
+     * a subnormal or 0 below ~1e-19; neither gives a usable direction. A sum
+     * of squares is +0, positive or +Inf, and such floats order as their
+     * bits: one integer test is 1e-30 <= n2 < Inf (no soft-float compare). */
+    if (pf_float_bits(n2) - pf_float_bits(1.0e-30f) >= 0x7f800000u - pf_float_bits(1.0e-30f)) {
         return 0;
     }
     *u = pf_vec3_scale(v, pf_rsqrtf(n2));
@@ -119,7 +121,9 @@ pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
     float h2 = pf_vec3_dot(h, h);
     float rad = 1.0f - h2; /* eq. (7) radicand, 1 - dt^2 |w|^2 / 4 */
     pf_quat_t r;
-    if (h2 < PF_GYRO_SERIES_MAX) {
+    /* h2 < PF_GYRO_SERIES_MAX as integers: h2 is a sum of squares (or NaN,
+     * whose bits lie above every finite positive float). */
+    if (pf_float_bits(h2) < pf_float_bits(PF_GYRO_SERIES_MAX)) {
         /* sqrt(1 - x) = 1 - x/2 - x^2/8 - x^3/16 - ...: the three terms
          * leave x^3/16 < 3e-8, below half an ulp of 1, so this equals the
          * square root of eq. (7) to float precision at a tenth of its cost
@@ -154,30 +158,43 @@ pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
     return pf_quat_mul(q, r);
 }
 
+/* 0.5 / sqrt(t) for t in [1, 4]: the reciprocal square root is in
+ * [0.5, 1], a normal float, so halving it is exact by decrementing its
+ * exponent (one integer subtraction instead of a soft-float multiply). */
+static float pf_half_rsqrtf(float t)
+{
+    return pf_bits_float(pf_float_bits(pf_rsqrtf(t)) - 0x00800000u);
+}
+
 /* Rotation matrix from the triads to a quaternion (Shepperd's method): pick
  * the largest of the trace and the diagonal so the square root is taken of a
  * number >= 1 and the divisions are well conditioned. One reciprocal square
- * root serves both: 0.5 sqrt(t) = 0.5 t / sqrt(t). */
+ * root serves both: 0.5 sqrt(t) = 0.5 t / sqrt(t). The comparisons are on
+ * pf_float_key (integers; the entries are finite), which orders as the float
+ * compares do except that -0 < +0: a tie then picks another branch of equal
+ * t, as good as the first. */
 static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2)
 {
     float tr = r0.x + r1.y + r2.z;
+    uint32_t k_tr = pf_float_key(tr), k0 = pf_float_key(r0.x), k1 = pf_float_key(r1.y),
+             k2 = pf_float_key(r2.z);
     float t, s;
     pf_quat_t q;
-    if (tr >= r0.x && tr >= r1.y && tr >= r2.z) {
+    if (k_tr >= k0 && k_tr >= k1 && k_tr >= k2) {
         t = 1.0f + tr;
-        s = 0.5f * pf_rsqrtf(t);
+        s = pf_half_rsqrtf(t);
         q = pf_quat(t * s, (r2.y - r1.z) * s, (r0.z - r2.x) * s, (r1.x - r0.y) * s);
-    } else if (r0.x >= r1.y && r0.x >= r2.z) {
+    } else if (k0 >= k1 && k0 >= k2) {
         t = 1.0f + r0.x - r1.y - r2.z;
-        s = 0.5f * pf_rsqrtf(t);
+        s = pf_half_rsqrtf(t);
         q = pf_quat((r2.y - r1.z) * s, t * s, (r0.y + r1.x) * s, (r0.z + r2.x) * s);
-    } else if (r1.y >= r2.z) {
+    } else if (k1 >= k2) {
         t = 1.0f - r0.x + r1.y - r2.z;
-        s = 0.5f * pf_rsqrtf(t);
+        s = pf_half_rsqrtf(t);
         q = pf_quat((r0.z - r2.x) * s, (r0.y + r1.x) * s, t * s, (r1.z + r2.y) * s);
     } else {
         t = 1.0f - r0.x - r1.y + r2.z;
-        s = 0.5f * pf_rsqrtf(t);
+        s = pf_half_rsqrtf(t);
         q = pf_quat((r1.x - r0.y) * s, (r0.z + r2.x) * s, (r1.z + r2.y) * s, t * s);
     }
     return q;
@@ -188,7 +205,7 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
                              pf_quat_t *q_out)
 {
     pf_vec3_t a, h, n, d, e, r1, r2;
-    float n2;
+    float n2, k;
     PF_ASSERT(ref != 0 && q_out != 0);
 
     if (!pf_unit(acc, &a)) {
@@ -200,21 +217,25 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
     /* eq. (9): the plane normal, |n| = sin(angle(a, h)). */
     n = pf_vec3_cross(a, h);
     n2 = pf_vec3_dot(n, n);
-    if (!(n2 >= PF_PARALLEL_SIN2)) {
+    /* n2 >= PF_PARALLEL_SIN2 as integers (n2 is a finite sum of squares). */
+    if (pf_float_bits(n2) < pf_float_bits(PF_PARALLEL_SIN2)) {
         return PF_E_MAG_PARALLEL;
     }
     n = pf_vec3_scale(n, pf_rsqrtf(n2));
     /* eq. (10): the bisector a + h, and the difference h - a, both normal to
      * n and to each other. The shorter of the two loses digits to
      * cancellation, so it is taken as the cross product of the other with n
-     * (the triad (n, d, e) is right-handed: n x d = e, e x n = d). */
-    if (pf_vec3_dot(a, h) < 0.0f) {
+     * (the triad (n, d, e) is right-handed: n x d = e, e x n = d). With
+     * k = a.h, |h - a|^2 = 2 - 2k and |a + h|^2 = 2 + 2k for unit a and h;
+     * the longer one has |.|^2 in [2, 4], where this costs no accuracy. */
+    k = pf_vec3_dot(a, h);
+    if (pf_lt0(k)) {
         e = pf_vec3_sub(h, a);
-        e = pf_vec3_scale(e, pf_rsqrtf(pf_vec3_dot(e, e)));
+        e = pf_vec3_scale(e, pf_rsqrtf(2.0f - 2.0f * k));
         d = pf_vec3_cross(e, n);
     } else {
         d = pf_vec3_add(a, h);
-        d = pf_vec3_scale(d, pf_rsqrtf(pf_vec3_dot(d, d)));
+        d = pf_vec3_scale(d, pf_rsqrtf(2.0f + 2.0f * k));
         e = pf_vec3_cross(n, d);
     }
     /* R = sum over the triad of ref_i body_i^T, with the reference normal
@@ -253,7 +274,7 @@ pf_status_t pf_fusion_acc_tilt(pf_vec3_t acc, pf_quat_t *q_out)
 pf_quat_t pf_fusion_interp(pf_quat_t q_gyr, pf_quat_t q_am, float alpha)
 {
     float b = 1.0f - alpha;
-    float a = (pf_quat_dot(q_gyr, q_am) < 0.0f) ? -alpha : alpha;
+    float a = pf_lt0(pf_quat_dot(q_gyr, q_am)) ? -alpha : alpha;
     pf_quat_t t = pf_quat(a * q_am.w + b * q_gyr.w, a * q_am.x + b * q_gyr.x,
                           a * q_am.y + b * q_gyr.y, a * q_am.z + b * q_gyr.z);
     /* Aligned hemispheres make |t| >= sqrt(1 - 2 alpha (1 - alpha)) >= 0.7,
