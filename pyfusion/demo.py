@@ -390,14 +390,29 @@ def run(quick=False, seed=0):
 
 # ---- output ------------------------------------------------------------------
 
-def format_table(rows):
-    head = ("claim", "paper", "measured here", "how")
-    body = [(r.claim, r.paper, r.text, r.method) for r in rows]
-    w = [max(len(x[i]) for x in [head] + body) for i in range(3)]
-    lines = ["  ".join(h.ljust(w[i]) if i < 3 else h for i, h in enumerate(head))]
-    lines.append("  ".join("-" * w[i] if i < 3 else "---" for i in range(4)))
+def format_table(rows, others=()):
+    """The claim table. ``others``: row lists of further seeds, shown as the
+    range of each measured figure (a simulated device is one draw of the data
+    sheet's spreads; the range says how much a figure depends on the draw)."""
+    head = ["claim", "paper", "measured here"]
+    if others:
+        head.append("over %d devices" % (len(others) + 1))
+    head.append("how")
+    body = []
+    for i, r in enumerate(rows):
+        b = [r.claim, r.paper, r.text]
+        if others:
+            v = np.array([r.value] + [o[i].value for o in others], dtype=np.float64)
+            b.append("n/a" if np.isnan(v).all() else "%.3g .. %.3g %s" % (
+                np.nanmin(v), np.nanmax(v), r.unit))
+        b.append(r.method)
+        body.append(b)
+    nc = len(head) - 1
+    w = [max(len(x[i]) for x in [head] + body) for i in range(nc)]
+    lines = ["  ".join(h.ljust(w[i]) if i < nc else h for i, h in enumerate(head))]
+    lines.append("  ".join("-" * w[i] if i < nc else "---" for i in range(nc + 1)))
     for b in body:
-        lines.append("  ".join(c.ljust(w[i]) if i < 3 else c for i, c in enumerate(b)))
+        lines.append("  ".join(c.ljust(w[i]) if i < nc else c for i, c in enumerate(b)))
     return "\n".join(lines)
 
 
@@ -452,10 +467,17 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0, help="simulator seed (0)")
     ap.add_argument("--quick", action="store_true", help="shorter session (for tests)")
     ap.add_argument("--no-plots", action="store_true", help="do not write figures")
+    ap.add_argument("--devices", type=int, default=5,
+                    help="simulated devices (seeds seed, seed+1, ...) for the range column "
+                         "(default 5; 1 = none)")
     args = ap.parse_args(argv)
+    if args.devices < 1:
+        ap.error("--devices: must be >= 1")
     res = run(quick=args.quick, seed=args.seed)
+    others = [run(quick=args.quick, seed=args.seed + k).rows for k in range(1, args.devices)]
     print("pyfusion demo: the paper's claims on a simulated MPU6050 + HMC5883L\n")
-    print(format_table(res.rows))
+    print("measured here: device (seed) %d; figures and notes below are for it.\n" % args.seed)
+    print(format_table(res.rows, others))
     print()
     for n in res.notes:
         print("note:", n)

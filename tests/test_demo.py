@@ -134,14 +134,21 @@ def test_pipeline_from_the_register_bytes(result):
     assert np.all(st == 0)
 
 
-def test_main_prints_the_table(capsys, tmp_path):
-    assert demo.main(["--quick", "--no-plots", "--seed", "3", "--out", str(tmp_path)]) == 0
+def test_main_prints_the_table(result, capsys, tmp_path):
+    assert demo.main(["--quick", "--no-plots", "--seed", "3", "--devices", "2",
+                      "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     for claim in ("static drift", "precision", "effective resolution", "5 g brief pulses",
-                  "dynamic tracking"):
+                  "dynamic tracking", "motor interference"):
         assert claim in out
-    assert "1000 samples at 200 Hz" in out
+    assert "1000 samples at 200 Hz" in out and "over 2 devices" in out
     assert not any(tmp_path.iterdir())
+    # the range column is the min .. max over the seeds 3 and 4
+    other = demo.run(quick=True, seed=4)
+    (line,) = [ln for ln in out.splitlines() if ln.startswith("precision ")]
+    v = [row(result, "precision").value, row(other, "precision").value]
+    assert "%.3g .. %.3g deg" % (min(v), max(v)) in line
+    assert row(result, "precision").text in line
 
 
 def test_figures_or_how_to_get_them(result, tmp_path, monkeypatch, capsys):
