@@ -23,6 +23,12 @@ firmware would read.
 
 Everything random comes from one ``numpy.random.Generator`` seeded by the
 caller: the same seed gives the same bytes.
+
+Not modelled: the MPU6050's digital low-pass filter (its bandwidth and up to
+19 ms of delay; the noise here is white up to the Nyquist frequency with the
+data sheet's density, so averages over more than a few samples, which is what
+the filter sees at small alpha, have the right statistics), nonlinearity,
+temperature dependence, and the HMC5883L's first-reading-after-gain-change.
 """
 import dataclasses
 import math
