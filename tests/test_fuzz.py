@@ -99,3 +99,53 @@ def test_bounded_fuzzing_finds_nothing(fuzzer, tmp_path):
     assert m and int(m.group(1)) > 0
     print(f"\nfuzz: {m.group(1)} executions in {SECONDS} s; "
           + (re.findall(r"cov: \d+ ft: \d+", res.stderr) or ["?"])[-1])
+
+
+# ---- soak: one hour of 1 kHz flight through the batch path ------------------
+
+def _soak_module():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("pf_soak", os.path.join(ROOT, "bench", "soak.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_soak_generator_is_exact():
+    """The soak's cheap generator: its gyro integrates onto its truth (the
+    filter in gyro-only mode from the true start stays within float32
+    rounding drift), and without disturbances the fused error is tiny."""
+    import numpy as np
+    import pyfusion
+    soak = _soak_module()
+    q, g, a, m = soak.chunk(0, 100_000, 1000.0, 1, clean=True)
+    f = pyfusion.Fusion(0.001, 0.0)
+    f.set_quat(soak.truth(np.array([-0.001]))[0])
+    qe, _ = f.update_batch(g, a, m)
+    assert soak.angle_deg(qe, q).max() < 0.02  # 100 s of float32 integration
+    f = pyfusion.Fusion(0.001, 0.001, inclination_rad=soak.DIP)
+    qe, _ = f.update_batch(g, a, m)
+    assert soak.angle_deg(qe, q)[5000:].max() < 0.01
+
+
+@pytest.mark.parametrize("mode", ["paper", "robust"])
+def test_soak_one_hour(mode):
+    """3.6 million samples (1 h at 1 kHz) with noise, gyro bias and 2 g
+    dashes: never a non-finite attitude, |q| within 1e-5 of 1 throughout,
+    only documented statuses, a bounded attitude error, and one that does
+    not grow over the hour (bench/soak.py describes the flight)."""
+    soak = _soak_module()
+    s = soak.soak(3_600_000, mode=mode)
+    assert s["samples"] == 3_600_000
+    assert s["nonfinite"] == 0
+    assert s["max_norm_dev"] <= 1e-5
+    assert set(s["statuses"]) <= {0, -1, -2, -3, -4, -5}
+    worst = s["worst_chunk_err_deg"]
+    # measured (bench/soak.py, 24 h): paper 13.6 deg max (it follows the 2 g
+    # dashes with its 0.5 s time constant), 2.8 rms; robust 1.1 max, 0.35 rms
+    limit_max, limit_rms = {"paper": (20.0, 5.0), "robust": (5.0, 1.5)}[mode]
+    assert s["max_err_deg"] < limit_max and s["rms_err_deg"] < limit_rms, s
+    # bounded: the last chunks are no worse than the early ones (no drift)
+    assert max(worst[-3:]) <= 1.2 * max(worst[1:4]) + 0.5
+    print(f"\nsoak 1 h {mode}: max err {s['max_err_deg']:.3f} deg, rms {s['rms_err_deg']:.3f} deg, "
+          f"max | |q| - 1 | {s['max_norm_dev']:.2e}")
