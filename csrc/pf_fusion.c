@@ -61,6 +61,10 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     f->q = pf_quat_identity();
     f->half_dt_s = 0.5f * p->dt_s;
     f->alpha = p->alpha;
+    /* eq. (19) as normalise(q_gyr + c q_am): the normalisation removes the
+     * common factor 1 - alpha. Above 0.5 the general form is kept (c would
+     * grow without bound at alpha = 1). */
+    f->alpha_ratio = (p->alpha <= 0.5f) ? p->alpha / (1.0f - p->alpha) : NAN;
     f->flags = 0u;
     f->mode = p->mode;
     /* The robust mode's coefficients and state are always written, so the
@@ -107,10 +111,19 @@ pf_fusion_ref_t pf_fusion_ref_from_dip(float sin_i, float cos_i)
     float ez = -1.0f - sin_i;
     float sd = pf_rsqrtf(cos_i * cos_i + dz * dz);
     float se = pf_rsqrtf(cos_i * cos_i + ez * ez);
+    float qw, sq;
     r.dy = cos_i * sd;
     r.dz = dz * sd;
     r.ey = cos_i * se;
     r.ez = ez * se;
+    /* The rotation about x by phi, cos phi = dy, sin phi = dz, takes the
+     * canonical triad (-x, y, -z) onto (normal, bisector, difference): its
+     * quaternion is [cos phi/2, sin phi/2, 0, 0] = normalise([1 + dy, dz]),
+     * well conditioned since dy > 0. */
+    qw = 1.0f + r.dy;
+    sq = pf_rsqrtf(qw * qw + r.dz * r.dz);
+    r.qw = qw * sq;
+    r.qx = r.dz * sq;
     return r;
 }
 
@@ -204,7 +217,8 @@ static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2)
 pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
                              pf_quat_t *q_out)
 {
-    pf_vec3_t a, h, n, d, e, r1, r2;
+    pf_vec3_t a, h, n, d, e;
+    pf_quat_t qb;
     float n2, k;
     PF_ASSERT(ref != 0 && q_out != 0);
 
@@ -241,10 +255,13 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
     /* R = sum over the triad of ref_i body_i^T, with the reference normal
      * [-1, 0, 0], bisector [0, dy, dz] and difference [0, ey, ez]. Rotating
      * n onto the reference normal (eq. (15)) and then the bisector in the
-     * common plane (eq. (16)-(17)) is exactly this rotation (eq. (18)). */
-    r1 = pf_vec3_add(pf_vec3_scale(d, ref->dy), pf_vec3_scale(e, ref->ey));
-    r2 = pf_vec3_add(pf_vec3_scale(d, ref->dz), pf_vec3_scale(e, ref->ez));
-    *q_out = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), r1, r2);
+     * common plane (eq. (16)-(17)) is exactly this rotation (eq. (18)).
+     * R = R_ref B: B (rows -n, d, -e) takes the body triad onto the
+     * canonical one (-x, y, -z), R_ref = [qw, qx, 0, 0] takes that onto the
+     * reference, so q_am = q_ref (x) q_B, a product with two zero terms. */
+    qb = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), d, pf_vec3(-e.x, -e.y, -e.z));
+    *q_out = pf_quat(ref->qw * qb.w - ref->qx * qb.x, ref->qw * qb.x + ref->qx * qb.w,
+                     ref->qw * qb.y - ref->qx * qb.z, ref->qw * qb.z + ref->qx * qb.y);
     return PF_OK;
 }
 
@@ -282,11 +299,32 @@ pf_quat_t pf_fusion_interp(pf_quat_t q_gyr, pf_quat_t q_am, float alpha)
     return pf_quat_normalize(t);
 }
 
+/* eq. (19) in the filter: normalise(q_gyr + c q_am) with the coefficient
+ * c = alpha / (1 - alpha), which equals normalise(alpha q_am + (1 - alpha)
+ * q_gyr) up to rounding, with four multiplications fewer. |t| >= 1 for
+ * aligned hemispheres. */
+static pf_quat_t pf_interp_f(const pf_fusion_t *f, pf_quat_t q_gyr, pf_quat_t q_am)
+{
+    float c = f->alpha_ratio;
+    if (pf_float_bits(c) > 0x7f800000u) { /* NaN: alpha > 0.5 */
+        return pf_fusion_interp(q_gyr, q_am, f->alpha);
+    }
+    if (pf_lt0(pf_quat_dot(q_gyr, q_am))) {
+        c = -c;
+    }
+    return pf_quat_normalize(pf_quat(q_gyr.w + c * q_am.w, q_gyr.x + c * q_am.x,
+                                     q_gyr.y + c * q_am.y, q_gyr.z + c * q_am.z));
+}
+
 /* The 6-axis correction target for a predicted attitude q: the tilt error
- * between R(q) a and z removed by an earth-frame rotation on the left. */
+ * between R(q) a and z removed by an earth-frame rotation on the left. The
+ * correction u = [w, x, y, 0] has no z term, so u (x) q needs 12 of the 16
+ * products. */
 static pf_quat_t pf_tilt_target(pf_quat_t q, pf_vec3_t a_unit)
 {
-    return pf_quat_mul(pf_quat_to_up(pf_quat_rotate(q, a_unit)), q);
+    pf_quat_t u = pf_quat_to_up(pf_quat_rotate(q, a_unit));
+    return pf_quat(u.w * q.w - u.x * q.x - u.y * q.y, u.w * q.x + u.x * q.w + u.y * q.z,
+                   u.w * q.y - u.x * q.z + u.y * q.w, u.w * q.z + u.x * q.y - u.y * q.x);
 }
 
 static pf_status_t pf_step_imu(pf_fusion_t *f, pf_quat_t q_gyr, pf_vec3_t acc)
@@ -301,7 +339,7 @@ static pf_status_t pf_step_imu(pf_fusion_t *f, pf_quat_t q_gyr, pf_vec3_t acc)
         f->flags |= PF_FUSION_FLAG_TILT;
         return PF_OK;
     }
-    f->q = pf_fusion_interp(q_gyr, pf_tilt_target(q_gyr, a), f->alpha);
+    f->q = pf_interp_f(f, q_gyr, pf_tilt_target(q_gyr, a));
     return PF_OK;
 }
 
@@ -366,7 +404,7 @@ static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
         f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
         return PF_OK;
     }
-    f->q = pf_fusion_interp(q_gyr, q_am, f->alpha); /* eq. (19) */
+    f->q = pf_interp_f(f, q_gyr, q_am); /* eq. (19) */
     return PF_OK;
 }
 

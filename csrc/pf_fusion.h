@@ -87,6 +87,9 @@ typedef struct {
 typedef struct {
     float dy, dz; /* unit bisector [0, dy, dz] */
     float ey, ez; /* unit difference [0, ey, ez] */
+    float qw, qx; /* the same triad as a rotation [qw, qx, 0, 0] about earth x
+                     of the canonical triad (-x, y, -z): eq. (18) then costs one
+                     sparse quaternion product instead of two matrix rows */
 } pf_fusion_ref_t;
 
 #define PF_FUSION_FLAG_TILT 1u     /* attitude has been set from the accelerometer */
@@ -155,6 +158,7 @@ typedef struct {
     pf_quat_t q;         /* current attitude, body to earth, unit */
     float half_dt_s;     /* coefficient: dt / 2 */
     float alpha;         /* coefficient: eq. (19) */
+    float alpha_ratio;   /* coefficient: alpha / (1 - alpha) for alpha <= 0.5, else NaN */
     pf_fusion_ref_t ref; /* reference triad (valid when PF_FUSION_FLAG_REF) */
     uint32_t flags;      /* PF_FUSION_FLAG_* */
     uint32_t mode;       /* PF_FUSION_MODE_* */

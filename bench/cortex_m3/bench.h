@@ -23,6 +23,7 @@ typedef int32_t (*pf_bench_shim_t)(void *ctx, const float *in, float *out);
 
 int32_t bench_nop(void *ctx, const float *in, float *out);
 int32_t bench_fusion_init(void *ctx, const float *in, float *out);
+int32_t bench_ref_from_dip(void *ctx, const float *in, float *out);
 int32_t bench_gyro_step(void *ctx, const float *in, float *out);
 int32_t bench_accmag(void *ctx, const float *in, float *out);
 int32_t bench_acc_tilt(void *ctx, const float *in, float *out);

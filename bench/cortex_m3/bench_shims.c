@@ -45,6 +45,14 @@ int32_t bench_fusion_init(void *ctx, const float *in, float *out)
     return (int32_t)pf_fusion_init((pf_fusion_t *)ctx, &p);
 }
 
+/* ctx = pf_fusion_ref_t; in = sin I, cos I. */
+int32_t bench_ref_from_dip(void *ctx, const float *in, float *out)
+{
+    (void)out;
+    *(pf_fusion_ref_t *)ctx = pf_fusion_ref_from_dip(in[0], in[1]);
+    return 0;
+}
+
 /* in = q[4], gyr[3], half_dt_s; out = q[4]. */
 int32_t bench_gyro_step(void *ctx, const float *in, float *out)
 {

@@ -70,15 +70,15 @@ def make_data(n):
     core.update_batch(gyr, acc, mag, np.ones(n, np.uint8), q, st)
     d["q"] = q
     d["q_prev"] = np.vstack([[1, 0, 0, 0], q[:-1]]).astype(np.float32)
-    d["ref"] = np.array(core.ref, np.float32)
+    # The dip as the filter estimates it from the first sample: a^.h^ = -sin I.
+    a0, h0 = acc[0].astype(np.float64), mag[0].astype(np.float64)
+    k = a0.dot(h0) / np.linalg.norm(a0) / np.linalg.norm(h0)
+    d["sin_cos_i"] = [-k, np.sqrt(1 - k * k)]
     d["half_dt"] = np.float32(core.half_dt_s)
     # The gyro and acc/mag attitudes eq. (19) interpolates, from the host
     # kernels (bit-identical to the firmware's, as the tests prove).
     qg = np.zeros((n, 4), np.float32)
     _fusion.gyro_step(d["q_prev"], gyr, float(d["half_dt"]), qg)
-    dy, dz, ey, ez = (float(x) for x in d["ref"])
-    # sin I and cos I back from the unit bisector [0, dy, dz] of
-    # [0, cos I, 1 - sin I]: I from the half-angle of the bisector.
     qam = np.zeros((n, 4), np.float32)
     qam[:, 0] = 1
     d["q_gyr"], d["q_am"] = qg, qam
@@ -111,8 +111,8 @@ def _rows_f(cols):
 ROWS = [
     Row("gyro step, eq. (7)-(8)", "fusion", "bench_gyro_step", "pf_fusion_gyro_step", None, None,
         lambda d: _f32(d["q_prev"], d["gyr"], np.full(d["n"], d["half_dt"])), None),
-    Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_fusion_accmag", None, None,
-        _rows_f(["acc", "mag"]), "ref"),
+    Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_fusion_accmag",
+        "bench_ref_from_dip", lambda d: d["sin_cos_i"], _rows_f(["acc", "mag"]), "state"),
     Row("fusion step, eq. (19)", "fusion", "bench_interp", "pf_fusion_interp", None, None,
         lambda d: _f32(d["q_gyr"], d["q_am_fw"], np.full(d["n"], 0.01)), None),
     Row("accelerometer tilt (6-axis target)", "fusion", "bench_acc_tilt", "pf_fusion_acc_tilt",
@@ -166,8 +166,6 @@ def run_row(m, row, d, count="block", limit=None):
         m._chain_ctx = ctx
     inb = m.alloc(256)
     outb = m.alloc(512)
-    if row.ctx == "ref":
-        m.write(ctx, d["ref"], np.float32)
     if row.init not in (None, "chain"):
         m.write(inb, row.init_in(d), np.float32)
         m.call(row.init, ctx, inb, outb)
