@@ -28,6 +28,8 @@
 #define PF_CAL_MAX_X 1.0e4f
 
 #define PF_PI_180 0.0174532925f
+/* Smallest normal float: gains below it would be subnormal (digits lost). */
+#define PF_CAL_FLT_MIN 1.17549435e-38f
 
 typedef float pf_cal_mat_t[PF_CAL_N][PF_CAL_N];
 
@@ -753,10 +755,17 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
 
 /* Accumulator coordinates -> sample units: x = (m - centre) / r, so
  * W (x - e) G = (G W / r) (m + o) with o = -(centre + r e). */
+static pf_vec3_t pf_cal_offset(const pf_calib_fit_t *a, const float th[PF_CAL_NTHETA])
+{
+    return pf_vec3(-(a->centre.x + a->radius * th[6]), -(a->centre.y + a->radius * th[7]),
+                   -(a->centre.z + a->radius * th[8]));
+}
+
 pf_status_t pf_calib_sphere_solve(const pf_calib_fit_t *a, const pf_calib_solve_params_t *sp,
                                   pf_calib_sphere_t *out)
 {
     float th[PF_CAL_NTHETA], wm[3][3], s;
+    pf_vec3_t off, gain;
     pf_calib_quality_t q;
     pf_status_t st;
     PF_ASSERT(a != 0 && sp != 0 && out != 0);
@@ -765,9 +774,16 @@ pf_status_t pf_calib_sphere_solve(const pf_calib_fit_t *a, const pf_calib_solve_
         return st;
     }
     s = sp->field * a->inv_radius;
-    out->offset = pf_vec3(-(a->centre.x + a->radius * th[6]), -(a->centre.y + a->radius * th[7]),
-                          -(a->centre.z + a->radius * th[8]));
-    out->gain = pf_vec3(wm[0][0] * s, wm[1][1] * s, wm[2][2] * s);
+    off = pf_cal_offset(a, th);
+    gain = pf_vec3(wm[0][0] * s, wm[1][1] * s, wm[2][2] * s);
+    /* A field near FLT_MAX (or FLT_MIN) over the samples' radius has gains
+     * that float cannot hold: refuse rather than return Inf or 0. */
+    if (!pf_vec3_isfinite(off) || !pf_vec3_isfinite(gain) || !(gain.x >= PF_CAL_FLT_MIN) ||
+        !(gain.y >= PF_CAL_FLT_MIN) || !(gain.z >= PF_CAL_FLT_MIN)) {
+        return PF_E_CALIB_PARAM;
+    }
+    out->offset = off;
+    out->gain = gain;
     out->quality = q;
     return PF_OK;
 }
@@ -775,22 +791,35 @@ pf_status_t pf_calib_sphere_solve(const pf_calib_fit_t *a, const pf_calib_solve_
 pf_status_t pf_calib_ellipsoid_solve(const pf_calib_fit_t *a, const pf_calib_solve_params_t *sp,
                                      pf_calib_ellipsoid_t *out)
 {
-    float th[PF_CAL_NTHETA], wm[3][3], s;
+    float th[PF_CAL_NTHETA], wm[3][3], w[3][3], s;
+    pf_vec3_t off;
     pf_calib_quality_t q;
     pf_status_t st;
     uint32_t i, j;
+    int ok;
     PF_ASSERT(a != 0 && sp != 0 && out != 0);
     st = pf_cal_solve(a, sp, 1, th, wm, &q);
     if (st != PF_OK) {
         return st;
     }
     s = sp->field * a->inv_radius;
-    out->offset = pf_vec3(-(a->centre.x + a->radius * th[6]), -(a->centre.y + a->radius * th[7]),
-                          -(a->centre.z + a->radius * th[8]));
+    off = pf_cal_offset(a, th);
+    ok = pf_vec3_isfinite(off);
     for (i = 0; i < 3u; ++i) {
         for (j = 0; j < 3u; ++j) {
             /* symmetrise: V sqrt(L) V^T is symmetric up to rounding */
-            out->w[i][j] = 0.5f * (wm[i][j] + wm[j][i]) * s;
+            w[i][j] = 0.5f * (wm[i][j] + wm[j][i]) * s;
+            ok = ok && pf_isfinite(w[i][j]);
+        }
+        ok = ok && w[i][i] >= PF_CAL_FLT_MIN;
+    }
+    if (!ok) { /* field out of float range for these samples, as for the sphere */
+        return PF_E_CALIB_PARAM;
+    }
+    out->offset = off;
+    for (i = 0; i < 3u; ++i) {
+        for (j = 0; j < 3u; ++j) {
+            out->w[i][j] = w[i][j];
         }
     }
     out->quality = q;

@@ -228,7 +228,8 @@ typedef struct {
 
 /* The paper's fit, eq. (3)-(6): minimises U = sum (|c|^2 - G^2)^2 over o, g.
  * Writes *out only on success. Returns PF_OK, or
- *   PF_E_CALIB_PARAM     sp out of range;
+ *   PF_E_CALIB_PARAM     sp out of range, or field so large or small against
+ *                        the samples' radius that the gains leave float range;
  *   PF_E_CALIB_FEW       fewer than min_samples;
  *   PF_E_CALIB_SINGULAR  normal matrix singular or above max_condition
  *                        (identical samples, samples on a plane);

@@ -373,6 +373,19 @@ def test_argument_errors_name_the_argument():
         pyfusion.fit_sphere(raw, prior=((0, 0, np.nan), 1.0))
 
 
+def test_field_beyond_float_range_refused():
+    # Found by the fuzzer (tests/fuzz): field = FLT_MAX over unit-radius
+    # samples gave a "successful" fit with infinite gains; gains below the
+    # smallest normal float (subnormal, digits lost) are refused as well.
+    u = directions(np.random.default_rng(0), 300)
+    for field, radius in ((3.4e38, 1.0), (1e-38, 1e3)):
+        for fit in (pyfusion.fit_sphere, pyfusion.fit_ellipsoid):
+            with pytest.raises(CalibrationError) as ei:
+                fit(u * radius, field=field)
+            assert ei.value.status == CalibStatus.E_CALIB_PARAM
+    assert np.all(np.isfinite(pyfusion.fit_sphere(u, field=1e30).gain))
+
+
 def test_solve_param_errors_are_statuses_in_c():
     core = _calib.FitCore(0.0, 0.0, 0.0, np.nan, np.nan)
     assert core.init_status == 0
