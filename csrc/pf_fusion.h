@@ -56,8 +56,9 @@ typedef struct {
                                pole of the accelerometer loop, which low-passes the
                                earth-frame acceleration twice before correcting */
     float tau_mag_s;        /* heading correction time constant (7 s), about earth z only */
-    float acc_reject;       /* |a| deviating from the rest magnitude by more than this
-                               fraction (0.5) suspends the inclination correction; 0 = never */
+    float acc_reject;       /* |a| deviating from its first value by more than this
+                               fraction (1.0: beyond 2 g) suspends the inclination
+                               correction; 0 = never */
     float acc_reject_max_s; /* longest suspension before the correction resumes anyway (2 s) */
     float mag_reject;       /* horizontal and vertical field components deviating from
                                their reference by more than this fraction of the field
@@ -69,7 +70,7 @@ typedef struct {
     float rest_acc;         /* ... and accelerometer steady within this fraction (0.05) ... */
     float rest_min_s;       /* ... for this long (1.5 s) */
     float tau_bias_rest_s;  /* gyro bias learning time constant at rest (2 s); 0 = off */
-    float tau_bias_motion_s;/* time constant of the bias integrator in motion (100 s); 0 = off */
+    float tau_bias_motion_s;/* time constant of the bias integrator in motion (30 s); 0 = off */
     float bias_clip_rad_s;  /* |bias| limit per axis, >= 0 (5 deg/s) */
 } pf_fusion_params_t;
 
@@ -78,8 +79,8 @@ typedef struct {
  * mode's defaults, chosen on the development recordings and simulated
  * scenarios, for when mode is set to PF_FUSION_MODE_ROBUST. */
 #define PF_FUSION_PARAMS_DEFAULT                                                          \
-    { 0.005f, 0.01f, NAN, PF_FUSION_MODE_PAPER, 3.0f, 7.0f, 0.5f, 2.0f, 0.12f, 60.0f,      \
-      20.0f, 0.0349066f, 0.05f, 1.5f, 2.0f, 100.0f, 0.0872665f }
+    { 0.005f, 0.01f, NAN, PF_FUSION_MODE_PAPER, 3.0f, 7.0f, 1.0f, 2.0f, 0.12f, 60.0f,      \
+      20.0f, 0.0349066f, 0.05f, 1.5f, 2.0f, 30.0f, 0.0872665f }
 
 /* The reference triad of eq. (11)-(12) in the earth frame, normalised. The
  * plane normal a_c x h_c is always [-1, 0, 0] (for cos I > 0), so only the
@@ -98,6 +99,7 @@ typedef struct {
 #define PF_FUSION_FLAG_REST 8u     /* robust: the body is at rest (bias being learned) */
 #define PF_FUSION_FLAG_ACC_DIST 16u /* robust: last accelerometer sample set aside */
 #define PF_FUSION_FLAG_MAG_DIST 32u /* robust: magnetic disturbance detected */
+#define PF_FUSION_FLAG_GREF 64u    /* robust: reference |a| known */
 
 /* Robust mode: the slow supervisor (magnetic disturbance state machine,
  * field reference, rest detection, gyro bias) runs on every
@@ -118,19 +120,19 @@ typedef struct {
     float k_ref;         /* field reference tracking, per tick */
     float k_rest;        /* bias learning at rest, per tick */
     float k_bias;        /* bias integrator in motion, per tick (s) */
-    float acc_th;        /* 2 acc_reject: bound on | |a|^2 / g^2 - 1 | */
+    float acc_th;        /* acc_reject */
     float mag_th;        /* mag_reject */
     float rest_gyr2;     /* rest_gyr_rad_s^2 */
     float rest_acc;      /* rest_acc */
     uint32_t bias_clip;  /* bit pattern of bias_clip_rad_s (compared as an integer) */
-    uint32_t n_acc_max;  /* acc_reject_max_s in samples */
-    uint32_t n_mag_max;  /* mag_reject_max_s in ticks */
-    uint32_t n_mag_new;  /* mag_new_s in ticks */
+    uint32_t n_acc_max;  /* acc_reject_max_s in samples (at most 65535) */
+    uint32_t n_mag_max;  /* mag_reject_max_s in ticks (at most 65535) */
+    uint32_t n_mag_new;  /* mag_new_s in ticks (at most 65535) */
     uint32_t n_mag_ok;   /* ticks of undisturbed field before it is trusted again */
-    uint32_t n_rest;     /* rest_min_s in ticks */
+    uint32_t n_rest;     /* rest_min_s in ticks (at most 65535) */
 } pf_robust_coef_t;
 
-/* Robust mode: state changed by the updates. */
+/* Robust mode: state changed by the updates (88 bytes). */
 typedef struct {
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
@@ -138,18 +140,17 @@ typedef struct {
     float lp2x, lp2y;   /* second low-pass: what the inclination loop corrects */
     float g2;           /* |a|^2 of the first sample (the reference magnitude) */
     float k_acc_g;      /* k_acc / |g| */
-    float acc_lim;      /* acc_th g2 */
-    float rest_dg;      /* 2 rest_acc g2 */
-    float rest_dev;     /* rest_acc^2 g2 */
+    float acc_hi;       /* (1 + acc_reject)^2 g2: larger |a|^2 is set aside */
+    float acc_lo;       /* (1 - acc_reject)^2 g2: smaller |a|^2 is set aside */
     float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
-    uint32_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
-    uint32_t n_mag_ok;  /* consecutive undisturbed ticks */
-    uint32_t n_mag_new; /* ticks the candidate field has held while turning */
-    uint32_t n_mag_rej; /* ticks of suspended heading correction (budget) */
-    uint32_t n_rest;    /* consecutive rest-like ticks */
-    uint32_t tick;      /* sample counter modulo PF_ROBUST_SLOW */
+    uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
+    uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
+    uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
+    uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
+    uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
+    uint16_t tick;      /* sample counter, modulo PF_ROBUST_SLOW */
 } pf_robust_state_t;
 
 /* Filter state: caller-owned, may be placed statically. Every field is

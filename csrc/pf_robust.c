@@ -30,11 +30,13 @@ static float pf_lp_coef(float dt_s, float tau_s)
     return 1.0f - expf(-dt_s / tau_s);
 }
 
-/* t_s in steps of dt_s, rounded, saturated. */
+/* t_s in steps of dt_s, rounded, saturated at 65535 (the state's
+ * counters are 16 bits; they saturate at the limit they are compared with,
+ * so they never wrap). */
 static uint32_t pf_steps(float t_s, float dt_s)
 {
     float n = t_s / dt_s + 0.5f;
-    return (n >= 4.0e9f) ? 4000000000u : (uint32_t)n;
+    return (n >= 65535.0f) ? 65535u : (uint32_t)n;
 }
 
 /* x clamped to [-lim, lim], lim given as the bits of a non-negative float.
@@ -105,7 +107,7 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
      * settle at a correction rate of -beta, which the integrator removes at
      * the rate 1 / tau_bias_motion. Per tick, hence the tick length. */
     c->k_bias = (p->tau_bias_motion_s > 0.0f) ? tick / p->tau_bias_motion_s : 0.0f;
-    c->acc_th = 2.0f * p->acc_reject; /* |a|^2 / g^2 - 1 = 2 (|a| / g - 1) + ... */
+    c->acc_th = p->acc_reject;
     c->mag_th = p->mag_reject;
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
@@ -124,9 +126,8 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     s->lp2y = 0.0f;
     s->g2 = 0.0f;
     s->k_acc_g = 0.0f;
-    s->acc_lim = 0.0f;
-    s->rest_dg = 0.0f;
-    s->rest_dev = 0.0f;
+    s->acc_hi = 0.0f;
+    s->acc_lo = 0.0f;
     s->k_head = c->k_mag;
     s->h_ref = 0.0f;
     s->v_ref = 0.0f;
@@ -175,7 +176,8 @@ static pf_quat_t pf_heading_quat(float hx, float hy)
 /* Fast start: the first usable sample sets the attitude outright, the
  * inclination from the accelerometer alone and the heading from the
  * horizontal part of the field alone (so neither error leaks into the
- * other), and with it the references |a| and the field components. */
+ * other), and with it the references |a| and the field components. Parts
+ * already known (pf_fusion_set_quat, an earlier sample) are kept. */
 static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_vec3_t mag,
                                    int mag_ok)
 {
@@ -185,12 +187,19 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
     float h2;
     if (!(f->flags & PF_FUSION_FLAG_TILT)) {
         (void)pf_fusion_acc_tilt(acc, &f->q);
+        f->flags |= PF_FUSION_FLAG_TILT;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_GREF)) {
         s->g2 = n2a;
         s->k_acc_g = c->k_acc * pf_rsqrtf(n2a);
-        s->acc_lim = c->acc_th * n2a;
-        s->rest_dg = 2.0f * c->rest_acc * n2a;
-        s->rest_dev = c->rest_acc * c->rest_acc * n2a;
-        f->flags |= PF_FUSION_FLAG_TILT;
+        /* |a| within (1 -+ acc_reject) of its first value, compared squared. */
+        s->acc_hi = (1.0f + c->acc_th) * (1.0f + c->acc_th) * n2a;
+        s->acc_lo = (c->acc_th < 1.0f) ? (1.0f - c->acc_th) * (1.0f - c->acc_th) * n2a : 0.0f;
+        if (c->acc_th <= 0.0f) {
+            s->acc_hi = 3.4e38f; /* rejection disabled */
+            s->acc_lo = 0.0f;
+        }
+        f->flags |= PF_FUSION_FLAG_GREF;
     }
     if (!mag_ok) {
         return PF_E_MAG;
@@ -200,13 +209,19 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
     if (!(h2 > 1.0e-4f * (h2 + mE.z * mE.z))) {
         return PF_E_MAG_PARALLEL; /* field (anti)parallel to gravity: no heading */
     }
-    f->q = pf_quat_mul(pf_heading_quat(mE.x, mE.y), f->q);
-    s->h_ref = pf_sqrtf(h2);
-    s->v_ref = mE.z;
-    s->h_new = s->h_ref;
-    s->v_new = s->v_ref;
-    s->n_mag_ok = c->n_mag_ok;
-    f->flags |= PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF;
+    if (!(f->flags & PF_FUSION_FLAG_HEADING)) {
+        f->q = pf_quat_mul(pf_heading_quat(mE.x, mE.y), f->q);
+        f->flags |= PF_FUSION_FLAG_HEADING;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_REF)) {
+        /* h and v do not change with a rotation about z. */
+        s->h_ref = pf_sqrtf(h2);
+        s->v_ref = mE.z;
+        s->h_new = s->h_ref;
+        s->v_new = s->v_ref;
+        s->n_mag_ok = (uint16_t)c->n_mag_ok;
+        f->flags |= PF_FUSION_FLAG_REF;
+    }
     return PF_OK;
 }
 
@@ -243,7 +258,7 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
     /* A candidate new field, accepted once it has held while turning. */
     if (pf_absf(h - s->h_new) + pf_absf(v - s->v_new) <
         c->mag_th * (s->h_new + pf_absf(s->v_new))) {
-        if (w2 >= PF_MAG_NEW_GYR2) {
+        if (w2 >= PF_MAG_NEW_GYR2 && s->n_mag_new < c->n_mag_new) {
             s->n_mag_new++;
         }
         s->h_new += c->k_ref * (h - s->h_new);
@@ -251,7 +266,7 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
         if (dist && s->n_mag_new >= c->n_mag_new) {
             s->h_ref = s->h_new;
             s->v_ref = s->v_new;
-            s->n_mag_ok = c->n_mag_ok;
+            s->n_mag_ok = (uint16_t)c->n_mag_ok;
             dist = 0;
         }
     } else {
@@ -271,7 +286,7 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
         return;
     }
     /* Recover the suspension budget twice as fast as it was spent. */
-    s->n_mag_rej = (s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u;
+    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
     s->k_head = c->k_mag;
 }
 
@@ -282,7 +297,10 @@ static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, floa
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
-    if (w2 < c->rest_gyr2 && dg2 < s->rest_dg && dev2 < s->rest_dev) {
+    /* |a| steady: | |a|^2 - g^2 | < 2 rest_acc g^2 (|a| within rest_acc),
+     * and its horizontal earth-frame part within rest_acc g of its mean. */
+    float ra2 = c->rest_acc * s->g2;
+    if (w2 < c->rest_gyr2 && dg2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
         }
@@ -301,6 +319,42 @@ static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, floa
     s->bias.x = pf_clip_abs(s->bias.x, c->bias_clip);
     s->bias.y = pf_clip_abs(s->bias.y, c->bias_clip);
     s->bias.z = pf_clip_abs(s->bias.z, c->bias_clip);
+}
+
+/* The gyro increment's h cut to unit length (a quarter turn per step) when
+ * |w| dt > 2: bad data, a wild sample period, or gains from extreme time
+ * constants. Found by fuzzing: a 1e30 rad/s sample made q overflow and
+ * normalise to zero; an infinite gain made it NaN. Infinite components keep
+ * their sign, NaN ones are dropped, so the result is finite. */
+static pf_vec3_t pf_clamp_unit(pf_vec3_t h)
+{
+    float v[3], m = 0.0f, n2;
+    int i, inf = 0;
+    v[0] = h.x;
+    v[1] = h.y;
+    v[2] = h.z;
+    for (i = 0; i < 3; ++i) {
+        if (v[i] != v[i]) {
+            v[i] = 0.0f;
+        }
+        if (!pf_isfinite(v[i])) {
+            inf = 1;
+        }
+    }
+    for (i = 0; i < 3; ++i) {
+        if (inf) {
+            v[i] = pf_isfinite(v[i]) ? 0.0f : (v[i] > 0.0f ? 1.0f : -1.0f);
+        }
+        if (pf_absf(v[i]) > m) {
+            m = pf_absf(v[i]);
+        }
+    }
+    if (m == 0.0f) {
+        return pf_vec3(0.0f, 0.0f, 0.0f);
+    }
+    h = pf_vec3_scale(pf_vec3(v[0], v[1], v[2]), 1.0f / m);
+    n2 = pf_vec3_dot(h, h);
+    return pf_vec3_scale(h, pf_rsqrtf(n2));
 }
 
 pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
@@ -335,9 +389,10 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         st = PF_E_ACC;
     }
 
-    /* Fast start (and a late first magnetometer sample). */
-    if (acc_ok && (!(f->flags & PF_FUSION_FLAG_TILT) ||
-                   (mag_ok && !(f->flags & PF_FUSION_FLAG_HEADING)))) {
+    /* Fast start (also after pf_fusion_set_quat, and for a late first
+     * magnetometer sample). */
+    if (acc_ok && ((~f->flags & (PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF)) != 0u ||
+                   (mag_ok && (~f->flags & (PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF)) != 0u))) {
         pf_status_t st0 = pf_robust_first(f, acc, n2a, mag, mag_ok);
         return use_mag ? st0 : PF_OK;
     }
@@ -348,6 +403,9 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * 5 rad/s and 285 Hz), far below the gyro's scale tolerance (3 %). */
     w = pf_vec3_sub(gyr_rad_s, s->bias);
     h = pf_vec3_scale(pf_vec3_add(w, s->corr), f->half_dt_s);
+    if (!(pf_vec3_dot(h, h) <= 1.0f)) {
+        h = pf_clamp_unit(h);
+    }
     q = f->q;
     q = pf_quat(q.w - (q.x * h.x + q.y * h.y + q.z * h.z),
                 q.x + (q.w * h.x + q.y * h.z - q.z * h.y),
@@ -360,37 +418,47 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         return st;
     }
     R = pf_mat3_from_quat(q);
-    slow = (s->tick & (PF_ROBUST_SLOW - 1u)) == 0u;
-    s->tick++;
+    slow = s->tick == 0u;
+    s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* ---- inclination ---- */
     ax = pf_vec3_dot(R.r0, acc);
     ay = pf_vec3_dot(R.r1, acc);
     dx = ax - s->lp1x;
     dy = ay - s->lp1y;
-    s->lp1x += c->b_lp * dx;
-    s->lp1y += c->b_lp * dy;
-    s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
-    s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
     dg2 = pf_absf(n2a - s->g2);
     cE = pf_vec3(0.0f, 0.0f, 0.0f);
     f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
-    if (dg2 > s->acc_lim && c->acc_th > 0.0f && s->n_acc_rej < c->n_acc_max) {
+    if ((n2a > s->acc_hi || n2a < s->acc_lo) && s->n_acc_rej < c->n_acc_max) {
         /* |a| says the body accelerates: suspend the correction. The
-         * low-pass still sees the sample, so the earth-frame mean of the
-         * acceleration stays zero. The counter falls by one per accepted
-         * sample, so at most n_acc_max more samples than were accepted can
-         * ever be set aside: a long disturbance cannot stop the correction. */
+         * low-pass still takes the sample: the earth-frame mean of a
+         * bounded-velocity motion's acceleration is zero, and leaving out
+         * only its strong phases would bias that mean (measured: holding
+         * the low-pass instead costs 3 to 10 deg on the fast-translation
+         * recording; normalising each sample to |g|, 12 deg). The counter
+         * falls by one per accepted sample, so at most n_acc_max more
+         * samples than were accepted are ever set aside: a permanent
+         * disturbance cannot stop the correction. */
         s->n_acc_rej++;
         f->flags |= PF_FUSION_FLAG_ACC_DIST;
+        s->lp1x += c->b_lp * dx;
+        s->lp1y += c->b_lp * dy;
+        s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
+        s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
     } else {
         if (s->n_acc_rej > 0u) {
             s->n_acc_rej--;
         }
+        s->lp1x += c->b_lp * dx;
+        s->lp1y += c->b_lp * dy;
+        s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
+        s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
         /* Rotate the filtered up direction onto z: the rate about
-         * (lp x z) / g = [lp2y, -lp2x, 0] / g, as pf_quat_to_up's axis. */
-        cE.x = s->k_acc_g * s->lp2y;
-        cE.y = -s->k_acc_g * s->lp2x;
+         * (lp x z) / g = [lp2y, -lp2x, 0] / g, as pf_quat_to_up's axis,
+         * each component bounded by k_acc (a tilt of 90 deg), so that no
+         * acceleration, however large, turns the estimate faster. */
+        cE.x = pf_clip_abs(s->k_acc_g * s->lp2y, pf_float_bits(c->k_acc));
+        cE.y = pf_clip_abs(-s->k_acc_g * s->lp2x, pf_float_bits(c->k_acc));
     }
 
     /* ---- heading ---- */

@@ -1,5 +1,5 @@
 # Mirrors csrc/pf_fusion.h, csrc/pf_robust.h and csrc/pf_euler.h.
-from libc.stdint cimport uint32_t, uint8_t, int8_t
+from libc.stdint cimport uint8_t, int8_t, uint16_t, uint32_t
 from pf_math cimport pf_vec3_t, pf_quat_t, pf_status_t
 
 cdef extern from "pf_fusion.h" nogil:
@@ -52,20 +52,19 @@ cdef extern from "pf_fusion.h" nogil:
         float lp2y
         float g2
         float k_acc_g
-        float acc_lim
-        float rest_dg
-        float rest_dev
+        float acc_hi
+        float acc_lo
         float k_head
         float h_ref
         float v_ref
         float h_new
         float v_new
-        uint32_t n_acc_rej
-        uint32_t n_mag_ok
-        uint32_t n_mag_new
-        uint32_t n_mag_rej
-        uint32_t n_rest
-        uint32_t tick
+        uint16_t n_acc_rej
+        uint16_t n_mag_ok
+        uint16_t n_mag_new
+        uint16_t n_mag_rej
+        uint16_t n_rest
+        uint16_t tick
     ctypedef struct pf_fusion_t:
         pf_quat_t q
         float half_dt_s
@@ -85,6 +84,7 @@ cdef extern from "pf_fusion.h" nogil:
         PF_FUSION_FLAG_REST
         PF_FUSION_FLAG_ACC_DIST
         PF_FUSION_FLAG_MAG_DIST
+        PF_FUSION_FLAG_GREF
     pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)

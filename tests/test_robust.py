@@ -1,0 +1,292 @@
+"""The robust fusion mode (csrc/pf_robust.c) on scenarios with known truth.
+
+Each mechanism is shown by its effect, against the paper mode or against
+the same filter with the mechanism switched off:
+- heading from the magnetometer turns yaw only: a magnet passing the sensor
+  tilts roll and pitch in the paper mode, not in the robust mode, and the
+  disturbance detector keeps yaw within a bound;
+- 5 g of linear acceleration (a back-and-forth translation and push-stop
+  shocks) leave a bounded inclination error;
+- a constant gyro bias is learned at rest, and (more slowly) in motion;
+- the first sample sets the attitude; time constants are in seconds, so
+  the response does not depend on the sample rate;
+- a new field that persists while the body turns replaces the reference.
+
+Trajectories and sensors: tests/robust_scenarios.py (pyfusion.sim
+trajectories, ideal sensors plus the errors each test adds). Bounds are the
+measured figures with the margin stated at each assertion.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import robust_scenarios as rs
+from pyfusion import _fusion, sim
+
+FS = 200.0
+DT = 1.0 / FS
+Q0 = sim.quat_from_euler_deg(10.0, -20.0, 30.0)
+NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT per sample
+
+
+def test_state_fits_budget():
+    """The robust mode's changing state fits the 96-byte budget; its
+    coefficients (derived once by init from the params) are reported apart."""
+    assert _fusion.ROBUST_STATE_SIZE <= 96
+    assert _fusion.ROBUST_COEF_SIZE <= 64
+
+
+def test_default_params_are_the_documented_ones():
+    d = _fusion.DEFAULT_PARAMS
+    assert d["mode"] in (_fusion.MODE_PAPER, _fusion.MODE_ROBUST)
+    assert d["tau_acc_s"] == 3.0 and d["tau_mag_s"] == 7.0
+    assert math.isclose(d["rest_gyr_rad_s"], math.radians(2.0), rel_tol=1e-6)
+    assert math.isclose(d["bias_clip_rad_s"], math.radians(5.0), rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("field,value", [
+    ("tau_acc_s", 0.0), ("tau_acc_s", -1.0), ("tau_mag_s", float("nan")),
+    ("acc_reject", -0.1), ("mag_reject", float("inf")), ("rest_min_s", -1.0),
+    ("bias_clip_rad_s", -0.01), ("tau_bias_rest_s", float("nan")),
+])
+def test_bad_params_are_refused(field, value):
+    core = _fusion.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST, **{field: value})
+    assert core.init_status == _fusion.STATUS_CODES["E_PARAM"]
+    # Still a usable filter (the defaults), never garbage.
+    assert np.isfinite(core.quat()).all()
+
+
+def test_unknown_mode_refused():
+    core = _fusion.FusionCore(DT, 0.01, float("nan"), mode=7)
+    assert core.init_status == _fusion.STATUS_CODES["E_PARAM"]
+
+
+def test_first_sample_sets_attitude():
+    """Fast start: after one noise-free sample the attitude is exact up to
+    float32 rounding (bound 0.01 deg, about 100x the rounding), inclination
+    from the accelerometer and heading from the field's horizontal part."""
+    for seed in range(5):
+        q0 = sim.quat_from_euler_deg(*np.random.default_rng(seed).uniform([-60, -60, -180],
+                                                                           [60, 60, 180]))
+        tr = sim.static(0.1, FS, q0)
+        g, a, m = rs.sensors(tr)
+        q, st, _, _ = rs.run(g[:1], a[:1], m[:1], DT)
+        assert st[0] == 0
+        assert rs.errors_deg(q, sim.static(DT, FS, q0))[0, 0] < 0.01
+
+
+def test_magnet_pass_turns_yaw_only():
+    """A magnet passing a resting sensor (peak 40 uT, 74 % of the earth
+    field, for about 5 s). Paper mode with the same heading time constant
+    (alpha = dt / 7 s): roll/pitch tilt by several degrees (measured 2.9 and
+    4.2) and yaw by 17.7. Robust mode: the heading correction turns yaw only
+    and the detector suspends it: roll and pitch stay within 0.3 deg
+    (measured 0.09, 0.12: noise), yaw within 3.5 deg (measured 2.2: the
+    field's ramp-up before it crosses the 12 % threshold)."""
+    tr = sim.static(30.0, FS, Q0)
+    ext = rs.magnet_pass(tr, 40.0, 15.0, 1.5)
+    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
+    d_rob = np.abs(rs.euler_deg(rs.run(g, a, m, DT)[0]) - rs.euler_deg(tr.quat)).max(axis=0)
+    q_pap = rs.run(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0]
+    d_pap = np.abs(rs.euler_deg(q_pap) - rs.euler_deg(tr.quat)).max(axis=0)
+    assert max(d_pap[0], d_pap[1]) > 2.0
+    assert max(d_rob[0], d_rob[1]) < 0.3
+    assert d_rob[2] < 3.5
+    # Without the detector the same filter follows the magnet in yaw.
+    q_nodet = rs.run(g, a, m, DT, mag_reject=0.0)[0]
+    d_nodet = np.abs(rs.euler_deg(q_nodet) - rs.euler_deg(tr.quat)).max(axis=0)
+    assert d_nodet[2] > 2.0 * d_rob[2]
+    assert max(d_nodet[0], d_nodet[1]) < 0.3  # heading still cannot tilt
+
+
+def test_magnet_pass_while_rotating():
+    """Same magnet while the body turns (60 deg/s peak): total error within
+    3.5 deg (measured 2.3); paper mode's exceeds 10 (measured 17.5)."""
+    tr = sim.rotation(40.0, FS, peak_rate_dps=60.0, q_start=Q0)
+    ext = rs.magnet_pass(tr, 40.0, 20.0, 1.5)
+    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
+    e_rob = rs.errors_deg(rs.run(g, a, m, DT)[0], tr)
+    e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0], tr)
+    assert e_rob[:, 0].max() < 3.5
+    assert e_rob[:, 2].max() < 0.5
+    assert e_pap[:, 0].max() > 10.0
+
+
+def _push_stop(peak_g=5.0, width_s=0.05, glide_s=0.4, n_push=10, period_s=2.0, dur_s=25.0):
+    """5 g half-sine pushes, each stopped by an opposite one glide_s later,
+    along a horizontal earth direction: velocity stays bounded (what a
+    pushed object that stops again does)."""
+    n = int(dur_s * FS)
+    t = np.arange(n) / FS
+    acc = np.zeros(n)
+    for k in range(n_push):
+        for sgn, ts in ((1.0, 2.0 + k * period_s), (-1.0, 2.0 + k * period_s + width_s + glide_s)):
+            ph = t - ts
+            on = (ph >= 0) & (ph < width_s)
+            acc += np.where(on, sgn * peak_g * sim.G_M_S2 * np.sin(math.pi * ph / width_s), 0.0)
+    return sim.Trajectory.from_body_rate(FS, np.zeros((n, 3)), Q0,
+                                         acc[:, None] * np.array([0.6, 0.8, 0.0]))
+
+
+def test_5g_push_stop_inclination_bounded():
+    """Ten 5 g pushes (each stopped again): inclination error within 1 deg
+    (measured 0.47); the paper mode (alpha = dt / 3 s) reaches 1.5."""
+    tr = _push_stop()
+    g, a, m = rs.sensors(tr, **NOISE)
+    e = rs.errors_deg(rs.run(g, a, m, DT)[0], tr)[:, 2]
+    assert e.max() < 1.0
+
+
+def test_5g_translation_and_rejection():
+    """Moved back and forth with 5 g peaks at 1 Hz for 20 s. The earth-frame
+    low-pass keeps inclination within 2 deg even without rejection
+    (measured 1.3); suspending the correction while |a| > 2 g brings the
+    peak under 0.8 (measured 0.53). Paper mode: 19 deg."""
+    tr = sim.translation(20.0, FS, peak_acc_g=5.0, freq_hz=1.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    q, _, _, fl = rs.run(g, a, m, DT)
+    e_rej = rs.errors_deg(q, tr)[:, 2].max()
+    e_off = rs.errors_deg(rs.run(g, a, m, DT, acc_reject=0.0)[0], tr)[:, 2].max()
+    e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 3.0)[0], tr)[:, 2].max()
+    assert e_off < 2.0
+    assert e_rej < 0.8 and e_rej < 0.7 * e_off
+    assert e_pap > 10.0
+    assert np.mean(fl & _fusion.FLAG_ACC_DIST > 0) > 0.2  # the flag reports it
+
+
+def test_acceleration_rejection_is_bounded():
+    """A sustained 5 g (4 s, velocity growing by 200 m/s: no bounded-motion
+    filter can tell it from tilt) is set aside for at most acc_reject_max_s
+    more samples than were accepted: the first 1 s entirely, then every
+    other sample, so the correction resumes at half weight; afterwards the
+    filter recovers (final inclination error within 5 deg, measured 3.3;
+    the paper mode's 0.3, its peak 42 against our 65)."""
+    tr = sim.sustained_accel(20.0, FS, acc_g=5.0, hold_s=3.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    q, _, _, fl = rs.run(g, a, m, DT, acc_reject_max_s=1.0)
+    dist = (fl & _fusion.FLAG_ACC_DIST) > 0
+    first = int(np.argmax(dist))
+    assert dist[first:first + int(FS)].all()  # the first second: all set aside
+    for end in range(first + int(FS), tr.n, 50):  # then never more than budget + accepted
+        rejected = dist[first:end].sum()
+        assert rejected <= FS + (end - first - rejected) + 1
+    assert not dist[int(8 * FS):].any()
+    q, _, _, fl = rs.run(g, a, m, DT)
+    e = rs.errors_deg(q, tr)[:, 2]
+    assert e[-1] < 5.0
+    assert np.isfinite(q).all()
+
+
+def test_bias_learned_at_rest():
+    """Constant gyro bias (0.5, -0.8, 1.2) deg/s and 20 s at rest: the
+    estimate is within 0.05 deg/s per axis after 10 s (measured max 0.029:
+    gyro noise 0.11 deg/s per sample, low-passed over 2 s in ticks of 8
+    samples leaves 0.011 deg/s standard deviation; 0.05 is 4.5 of them),
+    the rest flag is up. The attitude drifts with the unknown bias (1.5 deg/s)
+    until rest is detected (1.5 s) and the bias learned (2 s), peaking at 4.1
+    deg (bound 5), then the corrections bring it back: under 0.3 deg in the
+    last second of 30 s (measured 0.11)."""
+    bias = np.radians([0.5, -0.8, 1.2])
+    tr = sim.static(30.0, FS, Q0)
+    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
+    q, _, b, fl = rs.run(g, a, m, DT)
+    k = int(10.0 * FS)
+    assert np.degrees(np.abs(b[k:] - bias)).max() < 0.05
+    assert np.all(fl[k:] & _fusion.FLAG_REST)
+    assert not np.any(fl[: int(1.0 * FS)] & _fusion.FLAG_REST)  # needs rest_min_s first
+    e = rs.errors_deg(q, tr)[:, 0]
+    assert e.max() < 5.0
+    assert e[-int(FS):].max() < 0.3
+    # Paper mode has no bias estimate: it reports zeros.
+    assert np.all(rs.run(g[:10], a[:10], m[:10], DT, mode="paper")[2] == 0.0)
+
+
+def test_bias_learned_in_motion():
+    """The same bias while the body keeps turning (no rest at all): the
+    integral of the corrections brings the bias error from 1.5 to under
+    0.3 deg/s (norm) within 200 s (tau_bias_motion 30 s; measured 0.09),
+    and the inclination RMSE over the last 100 s is under 0.6 deg
+    (measured 0.2; without the motion estimate 3.3)."""
+    bias = np.radians([0.5, -0.8, 1.2])
+    tr = sim.rotation(200.0, FS, peak_rate_dps=40.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
+    q, _, b, fl = rs.run(g, a, m, DT)
+    assert not np.any(fl & _fusion.FLAG_REST)
+    err = np.degrees(np.linalg.norm(b - bias, axis=1))
+    assert err[-1] < 0.3
+    e_on = rs.errors_deg(q, tr)[int(100 * FS):, 2]
+    e_off = rs.errors_deg(rs.run(g, a, m, DT, tau_bias_motion_s=0.0)[0], tr)[int(100 * FS):, 2]
+    assert np.sqrt(np.mean(e_on ** 2)) < 0.6
+    assert np.sqrt(np.mean(e_off ** 2)) > 4.0 * np.sqrt(np.mean(e_on ** 2))
+
+
+def test_time_constants_in_seconds():
+    """The same 10 deg tilt error, at 100 Hz and at 400 Hz: the error left
+    after 1, 3 and 6 s agrees within 10 % of the initial error (time
+    constants in s, not per sample), and has fallen below 30 % after 6 s."""
+    err_at = {}
+    tilt = sim.quat_from_euler_deg(10.0, 0.0, 0.0)
+    for fs in (100.0, 400.0):
+        tr = sim.static(8.0, fs, Q0)
+        g, a, m = rs.sensors(tr)
+        q_wrong = sim.quat_mul(tilt, Q0)
+        q, _, _, _ = rs.run(g, a, m, 1.0 / fs, q0=q_wrong)
+        e = rs.errors_deg(q, tr)[:, 2]
+        err_at[fs] = np.array([e[int(t * fs) - 1] for t in (1.0, 3.0, 6.0)])
+    assert np.abs(err_at[100.0] - err_at[400.0]).max() < 1.0
+    assert err_at[400.0][-1] < 3.0
+
+
+def test_new_field_is_learned():
+    """The body moves to a place where the field is 25 % stronger (dip
+    unchanged) and keeps turning: the detector first suspends the heading
+    correction, then accepts the new field after mag_new_s (20 s), and
+    heading correction resumes: the disturbed flag clears within 25 s."""
+    tr = sim.rotation(60.0, FS, peak_rate_dps=90.0, q_start=Q0)
+    ext = np.zeros((tr.n, 3))
+    ext[int(10 * FS):] = 0.25 * rs.EARTH_UT
+    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
+    _, _, _, fl = rs.run(g, a, m, DT)
+    dist = (fl & _fusion.FLAG_MAG_DIST) > 0
+    assert not dist[: int(9.5 * FS)].any()
+    assert dist[int(10.5 * FS)]
+    assert not dist[int(35 * FS):].any()
+
+
+def test_bad_samples_keep_a_unit_attitude():
+    """NaN / Inf / zero samples of every sensor: the statuses say what was
+    used and the attitude stays a finite unit quaternion."""
+    tr = sim.rotation(5.0, FS, peak_rate_dps=60.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    rng = np.random.default_rng(0)
+    idx = rng.choice(np.arange(10, tr.n), 60, replace=False)
+    for k, i in enumerate(idx):
+        which = (g, a, m)[k % 3]
+        which[i] = [(np.nan, 0.0, 0.0), (np.inf, 1.0, 1.0), (0.0, 0.0, 0.0)][(k // 3) % 3]
+    q, st, b, _ = rs.run(g, a, m, DT)
+    assert np.isfinite(q).all() and np.isfinite(b).all()
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
+    codes = _fusion.STATUS_CODES
+    for k, i in enumerate(idx):
+        kind = k % 3
+        bad_zero = (k // 3) % 3 == 2
+        if kind == 0 and not bad_zero:
+            assert st[i] == codes["E_GYR"]
+        elif kind == 1:
+            assert st[i] == codes["E_ACC"]
+        elif kind == 2:
+            assert st[i] == codes["E_MAG"]
+
+
+def test_six_axis_update_holds_yaw_from_gyro():
+    """update_imu in the robust mode: inclination corrected, yaw from the
+    gyro only (a mag sample with a wrong field is ignored)."""
+    tr = sim.rotation(20.0, FS, peak_rate_dps=60.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    q, st, _, _ = rs.run(g, a, m * 0 + np.float32([30.0, 0.0, 0.0]), DT,
+                         use_mag=np.r_[1, np.zeros(tr.n - 1)])
+    e = rs.errors_deg(q, tr)
+    assert (st == 0).all()
+    assert e[:, 2].max() < 0.5
+    assert e[-1, 1] > 5.0  # the one (wrong) mag sample set the heading, never corrected
