@@ -361,7 +361,7 @@ static void fuzz_fusion(cursor_t *c)
                 st = pf_fusion_update_imu(&f, g, a);
                 CHECK(st_imu(st), "update_imu status %d", st);
             }
-            check_unit(f.q, use_mag ? "after update" : "after update_imu");
+            check_unit(pf_fusion_quat(&f), use_mag ? "after update" : "after update_imu");
             if (st == PF_E_GYR) CHECK(same_q(q0, f.q), "E_GYR but the attitude moved");
             if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
             CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
@@ -712,6 +712,7 @@ static void fuzz_calib_fit(cursor_t *c)
                 CHECK(ec.w[0][0] > 0.0f && ec.w[1][1] > 0.0f && ec.w[2][2] > 0.0f,
                       "ellipsoid: W diagonal not positive");
                 check_quality(&ec.quality, "ellipsoid");
+                CHECK(finite_v(pf_calib_ellipsoid_apply(&ec, m)) || !finite_v(m), "ellipsoid apply");
             }
         }
     }

@@ -113,6 +113,28 @@ def seeds():
     s["fusion-set-quat"] = fusion(0, b"", ok + b"\x06" + vec(0, 0, 0, 0) + b"\x06" +
                                   vec(e("nan"), 1, 0, 0) + b"\x06" + vec(e("1e-30"), 0, 0, 0) +
                                   b"\x06" + vec(e("FLT_MAX"), e("FLT_MAX"), 0, 0) + ok)
+    s["fusion-set-quat-valid"] = fusion(0, b"", b"\x06" + vec(0.5, 0.5, 0.5, 0.5) + ok + b"\x06" +
+                                        vec(e("1e-20"), e("1e-20"), 0, 0) + ok)
+    s["fusion-robust-imu"] = fusion(1, b"", b"\x07" + ok + hold(40) + b"\x07" + ok + b"\x07" +
+                                    full(vec(e("nan"), 0, 0), A0, M0) + full(G0, vec(0, 0, 0), M0))
+    s["fusion-robust-turning"] = fusion(1, b"", ok + full(vec(0.5, 0.25, 0.5), A0, M0) + hold(1500))
+    for name, g, a, m in [("mag-parallel", G0, A0, vec(0.125, 0.25, 7.9375)),
+                          ("mag-zero", G0, A0, vec(0, 0, 0)), ("acc-down", G0, vec(0, 0, -7.9375), M0),
+                          ("mag-south", G0, A0, vec(0, -2.9, -4.5))]:
+        s["fusion-robust-first-" + name] = fusion(1, b"", full(g, a, m) + hold(3) + ok + hold(3))
+    poses = [(0, 100, 0, 0), (0, 0, 100, 0), (0, 0, 0, 100), (0, 70, 70, 0), (0, 0, 70, -70),
+             (10, -90, 30, 20), (-50, 20, -80, 40), (1, 1, 1, 120)]
+    s["fusion-poses"] = fusion(0, b"", b"".join(bytes([4, 1, w & 255, x & 255, y & 255, z & 255, 0, 0, 0]) +
+                                                hold(20) for w, x, y, z in poses))
+    s["fusion-poses-robust"] = fusion(1, b"", b"".join(bytes([4, 1, w & 255, x & 255, y & 255, z & 255, 0, 0, 0]) +
+                                                       hold(300) for w, x, y, z in poses))
+    s["eq-heading-wrap"] = bytes([1, 5]) + raw(0.70710677) + small(0) + small(0) + raw(0.70710677) + \
+        bytes([5]) + raw(0.64278764) + small(0) + small(0) + raw(0.76604444) + bytes([5]) + \
+        raw(0.70710683) + small(0) + small(0) + raw(0.70710671) + bytes([5]) + \
+        raw(-0.70710677) + small(0) + small(0) + raw(0.70710677)
+    s["eq-accmag-poses"] = b"".join(bytes([1, 2]) + vec(*a) + vec(*m) + e("1") for a, m in [
+        ((0, 0, -7.5), (0, 2.9, 4.5)), ((7.5, 0, 0), (0, 2.9, 4.5)), ((0, -7.5, 0), (4.5, 0, 2.9)),
+        ((0, 7.5, 0), (-4.5, 0, -2.9)), ((-7.5, 0, 0), (2.9, 4.5, 0)), ((0, 0, 7.5), (0, -2.9, -4.5))])
     s["fusion-spin"] = fusion(0, b"", full(vec(7.9, -7.9, 7.9), A0, M0) + hold(500))
     s["fusion-wild-dt"] = fusion(2, e("1e3"), full(vec(7.9, 3, -2), A0, M0) + hold(100))
     # plausible poses (op 4)
