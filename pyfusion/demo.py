@@ -120,6 +120,10 @@ def _session(quick):
                                                   hold_s=3.0, ramp_s=0.5, q_start=q_static))
     add("sustained_horizontal", sim.sustained_accel(6.0, r, 5.0, (1, 0, 0), start_s=1.0,
                                                     hold_s=3.0, ramp_s=0.5, q_start=q_static))
+    # 5 g peak on each earth axis at 37 Hz (0.9 mm of travel, a motor mount)
+    vib = sim.vibration(3.0 if quick else 5.0, r, acc_amp_g=5.0, freq_hz=37.0,
+                        ang_amp_deg=0.1, q_start=q_static)
+    add("vibration", sim.concat(sim.static(1.0, r, q_static), vib))
     add("motor", sim.static(1.0 + MOTOR_ON_S + 2.0, r, q_static))
     add("pulses", sim.accel_pulses(4.0 if quick else 6.0, r, 5.0, width_s=0.05, period_s=1.0,
                                    direction=(1, 1, 0), first_s=1.0, q_start=q_static))
@@ -285,7 +289,8 @@ def _rows(ex, quick):
         "within 50 %% of its size: %s" % "; ".join(detail)))
     for name, label in (("sustained_vertical", "5 g sustained, along gravity"),
                         ("sustained_horizontal", "5 g sustained, horizontal"),
-                        ("pulses", "5 g brief pulses (50 ms)")):
+                        ("pulses", "5 g brief pulses (50 ms)"),
+                        ("vibration", "5 g vibration (37 Hz)")):
         e = ex[name]
         err = angle_error_deg(e.q_fused, e.q_true)
         base = e.extra["baseline"]
@@ -372,7 +377,7 @@ def run(quick=False, seed=0):
             e.extra["baseline"] = slice(max(on[0] - int(0.5 * fs_), 0), on[0])
             e.extra["window"] = slice(on[0], e.t_s.size)  # on, and the recovery after
             e.extra["motor_a"] = rec.mag.motor_current_a(t[sl])
-        elif name.startswith("sustained") or name == "pulses":
+        elif name.startswith("sustained") or name in ("pulses", "vibration"):
             # accelerated: from the first sample with linear acceleration to 0.5 s
             # after the last; the baseline is the 0.5 s before
             on = np.flatnonzero(np.linalg.norm(rec.traj.acc_lin_m_s2[sl], axis=1) > 0.0)

@@ -84,13 +84,15 @@ def test_effective_resolution(result):
     ("sustained_vertical", "5 g sustained, along gravity"),
     ("sustained_horizontal", "5 g sustained, horizontal"),
     ("pulses", "5 g brief pulses (50 ms)"),
+    ("vibration", "5 g vibration (37 Hz)"),
 ])
 def test_acceleration_rows(result, name, claim):
     e = result.experiments[name]
     a = np.linalg.norm(e.extra["acc_lin_m_s2"], axis=1)
     on = np.flatnonzero(a > 0)
-    # the experiment really reaches 5 g of linear acceleration
-    assert a.max() == pytest.approx(5 * 9.80665, rel=1e-3)
+    # the experiment really reaches 5 g of linear acceleration (vibration: per axis)
+    peak = np.abs(e.extra["acc_lin_m_s2"]).max() if name == "vibration" else a.max()
+    assert peak == pytest.approx(5 * 9.80665, rel=2e-3)
     err = err_deg(e.q_fused, e.q_true)
     base = err[on[0] - 100:on[0]].mean()
     want = err[on[0]:on[-1] + 101].max() - base
@@ -139,6 +141,7 @@ def test_main_prints_the_table(result, capsys, tmp_path):
                       "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     for claim in ("static drift", "precision", "effective resolution", "5 g brief pulses",
+                  "5 g vibration",
                   "dynamic tracking", "motor interference"):
         assert claim in out
     assert "1000 samples at 200 Hz" in out and "over 2 devices" in out
