@@ -26,15 +26,16 @@ pytestmark = pytest.mark.firmware
 # ---- budgets: median instructions over the first BUDGET_N samples of the
 # trace (bench/cortex_m3/traces.py), -O2. Deterministic; a regression fails.
 # Set from the measured figures (bench/results/cortex_m3.md) plus 2 % margin
-# for harmless code-generation changes; lower them when the code gets faster.
+# for harmless code-generation changes (Euler: the target itself); lower them
+# when the code gets faster.
 BUDGET_N = 120
 BUDGETS = {
-    "bench_update": 7600,
-    "bench_update_imu": 6500,
-    "bench_gyro_step": 1650,
-    "bench_accmag": 4420,
-    "bench_interp": 1440,
-    "bench_euler": 3870,
+    "bench_update": 6590,      # measured 6,464 (target 6,000: see bench/results/cortex_m3.md)
+    "bench_update_imu": 5900,  # measured 5,790
+    "bench_gyro_step": 1600,   # measured 1,566
+    "bench_accmag": 3700,      # measured 3,633
+    "bench_interp": 1395,      # measured 1,368 (the public pf_fusion_interp)
+    "bench_euler": 3000,       # measured 2,962; the target is 3,000
 }
 BUDGET_STACK_UPDATE = 512   # bytes, painted high-water of pf_fusion_update
 BUDGET_FUSION_TEXT = 10240  # bytes of pf_fusion.o .text at -O2 (target 4096: see report)

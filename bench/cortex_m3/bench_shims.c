@@ -3,6 +3,7 @@
  * Each shim is kept by the linker script (KEEP .text.bench_*), so the host
  * runner can call it although nothing in the image references it.
  */
+#include <stddef.h>
 #include <string.h>
 
 #include "bench.h"
@@ -145,6 +146,9 @@ int32_t bench_rsqrtf(void *ctx, const float *in, float *out)
  * script: KEEP .rodata.bench_*). */
 const uint32_t bench_sizeof_pf_fusion_t = (uint32_t)sizeof(pf_fusion_t);
 const uint32_t bench_sizeof_pf_fusion_ref_t = (uint32_t)sizeof(pf_fusion_ref_t);
+/* The paper mode's part of pf_fusion_t: everything before the robust mode's
+ * coefficients and state, which the struct also carries. */
+const uint32_t bench_sizeof_pf_fusion_t_paper_part = (uint32_t)offsetof(pf_fusion_t, rc);
 
 void bench_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
 {

@@ -113,7 +113,7 @@ ROWS = [
         lambda d: _f32(d["q_prev"], d["gyr"], np.full(d["n"], d["half_dt"])), None),
     Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_fusion_accmag",
         "bench_ref_from_dip", lambda d: d["sin_cos_i"], _rows_f(["acc", "mag"]), "state"),
-    Row("fusion step, eq. (19)", "fusion", "bench_interp", "pf_fusion_interp", None, None,
+    Row("fusion step, eq. (19) (pf_fusion_interp)", "fusion", "bench_interp", "pf_fusion_interp", None, None,
         lambda d: _f32(d["q_gyr"], d["q_am_fw"], np.full(d["n"], 0.01)), None),
     Row("accelerometer tilt (6-axis target)", "fusion", "bench_acc_tilt", "pf_fusion_acc_tilt",
         None, None, _rows_f(["acc"]), None),
@@ -295,6 +295,9 @@ def render(n, d, images, results):
              "`csrc/numerics.flags`. Trace: %d consecutive samples of BROAD trial %s from sample "
              "%d (rest, start of motion, fast rotation), magnetometer every sample.\n" % (
                  n, _gcc_version(), n, traces.TRIAL[:-4], traces.START))
+    L.append("Status column: the C return codes seen (code: count when several; see "
+             "csrc/pf_status.h). The solves run once, on what the preceding add row "
+             "accumulated from the trace.\n")
     L.append("Instruction counts are exact (Unicorn, every executed instruction including those "
              "skipped by an IT condition; cross-checked against QEMU -icount SysTick by "
              "tests/test_firmware.py). Cycles are a **model estimate** (m3timing.py: Cortex-M3 "
@@ -302,19 +305,21 @@ def render(n, d, images, results):
              "per taken branch and per flash data read. Stack is the high-water mark of the "
              "painted stack from the function's entry.\n")
     L.append("## Per function (-O2; median instructions also at -Os)\n")
-    L.append("| function | calls | instr min | median | max | cycles typ [min-max] (model) "
+    L.append("| function | calls | status | instr min | median | max | cycles typ [min-max] (model) "
              "| 72 MHz 2 WS cycles (model) | us @ 72 MHz (model) | stack B | -Os median |")
-    L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    L.append("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for row in ROWS:
         r = results["O2"].get(row.shim)
         if r is None:
-            L.append("| %s | - | not in the image | | | | | | | |" % row.label)
+            L.append("| %s | - | not in the image | | | | | | | | |" % row.label)
             continue
         ros = results["Os"].get(row.shim)
         c = np.asarray(r.cycles)
         typ = c[:, 1] + r.ws
-        L.append("| %s | %d | %d | %d | %d | %s | %.0f | %.1f | %d | %s |" % (
-            row.label, len(r.instr), r.instr.min(), np.median(r.instr), r.instr.max(), _band(c),
+        vals, cnt = np.unique(r.status, return_counts=True)
+        st = ", ".join("%d: %d" % (v, c) for v, c in zip(vals, cnt)) if len(vals) > 1 else "%d" % vals[0]
+        L.append("| %s | %d | %s | %d | %d | %d | %s | %.0f | %.1f | %d | %s |" % (
+            row.label, len(r.instr), st, r.instr.min(), np.median(r.instr), r.instr.max(), _band(c),
             np.median(typ), np.median(typ) / CLOCK_HZ * 1e6, r.stack,
             "%d" % np.median(ros.instr) if ros is not None else "-"))
     L.append("")
@@ -340,12 +345,19 @@ def render(n, d, images, results):
             TARGET_EULER, v, verdict(v, TARGET_EULER)))
         L.append("| Euler worst-case error over the trace (deg, vs float64 of the same q) | 0.001 | "
                  "%.1e | %s |" % (euler_error_deg(d), "met" if euler_error_deg(d) <= 1e-3 else "missed"))
+    sz = sizes.get("pf_fusion_t_paper_part")
+    if sz is not None:
+        L.append("| paper-mode state (`pf_fusion_t` before the robust mode's `rc`, `rs`), bytes "
+                 "| %d | %d | %s |" % (TARGET_STATE_BYTES, sz, verdict(sz, TARGET_STATE_BYTES)))
     sz = sizes.get("pf_fusion_t")
     if sz is not None:
-        L.append("| state `sizeof(pf_fusion_t)`, bytes | %d | %d | %s |" % (
+        L.append("| whole `sizeof(pf_fusion_t)` (with the robust mode), bytes | %d | %d | %s |" % (
             TARGET_STATE_BYTES, sz, verdict(sz, TARGET_STATE_BYTES)))
-    L.append("| fusion module .text, bytes | %d | %d | %s |" % (
+    L.append("| fusion module .text (pf_fusion.o, functions linked), bytes, -O2 | %d | %d | %s |" % (
         TARGET_FUSION_TEXT, fus_text, verdict(fus_text, TARGET_FUSION_TEXT)))
+    fus_os = flash_by_module(elf_path("Os").replace(".elf", ".map")).get("pf_fusion", {}).get("text", 0)
+    L.append("| fusion module .text, bytes, -Os | %d | %d | %s |" % (
+        TARGET_FUSION_TEXT, fus_os, verdict(fus_os, TARGET_FUSION_TEXT)))
     L.append("")
     L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
