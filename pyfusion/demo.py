@@ -84,6 +84,11 @@ def _device(seed):
     return imu, mag
 
 
+def n_poses(quick):
+    """Calibration poses covering the sphere."""
+    return 20 if quick else 32
+
+
 def _session(quick):
     """The segments of the session, in order, as (name, trajectory)."""
     r = RATE_HZ
@@ -107,7 +112,7 @@ def _session(quick):
         put(name, tr)
 
     add("cal_rest", sim.static(3.0 if quick else 5.0, r, q_level))
-    add("cal_sphere", sim.sphere_poses(r, n_poses=20 if quick else 32,
+    add("cal_sphere", sim.sphere_poses(r, n_poses=n_poses(quick),
                                        hold_s=0.4 if quick else 0.8, move_s=0.6, q_start=q_level))
     add("static", sim.static(5.0, r, q_static))  # 1000 samples at 200 Hz
     add("static_long", sim.static(10.0 if quick else 30.0, r, q_static))
@@ -163,7 +168,7 @@ def _parse(rec):
     return imu, mag
 
 
-def _calibrate(rec, spans, imu, mag, notes):
+def _calibrate(rec, spans, imu, mag, notes, quick):
     """Calibration from the session's first segments. Returns functions mapping
     parsed data to what the filter gets, and a dict describing the fits."""
     gyr_raw = imu.raw[:, 4:7]
@@ -196,7 +201,7 @@ def _calibrate(rec, spans, imu, mag, notes):
         "(%d samples) over %d poses covering the sphere"
         % (gcal.n, float(np.max(np.abs(gcal.bias_rad_s - true_bias))) * DEG,
            acal.quality.rms_pct, mcal.quality.rms_pct, mcal.quality.n,
-           20 if (sph.stop - sph.start) < 9000 else 32))
+           n_poses(quick)))
     return gcal.apply, acal.apply, mcal.apply, info
 
 
@@ -334,7 +339,7 @@ def run(quick=False, seed=0):
     notes = []
     rec, spans = _simulate(quick, seed)
     imu, mag = _parse(rec)
-    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes)
+    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick)
     gyr = gyr_f(imu.raw[:, 4:7])
     acc = acc_f(imu.raw[:, 0:3].astype(np.float64))
     mag_ok = mag.status == 0
