@@ -3,7 +3,7 @@
  * pf_fusion.h for the parameters.
  *
  * Numerics: as pf_fusion.c, only exactly rounded float operations and
- * integer operations per sample (expf only in init), so the host and the
+ * integer operations, also in init (no libm), so the host and the
  * Cortex-M3 give bit-identical attitudes. Per 9-axis sample: one quaternion
  * product and normalisation, one rotation matrix, two reciprocal square
  * roots, no division, no trigonometry; the slow supervisor adds a little on
@@ -24,10 +24,35 @@
 static const pf_fusion_params_t pf_robust_defaults = PF_FUSION_PARAMS_DEFAULT;
 
 /* 1 - exp(-dt / tau): the per-step coefficient of a first-order low-pass
- * with time constant tau (exact for a signal held over each step). */
+ * with time constant tau (exact for a signal held over each step). Built
+ * from IEEE + * / only, not libm's expf, whose last bit differs between C
+ * libraries: the coefficients, and so every output, are then the same on
+ * the host and the firmware. For x = dt / tau <= 1/8 the series of
+ * 1 - exp(-x) to x^6 (error below x^7 / 5040 < 5e-11); above, exp(-x) as
+ * exp(-x / 2^k) squared k times. */
+static float pf_one_minus_exp_small(float x)
+{
+    return x * (1.0f - x * (0.5f - x * (0.16666667f - x * (0.041666668f -
+                x * (0.0083333338f - x * 0.0013888889f)))));
+}
+
 static float pf_lp_coef(float dt_s, float tau_s)
 {
-    return 1.0f - expf(-dt_s / tau_s);
+    float x = dt_s / tau_s;
+    float e;
+    int k = 0;
+    if (x <= 0.125f) {
+        return pf_one_minus_exp_small(x);
+    }
+    while (x > 0.125f && k < 64) {
+        x *= 0.5f; /* exact */
+        ++k;
+    }
+    e = 1.0f - pf_one_minus_exp_small(x);
+    while (k-- > 0) {
+        e *= e;
+    }
+    return 1.0f - e;
 }
 
 /* t_s in steps of dt_s, rounded, saturated at 65535 (the state's

@@ -1,0 +1,147 @@
+"""The robust mode as Cortex-M3 firmware: bit-identical to the host build
+(init included) and within its instruction budget.
+
+Uses the firmware image and the Unicorn runner of bench/cortex_m3 (see
+tests/test_firmware.py). pf_fusion_init itself is called in the emulator
+with the robust parameters, so the coefficients derived on the chip are
+compared too. Without the cross compiler or the 'firmware' extra these
+tests skip, except with CI=true, where they fail.
+"""
+import fcntl
+import os
+import shutil
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pyfusion import _fusion
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FW = os.path.join(ROOT, "bench", "cortex_m3")
+sys.path.insert(0, FW)
+pytestmark = pytest.mark.firmware
+
+# Median / maximum instructions of one robust 9-axis pf_fusion_update over
+# BUDGET_N samples of the benchmark trace (bench/cortex_m3/traces.py), -O2.
+# Measured 6,268 median (every sample but the supervisor's tick) and 8,793
+# max (the tick, one sample in 8); budgets are those plus 3 % for harmless
+# code-generation changes. The issue's target is 7,000 median.
+BUDGET_N = 160
+BUDGET_MEDIAN = 6450
+BUDGET_MAX = 9060
+TARGET_MEDIAN = 7000
+
+
+def _need(ok, what):
+    if not ok:
+        if os.environ.get("CI") == "true":
+            pytest.fail("%s is required in CI (.ci/sysdeps.sh, extra 'firmware')" % what)
+        pytest.skip("%s not available" % what)
+
+
+@pytest.fixture(scope="module")
+def m3():
+    _need(shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc")
+    try:
+        import capstone  # noqa: F401
+        import elftools  # noqa: F401
+        import unicorn  # noqa: F401
+    except ImportError:
+        _need(False, "unicorn, capstone and pyelftools")
+    os.makedirs(os.path.join(FW, "build"), exist_ok=True)
+    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["make", "-s", "-C", FW], check=True)
+    import m3bench
+    import m3run
+    return m3run.M3(m3bench.elf_path("O2"))
+
+
+def _params_bytes(dt):
+    """pf_fusion_params_t with the robust mode and default tuning, packed in
+    header order (all 4-byte fields: floats and one uint32)."""
+    d = dict(_fusion.DEFAULT_PARAMS)
+    d.update(dt_s=dt, alpha=0.01, inclination_rad=float("nan"), mode=_fusion.MODE_ROBUST)
+    out = b""
+    for k, v in d.items():
+        out += struct.pack("<I", v) if k == "mode" else struct.pack("<f", v)
+    assert len(out) == 17 * 4
+    return out
+
+
+def _fw_init(m, dt):
+    f = m.alloc(1024)
+    p = m.alloc(128, _params_bytes(dt))
+    assert m.call("pf_fusion_init", f, p, paint=False).ret == 0
+    return f
+
+
+def _trace(n, seed=5):
+    import traces
+    gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
+    rng = np.random.default_rng(seed)
+    use_mag[rng.random(n) < 0.2] = 0
+    for k, i in enumerate(rng.choice(np.arange(50, n), 30, replace=False)):
+        (gyr, acc, mag)[k % 3][i] = (np.nan, 0.0, 0.0) if k % 2 else (0.0, 0.0, 0.0)
+    return gyr, acc, mag, use_mag, 1.0 / rate
+
+
+def test_init_bit_identical(m3):
+    """The coefficients and the initial state derived on the chip equal the
+    host's, bit for bit (init uses IEEE operations only, no libm)."""
+    for dt in (1.0 / 285.714, 0.005, 0.001, 0.05):
+        m3.reset_ram()
+        f = _fw_init(m3, np.float32(dt))
+        host = _fusion.FusionCore(float(np.float32(dt)), 0.01, float("nan"),
+                                  mode=_fusion.MODE_ROBUST)
+        sb = host.state_bytes()
+        assert m3.read(f, len(sb), np.uint8).tobytes() == sb
+
+
+def test_batch_bit_identical(m3):
+    """4,000 samples of the real recording (fast rotations), a fifth of them
+    6-axis steps, with zero and NaN samples of each sensor: every
+    quaternion, status and the final state are the same bits on the chip."""
+    gyr, acc, mag, use_mag, dt = _trace(4000)
+    n = len(gyr)
+    host = _fusion.FusionCore(float(np.float32(dt)), 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+    q = np.zeros((n, 4), np.float32)
+    st = np.zeros(n, np.int8)
+    host.update_batch(gyr, acc, mag, use_mag, q, st)
+
+    m3.reset_ram()
+    f = _fw_init(m3, np.float32(dt))
+    bufs = [m3.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
+    um = m3.alloc_array(use_mag, np.uint8)
+    q_out, st_out = m3.alloc(16 * n), m3.alloc(n)
+    batch = m3.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
+    m3.call("bench_run_batch", f, batch, paint=False)
+    q_fw = m3.read(q_out, 4 * n, np.float32).reshape(n, 4)
+    np.testing.assert_array_equal(q_fw.view(np.uint32), q.view(np.uint32))
+    np.testing.assert_array_equal(m3.read(st_out, n, np.int8), st)
+    sb = host.state_bytes()
+    assert m3.read(f, len(sb), np.uint8).tobytes() == sb
+    assert {int(s) for s in st} >= {0, _fusion.STATUS_CODES["E_ACC"]}
+
+
+def test_instruction_budget(m3):
+    """Median and maximum instructions of one robust 9-axis update."""
+    import traces
+    gyr, acc, mag, _, rate = traces.trace(BUDGET_N + 1)
+    m3.reset_ram()
+    f = _fw_init(m3, np.float32(1.0 / rate))
+    inb, outb = m3.alloc(64), m3.alloc(64)
+    counts = []
+    for i in range(BUDGET_N + 1):
+        m3.write(inb, np.concatenate([gyr[i], acc[i], mag[i]]), np.float32)
+        r = m3.call("bench_update", f, inb, outb, count="block", target="pf_fusion_update")
+        assert r.ret == 0
+        if i > 0:  # the first sample is the fast start
+            counts.append(r.instr)
+    counts = np.array(counts)
+    med = int(np.median(counts))
+    assert med <= BUDGET_MEDIAN <= TARGET_MEDIAN, med
+    assert counts.max() <= BUDGET_MAX, counts.max()
