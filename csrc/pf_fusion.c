@@ -182,34 +182,33 @@ static float pf_half_rsqrtf(float t)
 /* Rotation matrix from the triads to a quaternion (Shepperd's method): pick
  * the largest of the trace and the diagonal so the square root is taken of a
  * number >= 1 and the divisions are well conditioned. One reciprocal square
- * root serves both: 0.5 sqrt(t) = 0.5 t / sqrt(t). The comparisons are on
+ * root serves both: 0.5 sqrt(t) = 0.5 t / sqrt(t). The quaternion is
+ * returned unscaled, with its scale 0.5 / sqrt(t) in *scale, so the caller
+ * can fold the scale into what it multiplies next. The comparisons are on
  * pf_float_key (integers; the entries are finite), which orders as the float
  * compares do except that -0 < +0: a tie then picks another branch of equal
  * t, as good as the first. */
-static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2)
+static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2, float *scale)
 {
     float tr = r0.x + r1.y + r2.z;
     uint32_t k_tr = pf_float_key(tr), k0 = pf_float_key(r0.x), k1 = pf_float_key(r1.y),
              k2 = pf_float_key(r2.z);
-    float t, s;
+    float t;
     pf_quat_t q;
     if (k_tr >= k0 && k_tr >= k1 && k_tr >= k2) {
         t = 1.0f + tr;
-        s = pf_half_rsqrtf(t);
-        q = pf_quat(t * s, (r2.y - r1.z) * s, (r0.z - r2.x) * s, (r1.x - r0.y) * s);
+        q = pf_quat(t, r2.y - r1.z, r0.z - r2.x, r1.x - r0.y);
     } else if (k0 >= k1 && k0 >= k2) {
         t = 1.0f + r0.x - r1.y - r2.z;
-        s = pf_half_rsqrtf(t);
-        q = pf_quat((r2.y - r1.z) * s, t * s, (r0.y + r1.x) * s, (r0.z + r2.x) * s);
+        q = pf_quat(r2.y - r1.z, t, r0.y + r1.x, r0.z + r2.x);
     } else if (k1 >= k2) {
         t = 1.0f - r0.x + r1.y - r2.z;
-        s = pf_half_rsqrtf(t);
-        q = pf_quat((r0.z - r2.x) * s, (r0.y + r1.x) * s, t * s, (r1.z + r2.y) * s);
+        q = pf_quat(r0.z - r2.x, r0.y + r1.x, t, r1.z + r2.y);
     } else {
         t = 1.0f - r0.x - r1.y + r2.z;
-        s = pf_half_rsqrtf(t);
-        q = pf_quat((r1.x - r0.y) * s, (r0.z + r2.x) * s, (r1.z + r2.y) * s, t * s);
+        q = pf_quat(r1.x - r0.y, r0.z + r2.x, r1.z + r2.y, t);
     }
+    *scale = pf_half_rsqrtf(t);
     return q;
 }
 
@@ -219,7 +218,7 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
 {
     pf_vec3_t a, h, n, d, e;
     pf_quat_t qb;
-    float n2, k;
+    float n2, k, s, qw, qx;
     PF_ASSERT(ref != 0 && q_out != 0);
 
     if (!pf_unit(acc, &a)) {
@@ -240,16 +239,18 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
      * n and to each other. The shorter of the two loses digits to
      * cancellation, so it is taken as the cross product of the other with n
      * (the triad (n, d, e) is right-handed: n x d = e, e x n = d). With
-     * k = a.h, |h - a|^2 = 2 - 2k and |a + h|^2 = 2 + 2k for unit a and h;
-     * the longer one has |.|^2 in [2, 4], where this costs no accuracy. */
+     * k = a.h, |h - a|^2 = 2 (1 - k) and |a + h|^2 = 2 (1 + k) for unit a
+     * and h; the longer one has |.|^2 in [2, 4], where this costs no
+     * accuracy. 1 - k (or 1 + k) is then in [1, 2], a normal float, so
+     * doubling it is exact as an exponent increment. */
     k = pf_vec3_dot(a, h);
     if (pf_lt0(k)) {
         e = pf_vec3_sub(h, a);
-        e = pf_vec3_scale(e, pf_rsqrtf(2.0f - 2.0f * k));
+        e = pf_vec3_scale(e, pf_rsqrtf(pf_bits_float(pf_float_bits(1.0f - k) + 0x00800000u)));
         d = pf_vec3_cross(e, n);
     } else {
         d = pf_vec3_add(a, h);
-        d = pf_vec3_scale(d, pf_rsqrtf(2.0f + 2.0f * k));
+        d = pf_vec3_scale(d, pf_rsqrtf(pf_bits_float(pf_float_bits(1.0f + k) + 0x00800000u)));
         e = pf_vec3_cross(n, d);
     }
     /* R = sum over the triad of ref_i body_i^T, with the reference normal
@@ -258,10 +259,13 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
      * common plane (eq. (16)-(17)) is exactly this rotation (eq. (18)).
      * R = R_ref B: B (rows -n, d, -e) takes the body triad onto the
      * canonical one (-x, y, -z), R_ref = [qw, qx, 0, 0] takes that onto the
-     * reference, so q_am = q_ref (x) q_B, a product with two zero terms. */
-    qb = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), d, pf_vec3(-e.x, -e.y, -e.z));
-    *q_out = pf_quat(ref->qw * qb.w - ref->qx * qb.x, ref->qw * qb.x + ref->qx * qb.w,
-                     ref->qw * qb.y - ref->qx * qb.z, ref->qw * qb.z + ref->qx * qb.y);
+     * reference, so q_am = q_ref (x) q_B, a product with two zero terms.
+     * Shepperd's scale s goes onto q_ref's two terms instead of q_B's four. */
+    qb = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), d, pf_vec3(-e.x, -e.y, -e.z), &s);
+    qw = ref->qw * s;
+    qx = ref->qx * s;
+    *q_out = pf_quat(qw * qb.w - qx * qb.x, qw * qb.x + qx * qb.w, qw * qb.y - qx * qb.z,
+                     qw * qb.z + qx * qb.y);
     return PF_OK;
 }
 
