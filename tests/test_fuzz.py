@@ -25,6 +25,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
 CORPUS = os.path.join(FUZZ, "corpus")
 SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "60"))
+# A fixed seed makes the CI run reproducible (same inputs, same verdict);
+# PF_FUZZ_SEED=0 lets libFuzzer pick one.
+SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
 
 
 def need(tool):
@@ -89,7 +92,7 @@ def test_canary_build_is_caught(tmp_path):
 def test_bounded_fuzzing_finds_nothing(fuzzer, tmp_path):
     scratch = tmp_path / "corpus"
     scratch.mkdir()
-    res = run(fuzzer, f"-max_total_time={SECONDS}", "-max_len=4096", "-timeout=20",
+    res = run(fuzzer, f"-max_total_time={SECONDS}", f"-seed={SEED}", "-max_len=4096", "-timeout=20",
               "-rss_limit_mb=2048", "-print_final_stats=1", f"-artifact_prefix={tmp_path}/",
               str(scratch), CORPUS, timeout=SECONDS + 300)
     crashes = [p.name for p in tmp_path.iterdir() if p.name.startswith(("crash-", "timeout-", "oom-", "leak-"))]

@@ -617,6 +617,36 @@ static void check_quality(const pf_calib_quality_t *q, const char *what)
           (double)q->rms_linear_pct);
 }
 
+/* 1 when c = W (m + o) cannot overflow: every |W_ij (m_j + o_j)| summed in
+ * double stays below a quarter of FLT_MAX (a huge sample may overflow
+ * legitimately; the invariant is that parameters are finite). */
+static int apply_bounded(pf_vec3_t m, pf_vec3_t o, const float w[3][3])
+{
+    float d[3];
+    int i, j;
+    d[0] = m.x + o.x;
+    d[1] = m.y + o.y;
+    d[2] = m.z + o.z;
+    for (i = 0; i < 3; ++i) {
+        double sum = 0.0;
+        if (!isfinite(d[i])) return 0;
+        for (j = 0; j < 3; ++j) sum += fabs((double)w[i][j] * (double)d[j]);
+        if (!(sum < 0.25 * FLT_MAX)) return 0;
+    }
+    return 1;
+}
+
+/* The sphere fit's gains as a diagonal matrix, for apply_bounded. */
+static const float (*g3(const pf_calib_sphere_t *sc))[3]
+{
+    static float w[3][3];
+    memset(w, 0, sizeof w);
+    w[0][0] = sc->gain.x;
+    w[1][1] = sc->gain.y;
+    w[2][2] = sc->gain.z;
+    return (const float (*)[3])w;
+}
+
 static void fuzz_calib_fit(cursor_t *c)
 {
     static pf_calib_fit_t fa;
@@ -696,7 +726,8 @@ static void fuzz_calib_fit(cursor_t *c)
                 CHECK(sc.gain.x > 0.0f && sc.gain.y > 0.0f && sc.gain.z > 0.0f,
                       "sphere: gain not positive");
                 check_quality(&sc.quality, "sphere");
-                CHECK(finite_v(pf_calib_sphere_apply(&sc, m)) || !finite_v(m), "sphere apply");
+                CHECK(finite_v(pf_calib_sphere_apply(&sc, m)) || !apply_bounded(m, sc.offset, g3(&sc)),
+                      "sphere apply of a sample within range not finite");
             }
             st = pf_calib_ellipsoid_solve(&fa, &sp, &ec);
             CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
@@ -712,7 +743,8 @@ static void fuzz_calib_fit(cursor_t *c)
                 CHECK(ec.w[0][0] > 0.0f && ec.w[1][1] > 0.0f && ec.w[2][2] > 0.0f,
                       "ellipsoid: W diagonal not positive");
                 check_quality(&ec.quality, "ellipsoid");
-                CHECK(finite_v(pf_calib_ellipsoid_apply(&ec, m)) || !finite_v(m), "ellipsoid apply");
+                CHECK(finite_v(pf_calib_ellipsoid_apply(&ec, m)) || !apply_bounded(m, ec.offset, ec.w),
+                      "ellipsoid apply of a sample within range not finite");
             }
         }
     }

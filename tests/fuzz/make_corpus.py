@@ -225,6 +225,9 @@ def findings():
         "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
         # robust: denormal time constants give infinite gains, then a NaN attitude
         "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
+        # the harness's own check, once too strict: applying a fit to a 1e30 sample
+        # may overflow; the invariant is finite parameters
+        "harness-apply-huge-sample": bytes.fromhex("0400001c1e1a9c0000001d1d600000000160ff00801a1c1e1a60006000"),
     }
 
 
