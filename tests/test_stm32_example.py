@@ -298,4 +298,25 @@ def test_example_runs_the_pipeline_bit_exactly(elf):
     raw = board.attitude()[1]
     steps, mag_steps, saturated, rejected, i2c_errors = np.frombuffer(raw[36:56], "<u4")
     assert i2c_errors == 0 and saturated == 0 and rejected == 0
+    # executed instructions of one interrupt (bus flags always ready, so this
+    # is the CPU work: I2C register handling, parsing, calibration, filter,
+    # Euler angles). Unicorn skips instructions of failed IT conditions
+    # (FACTS.md), so these are lower bounds; the budgets are upper bounds.
+    import unicorn
+    count = [0]
+
+    def tick(uc, address, size, data):
+        count[0] += 1
+    h = board.uc.hook_add(unicorn.UC_HOOK_CODE, tick)
+    board.uc.ctl_flush_tb()  # cached blocks were translated without the hook
+    cost = {}
+    for new in (True, False):
+        board.bus.regs[0x1E][9] = 1 if new else 0
+        count[0] = 0
+        board.call("TIM2_IRQHandler", board.syms["Default_Handler"])
+        cost[new] = count[0]
+    board.uc.hook_del(h)
+    print(f"\nTIM2 step: {cost[True]} instructions with a new magnetometer sample, "
+          f"{cost[False]} without (Unicorn count, IT-skipped not included)")
+    assert cost[True] < 16_000 and cost[False] < 15_000
     assert steps == n and mag_steps == use.sum()
