@@ -194,6 +194,8 @@ def build_script():
                 else:
                     st = core.update_imu(*gk, *ak)
                     s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+                if k % 50 == 0:
+                    s.add("fbias", hxs(core.bias))
                 if k == n // 2:
                     for qs in ([0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [0.5, 0.5, 0.5, 0.5],
                                [3e38, 3e38, 0, 0]):
@@ -233,6 +235,12 @@ def build_script():
                 else:
                     s.add(cmd, int(st[i]), hxs(a_o[i]), hxs(g_o[i]), hx(t_o[i]),
                           " ".join(str(r) for r in raw[i]), int(sat[i]))
+    n = bursts.shape[0]
+    raw, a_o, g_o = np.empty((n, 7), np.int16), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32)
+    t_o, sat, st = np.empty(n, np.float32), np.empty(n, np.uint8), np.empty(n, np.int8)
+    _sensors.mpu6050_parse_batch(bursts, 0, 0, raw, a_o, g_o, t_o, sat, st)
+    for i in range(n):
+        s.add("mpuraw " + " ".join(str(b) for b in bursts[i]), "r " + " ".join(str(r) for r in raw[i]))
     mb = rng.integers(0, 256, (40, 6), dtype=np.uint8)
     for i, v in enumerate([(-4096, 0, 0), (0, -4096, 5), (2047, -2048, 0), (2048, 0, 0), (0, 0, -2049),
                            (-32768, 32767, 0)]):
@@ -278,6 +286,19 @@ def build_script():
     _calib.gyro_apply(raw, 10.5, -3.25, 0.0, 1.3323e-4, out)
     for r, o in zip(raw, out):
         s.add(f"gapply {hxs([10.5, -3.25, 0.0])} {hx(1.3323e-4)} {r[0]} {r[1]} {r[2]}", hxs(o))
+
+    # calibration apply, with huge and non-finite samples too
+    m = rows(np.concatenate([rng.standard_normal((40, 3)) * 500, [[1e30, -1e30, 0], [NAN, 0, 0],
+                                                                   [3.4e38, 3.4e38, 3.4e38]]]), 3)
+    off, gain = rows([60.0, -35.0, 20.0], 3), rows([0.0021, 0.0019, 0.0022], 3)
+    w = rows([[0.0021, 1e-5, -2e-5], [1e-5, 0.0019, 3e-6], [-2e-5, 3e-6, 0.0022]], 3)
+    out = np.empty_like(m)
+    _calib.sphere_apply(m, *off[0], *gain[0], out)
+    for mi, oi in zip(m, out):
+        s.add(f"sapply {hxs(off[0])} {hxs(gain[0])} {hxs(mi)}", hxs(oi))
+    _calib.ellipsoid_apply(m, *off[0], w, out)
+    for mi, oi in zip(m, out):
+        s.add(f"eapply {hxs(off[0])} {hxs(w.ravel())} {hxs(mi)}", hxs(oi))
 
     # field fits: a noisy ellipsoid (magnetometer counts), a cap, a plane,
     # rejected samples, degenerate priors
@@ -356,3 +377,26 @@ def test_sanitizer_build_catches_an_overrun(program, tmp_path):
     subprocess.run(cmd, check=True, capture_output=True)
     res = subprocess.run([exe], capture_output=True, text=True)
     assert res.returncode != 0 and "heap-buffer-overflow" in res.stderr
+
+
+def public_functions():
+    """Every function the public headers declare (prototypes and inline
+    accessors), by name: the API both harnesses must cover."""
+    import re
+    names = set()
+    for h in ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h"):
+        with open(os.path.join(CSRC, h)) as fh:
+            text = fh.read()
+        text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        names |= set(re.findall(r"^(?:PF_INLINE\s+)?[a-z_0-9]+\s*\*?\s*(pf_[a-z0-9_]+)\(", text, flags=re.M))
+    return sorted(names)
+
+
+@pytest.mark.parametrize("harness", ["tests/csrc_vectors/vectors.c", "tests/fuzz/fuzz_pf.c"])
+def test_harnesses_cover_every_public_function(harness):
+    names = public_functions()
+    assert len(names) >= 30
+    with open(os.path.join(ROOT, harness)) as fh:
+        src = fh.read()
+    missing = [n for n in names if n + "(" not in src]
+    assert not missing, f"{harness} does not call {missing}"

@@ -34,6 +34,10 @@
  *   cmom                         -> 35 moments
  *   csphere FIELD MINN MINCOV MAXCOND ITERS MAXRMS -> status [ox oy oz gx gy gz quality]
  *   cellip  FIELD MINN MINCOV MAXCOND ITERS MAXRMS -> status [ox oy oz w00..w22 quality]
+ *   sapply OX OY OZ GX GY GZ X Y Z -> x y z
+ *   eapply OX OY OZ W00 .. W22 X Y Z -> x y z
+ *   fbias                        -> bx by bz
+ *   mpuraw B0..B13               -> ax ay az temp gx gy gz (counts)
  *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
  *
  * Test code: stdio and double are fine here.
@@ -330,6 +334,33 @@ int main(void)
                 }
                 pquality(&c.quality);
             }
+        } else if (!strcmp(op, "sapply")) {
+            pf_calib_sphere_t c;
+            memset(&c, 0, sizeof c);
+            c.offset = rv();
+            c.gain = rv();
+            pv(pf_calib_sphere_apply(&c, rv()));
+        } else if (!strcmp(op, "eapply")) {
+            pf_calib_ellipsoid_t c;
+            int i, j;
+            memset(&c, 0, sizeof c);
+            c.offset = rv();
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) c.w[i][j] = rf();
+            }
+            pv(pf_calib_ellipsoid_apply(&c, rv()));
+        } else if (!strcmp(op, "fbias")) {
+            pv(pf_fusion_bias(&filt));
+        } else if (!strcmp(op, "mpuraw")) {
+            uint8_t b[14];
+            pf_mpu6050_raw_t raw;
+            int i;
+            for (i = 0; i < 14; ++i) b[i] = (uint8_t)ri();
+            pf_mpu6050_parse_raw(b, &raw);
+            printf("r");
+            for (i = 0; i < 3; ++i) printf(" %d", raw.acc[i]);
+            printf(" %d", raw.temp);
+            for (i = 0; i < 3; ++i) printf(" %d", raw.gyr[i]);
         } else {
             fprintf(stderr, "vectors: unknown command %s\n", op);
             return 1;
