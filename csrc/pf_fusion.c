@@ -212,9 +212,10 @@ static pf_quat_t pf_quat_from_rows(pf_vec3_t r0, pf_vec3_t r1, pf_vec3_t r2, flo
     return q;
 }
 
-/* eq. (9)-(18) */
-pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
-                             pf_quat_t *q_out)
+/* eq. (9)-(18), the result multiplied by factor > 0 (folded into the two
+ * multiplications by Shepperd's scale; 1 for a unit quaternion). */
+PF_INLINE pf_status_t pf_accmag_scaled(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
+                                       float factor, pf_quat_t *q_out)
 {
     pf_vec3_t a, h, n, d, e;
     pf_quat_t qb;
@@ -262,11 +263,19 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
      * reference, so q_am = q_ref (x) q_B, a product with two zero terms.
      * Shepperd's scale s goes onto q_ref's two terms instead of q_B's four. */
     qb = pf_quat_from_rows(pf_vec3(-n.x, -n.y, -n.z), d, pf_vec3(-e.x, -e.y, -e.z), &s);
+    s *= factor;
     qw = ref->qw * s;
     qx = ref->qx * s;
     *q_out = pf_quat(qw * qb.w - qx * qb.x, qw * qb.x + qx * qb.w, qw * qb.y - qx * qb.z,
                      qw * qb.z + qx * qb.y);
     return PF_OK;
+}
+
+/* eq. (9)-(18) */
+pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
+                             pf_quat_t *q_out)
+{
+    return pf_accmag_scaled(acc, mag, ref, 1.0f, q_out);
 }
 
 /* Smallest rotation taking unit v onto z: normalise([1 + v.z, v x z]). */
@@ -320,6 +329,29 @@ static pf_quat_t pf_interp_f(const pf_fusion_t *f, pf_quat_t q_gyr, pf_quat_t q_
                                      q_gyr.y + c * q_am.y, q_gyr.z + c * q_am.z));
 }
 
+/* The factor the 9-axis step applies to q_am at its source: c when the
+ * ratio form of eq. (19) is used (0 < alpha <= 0.5), else 1. */
+static float pf_am_factor(const pf_fusion_t *f)
+{
+    uint32_t b = pf_float_bits(f->alpha_ratio);
+    return (b - 1u < 0x7f800000u) ? f->alpha_ratio : 1.0f; /* positive and finite */
+}
+
+/* eq. (19) for q_am_f = pf_am_factor(f) q_am: normalise(q_gyr + c q_am)
+ * needs no multiplication at all here, c having been applied at the source. */
+static pf_quat_t pf_interp_am(const pf_fusion_t *f, pf_quat_t q_gyr, pf_quat_t q_am_f)
+{
+    uint32_t b = pf_float_bits(f->alpha_ratio);
+    if (!(b - 1u < 0x7f800000u)) {
+        return pf_fusion_interp(q_gyr, q_am_f, f->alpha); /* factor was 1 */
+    }
+    if (pf_lt0(pf_quat_dot(q_gyr, q_am_f))) {
+        q_am_f = pf_quat(-q_am_f.w, -q_am_f.x, -q_am_f.y, -q_am_f.z);
+    }
+    return pf_quat_normalize(pf_quat(q_gyr.w + q_am_f.w, q_gyr.x + q_am_f.x, q_gyr.y + q_am_f.y,
+                                     q_gyr.z + q_am_f.z));
+}
+
 /* The 6-axis correction target for a predicted attitude q: the tilt error
  * between R(q) a and z removed by an earth-frame rotation on the left. The
  * correction u = [w, x, y, 0] has no z term, so u (x) q needs 12 of the 16
@@ -360,9 +392,10 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 }
 
 /* The paper-mode 9-axis step. When have_am is set, (st_am, q_am) is the
- * result of pf_fusion_accmag(acc, mag, &f->ref) computed beforehand (the
- * batch path does that for several samples at once); it is a pure function
- * of its inputs, so the result is bit-identical either way. */
+ * result of pf_accmag_scaled(acc, mag, &f->ref, pf_am_factor(f)) computed
+ * beforehand (the batch path does that for several samples at once); it is
+ * a pure function of its inputs, so the result is bit-identical either way.
+ * q_am carries the factor of pf_am_factor (eq. (19)'s weight). */
 static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                    pf_vec3_t mag, int have_am, pf_status_t st_am, pf_quat_t q_am)
 {
@@ -390,7 +423,7 @@ static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
     }
 
     if (!have_am) {
-        st = pf_fusion_accmag(acc, mag, &f->ref, &q_am); /* eq. (9)-(18) */
+        st = pf_accmag_scaled(acc, mag, &f->ref, pf_am_factor(f), &q_am); /* eq. (9)-(18) */
     }
     if (st == PF_OK && !(f->flags & PF_FUSION_FLAG_REF)) {
         st = PF_E_MAG_PARALLEL; /* no dip could be taken from this pair */
@@ -408,7 +441,7 @@ static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
         f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
         return PF_OK;
     }
-    f->q = pf_interp_f(f, q_gyr, q_am); /* eq. (19) */
+    f->q = pf_interp_am(f, q_gyr, q_am); /* eq. (19) */
     return PF_OK;
 }
 
@@ -450,8 +483,8 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
                 st_am[i] = PF_OK;
                 q_am[i] = pf_quat_identity();
                 if (mag_new == 0 || mag_new[i0 + i]) {
-                    st_am[i] = pf_fusion_accmag(pf_row3(acc, i0 + i), pf_row3(mag, i0 + i),
-                                                &f->ref, &q_am[i]);
+                    st_am[i] = pf_accmag_scaled(pf_row3(acc, i0 + i), pf_row3(mag, i0 + i),
+                                                &f->ref, pf_am_factor(f), &q_am[i]);
                 }
             }
         }
