@@ -1,0 +1,319 @@
+"""Accuracy benchmark on the BROAD development recordings.
+
+Runs, side by side and scored by the same function (pyfusion.score,
+the benchmark's measure: total / heading / inclination RMSE in degrees over
+the movement phases):
+
+- pyfusion paper mode (the paper's method as printed; alpha = dt / 7 s, the
+  best constant alpha of the issue: 0.0005 at 285.7 Hz);
+- pyfusion robust mode (defaults), 9-axis, and 6-axis (inclination only);
+- VQF 2.1.2 with its defaults (pip install vqf);
+- imufusion 1.3.3 (x-io Fusion, pip install imufusion) with its gyro offset
+  estimator, two gains;
+- Madgwick from the ahrs package 0.4 (pip install ahrs), beta 0.12 (the
+  README's figure tuned on the benchmark).
+
+The outside filters' frame conventions are not tuned per trial: each one's
+fixed conversion to body-to-earth ENU quaternions is picked once, from a
+synthetic check with known attitudes (``_convention``), and must reproduce
+those attitudes to 0.5 deg. Missing packages are reported and skipped.
+When the Cortex-M3 harness (bench/cortex_m3) and the cross compiler are
+there, the per-update instruction counts of both modes are measured too.
+
+    .venv/bin/python bench/accuracy.py [--data DIR] [--out bench/results/accuracy.md]
+        [--no-madgwick] [--no-m3]
+"""
+import argparse
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, ROOT)
+
+from pyfusion import _fusion  # noqa: E402
+from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad  # noqa: E402
+
+G = 9.80665
+
+
+# ---- filters: each takes (gyr rad/s, acc m/s^2, mag uT, rate) float64 and
+# returns (N, 4) quaternions in the filter's own convention -----------------
+
+def run_pyfusion(gyr, acc, mag, rate, mode, nine_axis=True):
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    dt = 1.0 / rate
+    alpha = dt / 7.0 if mode == _fusion.MODE_PAPER else 0.01
+    core = _fusion.FusionCore(dt, alpha, float("nan"), mode=mode)
+    n = len(gyr)
+    q = np.zeros((n, 4), np.float32)
+    st = np.zeros(n, np.int8)
+    core.update_batch(f32(gyr), f32(acc), f32(mag), np.full(n, 1 if nine_axis else 0, np.uint8),
+                      q, st)
+    return q.astype(np.float64)
+
+
+def run_vqf(gyr, acc, mag, rate):
+    import vqf
+    v = vqf.VQF(1.0 / rate)
+    c = np.ascontiguousarray
+    return v.updateBatch(c(gyr), c(acc), c(mag))["quat9D"]
+
+
+def run_imufusion(gyr, acc, mag, rate, gain=0.5, rejection=10.0, bias=True):
+    """x-io Fusion's AHRS, with its gyro offset (bias) estimator at rest as
+    in its examples when bias is True."""
+    import imufusion
+    ahrs = imufusion.Ahrs()
+    off = imufusion.Bias()
+    bs = imufusion.BiasSettings()
+    bs.sample_rate = float(rate)
+    off.set_settings(bs)
+    s = imufusion.AhrsSettings()
+    s.convention = imufusion.CONVENTION_ENU
+    s.sample_rate = float(rate)
+    s.gain = gain
+    s.gyroscope_range = 2000.0
+    s.acceleration_rejection = rejection
+    s.magnetic_rejection = rejection
+    s.rejection_timeout = int(5 * rate)
+    ahrs.set_settings(s)
+    gd = np.degrees(gyr)
+    ag = acc / G
+    q = np.zeros((len(gyr), 4))
+    for i in range(len(gyr)):
+        gi = off.update(gd[i]) if bias else gd[i]
+        ahrs.update(gi, ag[i], mag[i])
+        q[i] = ahrs.get_quaternion()
+    return q
+
+
+def run_madgwick(gyr, acc, mag, rate, gain=0.12):
+    from ahrs.filters import Madgwick
+    return Madgwick(gyr=gyr, acc=acc, mag=mag, frequency=rate, gain=gain).Q
+
+
+# ---- conventions -----------------------------------------------------------
+
+def _qmul(a, b):
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2],
+                    axis=1)
+
+
+def _conj(q):
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+# Earth-frame changes: ENU from ENU, from NED (x<->y, z flipped), from NWU.
+_S = math.sqrt(0.5)
+_EARTH = {
+    "enu": np.array([1.0, 0.0, 0.0, 0.0]),
+    "ned": np.array([0.0, _S, _S, 0.0]),   # 180 deg about (x + y) / sqrt 2
+    "nwu": np.array([_S, 0.0, 0.0, _S]),   # 90 deg about z
+}
+
+
+def _candidates(q):
+    n = len(q)
+    for ename, e in _EARTH.items():
+        for inv in (False, True):
+            qq = _conj(q) if inv else q
+            yield (ename, inv), _qmul(np.tile(e, (n, 1)), qq)
+            yield (ename + "^-1", inv), _qmul(np.tile(_conj(e), (n, 1)), qq)
+
+
+def _synthetic(rate=100.0, seconds=6.0, n_att=6, seed=0):
+    """Static poses (each held `seconds`), sensors in the project's
+    conventions: body-to-earth ENU q, acc = R^T [0 0 g], mag = R^T h."""
+    rng = np.random.default_rng(seed)
+    h = 50.0 * np.array([0.0, math.cos(math.radians(60)), -math.sin(math.radians(60))])
+    qs = rng.normal(size=(n_att, 4))
+    qs /= np.linalg.norm(qs, axis=1, keepdims=True)
+    m = int(seconds * rate)
+    out = []
+    for q in qs:
+        qq = np.tile(q, (m, 1))
+        r = lambda v: _qmul(_qmul(_conj(qq), np.column_stack([np.zeros(m), np.tile(v, (m, 1))])),  # noqa: E731,E501
+                            qq)[:, 1:]
+        out.append((qq, np.zeros((m, 3)), r(np.array([0.0, 0.0, G])), r(h)))
+    return out, rate
+
+
+def _convention(fn, nine_axis=True):
+    """The fixed conversion that makes fn's output body-to-earth ENU, found
+    on synthetic poses; raises when none reproduces them within 0.5 deg
+    (total error, or inclination error for 6-axis output)."""
+    poses, rate = _synthetic()
+    best = None
+    for qt, g, a, m in poses:
+        q = fn(g, a, m, rate)
+        k = len(q) - 1  # settled
+        for key, cand in _candidates(q[k:k + 1]):
+            err = float(np.degrees(error_angles(cand, qt[k:k + 1])[0, 0 if nine_axis else 2]))
+            best = best or {}
+            best[key] = max(best.get(key, 0.0), err)
+    # The first candidate within 1e-3 deg of the best: the identity when it
+    # fits (6-axis output fits any rotation about z equally).
+    low = min(best.values())
+    key = next(k for k in best if best[k] <= low + 1e-3)
+    if best[key] > 0.5:
+        raise RuntimeError("no frame convention reproduces the synthetic attitudes (%.2f deg)"
+                           % best[key])
+    ename, inv = key
+    e = _EARTH[ename.rstrip("^-1")]
+    e = _conj(e) if ename.endswith("^-1") else e
+
+    def convert(q):
+        qq = _conj(q) if inv else q
+        return _qmul(np.tile(e, (len(q), 1)), qq)
+    return convert, key, best[key]
+
+
+# ---- Cortex-M3 instruction counts ------------------------------------------
+
+def m3_counts(n=160):
+    """Median / max instructions of one 9-axis pf_fusion_update per mode, or
+    None when the harness or the toolchain is missing."""
+    fw = os.path.join(HERE, "cortex_m3")
+    if not os.path.exists(os.path.join(fw, "m3run.py")):
+        return None
+    try:
+        subprocess.run(["make", "-s", "-C", fw], check=True, capture_output=True)
+        sys.path.insert(0, fw)
+        import struct
+
+        import m3bench
+        import m3run
+        import traces
+    except Exception as exc:  # noqa: BLE001 - report and go on
+        print("Cortex-M3 counts skipped: %s" % exc)
+        return None
+    m = m3run.M3(m3bench.elf_path("O2"))
+    gyr, acc, mag, _, rate = traces.trace(n + 1)
+    out = {}
+    for name, mode in (("paper", _fusion.MODE_PAPER), ("robust", _fusion.MODE_ROBUST)):
+        d = dict(_fusion.DEFAULT_PARAMS)
+        d.update(dt_s=1.0 / rate, alpha=0.01, inclination_rad=float("nan"), mode=mode)
+        pb = b"".join(struct.pack("<I", v) if k == "mode" else struct.pack("<f", v)
+                      for k, v in d.items())
+        m.reset_ram()
+        f = m.alloc(1024)
+        assert m.call("pf_fusion_init", f, m.alloc(128, pb), paint=False).ret == 0
+        inb, outb = m.alloc(64), m.alloc(64)
+        c = []
+        for i in range(n + 1):
+            m.write(inb, np.concatenate([gyr[i], acc[i], mag[i]]), np.float32)
+            r = m.call("bench_update", f, inb, outb, count="block", target="pf_fusion_update")
+            if i:
+                c.append(r.instr)
+        out[name] = (int(np.median(c)), int(np.mean(c)), int(np.max(c)))
+    return out
+
+
+# ---- main ------------------------------------------------------------------
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default=str(broad_dir(ROOT)))
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "accuracy.md"))
+    ap.add_argument("--no-madgwick", action="store_true", help="skip ahrs' Madgwick (slow)")
+    ap.add_argument("--no-m3", action="store_true", help="skip the Cortex-M3 counts")
+    args = ap.parse_args(argv)
+
+    trials = list(load_broad(args.data))
+    if not trials:
+        sys.exit("no BROAD trials in %s" % args.data)
+
+    filters = [
+        ("pyfusion paper (alpha = dt/7s)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_PAPER), True),
+        ("pyfusion robust (defaults)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST), True),
+        ("pyfusion robust, 6-axis",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False), False),
+        ("VQF 2.1.2 (defaults)", run_vqf, True),
+        ("imufusion (gain 0.5, rejection 10, gyro offset)", run_imufusion, True),
+        ("imufusion (gain 0.2, rejection 10, gyro offset)",
+         lambda g, a, m, r: run_imufusion(g, a, m, r, 0.2, 10.0), True),
+    ]
+    if not args.no_madgwick:
+        filters.append(("Madgwick, ahrs (beta 0.12)", run_madgwick, True))
+
+    rows = []
+    notes = []
+    for name, fn, nine in filters:
+        try:
+            convert, key, cerr = _convention(fn, nine)
+        except ImportError as exc:
+            notes.append("%s: skipped (%s)" % (name, exc))
+            print(notes[-1])
+            continue
+        t0 = time.time()
+        per = []
+        for tname, d in trials:
+            q = convert(fn(d["gyr"], d["acc"], d["mag"], float(d["rate"])))
+            per.append(broad_errors(q, d["quat"], d["movement"]))
+        mean = {k: float(np.mean([e[k] for e in per])) for k in per[0]}
+        rows.append((name, nine, per, mean))
+        print("%-38s total %5.2f heading %5.2f incl %5.2f  (%s, %.1f s)"
+              % (name, mean["total"], mean["heading"], mean["inclination"],
+                 "%s%s" % (key[0], " inv" if key[1] else ""), time.time() - t0))
+        if cerr > 0.05:
+            notes.append("%s: convention check residual %.2f deg" % (name, cerr))
+
+    counts = None if args.no_m3 else m3_counts()
+    write_md(args.out, trials, rows, counts, notes)
+    print("written", args.out)
+
+
+def write_md(path, trials, rows, counts, notes):
+    names = [t[0] for t in trials]
+    lines = ["# Accuracy on the BROAD development recordings", "",
+             "Written by `bench/accuracy.py` (`.venv/bin/python bench/accuracy.py`). Seven trials "
+             "of BROAD (Laidig et al., Data 6(7):72, 2021, CC BY 4.0) in "
+             "`../shared/data/broad_dev`, scored by `pyfusion.score.broad_errors`: RMSE in "
+             "degrees over the movement phases, NaN reference rows skipped, mean over the trials. "
+             "6-axis output is judged on inclination only.", "",
+             "## Mean over the seven trials", "",
+             "| filter | total | heading | inclination |", "|---|---|---|---|"]
+    for name, nine, per, mean in rows:
+        if nine:
+            lines.append("| %s | %.2f | %.2f | %.2f |" % (name, mean["total"], mean["heading"],
+                                                        mean["inclination"]))
+        else:
+            lines.append("| %s | - | - | %.2f |" % (name, mean["inclination"]))
+    for metric in ("total", "heading", "inclination"):
+        lines += ["", "## Per trial: %s" % metric, "",
+                  "| filter | " + " | ".join(n[:2] for n in names) + " |",
+                  "|---|" + "---|" * len(names)]
+        for name, nine, per, mean in rows:
+            if not nine and metric != "inclination":
+                continue
+            lines.append("| %s | " % name + " | ".join("%.2f" % e[metric] for e in per) + " |")
+    lines += ["", "Trials: " + ", ".join(names) + "."]
+    if counts:
+        lines += ["", "## Cortex-M3 instructions per 9-axis update (emulated, -O2)", "",
+                  "bench/cortex_m3 image under Unicorn, `pf_fusion_update` over 160 samples of the "
+                  "benchmark trace (BROAD trial 07, bench/cortex_m3/traces.py).", "",
+                  "| mode | median | mean | max |", "|---|---|---|---|"]
+        for k, (med, mean, mx) in counts.items():
+            lines.append("| %s | %d | %d | %d |" % (k, med, mean, mx))
+        lines += ["", "VQF in single precision: 60,747 (FACTS.md). The robust mode's maximum is "
+                  "the supervisor's tick (every 8th sample)."]
+    if notes:
+        lines += ["", "Notes:", ""] + ["- " + n for n in notes]
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
