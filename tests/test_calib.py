@@ -672,3 +672,17 @@ def test_noise_free_samples_give_exact_parameters(seed, scale_exp, spread, offse
         assert np.max(np.abs(cal.matrix - w)) < 2e-5 * np.max(np.abs(w))
     assert np.max(np.abs(cal.offset - o)) < 2e-5 * radius
     assert cal.quality.rms_pct < 0.05   # float32 floor of U, ~0.01 %
+
+
+def test_centring_and_scaling_is_what_makes_float32_work():
+    # FACTS.md: in raw counts the normal matrix is far beyond float32's 1/eps
+    # (~1.7e7). The same constrained linear problem as the C solve (trace 1,
+    # z^2 eliminated) built in float64 from raw accelerometer counts, against
+    # the condition the C module reports after centring and scaling.
+    raw, _, _ = sim_acc(0)
+    x, y, z = raw.T.astype(np.float64)
+    f = np.c_[x * x - z * z, y * y - z * z, x, y, z, np.ones_like(x)]
+    ev = np.linalg.eigvalsh(f.T @ f)
+    assert ev[-1] / ev[0] > 1e12
+    for prior in (None, ((0.0, 0.0, 0.0), 0.0)):   # batch and firmware default
+        assert pyfusion.fit_sphere(raw, prior=prior).quality.condition < 20
