@@ -30,14 +30,14 @@ pytestmark = pytest.mark.firmware
 # when the code gets faster.
 BUDGET_N = 120
 BUDGETS = {
-    "bench_update": 6590,      # measured 6,464 (target 6,000: see bench/results/cortex_m3.md)
-    "bench_update_imu": 5900,  # measured 5,790
+    "bench_update": 6395,      # measured 6,270 (target 6,000: see bench/results/cortex_m3.md)
+    "bench_update_imu": 5885,  # measured 5,769
     "bench_gyro_step": 1600,   # measured 1,566
-    "bench_accmag": 3700,      # measured 3,633
+    "bench_accmag": 3660,      # measured 3,588 (the public pf_fusion_accmag)
     "bench_interp": 1395,      # measured 1,368 (the public pf_fusion_interp)
     "bench_euler": 3000,       # measured 2,962; the issue's target is 3,000
 }
-BUDGET_STACK_UPDATE = 512   # bytes, painted high-water of pf_fusion_update
+BUDGET_STACK_UPDATE = 512   # bytes, painted high-water of pf_fusion_update (measured 396)
 BUDGET_FUSION_TEXT = 10240  # bytes of pf_fusion.o .text at -O2 (target 4096: see report)
 
 
@@ -167,7 +167,8 @@ def test_block_and_exact_counters_agree(fw, m3):
     assert skipped > 0
 
 
-def test_qemu_cross_check(fw):
+@pytest.mark.parametrize("opt", ["O2", "Os"])
+def test_qemu_cross_check(fw, opt):
     """The firmware's main times every call with SysTick. Under QEMU with
     -icount shift=10 the ticks convert to whole instructions (25.6 per
     instruction on mps2-an385); under Unicorn SysTick counts one per
@@ -177,11 +178,11 @@ def test_qemu_cross_check(fw):
     m3run, m3bench = fw
     import m3qemu
     _need(m3qemu.qemu_path(), "qemu-system-arm")
-    elf = m3bench.elf_path("O2", "qemu_an385")
+    elf = m3bench.elf_path(opt, "qemu_an385")
     q_ticks, q_bits, q_st = m3qemu.parse(m3qemu.run(elf))
     q_insn, frac = m3qemu.ticks_to_insns(q_ticks)
     assert frac < 0.05, "SysTick ticks are not a whole number of instructions: %f" % frac
-    for path in (elf, m3bench.elf_path("O2", "stm32f103")):
+    for path in (elf, m3bench.elf_path(opt, "stm32f103")):
         m = m3run.M3(path)
         u_ticks, u_bits, u_st = m3qemu.parse(m.run_main(count="block"))
         np.testing.assert_array_equal(u_ticks, q_insn)
@@ -301,6 +302,17 @@ def test_stack_and_flash_budget(fw, budget_rows):
     assert budget_rows["bench_update"].stack <= BUDGET_STACK_UPDATE
     flash = m3bench.flash_by_module(m3bench.elf_path("O2").replace(".elf", ".map"))
     assert 0 < flash["pf_fusion"]["text"] <= BUDGET_FUSION_TEXT
+
+
+def test_cycle_model_on_known_code(fw, m3):
+    """The timing model on code whose cycles the TRM gives directly:
+    bench_nop is `movs r0, #0` (1 cycle) + `bx lr` (1 + P, P = 1..3), so
+    3 / 4 / 5 cycles (min / typ / max), in both counters."""
+    inb, outb = m3.alloc(64), m3.alloc(64)
+    for mode in ("block", "exact"):
+        r = m3.call("bench_nop", 0, inb, outb, count=mode)
+        assert r.instr == 2 and r.taken == 1
+        assert r.cycles == (3.0, 4.0, 5.0)
 
 
 def test_stack_paint_measures_use(fw, m3):
