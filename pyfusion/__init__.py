@@ -11,10 +11,12 @@ Calibration (``pyfusion.calib``)::
     cal = pyfusion.fit_ellipsoid(mag_raw, field=1.0, reject=-4096)
     mag = cal.apply(mag_raw); header = cal.to_c_header("PF_CAL_MAG")
 """
+from . import calib as _calib
+from . import sensors as _sensors
+from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .fusion import Fusion, Status
-from .sensors import *  # noqa
-from .calib import *  # noqa  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
+from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
 
 __version__ = "0.1.0"
 
@@ -26,4 +28,6 @@ __all__ = [
     "to_scipy",
     "from_scipy",
     "ATAN2_MAX_ERR_RAD",
+    *_calib.__all__,
+    *_sensors.__all__,
 ]
