@@ -274,6 +274,12 @@ def test_example_runs_the_pipeline_bit_exactly(elf):
     tr = sim.concat(sim.static(0.2, 200.0), sim.rotation(0.8, 200.0, 90.0))
     rec = sim.simulate(tr, seed=5)
     n = tr.n
+    # two magnetometer samples overflow (-4096 on X, then on Y) and one gyro
+    # axis sits at the +32767 rail: counted by the firmware, handled identically
+    new_idx = np.flatnonzero(rec.mag_new)
+    rec.mag_bytes[new_idx[10], 0:2] = (0xF0, 0x00)
+    rec.mag_bytes[new_idx[20], 4:6] = (0xF0, 0x00)
+    rec.imu_bytes[120, 10:12] = (0x7F, 0xFF)
     got = np.empty((n, 4), np.float32)
     for k in range(n):
         board.bus.regs[0x68][0x3B:0x3B + 14] = bytes(rec.imu_bytes[k])
@@ -297,7 +303,8 @@ def test_example_runs_the_pipeline_bit_exactly(elf):
     assert np.array_equal(got.view(np.uint32), q.view(np.uint32))
     raw = board.attitude()[1]
     steps, mag_steps, saturated, rejected, i2c_errors = np.frombuffer(raw[36:56], "<u4")
-    assert i2c_errors == 0 and saturated == 0 and rejected == 0
+    assert i2c_errors == 0 and saturated == 1 and rejected == 2
+    assert np.sum(mag.status == -42) >= 2 and imu.saturated[120] == 0x10
     # executed instructions of one interrupt (bus flags always ready, so this
     # is the CPU work: I2C register handling, parsing, calibration, filter,
     # Euler angles). Unicorn skips instructions of failed IT conditions
