@@ -63,8 +63,12 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     f->alpha = p->alpha;
     /* eq. (19) as normalise(q_gyr + c q_am): the normalisation removes the
      * common factor 1 - alpha. Above 0.5 the general form is kept (c would
-     * grow without bound at alpha = 1). */
-    f->alpha_ratio = (p->alpha <= 0.5f) ? p->alpha / (1.0f - p->alpha) : NAN;
+     * grow without bound at alpha = 1), and below 1e-18 too: the first
+     * sample's c q_am would underflow to zero and normalise to NaN (found
+     * by the hypothesis API tests with alpha = 1e-45). */
+    f->alpha_ratio = (p->alpha <= 0.5f && (p->alpha >= 1.0e-18f || p->alpha == 0.0f))
+                         ? p->alpha / (1.0f - p->alpha)
+                         : NAN;
     f->flags = 0u;
     f->mode = p->mode;
     /* The robust mode's coefficients and state are always written, so the

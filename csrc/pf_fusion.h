@@ -159,7 +159,8 @@ typedef struct {
     pf_quat_t q;         /* current attitude, body to earth, unit */
     float half_dt_s;     /* coefficient: dt / 2 */
     float alpha;         /* coefficient: eq. (19) */
-    float alpha_ratio;   /* coefficient: alpha / (1 - alpha) for alpha <= 0.5, else NaN */
+    float alpha_ratio;   /* coefficient: alpha / (1 - alpha) for alpha 0 or in
+                            [1e-18, 0.5], else NaN */
     pf_fusion_ref_t ref; /* reference triad (valid when PF_FUSION_FLAG_REF) */
     uint32_t flags;      /* PF_FUSION_FLAG_* */
     uint32_t mode;       /* PF_FUSION_MODE_* */

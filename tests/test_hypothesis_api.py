@@ -112,13 +112,22 @@ def unit_finite_rows(q):
 STATUS = {int(s) for s in Status}
 
 
+def make_fusion(robust, dt_s=0.005, alpha=0.02):
+    """The filter in the paper mode, or the robust one when the public
+    constructor offers it (``mode=``)."""
+    import inspect
+    if robust and "mode" in inspect.signature(Fusion.__init__).parameters:
+        return Fusion(dt_s, alpha, mode="robust")
+    return Fusion(dt_s, alpha)
+
+
 # ---- the filter -----------------------------------------------------------
 
 @SETTINGS
 @given(gyr=rows_like(3), acc=rows_like(3), mag=st.one_of(st.none(), rows_like(3)),
        mag_new=st.one_of(st.none(), arrays()), robust=st.booleans())
 def test_update_batch(gyr, acc, mag, mag_new, robust):
-    f = Fusion(0.005, 0.02)
+    f = make_fusion(robust)
     ok, res = call(f.update_batch, gyr, acc, mag, mag_new=mag_new)
     if ok:
         q, status = res
@@ -319,3 +328,32 @@ def test_strategies_reach_success_and_errors():
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     assert call(pyfusion.fit_ellipsoid, u * [1.1, 0.9, 1.0] + 0.1)[0] is True
     assert call(pyfusion.fit_sphere, u[:3])[0] is False
+
+
+@SETTINGS
+@given(q=arrays())
+def test_scipy_order_helpers(q):
+    for fn in (pyfusion.to_scipy, pyfusion.from_scipy):
+        ok, r = call(fn, q)
+        if ok:
+            assert r.shape == np.shape(q) and r.dtype == np.float64
+
+
+_RNG = np.random.default_rng(5)
+_U = _RNG.standard_normal((300, 3))
+_U /= np.linalg.norm(_U, axis=1, keepdims=True)
+_CALS = [pyfusion.fit_sphere(_U * [1.1, 0.9, 1.0] + 0.1), pyfusion.fit_ellipsoid(_U * [1.1, 0.9, 1.0] + 0.1),
+         pyfusion.calibrate_gyro(np.round(_RNG.normal(5, 1, (300, 3))).astype(np.int16))]
+
+
+@SETTINGS
+@given(samples=rows_like(3), which=st.integers(0, 2))
+def test_calibration_apply(samples, which):
+    cal = _CALS[which]
+    ok, out = call(cal.apply, samples)
+    if ok:
+        assert out.shape == (n_rows(samples), 3) and out.dtype == np.float64
+    if which < 2:
+        ok, r = call(cal.residual_pct, samples)
+        if ok:
+            assert r.shape == (n_rows(samples),)

@@ -225,6 +225,10 @@ def findings():
         "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
         # robust: denormal time constants give infinite gains, then a NaN attitude
         "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
+        # paper: a denormal / tiny alpha scaled the first q_am to zero, NaN after
+        # normalising (found by tests/test_hypothesis_api.py)
+        "alpha-tiny": fusion(4, e("1e-30"), ok + hold(3)),
+        "alpha-denormal": fusion(6, e("1") + e("1e-45"), full(vec(7.9, 7.9, 7.9), A0, M0) + ok),
         # the harness's own check, once too strict: applying a fit to a 1e30 sample
         # may overflow; the invariant is finite parameters
         "harness-apply-huge-sample": bytes.fromhex("0400001c1e1a9c0000001d1d600000000160ff00801a1c1e1a60006000"),
