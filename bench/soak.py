@@ -39,7 +39,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 import pyfusion  # noqa: E402
-from pyfusion import _fusion  # noqa: E402
+import importlib  # noqa: E402
+
+_fusion = importlib.import_module("pyfusion._fusion")  # the extension itself
 
 DEG = math.pi / 180.0
 G = 9.80665

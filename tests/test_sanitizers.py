@@ -16,7 +16,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from pyfusion import _calib, _fusion, _sensors
+import importlib
+
+# the extension modules themselves (the package namespace may reuse these names)
+_calib, _fusion, _sensors = (importlib.import_module("pyfusion." + m) for m in ("_calib", "_fusion", "_sensors"))
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CSRC = os.path.join(ROOT, "csrc")
