@@ -22,14 +22,43 @@ VEC_N = 64
 
 
 def recording(name=TRIAL):
-    """(gyr, acc, mag, rate_hz) of a BROAD trial as float32 arrays."""
+    """(gyr, acc, mag, rate_hz) of a BROAD trial as float32 arrays; a
+    synthetic stand-in (synthetic()) when the recording is not on this
+    machine, so the firmware tests still run on a bare clone."""
     for d in DATA_DIRS:
         p = os.path.join(d, name)
         if d and os.path.exists(p):
             z = np.load(p)
             f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
             return f32(z["gyr"]), f32(z["acc"]), f32(z["mag"]), float(z["rate"])
-    raise FileNotFoundError("BROAD recording %s not found in %s" % (name, DATA_DIRS))
+    return synthetic()
+
+
+def synthetic(n=20000, rate=285.714, seed=7):
+    """Smooth random rotation with noisy sensors (float32), for machines
+    without the BROAD data: the firmware equivalence needs realistic ranges,
+    not real data."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / rate
+    w = np.stack([2.0 * np.sin(2 * np.pi * f * t + p)
+                  for f, p in zip((0.11, 0.07, 0.05), rng.uniform(0, 6.3, 3))], 1)
+    q = np.zeros((n, 4))
+    q[0] = [1, 0, 0, 0]
+    for i in range(1, n):
+        h = w[i - 1] / (2 * rate)
+        a, b = q[i - 1], np.concatenate([[1.0], h])
+        q[i] = [a[0] * b[0] - a[1:].dot(b[1:]), *(a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:]))]
+        q[i] /= np.linalg.norm(q[i])
+    def to_body(v):  # conj(q) v q
+        u = -q[:, 1:]
+        tt = 2 * np.cross(u, v)
+        return v + q[:, :1] * tt + np.cross(u, tt)
+    incl = np.radians(64.4)
+    acc = to_body(np.array([0, 0, 9.81])) + rng.normal(0, 0.03, (n, 3))
+    mag = to_body(48.7 * np.array([0, np.cos(incl), -np.sin(incl)])) + rng.normal(0, 0.3, (n, 3))
+    gyr = w + rng.normal(0, 0.005, (n, 3)) + 0.01
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    return f32(gyr), f32(acc), f32(mag), rate
 
 
 def trace(n, start=START, mag_every=1):
@@ -67,10 +96,18 @@ def write_vectors_c(path=os.path.join(HERE, "vectors.c")):
         fh.write("\n".join(lines) + "\n")
 
 
-def vector():
-    """The rows of vectors.c as (gyr, acc, mag) float32 arrays, and dt_s."""
-    gyr, acc, mag, _, rate = trace(VEC_N, start=VEC_START)
-    return gyr, acc, mag, np.float32(1.0 / rate)
+def vector(path=os.path.join(HERE, "vectors.c")):
+    """The rows of vectors.c as (gyr, acc, mag) float32 arrays, and dt_s,
+    read back from the C file (what the firmware really has in flash)."""
+    import re
+    text = open(path).read()
+    fl = lambda s: np.float32(float.fromhex(s[:-1]))  # noqa: E731  (drop the f)
+    dt = fl(re.search(r"pf_bench_vec_dt_s = (\S+);", text).group(1))
+    body = text[text.index("pf_bench_vec[PF_BENCH_VEC_N][9] = {"):]
+    rows = [[fl(x) for x in r.split(", ")] for r in re.findall(r"\{([^{}]+)\},", body)]
+    a = np.array(rows, dtype=np.float32)
+    return (np.ascontiguousarray(a[:, 0:3]), np.ascontiguousarray(a[:, 3:6]),
+            np.ascontiguousarray(a[:, 6:9]), dt)
 
 
 if __name__ == "__main__":
