@@ -188,6 +188,9 @@ def test_qemu_cross_check(fw, opt):
         np.testing.assert_array_equal(u_ticks, q_insn)
         np.testing.assert_array_equal(u_bits, q_bits)
         np.testing.assert_array_equal(u_st, q_st)
+        # startup.c painted the stack; main's high-water mark stays inside
+        # the 8 KB the linker script reserves (and above main's own frame).
+        assert 256 < m.main_stack_bytes < 8192 - 64
     # The nop slot is the bare measurement (a handful of instructions), the
     # 9-axis slot thousands.
     assert 3 <= q_insn[0].min() == q_insn[0].max() <= 10

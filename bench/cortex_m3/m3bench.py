@@ -394,6 +394,10 @@ def render(n, d, images, results):
     stacks = [(row.label, results["O2"][row.shim].stack) for row in ROWS if row.shim in results["O2"]]
     L.append("Stack high-water (painted, from the function's entry), largest: %s.\n" % ", ".join(
         "%s %d B" % s for s in sorted(stacks, key=lambda s: -s[1])[:4]))
+    m.run_main(count=None)
+    L.append("The firmware's own `main` (reset handler paints the 8 KB stack; main runs the "
+             "filter, each equation and Euler over the %d-sample flash vector and reports by "
+             "semihosting) peaks at %d B of stack.\n" % (traces.VEC_N, m.main_stack_bytes))
     return "\n".join(L) + "\n"
 
 

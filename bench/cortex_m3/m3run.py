@@ -398,7 +398,16 @@ class M3:
         uc.reg_write(A.UC_ARM_REG_SP, words[0])
         uc.reg_write(A.UC_ARM_REG_LR, self.halt | 1)
         self._run(words[1] & ~1, self.halt, count, None, global_mode=True, max_instr=max_instr)
+        self.main_stack_bytes = self.stack_high_water()
         return "".join(self._stdout).splitlines()
+
+    def stack_high_water(self):
+        """Bytes of stack used since it was painted (by startup.c's reset
+        handler or by call()): top of RAM minus the lowest changed word."""
+        sstack, estack = self.symbols["_sstack"], self.symbols["_estack"]
+        words = np.frombuffer(bytes(self.uc.mem_read(sstack, estack - sstack)), dtype="<u4")
+        used = np.nonzero(words != STACK_PAINT)[0]
+        return estack - (sstack + 4 * int(used[0])) if used.size else 0
 
 
 def s32(x):

@@ -11,7 +11,9 @@
 
 #include "bench.h"
 
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sstack, _estack;
+/* Linker symbols (sections.ld), declared as arrays: only their addresses
+ * mean anything. */
+extern uint32_t _sidata[], _sdata[], _edata[], _sbss[], _ebss[], _sstack[], _estack[];
 
 int main(void);
 void Reset_Handler(void);
@@ -27,7 +29,7 @@ typedef struct {
 } pf_vector_table_t;
 
 __attribute__((section(".isr_vector"), used)) const pf_vector_table_t pf_vector_table = {
-    &_estack,
+    _estack,
     {
         Reset_Handler,   Default_Handler, Default_Handler, Default_Handler, Default_Handler,
         Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
@@ -55,21 +57,24 @@ void Default_Handler(void)
 
 void Reset_Handler(void)
 {
-    uint32_t *src = &_sidata;
-    uint32_t *dst;
-    uint32_t *sp;
+    /* Lengths from the linker symbols' addresses as integers: comparing
+     * pointers to different objects is undefined in C. */
+    uint32_t n_data = (uint32_t)(((uintptr_t)_edata - (uintptr_t)_sdata) / 4u);
+    uint32_t n_bss = (uint32_t)(((uintptr_t)_ebss - (uintptr_t)_sbss) / 4u);
+    uint32_t i, n_paint, sp;
 
-    for (dst = &_sdata; dst < &_edata; ++dst) {
-        *dst = *src++;
+    for (i = 0u; i < n_data; ++i) {
+        _sdata[i] = _sidata[i];
     }
-    for (dst = &_sbss; dst < &_ebss; ++dst) {
-        *dst = 0u;
+    for (i = 0u; i < n_bss; ++i) {
+        _sbss[i] = 0u;
     }
-    /* Paint the stack below the current frame (keep 64 bytes of margin for
-     * this function's own frame). */
+    /* Paint the stack below the current frame (64 bytes of margin for this
+     * function's own frame), for the high-water mark. */
     __asm volatile("mov %0, sp" : "=r"(sp));
-    for (dst = &_sstack; dst < sp - 16; ++dst) {
-        *dst = PF_BENCH_STACK_PAINT;
+    n_paint = (sp - 64u - (uint32_t)(uintptr_t)_sstack) / 4u;
+    for (i = 0u; i < n_paint; ++i) {
+        _sstack[i] = PF_BENCH_STACK_PAINT;
     }
     (void)main();
     bench_halt();
