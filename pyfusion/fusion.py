@@ -39,23 +39,63 @@ class Status(enum.IntEnum):
     E_MAG_PARALLEL = _fusion.STATUS_CODES["E_MAG_PARALLEL"]
 
 
+_UNSET = object()  # "not given": alpha=None stays an error
+
+
 class Fusion:
-    """The paper's attitude solver (eq. (7)-(19)) running in the C module.
+    """The attitude solver running in the C module, in one of two modes.
+
+    ``mode="robust"`` (the default, csrc/pf_robust.c) keeps the paper's
+    structure (gyro integration, an accelerometer / magnetometer attitude,
+    blending) but corrects inclination (from the accelerometer, low-passed
+    in the earth frame) and heading (from the magnetometer, about earth z
+    only) separately with time constants in seconds, sets aside linear
+    acceleration and magnetic disturbances, and learns the gyro bias. On the
+    BROAD development recordings: 1.39 deg total, 0.66 deg inclination RMSE
+    (the paper's method: 9.2 / 7.3; VQF: 1.91 / 0.65); see
+    bench/results/accuracy.md.
+
+    ``mode="paper"`` is the paper's method exactly as printed, eq. (7)-(19).
 
     Parameters
     ----------
     dt_s : float
         Sample period in seconds, finite and > 0. The filter runs at this
         fixed rate; call an update once per gyro sample.
-    alpha : float
-        Interpolation coefficient of eq. (19) in [0, 1]: the weight of the
-        accelerometer/magnetometer attitude at each step (0 = gyro only).
-        The correction time constant is about ``dt_s / alpha``.
+    alpha : float, optional
+        Paper mode: the interpolation coefficient of eq. (19) in [0, 1], the
+        weight of the accelerometer/magnetometer attitude at each step
+        (0 = gyro only); the correction time constant is about
+        ``dt_s / alpha``. Default 0.01. Giving alpha without a mode selects
+        the paper mode (what code written for it expects); the robust mode
+        checks it but does not use it.
     inclination_rad : float or None
-        Magnetic dip I of the reference field h_c = [0, cos I, -sin I]
-        (positive where the field points down, northern hemisphere), in
-        [-pi/2, pi/2) excluding +-pi/2. None takes it from the first usable
-        accelerometer + magnetometer sample.
+        Paper mode: magnetic dip I of the reference field
+        h_c = [0, cos I, -sin I] (positive where the field points down,
+        northern hemisphere), in (-pi/2, pi/2). None takes it from the first
+        usable accelerometer + magnetometer sample. (The robust mode learns
+        its field reference by itself and does not use it.)
+    mode : {"robust", "paper"} or None
+        None: "paper" when alpha is given, else "robust".
+    **tuning
+        Robust mode only, each a finite float (``pf_fusion_params_t`` in
+        csrc/pf_fusion.h; defaults chosen on the development recordings and
+        simulated scenarios, not per trial):
+
+        ``tau_acc_s`` (3.0) inclination correction time constant, s;
+        ``tau_mag_s`` (7.0) heading correction time constant, s;
+        ``acc_reject`` (1.0) |a| off its rest value by more than this
+        fraction suspends the inclination correction (0 = never);
+        ``acc_reject_max_s`` (2.0) at most this much more suspended than
+        accepted time, s; ``mag_reject`` (0.12) field components off their
+        reference by more than this fraction of the field suspend the heading
+        correction (0 = never); ``mag_reject_max_s`` (60) longest full
+        suspension, then half gain, s; ``mag_new_s`` (20) a new field
+        consistent this long while turning becomes the reference, s;
+        ``rest_gyr_rad_s`` (2 deg/s), ``rest_acc`` (0.05), ``rest_min_s``
+        (1.5): rest detection thresholds; ``tau_bias_rest_s`` (2.0) and
+        ``tau_bias_motion_s`` (30) gyro bias learning time constants at rest
+        and in motion, s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias limit.
 
     Notes
     -----
@@ -66,14 +106,35 @@ class Fusion:
 
     Examples
     --------
-    >>> f = Fusion(dt_s=0.005, alpha=0.01)
+    >>> f = Fusion(dt_s=0.005)
+    >>> f.mode
+    'robust'
     >>> int(f.update([0, 0, 0], [0, 0, 9.81], [0, 20.0, -30.0]))
     0
+    >>> Fusion(dt_s=0.005, alpha=0.01).mode
+    'paper'
     """
 
-    def __init__(self, dt_s, alpha=0.01, inclination_rad=None):
+    def __init__(self, dt_s, alpha=_UNSET, inclination_rad=None, mode=None, **tuning):
         dt_s = as_real(dt_s, "dt_s")
+        if mode is None:
+            mode = "paper" if alpha is not _UNSET else "robust"
+        if mode not in ("paper", "robust"):
+            raise ValueError(f"mode: must be 'paper' or 'robust', got {mode!r}")
+        if mode == "paper" and tuning:
+            raise ValueError(f"{next(iter(tuning))}: a robust-mode parameter (mode='paper')")
+        if alpha is _UNSET:
+            alpha = 0.01
         alpha = as_real(alpha, "alpha")
+        for k, v in tuning.items():
+            if k not in _fusion.ROBUST_PARAMS:
+                raise TypeError(f"Fusion: unknown parameter {k!r}")
+            v = as_real(v, k)
+            positive = k in ("tau_acc_s", "tau_mag_s")
+            if not (math.isfinite(v) and (v > 0.0 if positive else v >= 0.0)):
+                raise ValueError(f"{k}: must be finite and {'> 0' if positive else '>= 0'}, "
+                                 f"got {v!r}")
+            tuning[k] = v
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s: must be finite and > 0, got {dt_s!r}")
         if not (0.0 <= alpha <= 1.0):
@@ -88,10 +149,16 @@ class Fusion:
                 )
         if np.float32(dt_s) <= 0:
             raise ValueError(f"dt_s: {dt_s!r} underflows in single precision")
+        self._mode = mode
+        self._tuning = dict(tuning)
         self._params = (dt_s, alpha, incl)
-        self._core = _fusion.FusionCore(dt_s, alpha, incl)
+        self._core = self._make_core()
         if self._core.init_status != 0:  # pragma: no cover - validated above
             raise ValueError(f"invalid parameters: {Status(self._core.init_status).name}")
+
+    def _make_core(self):
+        m = _fusion.MODE_ROBUST if self._mode == "robust" else _fusion.MODE_PAPER
+        return _fusion.FusionCore(*self._params, mode=m, **self._tuning)
 
     # ---- configuration and state -------------------------------------------
 
@@ -102,8 +169,37 @@ class Fusion:
 
     @property
     def alpha(self):
-        """Interpolation coefficient of eq. (19)."""
-        return self._params[1]
+        """Interpolation coefficient of eq. (19); None in the robust mode."""
+        return self._params[1] if self._mode == "paper" else None
+
+    @property
+    def mode(self):
+        """'robust' or 'paper'."""
+        return self._mode
+
+    @property
+    def bias(self):
+        """Gyro bias estimate, rad/s, body frame (float64 copy of the float32
+        state), subtracted from every gyro sample; zeros in the paper mode."""
+        return np.array(self._core.bias, dtype=np.float64)
+
+    @property
+    def rest(self):
+        """Robust mode: the last sample was detected at rest (the bias is
+        then learned from the gyro)."""
+        return self._core.rest
+
+    @property
+    def acc_disturbed(self):
+        """Robust mode: the last accelerometer sample was set aside (|a| far
+        from its rest value)."""
+        return self._core.acc_disturbed
+
+    @property
+    def mag_disturbed(self):
+        """Robust mode: a magnetic disturbance is detected (heading
+        correction suspended or slowed)."""
+        return self._core.mag_disturbed
 
     @property
     def quat(self):
@@ -125,6 +221,9 @@ class Fusion:
         """The reference dip in use (given or estimated); None before known."""
         if not self._core.flags & _fusion.FLAG_REF:
             return None
+        if self._mode == "robust":
+            rs = self._core.robust_state
+            return math.atan2(-rs["v_ref"], rs["h_ref"])
         dy, dz, _, _ = self._core.ref
         # d_c = [0, cos I, 1 - sin I] normalised: its angle from +y is (pi/2 - I) / 2.
         return math.pi / 2 - 2.0 * math.atan2(dz, dy)
@@ -140,7 +239,7 @@ class Fusion:
 
     def reset(self):
         """Back to the state right after construction."""
-        self._core = _fusion.FusionCore(*self._params)
+        self._core = self._make_core()
 
     def state_bytes(self):
         """The raw C state struct (``pf_fusion_t``) as bytes."""
@@ -202,4 +301,7 @@ class Fusion:
         return q.astype(np.float64), st
 
     def __repr__(self):
-        return f"Fusion(dt_s={self.dt_s!r}, alpha={self.alpha!r})"
+        if self._mode == "paper":
+            return f"Fusion(dt_s={self.dt_s!r}, alpha={self.alpha!r}, mode='paper')"
+        extra = "".join(f", {k}={v!r}" for k, v in self._tuning.items())
+        return f"Fusion(dt_s={self.dt_s!r}, mode='robust'{extra})"

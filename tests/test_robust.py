@@ -290,3 +290,45 @@ def test_six_axis_update_holds_yaw_from_gyro():
     assert (st == 0).all()
     assert e[:, 2].max() < 0.5
     assert e[-1, 1] > 5.0  # the one (wrong) mag sample set the heading, never corrected
+
+
+# ---- the public API -----------------------------------------------------------
+
+def test_public_api_modes():
+    """Fusion(dt) is the robust mode; alpha without a mode, or mode='paper',
+    the paper's (bit-identical to the low-level paper filter); robust-mode
+    tuning is refused in the paper mode and checked by name and range."""
+    import pyfusion
+    tr = sim.rotation(3.0, FS, peak_rate_dps=60.0, q_start=Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    f = pyfusion.Fusion(DT)
+    assert f.mode == "robust" and f.alpha is None
+    q_api, st_api = f.update_batch(g, a, m)
+    q_low, st_low, _, _ = rs.run(g, a, m, DT)
+    np.testing.assert_array_equal(q_api, q_low)
+    np.testing.assert_array_equal(st_api, st_low)
+    assert f.bias.shape == (3,) and isinstance(f.rest, bool)
+    assert isinstance(f.acc_disturbed, bool) and isinstance(f.mag_disturbed, bool)
+    assert f.inclination_rad == pytest.approx(math.radians(57.4), abs=math.radians(1.0))
+    for p in (pyfusion.Fusion(DT, 0.02), pyfusion.Fusion(DT, alpha=0.02, mode="paper")):
+        assert p.mode == "paper"
+        q_p, _ = p.update_batch(g, a, m)
+        np.testing.assert_array_equal(q_p, rs.run(g, a, m, DT, mode="paper", alpha=0.02)[0])
+        np.testing.assert_array_equal(p.bias, 0.0)
+    # tuning reaches the C filter
+    q_t, _ = pyfusion.Fusion(DT, tau_acc_s=1.0, mag_reject=0.0).update_batch(g, a, m)
+    np.testing.assert_array_equal(q_t, rs.run(g, a, m, DT, tau_acc_s=1.0, mag_reject=0.0)[0])
+    with pytest.raises(ValueError, match="tau_acc_s"):
+        pyfusion.Fusion(DT, 0.02, tau_acc_s=1.0)
+    with pytest.raises(ValueError, match="tau_mag_s"):
+        pyfusion.Fusion(DT, tau_mag_s=0.0)
+    with pytest.raises(ValueError, match="acc_reject"):
+        pyfusion.Fusion(DT, acc_reject=-1.0)
+    with pytest.raises(TypeError, match="tau_ac_s"):
+        pyfusion.Fusion(DT, tau_ac_s=1.0)
+    with pytest.raises(ValueError, match="mode"):
+        pyfusion.Fusion(DT, mode="fast")
+    g1 = pyfusion.Fusion(DT, tau_mag_s=5.0)
+    g1.update_batch(g, a, m)
+    g1.reset()
+    assert g1.bias.tolist() == [0.0, 0.0, 0.0] and "tau_mag_s=5.0" in repr(g1)
