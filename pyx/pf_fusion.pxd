@@ -26,6 +26,8 @@ cdef extern from "pf_fusion.h" nogil:
         float dz
         float ey
         float ez
+        float qw
+        float qx
     ctypedef struct pf_robust_coef_t:
         float b_lp
         float k_acc
@@ -69,6 +71,7 @@ cdef extern from "pf_fusion.h" nogil:
         pf_quat_t q
         float half_dt_s
         float alpha
+        float alpha_ratio
         pf_fusion_ref_t ref
         uint32_t flags
         uint32_t mode
