@@ -159,6 +159,9 @@ def test_block_and_exact_counters_agree(fw, m3):
         b = m3bench.run_row(m3, row, d, count="exact", limit=30)
         np.testing.assert_array_equal(a.instr, b.instr)
         np.testing.assert_array_equal(a.status, b.status)
+        # The cycle model agrees too, up to the block counter costing an
+        # IT-skipped instruction as executed (exact: 1 cycle): 0.5 %.
+        np.testing.assert_allclose(a.cycles, b.cycles, rtol=5e-3)
     # A soft-float add with IT blocks, counted alone: skipped instructions.
     inb, outb = m3.alloc(64), m3.alloc(64)
     m3.write(inb, [1.5, -2.25], np.float32)

@@ -60,7 +60,7 @@ class _Count:
     """Per-call counting state shared by the hooks."""
     __slots__ = ("entry", "active", "ret", "sp", "n", "skipped", "cmin", "ctyp", "cmax", "taken",
                  "prev", "flash_reads", "prof", "calls", "it_pending", "last", "last_ls",
-                 "global_mode", "cur", "cur_n")
+                 "global_mode", "cur", "cur_n", "last16")
 
     def __init__(self, entry, global_mode=False):
         self.entry = entry
@@ -78,6 +78,7 @@ class _Count:
         self.last_ls = False
         self.cur = None
         self.cur_n = 0
+        self.last16 = False
 
 
 class M3:
@@ -265,7 +266,10 @@ class M3:
         cmin, ctyp, cmax = c.cmin, c.ctyp, c.cmax
         if c.ls and st.last_ls:
             cmin = ctyp = 1
+        if c.it_len and not st.last16:
+            cmin = 1  # IT folds only onto a preceding 16-bit instruction
         st.last_ls = c.ls
+        st.last16 = ins.size == 2
         st.n += 1
         st.cmin += cmin
         st.ctyp += ctyp

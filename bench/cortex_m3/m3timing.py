@@ -14,7 +14,9 @@ timings"), applied per executed instruction:
       processing into PC) + P, with P = 1..3 pipeline refill cycles
   conditional branch not taken 1; TBB/TBH 2 + P
   IT 1, or 0 when folded onto the preceding 16-bit instruction
-  an instruction skipped by its IT condition 1
+  an instruction skipped by its IT condition 1 (the per-instruction counter
+      knows which were skipped; the block counter costs them as executed,
+      which for the libgcc code measured here changes nothing)
 
 Three figures are produced: "min" (every range at its low end, loads
 pipelined, P = 1, IT folded), "typ" (P = 2, loads pipelined as above,
