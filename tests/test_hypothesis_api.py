@@ -13,6 +13,7 @@ filter, finite calibration parameters.
 Example counts are modest for CI (PF_HYPOTHESIS_EXAMPLES, default 200 per
 test; deadline off, since the shared CI machine's timing is not behaviour).
 """
+import importlib
 import math
 import os
 import warnings
@@ -117,8 +118,33 @@ def make_fusion(robust, dt_s=0.005, alpha=0.02):
     constructor offers it (``mode=``)."""
     import inspect
     if robust and "mode" in inspect.signature(Fusion.__init__).parameters:
-        return Fusion(dt_s, alpha, mode="robust")
+        return Fusion(dt_s, mode="robust")
     return Fusion(dt_s, alpha)
+
+
+_ROBUST = tuple(importlib.import_module("pyfusion._fusion").ROBUST_PARAMS)
+
+
+@SETTINGS
+@given(dt=st.one_of(st.just(0.005), FLOATS),
+       tuning=st.dictionaries(st.sampled_from(_ROBUST) if _ROBUST else st.nothing(),
+                              st.one_of(FLOATS, st.integers(-2, 2), st.booleans(), st.none()),
+                              max_size=4),
+       gyr=st.one_of(st.just(np.zeros((20, 3))), st.integers(0, 30).flatmap(
+           lambda n: arrays(shape=(n, 3), dtype=np.float64))))
+def test_robust_tuning(dt, tuning, gyr):
+    """Robust-mode tuning: a clear error, or a filter whose attitude stays a
+    finite unit quaternion (the C fuzzer found infinite gains from denormal
+    time constants before they were guarded)."""
+    ok, f = call(Fusion, dt, mode="robust", **tuning)
+    if not ok:
+        return
+    n = n_rows(gyr)
+    acc = np.tile([0.3, -0.2, 9.8], (n, 1))
+    mag = np.tile([0.0, 20.0, -30.0], (n, 1))
+    ok2, res = call(f.update_batch, gyr, acc, mag)
+    assert ok2, res
+    assert unit_finite_rows(res[0]) and set(res[1].tolist()) <= STATUS
 
 
 # ---- the filter -----------------------------------------------------------
