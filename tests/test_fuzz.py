@@ -56,7 +56,11 @@ def fuzzer(tmp_path_factory):
 
 
 def run(binary, *args, timeout):
-    return subprocess.run([binary, *args], capture_output=True, text=True, timeout=timeout)
+    # csrc/ never allocates, so leak checking has nothing to find; LeakSanitizer
+    # also aborts in containers that forbid ptrace, which CI machines may be.
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=0")
+    return subprocess.run([binary, "-detect_leaks=0", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env)
 
 
 def test_corpus_is_committed():

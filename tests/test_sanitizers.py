@@ -351,7 +351,7 @@ def build_script():
 def test_vectors_bit_exact_under_sanitizers(program):
     s = build_script()
     res = subprocess.run([program], input="\n".join(s.lines) + "\n", capture_output=True, text=True,
-                         timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
+                         timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0",  # LSan needs ptrace
                                                UBSAN_OPTIONS="print_stacktrace=1"))
     assert res.returncode == 0, res.stderr[-4000:]
     assert "runtime error" not in res.stderr and "Sanitizer" not in res.stderr, res.stderr[-4000:]
@@ -378,7 +378,8 @@ def test_sanitizer_build_catches_an_overrun(program, tmp_path):
            *flags("numerics.flags"), "-I", CSRC, str(src), os.path.join(CSRC, "pf_fusion.c"),
            os.path.join(CSRC, "pf_robust.c"), "-lm", "-o", exe]
     subprocess.run(cmd, check=True, capture_output=True)
-    res = subprocess.run([exe], capture_output=True, text=True)
+    res = subprocess.run([exe], capture_output=True, text=True,
+                         env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))
     assert res.returncode != 0 and "heap-buffer-overflow" in res.stderr
 
 
