@@ -348,7 +348,29 @@ def build_script():
     return s
 
 
+def extension_is_current():
+    """The extension .so files are newer than every csrc/ file (else the
+    comparison would be against another version of the C)."""
+    import glob
+    for pyx in glob.glob(os.path.join(ROOT, "pyx", "_*.pyx")):
+        stem = os.path.splitext(os.path.basename(pyx))[0]
+        sos = glob.glob(os.path.join(ROOT, "pyfusion", stem + ".*so")) + \
+            glob.glob(os.path.join(ROOT, "pyfusion", stem + ".*pyd"))
+        with open(pyx) as fh:
+            first = fh.readline()
+        deps = [pyx] + [os.path.join(ROOT, d) for d in first.split("sources =")[-1].split()] \
+            if "sources" in first else [pyx]
+        if not sos or os.path.getmtime(sos[0]) < max(os.path.getmtime(d) for d in deps if os.path.exists(d)):
+            return False
+    return True
+
+
 def test_vectors_bit_exact_under_sanitizers(program):
+    if not extension_is_current():
+        msg = "pyfusion extension older than csrc/: run make build"
+        if os.environ.get("CI") == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
     s = build_script()
     res = subprocess.run([program], input="\n".join(s.lines) + "\n", capture_output=True, text=True,
                          timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0",  # LSan needs ptrace
