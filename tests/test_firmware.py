@@ -310,6 +310,21 @@ def test_stack_and_flash_budget(fw, budget_rows):
     assert 0 < flash["pf_fusion"]["text"] <= BUDGET_FUSION_TEXT
 
 
+def test_call_exported_function_with_float_arguments(fw, m3):
+    """Any exported function can be called directly: pf_atan2f(y, x) with
+    float arguments in registers returns the host build's float, bit for bit."""
+    m3run, _ = fw
+    from pyfusion import _fusion
+    ys = np.array([1.0, -0.5, 3e-8, -2.0], np.float32)
+    xs = np.array([2.0, -0.25, 1.0, -1e-3], np.float32)
+    host = np.zeros(4, np.float32)
+    _fusion.atan2f(ys, xs, host)
+    for y, x, h in zip(ys, xs, host):
+        r = m3.call("pf_atan2f", y, x, count="block")
+        assert m3run.f32(r.ret).view(np.uint32) == h.view(np.uint32)
+        assert 300 < r.instr < 1000
+
+
 def test_cycle_model_on_known_code(fw, m3):
     """The timing model on code whose cycles the TRM gives directly:
     bench_nop is `movs r0, #0` (1 cycle) + `bx lr` (1 + P, P = 1..3), so

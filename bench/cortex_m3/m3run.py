@@ -360,15 +360,20 @@ class M3:
         return st
 
     def call(self, fn, *args, count=None, target=None, paint=True):
-        """Call function fn (name or address) with up to 4 integer/pointer
-        arguments; returns a CallResult (counts None when count is None).
-        target: the function whose instructions are counted (default fn)."""
+        """Call function fn (name or address) with up to 4 register
+        arguments: ints and pointers as they are, Python or numpy floats as
+        float32 bits (the soft-float ABI passes floats in core registers).
+        Returns a CallResult (counts None when count is None); ret is r0 as
+        unsigned (s32() and f32() reinterpret it). target: the function whose
+        instructions are counted (default fn)."""
         uc = self.uc
         addr = self.symbols[fn] if isinstance(fn, str) else fn
         entry = self.symbols[target] if isinstance(target, str) else (target or addr)
         if len(args) > 4:
             raise ValueError("at most 4 register arguments")
         for k, a in enumerate(args):
+            if isinstance(a, (float, np.floating)):
+                a = int(np.float32(a).view(np.uint32))
             uc.reg_write(A.UC_ARM_REG_R0 + k, int(a) & 0xFFFFFFFF)
         sp = self.symbols["_estack"]
         sstack = self.symbols["_sstack"]
@@ -417,3 +422,8 @@ class M3:
 def s32(x):
     """An r0 return value as a signed 32-bit integer."""
     return x - (1 << 32) if x & 0x80000000 else x
+
+
+def f32(x):
+    """An r0 return value as the float32 it holds."""
+    return np.uint32(x).view(np.float32)
