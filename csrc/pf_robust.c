@@ -119,12 +119,13 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     /* Inclination loop: two first-order low-passes with b = 3 / tau_acc,
      * then a feedback gain k. Linearised, s^3 + 2 b s^2 + b^2 s + k b^2 = 0.
      * k = 4 b / 27 would give a double root at -b/3 = -1/tau_acc (no
-     * overshoot); twice that, k = 8 b / 27 = 8 / (9 tau_acc), puts a pair at
-     * (-0.274 +- 0.359 i) b (damping 0.61) and one at -1.45 b: a faster
-     * loop for the same low-pass, and the better of the two on the
-     * development recordings (0.64 against 0.66 deg inclination RMSE). */
+     * overshoot); k = 10 b / 27 = 10 / (9 tau_acc) puts a pair at
+     * (-0.251 +- 0.429 i) b (damping 0.51) and one at -1.50 b: a faster
+     * loop for the same low-pass. On the development recordings the
+     * inclination RMSE is flat across k = 8 b / 27 .. 12 b / 27 (0.650 ..
+     * 0.662 deg) and worse at 4 b / 27 (0.69). */
     c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 3.0f);
-    c->k_acc = 8.0f / (9.0f * p->tau_acc_s);
+    c->k_acc = 10.0f / (9.0f * p->tau_acc_s);
     c->k_mag = 1.0f / p->tau_mag_s;
     c->k_ref = pf_lp_coef(tick, PF_MAG_REF_TAU_S);
     c->k_rest = (p->tau_bias_rest_s > 0.0f) ? pf_lp_coef(tick, p->tau_bias_rest_s) : 0.0f;
@@ -317,7 +318,8 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
 
 /* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
  * its square; dev2: earth-frame horizontal acceleration change against its
- * first low-pass; dg2: | |a|^2 - g^2 |; d: the body-frame correction rate. */
+ * first low-pass; dg2: | |a|^2 - g^2 |; d: the body-frame inclination
+ * correction rate. */
 static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float dg2, pf_vec3_t d)
 {
     const pf_robust_coef_t *c = &f->rc;
@@ -511,7 +513,20 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     s->corr = d;
 
     if (slow) {
-        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, dg2, d);
+        /* The bias integrator takes the inclination correction only: gravity
+         * is the trustworthy reference, the indoor field is not (its
+         * residual would teach the bias the room's inhomogeneity; measured:
+         * 1.36 against 1.32 deg total on the recordings). Each body axis is
+         * still observed as the body turns; the rest estimate covers all. */
+        /* A filtered tilt beyond 1/4 rad (a correction rate past k_acc / 4)
+         * is no bias, which could tilt by at most bias_clip x tau_acc (5
+         * deg/s x 3 s): a sustained acceleration; it is not integrated. */
+        uint32_t lim = pf_float_bits(0.25f * c->k_acc);
+        int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
+                    (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
+        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, dg2,
+                     small ? pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y))
+                           : pf_vec3(0.0f, 0.0f, 0.0f));
     }
     return st;
 }

@@ -23,12 +23,13 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = broad_dir(ROOT)
 
 # Measured with the defaults (bench/accuracy.py): mean over the seven trials.
-MEASURED = {"total": 1.389, "heading": 1.167, "inclination": 0.662}
-MEASURED_6AXIS_INCL = 0.664
+MEASURED = {"total": 1.318, "heading": 1.096, "inclination": 0.654}
+MEASURED_6AXIS_INCL = 0.654
 # Margin for harmless numerical changes (operation order, a cheaper
 # normalisation): 0.15 deg total/heading, 0.05 deg inclination, about 10 %
 # and 8 % of the figures; a real regression (a broken mechanism) costs far
-# more (without disturbance rejection: 2.6 total, without rest bias: 3.0).
+# more (without magnetic disturbance rejection: 2.21 total; without the
+# rest bias estimate: 2.66 total, 0.78 inclination).
 MARGIN = {"total": 0.15, "heading": 0.15, "inclination": 0.05}
 FLOOR = {"total": 3.0, "inclination": 1.0}
 # The VQF 2.1.2 figures of the data README (defaults, the same seven).
@@ -73,7 +74,7 @@ def test_robust_mode_on_the_development_recordings(trials):
     for t, e in zip(trials, errs):
         assert e["total"] < FLOOR["total"], (t[0], e)
     # At or better than VQF with its defaults on the same seven, within the
-    # margin (measured: 1.39 / 1.17 / 0.66 against 1.91 / 1.76 / 0.65).
+    # margin (measured: 1.32 / 1.10 / 0.65 against 1.91 / 1.76 / 0.65).
     assert mean["total"] < VQF["total"] and mean["heading"] < VQF["heading"]
     assert mean["inclination"] < VQF["inclination"] + MARGIN["inclination"]
 
