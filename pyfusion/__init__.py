@@ -11,8 +11,9 @@ Calibration (``pyfusion.calib``)::
     cal = pyfusion.fit_ellipsoid(mag_raw, field=1.0, reject=-4096)
     mag = cal.apply(mag_raw); header = cal.to_c_header("PF_CAL_MAG")
 """
-from . import calib as _calib
-from . import sensors as _sensors
+# Plain submodule imports: aliasing them as _calib / _sensors would rebind
+# pyfusion._calib / pyfusion._sensors, the names of the C extensions.
+from . import calib, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .fusion import Fusion, Status
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
@@ -28,6 +29,6 @@ __all__ = [
     "to_scipy",
     "from_scipy",
     "ATAN2_MAX_ERR_RAD",
-    *_calib.__all__,
-    *_sensors.__all__,
+    *calib.__all__,
+    *sensors.__all__,
 ]
