@@ -124,7 +124,8 @@ def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=0
         t = np.arange(n) * dt
     bad = ~np.all(np.isfinite(gyr), axis=1) | ~np.all(np.isfinite(acc), axis=1)
     if bad.any():
-        raise UsageError(f"input: gyro/accelerometer not finite in row {int(np.flatnonzero(bad)[0]) + 2}")
+        row = int(np.flatnonzero(bad)[0]) + 2
+        raise UsageError(f"input: gyro/accelerometer not finite in row {row}")
     incl = None if inclination_deg is None else math.radians(inclination_deg)
     f = Fusion(dt, alpha=alpha, inclination_rad=incl)
     if mag is None:

@@ -182,7 +182,7 @@ def _calibrate(rec, spans, imu, mag, notes, quick):
     if calib is None:
         notes.append("calibration skipped: pyfusion.calib is not available; the filter gets "
                      "the data-sheet scaling only (errors vs truth include the sensor errors)")
-        k_g = math.radians(1.0) / sensors.GYRO_LSB_PER_DPS[rec.imu.gyro_fs]
+        k_g = math.radians(1.0) / sensors.MPU6050_GYRO_LSB_PER_DPS[rec.imu.gyro_fs]
         return (lambda r: r * k_g, lambda a: a, lambda m: m, info)
     fs_dps = (250, 500, 1000, 2000)[rec.imu.gyro_fs]
     rest = spans["cal_rest"]
@@ -241,10 +241,15 @@ def _euler(q):
 
 
 def angle_error_deg(q_est, q_true):
-    """Total rotation angle between attitudes, degrees (NaN rows stay NaN)."""
-    d = np.abs(np.sum(np.asarray(q_est, np.float64) * np.asarray(q_true, np.float64), axis=1))
-    n = np.linalg.norm(q_est, axis=1) * np.linalg.norm(q_true, axis=1)
-    return 2.0 * np.degrees(np.arccos(np.clip(d / n, 0.0, 1.0)))
+    """Total rotation angle between attitudes, degrees (NaN rows stay NaN).
+
+    2 atan2(|v|, |w|) of the relative rotation conj(q_est) q_true, in float64:
+    well conditioned at small angles, where 2 acos(|q_est . q_true|) loses
+    digits (0.4 deg would come out 0.003 deg off from float32 quaternions)."""
+    a = np.asarray(q_est, np.float64)
+    b = np.asarray(q_true, np.float64)
+    r = sim.quat_mul(sim.quat_conj(a), b)
+    return 2.0 * np.degrees(np.arctan2(np.linalg.norm(r[:, 1:], axis=1), np.abs(r[:, 0])))
 
 
 def _wrap_deg(a):

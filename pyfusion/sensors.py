@@ -25,10 +25,10 @@ from . import _sensors
 
 __all__ = [
     "SensorStatus",
-    "GYRO_LSB_PER_DPS",
-    "ACCEL_LSB_PER_G",
-    "MAG_LSB_PER_GAUSS",
-    "MAG_RATES_HZ",
+    "MPU6050_GYRO_LSB_PER_DPS",
+    "MPU6050_ACCEL_LSB_PER_G",
+    "HMC5883L_LSB_PER_GAUSS",
+    "HMC5883L_RATES_HZ",
     "MPU6050_REG",
     "HMC5883L_REG",
     "Mpu6050Samples",
@@ -39,13 +39,13 @@ __all__ = [
 ]
 
 #: LSB per deg/s for GYRO_CONFIG FS_SEL 0..3 (+-250/500/1000/2000 deg/s).
-GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
+MPU6050_GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
 #: LSB per g for ACCEL_CONFIG AFS_SEL 0..3 (+-2/4/8/16 g).
-ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
+MPU6050_ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
 #: LSB per gauss for HMC5883L config register B gain 0..7.
-MAG_LSB_PER_GAUSS = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
+HMC5883L_LSB_PER_GAUSS = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
 #: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
-MAG_RATES_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
+HMC5883L_RATES_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
 MPU6050_REG = dict(_sensors.MPU6050_REG)
 HMC5883L_REG = dict(_sensors.HMC5883L_REG)
 

@@ -37,7 +37,8 @@ from typing import Optional
 
 import numpy as np
 
-from .sensors import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, MAG_LSB_PER_GAUSS
+from .sensors import (HMC5883L_LSB_PER_GAUSS, MPU6050_ACCEL_LSB_PER_G,
+                      MPU6050_GYRO_LSB_PER_DPS)
 
 __all__ = [
     "G_M_S2",
@@ -592,8 +593,8 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
     truth = {}
 
     # -- MPU6050 -- one draw order, so a seed means the same device
-    g_lsb = GYRO_LSB_PER_DPS[imu.gyro_fs] / DEG           # LSB per rad/s
-    a_lsb = ACCEL_LSB_PER_G[imu.accel_fs] / G_M_S2        # LSB per m/s^2
+    g_lsb = MPU6050_GYRO_LSB_PER_DPS[imu.gyro_fs] / DEG     # LSB per rad/s
+    a_lsb = MPU6050_ACCEL_LSB_PER_G[imu.accel_fs] / G_M_S2  # LSB per m/s^2
     gyro_m = _misalign(rng, imu.gyro_scale_err, imu.gyro_cross_axis)
     acc_m = _misalign(rng, imu.acc_scale_err, imu.acc_cross_axis)
     b_on = rng.standard_normal(3) * imu.gyro_turn_on_bias_dps * DEG
@@ -632,7 +633,7 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
         cur = np.asarray(mag.motor_current_a(t_mag), dtype=np.float64).reshape(-1, 1)
         m = m + cur * np.asarray(mag.motor_ut_per_a, dtype=np.float64)
     m = m + rng.standard_normal(m.shape) * mag.noise_ut
-    counts = np.rint(m / 100.0 * MAG_LSB_PER_GAUSS[mag.gain])
+    counts = np.rint(m / 100.0 * HMC5883L_LSB_PER_GAUSS[mag.gain])
     over = (counts < -2048) | (counts > 2047)
     mraw = np.where(over, -4096, counts).astype(np.int16)
     truth.update(mag_matrix=mag_m, mag_offset_ut=off)

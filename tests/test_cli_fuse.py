@@ -63,7 +63,8 @@ def test_fuse_command_line(log, tmp_path):
     np.testing.assert_array_equal(d["status"], st_ref)
     # physical truth: after 1 s of convergence the attitude is within 2 deg (noise
     # and mag model errors of an uncalibrated-but-ideal-iron device)
-    r = Rotation.from_quat(q[:, [1, 2, 3, 0]]).inv() * Rotation.from_quat(rec.traj.quat[:, [1, 2, 3, 0]])
+    r = (Rotation.from_quat(q[:, [1, 2, 3, 0]]).inv()
+         * Rotation.from_quat(rec.traj.quat[:, [1, 2, 3, 0]]))
     assert np.degrees(r.magnitude()[200:]).max() < 2.0
     # Euler columns against scipy (ZYX), within the C atan2's 7e-4 deg + printing
     e = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_euler("ZYX", degrees=True)

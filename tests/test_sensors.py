@@ -80,10 +80,11 @@ def test_mpu_against_struct_reference():
             s = sensors.mpu6050_parse(buf, g, a)
             ref = np.array(struct.unpack(">" + "h" * 3500, buf)).reshape(-1, 7)
             np.testing.assert_array_equal(s.raw, ref)
-            np.testing.assert_allclose(s.acc_m_s2, ref[:, :3] / sensors.ACCEL_LSB_PER_G[a] * G,
+            np.testing.assert_allclose(s.acc_m_s2,
+                                       ref[:, :3] / sensors.MPU6050_ACCEL_LSB_PER_G[a] * G,
                                        rtol=RTOL, atol=0)
             np.testing.assert_allclose(s.gyr_rad_s,
-                                       ref[:, 4:] / sensors.GYRO_LSB_PER_DPS[g] * D2R,
+                                       ref[:, 4:] / sensors.MPU6050_GYRO_LSB_PER_DPS[g] * D2R,
                                        rtol=RTOL, atol=0)
             sat = (np.isin(ref[:, :3], (-32768, 32767)) * [1, 2, 4]).sum(1) + \
                 (np.isin(ref[:, 4:], (-32768, 32767)) * [8, 16, 32]).sum(1)
@@ -151,7 +152,7 @@ def test_recording_parses_to_physics():
     rec = sim.simulate(sim.static(1.0, 200), sim.Mpu6050Config.ideal(),
                        sim.Hmc5883lConfig.ideal(), seed=0)
     imu = sensors.mpu6050_parse(rec.imu_bytes, rec.imu.gyro_fs, rec.imu.accel_fs)
-    lsb_acc = G / sensors.ACCEL_LSB_PER_G[rec.imu.accel_fs]
+    lsb_acc = G / sensors.MPU6050_ACCEL_LSB_PER_G[rec.imu.accel_fs]
     np.testing.assert_allclose(imu.acc_m_s2, np.tile([0, 0, G], (200, 1)), atol=0.5 * lsb_acc)
     np.testing.assert_array_equal(imu.gyr_rad_s, 0)
     assert np.allclose(imu.temp_degc, 25.0, atol=0.5 / 340)

@@ -59,7 +59,7 @@ def long_static_gyro():
 def test_gyro_noise_density_and_bias_instability(long_static_gyro):
     gyr, fs, T, cfg = long_static_gyro
     n_w = cfg.gyro_noise_dps_rthz * D2R
-    lsb = D2R / sensors.GYRO_LSB_PER_DPS[cfg.gyro_fs]
+    lsb = D2R / sensors.MPU6050_GYRO_LSB_PER_DPS[cfg.gyro_fs]
     sig = cfg.gyro_bias_instability_dph / 3600 * D2R * math.sqrt(2 * math.log(2) / math.pi) \
         / math.sqrt(np.max(gm_avar(np.geomspace(0.5 * T, 5 * T, 2000), 1.0, T)))
 
