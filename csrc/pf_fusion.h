@@ -132,7 +132,7 @@ typedef struct {
     uint32_t n_rest;     /* rest_min_s in ticks (at most 65535) */
 } pf_robust_coef_t;
 
-/* Robust mode: state changed by the updates (88 bytes). */
+/* Robust mode: state changed by the updates (92 bytes). */
 typedef struct {
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
@@ -145,6 +145,7 @@ typedef struct {
     float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
+    float n2a_tick;     /* |a|^2 at the last supervisor tick */
     uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */

@@ -159,6 +159,7 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     s->v_ref = 0.0f;
     s->h_new = 0.0f;
     s->v_new = 0.0f;
+    s->n2a_tick = 0.0f;
     s->n_acc_rej = 0u;
     s->n_mag_ok = 0u;
     s->n_mag_new = 0u;
@@ -199,6 +200,23 @@ static pf_quat_t pf_heading_quat(float hx, float hy)
     return pf_quat_normalize(pf_quat(w, 0.0f, 0.0f, hx * r));
 }
 
+/* The accelerometer's reference magnitude |g|^2 and what derives from it:
+ * the inclination gain per unit of acceleration and the |a| gate. */
+static void pf_gref_set(pf_fusion_t *f, float g2)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    s->g2 = g2;
+    s->k_acc_g = c->k_acc * pf_rsqrtf(g2);
+    /* |a| within (1 -+ acc_reject) of |g|, compared squared. */
+    s->acc_hi = (1.0f + c->acc_th) * (1.0f + c->acc_th) * g2;
+    s->acc_lo = (c->acc_th < 1.0f) ? (1.0f - c->acc_th) * (1.0f - c->acc_th) * g2 : 0.0f;
+    if (c->acc_th <= 0.0f) {
+        s->acc_hi = 3.4e38f; /* rejection disabled */
+        s->acc_lo = 0.0f;
+    }
+}
+
 /* Fast start: the first usable sample sets the attitude outright, the
  * inclination from the accelerometer alone and the heading from the
  * horizontal part of the field alone (so neither error leaks into the
@@ -216,15 +234,7 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
         f->flags |= PF_FUSION_FLAG_TILT;
     }
     if (!(f->flags & PF_FUSION_FLAG_GREF)) {
-        s->g2 = n2a;
-        s->k_acc_g = c->k_acc * pf_rsqrtf(n2a);
-        /* |a| within (1 -+ acc_reject) of its first value, compared squared. */
-        s->acc_hi = (1.0f + c->acc_th) * (1.0f + c->acc_th) * n2a;
-        s->acc_lo = (c->acc_th < 1.0f) ? (1.0f - c->acc_th) * (1.0f - c->acc_th) * n2a : 0.0f;
-        if (c->acc_th <= 0.0f) {
-            s->acc_hi = 3.4e38f; /* rejection disabled */
-            s->acc_lo = 0.0f;
-        }
+        pf_gref_set(f, n2a);
         f->flags |= PF_FUSION_FLAG_GREF;
     }
     if (!mag_ok) {
@@ -318,16 +328,21 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
 
 /* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
  * its square; dev2: earth-frame horizontal acceleration change against its
- * first low-pass; dg2: | |a|^2 - g^2 |; d: the body-frame inclination
+ * first low-pass; n2a: |a|^2; d: the body-frame inclination
  * correction rate. */
-static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float dg2, pf_vec3_t d)
+static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
+                         pf_vec3_t d)
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
-    /* |a| steady: | |a|^2 - g^2 | < 2 rest_acc g^2 (|a| within rest_acc),
-     * and its horizontal earth-frame part within rest_acc g of its mean. */
+    /* |a| steady: |a|^2 changed by less than 2 rest_acc g^2 since the last
+     * tick (|a| by less than rest_acc g; against the last tick, not against
+     * g^2, so that a wrong g^2 can be re-learned), and its horizontal
+     * earth-frame part within rest_acc g of its mean. */
     float ra2 = c->rest_acc * s->g2;
-    if (w2 < c->rest_gyr2 && dg2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
+    float dt2 = pf_absf(n2a - s->n2a_tick);
+    s->n2a_tick = n2a;
+    if (w2 < c->rest_gyr2 && dt2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
         }
@@ -335,9 +350,11 @@ static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, floa
         s->n_rest = 0u;
     }
     if (s->n_rest >= c->n_rest) {
-        /* At rest the gyro reads its bias: follow it. */
+        /* At rest the gyro reads its bias: follow it; and |a| is |g|:
+         * follow it too (temperature, a start in motion). */
         f->flags |= PF_FUSION_FLAG_REST;
         s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, c->k_rest));
+        pf_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
     } else {
         /* In motion: integrate the correction (Mahony's integral term). */
         f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
@@ -393,7 +410,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     pf_vec3_t w, h, cE, d;
     pf_quat_t q;
     pf_mat3_t R;
-    float n2a, ax, ay, dx, dy, dg2;
+    float n2a, ax, ay, dx, dy;
     int acc_ok, mag_ok, slow;
     PF_ASSERT(f != 0);
 
@@ -453,7 +470,6 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     ay = pf_vec3_dot(R.r1, acc);
     dx = ax - s->lp1x;
     dy = ay - s->lp1y;
-    dg2 = pf_absf(n2a - s->g2);
     cE = pf_vec3(0.0f, 0.0f, 0.0f);
     f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
     if ((n2a > s->acc_hi || n2a < s->acc_lo) && s->n_acc_rej < c->n_acc_max) {
@@ -524,7 +540,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         uint32_t lim = pf_float_bits(0.25f * c->k_acc);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
-        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, dg2,
+        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, n2a,
                      small ? pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y))
                            : pf_vec3(0.0f, 0.0f, 0.0f));
     }

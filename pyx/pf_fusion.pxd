@@ -61,6 +61,7 @@ cdef extern from "pf_fusion.h" nogil:
         float v_ref
         float h_new
         float v_new
+        float n2a_tick
         uint16_t n_acc_rej
         uint16_t n_mag_ok
         uint16_t n_mag_new

@@ -333,3 +333,19 @@ def test_public_api_modes():
     g1.update_batch(g, a, m)
     g1.reset()
     assert g1.bias.tolist() == [0.0, 0.0, 0.0] and "tau_mag_s=5.0" in repr(g1)
+
+
+def test_gravity_reference_follows_rest():
+    """The |a| reference comes from the first sample; when that one was
+    taken in motion (here 1.4 g), rest re-learns it: within 1 % of g^2 after
+    20 s at rest (tau_bias_rest 2 s), so the |a| gate works again."""
+    tr = sim.static(20.0, FS, Q0)
+    g, a, m = rs.sensors(tr, **NOISE)
+    a[0] *= np.float32(1.4)
+    core = _fusion.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+    n = tr.n
+    q, st = np.zeros((n, 4), np.float32), np.zeros(n, np.int8)
+    core.update_batch(g, a, m, np.ones(n, np.uint8), q, st)
+    g2 = core.robust_state["g2"]
+    assert abs(g2 / sim.G_M_S2 ** 2 - 1.0) < 0.01
+    assert core.rest
