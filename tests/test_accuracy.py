@@ -155,3 +155,24 @@ def test_score_of_known_errors():
     assert math.isclose(e["total"], 3.0, rel_tol=1e-9) and e["inclination"] < 1e-6
     with pytest.raises(ValueError):
         broad_errors(q, r, np.zeros(n, bool))
+
+
+def test_same_defaults_at_a_lower_rate(trials):
+    """Time constants are in seconds: the same defaults at half the rate
+    (143 Hz; gyro averaged over each pair of samples, the interval's mean
+    rate; acc/mag/reference taken at the pair's end) stay close to the full
+    rate's figures: measured 1.38 total, 0.67 inclination (71 Hz: 1.49,
+    0.77). Bounds: the full-rate bounds plus 0.1 deg."""
+    res = []
+    for name, g, a, m, qr, mv, rate in trials:
+        n = (len(g) // 2) * 2
+        gd = np.ascontiguousarray(g[:n].reshape(-1, 2, 3).mean(axis=1), np.float32)
+        ad, md = np.ascontiguousarray(a[1:n:2]), np.ascontiguousarray(m[1:n:2])
+        core = _fusion.FusionCore(2.0 / rate, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+        k = len(gd)
+        q, st = np.zeros((k, 4), np.float32), np.zeros(k, np.int8)
+        core.update_batch(gd, ad, md, np.ones(k, np.uint8), q, st)
+        res.append(broad_errors(q, qr[1:n:2], mv[1:n:2]))
+    assert np.mean([e["total"] for e in res]) < MEASURED["total"] + MARGIN["total"] + 0.1
+    assert np.mean([e["inclination"] for e in res]) < (MEASURED["inclination"]
+                                                       + MARGIN["inclination"] + 0.1)
