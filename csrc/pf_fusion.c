@@ -286,7 +286,8 @@ pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t
 static pf_quat_t pf_quat_to_up(pf_vec3_t v)
 {
     float w = 1.0f + v.z;
-    if (w < 1.0e-6f) {
+    /* w < 1e-6 as integers (w is finite: v is a unit vector). */
+    if (pf_float_key(w) < pf_float_key(1.0e-6f)) {
         /* v points down: any horizontal axis; take x. */
         return pf_quat(0.0f, 1.0f, 0.0f, 0.0f);
     }
