@@ -44,6 +44,12 @@ static float pf_lp_coef(float dt_s, float tau_s)
     if (x <= 0.125f) {
         return pf_one_minus_exp_small(x);
     }
+    if (!(x <= 24.0f)) {
+        /* exp(-24) < 2^-25: 1 - exp(-x) rounds to 1. Also x = Inf (a
+         * denormal tau), which the halving below never brings into range
+         * (found by fuzzing: the coefficient came out non-finite). */
+        return 1.0f;
+    }
     while (x > 0.125f && k < 64) {
         x *= 0.5f; /* exact */
         ++k;
@@ -137,7 +143,10 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     c->mag_th = p->mag_reject;
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
-    c->bias_clip = pf_float_bits(p->bias_clip_rad_s);
+    /* the magnitude's bits: -0 (accepted as >= 0) would otherwise give
+     * 0x80000000 and clip nothing, letting a NaN bias through (found by
+     * fuzzing) */
+    c->bias_clip = pf_float_bits(p->bias_clip_rad_s) & 0x7fffffffu;
     c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
     c->n_mag_new = pf_steps(p->mag_new_s, tick);

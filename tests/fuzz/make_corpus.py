@@ -229,6 +229,12 @@ def findings():
         # normalising (found by tests/test_hypothesis_api.py)
         "alpha-tiny": fusion(4, e("1e-30"), ok + hold(3)),
         "alpha-denormal": fusion(6, e("1") + e("1e-45"), full(vec(7.9, 7.9, 7.9), A0, M0) + ok),
+        # robust: bias_clip -0 clipped nothing and a denormal tau_bias_rest gave a
+        # non-finite coefficient: NaN bias (found by a 40-minute run)
+        "robust-bias-clip-negzero": bytes.fromhex(
+            "00211fff14141414141414141414141401" "0060f00000535f0500140360016" "0fe6001600203600160fe600160"
+            "0203600160fe602160026004607f6000602" "92e60b800" "00562cf8f0ba8005018f03600160fe1c0160026004607f6000"
+            "6000" "60f7f7f7f7f7f7f7f7f7"),
         # the harness's own check, once too strict: applying a fit to a 1e30 sample
         # may overflow; the invariant is finite parameters
         "harness-apply-huge-sample": bytes.fromhex("0400001c1e1a9c0000001d1d600000000160ff00801a1c1e1a60006000"),
