@@ -369,18 +369,24 @@ def render(n, d, images, results):
     L.append("")
     L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
-    # Profile of the median 9-axis update.
-    if up is not None:
-        k = int(np.argsort(up.instr)[len(up.instr) // 2])
-        prof, calls = up.profile[k]
-        L.append("## Where the instructions of a 9-axis update go (median sample, %d instructions)\n"
-                 % up.instr[k])
+    # Profiles of the median updates.
+    for shim, what in (("bench_update", "a 9-axis update"), ("bench_update_imu", "a 6-axis update"),
+                       ("bench_euler", "an Euler conversion")):
+        res = results["O2"].get(shim)
+        if res is None:
+            continue
+        k = int(np.argsort(res.instr)[len(res.instr) // 2])
+        prof, calls = res.profile[k]
+        L.append("## Where the instructions of %s go (median sample, %d instructions)\n"
+                 % (what, res.instr[k]))
         L.append("| function | instructions | calls |")
         L.append("|---|---:|---:|")
         for name, v in sorted(prof.items(), key=lambda t: -t[1]):
             L.append("| %s | %d | %s |" % (name, v, calls.get(name, "")))
-        L.append("\nSoft-float helpers entered by fall-through (`__subsf3` into `__aeabi_fadd`) "
-                 "are counted under the entry's name; libgcc aliases share one name.\n")
+        L.append("")
+    L.append("Soft-float helpers entered by fall-through (`__subsf3` into `__aeabi_fadd`) "
+             "are counted under the entry's name (calls: entries at that name); libgcc aliases "
+             "share one name. Static functions inlined by -O2 count under their caller.\n")
     # Flash and RAM.
     L.append("## Flash and RAM per module (-O2 / -Os, bytes, from the map files)\n")
     flash_os = flash_by_module(elf_path("Os").replace(".elf", ".map"))
