@@ -363,7 +363,16 @@ static pf_quat_t pf_interp_am(const pf_fusion_t *f, pf_quat_t q_gyr, pf_quat_t q
  * products. */
 static pf_quat_t pf_tilt_target(pf_quat_t q, pf_vec3_t a_unit)
 {
-    pf_quat_t u = pf_quat_to_up(pf_quat_rotate(q, a_unit));
+    /* pf_quat_to_up(R(q) a) written out for its three non-zero terms (the
+     * normalisation's sum then has no + 0 * 0: the same value). */
+    pf_vec3_t v = pf_quat_rotate(q, a_unit);
+    pf_quat_t u = pf_quat(1.0f + v.z, v.y, -v.x, 0.0f);
+    if (pf_float_key(u.w) < pf_float_key(1.0e-6f)) {
+        u = pf_quat(0.0f, 1.0f, 0.0f, 0.0f); /* v points down: about x */
+    } else {
+        float s = pf_rsqrtf(u.w * u.w + u.x * u.x + u.y * u.y);
+        u = pf_quat(u.w * s, u.x * s, u.y * s, 0.0f);
+    }
     return pf_quat(u.w * q.w - u.x * q.x - u.y * q.y, u.w * q.x + u.x * q.w + u.y * q.z,
                    u.w * q.y - u.x * q.z + u.y * q.w, u.w * q.z + u.x * q.y - u.y * q.x);
 }
