@@ -31,7 +31,7 @@ pytestmark = pytest.mark.firmware
 BUDGET_N = 120
 BUDGETS = {
     "bench_update": 6395,      # measured 6,270 (target 6,000: see bench/results/cortex_m3.md)
-    "bench_update_imu": 5885,  # measured 5,769
+    "bench_update_imu": 5835,  # measured 5,718
     "bench_gyro_step": 1600,   # measured 1,566
     "bench_accmag": 3660,      # measured 3,588 (the public pf_fusion_accmag)
     "bench_interp": 1395,      # measured 1,368 (the public pf_fusion_interp)
