@@ -53,8 +53,11 @@ def _parser():
     p.add_argument("--time-unit", choices=sorted(TIME_UNITS), default="s")
     p.add_argument("--gyr-unit", choices=list(GYR_UNITS), default="rad/s",
                    help="gyro unit: rad/s, deg/s, or raw MPU6050 counts rawFS (FS in deg/s)")
-    p.add_argument("--alpha", type=float, default=0.01,
-                   help="eq. (19) coefficient (default 0.01; time constant ~ dt / alpha)")
+    p.add_argument("--mode", choices=("robust", "paper"),
+                   help="filter mode (default robust; paper when --alpha or --inclination-deg "
+                        "is given)")
+    p.add_argument("--alpha", type=float,
+                   help="paper mode: eq. (19) coefficient (default 0.01; time constant ~ dt / alpha)")
     p.add_argument("--inclination-deg", type=float,
                    help="magnetic dip (default: from the first sample)")
     p.add_argument("--no-mag", action="store_true", help="ignore mx,my,mz (6-axis)")
@@ -90,9 +93,12 @@ def _group(cols, names, required):
     return None
 
 
-def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=0.01,
-         inclination_deg=None, use_mag=True, warn=None):
-    """Run the filter over parsed columns; returns (t_s, q, status)."""
+def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=None,
+         inclination_deg=None, use_mag=True, warn=None, mode=None):
+    """Run the filter over parsed columns; returns (t_s, q, status).
+
+    mode None picks "paper" when alpha or inclination_deg is given (they are
+    paper-mode parameters), else "robust" (the package default)."""
     from .fusion import Fusion
 
     gyr = _group(cols, ("gx", "gy", "gz"), True) * GYR_UNITS[gyr_unit]
@@ -127,7 +133,14 @@ def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=0
         row = int(np.flatnonzero(bad)[0]) + 2
         raise UsageError(f"input: gyro/accelerometer not finite in row {row}")
     incl = None if inclination_deg is None else math.radians(inclination_deg)
-    f = Fusion(dt, alpha=alpha, inclination_rad=incl)
+    if mode is None:
+        mode = "paper" if (alpha is not None or incl is not None) else "robust"
+    if mode == "paper":
+        f = Fusion(dt, alpha=0.01 if alpha is None else alpha, inclination_rad=incl, mode="paper")
+    else:
+        if alpha is not None or incl is not None:
+            raise UsageError("--alpha and --inclination-deg are paper-mode parameters (--mode paper)")
+        f = Fusion(dt, mode="robust")
     if mag is None:
         q, st = f.update_batch(gyr, acc)
     else:
@@ -164,7 +177,7 @@ def main(argv=None):
         cols = read_csv(text)
         t, q, st = fuse(cols, args.rate, args.time_col, args.time_unit, args.gyr_unit, args.alpha,
                         args.inclination_deg, not args.no_mag,
-                        warn=lambda m: print(m, file=sys.stderr))
+                        warn=lambda m: print(m, file=sys.stderr), mode=args.mode)
     except (UsageError, ValueError) as exc:
         print(f"fuse: {exc}", file=sys.stderr)
         return 2

@@ -110,3 +110,26 @@ def test_raw_gyro_units_and_jitter_warning(tmp_path, capsys):
     assert "vary by up to 40 %" in capsys.readouterr().err
     d = read_out(out)
     assert d["yaw_deg"][-1] - d["yaw_deg"][0] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_fuse_mode_selection(log):
+    """Default robust (the package default); --alpha / --inclination-deg select
+    the paper mode; robust with paper parameters is a usage error. Each mode's
+    output equals that mode's filter run directly on the file's numbers."""
+    src, rec = log
+    cols = cli_fuse.read_csv(src.read_text())
+    kw = dict(time_col="t_ms", time_unit="ms", gyr_unit="deg/s")
+    gyr = np.radians(np.stack([cols[k] for k in ("gx", "gy", "gz")], 1))
+    acc = np.stack([cols[k] for k in ("ax", "ay", "az")], 1)
+    mag = np.stack([cols[k] for k in ("mx", "my", "mz")], 1)
+    new = np.isfinite(mag).all(1)
+    mag0 = np.where(new[:, None], mag, 0.0)
+    _, q_r, _ = cli_fuse.fuse(cols, **kw)
+    q_direct, _ = Fusion(0.005, mode="robust").update_batch(gyr, acc, mag0, mag_new=new)
+    assert np.array_equal(q_r, q_direct)
+    _, q_p, _ = cli_fuse.fuse(cols, alpha=0.02, **kw)
+    q_direct, _ = Fusion(0.005, 0.02, mode="paper").update_batch(gyr, acc, mag0, mag_new=new)
+    assert np.array_equal(q_p, q_direct)
+    assert not np.array_equal(q_r, q_p)
+    with pytest.raises(cli_fuse.UsageError):
+        cli_fuse.fuse(cols, alpha=0.02, mode="robust", **kw)
