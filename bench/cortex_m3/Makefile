@@ -1,6 +1,10 @@
 # Bare-metal Cortex-M3 build of csrc/ for the STM32F103ZET6, at -O2 and -Os,
 # plus the same objects linked for QEMU's mps2-an385 (cross-check only).
 #   make -C bench/cortex_m3            all images, with map files, in build/
+#   make -C bench/cortex_m3 B=build/fixed EXTRA_CFLAGS=-DPF_FIXED=1
+#                                      a variant (any -D option of pf_config.h)
+#                                      in its own directory; m3bench.py
+#                                      --build-dir build/fixed tabulates it
 # The module sources are compiled with csrc/numerics.flags and
 # csrc/warnings.flags: the numerics flags the Python extension uses.
 CC      := arm-none-eabi-gcc
@@ -10,13 +14,14 @@ CSRC    := $(ROOT)/csrc
 NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH    := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE)
+EXTRA_CFLAGS ?=
+CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE) $(EXTRA_CFLAGS)
 LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections -L.
 
 MODULE_SRC := $(sort $(wildcard $(CSRC)/*.c))
 HARNESS_SRC := startup.c bench_shims.c bench_modules.c bench_main.c vectors.c
 # Shims for the optional modules are compiled when the module exists.
-HAVE    := $(foreach m,calib sensors robust,$(if $(wildcard $(CSRC)/pf_$(m).c),-DPF_BENCH_HAVE_$(shell echo $(m) | tr a-z A-Z)))
+HAVE    := $(foreach m,calib sensors robust fusion_fx,$(if $(wildcard $(CSRC)/pf_$(m).c),-DPF_BENCH_HAVE_$(shell echo $(m) | tr a-z A-Z)))
 OPTS    := O2 Os
 BOARDS  := stm32f103 qemu_an385
 LD_stm32f103  := stm32f103ze.ld

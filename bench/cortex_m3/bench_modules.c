@@ -144,3 +144,99 @@ int32_t bench_robust_update(void *ctx, const float *in, float *out)
     return (int32_t)st;
 }
 #endif
+
+#ifdef PF_BENCH_HAVE_FUSION_FX
+#include "pf_fx.h"
+
+/* The fixed-point paper mode (PF_FIXED, csrc/pf_fusion_fx.c), called the way
+ * pf_fusion.c dispatches to it with PF_FIXED=1: the fixed update once the
+ * reference (9-axis) or the tilt (6-axis) is known, the float first sample
+ * before. The image itself is built with the default PF_FIXED=0; these call
+ * the fixed entry points directly, so one image holds both paths. */
+static pf_status_t bench_fx_step9(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m)
+{
+    return (f->flags & PF_FUSION_FLAG_REF) ? pf_fusion_fx_update(f, g, a, m)
+                                           : pf_fusion_update(f, g, a, m);
+}
+
+static pf_status_t bench_fx_step6(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a)
+{
+    return (f->flags & PF_FUSION_FLAG_TILT) ? pf_fusion_fx_update_imu(f, g, a)
+                                            : pf_fusion_update_imu(f, g, a);
+}
+
+static void bench_fx_put(float *out, pf_quat_t q)
+{
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+}
+
+/* ctx = pf_fusion_t; in = gyr[3], acc[3], mag[3]; out = q[4]. */
+int32_t bench_fx_update(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = bench_fx_step9(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+                                    pf_vec3(in[6], in[7], in[8]));
+    bench_fx_put(out, pf_fusion_quat(f));
+    return (int32_t)st;
+}
+
+/* ctx = pf_fusion_t; in = gyr[3], acc[3]; out = q[4]. */
+int32_t bench_fx_update_imu(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = bench_fx_step6(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]));
+    bench_fx_put(out, pf_fusion_quat(f));
+    return (int32_t)st;
+}
+
+/* in = q[4]; out = roll, pitch, yaw. */
+int32_t bench_fx_euler(void *ctx, const float *in, float *out)
+{
+    pf_euler_t e = pf_euler_fx_from_quat(pf_quat(in[0], in[1], in[2], in[3]));
+    (void)ctx;
+    out[0] = e.roll_rad;
+    out[1] = e.pitch_rad;
+    out[2] = e.yaw_rad;
+    return 0;
+}
+
+/* in = q[4]; out = heading. */
+int32_t bench_fx_heading(void *ctx, const float *in, float *out)
+{
+    (void)ctx;
+    out[0] = pf_euler_fx_heading(pf_quat(in[0], in[1], in[2], in[3]));
+    return 0;
+}
+
+/* bench_run_batch (bench_shims.c) with the fixed path. */
+void bench_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b);
+void bench_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
+{
+    uint32_t i;
+    pf_status_t st;
+    for (i = 0u; i < b->n; ++i) {
+        const float *g = b->gyr + 3u * i, *a = b->acc + 3u * i, *m = b->mag + 3u * i;
+        if (b->use_mag[i]) {
+            st = bench_fx_step9(f, pf_vec3(g[0], g[1], g[2]), pf_vec3(a[0], a[1], a[2]),
+                                pf_vec3(m[0], m[1], m[2]));
+        } else {
+            st = bench_fx_step6(f, pf_vec3(g[0], g[1], g[2]), pf_vec3(a[0], a[1], a[2]));
+        }
+        b->status_out[i] = (int8_t)st;
+        bench_fx_put(b->q_out + 4u * i, pf_fusion_quat(f));
+    }
+}
+
+/* pf_euler_fx_from_quat over N quaternions (as bench_euler_batch). */
+void bench_fx_euler_batch(const float *q, float *rpy_out, uint32_t n);
+void bench_fx_euler_batch(const float *q, float *rpy_out, uint32_t n)
+{
+    uint32_t i;
+    for (i = 0u; i < n; ++i) {
+        (void)bench_fx_euler(0, q + 4u * i, rpy_out + 3u * i);
+    }
+}
+#endif
