@@ -218,6 +218,56 @@ def m3_counts(n=160):
     return out
 
 
+# ---- simulated scenarios ---------------------------------------------------
+
+def sim_scenarios():
+    """Known-truth scenarios (pyfusion.sim trajectories, ideal sensors plus
+    white noise; tests/robust_scenarios.py builds the sensors): peak and
+    final errors of the paper mode (alpha = dt / 3 s, the robust mode's
+    inclination time constant) and of the robust mode (defaults)."""
+    sys.path.insert(0, os.path.join(ROOT, "tests"))
+    import robust_scenarios as rs
+    import test_robust as tr_mod
+    from pyfusion import sim
+    fs, q0 = tr_mod.FS, tr_mod.Q0
+    dt = 1.0 / fs
+    noise = tr_mod.NOISE
+
+    def magnet(traj, t_mid):
+        return dict(mag_extra_earth=rs.magnet_pass(traj, 40.0, t_mid, 1.5))
+
+    st = sim.static(30.0, fs, q0)
+    ro = sim.rotation(40.0, fs, peak_rate_dps=60.0, q_start=q0)
+    cases = [
+        ("magnet passing (40 uT), at rest", st, magnet(st, 15.0)),
+        ("magnet passing (40 uT), turning 60 deg/s", ro, magnet(ro, 20.0)),
+        ("5 g back-and-forth translation, 1 Hz", sim.translation(20.0, fs, 5.0, 1.0, q_start=q0), {}),
+        ("5 g pushes, each stopped again", tr_mod._push_stop(), {}),
+        ("5 g pulses (50 ms, every 1 s, same direction)",
+         sim.accel_pulses(20.0, fs, 5.0, 0.05, 1.0, q_start=q0), {}),
+        ("5 g vibration, 37 Hz (after 2 s at rest)",
+         sim.concat(sim.static(2.0, fs, q0), sim.vibration(20.0, fs, 5.0, 37.0, q_start=q0)), {}),
+        ("5 g sustained 4 s, horizontal", sim.sustained_accel(20.0, fs, 5.0, q_start=q0), {}),
+        ("5 g sustained 4 s, along gravity",
+         sim.sustained_accel(20.0, fs, 5.0, direction=(0.0, 0.0, 1.0), q_start=q0), {}),
+        ("gyro bias (0.5, -0.8, 1.2) deg/s, turning 40 deg/s, 200 s",
+         sim.rotation(200.0, fs, peak_rate_dps=40.0, q_start=q0),
+         dict(gyr_bias=np.radians([0.5, -0.8, 1.2]))),
+    ]
+    out = []
+    for name, traj, extra in cases:
+        g, a, m = rs.sensors(traj, **noise, **extra)
+        row = [name]
+        for mode, alpha in (("paper", dt / 3.0), ("robust", 0.01)):
+            q = rs.run(g, a, m, dt, mode=mode, alpha=alpha)[0]
+            e = rs.errors_deg(q, traj)
+            row.append((e[:, 2].max(), e[-1, 2], e[:, 0].max(), e[-1, 0]))
+        out.append(row)
+        print("%-58s paper incl max %6.2f  robust incl max %6.2f total max %6.2f"
+              % (name, row[1][0], row[2][0], row[2][2]))
+    return out
+
+
 # ---- main ------------------------------------------------------------------
 
 def main(argv=None):
@@ -226,6 +276,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(HERE, "results", "accuracy.md"))
     ap.add_argument("--no-madgwick", action="store_true", help="skip ahrs' Madgwick (slow)")
     ap.add_argument("--no-m3", action="store_true", help="skip the Cortex-M3 counts")
+    ap.add_argument("--no-sim", action="store_true", help="skip the simulated scenarios")
     args = ap.parse_args(argv)
 
     trials = list(load_broad(args.data))
@@ -270,11 +321,12 @@ def main(argv=None):
             notes.append("%s: convention check residual %.2f deg" % (name, cerr))
 
     counts = None if args.no_m3 else m3_counts()
-    write_md(args.out, trials, rows, counts, notes)
+    sims = None if args.no_sim else sim_scenarios()
+    write_md(args.out, trials, rows, counts, notes, sims)
     print("written", args.out)
 
 
-def write_md(path, trials, rows, counts, notes):
+def write_md(path, trials, rows, counts, notes, sims=None):
     names = [t[0] for t in trials]
     lines = ["# Accuracy on the BROAD development recordings", "",
              "Written by `bench/accuracy.py` (`.venv/bin/python bench/accuracy.py`). Seven trials "
@@ -308,6 +360,22 @@ def write_md(path, trials, rows, counts, notes):
             lines.append("| %s | %d | %d | %d |" % (k, med, mean, mx))
         lines += ["", "VQF in single precision: 60,747 (FACTS.md). The robust mode's maximum is "
                   "the supervisor's tick (every 8th sample)."]
+    if sims:
+        lines += ["", "## Simulated scenarios (known truth)", "",
+                  "200 Hz, `pyfusion.sim` trajectories, ideal sensors plus white noise (gyro "
+                  "0.002 rad/s, acc 0.02 m/s^2, mag 0.2 uT per sample); built as in "
+                  "`tests/test_robust.py`. Errors in degrees: peak / final. Paper mode with "
+                  "alpha = dt / 3 s.", "",
+                  "| scenario | paper incl. | robust incl. | robust total |", "|---|---|---|---|"]
+        for name, p, r in sims:
+            lines.append("| %s | %.2f / %.2f | %.2f / %.2f | %.2f / %.2f |"
+                         % (name, p[0], p[1], r[0], r[1], r[2], r[3]))
+        lines += ["", "Same-direction pulses and sustained horizontal 5 g give the body an "
+                  "unbounded velocity (31 and 200 m/s): an earth-frame low-pass, linear in the "
+                  "acceleration as bounded-velocity motion needs (holding or normalising "
+                  "strong samples instead cost 3 to 12 deg on the fast-translation recording, "
+                  "clipping them at 2 g 0.11 deg of mean inclination), "
+                  "reads their mean as tilt; the paper's per-sample blend saturates instead."]
     if notes:
         lines += ["", "Notes:", ""] + ["- " + n for n in notes]
     os.makedirs(os.path.dirname(path), exist_ok=True)
