@@ -15,6 +15,8 @@
  *     static pf_fusion_t filt;
  *     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
  *     p.dt_s = 0.005f;
+ *     p.mode = PF_FUSION_MODE_ROBUST;   (optional: the robust mode, pf_robust.c;
+ *                                        the default stays the paper's method)
  *     if (pf_fusion_init(&filt, &p) != PF_OK) { ... }
  *     every sample:  pf_fusion_update(&filt, gyr, acc, mag);   (9 axes)
  *     or, with no new magnetometer sample: pf_fusion_update_imu(&filt, gyr, acc);
