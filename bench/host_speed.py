@@ -40,9 +40,10 @@ def main(argv=None):
     gyr, acc, mag = (np.ascontiguousarray(d[k]) for k in ("gyr", "acc", "mag"))
     rows = []  # (name, ns/sample, n)
 
-    f = pyfusion.Fusion(dt, 0.01)
-    t = best_of(lambda: pyfusion.Fusion(dt, 0.01).update_batch(gyr, acc, mag), 5)
-    rows.append(("pyfusion update_batch (C loop, GIL released)", t / args.n * 1e9, args.n))
+    t = best_of(lambda: pyfusion.Fusion(dt, 0.01, mode="paper").update_batch(gyr, acc, mag), 5)
+    rows.append(("pyfusion paper mode update_batch (C loop, GIL released)", t / args.n * 1e9, args.n))
+    t = best_of(lambda: pyfusion.Fusion(dt).update_batch(gyr, acc, mag), 5)
+    rows.append(("pyfusion robust mode (default) update_batch", t / args.n * 1e9, args.n))
 
     g32, a32, m32 = (x.astype(np.float32) for x in (gyr, acc, mag))
     import pyfusion._fusion as _f
@@ -54,16 +55,17 @@ def main(argv=None):
         c = _f.FusionCore(dt, 0.01, float("nan"))
         c.update_batch(g32, a32, m32, use, q, st)
     t = best_of(core_batch, 5)
-    rows.append(("pyfusion C loop only (float32 in, no conversion)", t / args.n * 1e9, args.n))
+    rows.append(("pyfusion paper mode, C loop only (float32 in, no conversion)", t / args.n * 1e9, args.n))
 
     m_loop = min(args.n, 20000)
+    # (rows[0] is the paper batch, rows[1] the robust batch: the ratios below use them)
 
     def per_sample():
-        ff = pyfusion.Fusion(dt, 0.01)
+        ff = pyfusion.Fusion(dt, 0.01, mode="paper")
         for i in range(m_loop):
             ff.update(gyr[i], acc[i], mag[i])
     t = best_of(per_sample, 3)
-    rows.append(("pyfusion Fusion.update per-sample loop", t / m_loop * 1e9, m_loop))
+    rows.append(("pyfusion paper mode Fusion.update per-sample loop", t / m_loop * 1e9, m_loop))
 
     peers = {}
     try:
@@ -114,7 +116,8 @@ def main(argv=None):
     for name, ns, n in rows:
         lines.append(f"| {name} | {ns:,.1f} | {n:,} | {ns / base:,.2f} |")
     if "vqf" in peers:
-        lines += ["", f"VQF batch / pyfusion batch = {peers['vqf'] / base:.1f}x (target: at least 5x)."]
+        lines += ["", f"VQF batch / pyfusion paper batch = {peers['vqf'] / base:.1f}x, "
+                  f"/ robust batch = {peers['vqf'] / rows[1][1]:.1f}x (target: at least 5x)."]
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

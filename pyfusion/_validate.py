@@ -34,8 +34,22 @@ def as_float32_rows(value, name, width, n=None, allow_1d=True):
     return np.ascontiguousarray(arr, dtype=np.float32)
 
 
+_SCALARS = (float, int, np.float64, np.float32)
+
+
 def as_vec3(value, name):
-    """One 3-vector as three Python floats (float32-representable values)."""
+    """One 3-vector as three Python floats (the C call's double -> float cast
+    rounds them to nearest, exactly as numpy's float32 conversion does). Plain lists, tuples and 1-D arrays
+    of numbers take a fast path: the per-sample update is dominated by this."""
+    tv = type(value)
+    if tv is np.ndarray:
+        if value.shape == (3,) and value.dtype.kind in "fiu":
+            a, b, c = value.tolist()
+            return float(a), float(b), float(c)
+    elif (tv is list or tv is tuple) and len(value) == 3:
+        a, b, c = value
+        if type(a) in _SCALARS and type(b) in _SCALARS and type(c) in _SCALARS:
+            return float(a), float(b), float(c)
     arr = as_float32_rows(value, name, 3)
     if arr.shape[0] != 1:
         raise ValueError(f"{name}: expected one 3-vector, got shape {np.shape(value)}")

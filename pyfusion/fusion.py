@@ -39,6 +39,16 @@ class Status(enum.IntEnum):
     E_MAG_PARALLEL = _fusion.STATUS_CODES["E_MAG_PARALLEL"]
 
 
+# Status by value: a dict lookup is ~20x cheaper than Status(value) in the
+# per-sample path.
+_STATUS = {int(s): s for s in Status}
+
+
+def _is3(v):
+    """A plain 3-sequence of numbers, candidate for the per-sample fast path."""
+    t = type(v)
+    return (t is list or t is tuple or (t is np.ndarray and v.ndim == 1)) and len(v) == 3
+
 _UNSET = object()  # "not given": alpha=None stays an error
 
 
@@ -253,12 +263,22 @@ class Fusion:
 
         Returns the step's :class:`Status`. Inputs are rounded to float32.
         """
+        if _is3(gyr) and _is3(acc) and (mag is None or _is3(mag)):
+            # Fast path: the C wrapper converts each element (rounding to
+            # float32 as numpy would); anything it cannot convert falls
+            # through to the checked path below, which names the argument.
+            try:
+                if mag is None:
+                    return _STATUS[self._core.update_imu(*gyr, *acc)]
+                return _STATUS[self._core.update(*gyr, *acc, *mag)]
+            except (TypeError, ValueError):
+                pass
         g = as_vec3(gyr, "gyr")
         a = as_vec3(acc, "acc")
         if mag is None:
-            return Status(self._core.update_imu(*g, *a))
+            return _STATUS[self._core.update_imu(*g, *a)]
         m = as_vec3(mag, "mag")
-        return Status(self._core.update(*g, *a, *m))
+        return _STATUS[self._core.update(*g, *a, *m)]
 
     def update_batch(self, gyr, acc, mag=None, mag_new=None):
         """Run the filter over N samples in one C loop (GIL released).
