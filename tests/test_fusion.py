@@ -284,3 +284,20 @@ def test_state_fits_budget():
     # The paper mode's part; the robust mode's coefficients and state are
     # budgeted in tests/test_robust.py.
     assert _fusion.STATE_SIZE - _fusion.ROBUST_COEF_SIZE - _fusion.ROBUST_STATE_SIZE <= 64
+
+
+def test_per_sample_fast_path_equals_checked_path():
+    """Lists, tuples, float32/float64/int rows (the per-sample fast path) give
+    the same bits as the batch path's numpy float32 conversion, in both modes."""
+    d = trajectory.make(n=300, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=21)
+    for mode in ("paper", "robust"):
+        qb, sb = pyfusion.Fusion(d["dt"], mode=mode).update_batch(d["gyr"], d["acc"], d["mag"])
+        forms = [lambda v: list(v), lambda v: tuple(float(x) for x in v),
+                 lambda v: np.asarray(v, np.float32), lambda v: np.asarray(v, np.float64)]
+        for form in forms:
+            f = pyfusion.Fusion(d["dt"], mode=mode)
+            for i in range(300):
+                assert f.update(form(d["gyr"][i]), form(d["acc"][i]), form(d["mag"][i])) == sb[i]
+            assert np.array_equal(f.quat, qb[-1])
+    f = pyfusion.Fusion(0.01)
+    assert f.update([0, 0, 0], [0, 0, 10], [0, 20, -30]) == pyfusion.Status.OK  # ints
