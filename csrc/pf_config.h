@@ -40,4 +40,28 @@
 #define PF_RSQRT_INTEGER 1
 #endif
 
+/*
+ * PF_FIXED: 1 runs the paper mode's updates (pf_fusion_update / _update_imu,
+ * eq. (7)-(19)) and the Euler / heading conversion (eq. (20)) with Q30
+ * integer internals (pf_fusion_fx.c, pf_euler_fx.c): the same float API,
+ * state struct and statuses, the floats converted at the boundary. About 1/5
+ * of the float path's instructions on a Cortex-M3 without FPU, within 1e-4
+ * deg of it (bench/results/cortex_m3.md, tests/test_fixed*.py). 0 keeps the
+ * float code everywhere. The robust mode, init, set_quat and the first
+ * sample (which sets the reference or the attitude) stay float in both
+ * settings, so the API is complete either way.
+ *
+ * Default 0 for now. The intended rule, once the robust mode also has a
+ * fixed-point path, is fixed where the target has no FPU and float elsewhere
+ * (host, Cortex-M4F and up):
+ *     #if !defined(__ARM_FP) && defined(__arm__)
+ *     #define PF_FIXED 1
+ *     #endif
+ * Both settings give the same integers on every target (pf_fx.h), so a host
+ * build with -DPF_FIXED=1 reproduces the firmware bit for bit.
+ */
+#ifndef PF_FIXED
+#define PF_FIXED 0
+#endif
+
 #endif /* PF_CONFIG_H */

@@ -2,6 +2,9 @@
  * pf_euler.c - eq. (20) with a polynomial atan2. See pf_euler.h.
  */
 #include "pf_euler.h"
+#if PF_FIXED
+#include "pf_fx.h"
+#endif
 
 #define PF_PI 3.14159265f
 #define PF_HALF_PI_F 1.57079633f
@@ -50,6 +53,9 @@ float pf_atan2f(float y, float x)
 
 pf_euler_t pf_euler_from_quat(pf_quat_t q)
 {
+#if PF_FIXED
+    return pf_euler_fx_from_quat(q); /* pf_euler_fx.c */
+#else
     /* Every argument pair is the matrix terms halved: R00 / 2 =
      * 0.5 - (y^2 + z^2), R10 / 2 = w z + x y, and so on. atan2 depends only
      * on the ratio and the signs, and halving is exact in binary floating
@@ -65,10 +71,14 @@ pf_euler_t pf_euler_from_quat(pf_quat_t q)
     e.pitch_rad = pf_atan2f(s, pf_sqrtf(r00 * r00 + r10 * r10));
     e.roll_rad = pf_atan2f(q.w * q.x + q.y * q.z, 0.5f - (q.x * q.x + q.y * q.y));
     return e;
+#endif
 }
 
 float pf_euler_heading(pf_quat_t q)
 {
+#if PF_FIXED
+    return pf_euler_fx_heading(q); /* pf_euler_fx.c */
+#else
     /* Halved terms, as in pf_euler_from_quat. */
     float yaw = pf_atan2f(q.w * q.z + q.x * q.y, 0.5f - (q.y * q.y + q.z * q.z));
     float h = PF_HALF_PI_F - yaw; /* in [-pi/2, 3 pi/2] */
@@ -81,4 +91,5 @@ float pf_euler_heading(pf_quat_t q)
         h = 0.0f;
     }
     return h;
+#endif
 }

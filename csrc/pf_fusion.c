@@ -8,6 +8,9 @@
  */
 #include "pf_fusion.h"
 #include "pf_robust.h"
+#if PF_FIXED
+#include "pf_fx.h"
+#endif
 
 /* sin^2 of the smallest angle between acc and mag for which the plane normal
  * of eq. (9) is trusted: below sin = 0.01 (0.57 deg) its direction is noise. */
@@ -399,6 +402,11 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
     if (f->mode == PF_FUSION_MODE_ROBUST) {
         return pf_robust_update(f, gyr_rad_s, acc, acc, 0);
     }
+#if PF_FIXED
+    if (f->flags & PF_FUSION_FLAG_TILT) {
+        return pf_fusion_fx_update_imu(f, gyr_rad_s, acc); /* pf_fusion_fx.c */
+    }
+#endif
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
@@ -465,6 +473,11 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     if (f->mode == PF_FUSION_MODE_ROBUST) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, 1);
     }
+#if PF_FIXED
+    if (f->flags & PF_FUSION_FLAG_REF) {
+        return pf_fusion_fx_update(f, gyr_rad_s, acc, mag); /* pf_fusion_fx.c */
+    }
+#endif
     return pf_paper_update(f, gyr_rad_s, acc, mag, 0, PF_OK, pf_quat_identity());
 }
 
@@ -489,7 +502,8 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
     uint32_t i0, i, m;
     PF_ASSERT(f != 0);
     for (i0 = 0u; i0 < n; i0 += PF_BATCH_BLOCK) {
-        int pre = (mag != 0) && (f->mode != PF_FUSION_MODE_ROBUST) &&
+        /* (PF_FIXED: no precomputation; each row goes through the dispatch.) */
+        int pre = !PF_FIXED && (mag != 0) && (f->mode != PF_FUSION_MODE_ROBUST) &&
                   (f->flags & PF_FUSION_FLAG_REF) != 0u;
         m = (n - i0 < PF_BATCH_BLOCK) ? n - i0 : PF_BATCH_BLOCK;
         if (pre) {

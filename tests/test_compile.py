@@ -44,21 +44,27 @@ def compile_one(cc, src, out, extra):
 
 def test_sources_exist():
     names = {os.path.basename(s) for s in SOURCES}
-    assert {"pf_fusion.c", "pf_euler.c"} <= names
+    assert {"pf_fusion.c", "pf_euler.c", "pf_fusion_fx.c", "pf_euler_fx.c"} <= names
+
+
+# Both settings of the compile-time fixed-point option (csrc/pf_config.h).
+FIXED = pytest.mark.parametrize("fixed", ["-DPF_FIXED=0", "-DPF_FIXED=1"], ids=["float", "fixed"])
 
 
 @pytest.mark.parametrize("src", SOURCES, ids=os.path.basename)
 @pytest.mark.parametrize("opt", ["-O0", "-O2"])
-def test_host_compiles_clean(src, opt, tmp_path):
-    compile_one(need("gcc"), src, tmp_path / "x.o", [opt])
+@FIXED
+def test_host_compiles_clean(src, opt, fixed, tmp_path):
+    compile_one(need("gcc"), src, tmp_path / "x.o", [opt, fixed])
 
 
 @pytest.mark.parametrize("src", SOURCES, ids=os.path.basename)
 @pytest.mark.parametrize("opt", ["-O2", "-Os"])
-def test_cortex_m3_compiles_clean_without_doubles(src, opt, tmp_path):
+@FIXED
+def test_cortex_m3_compiles_clean_without_doubles(src, opt, fixed, tmp_path):
     cc = need("arm-none-eabi-gcc")
     obj = tmp_path / "x.o"
-    compile_one(cc, src, obj, ["-mcpu=cortex-m3", "-mthumb", opt])
+    compile_one(cc, src, obj, ["-mcpu=cortex-m3", "-mthumb", opt, fixed])
     nm = need("arm-none-eabi-nm")
     undef = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
     bad = [s for s in undef if DOUBLE_SYMS.match(s)]

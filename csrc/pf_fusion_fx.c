@@ -1,0 +1,442 @@
+/*
+ * pf_fusion_fx.c - the paper mode, eq. (7)-(19), with Q30 integer internals
+ * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c dispatches here
+ * once the reference field (9-axis) or the tilt (6-axis) is known; the first
+ * sample, init, set_quat, the robust mode and out-of-envelope gyro samples
+ * stay in the float code. Same state (pf_fusion_t, float), same statuses for
+ * the same inputs, same equations; only the arithmetic differs: one
+ * conversion of the float inputs and state in, Q30 integers with 32x32->64
+ * multiplies (one SMULL / SMLAL each on the Cortex-M3) through the step, and
+ * one rounding to float out.
+ *
+ * Formats and bounds (every valid input; pf_fx.h for the helpers):
+ *   q, r, q_gyr, q_am      Q30, components <= 1 + 2^-29 (unit up to rounding)
+ *   h = w dt / 2           Q30 per axis, |h_i| < 0.5 (the envelope below)
+ *   a^, h^, n, d, e        Q30 unit vectors; a^ x h^ and a^ . h^ are sums of
+ *                          two or three Q60 products, |.| <= 1
+ *   d = a^ + h^, e = h^ - a^ before normalising: |.| < 2 - 1e-5 (a^ and h^ are
+ *                          at least 0.57 deg from (anti)parallel), so within
+ *                          int32_t; their squared norms < 4 in Q60 < 2^62
+ *   Shepperd's terms       |t|, |q_B| <= 4, in Q28 (< 2^30)
+ *   eq. (19) sum           |(1 - alpha) q_gyr +- alpha q_am| <= 1, Q60 < 2^61
+ * Every Q60 sum is at most four products of Q30 numbers below 2 (< 2^63).
+ *
+ * Envelope: the gyro increment is integer when every |w_i| dt / 2 < 0.5
+ * (|w_i| dt < 1 rad per axis: 2000 deg/s up to dt = 28 ms); otherwise (bad
+ * data or a huge dt, including the |w| dt > 2 clamp of NOTES.md) the float
+ * pf_fusion_gyro_step runs for that sample, exactly as the float path.
+ *
+ * Accuracy: Q30 roundings are ~1e-9 each; the attitude is stored back as
+ * float after each step (the public state), so the per-step error is that
+ * of the float rounding, 6e-8. Rounding is to nearest everywhere a value is
+ * narrowed (no systematic drift from truncation).
+ */
+#include "pf_fx.h"
+
+/* |a^ x h^|^2 below sin^2(0.57 deg) = 1e-4f (PF_PARALLEL_SIN2 of
+ * pf_fusion.c) in Q60: float(1e-4f) 2^60. */
+#define PF_FX_PARALLEL_Q60 115292147548160u
+
+/* 1 + v.z below 1e-6 (pf_quat_to_up) in Q30. */
+#define PF_FX_DOWN_Q30 1074
+
+/* |v|^2 limits of pf_unit (pf_fusion.c): 1e-30f <= |v|^2 < Inf. t below is
+ * the top of |v|^2 in Q30 after scaling the largest component into
+ * [2^29, 2^30), |v|^2 = t 2^(2E - 28) with E the largest exponent:
+ * t >= float(1e-30f) 2^128 for E = -50, 2^130 for E = -51 (exact). */
+#define PF_FX_TINY_T50 340282368u
+#define PF_FX_TINY_T51 1361129472u
+
+static pf_quat_t pf_fxq_to_float(pf_fxq_t q)
+{
+    return pf_quat(pf_fx_to_float(q.w, 30), pf_fx_to_float(q.x, 30), pf_fx_to_float(q.y, 30),
+                   pf_fx_to_float(q.z, 30));
+}
+
+static pf_fxq_t pf_fxq_from_float(pf_quat_t q)
+{
+    pf_fxq_t r;
+    r.w = pf_fx_from_float(q.w, 30);
+    r.x = pf_fx_from_float(q.x, 30);
+    r.y = pf_fx_from_float(q.y, 30);
+    r.z = pf_fx_from_float(q.z, 30);
+    return r;
+}
+
+static pf_fxq_t pf_fxq(int32_t w, int32_t x, int32_t y, int32_t z)
+{
+    pf_fxq_t q;
+    q.w = w;
+    q.x = x;
+    q.y = y;
+    q.z = z;
+    return q;
+}
+
+/* q / |q| for |q|^2 in [1/4, 4] (every caller: unit up to rounding, or the
+ * eq. (19) sum >= 0.7). */
+static pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
+{
+    uint64_t s = (uint64_t)(pf_fx_mul(q.w, q.w) + pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y) +
+                            pf_fx_mul(q.z, q.z));
+    uint32_t sh;
+    int32_t y = pf_fx_rsqrt64(s, &sh);
+    return pf_fxq(pf_fx_scale(q.w, y, sh), pf_fx_scale(q.x, y, sh), pf_fx_scale(q.y, y, sh),
+                  pf_fx_scale(q.z, y, sh));
+}
+
+/* Hamilton product a (x) b in Q30 (pf_quat_mul). */
+static pf_fxq_t pf_fxq_mul(pf_fxq_t a, pf_fxq_t b)
+{
+    return pf_fxq(pf_fx_q30(pf_fx_mul(a.w, b.w) - pf_fx_mul(a.x, b.x) - pf_fx_mul(a.y, b.y) -
+                            pf_fx_mul(a.z, b.z)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.x) + pf_fx_mul(a.x, b.w) + pf_fx_mul(a.y, b.z) -
+                            pf_fx_mul(a.z, b.y)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.y) - pf_fx_mul(a.x, b.z) + pf_fx_mul(a.y, b.w) +
+                            pf_fx_mul(a.z, b.x)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.z) + pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x) +
+                            pf_fx_mul(a.z, b.w)));
+}
+
+static pf_fxv_t pf_fxv(int32_t x, int32_t y, int32_t z)
+{
+    pf_fxv_t v;
+    v.x = x;
+    v.y = y;
+    v.z = z;
+    return v;
+}
+
+static pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
+{
+    return pf_fxv(pf_fx_q30(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y)),
+                  pf_fx_q30(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z)),
+                  pf_fx_q30(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x)));
+}
+
+static uint64_t pf_fxv_norm2(pf_fxv_t v)
+{
+    return (uint64_t)(pf_fx_mul(v.x, v.x) + pf_fx_mul(v.y, v.y) + pf_fx_mul(v.z, v.z));
+}
+
+static pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
+{
+    uint32_t sh;
+    int32_t y = pf_fx_rsqrt64(n2, &sh);
+    return pf_fxv(pf_fx_scale(v.x, y, sh), pf_fx_scale(v.y, y, sh), pf_fx_scale(v.z, y, sh));
+}
+
+/* One float component as its significand times 2^(e_max - e) in the scale
+ * where the largest component lies in [2^29, 2^30): sig 2^6 >> (e_max - e),
+ * truncated; 0 for a zero or subnormal component (then below 2^-126, while a
+ * usable vector has a component above 2^-52). */
+static int32_t pf_fx_comp(uint32_t u, uint32_t emax)
+{
+    uint32_t e = (u >> 23) & 0xffu, d = emax - e, v;
+    if (e == 0u || d > 31u) {
+        return 0;
+    }
+    v = (((u & 0x007fffffu) | 0x00800000u) << 6) >> d;
+    return (u >> 31) ? -(int32_t)v : (int32_t)v;
+}
+
+/*
+ * pf_unit of pf_fusion.c in Q30: the unit vector of v, or 0 when v is not
+ * finite or |v|^2 lies outside [1e-30, float max] (the float path's test,
+ * here decided on the sum of squares of the float components computed
+ * exactly instead of rounded: the two can differ only for |v| within float
+ * rounding, 1e-7 relative, of 1e-15 or 1.8e19). The components are scaled by
+ * the largest exponent (block floating point), so any finite vector in
+ * range has its largest component in [2^29, 2^30) and |v|^2 < 3 2^60.
+ */
+static int pf_fx_unit(pf_vec3_t v, pf_fxv_t *u)
+{
+    uint32_t bx = pf_float_bits(v.x), by = pf_float_bits(v.y), bz = pf_float_bits(v.z);
+    uint32_t ex = (bx >> 23) & 0xffu, ey = (by >> 23) & 0xffu, ez = (bz >> 23) & 0xffu;
+    uint32_t emax = ex, t;
+    uint64_t s;
+    pf_fxv_t w;
+    if (ey > emax) emax = ey;
+    if (ez > emax) emax = ez;
+    /* NaN / Inf; |v| < 2^-51 (|v|^2 < 3 2^-102 < 1e-30); |v| >= 2^64. */
+    if (emax == 0xffu || emax < 127u - 51u || emax >= 127u + 64u) {
+        return 0;
+    }
+    w = pf_fxv(pf_fx_comp(bx, emax), pf_fx_comp(by, emax), pf_fx_comp(bz, emax));
+    s = pf_fxv_norm2(w);
+    t = (uint32_t)(s >> 30); /* [2^28, 3 2^30) */
+    if ((emax == 127u - 51u && t < PF_FX_TINY_T51) || (emax == 127u - 50u && t < PF_FX_TINY_T50) ||
+        (emax == 127u + 63u && t >= 0x40000000u - 32u)) {
+        /* E = 63: |v|^2 = t 2^98 rounds to Inf from (2^128 - 2^103) on. */
+        return 0;
+    }
+    *u = pf_fxv_normalize(w, s);
+    return 1;
+}
+
+/* The half-angle increment h_i = w_i dt / 2 in Q30 from the two floats'
+ * significands (a 24 x 24 -> 48-bit UMULL), rounded; 0 when |h_i| >= 0.5
+ * (outside the integer envelope). md, ed: significand and biased exponent
+ * of dt / 2 (ed > 0). */
+static int pf_fx_half_angle(float g, uint32_t md, uint32_t ed, int32_t *h)
+{
+    uint32_t u = pf_float_bits(g), e = (u >> 23) & 0xffu, s, v;
+    uint64_t p;
+    if (e == 0u) {
+        *h = 0; /* |w| < 2^-126 rad/s */
+        return 1;
+    }
+    /* h 2^30 = p 2^(e + ed - 270), p in [2^46, 2^48) */
+    if (e + ed >= 270u - 17u) {
+        return 0; /* |h| >= 2^46 2^-17 2^-30 = 0.5 */
+    }
+    s = 270u - e - ed; /* >= 18 */
+    if (s >= 64u) {
+        *h = 0;
+        return 1;
+    }
+    p = (uint64_t)((u & 0x007fffffu) | 0x00800000u) * md;
+    v = (uint32_t)((p + ((uint64_t)1 << (s - 1u))) >> s);
+    if (v >= 0x20000000u) {
+        return 0;
+    }
+    *h = (u >> 31) ? -(int32_t)v : (int32_t)v;
+    return 1;
+}
+
+/* eq. (7)-(8): q (x) [sqrt(1 - |h|^2), h] in Q30 from the float state. */
+static pf_fxq_t pf_fx_gyro(const pf_fusion_t *f, pf_vec3_t gyr)
+{
+    uint32_t ub = pf_float_bits(f->half_dt_s), ed = (ub >> 23) & 0xffu;
+    uint32_t md = (ub & 0x007fffffu) | 0x00800000u, h2, rw;
+    int32_t hx = 0, hy = 0, hz = 0;
+    if (ed == 0u || !(pf_fx_half_angle(gyr.x, md, ed, &hx) &&
+                      pf_fx_half_angle(gyr.y, md, ed, &hy) &&
+                      pf_fx_half_angle(gyr.z, md, ed, &hz))) {
+        /* Out of the envelope (or dt / 2 subnormal): the float eq. (7) with
+         * its clamp. */
+        return pf_fxq_from_float(pf_fusion_gyro_step(f->q, gyr, f->half_dt_s));
+    }
+    /* |h|^2 < 0.75 */
+    h2 = (uint32_t)pf_fx_q30(pf_fx_mul(hx, hx) + pf_fx_mul(hy, hy) + pf_fx_mul(hz, hz));
+    if (h2 < 0x00800000u) {
+        /* x = |h|^2 < 2^-7: sqrt(1 - x) = 1 - x/2 - x^2/8 - x^3/16 - 5 x^4/128
+         * ..., the dropped terms below 1.6e-10 (a sixth of Q30's unit). */
+        uint32_t x2 = (uint32_t)(((uint64_t)h2 * h2) >> 30);
+        uint32_t x3 = (uint32_t)(((uint64_t)x2 * h2) >> 30);
+        rw = (uint32_t)PF_FX_ONE - (h2 >> 1) - (x2 >> 3) - (x3 >> 4);
+    } else {
+        rw = pf_fx_isqrt64((uint64_t)((uint32_t)PF_FX_ONE - h2) << 30); /* [0.5, 1) */
+    }
+    return pf_fxq_mul(pf_fxq_from_float(f->q), pf_fxq((int32_t)rw, hx, hy, hz));
+}
+
+/* Shepperd's method on the rows r0, r1, r2 (Q30) of the rotation matrix,
+ * as pf_quat_from_rows of pf_fusion.c (same branch choice, ties resolved the
+ * same way up to rounding): the unnormalised quaternion in Q28 and its
+ * norm's half, 2 sqrt(t), divided out with one reciprocal square root. */
+static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2)
+{
+    int64_t tr = (int64_t)r0.x + r1.y + r2.z;
+    int64_t t, a, b, c;
+    int32_t y;
+    uint32_t sh;
+    pf_fxq_t q;
+    if (tr >= r0.x && tr >= r1.y && tr >= r2.z) {
+        t = PF_FX_ONE + tr;
+        a = (int64_t)r2.y - r1.z;
+        b = (int64_t)r0.z - r2.x;
+        c = (int64_t)r1.x - r0.y;
+        q = pf_fxq(pf_fx_shr(t + 2, 2u), pf_fx_shr(a + 2, 2u), pf_fx_shr(b + 2, 2u),
+                   pf_fx_shr(c + 2, 2u));
+    } else if (r0.x >= r1.y && r0.x >= r2.z) {
+        t = PF_FX_ONE + (int64_t)r0.x - r1.y - r2.z;
+        a = (int64_t)r2.y - r1.z;
+        b = (int64_t)r0.y + r1.x;
+        c = (int64_t)r0.z + r2.x;
+        q = pf_fxq(pf_fx_shr(a + 2, 2u), pf_fx_shr(t + 2, 2u), pf_fx_shr(b + 2, 2u),
+                   pf_fx_shr(c + 2, 2u));
+    } else if (r1.y >= r2.z) {
+        t = PF_FX_ONE - (int64_t)r0.x + r1.y - r2.z;
+        a = (int64_t)r0.z - r2.x;
+        b = (int64_t)r0.y + r1.x;
+        c = (int64_t)r1.z + r2.y;
+        q = pf_fxq(pf_fx_shr(a + 2, 2u), pf_fx_shr(b + 2, 2u), pf_fx_shr(t + 2, 2u),
+                   pf_fx_shr(c + 2, 2u));
+    } else {
+        t = PF_FX_ONE - (int64_t)r0.x - r1.y + r2.z;
+        a = (int64_t)r1.x - r0.y;
+        b = (int64_t)r0.z + r2.x;
+        c = (int64_t)r1.z + r2.y;
+        q = pf_fxq(pf_fx_shr(a + 2, 2u), pf_fx_shr(b + 2, 2u), pf_fx_shr(c + 2, 2u),
+                   pf_fx_shr(t + 2, 2u));
+    }
+    /* t in [1, 4] (Q30, < 2^33) is also |q|^2 / 4: 2^30 / sqrt(t 2^30) as
+     * y 2^-sh; q_i (Q28) y >> sh is then q_i / sqrt(t) in Q28, i.e. the unit
+     * quaternion q_i / (2 sqrt(t)) in Q29: one shift less gives Q30. */
+    y = pf_fx_rsqrt64((uint64_t)t << 30, &sh);
+    sh -= 1u;
+    return pf_fxq(pf_fx_scale(q.w, y, sh), pf_fx_scale(q.x, y, sh), pf_fx_scale(q.y, y, sh),
+                  pf_fx_scale(q.z, y, sh));
+}
+
+/* eq. (9)-(18) as pf_accmag_scaled of pf_fusion.c (factor 1), in Q30. */
+static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
+                                pf_fxq_t *q_out)
+{
+    pf_fxv_t a, h, n, d, e;
+    pf_fxq_t qb;
+    uint64_t n2;
+    int64_t k;
+    int32_t qw, qx;
+    if (!pf_fx_unit(acc, &a)) {
+        return PF_E_ACC;
+    }
+    if (!pf_fx_unit(mag, &h)) {
+        return PF_E_MAG;
+    }
+    n = pf_fxv_cross(a, h); /* eq. (9) */
+    n2 = pf_fxv_norm2(n);
+    if (n2 < PF_FX_PARALLEL_Q60) {
+        return PF_E_MAG_PARALLEL;
+    }
+    n = pf_fxv_normalize(n, n2);
+    /* eq. (10): the longer of a + h and h - a normalised, the other from a
+     * cross product (the triad (n, d, e) is right-handed). */
+    k = pf_fx_mul(a.x, h.x) + pf_fx_mul(a.y, h.y) + pf_fx_mul(a.z, h.z);
+    if (k < 0) {
+        e = pf_fxv(h.x - a.x, h.y - a.y, h.z - a.z);
+        e = pf_fxv_normalize(e, pf_fxv_norm2(e));
+        d = pf_fxv_cross(e, n);
+    } else {
+        d = pf_fxv(a.x + h.x, a.y + h.y, a.z + h.z);
+        d = pf_fxv_normalize(d, pf_fxv_norm2(d));
+        e = pf_fxv_cross(n, d);
+    }
+    /* Rows -n, d, -e: the body triad onto the canonical (-x, y, -z); then
+     * q_am = q_ref (x) q_B with q_ref = [qw, qx, 0, 0] (eq. (15)-(18)). */
+    qb = pf_fx_quat_from_rows(pf_fxv(-n.x, -n.y, -n.z), d, pf_fxv(-e.x, -e.y, -e.z));
+    qw = pf_fx_from_float(ref->qw, 30);
+    qx = pf_fx_from_float(ref->qx, 30);
+    *q_out = pf_fxq(pf_fx_q30(pf_fx_mul(qw, qb.w) - pf_fx_mul(qx, qb.x)),
+                    pf_fx_q30(pf_fx_mul(qw, qb.x) + pf_fx_mul(qx, qb.w)),
+                    pf_fx_q30(pf_fx_mul(qw, qb.y) - pf_fx_mul(qx, qb.z)),
+                    pf_fx_q30(pf_fx_mul(qw, qb.z) + pf_fx_mul(qx, qb.y)));
+    return PF_OK;
+}
+
+/* eq. (19): normalise((1 - alpha) q_gyr + alpha q_am), q_am negated first
+ * when in the other hemisphere. alpha in Q30 from the float coefficient. */
+static pf_fxq_t pf_fx_interp(const pf_fusion_t *f, pf_fxq_t g, pf_fxq_t m)
+{
+    int32_t al = pf_fx_from_float(f->alpha, 30), be = PF_FX_ONE - al;
+    int64_t dot = pf_fx_mul(g.w, m.w) + pf_fx_mul(g.x, m.x) + pf_fx_mul(g.y, m.y) +
+                  pf_fx_mul(g.z, m.z);
+    if (dot < 0) {
+        al = -al;
+    }
+    return pf_fxq_normalize(pf_fxq(pf_fx_q30(pf_fx_mul(be, g.w) + pf_fx_mul(al, m.w)),
+                                   pf_fx_q30(pf_fx_mul(be, g.x) + pf_fx_mul(al, m.x)),
+                                   pf_fx_q30(pf_fx_mul(be, g.y) + pf_fx_mul(al, m.y)),
+                                   pf_fx_q30(pf_fx_mul(be, g.z) + pf_fx_mul(al, m.z))));
+}
+
+/* Smallest rotation taking unit v onto z (pf_quat_to_up):
+ * normalise([1 + v.z, v.y, -v.x, 0]); 1 + v.z <= 2 + 2^-29 is held in 64 bits. */
+static pf_fxq_t pf_fx_to_up(pf_fxv_t v)
+{
+    int64_t w = (int64_t)PF_FX_ONE + v.z;
+    uint64_t s;
+    uint32_t sh;
+    int32_t y, w1;
+    if (w < PF_FX_DOWN_Q30) {
+        return pf_fxq(0, PF_FX_ONE, 0, 0);
+    }
+    /* Halved so that w fits an int32_t; the normalisation removes the 2. */
+    w1 = (int32_t)((uint32_t)w >> 1);
+    {
+        int32_t vy = pf_fx_shr((int64_t)v.y, 1u), vx = pf_fx_shr((int64_t)v.x, 1u);
+        s = (uint64_t)(pf_fx_mul(w1, w1) + pf_fx_mul(vy, vy) + pf_fx_mul(vx, vx));
+        y = pf_fx_rsqrt64(s, &sh);
+        return pf_fxq(pf_fx_scale(w1, y, sh), pf_fx_scale(vy, y, sh), -pf_fx_scale(vx, y, sh), 0);
+    }
+}
+
+/* R(q) v = v + 2 (w (u x v) + u x (u x v)) for unit q (pf_quat_rotate). The
+ * bracket is (R(q) v - v) / 2, at most 1; it is kept in Q60 and doubled on
+ * the way to Q30. */
+static pf_fxv_t pf_fx_rotate(pf_fxq_t q, pf_fxv_t v)
+{
+    pf_fxv_t u = pf_fxv(q.x, q.y, q.z), t = pf_fxv_cross(u, v);
+    int64_t cx = pf_fx_mul(q.w, t.x) + pf_fx_mul(u.y, t.z) - pf_fx_mul(u.z, t.y);
+    int64_t cy = pf_fx_mul(q.w, t.y) + pf_fx_mul(u.z, t.x) - pf_fx_mul(u.x, t.z);
+    int64_t cz = pf_fx_mul(q.w, t.z) + pf_fx_mul(u.x, t.y) - pf_fx_mul(u.y, t.x);
+    const int64_t half = (int64_t)1 << 28;
+    return pf_fxv(pf_fx_shr(((int64_t)v.x << 29) + cx + half, 29u),
+                  pf_fx_shr(((int64_t)v.y << 29) + cy + half, 29u),
+                  pf_fx_shr(((int64_t)v.z << 29) + cz + half, 29u));
+}
+
+/* The 6-axis correction target (pf_tilt_target): u (x) q with u = to_up(R(q) a). */
+static pf_fxq_t pf_fx_tilt_target(pf_fxq_t q, pf_fxv_t a)
+{
+    pf_fxq_t u = pf_fx_to_up(pf_fx_rotate(q, a));
+    return pf_fxq(pf_fx_q30(pf_fx_mul(u.w, q.w) - pf_fx_mul(u.x, q.x) - pf_fx_mul(u.y, q.y)),
+                  pf_fx_q30(pf_fx_mul(u.w, q.x) + pf_fx_mul(u.x, q.w) + pf_fx_mul(u.y, q.z)),
+                  pf_fx_q30(pf_fx_mul(u.w, q.y) - pf_fx_mul(u.x, q.z) + pf_fx_mul(u.y, q.w)),
+                  pf_fx_q30(pf_fx_mul(u.w, q.z) + pf_fx_mul(u.x, q.y) - pf_fx_mul(u.y, q.x)));
+}
+
+/* pf_step_imu of pf_fusion.c. */
+static pf_status_t pf_fx_step_imu(pf_fusion_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
+{
+    pf_fxv_t a;
+    if (!pf_fx_unit(acc, &a)) {
+        f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
+        return PF_E_ACC;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_TILT)) {
+        f->q = pf_fxq_to_float(pf_fx_to_up(a));
+        f->flags |= PF_FUSION_FLAG_TILT;
+        return PF_OK;
+    }
+    f->q = pf_fxq_to_float(pf_fx_interp(f, q_gyr, pf_fx_tilt_target(q_gyr, a)));
+    return PF_OK;
+}
+
+pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
+{
+    PF_ASSERT(f != 0);
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    return pf_fx_step_imu(f, pf_fx_gyro(f, gyr_rad_s), acc);
+}
+
+pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag)
+{
+    pf_fxq_t q_gyr, q_am;
+    pf_status_t st;
+    PF_ASSERT(f != 0 && (f->flags & PF_FUSION_FLAG_REF));
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    q_gyr = pf_fx_gyro(f, gyr_rad_s);                /* eq. (7)-(8) */
+    st = pf_fx_accmag(acc, mag, &f->ref, &q_am);     /* eq. (9)-(18) */
+    if (st == PF_E_ACC) {
+        f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
+        return st;
+    }
+    if (st != PF_OK) {
+        (void)pf_fx_step_imu(f, q_gyr, acc);
+        return st;
+    }
+    if (!(f->flags & PF_FUSION_FLAG_HEADING)) {
+        f->q = pf_fxq_to_float(pf_fxq_normalize(q_am));
+        f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
+        return PF_OK;
+    }
+    f->q = pf_fxq_to_float(pf_fx_interp(f, q_gyr, q_am)); /* eq. (19) */
+    return PF_OK;
+}

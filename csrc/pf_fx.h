@@ -1,0 +1,239 @@
+/*
+ * pf_fx.h - internal: Q-format integer helpers of the fixed-point paper mode
+ * (pf_fusion_fx.c) and Euler conversion (pf_euler_fx.c). Not a public
+ * header: the public API stays the float one of pf_fusion.h / pf_euler.h.
+ *
+ * Formats: Qn is a signed (int32_t) or unsigned (uint32_t) integer v for the
+ * real number v / 2^n. Q30 holds unit quaternion and unit vector components
+ * (|x| < 2, resolution 9.3e-10); products of two Q30 numbers are Q60 in an
+ * int64_t (|x| < 8 for any sum of up to four such products: the sums below
+ * are components of products of unit quaternions or of dot / cross products
+ * of unit vectors, bounded by Cauchy-Schwarz); Q29 holds angles (|x| <= pi).
+ *
+ * Portability: only fixed-width types. Right shifts of negative numbers are
+ * implementation-defined in C99, so none is written: a signed value is
+ * shifted as its unsigned two's-complement image (well defined), which gives
+ * the low 32 bits of the arithmetic shift whenever the shift is at most 32,
+ * and pf_fx_s32 maps those bits back to int32_t without an
+ * implementation-defined conversion. gcc compiles both to the plain
+ * LSRS/ORR sequence (no branch). Same integers on every target, so host and
+ * Cortex-M3 results are bit-identical.
+ */
+#ifndef PF_FX_H
+#define PF_FX_H
+
+#include <stdint.h>
+
+#include "pf_config.h"
+#include "pf_math.h"
+#include "pf_euler.h"
+#include "pf_fusion.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PF_FX_ONE ((int32_t)1 << 30) /* 1.0 in Q30 */
+
+typedef struct {
+    int32_t x, y, z;
+} pf_fxv_t; /* Q30 vector */
+
+typedef struct {
+    int32_t w, x, y, z;
+} pf_fxq_t; /* Q30 quaternion */
+
+/* The int32_t whose two's-complement bits are u (no implementation-defined
+ * conversion; compiles to nothing). */
+PF_INLINE int32_t pf_fx_s32(uint32_t u)
+{
+    return (u <= 0x7fffffffu) ? (int32_t)u : -(int32_t)(~u) - 1;
+}
+
+/* floor(v / 2^s) for 0 <= s <= 32, when the result fits an int32_t: the bits
+ * shifted into positions 0..31 come from bits s..s+31 <= 63 of v, the same
+ * for a logical and an arithmetic shift. */
+PF_INLINE int32_t pf_fx_shr(int64_t v, uint32_t s)
+{
+    return pf_fx_s32((uint32_t)((uint64_t)v >> s));
+}
+
+/* A Q60 accumulator rounded to Q30 (to nearest, ties up). */
+PF_INLINE int32_t pf_fx_q30(int64_t acc)
+{
+    return pf_fx_shr(acc + ((int64_t)1 << 29), 30u);
+}
+
+PF_INLINE int64_t pf_fx_mul(int32_t a, int32_t b)
+{
+    return (int64_t)a * (int64_t)b; /* SMULL / SMLAL on the Cortex-M3 */
+}
+
+/* Leading zeros of x != 0 (CLZ on the Cortex-M3). */
+PF_INLINE uint32_t pf_fx_clz32(uint32_t x)
+{
+#if defined(__GNUC__)
+    return (uint32_t)__builtin_clz(x);
+#else
+    uint32_t n = 0u;
+    while (!(x & 0x80000000u)) {
+        x <<= 1;
+        ++n;
+    }
+    return n;
+#endif
+}
+
+PF_INLINE uint32_t pf_fx_clz64(uint64_t x)
+{
+    uint32_t hi = (uint32_t)(x >> 32);
+    return hi ? pf_fx_clz32(hi) : 32u + pf_fx_clz32((uint32_t)x);
+}
+
+/*
+ * 1/sqrt(m) for m in Q30, m in [1, 4) (m as an integer in [2^30, 2^32)):
+ * returns it in Q31, in [2^30, 2^31 - 1] (clamped below 2^31 so it fits an
+ * int32_t and multiplies with SMULL). The seed and the two Newton steps are
+ * those of pf_rsqrtf (pf_math.h): seed error below 0.4 %, then 8e-10 relative
+ * after two steps, plus the truncations of the Q31 steps; the tests check
+ * every m with a float's 24 significant bits (both exponent parities) and
+ * random 32-bit m: at most 3 units of Q31 from the exact value.
+ * Overflow: every product is of two uint32_t (fits uint64_t); y <= 2^31 and
+ * y^2 >> 31 <= 2^31, m y^2 >> 30 < 2^33 is only near 1.0 in Q31 after the
+ * seed (m y^2 in [0.98, 1.02]), so (3 - m y^2) / 2 stays positive.
+ */
+PF_INLINE int32_t pf_fx_rsqrt_m(uint32_t m)
+{
+    /* seed[i] = round(2^15 / sqrt(1 + (i + 0.5) / 64)), i = 0..191 */
+    static const uint16_t seed[192] = {
+        32641, 32391, 32146, 31907, 31673, 31445, 31221, 31002, 30787, 30577, 30371, 30169,
+        29972, 29778, 29587, 29401, 29217, 29038, 28861, 28688, 28518, 28350, 28186, 28024,
+        27866, 27709, 27556, 27405, 27256, 27110, 26966, 26825, 26686, 26548, 26413, 26280,
+        26149, 26020, 25893, 25767, 25644, 25522, 25402, 25283, 25167, 25051, 24938, 24826,
+        24715, 24606, 24498, 24392, 24287, 24184, 24081, 23980, 23881, 23782, 23685, 23589,
+        23494, 23400, 23307, 23216, 23125, 23036, 22947, 22860, 22774, 22688, 22604, 22520,
+        22437, 22356, 22275, 22195, 22116, 22037, 21960, 21883, 21808, 21732, 21658, 21585,
+        21512, 21440, 21368, 21298, 21228, 21159, 21090, 21022, 20955, 20888, 20822, 20757,
+        20692, 20628, 20564, 20501, 20439, 20377, 20316, 20255, 20195, 20135, 20076, 20017,
+        19959, 19902, 19845, 19788, 19732, 19676, 19621, 19566, 19512, 19458, 19405, 19352,
+        19299, 19247, 19196, 19144, 19093, 19043, 18993, 18943, 18894, 18845, 18797, 18749,
+        18701, 18653, 18606, 18560, 18513, 18467, 18422, 18376, 18331, 18287, 18242, 18198,
+        18155, 18111, 18068, 18025, 17983, 17941, 17899, 17857, 17816, 17775, 17734, 17694,
+        17654, 17614, 17574, 17535, 17496, 17457, 17418, 17380, 17342, 17304, 17267, 17229,
+        17192, 17155, 17119, 17082, 17046, 17010, 16974, 16939, 16904, 16869, 16834, 16799,
+        16765, 16731, 16697, 16663, 16629, 16596, 16563, 16530, 16497, 16465, 16432, 16400,
+    };
+    uint32_t y = (uint32_t)seed[(m >> 24) - 64u] << 16; /* Q31, (0.5, 1] */
+    uint32_t y2, my2;
+    int32_t i;
+    for (i = 0; i < 2; ++i) {
+        y2 = (uint32_t)(((uint64_t)y * y) >> 31);
+        my2 = (uint32_t)(((uint64_t)m * y2) >> 30);
+        y = (uint32_t)(((uint64_t)y * (0xC0000000u - (my2 >> 1))) >> 31);
+    }
+    return (y > 0x7fffffffu) ? 0x7fffffff : (int32_t)y;
+}
+
+/*
+ * For a sum of squares s > 0 (s = |v|^2 of a vector v in any common Q
+ * format, exactly, in a uint64_t): y (Q31) and a shift sh in [1, 32] with
+ * (v_i y) >> sh = v_i / |v| in Q30, i.e. 2^30 / sqrt(s) = y 2^-sh. The top
+ * 32 bits of s after an even normalising shift c carry m in [1, 4) (Q30),
+ * relative truncation below 2^-30; 1/sqrt(s) = rsqrt(m) 2^(c/2 - 62).
+ */
+PF_INLINE int32_t pf_fx_rsqrt64(uint64_t s, uint32_t *sh)
+{
+    uint32_t c = pf_fx_clz64(s) & ~1u;
+    *sh = 32u - c / 2u;
+    return pf_fx_rsqrt_m((uint32_t)((s << c) >> 32));
+}
+
+/* v_i / |v| in Q30 (rounded) for y, sh from pf_fx_rsqrt64 of |v|^2; |v_i|
+ * <= |v| so the result is at most 2^30 (plus rounding), and |v_i| y < 2^62. */
+PF_INLINE int32_t pf_fx_scale(int32_t v, int32_t y, uint32_t sh)
+{
+    return pf_fx_shr(pf_fx_mul(v, y) + ((int64_t)1 << (sh - 1u)), sh);
+}
+
+/* sqrt(s) for s < 2^64, relative error below 2^-29 (from pf_fx_rsqrt_m):
+ * s = m 2^(32 - c), sqrt(m) = m rsqrt(m) in Q30, sqrt(s) = sqrt(m)_Q30
+ * 2^(1 - c/2). The result is below 2^32. */
+PF_INLINE uint32_t pf_fx_isqrt64(uint64_t s)
+{
+    uint32_t c, m, r;
+    if (s == 0u) {
+        return 0u;
+    }
+    c = pf_fx_clz64(s) & ~1u;
+    m = (uint32_t)((s << c) >> 32);
+    r = (uint32_t)(((uint64_t)m * (uint32_t)pf_fx_rsqrt_m(m)) >> 31); /* Q30, [1, 2) */
+    return (c == 0u) ? r << 1 : r >> (c / 2u - 1u);
+}
+
+/*
+ * round(f 2^q) for a float f with |f| 2^q < 2^31 (the caller guarantees the
+ * range: quaternion components are at most 1 + 1 ulp in Q30). Zero and
+ * subnormal f (below 2^-126) give 0, and so does anything below half a unit
+ * of Qq. Integer operations only (no soft-float call).
+ */
+PF_INLINE int32_t pf_fx_from_float(float f, int32_t q)
+{
+    uint32_t u = pf_float_bits(f);
+    int32_t e = (int32_t)((u >> 23) & 0xffu);
+    int32_t sh = e - 150 + q; /* f 2^q = mant 2^sh, mant in [2^23, 2^24) */
+    uint32_t m = (u & 0x007fffffu) | 0x00800000u, v;
+    if (e == 0 || sh < -24) {
+        v = 0u;
+    } else if (sh >= 0) {
+        v = m << (uint32_t)sh;
+    } else {
+        v = ((m >> (uint32_t)(-sh - 1)) + 1u) >> 1; /* to nearest, ties up */
+    }
+    return (u >> 31) ? -(int32_t)v : (int32_t)v;
+}
+
+/* v 2^-q as a float, rounded to nearest (ties away from zero): normalise by
+ * CLZ, round the top 24 bits; a carry out of the mantissa lands in the
+ * exponent, which is right. Exact for |v| < 2^24. */
+PF_INLINE float pf_fx_to_float(int32_t v, int32_t q)
+{
+    uint32_t sign = (v < 0) ? 0x80000000u : 0u;
+    uint32_t a = (v < 0) ? 0u - (uint32_t)v : (uint32_t)v;
+    uint32_t lz, m;
+    if (a == 0u) {
+        return 0.0f;
+    }
+    lz = pf_fx_clz32(a);
+    a <<= lz;                         /* [2^31, 2^32) */
+    m = (a >> 8) + ((a >> 7) & 1u);   /* 24 bits, or 2^24 after a carry */
+    /* value = (a / 2^31) 2^(31 - lz - q): biased exponent 158 - lz - q */
+    return pf_bits_float(sign | (((uint32_t)(158 - (int32_t)lz - q) << 23) + m - 0x00800000u));
+}
+
+/* ---- entry points of the fixed-point files (pf_fusion.c and pf_euler.c
+ * dispatch to them when PF_FIXED is 1; the tests and the Cortex-M3 harness
+ * may call them directly in any build) ---- */
+
+/* The paper-mode pf_fusion_update once the reference field is known
+ * (PF_FUSION_FLAG_REF): same contract, statuses and state. */
+pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag);
+
+/* The paper-mode pf_fusion_update_imu once the tilt is known
+ * (PF_FUSION_FLAG_TILT): same contract. */
+pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
+
+/* atan2 of two integers of the same scale (not both 0: returns 0), as a Q29
+ * angle in [-pi, pi]; error at most 5e-8 rad (the degree-15 polynomial's
+ * 3.7e-8 plus roundings; 4.1e-8 measured on 400k pairs in the tests). */
+int32_t pf_euler_fx_atan2(int32_t y, int32_t x);
+
+/* pf_euler_from_quat and pf_euler_heading in Q30 / Q29 integers. */
+pf_euler_t pf_euler_fx_from_quat(pf_quat_t q);
+float pf_euler_fx_heading(pf_quat_t q);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PF_FX_H */

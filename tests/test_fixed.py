@@ -1,0 +1,417 @@
+"""The fixed-point paper mode and Euler conversion (PF_FIXED=1,
+csrc/pf_fusion_fx.c, csrc/pf_euler_fx.c, via pyfusion._fusion_fx) against the
+float64 reference, the float path, scipy and physical truth, the bad-input
+table, and the integer primitives of csrc/pf_fx.h at their extremes."""
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import pyfusion
+from pyfusion import Status, _fusion, _fusion_fx
+from pyfusion.fixed import FusionFixed, heading_fixed, quat_to_euler_fixed
+import reference as ref
+import test_bad_input as tbi
+import trajectory
+
+DEG = math.pi / 180.0
+PER_UPDATE_RAD = 1e-4 * DEG  # the issue's bound per update: 1e-4 deg
+
+
+def f32(a):
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def angdiff(a, b):
+    return np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
+def test_extension_is_the_fixed_build():
+    assert _fusion_fx.FIXED == 1
+    assert _fusion_fx.STATE_SIZE == _fusion.STATE_SIZE  # same public state struct
+
+
+# ---- against the float64 reference -----------------------------------------
+
+def _ref_step9(q_prev, g, a, m, dt, alpha, incl):
+    return ref.interp(ref.gyro_step(q_prev, g, dt), ref.accmag(a, m, incl), alpha)
+
+
+def _ref_step6(q_prev, g, a, dt, alpha):
+    qg = ref.gyro_step(q_prev, g, dt)
+    up = ref.rotate(qg, a / np.linalg.norm(a))
+    u = ref.rotate_onto(up, np.array([0.0, 0.0, 1.0]))
+    return ref.interp(qg, ref.qmul(u, qg), alpha)
+
+
+@pytest.mark.parametrize("alpha", [0.02, 0.2, 0.7])
+def test_9axis_per_update_matches_float64_reference(alpha):
+    """Each fixed-point update against the float64 equations started from
+    the same (float32) state: at most 1e-4 deg (the issue's bound). What is
+    left is the float32 rounding of the stored attitude (~6e-8 rad) and Q30
+    roundings (~1e-9); measured about 1e-7 rad (6e-6 deg)."""
+    d = trajectory.make(n=2000, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05,
+                        mag_noise=0.5, seed=3)
+    f = FusionFixed(d["dt"], alpha, d["incl"])
+    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
+    assert np.all(st == 0)
+    g, a, m = (f32(d[k]).astype(float) for k in ("gyr", "acc", "mag"))
+    dt = float(np.float32(np.float32(d["dt"]) * np.float32(0.5))) * 2
+    al = float(np.float32(alpha))
+    err = [ref.quat_angle(q[k], _ref_step9(q[k - 1], g[k], a[k], m[k], dt, al, d["incl"]))
+           for k in range(1, len(q))]
+    assert max(err) < PER_UPDATE_RAD, max(err)
+    # and the whole run stays with the float64 filter (the float path's
+    # tolerance in test_fusion.py, 2e-5 rad; measured ~5e-7)
+    qr = ref.filter_run(g, a, m, dt, al, d["incl"])
+    assert ref.quat_angle(q, qr).max() < 2e-5
+
+
+def test_6axis_per_update_matches_float64_reference():
+    d = trajectory.make(n=2000, dt=0.005, rate_rad_s=1.5, gyr_noise=0.01, acc_noise=0.05, seed=4)
+    f = FusionFixed(d["dt"], 0.05, d["incl"])
+    f.set_quat(d["quat"][0])
+    q, st = f.update_batch(d["gyr"], d["acc"])
+    assert np.all(st == 0)
+    g, a = (f32(d[k]).astype(float) for k in ("gyr", "acc"))
+    dt = float(np.float32(np.float32(d["dt"]) * np.float32(0.5))) * 2
+    al = float(np.float32(0.05))
+    err = [ref.quat_angle(q[k], _ref_step6(q[k - 1], g[k], a[k], dt, al)) for k in range(1, len(q))]
+    assert max(err) < PER_UPDATE_RAD, max(err)
+
+
+def test_fixed_agrees_with_float_path():
+    """Same trajectory through both builds: within the float path's own
+    distance to float64 (2e-5 rad), statuses equal, mag_new mask included."""
+    d = trajectory.make(n=3000, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.05,
+                        mag_noise=0.5, seed=5)
+    mask = np.arange(3000) % 3 == 0
+    a = pyfusion.Fusion(d["dt"], 0.02, mode="paper")
+    b = FusionFixed(d["dt"], 0.02)
+    qa, sa = a.update_batch(d["gyr"], d["acc"], d["mag"], mag_new=mask)
+    qb, sb = b.update_batch(d["gyr"], d["acc"], d["mag"], mag_new=mask)
+    np.testing.assert_array_equal(sa, sb)
+    assert ref.quat_angle(qa, qb).max() < 2e-5
+    assert abs(a.inclination_rad - b.inclination_rad) == 0.0  # dip from the float first sample
+
+
+def test_batch_equals_per_sample_bit_exact():
+    d = trajectory.make(n=400, dt=0.01, seed=6)
+    f = FusionFixed(d["dt"], 0.05)
+    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
+    g = FusionFixed(d["dt"], 0.05)
+    for i in range(len(q)):
+        assert g.update(d["gyr"][i], d["acc"][i], d["mag"][i]) == st[i]
+        assert np.array_equal(g.quat, q[i])
+
+
+def test_noise_free_tracks_truth():
+    """As test_fusion.py: the steady error is at most |h|^3 / (3 alpha) from
+    eq. (7)'s increment plus float32 rounding."""
+    d = trajectory.make(n=5000, dt=0.005, rate_rad_s=2.0)
+    alpha = 0.02
+    f = FusionFixed(d["dt"], alpha, d["incl"])
+    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
+    h = np.linalg.norm(d["gyr"], axis=1).max() * d["dt"] / 2
+    assert ref.quat_angle(q, d["quat"]).max() < h**3 / 3 / alpha + 2e-6
+
+
+def _long_trajectory(n, dt, seg, rate, seed):
+    """trajectory.make's model (piecewise-constant rate, exact exponential
+    map), vectorised per segment so 600k samples take a second."""
+    rng = np.random.default_rng(seed)
+    nseg = -(-n // seg)
+    rates = rng.normal(scale=rate / np.sqrt(3), size=(nseg, 3))
+    q0 = trajectory.random_quat(rng, 1)[0]
+    k = np.arange(1, seg + 1)[:, None]
+    q = np.empty((n, 4))
+    w = np.repeat(rates, seg, axis=0)[:n]
+    qs = q0
+    q[0] = q0
+    w[0] = 0.0
+    i = 1
+    for s in range(nseg):
+        m = min(seg, n - i)
+        if m <= 0:
+            break
+        rv = rates[s] * dt * k[:m]
+        w[i:i + m] = rates[s]
+        q[i:i + m] = ref.qmul(qs, trajectory.expq(rv))
+        qs = q[i + m - 1] / np.linalg.norm(q[i + m - 1])
+        i += m
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    incl = np.radians(57.4)
+    acc = trajectory.rotate_inv(q, np.array([0.0, 0.0, 9.80665]))
+    mag = trajectory.rotate_inv(q, 54.2 * np.array([0.0, np.cos(incl), -np.sin(incl)]))
+    return w, acc, mag, q
+
+
+@pytest.fixture(scope="module")
+def ten_minutes():
+    return _long_trajectory(600_000, 0.001, 1000, 1.0, 21)
+
+
+def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
+    """10 min at 1 kHz (600k samples, exact sensors) through the batch path.
+    Gyro only (alpha = 0): the attitude error after 10 minutes is the
+    rounding random walk of the stored float32 attitude plus eq. (7)'s
+    increment error; the fixed path may not drift more than the float path
+    (+20 %, the spread of a random walk's end point between two seeds of
+    roundings). With alpha = 0.01 both stay bounded by the same margin."""
+    w, acc, mag, q_true = ten_minutes
+    res = {}
+    for name, mk in (("float", lambda al: pyfusion.Fusion(0.001, al, np.radians(57.4), mode="paper")),
+                     ("fixed", lambda al: FusionFixed(0.001, al, np.radians(57.4)))):
+        for al in (0.0, 0.01):
+            f = mk(al)
+            f.set_quat(q_true[0])
+            q, st = f.update_batch(w, acc, mag)
+            assert np.all(st == 0)
+            e = ref.quat_angle(q[::1000], q_true[::1000])
+            res[name, al] = (e[-1], e.max())
+    for al in (0.0, 0.01):
+        fl_end, fl_max = res["float", al]
+        fx_end, fx_max = res["fixed", al]
+        assert fx_max <= 1.2 * fl_max + 1e-6, res
+    # with the correction on, everything is at float32 precision
+    assert res["fixed", 0.01][1] < 1e-5, res
+
+
+# ---- the bad-input table ------------------------------------------------------
+
+def fresh_fixed():
+    f = FusionFixed(0.005, 0.02)
+    assert f.update(tbi.G0, tbi.A0, tbi.M0) == Status.OK
+    return f
+
+
+@pytest.mark.parametrize("name,g,a,m,status,kind", tbi.CASES, ids=[c[0] for c in tbi.CASES])
+def test_bad_input_table_fixed(name, g, a, m, status, kind):
+    """tests/test_bad_input.py's table against the fixed path: the same
+    status, the same kind of step, and within 1e-6 of the float path's
+    attitude (float32 rounding of two different computations)."""
+    f = fresh_fixed()
+    before = f.quat
+    assert f.update(g, a, m) == status
+    q = f.quat
+    assert tbi.unit_finite(q)
+    if kind == "hold":
+        assert np.array_equal(q, before)
+    elif kind == "gyro":
+        r = FusionFixed(0.005, 0.0)
+        r.set_quat(before)
+        r.update(g, tbi.A0, tbi.M0)
+        assert np.allclose(q, r.quat, atol=1e-7)
+    elif kind == "imu":
+        r = fresh_fixed()
+        assert r.update(g, a) == Status.OK
+        assert np.array_equal(q, r.quat)
+    fl = tbi.fresh()
+    assert fl.update(g, a, m) == status
+    if name != "gyr huge finite":
+        # (1e30 rad/s turns the body half a turn about [1, 1, 1]: q_gyr and
+        # q_am end up 180 deg apart, their dot product is rounding noise and
+        # eq. (19)'s hemisphere choice may go either way in either path.)
+        assert ref.quat_angle(fl.quat, q) < 1e-6
+    assert f.update(tbi.G0, tbi.A0, tbi.M0) == Status.OK
+
+
+NAN, INF = float("nan"), float("inf")
+# Vectors at the float path's thresholds (|v|^2 in [1e-30, float max],
+# sin^2 of the acc/mag angle >= 1e-4), every exponent range of the
+# block-floating-point conversion, subnormals and mixed scales.
+EDGE_VECTORS = [
+    [1.01e-15, 0, 0], [0.99e-15, 0, 0], [1e-15, 1e-16, 0], [6e-16, 6e-16, 6e-16],
+    [1.8e19, 0, 0], [1.85e19, 0, 0], [1e19, 1e19, 1e19], [1.3e19, 1.3e19, 0.0],
+    [3e38, 1, 1], [1e-45, 0, 0], [1e-40, 1e-40, 1e-40], [5.0, 1e-45, -1e-40],
+    [1e30, 1e30, 1e30], [2e-16, 2e-16, -3e-16], [-0.0, -0.0, 9.8], [1e-20, 0, 9.8],
+]
+
+
+@pytest.mark.parametrize("v", EDGE_VECTORS, ids=[str(v) for v in EDGE_VECTORS])
+def test_thresholds_give_float_path_statuses(v):
+    """Every edge vector as acc and as mag: the fixed path returns the float
+    path's status (its thresholds are the same, decided on the exact sum of
+    squares; none of these lies within float rounding of a threshold)."""
+    for acc, mag in ((v, tbi.M0), (tbi.A0, v), (v, [0.0, 29.0, -45.0 + 1e-3])):
+        fl, fx = tbi.fresh(), fresh_fixed()
+        s1, s2 = fl.update(tbi.G0, acc, mag), fx.update(tbi.G0, acc, mag)
+        assert s1 == s2, (acc, mag, s1, s2)
+        assert ref.quat_angle(fl.quat, fx.quat) < 1e-6
+
+
+@pytest.mark.parametrize("angle_deg", [0.5, 0.56, 0.58, 0.6, 179.4, 179.43, 179.5])
+def test_parallel_threshold(angle_deg):
+    """acc and mag at angles around the 0.57 deg (sin^2 = 1e-4) limit."""
+    t = math.radians(angle_deg)
+    mag = [0.0, 30 * math.sin(t), 30 * math.cos(t)]
+    fl, fx = tbi.fresh(), fresh_fixed()
+    assert fl.update(tbi.G0, [0, 0, 9.8], mag) == fx.update(tbi.G0, [0, 0, 9.8], mag)
+
+
+@pytest.mark.parametrize("dt,rate_dps", [(0.005, 2000.0), (0.028, 2000.0), (0.0286, 2000.0),
+                                         (0.1, 2000.0), (1.0, 2000.0), (0.005, 1e6)])
+def test_gyro_full_scale_and_long_period(dt, rate_dps):
+    """2000 deg/s (MPU6050 full scale) on every axis at sample periods up to
+    the integer envelope (|w_i| dt < 1: 28.6 ms) and beyond it (float
+    eq. (7) with its clamp): one update within 1e-4 deg of the float64
+    equations."""
+    w = np.full(3, math.radians(rate_dps))
+    f = FusionFixed(dt, 0.0)
+    q0 = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])
+    f.set_quat(q0)
+    assert f.update(w, tbi.A0, tbi.M0) == Status.OK
+    hd = float(np.float32(np.float32(dt) * np.float32(0.5)))
+    q0f = f32(q0).astype(float)
+    q0f /= np.linalg.norm(q0f)
+    expect = ref.gyro_step(q0f, f32(w).astype(float), 2 * hd)
+    assert ref.quat_angle(f.quat, expect) < PER_UPDATE_RAD
+
+
+# ---- Euler ----------------------------------------------------------------------
+
+def scipy_zyx(q):
+    return Rotation.from_quat(pyfusion.to_scipy(q)).as_euler("ZYX")[:, ::-1]
+
+
+def test_euler_matches_scipy():
+    """Fixed-point eq. (20) vs scipy on 200k random float32 attitudes. The
+    integer part costs at most 5e-8 rad; the float32 input rounding (6e-8
+    per component) reaches roll and yaw amplified by 1 / cos(pitch). Bounds:
+    1e-4 deg for |pitch| <= 85 deg (where 1 / cos < 12), 1e-3 deg for
+    |pitch| <= 89.5 deg, pitch 1e-3 deg everywhere (as the float path's)."""
+    rng = np.random.default_rng(2)
+    q = f32(trajectory.random_quat(rng, 200000)).astype(float)
+    e = quat_to_euler_fixed(q)
+    s = scipy_zyx(q)
+    err = np.degrees(angdiff(e, s))
+    p = np.abs(s[:, 1])
+    assert err[p <= np.radians(85)].max() < 1e-4, err[p <= np.radians(85)].max(0)
+    assert err[p <= np.radians(89.5)].max() < 1e-3
+    assert err[:, 1].max() < 1e-3
+    # at least as accurate as the float path on the same inputs (its
+    # polynomial atan2 alone has 2e-6 rad)
+    ef = np.degrees(angdiff(pyfusion.quat_to_euler(q), s))
+    ok = p <= np.radians(85)
+    assert err[ok].max() <= ef[ok].max()
+
+
+@pytest.mark.parametrize("q", [[math.sqrt(0.5), 0, math.sqrt(0.5), 0], [math.sqrt(0.5), 0, -math.sqrt(0.5), 0],
+                               [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0], [0.5, 0.5, 0.5, 0.5],
+                               [-1, 0, 0, 0]])
+def test_euler_special_attitudes(q):
+    """Pitch +-90 deg, identity, half turns: finite, and the rotation
+    rebuilt from the angles equals q (roll/yaw split freely at the pole)."""
+    e = quat_to_euler_fixed(q)
+    assert np.all(np.isfinite(e))
+    r = Rotation.from_euler("ZYX", e[::-1])
+    assert ref.quat_angle(pyfusion.from_scipy(r.as_quat()), np.array(q, float)) < 1e-6
+    assert np.all(angdiff(e, pyfusion.quat_to_euler(q)) < 2e-5) or abs(abs(e[1]) - np.pi / 2) < 1e-6
+
+
+def test_euler_rejects_non_unit():
+    """Not finite, a component >= 2, or |q|^2 > 1.5 (where the Q30 terms
+    could overflow): NaN angles. Slightly non-unit input is computed."""
+    e = quat_to_euler_fixed(np.array([[NAN, 0, 0, 1], [2, 0, 0, 0], [1, 1, 0, 0], [1.1, 0, 0, 0]]))
+    assert np.all(np.isnan(e[:3]))
+    assert np.all(np.isfinite(e[3]))
+    assert np.isnan(heading_fixed([INF, 0, 0, 0]))
+
+
+def test_heading_is_90_minus_yaw():
+    rng = np.random.default_rng(8)
+    q = f32(trajectory.random_quat(rng, 50000)).astype(float)
+    h = heading_fixed(q)
+    yaw = quat_to_euler_fixed(q)[:, 2]
+    assert np.all((h >= 0) & (h < 2 * np.pi))
+    assert angdiff(h, np.pi / 2 - yaw).max() < 5e-7
+    assert angdiff(h, pyfusion.heading(q)).max() < 2e-5
+
+
+def test_fx_atan2_error_bound():
+    """pf_euler_fx_atan2 on integer pairs over every octant and scale,
+    against float64 atan2: at most 5e-8 rad (pf_fx.h; measured 4.1e-8)."""
+    rng = np.random.default_rng(9)
+    n = 400000
+    mag = np.exp(rng.uniform(0, np.log(2**31 - 1), n))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    y = np.clip(np.rint(mag * np.sin(ang)), -2**31 + 1, 2**31 - 1).astype(np.int32)
+    x = np.clip(np.rint(mag * np.cos(ang)), -2**31 + 1, 2**31 - 1).astype(np.int32)
+    special = np.array([[0, 1], [1, 0], [0, -1], [-1, 0], [2**31 - 1, 2**31 - 1], [-2**31, -2**31],
+                        [-2**31, 2**31 - 1], [1, 2**31 - 1], [2**31 - 1, 1], [0, 0], [5, 5]], np.int32)
+    y = np.ascontiguousarray(np.concatenate([y, special[:, 0]]))
+    x = np.ascontiguousarray(np.concatenate([x, special[:, 1]]))
+    out = np.empty_like(y)
+    _fusion_fx.fx_atan2(y, x, out)
+    got = out / 2.0**29
+    want = np.arctan2(y.astype(float), x.astype(float))
+    big = np.maximum(np.abs(x), np.abs(y)) >= 2**20  # integer inputs of Q30-like size
+    err = angdiff(got, want)
+    assert err[big].max() < 5e-8, err[big].max()
+    assert err.max() < 1e-6  # small integers: the quotient's own resolution
+    assert out[-2] == 0
+
+
+# ---- integer primitives (csrc/pf_fx.h) ------------------------------------------
+
+def test_rsqrt_exhaustive_over_float_mantissas():
+    """pf_fx_rsqrt_m on every m that a float's 24-bit significand gives, for
+    both exponent parities (m = sig 2^7 in [1, 2), sig 2^8 in [2, 4)): at
+    most 3 units of Q31 (1.4e-9 relative), y always within [2^30, 2^31 - 1],
+    i.e. no Newton step overflowed."""
+    e1, lo1, hi1, n1 = _fusion_fx.fx_rsqrt_sweep(7, 0x40000000, 0x80000000)
+    e2, lo2, hi2, n2 = _fusion_fx.fx_rsqrt_sweep(8, 0x80000000, 0x100000000)
+    assert n1 == n2 == 2**23
+    assert max(e1, e2) <= 3.0, (e1, e2)
+    assert min(lo1, lo2) >= 2**30 and max(hi1, hi2) <= 2**31 - 1
+
+
+def test_rsqrt_random_32bit_and_edges():
+    rng = np.random.default_rng(10)
+    ms = list(rng.integers(2**30, 2**32, 20000)) + [2**30, 2**30 + 1, 2**31 - 1, 2**31, 2**32 - 1]
+    for m in ms:
+        y = _fusion_fx.fx_rsqrt_m(int(m))
+        assert abs(y - 2**46 / math.sqrt(int(m))) <= 3.0 and 2**30 <= y <= 2**31 - 1
+
+
+def test_rsqrt64_and_isqrt64_over_the_whole_range():
+    """Every shift of the 64-bit wrappers: s from 1 to 2^64 - 1."""
+    rng = np.random.default_rng(11)
+    for k in range(64):
+        for s in {1 << k, (1 << k) + (1 << max(k - 1, 0)), (2 << k) - 1,
+                  int(rng.integers(1 << k, 2 << k, dtype=np.uint64)) if k < 63 else (1 << 63) + 12345}:
+            y, sh = _fusion_fx.fx_rsqrt64(s)
+            assert 1 <= sh <= 32
+            assert abs(y * 2.0**-sh - 2**30 / math.sqrt(s)) <= 4e-9 * 2**30 / math.sqrt(s)
+            r = _fusion_fx.fx_isqrt64(s)
+            assert abs(r - math.sqrt(s)) <= max(2e-9 * math.sqrt(s), 1.0), (s, r)
+    assert _fusion_fx.fx_isqrt64(0) == 0
+    assert _fusion_fx.fx_isqrt64(2**64 - 1) <= 2**32 - 1
+
+
+def test_shift_helper_is_arithmetic():
+    for v in [-1, -2, -3, -(2**40) - 1, -(2**62), 2**62 - 1, 12345678901, -12345678901, 0]:
+        for s in range(0, 33):
+            want = v >> s  # Python's >> is floor division
+            if -(2**31) <= want < 2**31:
+                assert _fusion_fx.fx_shr(v, s) == want, (v, s)
+
+
+def test_float_conversions_at_the_extremes():
+    # float -> Q30 round trip of every power of two that fits, and odd significands
+    for e in range(-40, 1):
+        for sig in (1.0, 1.5, 1.9999999):
+            x = float(np.float32(sig * 2.0**e))
+            for sign in (1, -1):
+                v = _fusion_fx.fx_from_float(sign * x, 30)
+                assert v == int(np.floor(sign * x * 2**30 + 0.5)) or abs(v - sign * x * 2**30) <= 0.5
+    assert _fusion_fx.fx_from_float(float(np.nextafter(np.float32(1), np.float32(2))), 30) == 2**30 + 128
+    assert _fusion_fx.fx_from_float(1e-45, 30) == 0 and _fusion_fx.fx_from_float(-0.0, 30) == 0
+    # Q30 -> float: exact below 2^24, correctly rounded (ties away) above
+    rng = np.random.default_rng(12)
+    for v in list(rng.integers(-2**31, 2**31, 20000)) + [-2**31, 2**31 - 1, 1, -1, 2**24 + 1]:
+        got = _fusion_fx.fx_to_float(int(v), 30)
+        want = np.float32(int(v) / 2**30)
+        assert abs(got - int(v) / 2**30) <= abs(float(want) - int(v) / 2**30) + 1e-300 or got == want
+    assert _fusion_fx.fx_to_float(0, 30) == 0.0
