@@ -32,7 +32,7 @@ int32_t pf_euler_fx_atan2(int32_t y, int32_t x)
     uint32_t ax = (x < 0) ? 0u - (uint32_t)x : (uint32_t)x;
     uint32_t ay = (y < 0) ? 0u - (uint32_t)y : (uint32_t)y;
     uint32_t mx = (ay > ax) ? ay : ax, mn = (ay > ax) ? ax : ay;
-    uint32_t lz, r0, p, r1, z;
+    uint32_t lz, r0, p, r1, z, u2;
     int32_t z2, s, r;
     int32_t i;
     if (mx == 0u) {
@@ -48,10 +48,15 @@ int32_t pf_euler_fx_atan2(int32_t y, int32_t x)
     p = (uint32_t)(((uint64_t)mx * r0) >> 32); /* X R0 in Q30, near 1 */
     r1 = (uint32_t)(((uint64_t)r0 * (0x80000000u - p)) >> 30);
     z = (uint32_t)(((uint64_t)mn * r1) >> 32); /* mn / mx in Q30, <= 2^30 */
-    z2 = pf_fx_q30(pf_fx_mul((int32_t)z, (int32_t)z));
+    /* Horner with z^2 in Q31 (clamped below 1.0) and the partial sums in
+     * Q30, doubled to Q31 for each product (they are below 0.34 in
+     * magnitude, all but the last which is not multiplied by z^2): the
+     * product's high word is then Q30 directly (one SMULL, no shift). */
+    u2 = (uint32_t)(((uint64_t)z * z) >> 29); /* z <= 2^30 + 2: below 2^32 */
+    z2 = (u2 > 0x7fffffffu) ? 0x7fffffff : (int32_t)u2;
     s = c[7];
     for (i = 6; i >= 0; --i) {
-        s = c[i] + pf_fx_q30(pf_fx_mul(s, z2));
+        s = c[i] + pf_fx_shr(pf_fx_mul(2 * s, z2), 32u);
     }
     r = pf_fx_shr(pf_fx_mul(s, (int32_t)z) + ((int64_t)1 << 30), 31u); /* Q29, [0, pi/4] */
     if (ay > ax) {

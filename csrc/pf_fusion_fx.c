@@ -17,7 +17,9 @@
  *   d = a^ + h^, e = h^ - a^ before normalising: |.| < 2 - 1e-5 (a^ and h^ are
  *                          at least 0.57 deg from (anti)parallel), so within
  *                          int32_t; their squared norms < 4 in Q60 < 2^62
- *   Shepperd's terms       |t|, |q_B| <= 4, in Q28 (< 2^30)
+ *   Shepperd's terms       |t|, |q_B| <= 4, in Q28 (< 2^30); q_am = q_ref (x)
+ *                          q_B stays unnormalised in Q28 (|.| = 2 sqrt(t) <= 4),
+ *                          its scale 1 / (2 sqrt(t)) folded into alpha
  *   eq. (19) sum           |(1 - alpha) q_gyr +- alpha q_am| <= 1, Q60 < 2^61
  * Every Q60 sum is at most four products of Q30 numbers below 2 (< 2^63).
  *
@@ -73,16 +75,16 @@ static pf_fxq_t pf_fxq(int32_t w, int32_t x, int32_t y, int32_t z)
     return q;
 }
 
-/* q / |q| for |q|^2 in [1/4, 4] (every caller: unit up to rounding, or the
- * eq. (19) sum >= 0.7). */
+/* q / |q| for |q| in (0, 2) (s < 2^62; every caller: unit up to rounding,
+ * the eq. (19) sum in [0.7, 1], or Shepperd's quaternion in Q28, |q| <= 4). */
 static pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
 {
     uint64_t s = (uint64_t)(pf_fx_mul(q.w, q.w) + pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y) +
                             pf_fx_mul(q.z, q.z));
-    uint32_t sh;
-    int32_t y = pf_fx_rsqrt64(s, &sh);
-    return pf_fxq(pf_fx_scale(q.w, y, sh), pf_fx_scale(q.x, y, sh), pf_fx_scale(q.y, y, sh),
-                  pf_fx_scale(q.z, y, sh));
+    uint32_t k;
+    int32_t y = pf_fx_rsqrt_norm(s, &k);
+    return pf_fxq(pf_fx_norm_comp(q.w, y, k), pf_fx_norm_comp(q.x, y, k),
+                  pf_fx_norm_comp(q.y, y, k), pf_fx_norm_comp(q.z, y, k));
 }
 
 /* Hamilton product a (x) b in Q30 (pf_quat_mul). */
@@ -107,11 +109,13 @@ static pf_fxv_t pf_fxv(int32_t x, int32_t y, int32_t z)
     return v;
 }
 
+/* a x b in Q30, truncated (only in the acc/mag and tilt targets, where
+ * half a unit of bias does not accumulate). */
 static pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
 {
-    return pf_fxv(pf_fx_q30(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y)),
-                  pf_fx_q30(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z)),
-                  pf_fx_q30(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x)));
+    return pf_fxv(pf_fx_shr(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y), 30u),
+                  pf_fx_shr(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z), 30u),
+                  pf_fx_shr(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x), 30u));
 }
 
 static uint64_t pf_fxv_norm2(pf_fxv_t v)
@@ -119,11 +123,13 @@ static uint64_t pf_fxv_norm2(pf_fxv_t v)
     return (uint64_t)(pf_fx_mul(v.x, v.x) + pf_fx_mul(v.y, v.y) + pf_fx_mul(v.z, v.z));
 }
 
+/* v / |v| for n2 = |v|^2 in (0, 2^62) (|v| < 2 in Q30). */
 static pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
 {
-    uint32_t sh;
-    int32_t y = pf_fx_rsqrt64(n2, &sh);
-    return pf_fxv(pf_fx_scale(v.x, y, sh), pf_fx_scale(v.y, y, sh), pf_fx_scale(v.z, y, sh));
+    uint32_t k;
+    int32_t y = pf_fx_rsqrt_norm(n2, &k);
+    return pf_fxv(pf_fx_norm_comp(v.x, y, k), pf_fx_norm_comp(v.y, y, k),
+                  pf_fx_norm_comp(v.z, y, k));
 }
 
 /* One float component as its significand times 2^(e_max - e) in the scale
@@ -233,14 +239,15 @@ static pf_fxq_t pf_fx_gyro(const pf_fusion_t *f, pf_vec3_t gyr)
 
 /* Shepperd's method on the rows r0, r1, r2 (Q30) of the rotation matrix,
  * as pf_quat_from_rows of pf_fusion.c (same branch choice, ties resolved the
- * same way up to rounding): the unnormalised quaternion in Q28 and its
- * norm's half, 2 sqrt(t), divided out with one reciprocal square root. */
-static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2)
+ * same way up to rounding): the unnormalised quaternion in Q28 (t and the
+ * sums and differences of two entries are at most 4; |q| = 2 sqrt(t)), and
+ * t in Q30 in *t_out, clamped to [1, 4) (rounding may step past either end
+ * by a few units), for the scale 0.5 / sqrt(t) the caller folds into its
+ * next multiplication, as pf_fusion.c does. */
+static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2, uint32_t *t_out)
 {
     int64_t tr = (int64_t)r0.x + r1.y + r2.z;
     int64_t t, a, b, c;
-    int32_t y;
-    uint32_t sh;
     pf_fxq_t q;
     if (tr >= r0.x && tr >= r1.y && tr >= r2.z) {
         t = PF_FX_ONE + tr;
@@ -271,24 +278,25 @@ static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2)
         q = pf_fxq(pf_fx_shr(a + 2, 2u), pf_fx_shr(b + 2, 2u), pf_fx_shr(c + 2, 2u),
                    pf_fx_shr(t + 2, 2u));
     }
-    /* t in [1, 4] (Q30, < 2^33) is also |q|^2 / 4: 2^30 / sqrt(t 2^30) as
-     * y 2^-sh; q_i (Q28) y >> sh is then q_i / sqrt(t) in Q28, i.e. the unit
-     * quaternion q_i / (2 sqrt(t)) in Q29: one shift less gives Q30. */
-    y = pf_fx_rsqrt64((uint64_t)t << 30, &sh);
-    sh -= 1u;
-    return pf_fxq(pf_fx_scale(q.w, y, sh), pf_fx_scale(q.x, y, sh), pf_fx_scale(q.y, y, sh),
-                  pf_fx_scale(q.z, y, sh));
+    *t_out = (t < PF_FX_ONE) ? (uint32_t)PF_FX_ONE
+             : (t > (int64_t)0xffffffffu) ? 0xffffffffu : (uint32_t)t;
+    return q;
 }
 
-/* eq. (9)-(18) as pf_accmag_scaled of pf_fusion.c (factor 1), in Q30. */
+/* eq. (9)-(18) as pf_accmag_scaled of pf_fusion.c: q_am unnormalised in
+ * Q28 in *q_out and y = 1 / sqrt(t) (Q31) in *y_out, so that q_out_i y is
+ * the unit q_am in Q60 (q_out = 2 sqrt(t) q_am, the q_ref factor being unit).
+ * The cross and q_ref products truncate instead of rounding (a bias of half
+ * a unit of Q30, 5e-10 rad, on a target that eq. (19) only approaches). */
 static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
-                                pf_fxq_t *q_out)
+                                pf_fxq_t *q_out, int32_t *y_out)
 {
     pf_fxv_t a, h, n, d, e;
     pf_fxq_t qb;
     uint64_t n2;
     int64_t k;
     int32_t qw, qx;
+    uint32_t t;
     if (!pf_fx_unit(acc, &a)) {
         return PF_E_ACC;
     }
@@ -302,34 +310,38 @@ static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_re
     }
     n = pf_fxv_normalize(n, n2);
     /* eq. (10): the longer of a + h and h - a normalised, the other from a
-     * cross product (the triad (n, d, e) is right-handed). */
+     * cross product (the triad (n, d, e) is right-handed). With k = a^.h^
+     * (Q60, |k| < 1 off parallel), |h^ -+ a^|^2 = 2 (1 -+ k) < 4: below 2^62. */
     k = pf_fx_mul(a.x, h.x) + pf_fx_mul(a.y, h.y) + pf_fx_mul(a.z, h.z);
     if (k < 0) {
         e = pf_fxv(h.x - a.x, h.y - a.y, h.z - a.z);
-        e = pf_fxv_normalize(e, pf_fxv_norm2(e));
+        e = pf_fxv_normalize(e, (uint64_t)(((int64_t)1 << 61) - 2 * k));
         d = pf_fxv_cross(e, n);
     } else {
         d = pf_fxv(a.x + h.x, a.y + h.y, a.z + h.z);
-        d = pf_fxv_normalize(d, pf_fxv_norm2(d));
+        d = pf_fxv_normalize(d, (uint64_t)(((int64_t)1 << 61) + 2 * k));
         e = pf_fxv_cross(n, d);
     }
     /* Rows -n, d, -e: the body triad onto the canonical (-x, y, -z); then
      * q_am = q_ref (x) q_B with q_ref = [qw, qx, 0, 0] (eq. (15)-(18)). */
-    qb = pf_fx_quat_from_rows(pf_fxv(-n.x, -n.y, -n.z), d, pf_fxv(-e.x, -e.y, -e.z));
+    qb = pf_fx_quat_from_rows(pf_fxv(-n.x, -n.y, -n.z), d, pf_fxv(-e.x, -e.y, -e.z), &t);
     qw = pf_fx_from_float(ref->qw, 30);
     qx = pf_fx_from_float(ref->qx, 30);
-    *q_out = pf_fxq(pf_fx_q30(pf_fx_mul(qw, qb.w) - pf_fx_mul(qx, qb.x)),
-                    pf_fx_q30(pf_fx_mul(qw, qb.x) + pf_fx_mul(qx, qb.w)),
-                    pf_fx_q30(pf_fx_mul(qw, qb.y) - pf_fx_mul(qx, qb.z)),
-                    pf_fx_q30(pf_fx_mul(qw, qb.z) + pf_fx_mul(qx, qb.y)));
+    *q_out = pf_fxq(pf_fx_shr(pf_fx_mul(qw, qb.w) - pf_fx_mul(qx, qb.x), 30u),
+                    pf_fx_shr(pf_fx_mul(qw, qb.x) + pf_fx_mul(qx, qb.w), 30u),
+                    pf_fx_shr(pf_fx_mul(qw, qb.y) - pf_fx_mul(qx, qb.z), 30u),
+                    pf_fx_shr(pf_fx_mul(qw, qb.z) + pf_fx_mul(qx, qb.y), 30u));
+    *y_out = pf_fx_rsqrt_m(t); /* t in [1, 4): already normalised */
     return PF_OK;
 }
 
-/* eq. (19): normalise((1 - alpha) q_gyr + alpha q_am), q_am negated first
- * when in the other hemisphere. alpha in Q30 from the float coefficient. */
-static pf_fxq_t pf_fx_interp(const pf_fusion_t *f, pf_fxq_t g, pf_fxq_t m)
+/* eq. (19): normalise(be q_gyr + al m), m negated first when in the other
+ * hemisphere; be = 1 - alpha in Q30, and al m = alpha q_am in Q60 (al =
+ * alpha in Q30 for a unit Q30 m; al = alpha / sqrt(t) for pf_fx_accmag's
+ * Q28 m). Both terms are at most 1 in Q60; the sum is >= 0.7 (aligned
+ * hemispheres), so the normalisation is well defined. */
+static pf_fxq_t pf_fx_blend(pf_fxq_t g, pf_fxq_t m, int32_t be, int32_t al)
 {
-    int32_t al = pf_fx_from_float(f->alpha, 30), be = PF_FX_ONE - al;
     int64_t dot = pf_fx_mul(g.w, m.w) + pf_fx_mul(g.x, m.x) + pf_fx_mul(g.y, m.y) +
                   pf_fx_mul(g.z, m.z);
     if (dot < 0) {
@@ -347,7 +359,7 @@ static pf_fxq_t pf_fx_to_up(pf_fxv_t v)
 {
     int64_t w = (int64_t)PF_FX_ONE + v.z;
     uint64_t s;
-    uint32_t sh;
+    uint32_t k;
     int32_t y, w1;
     if (w < PF_FX_DOWN_Q30) {
         return pf_fxq(0, PF_FX_ONE, 0, 0);
@@ -356,9 +368,10 @@ static pf_fxq_t pf_fx_to_up(pf_fxv_t v)
     w1 = (int32_t)((uint32_t)w >> 1);
     {
         int32_t vy = pf_fx_shr((int64_t)v.y, 1u), vx = pf_fx_shr((int64_t)v.x, 1u);
-        s = (uint64_t)(pf_fx_mul(w1, w1) + pf_fx_mul(vy, vy) + pf_fx_mul(vx, vx));
-        y = pf_fx_rsqrt64(s, &sh);
-        return pf_fxq(pf_fx_scale(w1, y, sh), pf_fx_scale(vy, y, sh), -pf_fx_scale(vx, y, sh), 0);
+        s = (uint64_t)(pf_fx_mul(w1, w1) + pf_fx_mul(vy, vy) + pf_fx_mul(vx, vx)); /* < 2^61 */
+        y = pf_fx_rsqrt_norm(s, &k);
+        return pf_fxq(pf_fx_norm_comp(w1, y, k), pf_fx_norm_comp(vy, y, k),
+                      -pf_fx_norm_comp(vx, y, k), 0);
     }
 }
 
@@ -391,6 +404,7 @@ static pf_fxq_t pf_fx_tilt_target(pf_fxq_t q, pf_fxv_t a)
 static pf_status_t pf_fx_step_imu(pf_fusion_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
 {
     pf_fxv_t a;
+    int32_t al;
     if (!pf_fx_unit(acc, &a)) {
         f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
         return PF_E_ACC;
@@ -400,7 +414,8 @@ static pf_status_t pf_fx_step_imu(pf_fusion_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
         f->flags |= PF_FUSION_FLAG_TILT;
         return PF_OK;
     }
-    f->q = pf_fxq_to_float(pf_fx_interp(f, q_gyr, pf_fx_tilt_target(q_gyr, a)));
+    al = pf_fx_from_float(f->alpha, 30);
+    f->q = pf_fxq_to_float(pf_fx_blend(q_gyr, pf_fx_tilt_target(q_gyr, a), PF_FX_ONE - al, al));
     return PF_OK;
 }
 
@@ -418,12 +433,13 @@ pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
 {
     pf_fxq_t q_gyr, q_am;
     pf_status_t st;
+    int32_t y, al;
     PF_ASSERT(f != 0 && (f->flags & PF_FUSION_FLAG_REF));
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
     q_gyr = pf_fx_gyro(f, gyr_rad_s);                /* eq. (7)-(8) */
-    st = pf_fx_accmag(acc, mag, &f->ref, &q_am);     /* eq. (9)-(18) */
+    st = pf_fx_accmag(acc, mag, &f->ref, &q_am, &y); /* eq. (9)-(18) */
     if (st == PF_E_ACC) {
         f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
         return st;
@@ -437,6 +453,10 @@ pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
         return PF_OK;
     }
-    f->q = pf_fxq_to_float(pf_fx_interp(f, q_gyr, q_am)); /* eq. (19) */
+    /* eq. (19): alpha / sqrt(t) <= 1 in Q31 (alpha in Q30 times y in Q31),
+     * times q_am in Q28: alpha q_am in Q60. */
+    al = pf_fx_from_float(f->alpha, 30);
+    f->q = pf_fxq_to_float(pf_fx_blend(q_gyr, q_am, PF_FX_ONE - al,
+                                       pf_fx_shr(pf_fx_mul(al, y), 30u)));
     return PF_OK;
 }

@@ -135,27 +135,31 @@ PF_INLINE int32_t pf_fx_rsqrt_m(uint32_t m)
 }
 
 /*
- * For a sum of squares s > 0 (s = |v|^2 of a vector v in any common Q
- * format, exactly, in a uint64_t): y (Q31) and a shift sh in [1, 32] with
- * (v_i y) >> sh = v_i / |v| in Q30, i.e. 2^30 / sqrt(s) = y 2^-sh. The top
- * 32 bits of s after an even normalising shift c carry m in [1, 4) (Q30),
- * relative truncation below 2^-30; 1/sqrt(s) = rsqrt(m) 2^(c/2 - 62).
+ * Normalisation: for s = |v|^2 > 0 of an int32_t vector v (any common Q
+ * format), computed exactly in a uint64_t, with s < 2^62 (|v| < 2^31; every
+ * caller's bound is stated there): y (Q31) and a shift k such that
+ * pf_fx_norm_comp(v_i, y, k) = v_i / |v| in Q30. The even normalising shift
+ * c of s (c >= 2) puts m = the top 32 bits of s 2^c in [1, 4) (Q30, relative
+ * truncation below 2^-30); v' = v 2^k with k = c/2 - 1 then has |v'| in
+ * [2^30, 2^31) (fits int32_t) and |v'| = sqrt(m) 2^30, so v_i / |v| =
+ * v'_i rsqrt(m) 2^-30: one SMULL and a constant shift per component.
  */
-PF_INLINE int32_t pf_fx_rsqrt64(uint64_t s, uint32_t *sh)
+PF_INLINE int32_t pf_fx_rsqrt_norm(uint64_t s, uint32_t *k)
 {
     uint32_t c = pf_fx_clz64(s) & ~1u;
-    *sh = 32u - c / 2u;
+    *k = c / 2u - 1u;
     return pf_fx_rsqrt_m((uint32_t)((s << c) >> 32));
 }
 
-/* v_i / |v| in Q30 (rounded) for y, sh from pf_fx_rsqrt64 of |v|^2; |v_i|
- * <= |v| so the result is at most 2^30 (plus rounding), and |v_i| y < 2^62. */
-PF_INLINE int32_t pf_fx_scale(int32_t v, int32_t y, uint32_t sh)
+/* v_i / |v| in Q30 (rounded) for y, k from pf_fx_rsqrt_norm of |v|^2:
+ * (v_i 2^k) y 2^-31, |v_i 2^k| < 2^31 so the shift of the unsigned image is
+ * exact, and the result is at most 2^30 plus rounding. */
+PF_INLINE int32_t pf_fx_norm_comp(int32_t v, int32_t y, uint32_t k)
 {
-    return pf_fx_shr(pf_fx_mul(v, y) + ((int64_t)1 << (sh - 1u)), sh);
+    return pf_fx_shr(pf_fx_mul(pf_fx_s32((uint32_t)v << k), y) + ((int64_t)1 << 30), 31u);
 }
 
-/* sqrt(s) for s < 2^64, relative error below 2^-29 (from pf_fx_rsqrt_m):
+/* sqrt(s) for s < 2^64, within 2e-9 relative plus one unit (truncated):
  * s = m 2^(32 - c), sqrt(m) = m rsqrt(m) in Q30, sqrt(s) = sqrt(m)_Q30
  * 2^(1 - c/2). The result is below 2^32. */
 PF_INLINE uint32_t pf_fx_isqrt64(uint64_t s)

@@ -14,7 +14,8 @@ from libc.math cimport sqrt, ldexp, fabs
 
 cdef extern from "pf_fx.h" nogil:
     int32_t pf_fx_rsqrt_m(uint32_t m)
-    int32_t pf_fx_rsqrt64(uint64_t s, uint32_t *sh)
+    int32_t pf_fx_rsqrt_norm(uint64_t s, uint32_t *k)
+    int32_t pf_fx_norm_comp(int32_t v, int32_t y, uint32_t k)
     uint32_t pf_fx_isqrt64(uint64_t s)
     int32_t pf_fx_from_float(float f, int32_t q)
     float pf_fx_to_float(int32_t v, int32_t q)
@@ -31,10 +32,16 @@ def fx_rsqrt_m(uint32_t m):
     return pf_fx_rsqrt_m(m)
 
 
-def fx_rsqrt64(uint64_t s):
-    cdef uint32_t sh = 0
-    cdef int32_t y = pf_fx_rsqrt64(s, &sh)
-    return y, sh
+def fx_normalize(v):
+    """v / |v| in Q30 for an int32 vector v (any length) with |v|^2 < 2^62,
+    through pf_fx_rsqrt_norm and pf_fx_norm_comp; (components, k)."""
+    cdef uint64_t s = 0
+    cdef uint32_t k = 0
+    cdef int32_t y
+    for x in v:
+        s += <uint64_t>(<int64_t>x * <int64_t>x)
+    y = pf_fx_rsqrt_norm(s, &k)
+    return [pf_fx_norm_comp(<int32_t>x, y, k) for x in v], k
 
 
 def fx_isqrt64(uint64_t s):

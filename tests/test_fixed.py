@@ -375,17 +375,33 @@ def test_rsqrt_random_32bit_and_edges():
         assert abs(y - 2**46 / math.sqrt(int(m))) <= 3.0 and 2**30 <= y <= 2**31 - 1
 
 
-def test_rsqrt64_and_isqrt64_over_the_whole_range():
-    """Every shift of the 64-bit wrappers: s from 1 to 2^64 - 1."""
+def test_normalize_and_isqrt64_over_the_whole_range():
+    """pf_fx_rsqrt_norm / pf_fx_norm_comp on int32 vectors of every size
+    up to |v| < 2^31 (|v|^2 < 2^62, the stated limit; the largest is the
+    unnormalised bisector |a^ + h^| < 2 in Q30) and down to single units:
+    within 4 units of Q30 of v / |v| (rsqrt 1.4e-9 plus the truncation of
+    |v|^2 to 32 bits), and never above 2^30 + 2. pf_fx_isqrt64 over every
+    64-bit magnitude: relative error below 2e-9 plus one unit (truncation)."""
     rng = np.random.default_rng(11)
+    vs = [[1, 0, 0], [-1, 0, 0], [1, 1, 1], [0, 0, -3], [2**31 - 1, 0, 0], [-2**31 + 1, 0, 0],
+          [1518500249, 1518500249, 0], [-1239850262, 1239850262, -1239850262], [5, -7, 1, 3]]
+    for k in range(0, 31):
+        for _ in range(20):
+            v = rng.normal(size=int(rng.integers(3, 5)))
+            v = np.rint(v / np.linalg.norm(v) * rng.uniform(2.0**k, 2.0**(k + 1)))
+            vs.append([int(x) for x in v])
+    for v in vs:
+        if not any(v) or sum(x * x for x in v) >= 2**62:
+            continue
+        u, k = _fusion_fx.fx_normalize(v)
+        want = np.array(v, float) / np.linalg.norm(np.array(v, float)) * 2**30
+        assert np.abs(np.array(u) - want).max() <= 4.0, (v, u, want)
+        assert max(abs(x) for x in u) <= 2**30 + 2
     for k in range(64):
         for s in {1 << k, (1 << k) + (1 << max(k - 1, 0)), (2 << k) - 1,
                   int(rng.integers(1 << k, 2 << k, dtype=np.uint64)) if k < 63 else (1 << 63) + 12345}:
-            y, sh = _fusion_fx.fx_rsqrt64(s)
-            assert 1 <= sh <= 32
-            assert abs(y * 2.0**-sh - 2**30 / math.sqrt(s)) <= 4e-9 * 2**30 / math.sqrt(s)
             r = _fusion_fx.fx_isqrt64(s)
-            assert abs(r - math.sqrt(s)) <= max(2e-9 * math.sqrt(s), 1.0), (s, r)
+            assert abs(r - math.sqrt(s)) <= 2e-9 * math.sqrt(s) + 1.0, (s, r)
     assert _fusion_fx.fx_isqrt64(0) == 0
     assert _fusion_fx.fx_isqrt64(2**64 - 1) <= 2**32 - 1
 

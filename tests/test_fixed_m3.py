@@ -27,14 +27,14 @@ pytestmark = pytest.mark.firmware
 
 # Median instructions per call over BUDGET_N samples of the benchmark trace
 # (bench/cortex_m3/traces.py), -O2, conversions of the float inputs, state
-# and outputs included. Measured 1,456 / 1,062 / 630 / 280; budgets are
-# those plus 3 %. The targets are 1,300 / 1,000 / 600.
+# and outputs included. The budgets are the targets (heading: the
+# measured count plus 5 %); measured 1,294 / 989 / 552 / 254.
 BUDGET_N = 120
 BUDGETS = {
-    "bench_fx_update": 1500,      # paper 9-axis
-    "bench_fx_update_imu": 1095,  # paper 6-axis
-    "bench_fx_euler": 650,        # ZYX Euler, eq. (20)
-    "bench_fx_heading": 290,
+    "bench_fx_update": 1300,      # paper 9-axis
+    "bench_fx_update_imu": 1000,  # paper 6-axis
+    "bench_fx_euler": 600,        # ZYX Euler, eq. (20)
+    "bench_fx_heading": 267,
 }
 
 
