@@ -35,6 +35,15 @@
  */
 #include "pf_fx.h"
 
+/* The few helpers called several times per update are inlined at every call:
+ * on the Cortex-M3 a call returning a struct by memory costs 15-20
+ * instructions, a fifth of a normalisation. */
+#if defined(__GNUC__)
+#define PF_FX_HOT static inline __attribute__((always_inline))
+#else
+#define PF_FX_HOT static inline
+#endif
+
 /* |a^ x h^|^2 below sin^2(0.57 deg) = 1e-4f (PF_PARALLEL_SIN2 of
  * pf_fusion.c) in Q60: float(1e-4f) 2^60. */
 #define PF_FX_PARALLEL_Q60 115292147548160u
@@ -77,7 +86,7 @@ static pf_fxq_t pf_fxq(int32_t w, int32_t x, int32_t y, int32_t z)
 
 /* q / |q| for |q| in (0, 2) (s < 2^62; every caller: unit up to rounding,
  * the eq. (19) sum in [0.7, 1], or Shepperd's quaternion in Q28, |q| <= 4). */
-static pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
+PF_FX_HOT pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
 {
     uint64_t s = (uint64_t)(pf_fx_mul(q.w, q.w) + pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y) +
                             pf_fx_mul(q.z, q.z));
@@ -124,7 +133,7 @@ static uint64_t pf_fxv_norm2(pf_fxv_t v)
 }
 
 /* v / |v| for n2 = |v|^2 in (0, 2^62) (|v| < 2 in Q30). */
-static pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
+PF_FX_HOT pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
 {
     uint32_t k;
     int32_t y = pf_fx_rsqrt_norm(n2, &k);
