@@ -102,7 +102,7 @@ def test_magnet_pass_turns_yaw_only():
 
 def test_magnet_pass_while_rotating():
     """Same magnet while the body turns (60 deg/s peak): total error within
-    3.5 deg (measured 2.3); paper mode's exceeds 10 (measured 17.5)."""
+    3.5 deg (measured 2.4); paper mode's exceeds 10 (measured 17.5)."""
     tr = sim.rotation(40.0, FS, peak_rate_dps=60.0, q_start=Q0)
     ext = rs.magnet_pass(tr, 40.0, 20.0, 1.5)
     g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
@@ -184,7 +184,7 @@ def test_bias_learned_at_rest():
     gyro noise 0.11 deg/s per sample, low-passed over 2 s in ticks of 8
     samples leaves 0.011 deg/s standard deviation; 0.05 is 4.5 of them),
     the rest flag is up. The attitude drifts with the unknown bias (1.5 deg/s)
-    until rest is detected (1.5 s) and the bias learned (2 s), peaking at 5.3
+    until rest is detected (1.5 s) and the bias learned (2 s), peaking at 4.0
     deg (bound 6.5), then the corrections bring it back: under 0.3 deg in
     the last second of 30 s."""
     bias = np.radians([0.5, -0.8, 1.2])
@@ -204,21 +204,20 @@ def test_bias_learned_at_rest():
 
 def test_bias_learned_in_motion():
     """The same bias while the body keeps turning (no rest at all): the
-    integral of the inclination corrections (tau_bias_motion 30 s) brings
-    the bias error from 1.5 to under 0.45 deg/s (norm) within 200 s
-    (measured 0.30: the vertical part is seen only as the body turns), and
-    the inclination RMSE over the last 100 s is under 1.0 deg (measured
-    0.76; without the motion estimate 3.3)."""
+    integral of the corrections (tau_bias_motion 30 s) brings the bias
+    error from 1.5 to under 0.3 deg/s (norm) within 200 s (measured 0.09),
+    and the inclination RMSE over the last 100 s is under 0.6 deg
+    (measured 0.3; without the motion estimate 3.3)."""
     bias = np.radians([0.5, -0.8, 1.2])
     tr = sim.rotation(200.0, FS, peak_rate_dps=40.0, q_start=Q0)
     g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
     q, _, b, fl = rs.run(g, a, m, DT)
     assert not np.any(fl & _fusion.FLAG_REST)
     err = np.degrees(np.linalg.norm(b - bias, axis=1))
-    assert err[-1] < 0.45
+    assert err[-1] < 0.3
     e_on = rs.errors_deg(q, tr)[int(100 * FS):, 2]
     e_off = rs.errors_deg(rs.run(g, a, m, DT, tau_bias_motion_s=0.0)[0], tr)[int(100 * FS):, 2]
-    assert np.sqrt(np.mean(e_on ** 2)) < 1.0
+    assert np.sqrt(np.mean(e_on ** 2)) < 0.6
     assert np.sqrt(np.mean(e_off ** 2)) > 3.0 * np.sqrt(np.mean(e_on ** 2))
 
 
