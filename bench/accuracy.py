@@ -314,7 +314,7 @@ def main(argv=None):
             per.append(broad_errors(q, d["quat"], d["movement"]))
         mean = {k: float(np.mean([e[k] for e in per])) for k in per[0]}
         rows.append((name, nine, per, mean))
-        print("%-38s total %5.2f heading %5.2f incl %5.2f  (%s, %.1f s)"
+        print("%-38s total %6.3f heading %6.3f incl %6.3f  (%s, %.1f s)"
               % (name, mean["total"], mean["heading"], mean["inclination"],
                  "%s%s" % (key[0], " inv" if key[1] else ""), time.time() - t0))
         if cerr > 0.05:
@@ -338,10 +338,10 @@ def write_md(path, trials, rows, counts, notes, sims=None):
              "| filter | total | heading | inclination |", "|---|---|---|---|"]
     for name, nine, per, mean in rows:
         if nine:
-            lines.append("| %s | %.2f | %.2f | %.2f |" % (name, mean["total"], mean["heading"],
+            lines.append("| %s | %.3f | %.3f | %.3f |" % (name, mean["total"], mean["heading"],
                                                         mean["inclination"]))
         else:
-            lines.append("| %s | - | - | %.2f |" % (name, mean["inclination"]))
+            lines.append("| %s | - | - | %.3f |" % (name, mean["inclination"]))
     for metric in ("total", "heading", "inclination"):
         lines += ["", "## Per trial: %s" % metric, "",
                   "| filter | " + " | ".join(n[:2] for n in names) + " |",
