@@ -403,9 +403,7 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
         return pf_robust_update(f, gyr_rad_s, acc, acc, 0);
     }
 #if PF_FIXED
-    if (f->flags & PF_FUSION_FLAG_TILT) {
-        return pf_fusion_fx_update_imu(f, gyr_rad_s, acc); /* pf_fusion_fx.c */
-    }
+    return pf_fusion_fx_update_imu(f, gyr_rad_s, acc); /* pf_fusion_fx.c */
 #endif
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;

@@ -1,8 +1,9 @@
 /*
  * pf_fusion_fx.c - the paper mode, eq. (7)-(19), with Q30 integer internals
- * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c dispatches here
- * once the reference field (9-axis) or the tilt (6-axis) is known; the first
- * sample, init, set_quat, the robust mode and out-of-envelope gyro samples
+ * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c dispatches every
+ * paper-mode 6-axis step here, and every 9-axis step once the reference
+ * field is known; the 9-axis samples before (which take the dip from the
+ * data), init, set_quat, the robust mode and out-of-envelope gyro samples
  * stay in the float code. Same state (pf_fusion_t, float), same statuses for
  * the same inputs, same equations; only the arithmetic differs: one
  * conversion of the float inputs and state in, Q30 integers with 32x32->64

@@ -223,8 +223,8 @@ PF_INLINE float pf_fx_to_float(int32_t v, int32_t q)
 pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag);
 
-/* The paper-mode pf_fusion_update_imu once the tilt is known
- * (PF_FUSION_FLAG_TILT): same contract. */
+/* The paper-mode pf_fusion_update_imu: same contract, statuses and state
+ * (the first usable sample's tilt included). */
 pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
 
 /* atan2 of two integers of the same scale (not both 0: returns 0), as a Q29

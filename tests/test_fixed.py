@@ -431,3 +431,17 @@ def test_float_conversions_at_the_extremes():
         want = np.float32(int(v) / 2**30)
         assert abs(got - int(v) / 2**30) <= abs(float(want) - int(v) / 2**30) + 1e-300 or got == want
     assert _fusion_fx.fx_to_float(0, 30) == 0.0
+
+
+@pytest.mark.parametrize("acc", [[0.1, 0.2, 9.8], [3.0, -4.0, 0.5], [0.0, 0.0, -9.8], [1e-3, 0.0, -9.8],
+                                 [0.0, 1e-4, -9.8], [0.0, 0.0, 0.0]])
+def test_first_six_axis_sample_sets_tilt(acc):
+    """The first 6-axis sample runs in fixed point too (pf_fusion.c
+    dispatches every paper-mode 6-axis step): the same tilt as the float
+    path, including the upside-down case (1 + v.z below 1e-6: a half turn
+    about x), and the same status."""
+    fl = pyfusion.Fusion(0.01, 0.1, mode="paper")
+    fx = FusionFixed(0.01, 0.1)
+    assert fl.update([0.01, 0.0, 0.0], acc) == fx.update([0.01, 0.0, 0.0], acc)
+    assert fl.tilt_initialised == fx.tilt_initialised
+    assert ref.quat_angle(fl.quat, fx.quat) < 1e-6

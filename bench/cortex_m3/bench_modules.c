@@ -149,9 +149,8 @@ int32_t bench_robust_update(void *ctx, const float *in, float *out)
 #include "pf_fx.h"
 
 /* The fixed-point paper mode (PF_FIXED, csrc/pf_fusion_fx.c), called the way
- * pf_fusion.c dispatches to it with PF_FIXED=1: the fixed update once the
- * reference (9-axis) or the tilt (6-axis) is known, the float first sample
- * before. The image itself is built with the default PF_FIXED=0; these call
+ * pf_fusion.c dispatches to it with PF_FIXED=1: every 6-axis step, and the
+ * 9-axis step once the reference field is known (the float one before). The image itself is built with the default PF_FIXED=0; these call
  * the fixed entry points directly, so one image holds both paths. */
 static pf_status_t bench_fx_step9(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m)
 {
@@ -161,8 +160,7 @@ static pf_status_t bench_fx_step9(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_v
 
 static pf_status_t bench_fx_step6(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a)
 {
-    return (f->flags & PF_FUSION_FLAG_TILT) ? pf_fusion_fx_update_imu(f, g, a)
-                                            : pf_fusion_update_imu(f, g, a);
+    return pf_fusion_fx_update_imu(f, g, a);
 }
 
 static void bench_fx_put(float *out, pf_quat_t q)
