@@ -445,3 +445,19 @@ def test_first_six_axis_sample_sets_tilt(acc):
     assert fl.update([0.01, 0.0, 0.0], acc) == fx.update([0.01, 0.0, 0.0], acc)
     assert fl.tilt_initialised == fx.tilt_initialised
     assert ref.quat_angle(fl.quat, fx.quat) < 1e-6
+
+
+def test_robust_mode_stays_float_under_pf_fixed():
+    """PF_FIXED=1 leaves the robust mode on its float code: bit-identical
+    to the default build's."""
+    d = trajectory.make(n=1500, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.05,
+                        mag_noise=0.5, seed=14)
+    out = []
+    for mod in (_fusion, _fusion_fx):
+        core = mod.FusionCore(0.005, 0.01, float("nan"), mode=mod.MODE_ROBUST)
+        q = np.zeros((1500, 4), np.float32)
+        st = np.zeros(1500, np.int8)
+        core.update_batch(f32(d["gyr"]), f32(d["acc"]), f32(d["mag"]), np.ones(1500, np.uint8), q, st)
+        out.append((q, st))
+    np.testing.assert_array_equal(out[0][0].view(np.uint32), out[1][0].view(np.uint32))
+    np.testing.assert_array_equal(out[0][1], out[1][1])

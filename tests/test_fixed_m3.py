@@ -161,3 +161,65 @@ def test_fixed_is_much_cheaper_than_float(fw, m3, counts):
                    ("bench_euler", "bench_fx_euler")):
         r = m3bench.run_row(m3, rows[fl], d)
         assert np.median(counts[fx].instr) < 0.25 * np.median(r.instr), (fx, fl)
+
+
+# ---- the whole firmware built with PF_FIXED=1 ---------------------------------
+
+@pytest.fixture(scope="module")
+def fixed_image(fw):
+    """bench/cortex_m3 built again with -DPF_FIXED=1 (the Makefile's variant
+    build, in build/fixed): here pf_fusion_update / _update_imu and
+    pf_euler_from_quat themselves dispatch to the fixed-point code, as a
+    firmware built with the option would."""
+    m3run, m3bench = fw
+    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["make", "-s", "-C", FW, "B=build/fixed", "EXTRA_CFLAGS=-DPF_FIXED=1"],
+                       check=True)
+    return os.path.join(FW, "build", "fixed")
+
+
+def test_pf_fixed_image_dispatch_bit_identical_to_host(fw, fixed_image):
+    """bench_run_batch (the public pf_fusion_update / _update_imu) and
+    bench_euler_batch (pf_euler_from_quat) in the PF_FIXED=1 image: bit for
+    bit the host PF_FIXED=1 build."""
+    m3run, m3bench = fw
+    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
+    gyr, acc, mag, use_mag, dt = _trace()
+    n = len(gyr)
+    m.reset_ram()
+    f = m.alloc(1024)
+    inb, outb = m.alloc(64), m.alloc(64)
+    m.write(inb, [dt, 0.01, np.nan], np.float32)
+    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
+    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
+    um = m.alloc_array(use_mag, np.uint8)
+    q_out, st_out = m.alloc(16 * n), m.alloc(n)
+    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
+    m.call("bench_run_batch", f, batch, paint=False)
+    q_fw = m.read(q_out, 4 * n, np.float32).reshape(n, 4)
+    q_host, st_host = _host_batch(gyr, acc, mag, use_mag, dt)
+    np.testing.assert_array_equal(m.read(st_out, n, np.int8), st_host)
+    np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
+    host = np.zeros((n, 3), np.float32)
+    _fusion_fx.euler_from_quat(q_host, host)
+    m.reset_ram()
+    qa = m.alloc_array(q_host, np.float32)
+    out = m.alloc(12 * n)
+    m.call("bench_euler_batch", qa, out, n, paint=False)
+    np.testing.assert_array_equal(m.read(out, 3 * n, np.float32).reshape(-1, 3).view(np.uint32),
+                                  host.view(np.uint32))
+
+
+def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
+    """The same budgets for the public functions of the PF_FIXED=1 image
+    (pf_fusion_update etc. counted, the dispatch included)."""
+    m3run, m3bench = fw
+    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
+    d = m3bench.make_data(BUDGET_N)
+    rows = {row.shim: row for row in m3bench.ROWS}
+    for shim, budget in (("bench_update", BUDGETS["bench_fx_update"]),
+                         ("bench_update_imu", BUDGETS["bench_fx_update_imu"]),
+                         ("bench_euler", BUDGETS["bench_fx_euler"])):
+        r = m3bench.run_row(m, rows[shim], d)
+        assert np.median(r.instr) <= budget, (shim, np.median(r.instr))
