@@ -72,7 +72,7 @@ int32_t pf_euler_fx_atan2(int32_t y, int32_t x)
  * the Q30 terms could overflow; a unit quaternion is far inside). */
 static int pf_fx_quat_in(pf_quat_t q, int32_t *w, int32_t *x, int32_t *y, int32_t *z)
 {
-    int64_t n2;
+    uint64_t n2;
     /* |q_i| < 2 (exponent field below 128) keeps pf_fx_from_float in range. */
     if (((pf_float_bits(q.w) >> 23) & 0xffu) >= 128u || ((pf_float_bits(q.x) >> 23) & 0xffu) >= 128u ||
         ((pf_float_bits(q.y) >> 23) & 0xffu) >= 128u || ((pf_float_bits(q.z) >> 23) & 0xffu) >= 128u) {
@@ -82,8 +82,10 @@ static int pf_fx_quat_in(pf_quat_t q, int32_t *w, int32_t *x, int32_t *y, int32_
     *x = pf_fx_from_float(q.x, 30);
     *y = pf_fx_from_float(q.y, 30);
     *z = pf_fx_from_float(q.z, 30);
-    n2 = pf_fx_mul(*w, *w) + pf_fx_mul(*x, *x) + pf_fx_mul(*y, *y) + pf_fx_mul(*z, *z);
-    return n2 <= ((int64_t)3 << 59);
+    /* Each square below 2^62 (|q_i| < 2): the sum fits a uint64_t. */
+    n2 = (uint64_t)pf_fx_mul(*w, *w) + (uint64_t)pf_fx_mul(*x, *x) + (uint64_t)pf_fx_mul(*y, *y) +
+         (uint64_t)pf_fx_mul(*z, *z);
+    return n2 <= ((uint64_t)3 << 59);
 }
 
 pf_euler_t pf_euler_fx_from_quat(pf_quat_t q)

@@ -395,9 +395,9 @@ static pf_fxv_t pf_fx_rotate(pf_fxq_t q, pf_fxv_t v)
     int64_t cy = pf_fx_mul(q.w, t.y) + pf_fx_mul(u.z, t.x) - pf_fx_mul(u.x, t.z);
     int64_t cz = pf_fx_mul(q.w, t.z) + pf_fx_mul(u.x, t.y) - pf_fx_mul(u.y, t.x);
     const int64_t half = (int64_t)1 << 28;
-    return pf_fxv(pf_fx_shr(((int64_t)v.x << 29) + cx + half, 29u),
-                  pf_fx_shr(((int64_t)v.y << 29) + cy + half, 29u),
-                  pf_fx_shr(((int64_t)v.z << 29) + cz + half, 29u));
+    return pf_fxv(pf_fx_shr(pf_fx_mul(v.x, (int32_t)1 << 29) + cx + half, 29u),
+                  pf_fx_shr(pf_fx_mul(v.y, (int32_t)1 << 29) + cy + half, 29u),
+                  pf_fx_shr(pf_fx_mul(v.z, (int32_t)1 << 29) + cz + half, 29u));
 }
 
 /* The 6-axis correction target (pf_tilt_target): u (x) q with u = to_up(R(q) a). */

@@ -28,7 +28,7 @@ pytestmark = pytest.mark.firmware
 # Median instructions per call over BUDGET_N samples of the benchmark trace
 # (bench/cortex_m3/traces.py), -O2, conversions of the float inputs, state
 # and outputs included. The budgets are the targets (heading: the
-# measured count plus 5 %); measured 1,190 / 949 / 552 / 254.
+# measured count plus 5 %); measured 1,190 / 923 / 552 / 254.
 BUDGET_N = 120
 BUDGETS = {
     "bench_fx_update": 1300,      # paper 9-axis
