@@ -8,8 +8,8 @@ attitude, batch == per-sample, finite parameters from a successful solve).
 Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
 reproducers of fixed findings) replays clean; a canary build whose checks
 always fail is caught on that corpus (so the checks do run); then a bounded
-fuzzing run, PF_FUZZ_SECONDS long (default 60 s), finds nothing. A longer
-run by hand:
+fuzzing run, PF_FUZZ_SECONDS long (default 40 s for each of the float and
+the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 
     tests/fuzz/build.sh && mkdir -p /tmp/fz && \\
         build/fuzz/fuzz_pf -max_total_time=3600 -max_len=4096 /tmp/fz tests/fuzz/corpus
@@ -24,7 +24,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
 CORPUS = os.path.join(FUZZ, "corpus")
-SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "60"))
+SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "40"))  # per build variant
 # A fixed seed makes the CI run reproducible (same inputs, same verdict);
 # PF_FUZZ_SEED=0 lets libFuzzer pick one.
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
@@ -50,9 +50,14 @@ def build(out, extra=""):
     return str(out)
 
 
-@pytest.fixture(scope="module")
-def fuzzer(tmp_path_factory):
-    return build(tmp_path_factory.mktemp("fuzz") / "fuzz_pf")
+# The default float build, and PF_FIXED=1 (pf_config.h: the paper mode's
+# updates and the Euler conversion in Q30 integers behind the same API).
+VARIANTS = {"float": "", "fixed": "-DPF_FIXED=1"}
+
+
+@pytest.fixture(scope="module", params=sorted(VARIANTS))
+def fuzzer(request, tmp_path_factory):
+    return build(tmp_path_factory.mktemp("fuzz") / f"fuzz_pf_{request.param}", VARIANTS[request.param])
 
 
 def run(binary, *args, timeout):

@@ -45,17 +45,30 @@ def flags(name):
         return fh.read().split()
 
 
-@pytest.fixture(scope="module")
-def program(tmp_path_factory):
+# Build variants: the default float build against pyfusion._fusion, and the
+# PF_FIXED=1 build (paper mode and Euler in Q30 integers, pf_config.h)
+# against pyfusion._fusion_fx, the same wrapper built with that macro.
+VARIANTS = {"float": ([], "pyfusion._fusion"), "fixed": (["-DPF_FIXED=1"], "pyfusion._fusion_fx")}
+
+
+@pytest.fixture(scope="module", params=sorted(VARIANTS))
+def program(request, tmp_path_factory):
     cc = need("clang")
+    defines, modname = VARIANTS[request.param]
+    try:
+        fus = importlib.import_module(modname)
+    except ImportError:
+        if request.param == "float":
+            raise
+        pytest.skip(f"{modname} not built")
     out = str(tmp_path_factory.mktemp("vectors") / "vectors")
     cmd = [cc, "-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", *flags("numerics.flags"), *flags("warnings.flags"),
+           "-fno-sanitize-recover=all", *flags("numerics.flags"), *flags("warnings.flags"), *defines,
            "-I", CSRC, *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
            PROG, "-lm", "-o", out]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    return out
+    return out, fus
 
 
 # ---- formatting: inputs and expected outputs in the program's notation ------
@@ -86,7 +99,7 @@ def quats(rng, n):
     return (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32)
 
 
-def build_script():
+def build_script(_fusion=_fusion):
     rng = np.random.default_rng(8)
     s = Script()
 
@@ -366,12 +379,13 @@ def extension_is_current():
 
 
 def test_vectors_bit_exact_under_sanitizers(program):
+    program, fus = program
     if not extension_is_current():
         msg = "pyfusion extension older than csrc/: run make build"
         if os.environ.get("CI") == "true":
             pytest.fail(msg)
         pytest.skip(msg)
-    s = build_script()
+    s = build_script(fus)
     res = subprocess.run([program], input="\n".join(s.lines) + "\n", capture_output=True, text=True,
                          timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0",  # LSan needs ptrace
                                                UBSAN_OPTIONS="print_stacktrace=1"))
@@ -387,7 +401,7 @@ def test_vectors_bit_exact_under_sanitizers(program):
         assert code in statuses, code
 
 
-def test_sanitizer_build_catches_an_overrun(program, tmp_path):
+def test_sanitizer_build_catches_an_overrun(tmp_path):
     """The build really instruments: a batch told it has more rows than it
     was given reads past the heap buffer, and ASan must stop it."""
     src = tmp_path / "overrun.c"
