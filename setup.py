@@ -41,7 +41,10 @@ for pyx in sorted(glob.glob(os.path.join("pyx", "_*.pyx"))):
             "pyfusion." + stem,
             [pyx],
             include_dirs=["csrc", "pyx", np.get_include()],
-            define_macros=macros,
+            # A copy per extension: cythonize appends a module's own
+            # "# distutils: define_macros" (e.g. PF_FIXED=1 of _fusion_fx) to
+            # this list in place, which would leak into every extension.
+            define_macros=list(macros),
             extra_compile_args=compile_args,
         )
     )

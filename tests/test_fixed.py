@@ -32,6 +32,18 @@ def test_extension_is_the_fixed_build():
     assert _fusion_fx.STATE_SIZE == _fusion.STATE_SIZE  # same public state struct
 
 
+def test_default_extension_stays_float():
+    """PF_FIXED=1 of _fusion_fx must not leak into the default build (setup.py
+    gives each extension its own macro list: cythonize extends it in place):
+    the two Euler conversions differ in their last bits somewhere."""
+    rng = np.random.default_rng(1)
+    q = f32(trajectory.random_quat(rng, 1000))
+    a, b = np.empty((1000, 3), np.float32), np.empty((1000, 3), np.float32)
+    _fusion.euler_from_quat(q, a)
+    _fusion_fx.euler_from_quat(q, b)
+    assert not np.array_equal(a.view(np.uint32), b.view(np.uint32))
+
+
 # ---- against the float64 reference -----------------------------------------
 
 def _ref_step9(q_prev, g, a, m, dt, alpha, incl):
@@ -570,3 +582,34 @@ def test_fixed_path_has_no_undefined_behaviour(tmp_path):
     run = subprocess.run([exe], capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.strip() == "bad 0"
+
+
+def test_accmag_at_shepperd_extremes():
+    """eq. (9)-(18) in fixed point where its Q28 terms peak: the body triad
+    equal to the canonical one (q_B = identity, Shepperd's t = 4), half turns
+    about each axis (t = 1, the branch changes), tiny rotations around
+    those, and 20k random attitudes; alpha = 1, so each step's attitude is
+    the acc/mag attitude itself. Error against the true attitude below
+    5e-7 rad (float32 sensor rounding, 6e-8 relative, amplified by the
+    triad's conditioning at the 57 deg dip; measured ~1e-7)."""
+    incl = np.radians(57.4)
+    dy, dz = np.cos(incl), 1 - np.sin(incl)
+    phi = np.arctan2(dz, dy)
+    q_ref = np.array([np.cos(phi / 2), np.sin(phi / 2), 0, 0])
+    rng = np.random.default_rng(15)
+    base = [np.array([1.0, 0, 0, 0]), np.array([0.0, 1, 0, 0]), np.array([0.0, 0, 1, 0]),
+            np.array([0.0, 0, 0, 1])]
+    qs = []
+    for b in base:
+        for eps in (0.0, 1e-7, 1e-4, 1e-2):
+            for _ in range(3):
+                qs.append(ref.qmul(q_ref, ref.qmul(b, trajectory.expq(rng.normal(size=3) * eps)[0])))
+    qs = np.vstack([np.array(qs), trajectory.random_quat(rng, 20000)])
+    qs /= np.linalg.norm(qs, axis=1, keepdims=True)
+    acc = trajectory.rotate_inv(qs, np.array([0.0, 0.0, 9.80665]))
+    mag = trajectory.rotate_inv(qs, 54.2 * np.array([0.0, np.cos(incl), -np.sin(incl)]))
+    f = FusionFixed(0.01, 1.0, incl)
+    q, st = f.update_batch(np.zeros((len(qs), 3)), acc, mag)
+    assert np.all(st == 0)
+    err = ref.quat_angle(q, qs)
+    assert err.max() < 5e-7, err.max()
