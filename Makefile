@@ -36,7 +36,10 @@ build: deps
 test: sysdeps build
 	$(VPY) -m pytest -q tests
 
+# The demo's figures need matplotlib (the plot extra); without it the demo
+# still prints its table.
 demo: build
+	@$(VPY) -c "import matplotlib" 2>/dev/null || $(VPY) -m pip install -q --disable-pip-version-check "matplotlib>=3.5"
 	$(VPY) -m pyfusion demo
 
 bench: sysdeps
