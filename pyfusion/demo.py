@@ -205,8 +205,11 @@ def _calibrate(rec, spans, imu, mag, notes, quick):
     return gcal.apply, acal.apply, mcal.apply, info
 
 
-def _run_filter(gyr, acc, mag, use_mag, inclination_rad):
-    f = _fusion.FusionCore(1.0 / RATE_HZ, ALPHA, inclination_rad)
+def _run_filter(gyr, acc, mag, use_mag, inclination_rad, mode="paper"):
+    if mode == "paper":
+        f = _fusion.FusionCore(1.0 / RATE_HZ, ALPHA, inclination_rad, _fusion.MODE_PAPER)
+    else:  # the robust mode's defaults; it learns its field reference itself
+        f = _fusion.FusionCore(1.0 / RATE_HZ, ALPHA, math.nan, _fusion.MODE_ROBUST)
     n = gyr.shape[0]
     q = np.empty((n, 4), np.float32)
     st = np.empty(n, np.int8)
@@ -339,8 +342,11 @@ def _rows(ex, quick):
     return rows
 
 
-def run(quick=False, seed=0):
-    """Simulate, calibrate, fuse and measure. Returns a :class:`DemoResult`."""
+def run(quick=False, seed=0, mode="paper"):
+    """Simulate, calibrate, fuse and measure. Returns a :class:`DemoResult`.
+
+    mode "paper" is the paper's method (what its claims are about); "robust"
+    runs the package's default mode over the same simulated session."""
     notes = []
     rec, spans = _simulate(quick, seed)
     imu, mag = _parse(rec)
@@ -360,14 +366,16 @@ def run(quick=False, seed=0):
     s0 = spans["cal_sphere"].stop
     run_sl = slice(s0, t.size)
     q_run, st_run = _run_filter(gyr[run_sl], acc[run_sl], magc[run_sl],
-                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, run_sl), incl)
+                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, run_sl), incl,
+                                mode)
     ex = {}
     for name, sl in spans.items():
         if name.startswith("cal_"):
             continue
         if name == "static":
             q, st = _run_filter(gyr[sl], acc[sl], magc[sl],
-                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, sl), incl)
+                                _startup_mask(use_mag, mag_ok, magc, t, t_first_mag, sl), incl,
+                                mode)
         else:
             q, st = q_run[sl.start - s0:sl.stop - s0], st_run[sl.start - s0:sl.stop - s0]
         # the acc/mag attitude of the latest magnetometer sample, as Fig. 2's green curve
@@ -405,13 +413,17 @@ def run(quick=False, seed=0):
 
 # ---- output ------------------------------------------------------------------
 
-def format_table(rows, others=()):
+def format_table(rows, others=(), robust=None):
     """The claim table. ``others``: row lists of further seeds, shown as the
     range of each measured figure (a simulated device is one draw of the data
-    sheet's spreads; the range says how much a figure depends on the draw)."""
+    sheet's spreads; the range says how much a figure depends on the draw).
+    ``robust``: the rows of the same session in the robust mode, shown as a
+    column next to the paper's method."""
     head = ["claim", "paper", "measured here"]
     if others:
         head.append("over %d devices" % (len(others) + 1))
+    if robust is not None:
+        head.append("robust mode")
     head.append("how")
     body = []
     for i, r in enumerate(rows):
@@ -420,6 +432,8 @@ def format_table(rows, others=()):
             v = np.array([r.value] + [o[i].value for o in others], dtype=np.float64)
             b.append("n/a" if np.isnan(v).all() else "%.3g .. %.3g %s" % (
                 np.nanmin(v), np.nanmax(v), r.unit))
+        if robust is not None:
+            b.append(robust[i].text)
         b.append(r.method)
         body.append(b)
     nc = len(head) - 1
@@ -490,9 +504,12 @@ def main(argv=None):
         ap.error("--devices: must be >= 1")
     res = run(quick=args.quick, seed=args.seed)
     others = [run(quick=args.quick, seed=args.seed + k).rows for k in range(1, args.devices)]
+    rob = run(quick=args.quick, seed=args.seed, mode="robust")
     print("pyfusion demo: the paper's claims on a simulated MPU6050 + HMC5883L\n")
-    print("measured here: device (seed) %d; figures and notes below are for it.\n" % args.seed)
-    print(format_table(res.rows, others))
+    print("measured here: the paper's method (mode='paper') on device (seed) %d; figures and "
+          "notes below are for it.\nrobust mode: the package's default mode "
+          "(Fusion(dt_s)) on the same device and session.\n" % args.seed)
+    print(format_table(res.rows, others, rob.rows))
     print()
     for n in res.notes:
         print("note:", n)

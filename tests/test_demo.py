@@ -168,7 +168,7 @@ def test_figures_or_how_to_get_them(result, tmp_path, monkeypatch, capsys):
     import sys
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if not installed
     assert demo.save_figures(result, str(tmp_path / "none")) is None
-    monkeypatch.setattr(demo, "run", lambda quick, seed: result)
+    monkeypatch.setattr(demo, "run", lambda quick, seed, mode="paper": result)
     demo.main(["--out", str(tmp_path / "none")])
     assert "matplotlib not installed" in capsys.readouterr().out
 
@@ -197,3 +197,17 @@ def test_motor_row(result):
     # the disturbance really reaches the magnetometer: the acc/mag attitude moves
     am = err_deg(np.nan_to_num(e.q_accmag, nan=1.0), e.q_true)
     assert am[on].mean() > 5 * am[on[0] - 100:on[0]].mean()
+
+
+def test_robust_column_is_the_robust_mode(result):
+    """The robust-mode column is the same session through the package's default
+    mode, measured the same way: it sets the motor field and the vibration
+    aside (heading about z only; the earth-frame low-pass), where the paper's
+    method is off by tens of degrees."""
+    rob = demo.run(quick=True, seed=0, mode="robust")
+    assert [r.claim for r in rob.rows] == [r.claim for r in result.rows]
+    by = lambda rows: {r.claim: r.value for r in rows}
+    p, r = by(result.rows), by(rob.rows)
+    assert r["5 g vibration (37 Hz)"] < 0.2 * p["5 g vibration (37 Hz)"]
+    assert r["motor interference"] < 0.2 * p["motor interference"]
+    assert not np.array_equal(rob.experiments["static"].q_fused, result.experiments["static"].q_fused)
