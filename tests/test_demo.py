@@ -204,7 +204,7 @@ def test_robust_column_is_the_robust_mode(result):
     mode, measured the same way: it sets the motor field and the vibration
     aside (heading about z only; the earth-frame low-pass), where the paper's
     method is off by tens of degrees."""
-    rob = demo.run(quick=True, seed=0, mode="robust")
+    rob = demo.run(quick=True, seed=3, mode="robust")  # the fixture's session
     assert [r.claim for r in rob.rows] == [r.claim for r in result.rows]
     by = lambda rows: {r.claim: r.value for r in rows}
     p, r = by(result.rows), by(rob.rows)
