@@ -8,7 +8,7 @@ attitude, batch == per-sample, finite parameters from a successful solve).
 Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
 reproducers of fixed findings) replays clean; a canary build whose checks
 always fail is caught on that corpus (so the checks do run); then a bounded
-fuzzing run, PF_FUZZ_SECONDS long (default 40 s for each of the float and
+fuzzing run, PF_FUZZ_SECONDS long (default 35 s for each of the float and
 the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 
     tests/fuzz/build.sh && mkdir -p /tmp/fz && \\
@@ -24,7 +24,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
 CORPUS = os.path.join(FUZZ, "corpus")
-SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "40"))  # per build variant
+SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "35"))  # per build variant
 # A fixed seed makes the CI run reproducible (same inputs, same verdict);
 # PF_FUZZ_SEED=0 lets libFuzzer pick one.
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))

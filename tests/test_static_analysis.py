@@ -15,7 +15,8 @@ pf_calib.c, which cppcheck thinks may be read uninitialised when n == 0
 clang-tidy: the checks of /.clang-tidy (clang-analyzer-*, bugprone-*,
 cert-*, misc-*, portability-*, performance-*, with the two disabled checks
 and the reason in that file), every warning an error, with the project's
-numerics flags.
+numerics flags; once for the default build and once for the PF_FIXED=1
+sources with that macro.
 
 Each tool is also shown a file with planted bugs, so a test cannot pass
 because the tool checked nothing.
@@ -79,9 +80,9 @@ def cppcheck(paths, platform, tmp_path):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
 
-def clang_tidy(paths):
+def clang_tidy(paths, defines=()):
     cmd = [need("clang-tidy"), "--quiet", f"--config-file={os.path.join(ROOT, '.clang-tidy')}",
-           *paths, "--", *numerics(), "-I", CSRC]
+           *paths, "--", *numerics(), *defines, "-I", CSRC]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
 
 
@@ -95,8 +96,18 @@ def test_cppcheck_clean(platform, tmp_path):
     assert res.returncode == 0 and res.stderr.strip() == "", res.stderr + res.stdout
 
 
-def test_clang_tidy_clean():
-    res = clang_tidy(SOURCES)
+@pytest.mark.parametrize("variant", ["float", "fixed"])
+def test_clang_tidy_clean(variant):
+    """cppcheck checks every #if configuration itself; clang-tidy sees one,
+    so the PF_FIXED=1 build's sources are checked again with it defined."""
+    if variant == "float":
+        res = clang_tidy(SOURCES)
+    else:
+        fx = [p for p in SOURCES if p.endswith("_fx.c")]
+        if not fx:
+            pytest.skip("no fixed-point sources")
+        paths = fx + [os.path.join(CSRC, "pf_fusion.c"), os.path.join(CSRC, "pf_euler.c")]
+        res = clang_tidy(paths, ["-DPF_FIXED=1"])
     findings = [ln for ln in res.stdout.splitlines() if ": warning:" in ln or ": error:" in ln]
     assert res.returncode == 0 and not findings, "\n".join(findings) or res.stderr[-3000:]
 
