@@ -420,7 +420,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     pf_quat_t q;
     pf_mat3_t R;
     float n2a, ax, ay, dx, dy;
-    int acc_ok, mag_ok, slow;
+    int acc_ok, mag_ok, slow_mag, slow_bias;
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
@@ -471,7 +471,10 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         return st;
     }
     R = pf_mat3_from_quat(q);
-    slow = s->tick == 0u;
+    /* The supervisor's two halves on different samples (half a tick apart),
+     * so that no single update carries both: a lower worst case. */
+    slow_mag = s->tick == 0u;
+    slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* ---- inclination ---- */
@@ -523,7 +526,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
             /* sin of the angle from +y to the field, turning towards +y;
              * beyond 90 deg the full rate (sin saturated at 1). */
             float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
-            if (slow) {
+            if (slow_mag) {
                 pf_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
             }
             cE.z = s->k_head * e;
@@ -537,7 +540,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                     pf_vec3_scale(R.r2, cE.z));
     s->corr = d;
 
-    if (slow) {
+    if (slow_bias) {
         /* A filtered tilt beyond 1/4 rad (a correction rate past k_acc / 4)
          * is no bias, which could tilt by at most bias_clip x tau_acc (5
          * deg/s x 3 s): a sustained acceleration; it is not integrated.

@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = broad_dir(ROOT)
 
 # Measured with the defaults (bench/accuracy.py): mean over the seven trials.
-MEASURED = {"total": 1.362, "heading": 1.144, "inclination": 0.650}
-MEASURED_6AXIS_INCL = 0.654
+MEASURED = {"total": 1.351, "heading": 1.135, "inclination": 0.648}
+MEASURED_6AXIS_INCL = 0.651
 # Margin for harmless numerical changes (operation order, a cheaper
 # normalisation): 0.15 deg total/heading, 0.05 deg inclination, about 10 %
 # and 8 % of the figures; a real regression (a broken mechanism) costs far
@@ -74,7 +74,7 @@ def test_robust_mode_on_the_development_recordings(trials):
     for t, e in zip(trials, errs):
         assert e["total"] < FLOOR["total"], (t[0], e)
     # At or better than VQF with its defaults on the same seven, within the
-    # margin (measured: 1.36 / 1.14 / 0.650 against 1.91 / 1.76 / 0.648).
+    # margin (measured: 1.35 / 1.14 / 0.648 against 1.91 / 1.76 / 0.648).
     assert mean["total"] < VQF["total"] and mean["heading"] < VQF["heading"]
     assert mean["inclination"] < VQF["inclination"] + MARGIN["inclination"]
 
@@ -161,8 +161,8 @@ def test_same_defaults_at_a_lower_rate(trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
-    rate's figures: measured 1.43 total, 0.67 inclination (71 Hz: 1.54,
-    0.76). Bounds: the full-rate bounds plus 0.1 deg."""
+    rate's figures: measured 1.40 total, 0.68 inclination (71 Hz: 1.54,
+    0.79). Bounds: the full-rate bounds plus 0.1 deg."""
     res = []
     for name, g, a, m, qr, mv, rate in trials:
         n = (len(g) // 2) * 2

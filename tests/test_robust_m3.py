@@ -26,12 +26,12 @@ pytestmark = pytest.mark.firmware
 
 # Median / maximum instructions of one robust 9-axis pf_fusion_update over
 # BUDGET_N samples of the benchmark trace (bench/cortex_m3/traces.py), -O2.
-# Measured 6,261 median (every sample but the supervisor's tick) and 8,820
-# max (the tick, one sample in 8); budgets are those plus 3 % for harmless
-# code-generation changes. The target is 7,000 median.
+# Measured 6,274 median (samples without supervisor work) and 7,854 max (the
+# supervisor's bias half, one sample in 8; its magnetic half is another);
+# budgets are those plus 3 % for harmless code-generation changes. The target is 7,000 median.
 BUDGET_N = 160
 BUDGET_MEDIAN = 6450
-BUDGET_MAX = 9090
+BUDGET_MAX = 8090
 TARGET_MEDIAN = 7000
 
 
