@@ -61,7 +61,7 @@ class Fusion:
     in the earth frame) and heading (from the magnetometer, about earth z
     only) separately with time constants in seconds, sets aside linear
     acceleration and magnetic disturbances, and learns the gyro bias. On the
-    BROAD development recordings: 1.36 deg total, 0.650 deg inclination RMSE
+    BROAD development recordings: 1.35 deg total, 0.648 deg inclination RMSE
     (the paper's method: 9.2 / 7.3; VQF: 1.91 / 0.648); see
     bench/results/accuracy.md.
 
