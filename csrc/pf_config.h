@@ -47,9 +47,9 @@
  * state struct and statuses, the floats converted at the boundary. About 1/5
  * of the float path's instructions on a Cortex-M3 without FPU, within 1e-4
  * deg of it (bench/results/cortex_m3.md, tests/test_fixed*.py). 0 keeps the
- * float code everywhere. The robust mode, init, set_quat and the first
- * sample (which sets the reference or the attitude) stay float in both
- * settings, so the API is complete either way.
+ * float code everywhere. The robust mode, init, set_quat and the 9-axis
+ * samples before the reference field is known (the dip is taken from the
+ * data) stay float in both settings, so the API is complete either way.
  *
  * Default 0 for now. The intended rule, once the robust mode also has a
  * fixed-point path, is fixed where the target has no FPU and float elsewhere

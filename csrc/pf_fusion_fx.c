@@ -11,7 +11,7 @@
  * one rounding to float out.
  *
  * Formats and bounds (every valid input; pf_fx.h for the helpers):
- *   q, r, q_gyr, q_am      Q30, components <= 1 + 2^-29 (unit up to rounding)
+ *   q, r, q_gyr, target    Q30, components <= 1 + 2^-29 (unit up to rounding)
  *   h = w dt / 2           Q30 per axis, |h_i| < 0.5 (the envelope below)
  *   a^, h^, n, d, e        Q30 unit vectors; a^ x h^ and a^ . h^ are sums of
  *                          two or three Q60 products, |.| <= 1
@@ -31,8 +31,10 @@
  *
  * Accuracy: Q30 roundings are ~1e-9 each; the attitude is stored back as
  * float after each step (the public state), so the per-step error is that
- * of the float rounding, 6e-8. Rounding is to nearest everywhere a value is
- * narrowed (no systematic drift from truncation).
+ * of the float rounding, 6e-8. Values feeding the integrated state (the
+ * gyro product, every normalisation, eq. (19)) are rounded to nearest, so
+ * no truncation bias accumulates; the acc/mag and tilt targets truncate
+ * their cross products (half a unit of Q30, which eq. (19) never integrates).
  */
 #include "pf_fx.h"
 
