@@ -31,7 +31,7 @@ sysdeps:
 # Rebuild the extension in place when csrc/ or pyx/ changed. flock serialises
 # concurrent builds in one tree.
 build: deps
-	@flock .build.lock $(VPY) setup.py -q build_ext --inplace -j 2 >/dev/null
+	@flock .build.lock $(VPY) setup.py -q build_ext --inplace >/dev/null
 
 test: sysdeps build
 	$(VPY) -m pytest -q tests

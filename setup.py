@@ -14,6 +14,7 @@ import sys
 import numpy as np
 from Cython.Build import cythonize
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -49,7 +50,31 @@ for pyx in sorted(glob.glob(os.path.join("pyx", "_*.pyx"))):
         )
     )
 
+class BuildExtPerModule(build_ext):
+    """Object files in a directory per extension.
+
+    Several extensions compile the same csrc/*.c with different macros
+    (_fusion_fx with PF_FIXED=1); in build_ext's shared temp directory the
+    second would reuse the first one's pf_fusion.o, silently linking the
+    wrong variant. Extensions are built one after another (the temp
+    directory is switched per extension, which parallel threads would race
+    on)."""
+
+    def finalize_options(self):
+        super().finalize_options()
+        self.parallel = False
+
+    def build_extension(self, ext):
+        base = self.build_temp
+        self.build_temp = os.path.join(base, ext.name)
+        try:
+            super().build_extension(ext)
+        finally:
+            self.build_temp = base
+
+
 setup(
+    cmdclass={"build_ext": BuildExtPerModule},
     ext_modules=cythonize(
         extensions,
         compiler_directives={
