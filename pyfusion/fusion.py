@@ -268,8 +268,14 @@ class Fusion:
             # float32 as numpy would); anything it cannot convert falls
             # through to the checked path below, which names the argument.
             try:
+                if type(gyr) is np.ndarray:  # numpy scalars convert slower than floats
+                    gyr = gyr.tolist()
+                if type(acc) is np.ndarray:
+                    acc = acc.tolist()
                 if mag is None:
                     return _STATUS[self._core.update_imu(*gyr, *acc)]
+                if type(mag) is np.ndarray:
+                    mag = mag.tolist()
                 return _STATUS[self._core.update(*gyr, *acc, *mag)]
             except (TypeError, ValueError):
                 pass
