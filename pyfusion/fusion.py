@@ -44,6 +44,12 @@ class Status(enum.IntEnum):
 _STATUS = {int(s): s for s in Status}
 
 
+def _is_f64_rows(v, n=None):
+    """An (N, 3) C-contiguous float64 array (with N == n when given)."""
+    return (type(v) is np.ndarray and v.dtype == np.float64 and v.ndim == 2
+            and v.shape[1] == 3 and v.flags.c_contiguous and (n is None or v.shape[0] == n))
+
+
 def _is3(v):
     """A plain 3-sequence of numbers, candidate for the per-sample fast path."""
     t = type(v)
@@ -311,6 +317,20 @@ class Fusion:
         The result is identical, bit for bit, to calling :meth:`update` per
         sample.
         """
+        if mag_new is not None and mag is None:
+            raise ValueError("mag_new: given without mag")
+        if _is_f64_rows(gyr) and _is_f64_rows(acc, gyr.shape[0]) and (
+                mag is None or _is_f64_rows(mag, gyr.shape[0])):
+            # float64 C-contiguous input (the common case): rounded to float32
+            # block by block inside the C loop, no full-size copies.
+            n = gyr.shape[0]
+            q = np.empty((n, 4), np.float64)
+            st = np.empty(n, np.int8)
+            use = None
+            if mag is not None:
+                use = np.ones(n, np.uint8) if mag_new is None else as_mask(mag_new, "mag_new", n)
+            self._core.update_batch_f64(gyr, acc, mag, use, q, st)
+            return q, st
         g = as_float32_rows(gyr, "gyr", 3, allow_1d=False)
         n = g.shape[0]
         a = as_float32_rows(acc, "acc", 3, n=n, allow_1d=False)

@@ -107,6 +107,47 @@ cdef class FusionCore:
             pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], &mag[0, 0],
                                    &use_mag[0], &q_out[0, 0], &status_out[0])
 
+    def update_batch_f64(self, const double[:, ::1] gyr, const double[:, ::1] acc,
+                         const double[:, ::1] mag, const uint8_t[::1] use_mag,
+                         double[:, ::1] q_out, int8_t[::1] status_out):
+        """update_batch for float64 arrays (mag and use_mag may be None):
+        rows are rounded to float32 in blocks of 256 on the stack, the C
+        batch runs on each block, and the quaternions are written out as
+        float64 directly, so no full-size temporaries are made. The C cast
+        rounds to nearest exactly as numpy's float32 conversion does, and
+        the C batch gives per-sample results whatever the blocking, so the
+        output equals update_batch's bit for bit."""
+        cdef float g[768]
+        cdef float a[768]
+        cdef float m[768]
+        cdef float q[1024]
+        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef uint32_t i0 = 0, bs, k, j
+        cdef bint have_mag = mag is not None
+        if n == 0:
+            return
+        with nogil:
+            while i0 < n:
+                bs = n - i0
+                if bs > 256:
+                    bs = 256
+                for k in range(bs):
+                    for j in range(3):
+                        g[3 * k + j] = <float>gyr[i0 + k, j]
+                        a[3 * k + j] = <float>acc[i0 + k, j]
+                if have_mag:
+                    for k in range(bs):
+                        for j in range(3):
+                            m[3 * k + j] = <float>mag[i0 + k, j]
+                    pf_fusion_update_batch(&self.f, bs, g, a, m, &use_mag[i0], q,
+                                           &status_out[i0])
+                else:
+                    pf_fusion_update_batch(&self.f, bs, g, a, NULL, NULL, q, &status_out[i0])
+                for k in range(bs):
+                    for j in range(4):
+                        q_out[i0 + k, j] = q[4 * k + j]
+                i0 += bs
+
     def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                          float[:, ::1] q_out, int8_t[::1] status_out):
         cdef uint32_t n = <uint32_t>gyr.shape[0]

@@ -301,3 +301,18 @@ def test_per_sample_fast_path_equals_checked_path():
             assert np.array_equal(f.quat, qb[-1])
     f = pyfusion.Fusion(0.01)
     assert f.update([0, 0, 0], [0, 0, 10], [0, 20, -30]) == pyfusion.Status.OK  # ints
+
+
+@pytest.mark.parametrize("mode", ["paper", "robust"])
+def test_float64_block_path_equals_float32_path(mode):
+    """C-contiguous float64 input takes the blocked in-loop conversion (blocks
+    of 256 rows); float32 input the plain path: same bits, 9-axis with a
+    magnetometer mask and 6-axis, across block boundaries."""
+    d = trajectory.make(n=1037, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=22)
+    d["acc"][300] = np.nan
+    mask = np.random.default_rng(0).random(1037) < 0.4
+    for mag, new in ((d["mag"], mask), (d["mag"], None), (None, None)):
+        q64, s64 = pyfusion.Fusion(d["dt"], mode=mode).update_batch(d["gyr"], d["acc"], mag, new)
+        q32, s32 = pyfusion.Fusion(d["dt"], mode=mode).update_batch(
+            f32(d["gyr"]), f32(d["acc"]), None if mag is None else f32(mag), new)
+        assert q64.dtype == np.float64 and np.array_equal(q64, q32) and np.array_equal(s64, s32)
