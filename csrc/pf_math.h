@@ -75,22 +75,14 @@ PF_INLINE uint32_t pf_float_key(float f)
     return u ^ ((0u - (u >> 31)) | 0x80000000u);
 }
 
-/*
- * 1/sqrt(x) for x > 0.
- *
- * Integer path (PF_RSQRT_INTEGER): write x = m * 2^e with m in [1, 4) and e
- * even, seed 1/sqrt(m) from a 192-entry table (relative error below 0.4 %),
- * then two Newton steps y <- y (3 - m y^2) / 2 in unsigned Q31 with
- * 32x32->64 multiplies (a single UMULL on the Cortex-M3). Two steps take the
- * error to 1.5^3 (0.0039)^4 = 8e-10 relative (each step squares it), so the
- * final rounding to 24 bits is within 0.52 ulp (checked exhaustively over
- * every mantissa and exponent parity in the tests). Zero, subnormal,
- * negative, infinite and NaN inputs take the float path, which returns +Inf
- * for 0 and NaN for NaN as 1/sqrtf does.
- */
-PF_INLINE float pf_rsqrtf(float x)
+/* 1/sqrt(m) for m in Q30 with m in [1, 4) (an integer in [2^30, 2^32)),
+ * in Q31: y in [2^30, 2^31]. A 192-entry seed (relative error below 0.4 %)
+ * and two Newton steps y <- y (3 - m y^2) / 2 with 32x32->64 multiplies (a
+ * single UMULL each on the Cortex-M3); each step squares the error, so two
+ * leave 1.5^3 (0.0039)^4 = 8e-10 relative, plus the Q31 truncations. Shared
+ * by the float pf_rsqrtf and the fixed-point path (pf_fx.h). */
+PF_INLINE uint32_t pf_rsqrt_q31(uint32_t m)
 {
-#if PF_RSQRT_INTEGER
     /* seed[i] = round(2^15 / sqrt(1 + (i + 0.5) / 64)), i = 0..191, m in [1, 4) */
     static const uint16_t seed[192] = {
         32641, 32391, 32146, 31907, 31673, 31445, 31221, 31002, 30787, 30577, 30371, 30169,
@@ -110,27 +102,48 @@ PF_INLINE float pf_rsqrtf(float x)
         17192, 17155, 17119, 17082, 17046, 17010, 16974, 16939, 16904, 16869, 16834, 16799,
         16765, 16731, 16697, 16663, 16629, 16596, 16563, 16530, 16497, 16465, 16432, 16400,
     };
+    uint32_t y = (uint32_t)seed[(m >> 24) - 64u] << 16; /* Q31, y in (0.5, 1] */
+    uint32_t y2, my2, t;
+    int32_t i;
+    for (i = 0; i < 2; ++i) {
+        y2 = (uint32_t)(((uint64_t)y * y) >> 31);   /* Q31, y^2 in (0.25, 1] */
+        my2 = (uint32_t)(((uint64_t)m * y2) >> 30); /* Q31, m y^2 near 1 */
+        t = 0xC0000000u - (my2 >> 1);               /* Q31, (3 - m y^2) / 2 */
+        y = (uint32_t)(((uint64_t)y * t) >> 31);
+    }
+    return y;
+}
+
+/*
+ * 1/sqrt(x) for x > 0.
+ *
+ * Integer path (PF_RSQRT_INTEGER): write x = m * 2^e with m in [1, 4) and e
+ * even, seed 1/sqrt(m) from a 192-entry table (relative error below 0.4 %),
+ * then two Newton steps y <- y (3 - m y^2) / 2 in unsigned Q31 with
+ * 32x32->64 multiplies (a single UMULL on the Cortex-M3). Two steps take the
+ * error to 1.5^3 (0.0039)^4 = 8e-10 relative (each step squares it), so the
+ * final rounding to 24 bits is within 0.52 ulp (checked exhaustively over
+ * every mantissa and exponent parity in the tests). Zero, subnormal,
+ * negative, infinite and NaN inputs take the float path, which returns +Inf
+ * for 0 and NaN for NaN as 1/sqrtf does.
+ */
+PF_INLINE float pf_rsqrtf(float x)
+{
+#if PF_RSQRT_INTEGER
     uint32_t u = pf_float_bits(x);
     uint32_t ebits = (u >> 23) & 0xffu;
     if (ebits != 0u && ebits != 0xffu && (u & 0x80000000u) == 0u) {
         int32_t e = (int32_t)ebits - 127;
         uint32_t mant = (u & 0x007fffffu) | 0x00800000u; /* m * 2^23, m in [1, 2) */
         uint32_t m;                                      /* Q30, m in [1, 4) */
-        uint32_t y, y2, my2, t;
-        int32_t i;
+        uint32_t y;
         if (e & 1) {
             m = mant << 8; /* x = (2 m) 2^(e - 1) */
             e -= 1;
         } else {
             m = mant << 7;
         }
-        y = (uint32_t)seed[(m >> 24) - 64u] << 16; /* Q31, y in (0.5, 1] */
-        for (i = 0; i < 2; ++i) {
-            y2 = (uint32_t)(((uint64_t)y * y) >> 31);        /* Q31, y^2 in (0.25, 1] */
-            my2 = (uint32_t)(((uint64_t)m * y2) >> 30);      /* Q31, m y^2 near 1 */
-            t = 0xC0000000u - (my2 >> 1);                    /* Q31, (3 - m y^2) / 2 */
-            y = (uint32_t)(((uint64_t)y * t) >> 31);
-        }
+        y = pf_rsqrt_q31(m);
         /* y in [2^30, 2^31] is 1/sqrt(m) in Q31. Round to a 24-bit mantissa;
          * a carry out of the mantissa lands in the exponent field, which is
          * exactly right (0.99999... rounds up to 1.0). */

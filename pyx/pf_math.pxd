@@ -39,6 +39,7 @@ cdef extern from "pf_math.h" nogil:
     float pf_bits_float(uint32_t u)
     int pf_isfinite(float f)
     float pf_absf(float f)
+    uint32_t pf_rsqrt_q31(uint32_t m)
     float pf_rsqrtf(float x)
     float pf_sqrtf(float x)
     pf_vec3_t pf_vec3(float x, float y, float z)
