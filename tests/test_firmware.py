@@ -9,14 +9,12 @@ m3run.py) and, for the cross-check, under Debian's qemu-system-arm.
 Without the cross compiler, QEMU or the 'firmware' extra these tests skip,
 except with CI=true, where they fail.
 """
-import fcntl
 import os
-import shutil
-import subprocess
 import sys
 
 import numpy as np
 import pytest
+from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FW = os.path.join(ROOT, "bench", "cortex_m3")
@@ -41,36 +39,7 @@ BUDGET_STACK_UPDATE = 512   # bytes, painted high-water of pf_fusion_update (mea
 BUDGET_FUSION_TEXT = 10240  # bytes of pf_fusion.o .text at -O2 (target 4096: see report)
 
 
-def _need(ok, what):
-    if not ok:
-        if os.environ.get("CI") == "true":
-            pytest.fail("%s is required in CI (.ci/sysdeps.sh, extra 'firmware')" % what)
-        pytest.skip("%s not available" % what)
-
-
-@pytest.fixture(scope="module")
-def fw():
-    _need(shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc")
-    try:
-        import capstone  # noqa: F401
-        import elftools  # noqa: F401
-        import unicorn  # noqa: F401
-    except ImportError:
-        _need(False, "unicorn, capstone and pyelftools")
-    os.makedirs(os.path.join(FW, "build"), exist_ok=True)
-    # Other test sessions may build in the same tree: serialise.
-    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        subprocess.run(["make", "-s", "-C", FW], check=True)
-    import m3bench
-    import m3run
-    return m3run, m3bench
-
-
-@pytest.fixture(scope="module")
-def m3(fw):
-    m3run, m3bench = fw
-    return m3run.M3(m3bench.elf_path("O2"))
+# fixtures fw and m3, and need(), are in conftest.py
 
 
 def _host_batch(gyr, acc, mag, use_mag, dt):
@@ -180,7 +149,7 @@ def test_qemu_cross_check(fw, opt):
     quaternion bits."""
     m3run, m3bench = fw
     import m3qemu
-    _need(m3qemu.qemu_path(), "qemu-system-arm")
+    need(m3qemu.qemu_path(), "qemu-system-arm")
     elf = m3bench.elf_path(opt, "qemu_an385")
     q_ticks, q_bits, q_st = m3qemu.parse(m3qemu.run(elf))
     q_insn, frac = m3qemu.ticks_to_insns(q_ticks)
@@ -206,7 +175,7 @@ def test_qemu_main_matches_host(fw):
     m3run, m3bench = fw
     import m3qemu
     import traces
-    _need(m3qemu.qemu_path(), "qemu-system-arm")
+    need(m3qemu.qemu_path(), "qemu-system-arm")
     _, q_bits, q_st = m3qemu.parse(m3qemu.run(m3bench.elf_path("O2", "qemu_an385")))
     gyr, acc, mag, dt = traces.vector()
     q, st = _host_batch(gyr, acc, mag, np.ones(len(gyr), np.uint8), dt)

@@ -10,7 +10,6 @@ the 'firmware' extra these tests skip, except with CI=true, where they fail.
 """
 import fcntl
 import os
-import shutil
 import subprocess
 import sys
 
@@ -38,35 +37,7 @@ BUDGETS = {
 }
 
 
-def _need(ok, what):
-    if not ok:
-        if os.environ.get("CI") == "true":
-            pytest.fail("%s is required in CI (.ci/sysdeps.sh, extra 'firmware')" % what)
-        pytest.skip("%s not available" % what)
-
-
-@pytest.fixture(scope="module")
-def fw():
-    _need(shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc")
-    try:
-        import capstone  # noqa: F401
-        import elftools  # noqa: F401
-        import unicorn  # noqa: F401
-    except ImportError:
-        _need(False, "unicorn, capstone and pyelftools")
-    os.makedirs(os.path.join(FW, "build"), exist_ok=True)
-    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        subprocess.run(["make", "-s", "-C", FW], check=True)
-    import m3bench
-    import m3run
-    return m3run, m3bench
-
-
-@pytest.fixture(scope="module")
-def m3(fw):
-    m3run, m3bench = fw
-    return m3run.M3(m3bench.elf_path("O2"))
+# fixtures fw and m3, and need(), are in conftest.py
 
 
 def _trace():

@@ -7,11 +7,8 @@ with the robust parameters, so the coefficients derived on the chip are
 compared too. Without the cross compiler or the 'firmware' extra these
 tests skip, except with CI=true, where they fail.
 """
-import fcntl
 import os
-import shutil
 import struct
-import subprocess
 import sys
 
 import numpy as np
@@ -35,29 +32,7 @@ BUDGET_MAX = 8090
 TARGET_MEDIAN = 7000
 
 
-def _need(ok, what):
-    if not ok:
-        if os.environ.get("CI") == "true":
-            pytest.fail("%s is required in CI (.ci/sysdeps.sh, extra 'firmware')" % what)
-        pytest.skip("%s not available" % what)
-
-
-@pytest.fixture(scope="module")
-def m3():
-    _need(shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc")
-    try:
-        import capstone  # noqa: F401
-        import elftools  # noqa: F401
-        import unicorn  # noqa: F401
-    except ImportError:
-        _need(False, "unicorn, capstone and pyelftools")
-    os.makedirs(os.path.join(FW, "build"), exist_ok=True)
-    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        subprocess.run(["make", "-s", "-C", FW], check=True)
-    import m3bench
-    import m3run
-    return m3run.M3(m3bench.elf_path("O2"))
+# fixtures fw and m3, and need(), are in conftest.py
 
 
 def _params_bytes(dt):
