@@ -67,7 +67,12 @@ static float pf_lp_coef(float dt_s, float tau_s)
 static uint32_t pf_steps(float t_s, float dt_s)
 {
     float n = t_s / dt_s + 0.5f;
-    return (n >= 65535.0f) ? 65535u : (uint32_t)n;
+    /* Converting NaN or a negative float to unsigned is undefined: NaN
+     * saturates, a negative count is 0 (found by fuzzing). */
+    if (!(n < 65535.0f)) {
+        return 65535u;
+    }
+    return (n >= 0.0f) ? (uint32_t)n : 0u;
 }
 
 /* x clamped to [-lim, lim], lim given as the bits of a non-negative float.
