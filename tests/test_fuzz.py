@@ -8,7 +8,7 @@ attitude, batch == per-sample, finite parameters from a successful solve).
 Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
 reproducers of fixed findings) replays clean; a canary build whose checks
 always fail is caught on that corpus (so the checks do run); then a bounded
-fuzzing run, PF_FUZZ_SECONDS long (default 35 s for each of the float and
+fuzzing run of PF_FUZZ_RUNS executions with a fixed seed (default 12,000, about 35 s, for each of the float and
 the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 
     tests/fuzz/build.sh && mkdir -p /tmp/fz && \\
@@ -24,9 +24,16 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
 CORPUS = os.path.join(FUZZ, "corpus")
-SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "35"))  # per build variant
-# A fixed seed makes the CI run reproducible (same inputs, same verdict);
-# PF_FUZZ_SEED=0 lets libFuzzer pick one.
+# A fixed seed and a fixed number of executions keep the CI run's work the
+# same on a fast or a slow machine (a time limit would explore more or fewer
+# inputs with the machine's speed). libFuzzer is still not bit-reproducible
+# run to run (coverage after 12,000 runs varied by ~0.5 % here), so a CI run
+# can find what an earlier one did not: that is a real finding, to be fixed
+# and added to the corpus. The time limit is only a safety cap.
+# PF_FUZZ_SECONDS switches to a time-limited run for longer local fuzzing;
+# PF_FUZZ_SEED=0 lets libFuzzer pick a seed.
+RUNS = int(os.environ.get("PF_FUZZ_RUNS", "12000"))  # per build variant (~35 s here)
+SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "0"))
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
 
 
@@ -101,15 +108,16 @@ def test_canary_build_is_caught(tmp_path):
 def test_bounded_fuzzing_finds_nothing(fuzzer, tmp_path):
     scratch = tmp_path / "corpus"
     scratch.mkdir()
-    res = run(fuzzer, f"-max_total_time={SECONDS}", f"-seed={SEED}", "-max_len=4096", "-timeout=20",
+    limit = [f"-max_total_time={SECONDS}"] if SECONDS else [f"-runs={RUNS}", "-max_total_time=300"]
+    res = run(fuzzer, *limit, f"-seed={SEED}", "-max_len=4096", "-timeout=20",
               "-rss_limit_mb=2048", "-print_final_stats=1", f"-artifact_prefix={tmp_path}/",
-              str(scratch), CORPUS, timeout=SECONDS + 300)
+              str(scratch), CORPUS, timeout=(SECONDS or 300) + 300)
     crashes = [p.name for p in tmp_path.iterdir() if p.name.startswith(("crash-", "timeout-", "oom-", "leak-"))]
     assert res.returncode == 0 and not crashes, (
         f"fuzzer found {crashes} (save it to tests/fuzz/corpus/finding-*):\n" + res.stderr[-6000:])
     m = re.search(r"stat::number_of_executed_units: (\d+)", res.stderr)
     assert m and int(m.group(1)) > 0
-    print(f"\nfuzz: {m.group(1)} executions in {SECONDS} s; "
+    print(f"\nfuzz: {m.group(1)} executions; "
           + (re.findall(r"cov: \d+ ft: \d+", res.stderr) or ["?"])[-1])
 
 
