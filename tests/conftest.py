@@ -51,3 +51,24 @@ def m3(fw):
     """The -O2 STM32F103 image under Unicorn."""
     m3run, m3bench = fw
     return m3run.M3(m3bench.elf_path("O2"))
+
+
+def fw_batch(m, gyr, acc, mag, use_mag, dt, entry="bench_run_batch"):
+    """A whole trace through the firmware's batch shim (`entry`) in one call
+    with no hooks: init with (dt, alpha 0.01, dip from the first sample), then
+    the batch. Returns (q (N, 4) float32, status (N,) int8)."""
+    import numpy as np
+
+    n = len(gyr)
+    m.reset_ram()
+    f = m.alloc(1024)
+    inb, outb = m.alloc(64), m.alloc(64)
+    m.write(inb, [dt, 0.01, np.nan], np.float32)
+    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
+    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
+    um = m.alloc_array(use_mag, np.uint8)
+    q_out = m.alloc(16 * n)
+    st_out = m.alloc(n)
+    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
+    m.call(entry, f, batch, paint=False)
+    return m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8)

@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import fw_batch
 from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -54,19 +55,7 @@ def _host_batch(gyr, acc, mag, use_mag, dt):
 
 def _fw_batch(m, gyr, acc, mag, use_mag, dt):
     """bench_run_batch: the whole trace in one firmware call, no hooks."""
-    n = len(gyr)
-    m.reset_ram()
-    f = m.alloc(1024)
-    inb, outb = m.alloc(64), m.alloc(64)
-    m.write(inb, [dt, 0.01, np.nan], np.float32)
-    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
-    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
-    um = m.alloc_array(use_mag, np.uint8)
-    q_out = m.alloc(16 * n)
-    st_out = m.alloc(n)
-    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
-    m.call("bench_run_batch", f, batch, paint=False)
-    return m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8)
+    return fw_batch(m, gyr, acc, mag, use_mag, dt, entry="bench_run_batch")
 
 
 # ---- the image -------------------------------------------------------------

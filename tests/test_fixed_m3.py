@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import fw_batch
 
 from pyfusion import _fusion_fx
 
@@ -57,19 +58,8 @@ def _host_batch(gyr, acc, mag, use_mag, dt):
 
 
 def _fw_batch(m, gyr, acc, mag, use_mag, dt):
-    n = len(gyr)
-    m.reset_ram()
-    f = m.alloc(1024)
-    inb, outb = m.alloc(64), m.alloc(64)
-    m.write(inb, [dt, 0.01, np.nan], np.float32)
-    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
-    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
-    um = m.alloc_array(use_mag, np.uint8)
-    q_out = m.alloc(16 * n)
-    st_out = m.alloc(n)
-    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
-    m.call("bench_fx_run_batch", f, batch, paint=False)
-    return m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8)
+    """bench_fx_run_batch: the whole trace in one firmware call, no hooks."""
+    return fw_batch(m, gyr, acc, mag, use_mag, dt, entry="bench_fx_run_batch")
 
 
 @pytest.mark.parametrize("opt", ["O2", "Os"])
