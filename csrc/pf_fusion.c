@@ -400,7 +400,11 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 {
     PF_ASSERT(f != 0);
     if (f->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update(f, gyr_rad_s, acc, acc, 0); /* pf_robust_fx.c */
+#else
         return pf_robust_update(f, gyr_rad_s, acc, acc, 0);
+#endif
     }
 #if PF_FIXED
     return pf_fusion_fx_update_imu(f, gyr_rad_s, acc); /* pf_fusion_fx.c */
@@ -469,7 +473,11 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 {
     PF_ASSERT(f != 0);
     if (f->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update(f, gyr_rad_s, acc, mag, 1); /* pf_robust_fx.c */
+#else
         return pf_robust_update(f, gyr_rad_s, acc, mag, 1);
+#endif
     }
 #if PF_FIXED
     if (f->flags & PF_FUSION_FLAG_REF) {

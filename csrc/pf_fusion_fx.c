@@ -38,15 +38,6 @@
  */
 #include "pf_fx.h"
 
-/* The few helpers called several times per update are inlined at every call:
- * on the Cortex-M3 a call returning a struct by memory costs 15-20
- * instructions, a fifth of a normalisation. */
-#if defined(__GNUC__)
-#define PF_FX_HOT static inline __attribute__((always_inline))
-#else
-#define PF_FX_HOT static inline
-#endif
-
 /* |a^ x h^|^2 below sin^2(0.57 deg) = 1e-4f (PF_PARALLEL_SIN2 of
  * pf_fusion.c) in Q60: float(1e-4f) 2^60. */
 #define PF_FX_PARALLEL_Q60 115292147548160u
@@ -61,44 +52,6 @@
 #define PF_FX_TINY_T50 340282368u
 #define PF_FX_TINY_T51 1361129472u
 
-static pf_quat_t pf_fxq_to_float(pf_fxq_t q)
-{
-    return pf_quat(pf_fx_to_float(q.w, 30), pf_fx_to_float(q.x, 30), pf_fx_to_float(q.y, 30),
-                   pf_fx_to_float(q.z, 30));
-}
-
-static pf_fxq_t pf_fxq_from_float(pf_quat_t q)
-{
-    pf_fxq_t r;
-    r.w = pf_fx_from_float(q.w, 30);
-    r.x = pf_fx_from_float(q.x, 30);
-    r.y = pf_fx_from_float(q.y, 30);
-    r.z = pf_fx_from_float(q.z, 30);
-    return r;
-}
-
-static pf_fxq_t pf_fxq(int32_t w, int32_t x, int32_t y, int32_t z)
-{
-    pf_fxq_t q;
-    q.w = w;
-    q.x = x;
-    q.y = y;
-    q.z = z;
-    return q;
-}
-
-/* q / |q| for |q| in (0, 2) (s < 2^62; every caller: unit up to rounding,
- * the eq. (19) sum in [0.7, 1], or Shepperd's quaternion in Q28, |q| <= 4). */
-PF_FX_HOT pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
-{
-    uint64_t s = (uint64_t)(pf_fx_mul(q.w, q.w) + pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y) +
-                            pf_fx_mul(q.z, q.z));
-    uint32_t k;
-    int32_t y = pf_fx_rsqrt_norm(s, &k);
-    return pf_fxq(pf_fx_norm_comp(q.w, y, k), pf_fx_norm_comp(q.x, y, k),
-                  pf_fx_norm_comp(q.y, y, k), pf_fx_norm_comp(q.z, y, k));
-}
-
 /* Hamilton product a (x) b in Q30 (pf_quat_mul). */
 static pf_fxq_t pf_fxq_mul(pf_fxq_t a, pf_fxq_t b)
 {
@@ -112,15 +65,6 @@ static pf_fxq_t pf_fxq_mul(pf_fxq_t a, pf_fxq_t b)
                             pf_fx_mul(a.z, b.w)));
 }
 
-static pf_fxv_t pf_fxv(int32_t x, int32_t y, int32_t z)
-{
-    pf_fxv_t v;
-    v.x = x;
-    v.y = y;
-    v.z = z;
-    return v;
-}
-
 /* a x b in Q30, truncated (only in the acc/mag and tilt targets, where
  * half a unit of bias does not accumulate). */
 static pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
@@ -128,20 +72,6 @@ static pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
     return pf_fxv(pf_fx_shr(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y), 30u),
                   pf_fx_shr(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z), 30u),
                   pf_fx_shr(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x), 30u));
-}
-
-static uint64_t pf_fxv_norm2(pf_fxv_t v)
-{
-    return (uint64_t)(pf_fx_mul(v.x, v.x) + pf_fx_mul(v.y, v.y) + pf_fx_mul(v.z, v.z));
-}
-
-/* v / |v| for n2 = |v|^2 in (0, 2^62) (|v| < 2 in Q30). */
-PF_FX_HOT pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
-{
-    uint32_t k;
-    int32_t y = pf_fx_rsqrt_norm(n2, &k);
-    return pf_fxv(pf_fx_norm_comp(v.x, y, k), pf_fx_norm_comp(v.y, y, k),
-                  pf_fx_norm_comp(v.z, y, k));
 }
 
 /* One float component as its significand times 2^(e_max - e) in the scale

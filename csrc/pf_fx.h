@@ -188,6 +188,79 @@ PF_INLINE float pf_fx_to_float(int32_t v, int32_t q)
     return pf_bits_float(sign | (((uint32_t)(158 - (int32_t)lz - q) << 23) + m - 0x00800000u));
 }
 
+/* ---- vectors and quaternions in Q30 (shared by pf_fusion_fx.c and
+ * pf_robust_fx.c) ---- */
+
+/* The few helpers called several times per update are inlined at every call:
+ * on the Cortex-M3 a call returning a struct by memory costs 15-20
+ * instructions, a fifth of a normalisation. */
+#if defined(__GNUC__)
+#define PF_FX_HOT static inline __attribute__((always_inline))
+#else
+#define PF_FX_HOT static inline
+#endif
+
+PF_INLINE pf_quat_t pf_fxq_to_float(pf_fxq_t q)
+{
+    return pf_quat(pf_fx_to_float(q.w, 30), pf_fx_to_float(q.x, 30), pf_fx_to_float(q.y, 30),
+                   pf_fx_to_float(q.z, 30));
+}
+
+PF_INLINE pf_fxq_t pf_fxq_from_float(pf_quat_t q)
+{
+    pf_fxq_t r;
+    r.w = pf_fx_from_float(q.w, 30);
+    r.x = pf_fx_from_float(q.x, 30);
+    r.y = pf_fx_from_float(q.y, 30);
+    r.z = pf_fx_from_float(q.z, 30);
+    return r;
+}
+
+PF_INLINE pf_fxq_t pf_fxq(int32_t w, int32_t x, int32_t y, int32_t z)
+{
+    pf_fxq_t q;
+    q.w = w;
+    q.x = x;
+    q.y = y;
+    q.z = z;
+    return q;
+}
+
+/* q / |q| for |q| in (0, 2) (s < 2^62; every caller: unit up to rounding,
+ * the eq. (19) sum in [0.7, 1], or Shepperd's quaternion in Q28, |q| <= 4). */
+PF_FX_HOT pf_fxq_t pf_fxq_normalize(pf_fxq_t q)
+{
+    uint64_t s = (uint64_t)(pf_fx_mul(q.w, q.w) + pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y) +
+                            pf_fx_mul(q.z, q.z));
+    uint32_t k;
+    int32_t y = pf_fx_rsqrt_norm(s, &k);
+    return pf_fxq(pf_fx_norm_comp(q.w, y, k), pf_fx_norm_comp(q.x, y, k),
+                  pf_fx_norm_comp(q.y, y, k), pf_fx_norm_comp(q.z, y, k));
+}
+
+PF_INLINE pf_fxv_t pf_fxv(int32_t x, int32_t y, int32_t z)
+{
+    pf_fxv_t v;
+    v.x = x;
+    v.y = y;
+    v.z = z;
+    return v;
+}
+
+PF_INLINE uint64_t pf_fxv_norm2(pf_fxv_t v)
+{
+    return (uint64_t)(pf_fx_mul(v.x, v.x) + pf_fx_mul(v.y, v.y) + pf_fx_mul(v.z, v.z));
+}
+
+/* v / |v| for n2 = |v|^2 in (0, 2^62) (|v| < 2 in Q30). */
+PF_FX_HOT pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
+{
+    uint32_t k;
+    int32_t y = pf_fx_rsqrt_norm(n2, &k);
+    return pf_fxv(pf_fx_norm_comp(v.x, y, k), pf_fx_norm_comp(v.y, y, k),
+                  pf_fx_norm_comp(v.z, y, k));
+}
+
 /* ---- entry points of the fixed-point files (pf_fusion.c and pf_euler.c
  * dispatch to them when PF_FIXED is 1; the tests and the Cortex-M3 harness
  * may call them directly in any build) ---- */

@@ -278,7 +278,7 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
 /* The magnetic disturbance state machine (one tick) on the horizontal field
  * magnitude h and vertical component v; sets the heading gain k_head and
  * the PF_FUSION_FLAG_MAG_DIST flag. */
-static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
+void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2)
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
@@ -344,7 +344,7 @@ static void pf_mag_tick(pf_fusion_t *f, float h, float v, float w2)
  * its square; dev2: earth-frame horizontal acceleration change against its
  * first low-pass; n2a: |a|^2; d: the body-frame inclination
  * correction rate. */
-static void pf_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
+void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
                          pf_vec3_t d)
 {
     const pf_robust_coef_t *c = &f->rc;
@@ -532,7 +532,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
              * beyond 90 deg the full rate (sin saturated at 1). */
             float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
             if (slow_mag) {
-                pf_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
+                pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
             }
             cE.z = s->k_head * e;
         } else {
@@ -558,8 +558,8 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         uint32_t lim = pf_float_bits(0.25f * c->k_acc);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
-        pf_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, n2a,
-                     small ? d : pf_vec3(0.0f, 0.0f, 0.0f));
+        pf_robust_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, n2a,
+                            small ? d : pf_vec3(0.0f, 0.0f, 0.0f));
     }
     return st;
 }

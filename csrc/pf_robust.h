@@ -49,6 +49,27 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *p);
 pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag);
 
+/* The slow supervisor's two halves (pf_robust.c), also called by the
+ * fixed-point step (pf_robust_fx.c) on its tick samples, with the same
+ * float arguments:
+ * magnetic disturbance state machine on the horizontal field magnitude h,
+ * the vertical component v and the squared bias-corrected rate w2; */
+void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2);
+
+/* rest detection and gyro bias: w the bias-corrected rate, w2 its square,
+ * dev2 the earth-frame horizontal acceleration change against its first
+ * low-pass (squared), n2a |a|^2, d the body-frame correction rate to
+ * integrate (0 when the tilt is too large to be a bias). */
+void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
+                         pf_vec3_t d);
+
+/* pf_robust_update with Q30 / Q24 integer internals (pf_robust_fx.c; the
+ * PF_FIXED dispatch of pf_fusion.c): same contract, statuses and float
+ * state. Samples outside its integer envelope (first samples, bad data,
+ * extreme parameters) run pf_robust_update itself. */
+pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag, int use_mag);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,4 +1,4 @@
-# distutils: sources = csrc/pf_fusion.c csrc/pf_robust.c csrc/pf_euler.c csrc/pf_fusion_fx.c csrc/pf_euler_fx.c
+# distutils: sources = csrc/pf_fusion.c csrc/pf_robust.c csrc/pf_euler.c csrc/pf_fusion_fx.c csrc/pf_euler_fx.c csrc/pf_robust_fx.c
 # distutils: define_macros = PF_FIXED=1
 # cython: language_level=3
 """The fusion wrapper of ``_fusion.pyx`` built again with PF_FIXED=1: the

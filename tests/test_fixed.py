@@ -459,20 +459,28 @@ def test_first_six_axis_sample_sets_tilt(acc):
     assert ref.quat_angle(fl.quat, fx.quat) < 1e-6
 
 
-def test_robust_mode_stays_float_under_pf_fixed():
-    """PF_FIXED=1 leaves the robust mode on its float code: bit-identical
-    to the default build's."""
-    d = trajectory.make(n=1500, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.05,
+def test_robust_mode_runs_the_integer_step_under_pf_fixed():
+    """PF_FIXED=1 runs the robust mode's updates in integers
+    (csrc/pf_robust_fx.c): not bit-identical to the float build (the
+    integer step is what runs), but within 1e-3 deg of it on every sample
+    of a noisy 9-axis run with 6-axis steps mixed in, with the same status
+    for every sample (tests/test_robust_fixed.py checks it against a
+    float64 reference per update)."""
+    n = 3000
+    d = trajectory.make(n=n, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.05,
                         mag_noise=0.5, seed=14)
+    use_mag = (np.arange(n) % 4 != 1).astype(np.uint8)
     out = []
     for mod in (_fusion, _fusion_fx):
         core = mod.FusionCore(0.005, 0.01, float("nan"), mode=mod.MODE_ROBUST)
-        q = np.zeros((1500, 4), np.float32)
-        st = np.zeros(1500, np.int8)
-        core.update_batch(f32(d["gyr"]), f32(d["acc"]), f32(d["mag"]), np.ones(1500, np.uint8), q, st)
+        q = np.zeros((n, 4), np.float32)
+        st = np.zeros(n, np.int8)
+        core.update_batch(f32(d["gyr"]), f32(d["acc"]), f32(d["mag"]), use_mag, q, st)
         out.append((q, st))
-    np.testing.assert_array_equal(out[0][0].view(np.uint32), out[1][0].view(np.uint32))
-    np.testing.assert_array_equal(out[0][1], out[1][1])
+    (qf, sf), (qx, sx) = out
+    np.testing.assert_array_equal(sf, sx)
+    assert np.count_nonzero(qf.view(np.uint32) != qx.view(np.uint32)) > n
+    assert max(ref.quat_angle(a, b) for a, b in zip(qf, qx)) < np.radians(1e-3)
 
 
 # ---- undefined behaviour: the integer code under UBSan ----------------------------
@@ -519,10 +527,32 @@ int main(void)
         p.dt_s = dts[rnd() % 8u];
         p.alpha = (rnd() & 1u) ? 0.01f : (float)(rnd() % 1001u) / 1000.0f;
         p.inclination_rad = (rnd() & 1u) ? 1.0f : NAN;
+        if (rnd() & 1u) {
+            /* the robust mode (pf_robust_fx.c), sometimes with extreme
+             * time constants, thresholds and bias limits */
+            p.mode = PF_FUSION_MODE_ROBUST;
+            if (rnd() % 4u == 0u) {
+                p.tau_acc_s = any_float();
+                p.tau_mag_s = any_float();
+                p.acc_reject = any_float();
+                p.bias_clip_rad_s = any_float();
+                p.tau_bias_motion_s = any_float();
+                p.tau_bias_rest_s = any_float();
+            }
+        }
         (void)pf_fusion_init(&f, &p);
         if (rnd() & 1u) {
             (void)pf_fusion_update(&f, pf_vec3(0.01f, 0.0f, 0.0f), pf_vec3(0.1f, 0.2f, 9.8f),
                                    pf_vec3(0.0f, 29.0f, -45.0f));
+        }
+        if (p.mode == PF_FUSION_MODE_ROBUST) {
+            /* a few regular steps first, so that the integer step runs
+             * (the first sample sets the attitude in the float code) */
+            uint32_t k, nk = rnd() % 24u;
+            for (k = 0u; k < nk; ++k) {
+                (void)pf_fusion_update(&f, pf_vec3(0.3f, -0.2f, 0.1f), pf_vec3(0.1f, 0.2f, 9.8f),
+                                       pf_vec3(0.0f, 29.0f, -45.0f));
+            }
         }
         if (rnd() % 3u == 0u) {
             (void)pf_fusion_update_imu(&f, any_vec(), any_vec());
@@ -548,8 +578,9 @@ int main(void)
 
 
 def test_fixed_path_has_no_undefined_behaviour(tmp_path):
-    """400k updates (9- and 6-axis, random bits, every float exponent, NaN,
-    Inf, subnormals, dt up to 1 s), Euler / heading / atan2 of arbitrary
+    """400k updates (9- and 6-axis, paper and robust mode, random bits,
+    every float exponent, NaN, Inf, subnormals, dt up to 1 s, robust time
+    constants and limits of any value), Euler / heading / atan2 of arbitrary
     inputs, built with -DPF_FIXED=1 under clang's UBSan and ASan with
     -fno-sanitize-recover: no signed overflow, no out-of-range shift or
     conversion, no out-of-bounds access; and every attitude a finite unit
@@ -572,7 +603,7 @@ def test_fixed_path_has_no_undefined_behaviour(tmp_path):
     src.write_text(UB_HARNESS)
     exe = str(tmp_path / "ub")
     srcs = [os.path.join(csrc, f) for f in ("pf_fusion.c", "pf_robust.c", "pf_euler.c",
-                                            "pf_fusion_fx.c", "pf_euler_fx.c")]
+                                            "pf_fusion_fx.c", "pf_euler_fx.c", "pf_robust_fx.c")]
     cmd = [cc, "-g", "-O1", "-fsanitize=address,undefined,integer", "-fno-sanitize=unsigned-integer-overflow,unsigned-shift-base,implicit-unsigned-integer-truncation,implicit-integer-sign-change",
            "-fno-sanitize-recover=all", "-DPF_FIXED=1", *fl, "-Wno-error", "-I", csrc, *srcs,
            str(src), "-lm", "-o", exe]

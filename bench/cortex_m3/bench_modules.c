@@ -121,13 +121,15 @@ int32_t bench_calib_ellipsoid_solve(void *ctx, const float *in, float *out)
 #ifdef PF_BENCH_HAVE_ROBUST
 #include "pf_robust.h"
 
-/* ctx = pf_fusion_t; in = dt_s. Robust mode with its defaults. */
+/* ctx = pf_fusion_t; in = dt_s. Robust mode with its defaults, through
+ * pf_fusion_init (pf_robust_init alone leaves the attitude and dt unset). */
 int32_t bench_robust_init(void *ctx, const float *in, float *out)
 {
     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
     (void)out;
     p.dt_s = in[0];
-    return (int32_t)pf_robust_init((pf_fusion_t *)ctx, &p);
+    p.mode = PF_FUSION_MODE_ROBUST;
+    return (int32_t)pf_fusion_init((pf_fusion_t *)ctx, &p);
 }
 
 /* ctx = pf_fusion_t; in = gyr[3], acc[3], mag[3]; out = q[4]. */
@@ -143,6 +145,50 @@ int32_t bench_robust_update(void *ctx, const float *in, float *out)
     out[3] = q.z;
     return (int32_t)st;
 }
+
+/* The robust mode's 6-axis step (in = gyr[3], acc[3]). */
+int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+                                      pf_vec3(0.0f, 0.0f, 0.0f), 0);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
+}
+
+#if defined(PF_BENCH_HAVE_FUSION_FX)
+/* The same two with integer internals (PF_FIXED, csrc/pf_robust_fx.c),
+ * called the way pf_fusion.c dispatches to them in a PF_FIXED=1 build. */
+int32_t bench_robust_fx_update(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
+}
+
+int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(0.0f, 0.0f, 0.0f), 0);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
+}
+#endif
 #endif
 
 #ifdef PF_BENCH_HAVE_FUSION_FX

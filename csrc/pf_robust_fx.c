@@ -1,0 +1,343 @@
+/*
+ * pf_robust_fx.c - the robust mode's per-sample step (pf_robust.c) with
+ * integer internals behind the float API (PF_FIXED, pf_config.h).
+ * pf_fusion.c dispatches every robust-mode update here when PF_FIXED is 1.
+ * Same state (pf_fusion_t, float), same statuses, same equations in the
+ * same order; the floats are converted in at the start and rounded back
+ * out at the end. The slow supervisor (pf_robust_mag_tick and
+ * pf_robust_bias_tick, every PF_ROBUST_SLOW-th sample, a few float
+ * operations) is called with the same float arguments as in pf_robust.c.
+ *
+ * Formats (pf_fx.h for the helpers):
+ *   q, R                 Q30: unit quaternion, rotation matrix entries <= 1
+ *   h = (w + corr) dt/2  Q30 per axis, |h_i| < 0.5 (the envelope below)
+ *   rates                Q24 rad/s: gyro, bias, correction, gains k_acc and
+ *                        k_head; |x| < 64 rad/s (3,667 deg/s) on entry
+ *   acceleration         Qqa with qa = 24 - floor(log2(g2) / 2), so the
+ *                        reference |g| is in [2^24, 2^25): acc, the
+ *                        earth-frame ax, ay and both low-passes; |a_i| <
+ *                        2^29 (at least 16 |g|) on entry, so |a| < 2^29.8
+ *                        and every rotated component and low-pass (convex
+ *                        combinations of them) fits; dx = ax - lp1x < 2^31
+ *   |a|^2, acc_hi/lo     Q(2 qa) in uint64 (< 3 2^58), exact
+ *   field                block floating point: the largest component in
+ *                        [2^28, 2^29), so mx, my, v < 2^29.8, mx^2 + my^2 <
+ *                        2^60; only its direction and the supervisor's
+ *                        ratios h / h_ref, v / v_ref use its scale
+ *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp2 (Qqa) is Q48, the
+ *                        correction rate before its clip at k_acc
+ *   b_lp                 Q30 (<= 1)
+ * Every product is of two int32 (SMULL), every sum of at most three
+ * products below 2^61.
+ *
+ * Envelope: a sample runs in integers when every input and state value
+ * fits its format as stated (gyro and rates below 64 rad/s, |h_i| < 0.5,
+ * |a_i| below 16 |g|, |a| above 2^-10 |g|, the reference |g| and the field
+ * between 2^-30 and 2^30 and 2^-40 and 2^40 of their units, a horizontal
+ * field above 2^-10 of the field, dt / 2 between 2^-16 and 2^17 s), the
+ * filter has started (first samples set the attitude in pf_robust.c) and
+ * the inputs are finite and non-zero. Anything else runs pf_robust_update
+ * for that sample, from the same state, so bad data gets exactly the float
+ * path's statuses and handling. Inside the envelope the float path's tests
+ * decide the same way (|a|^2 and the horizontal field are then finite and
+ * above its 1e-30), so the statuses are the same for every input.
+ *
+ * Accuracy: the integer roundings are ~1e-9 relative; the state is stored
+ * back as float after each step (the public state), so the per-step error
+ * is that of the float rounding, 6e-8. Every value that feeds the state is
+ * rounded to nearest (no truncation bias accumulates).
+ */
+#include "pf_fx.h"
+#include "pf_robust.h"
+
+/* round(f 2^q) in *out when |f| 2^q < 2^lim (lim <= 31), from the
+ * exponent alone (f = m 2^(e - 150), m < 2^24); 0 for NaN, Inf or a value
+ * out of range. Zero and subnormal f give 0. */
+PF_FX_HOT int pf_fx_in(float f, int32_t q, int32_t lim, int32_t *out)
+{
+    int32_t e = (int32_t)((pf_float_bits(f) >> 23) & 0xffu);
+    if (e == 255 || e + q > 126 + lim) {
+        return 0;
+    }
+    *out = pf_fx_from_float(f, q);
+    return 1;
+}
+
+/* floor(f 2^q) for a non-negative float f as a uint64_t, saturated at
+ * 2^64 - 1 (acc_hi of a disabled rejection is 3.4e38). */
+static uint64_t pf_fx_u64_in(float f, int32_t q)
+{
+    uint32_t u = pf_float_bits(f);
+    int32_t e = (int32_t)((u >> 23) & 0xffu), sh = e - 150 + q;
+    uint64_t m = (uint64_t)((u & 0x007fffffu) | 0x00800000u);
+    if (e == 0 || sh <= -24) {
+        return 0u;
+    }
+    if (sh >= 40) {
+        return ~(uint64_t)0;
+    }
+    return (sh >= 0) ? m << (uint32_t)sh : m >> (uint32_t)(-sh);
+}
+
+/* v 2^-q as a float for v < 2^63 (the supervisor's |a|^2, |w|^2, dev2):
+ * the top 31 bits, truncated below (a relative 2^-30 before the float's
+ * own rounding). */
+static float pf_fx_u64_out(uint64_t v, int32_t q)
+{
+    uint32_t sh;
+    if (v < 0x80000000u) {
+        return pf_fx_to_float((int32_t)v, q);
+    }
+    sh = 33u - pf_fx_clz64(v); /* v >> sh in [2^30, 2^31) */
+    return pf_fx_to_float((int32_t)(v >> sh), q - (int32_t)sh);
+}
+
+/* Block floating point of a float vector: the components times 2^(155 -
+ * emax), the largest in [2^28, 2^29) (truncated), with emax the largest
+ * biased exponent; 0 unless emax is in [lo, hi] (finite, not zero, in
+ * range). *q_out = 155 - emax. */
+static int pf_fx_block(pf_vec3_t v, uint32_t lo, uint32_t hi, pf_fxv_t *out, int32_t *q_out)
+{
+    uint32_t b[3], e[3], emax, i;
+    int32_t c[3];
+    b[0] = pf_float_bits(v.x);
+    b[1] = pf_float_bits(v.y);
+    b[2] = pf_float_bits(v.z);
+    for (i = 0u; i < 3u; ++i) {
+        e[i] = (b[i] >> 23) & 0xffu;
+    }
+    emax = (e[0] > e[1]) ? e[0] : e[1];
+    emax = (e[2] > emax) ? e[2] : emax;
+    if (emax < lo || emax > hi) {
+        return 0;
+    }
+    for (i = 0u; i < 3u; ++i) {
+        uint32_t d = emax - e[i], m;
+        if (e[i] == 0u || d > 31u) {
+            c[i] = 0;
+            continue;
+        }
+        m = (((b[i] & 0x007fffffu) | 0x00800000u) << 5) >> d;
+        c[i] = (b[i] >> 31) ? -(int32_t)m : (int32_t)m;
+    }
+    *out = pf_fxv(c[0], c[1], c[2]);
+    *q_out = 155 - (int32_t)emax;
+    return 1;
+}
+
+/* Row i of R(q) (body to earth) times v, for Q30 R and any Qn v: Qn. */
+PF_FX_HOT int32_t pf_fx_row_dot(pf_fxv_t r, pf_fxv_t v)
+{
+    return pf_fx_q30(pf_fx_mul(r.x, v.x) + pf_fx_mul(r.y, v.y) + pf_fx_mul(r.z, v.z));
+}
+
+/* |x| clipped at lim >= 0, for a product p in Q48 -> Q24 (rounded). */
+static int32_t pf_fx_clip48(int64_t p, int32_t lim)
+{
+    int64_t l = pf_fx_mul(lim, (int32_t)1 << 24);
+    if (p > l) {
+        return lim;
+    }
+    if (p < -l) {
+        return -lim;
+    }
+    return pf_fx_shr(p + ((int64_t)1 << 23), 24u);
+}
+
+/* Rates: three Q24 values of a float vector, |x| < 64 rad/s. */
+static int pf_fx_rate_in(pf_vec3_t v, pf_fxv_t *out)
+{
+    return pf_fx_in(v.x, 24, 30, &out->x) && pf_fx_in(v.y, 24, 30, &out->y) &&
+           pf_fx_in(v.z, 24, 30, &out->z);
+}
+
+/* Half-angle increment h_i = u_i dt / 2 in Q30 for a Q24 rate u_i (|u_i| <
+ * 3 2^30) and dt / 2 = md 2^(ed - 150): u md 2^(ed - 144), rounded; 0 when
+ * |h_i| >= 0.5 (outside the envelope). */
+PF_FX_HOT int pf_fx_half(int64_t u, int32_t md, uint32_t sh, int32_t *h)
+{
+    int64_t p = u * (int64_t)md; /* |.| < 3 2^54 */
+    int64_t lim = (int64_t)1 << (29u + sh);
+    if (p >= lim || p <= -lim) {
+        return 0;
+    }
+    *h = pf_fx_shr(p + ((int64_t)1 << (sh - 1u)), sh);
+    return 1;
+}
+
+/* The bias-corrected rate w = g - b (Q24, |w_i| < 2^31) in *w when w is not
+ * NULL, and |w|^2 in Q48 (each square below 2^62, the sum below 2^64). */
+static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
+{
+    int32_t x = (int32_t)((int64_t)g.x - b.x), y = (int32_t)((int64_t)g.y - b.y);
+    int32_t z = (int32_t)((int64_t)g.z - b.z);
+    if (w != 0) {
+        *w = pf_fxv(x, y, z);
+    }
+    return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
+}
+
+pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag, int use_mag)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    const uint32_t started = PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF;
+    const uint32_t headed = PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF;
+    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
+    pf_fxq_t q;
+    uint32_t ub, ed, sh, g2b, kq;
+    int32_t qa, qm = 0, md, hx, hy, hz, lp1x, lp1y, lp2x, lp2y, kg, kacc, khead = 0, bl;
+    int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
+    uint64_t n2, hi, lo, h2 = 0u;
+    int slow_mag, slow_bias, rej;
+    PF_ASSERT(f != 0);
+
+    if (!pf_vec3_isfinite(gyr_rad_s)) {
+        return PF_E_GYR;
+    }
+    /* ---- into integers; anything outside the envelope: the float step ---- */
+    if ((~f->flags & started) != 0u || (use_mag && (~f->flags & headed) != 0u)) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    ub = pf_float_bits(f->half_dt_s);
+    ed = (ub >> 23) & 0xffu;
+    g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
+    if (ed < 111u || ed > 143u || g2b < 127u - 60u || g2b > 127u + 60u) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    sh = 144u - ed; /* [1, 33]: 29 + sh < 63 in pf_fx_half */
+    md = (int32_t)((ub & 0x007fffffu) | 0x00800000u);
+    kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
+    qa = 24 - ((int32_t)kq - 64);
+    if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
+          pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
+          pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
+          pf_fx_in(s->lp1x, qa, 30, &lp1x) && pf_fx_in(s->lp1y, qa, 30, &lp1y) &&
+          pf_fx_in(s->lp2x, qa, 30, &lp2x) && pf_fx_in(s->lp2y, qa, 30, &lp2y) &&
+          pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
+          pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)))) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    n2 = pf_fxv_norm2(a); /* |a|^2 in Q(2 qa), < 3 2^58 */
+    if (n2 < ((uint64_t)1 << 28)) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* |a| < 2^-10 |g| */
+    }
+    m = pf_fxv(0, 0, 0);
+    if (use_mag && !pf_fx_block(mag, 127u - 40u, 127u + 40u, &m, &qm)) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* NaN, Inf, 0, extreme */
+    }
+    /* The gyro increment, with the bias removed and last step's correction
+     * added (pf_robust.c): q (x) [1, h], normalised. */
+    if (!(pf_fx_half((int64_t)g.x - b.x + cr.x, md, sh, &hx) &&
+          pf_fx_half((int64_t)g.y - b.y + cr.y, md, sh, &hy) &&
+          pf_fx_half((int64_t)g.z - b.z + cr.z, md, sh, &hz))) {
+        return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    q = pf_fxq_from_float(f->q);
+    q = pf_fxq_normalize(pf_fxq(
+        pf_fx_q30(pf_fx_mul(q.w, PF_FX_ONE) - pf_fx_mul(q.x, hx) - pf_fx_mul(q.y, hy) -
+                  pf_fx_mul(q.z, hz)),
+        pf_fx_q30(pf_fx_mul(q.x, PF_FX_ONE) + pf_fx_mul(q.w, hx) + pf_fx_mul(q.y, hz) -
+                  pf_fx_mul(q.z, hy)),
+        pf_fx_q30(pf_fx_mul(q.y, PF_FX_ONE) + pf_fx_mul(q.w, hy) - pf_fx_mul(q.x, hz) +
+                  pf_fx_mul(q.z, hx)),
+        pf_fx_q30(pf_fx_mul(q.z, PF_FX_ONE) + pf_fx_mul(q.w, hz) + pf_fx_mul(q.x, hy) -
+                  pf_fx_mul(q.y, hx))));
+    /* R(q): diagonal 1 - 2 (. + .), off-diagonal 2 (. -+ .), from Q60. */
+    {
+        int64_t xx = pf_fx_mul(q.x, q.x), yy = pf_fx_mul(q.y, q.y), zz = pf_fx_mul(q.z, q.z);
+        int64_t xy = pf_fx_mul(q.x, q.y), xz = pf_fx_mul(q.x, q.z), yz = pf_fx_mul(q.y, q.z);
+        int64_t wx = pf_fx_mul(q.w, q.x), wy = pf_fx_mul(q.w, q.y), wz = pf_fx_mul(q.w, q.z);
+        const int64_t half = (int64_t)1 << 28;
+        r0 = pf_fxv(PF_FX_ONE - pf_fx_shr(yy + zz + half, 29u), pf_fx_shr(xy - wz + half, 29u),
+                    pf_fx_shr(xz + wy + half, 29u));
+        r1 = pf_fxv(pf_fx_shr(xy + wz + half, 29u), PF_FX_ONE - pf_fx_shr(xx + zz + half, 29u),
+                    pf_fx_shr(yz - wx + half, 29u));
+        r2 = pf_fxv(pf_fx_shr(xz - wy + half, 29u), pf_fx_shr(yz + wx + half, 29u),
+                    PF_FX_ONE - pf_fx_shr(xx + yy + half, 29u));
+    }
+    if (use_mag) {
+        mx = pf_fx_row_dot(r0, m);
+        my = pf_fx_row_dot(r1, m);
+        h2 = (uint64_t)(pf_fx_mul(mx, mx) + pf_fx_mul(my, my)); /* < 2^60 */
+        if (h2 < ((uint64_t)1 << 38)) {
+            /* horizontal field below 2^-10 of the field: the float step
+             * decides (PF_E_MAG_PARALLEL or a step). Nothing written yet. */
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+        }
+    }
+
+    /* ---- the step (pf_robust_update from here on) ---- */
+    f->q = pf_fxq_to_float(q);
+    slow_mag = s->tick == 0u;
+    slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
+    s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
+
+    /* inclination: the earth-frame horizontal acceleration, low-passed twice */
+    ax = pf_fx_row_dot(r0, a);
+    ay = pf_fx_row_dot(r1, a);
+    dx = ax - lp1x;
+    dy = ay - lp1y;
+    lp1x += pf_fx_q30(pf_fx_mul(bl, dx));
+    lp1y += pf_fx_q30(pf_fx_mul(bl, dy));
+    lp2x += pf_fx_q30(pf_fx_mul(bl, lp1x - lp2x));
+    lp2y += pf_fx_q30(pf_fx_mul(bl, lp1y - lp2y));
+    s->lp1x = pf_fx_to_float(lp1x, qa);
+    s->lp1y = pf_fx_to_float(lp1y, qa);
+    s->lp2x = pf_fx_to_float(lp2x, qa);
+    s->lp2y = pf_fx_to_float(lp2y, qa);
+    hi = pf_fx_u64_in(s->acc_hi, 2 * qa);
+    lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
+    rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
+    cE = pf_fxv(0, 0, 0);
+    f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
+    if (rej) {
+        s->n_acc_rej++;
+        f->flags |= PF_FUSION_FLAG_ACC_DIST;
+    } else {
+        if (s->n_acc_rej > 0u) {
+            s->n_acc_rej--;
+        }
+        /* [lp2y, -lp2x] k_acc / |g|, each clipped at k_acc */
+        cE.x = pf_fx_clip48(pf_fx_mul(kg, lp2y), kacc);
+        cE.y = pf_fx_clip48(-pf_fx_mul(kg, lp2x), kacc);
+    }
+
+    /* heading: the sine of the angle from +y to the horizontal field */
+    if (use_mag) {
+        uint32_t k;
+        int32_t y = pf_fx_rsqrt_norm(h2, &k);
+        e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
+        if (slow_mag) {
+            pf_robust_mag_tick(f, pf_fx_to_float((int32_t)pf_fx_isqrt64(h2), qm),
+                               pf_fx_to_float(pf_fx_row_dot(r2, m), qm),
+                               pf_fx_u64_out(pf_fx_rate2(g, b, 0), 48));
+            if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
+                khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
+            }
+        }
+        cE.z = pf_fx_q30(pf_fx_mul(khead, e));
+    }
+
+    /* correction rate into the body frame for the next step: R^T cE */
+    d = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y) + pf_fx_mul(r2.x, cE.z)),
+               pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y) + pf_fx_mul(r2.y, cE.z)),
+               pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y) + pf_fx_mul(r2.z, cE.z)));
+    s->corr = pf_vec3(pf_fx_to_float(d.x, 24), pf_fx_to_float(d.y, 24), pf_fx_to_float(d.z, 24));
+
+    if (slow_bias) {
+        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 is not integrated */
+        int32_t lim = kacc >> 2;
+        int small = cE.x < lim && cE.x > -lim && cE.y < lim && cE.y > -lim;
+        pf_fxv_t wq;
+        uint64_t w2 = pf_fx_rate2(g, b, &wq);
+        uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
+        pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
+                              pf_fx_to_float(wq.z, 24));
+        pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
+                            pf_fx_u64_out(n2, 2 * qa),
+                            small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
+    }
+    return PF_OK;
+}
