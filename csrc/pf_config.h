@@ -41,27 +41,33 @@
 #endif
 
 /*
- * PF_FIXED: 1 runs the paper mode's updates (pf_fusion_update / _update_imu,
- * eq. (7)-(19)) and the Euler / heading conversion (eq. (20)) with Q30
- * integer internals (pf_fusion_fx.c, pf_euler_fx.c): the same float API,
- * state struct and statuses, the floats converted at the boundary. About 1/5
- * of the float path's instructions on a Cortex-M3 without FPU, within 1e-4
- * deg of it (bench/results/cortex_m3.md, tests/test_fixed*.py). 0 keeps the
- * float code everywhere. The robust mode, init, set_quat and the 9-axis
- * samples before the reference field is known (the dip is taken from the
- * data) stay float in both settings, so the API is complete either way.
+ * PF_FIXED: 1 runs every filter update (pf_fusion_update / _update_imu in
+ * the paper mode, eq. (7)-(19), and in the robust mode) and the Euler /
+ * heading conversion (eq. (20)) with integer internals (pf_fusion_fx.c,
+ * pf_robust_fx.c, pf_euler_fx.c): the same float API, state struct and
+ * statuses, the floats converted at the boundary. On a Cortex-M3 without FPU
+ * that is 1/5 (paper) and 1/3.5 (robust) of the float path's instructions,
+ * within 1e-4 deg of it per update (bench/results/cortex_m3.md,
+ * tests/test_fixed*.py, tests/test_robust_fixed.py). 0 keeps the float code
+ * everywhere. Init, set_quat, the paper mode's 9-axis samples before the
+ * reference field is known (the dip is taken from the data), the robust
+ * mode's first samples and slow supervisor, and any sample outside the
+ * integer envelope (bad data, extreme parameters) run the float code in
+ * both settings, so the API and its statuses are the same either way.
  *
- * Default 0 for now. The intended rule, once the robust mode also has a
- * fixed-point path, is fixed where the target has no FPU and float elsewhere
- * (host, Cortex-M4F and up):
- *     #if !defined(__ARM_FP) && defined(__arm__)
- *     #define PF_FIXED 1
- *     #endif
- * Both settings give the same integers on every target (pf_fx.h), so a host
- * build with -DPF_FIXED=1 reproduces the firmware bit for bit.
+ * Default: fixed point on an ARM target without a floating-point unit
+ * (Cortex-M0/M0+/M3, and M4/M33 built with -mfloat-abi=soft), float
+ * elsewhere (host, Cortex-M4F/M7 with hard or softfp float). Define PF_FIXED
+ * to 0 or 1 to override. Both settings give the same integers on every
+ * target (pf_fx.h), so a host build with -DPF_FIXED=1 reproduces the
+ * firmware bit for bit.
  */
 #ifndef PF_FIXED
+#if defined(__arm__) && !defined(__ARM_FP)
+#define PF_FIXED 1
+#else
 #define PF_FIXED 0
+#endif
 #endif
 
 #endif /* PF_CONFIG_H */

@@ -135,7 +135,7 @@ def fixed_image(fw):
     m3run, m3bench = fw
     with open(os.path.join(FW, "build", ".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        subprocess.run(["make", "-s", "-C", FW, "B=build/fixed", "EXTRA_CFLAGS=-DPF_FIXED=1"],
+        subprocess.run(["make", "-s", "-C", FW, "B=build/fixed", "FIXED=1"],
                        check=True)
     return os.path.join(FW, "build", "fixed")
 

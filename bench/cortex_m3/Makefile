@@ -1,10 +1,16 @@
 # Bare-metal Cortex-M3 build of csrc/ for the STM32F103ZET6, at -O2 and -Os,
 # plus the same objects linked for QEMU's mps2-an385 (cross-check only).
 #   make -C bench/cortex_m3            all images, with map files, in build/
-#   make -C bench/cortex_m3 B=build/fixed EXTRA_CFLAGS=-DPF_FIXED=1
-#                                      a variant (any -D option of pf_config.h)
-#                                      in its own directory; m3bench.py
-#                                      --build-dir build/fixed tabulates it
+#   make -C bench/cortex_m3 B=build/fixed FIXED=1
+#                                      a variant (FIXED=1: pf_config.h's default
+#                                      for this target; any other -D option
+#                                      in EXTRA_CFLAGS) in its own directory;
+#                                      m3bench.py --build-dir build/fixed
+#                                      tabulates it
+# The default image is the float build (FIXED=0, overriding pf_config.h's
+# choice of fixed point for a core without FPU): its float rows measure the
+# float code, and the fixed-point rows call the integer entry points
+# (pf_fusion_fx_update, pf_robust_fx_update, ...) directly.
 # The module sources are compiled with csrc/numerics.flags and
 # csrc/warnings.flags: the numerics flags the Python extension uses.
 CC      := arm-none-eabi-gcc
@@ -15,7 +21,8 @@ NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH    := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
 EXTRA_CFLAGS ?=
-CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE) $(EXTRA_CFLAGS)
+FIXED   ?= 0
+CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE) -DPF_FIXED=$(FIXED) $(EXTRA_CFLAGS)
 LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections -L.
 
 MODULE_SRC := $(sort $(wildcard $(CSRC)/*.c))
