@@ -16,7 +16,7 @@ Calibration (``pyfusion.calib``)::
 from . import calib, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .fusion import Fusion, Status
-from .fixed import FusionFixed  # the paper mode built with PF_FIXED=1 (pyfusion.fixed)
+from .fixed import FusionFixed  # both modes built with PF_FIXED=1 (pyfusion.fixed)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
 from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
 

@@ -1,12 +1,14 @@
-"""The fixed-point build of the paper mode: ``FusionFixed`` and the Euler /
-heading helpers of ``pyfusion._fusion_fx``, the C module compiled with
-``PF_FIXED=1`` (csrc/pf_config.h).
+"""The fixed-point build: ``FusionFixed`` and the Euler / heading helpers of
+``pyfusion._fusion_fx``, the C module compiled with ``PF_FIXED=1``
+(csrc/pf_config.h), which is what a Cortex-M3 or any ARM core without FPU
+runs by default.
 
-Same API and conventions as :class:`pyfusion.Fusion` in ``mode="paper"``
-and :func:`pyfusion.quat_to_euler` / :func:`pyfusion.heading`; only the
-arithmetic inside the C updates differs (Q30 integers, csrc/pf_fusion_fx.c
-and csrc/pf_euler_fx.c), which is what a Cortex-M3 without FPU runs with
-that option. The robust mode has no fixed-point path yet.
+Same API and conventions as :class:`pyfusion.Fusion` (both modes) and
+:func:`pyfusion.quat_to_euler` / :func:`pyfusion.heading`; only the
+arithmetic inside the C updates differs (integer internals:
+csrc/pf_fusion_fx.c for the paper mode, csrc/pf_robust_fx.c for the robust
+mode, csrc/pf_euler_fx.c), within 1e-4 deg of a float64 reference per
+update and with the float build's statuses for every input.
 """
 import numpy as np
 
@@ -18,17 +20,20 @@ __all__ = ["FusionFixed", "quat_to_euler_fixed", "heading_fixed"]
 
 
 class FusionFixed(Fusion):
-    """:class:`pyfusion.Fusion` in the paper mode, running the fixed-point
-    updates. ``FusionFixed(dt_s, alpha=0.01, inclination_rad=None)``."""
+    """:class:`pyfusion.Fusion` running the fixed-point updates: same
+    arguments, modes and defaults (``mode="robust"`` unless alpha or
+    ``mode="paper"`` is given), same methods and statuses.
 
-    def __init__(self, dt_s, alpha=0.01, inclination_rad=None):
-        super().__init__(dt_s, alpha, inclination_rad, mode="paper")
+    >>> f = FusionFixed(dt_s=0.005)
+    >>> f.mode
+    'robust'
+    >>> FusionFixed(0.005, 0.01).mode
+    'paper'
+    """
 
     def _make_core(self):
-        return _fusion_fx.FusionCore(*self._params, mode=_fusion_fx.MODE_PAPER)
-
-    def __repr__(self):
-        return f"FusionFixed(dt_s={self.dt_s!r}, alpha={self.alpha!r})"
+        m = _fusion_fx.MODE_ROBUST if self._mode == "robust" else _fusion_fx.MODE_PAPER
+        return _fusion_fx.FusionCore(*self._params, mode=m, **self._tuning)
 
 
 def quat_to_euler_fixed(q, degrees=False):

@@ -1,5 +1,3 @@
-from typing import Optional
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -7,10 +5,7 @@ from .fusion import Fusion
 
 __all__ = ["FusionFixed", "quat_to_euler_fixed", "heading_fixed"]
 
-class FusionFixed(Fusion):
-    def __init__(
-        self, dt_s: float, alpha: float = 0.01, inclination_rad: Optional[float] = None
-    ) -> None: ...
+class FusionFixed(Fusion): ...
 
 def quat_to_euler_fixed(q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]: ...
 def heading_fixed(q: ArrayLike, degrees: bool = False) -> NDArray[np.float64] | float: ...

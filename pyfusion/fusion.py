@@ -347,7 +347,8 @@ class Fusion:
         return q.astype(np.float64), st
 
     def __repr__(self):
+        name = type(self).__name__
         if self._mode == "paper":
-            return f"Fusion(dt_s={self.dt_s!r}, alpha={self.alpha!r}, mode='paper')"
+            return f"{name}(dt_s={self.dt_s!r}, alpha={self.alpha!r}, mode='paper')"
         extra = "".join(f", {k}={v!r}" for k, v in self._tuning.items())
-        return f"Fusion(dt_s={self.dt_s!r}, mode='robust'{extra})"
+        return f"{name}(dt_s={self.dt_s!r}, mode='robust'{extra})"
