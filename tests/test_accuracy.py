@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pyfusion import _fusion
+from pyfusion import _fusion, _fusion_fx
 from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,9 +52,9 @@ def trials():
     return out
 
 
-def _run(trial, mode, nine_axis=True, alpha=0.01):
+def _run(trial, mode, nine_axis=True, alpha=0.01, mod=_fusion):
     name, g, a, m, qr, mv, rate = trial
-    core = _fusion.FusionCore(1.0 / rate, alpha, float("nan"), mode=mode)
+    core = mod.FusionCore(1.0 / rate, alpha, float("nan"), mode=mode)
     assert core.init_status == 0
     n = len(g)
     q = np.zeros((n, 4), np.float32)
@@ -93,6 +93,22 @@ def test_paper_mode_is_far_behind(trials):
     errs = [_run(t, _fusion.MODE_PAPER, alpha=0.0005) for t in trials]
     rob = [_run(t, _fusion.MODE_ROBUST) for t in trials]
     assert np.mean([e["total"] for e in errs]) > 4.0 * np.mean([e["total"] for e in rob])
+
+
+@pytest.mark.parametrize("mode,nine_axis,alpha", [(_fusion.MODE_ROBUST, True, 0.01),
+                                                  (_fusion.MODE_ROBUST, False, 0.01),
+                                                  (_fusion.MODE_PAPER, True, 0.0005)],
+                         ids=["robust", "robust-6axis", "paper"])
+def test_fixed_point_scores_as_the_float_path(trials, mode, nine_axis, alpha):
+    """The PF_FIXED=1 build (what a Cortex-M3 runs by default) on the same
+    seven recordings: every trial's total, heading and inclination RMSE
+    within 0.01 deg of the float build's (measured, largest over the trials
+    and measures: robust 3.4e-5, robust 6-axis 4.5e-6, paper 9.6e-5 deg)."""
+    for t in trials:
+        fl = _run(t, mode, nine_axis, alpha)
+        fx = _run(t, mode, nine_axis, alpha, mod=_fusion_fx)
+        for k in (("total", "heading", "inclination") if nine_axis else ("inclination",)):
+            assert abs(fx[k] - fl[k]) < 0.01, (t[0], k, fl[k], fx[k])
 
 
 # ---- the error measure, checked independently ------------------------------
