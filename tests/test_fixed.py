@@ -281,6 +281,38 @@ def test_gyro_full_scale_and_long_period(dt, rate_dps):
     assert ref.quat_angle(f.quat, expect) < PER_UPDATE_RAD
 
 
+@pytest.mark.parametrize("dt,rate_dps", [(0.001, 2000.0), (0.005, 2000.0), (0.028, 2000.0),
+                                         (0.0287, 2000.0), (0.1, 2000.0), (1.0, 2000.0),
+                                         (0.005, 1e6)])
+@pytest.mark.parametrize("nine_axis", [True, False], ids=["9axis", "6axis"])
+def test_robust_gyro_full_scale_and_long_period(dt, rate_dps, nine_axis):
+    """The robust mode's integer step at 2000 deg/s on every axis, at
+    sample periods up to its envelope (|h_i| = |w_i| dt / 2 < 0.5: 28.6 ms)
+    and beyond (the float step with its clamp of |h| at 1, the fallback of
+    csrc/pf_robust_fx.c): the step after the first (which sets the attitude
+    and leaves the correction and bias at 0) is normalise(q (x) [1, h]),
+    within 1e-4 deg of float64, with the float build's status."""
+    w = np.full(3, math.radians(rate_dps))
+    out = []
+    for make in (lambda: pyfusion.Fusion(dt), lambda: FusionFixed(dt)):
+        f = make()
+        assert f.update(tbi.G0, tbi.A0, tbi.M0) == Status.OK  # sets the attitude
+        q0 = np.array(f.quat, dtype=float)
+        st = f.update(w, tbi.A0, tbi.M0) if nine_axis else f.update(w, tbi.A0)
+        assert st == Status.OK
+        hd = float(np.float32(np.float32(dt) * np.float32(0.5)))
+        h = f32(w).astype(float) * hd
+        if h @ h > 1.0:
+            h /= np.linalg.norm(h)
+        expect = ref.qmul(q0, np.array([1.0, *h]))
+        expect /= np.linalg.norm(expect)
+        assert ref.quat_angle(f.quat, expect) < PER_UPDATE_RAD
+        out.append(np.array(f.quat))
+    # inside the envelope the two builds run different code (not bit-identical)
+    if rate_dps == 2000.0 and dt <= 0.028:
+        assert not np.array_equal(f32(out[0]), f32(out[1]))
+
+
 # ---- Euler ----------------------------------------------------------------------
 
 def scipy_zyx(q):
