@@ -15,7 +15,9 @@
  *                        k_head; |x| < 64 rad/s (3,667 deg/s) on entry
  *   acceleration         Qqa with qa = 24 - floor(log2(g2) / 2), so the
  *                        reference |g| is in [2^24, 2^25): acc, the
- *                        earth-frame ax, ay and both low-passes; |a_i| <
+ *                        earth-frame ax, ay and both low-passes (these
+ *                        with 16 more fraction bits in an int64_t through
+ *                        the step, PF_FX_LP_FRAC); |a_i| <
  *                        2^29 (at least 16 |g|) on entry, so |a| < 2^29.8
  *                        and every rotated component and low-pass (convex
  *                        combinations of them) fits; dx = ax - lp1x < 2^31
@@ -90,6 +92,64 @@ static float pf_fx_u64_out(uint64_t v, int32_t q)
     }
     sh = 33u - pf_fx_clz64(v); /* v >> sh in [2^30, 2^31) */
     return pf_fx_to_float((int32_t)(v >> sh), q - (int32_t)sh);
+}
+
+/* The low-passes carry PF_FX_LP_FRAC more fraction bits than Qqa in an
+ * int64_t through the step (|lp| < 2^45 on entry): a step adds b_lp dx, which at
+ * 1 kHz is a thousandth of dx, and rounding it to Qqa would stop each
+ * low-pass within 0.5 / b_lp units of its input (2.4e-4 m/s^2, a 0.0014 deg
+ * tilt, found by the float64 reference test of tests/test_robust_fixed.py);
+ * with the extra bits the dead band is half a unit of Qqa (2.4e-7 m/s^2).
+ * The float state keeps what float32 can (as in the float path). */
+#define PF_FX_LP_FRAC 16u
+
+/* floor(v / 2^s) for 0 < s < 64 without a right shift of a negative number
+ * (implementation-defined in C99). */
+PF_FX_HOT int64_t pf_fx_shr64(int64_t v, uint32_t s)
+{
+    return (v >= 0) ? (int64_t)((uint64_t)v >> s) : -(int64_t)((uint64_t)(-(v + 1)) >> s) - 1;
+}
+
+/* round(f 2^q) as an int64_t in *out when |f| 2^q < 2^lim (lim <= 62); 0
+ * for NaN, Inf or out of range. */
+PF_FX_HOT int pf_fx_in64(float f, int32_t q, int32_t lim, int64_t *out)
+{
+    uint32_t u = pf_float_bits(f);
+    int32_t e = (int32_t)((u >> 23) & 0xffu), sh = e - 150 + q;
+    uint64_t m = (uint64_t)((u & 0x007fffffu) | 0x00800000u), v;
+    if (e == 255 || e + q > 126 + lim) {
+        return 0;
+    }
+    if (e == 0 || sh < -24) {
+        v = 0u;
+    } else if (sh >= 0) {
+        v = m << (uint32_t)sh;
+    } else {
+        v = ((m >> (uint32_t)(-sh - 1)) + 1u) >> 1; /* to nearest, ties up */
+    }
+    *out = (u >> 31) ? -(int64_t)v : (int64_t)v;
+    return 1;
+}
+
+/* v 2^-q as a float for |v| < 2^62 (truncated below 31 significant bits). */
+static float pf_fx_s64_out(int64_t v, int32_t q)
+{
+    float r = pf_fx_u64_out((uint64_t)((v < 0) ? -v : v), q);
+    return (v < 0) ? -r : r;
+}
+
+/* A low-pass state in Q(qa + PF_FX_LP_FRAC) rounded to Qqa (|.| < 2^30). */
+PF_FX_HOT int32_t pf_fx_lp_q(int64_t v)
+{
+    return (int32_t)pf_fx_shr64(v + ((int64_t)1 << (PF_FX_LP_FRAC - 1u)), PF_FX_LP_FRAC);
+}
+
+/* lp += b x, for b in Q30 and x in Qqa: b x in Q(30 + qa) rounded to
+ * Q(qa + PF_FX_LP_FRAC). */
+PF_FX_HOT int64_t pf_fx_lp_step(int64_t lp, int32_t b, int32_t x)
+{
+    const uint32_t sh = 30u - PF_FX_LP_FRAC;
+    return lp + pf_fx_shr64(pf_fx_mul(b, x) + ((int64_t)1 << (sh - 1u)), sh);
 }
 
 /* Block floating point of a float vector: the components times 2^(155 -
@@ -187,7 +247,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
     pf_fxq_t q;
     uint32_t ub, ed, sh, g2b, kq;
-    int32_t qa, qm = 0, md, hx, hy, hz, lp1x, lp1y, lp2x, lp2y, kg, kacc, khead = 0, bl;
+    int32_t qa, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl;
+    int64_t lp1x, lp1y, lp2x, lp2y;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
     uint64_t n2, hi, lo, h2 = 0u;
     int slow_mag, slow_bias, rej;
@@ -213,8 +274,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
-          pf_fx_in(s->lp1x, qa, 30, &lp1x) && pf_fx_in(s->lp1y, qa, 30, &lp1y) &&
-          pf_fx_in(s->lp2x, qa, 30, &lp2x) && pf_fx_in(s->lp2y, qa, 30, &lp2y) &&
+          pf_fx_in64(s->lp1x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1x) && pf_fx_in64(s->lp1y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1y) &&
+          pf_fx_in64(s->lp2x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2x) && pf_fx_in64(s->lp2y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2y) &&
           pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
           pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
@@ -277,16 +338,16 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     /* inclination: the earth-frame horizontal acceleration, low-passed twice */
     ax = pf_fx_row_dot(r0, a);
     ay = pf_fx_row_dot(r1, a);
-    dx = ax - lp1x;
-    dy = ay - lp1y;
-    lp1x += pf_fx_q30(pf_fx_mul(bl, dx));
-    lp1y += pf_fx_q30(pf_fx_mul(bl, dy));
-    lp2x += pf_fx_q30(pf_fx_mul(bl, lp1x - lp2x));
-    lp2y += pf_fx_q30(pf_fx_mul(bl, lp1y - lp2y));
-    s->lp1x = pf_fx_to_float(lp1x, qa);
-    s->lp1y = pf_fx_to_float(lp1y, qa);
-    s->lp2x = pf_fx_to_float(lp2x, qa);
-    s->lp2y = pf_fx_to_float(lp2y, qa);
+    dx = ax - pf_fx_lp_q(lp1x);
+    dy = ay - pf_fx_lp_q(lp1y);
+    lp1x = pf_fx_lp_step(lp1x, bl, dx);
+    lp1y = pf_fx_lp_step(lp1y, bl, dy);
+    lp2x = pf_fx_lp_step(lp2x, bl, pf_fx_lp_q(lp1x - lp2x));
+    lp2y = pf_fx_lp_step(lp2y, bl, pf_fx_lp_q(lp1y - lp2y));
+    s->lp1x = pf_fx_s64_out(lp1x, qa + (int32_t)PF_FX_LP_FRAC);
+    s->lp1y = pf_fx_s64_out(lp1y, qa + (int32_t)PF_FX_LP_FRAC);
+    s->lp2x = pf_fx_s64_out(lp2x, qa + (int32_t)PF_FX_LP_FRAC);
+    s->lp2y = pf_fx_s64_out(lp2y, qa + (int32_t)PF_FX_LP_FRAC);
     hi = pf_fx_u64_in(s->acc_hi, 2 * qa);
     lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
     rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
@@ -300,8 +361,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
             s->n_acc_rej--;
         }
         /* [lp2y, -lp2x] k_acc / |g|, each clipped at k_acc */
-        cE.x = pf_fx_clip48(pf_fx_mul(kg, lp2y), kacc);
-        cE.y = pf_fx_clip48(-pf_fx_mul(kg, lp2x), kacc);
+        cE.x = pf_fx_clip48(pf_fx_mul(kg, pf_fx_lp_q(lp2y)), kacc);
+        cE.y = pf_fx_clip48(-pf_fx_mul(kg, pf_fx_lp_q(lp2x)), kacc);
     }
 
     /* heading: the sine of the angle from +y to the horizontal field */

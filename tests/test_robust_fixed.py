@@ -135,7 +135,7 @@ def scenario(fs, reps=1, seed=0):
 # corr 5e-8 rad/s, bias 5e-10 rad/s, low-passes 1e-7 m/s^2, g2 and the |a|
 # thresholds 1e-7 relative, field components 2e-7 relative); the fixed
 # path's, its formats' (measured: corr 7e-8 rad/s, bias 1.2e-9 rad/s, the
-# low-passes 2.5e-7 m/s^2, half a unit of their Q21 for |g| = 9.8 m/s^2;
+# low-passes 2.5e-7 m/s^2, at most half a unit of Q21 for |g| = 9.8 m/s^2;
 # the supervisor's fields as the float path's, it runs the same float code).
 # The bounds leave room for such formats and still catch a wrong equation:
 # corr off by 1e-6 rad/s moves the next attitude by 1e-6 x dt / 2 = 2.5e-9
@@ -336,23 +336,21 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     (measured max 2.2e-3, final 1.0e-3 deg, flat from the first minute to
     the last: float32 storage of the attitude, see the test above). The
     fixed build may not exceed the float build's largest error by more than
-    M = 3e-3 deg at any time, and so not at the end either. Its attitude is
-    float32 too (the same floor, another realisation of it: up to the float
-    build's own largest error), and its low-passes are quantised: Q21 m/s^2
-    for |g| = 9.8, and a low-pass whose increment b_lp dx is rounded to
-    nearest stops moving while |dx| < 2^-21 / (2 b_lp) = 2.4e-4 m/s^2
-    (b_lp = 1e-3 at 1 kHz and tau_acc 3 s), a tilt of 2.4e-5 rad = 1.4e-3
-    deg per stage: up to 2.8e-3 deg of tilt goes uncorrected (a dead band,
-    bounded; a drift would grow past it in 10 minutes). Measured: fixed max
-    3.4e-3, final 2.8e-3 deg (a fixed build on the float code: the float
-    build's figures); over 50 minutes it stays below 5.8e-3, the float build
-    below 3.1e-3.
+    M = 1e-3 deg at any time, and so not at the end either. Its attitude is
+    float32 too (the same floor, another realisation of it); its low-passes
+    carry 16 fraction bits beyond Q21 m/s^2 through each step
+    (PF_FX_LP_FRAC in csrc/pf_robust_fx.c). Without those bits a low-pass
+    whose increment b_lp dx is rounded to Q21 stops moving while |dx| <
+    2^-21 / (2 b_lp) = 2.4e-4 m/s^2 (b_lp = 1e-3 at 1 kHz and tau_acc 3 s),
+    a 1.4e-3 deg tilt per stage; this test found that (fixed max 3.4e-3,
+    final 2.8e-3 deg then). Measured now: fixed max 5.7e-4, final 1.5e-4
+    deg, below the float build's 2.2e-3 / 1.0e-3.
 
     With noise (0.002 rad/s, 0.02 m/s^2, 0.2 uT: it dithers both dead bands
     away) and a 0.3 deg/s gyro bias learned in motion: both builds see the
     same noise, so their errors differ only by the roundings, at most 0.01
     deg (measured 2.0e-3), both end within 0.05 deg of truth (measured 5.4e-3
-    float, 4.6e-3 fixed), with bias estimates within 0.01 deg/s of the true
+    float, 4.7e-3 fixed), with bias estimates within 0.01 deg/s of the true
     bias (measured 1e-3) and 1e-3 deg/s of each other (measured 8e-5)."""
     exact, noisy, bias, q_true = ten_minutes
     e = {}
@@ -365,7 +363,7 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     fl, fx = e["float", "exact"][0], e["fixed", "exact"][0]
     assert fl.max() < 0.01, fl.max()
     assert fl[-600:].max() < 0.01  # the last minute
-    M = 3e-3
+    M = 1e-3
     assert np.all(fx <= fl.max() + M), (fx.max(), fl.max())
     assert fx[-1] <= fl.max() + M
     (fln, bfl), (fxn, bfx) = e["float", "noisy"], e["fixed", "noisy"]
@@ -394,9 +392,8 @@ def long_run():
 def test_fixed_agrees_with_float_sample_by_sample(long_run):
     """100 s of the scenario through both builds: identical statuses and
     flags on every sample, attitudes within 0.01 deg of each other (about
-    twice the two dead bands of the test above, float32 storage and the
-    fixed low-passes', taken together; measured 3.4e-4 deg: the noise
-    dithers them), bias estimates within 1e-3 deg/s (measured 7e-6). Also
+    the float32 storage floor of the test above, in two realisations;
+    measured 3.4e-4 deg: the noise dithers it), bias estimates within 1e-3 deg/s (measured 7e-6). Also
     a sanity check against truth: the total error stays within 10 deg and
     ends within 5 deg (measured 5.8 and 2.3, both builds: the magnet passes
     and the time the bias takes to be learned)."""
