@@ -103,11 +103,14 @@ static float pf_fx_u64_out(uint64_t v, int32_t q)
  * The float state keeps what float32 can (as in the float path). */
 #define PF_FX_LP_FRAC 16u
 
-/* floor(v / 2^s) for 0 < s < 64 without a right shift of a negative number
- * (implementation-defined in C99). */
+/* floor(v / 2^s) for 0 < s < 63 without a right shift of a negative number
+ * (implementation-defined in C99) and without a branch: v + 2^63 (the bits
+ * of v with the sign bit flipped) is non-negative, shifted as unsigned,
+ * and 2^(63 - s) taken off again. */
 PF_FX_HOT int64_t pf_fx_shr64(int64_t v, uint32_t s)
 {
-    return (v >= 0) ? (int64_t)((uint64_t)v >> s) : -(int64_t)((uint64_t)(-(v + 1)) >> s) - 1;
+    uint64_t u = ((uint64_t)v ^ ((uint64_t)1 << 63)) >> s; /* < 2^(64 - s) */
+    return (int64_t)u - ((int64_t)1 << (63u - s));
 }
 
 /* round(f 2^q) as an int64_t in *out when |f| 2^q < 2^lim (lim <= 62); 0
