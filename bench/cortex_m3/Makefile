@@ -21,7 +21,9 @@ NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH    := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
 EXTRA_CFLAGS ?=
-FIXED   ?= 0
+# FIXED is set here, not with ?=: only the command line (FIXED=1) changes it,
+# never a FIXED variable that happens to be in the environment.
+FIXED   = 0
 CFLAGS  = $(ARCH) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g -I$(CSRC) -I. $(HAVE) -DPF_FIXED=$(FIXED) $(EXTRA_CFLAGS)
 LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections -L.
 
@@ -41,10 +43,22 @@ ELFS := $(foreach o,$(OPTS),$(foreach b,$(BOARDS),$(B)/$(b)_$(o).elf))
 .PHONY: all clean
 all: $(ELFS)
 
+# The objects depend on $(B)/inputs, the compiler flags and a digest of every
+# source, rewritten only when one of them changes: `make FIXED=1` (or other
+# EXTRA_CFLAGS) into an existing build directory recompiles instead of
+# keeping objects built with other options, and a source edited while a
+# build was compiling it (an object newer than the edit but built from the
+# old text: make compares file times only) is rebuilt by the next make.
+.PHONY: FORCE
+$(B)/inputs: FORCE
+	@mkdir -p $(B); { echo '$(CFLAGS)'; cat $(MODULE_SRC) $(wildcard $(CSRC)/*.h) \
+	  $(HARNESS_SRC) bench.h vectors.h | cksum; } > $@.new; \
+	if cmp -s $@.new $@; then rm -f $@.new; else mv -f $@.new $@; fi
+
 define opt_rules
-$(B)/$(1)/%.o: $(CSRC)/%.c $(wildcard $(CSRC)/*.h) | $(B)/$(1)
+$(B)/$(1)/%.o: $(CSRC)/%.c $(wildcard $(CSRC)/*.h) $(B)/inputs | $(B)/$(1)
 	$$(CC) $$(CFLAGS) -$(1) -c $$< -o $$@
-$(B)/$(1)/%.o: %.c bench.h vectors.h $(wildcard $(CSRC)/*.h) | $(B)/$(1)
+$(B)/$(1)/%.o: %.c bench.h vectors.h $(wildcard $(CSRC)/*.h) $(B)/inputs | $(B)/$(1)
 	$$(CC) $$(CFLAGS) -$(1) -c $$< -o $$@
 $(B)/$(1):
 	mkdir -p $$@
