@@ -188,6 +188,33 @@ int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
     out[3] = q.z;
     return (int32_t)st;
 }
+
+/* bench_run_batch (bench_shims.c) with pf_robust_fx_update called exactly
+ * as pf_fusion_update / _update_imu call it in a PF_FIXED=1 build (the
+ * 6-axis step passes acc as the ignored mag), so this image, whatever its
+ * PF_FIXED, runs the robust mode's integer step over a whole trace. */
+void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b);
+void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
+{
+    uint32_t i;
+    pf_status_t st;
+    pf_quat_t q;
+    for (i = 0u; i < b->n; ++i) {
+        const float *g = b->gyr + 3u * i, *a = b->acc + 3u * i, *m = b->mag + 3u * i;
+        pf_vec3_t gv = pf_vec3(g[0], g[1], g[2]), av = pf_vec3(a[0], a[1], a[2]);
+        if (b->use_mag[i]) {
+            st = pf_robust_fx_update(f, gv, av, pf_vec3(m[0], m[1], m[2]), 1);
+        } else {
+            st = pf_robust_fx_update(f, gv, av, av, 0);
+        }
+        b->status_out[i] = (int8_t)st;
+        q = pf_fusion_quat(f);
+        b->q_out[4u * i] = q.w;
+        b->q_out[4u * i + 1u] = q.x;
+        b->q_out[4u * i + 2u] = q.y;
+        b->q_out[4u * i + 3u] = q.z;
+    }
+}
 #endif
 #endif
 
@@ -196,7 +223,9 @@ int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
 
 /* The fixed-point paper mode (PF_FIXED, csrc/pf_fusion_fx.c), called the way
  * pf_fusion.c dispatches to it with PF_FIXED=1: every 6-axis step, and the
- * 9-axis step once the reference field is known (the float one before). The image itself is built with the default PF_FIXED=0; these call
+ * 9-axis step once the reference field is known (the float one before).
+ * The default image is built with PF_FIXED=0 (the Makefile's FIXED=0,
+ * overriding pf_config.h's fixed-point default for this core); these call
  * the fixed entry points directly, so one image holds both paths. */
 static pf_status_t bench_fx_step9(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m)
 {

@@ -149,6 +149,15 @@ const uint32_t bench_sizeof_pf_fusion_ref_t = (uint32_t)sizeof(pf_fusion_ref_t);
 /* The paper mode's part of pf_fusion_t: everything before the robust mode's
  * coefficients and state, which the struct also carries. */
 const uint32_t bench_sizeof_pf_fusion_t_paper_part = (uint32_t)offsetof(pf_fusion_t, rc);
+/* ... and those two parts: the coefficients pf_fusion_init derives (rc) and
+ * the state the robust updates change (rs). The struct is the same in the
+ * PF_FIXED=0 and =1 builds. */
+const uint32_t bench_sizeof_pf_robust_coef_t = (uint32_t)sizeof(pf_robust_coef_t);
+const uint32_t bench_sizeof_pf_robust_state_t = (uint32_t)sizeof(pf_robust_state_t);
+
+/* The PF_FIXED this image was compiled with (m3bench.py states it with the
+ * table: with 1 the public update rows measure the fixed-point dispatch). */
+const uint32_t bench_config_pf_fixed = (uint32_t)PF_FIXED;
 
 void bench_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
 {
