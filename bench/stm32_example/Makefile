@@ -1,6 +1,9 @@
 # STM32F103ZET6 example: MPU6050 + HMC5883L -> pyfusion attitude, no vendor HAL.
 #   make -C bench/stm32_example            build/stm32_example.elf, .bin, .map; prints size
 #   make -C bench/stm32_example BUILD=dir  build elsewhere
+#   make ... EXTRA_CFLAGS=-DPF_FIXED=0     the float filter instead of the
+#                                          fixed-point default of this core
+#                                          (csrc/pf_config.h)
 # Flash build/stm32_example.bin at 0x08000000 (e.g. st-flash write
 # build/stm32_example.bin 0x08000000, or OpenOCD `program ... verify reset`).
 CC       := arm-none-eabi-gcc
