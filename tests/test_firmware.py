@@ -90,16 +90,35 @@ def test_no_double_precision(fw):
 
 def test_module_built_with_numerics_flags(fw):
     """The module objects were compiled with csrc/numerics.flags (gcc records
-    its command line in DW_AT_producer)."""
+    its command line, less the -D options, in DW_AT_producer)."""
     from elftools.elf.elffile import ELFFile
     flags = open(os.path.join(ROOT, "csrc", "numerics.flags")).read().split()
-    for obj in ("pf_fusion.o", "pf_euler.o"):
-        with open(os.path.join(FW, "build", "O2", obj), "rb") as fh:
-            cu = next(ELFFile(fh).get_dwarf_info().iter_CUs())
-            producer = cu.get_top_DIE().attributes["DW_AT_producer"].value.decode()
-        for fl in flags + ["-mcpu=cortex-m3", "-mthumb", "-O2"]:
-            assert fl in producer, (obj, fl, producer)
-        assert "-ffast-math" not in producer
+    for opt in ("O2", "Os"):
+        for obj in ("pf_fusion.o", "pf_euler.o"):
+            with open(os.path.join(FW, "build", opt, obj), "rb") as fh:
+                cu = next(ELFFile(fh).get_dwarf_info().iter_CUs())
+                producer = cu.get_top_DIE().attributes["DW_AT_producer"].value.decode()
+            for fl in flags + ["-mcpu=cortex-m3", "-mthumb", "-" + opt]:
+                assert fl in producer, (obj, fl, producer)
+            assert "-ffast-math" not in producer
+
+
+def test_default_image_is_the_float_build(fw):
+    """pf_config.h defaults to fixed point on this core; the Makefile's
+    FIXED=0 overrides it, and these tests (the float host build as the
+    reference, the float budgets) are about the float code: the compiled-in
+    PF_FIXED of both images is 0 (bench_config_pf_fixed), and the public
+    9-axis / 6-axis updates and Euler conversion run no fixed-point code."""
+    m3run, m3bench = fw
+    d = m3bench.make_data(10)
+    rows = {r.shim: r for r in m3bench.ROWS}
+    for opt in ("O2", "Os"):
+        m = m3run.M3(m3bench.elf_path(opt))
+        assert m3bench.pf_fixed(m) == 0
+        for shim in ("bench_update", "bench_update_imu", "bench_euler"):
+            r = m3bench.run_row(m, rows[shim], d)
+            ran = set().union(*(p for p, _ in r.profile))
+            assert not [f for f in ran if "_fx" in f], (opt, shim, sorted(ran))
 
 
 # ---- the counter -----------------------------------------------------------
