@@ -34,6 +34,13 @@ CLOCK_HZ = 72e6
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
+TARGET_STATE_BYTES_ROBUST = 96  # "96 with the robust mode's bias and rejection state"
+TARGET_ROBUST_UPDATE = 7000
+# The fixed-point (PF_FIXED) targets: median instructions.
+TARGET_FX_UPDATE = 1300         # paper 9-axis
+TARGET_FX_ROBUST_UPDATE = 2000  # robust 9-axis
+TARGET_FX_UPDATE_IMU = 1000     # 6-axis (given for the paper mode only)
+TARGET_FX_EULER = 600
 TARGET_FUSION_TEXT = 4096
 FIELD = [("x-io Fusion 9-axis", 6608), ("x-io Fusion 6-axis", 5348), ("Mahony 9-axis", 7325),
          ("Madgwick 9-axis", 12558), ("VQF 9-axis, single precision", 60747),
@@ -267,6 +274,12 @@ def struct_sizes(m):
             for k, v in sorted(m.symbols.items()) if k.startswith("bench_sizeof_")}
 
 
+def pf_fixed(m):
+    """The PF_FIXED the image was compiled with (bench_shims.c), or None."""
+    return int(m.read(m.sym("bench_config_pf_fixed"), 1, np.uint32)[0]) \
+        if m.has("bench_config_pf_fixed") else None
+
+
 def _band(c):
     c = np.asarray(c)
     return "%.0f [%.0f-%.0f]" % (np.median(c[:, 1]), np.median(c[:, 0]), np.median(c[:, 2]))
@@ -335,6 +348,20 @@ def render(n, d, images, results):
              "acc/mag fit rows take as many magnetometer samples spread over the whole "
              "recording.\n" % (
                  n, _gcc_version(), n, traces.TRIAL[:-4], traces.START))
+    fixed = pf_fixed(m)
+    if fixed == 0:
+        L.append("Images built with `PF_FIXED=0` (the Makefile's default, `FIXED=0`, overriding "
+                 "`csrc/pf_config.h`'s fixed-point default for a core without FPU): the rows "
+                 "without \"fixed-point\" measure the float code; the fixed-point rows call the "
+                 "integer entry points (`pf_fusion_fx_update`, `pf_robust_fx_update`, ...) "
+                 "directly, as the `PF_FIXED=1` dispatch of `pf_fusion_update` does. `make "
+                 "B=build/fixed FIXED=1` and `--build-dir build/fixed` tabulate the fixed "
+                 "build, where the public rows measure that dispatch.\n")
+    elif fixed == 1:
+        L.append("Images built with `PF_FIXED=1`: the public rows (full 9-axis update, 6-axis "
+                 "update, Euler angles, compass heading) measure the fixed-point dispatch; the "
+                 "`robust` rows without \"fixed-point\" and the equation rows call float "
+                 "functions directly.\n")
     L.append("Status column: the C return codes seen (code: count when several; see "
              "csrc/pf_status.h). The solves run once, on what the preceding add row "
              "accumulated from the trace.\n")
@@ -385,25 +412,74 @@ def render(n, d, images, results):
             TARGET_EULER, v, verdict(v, TARGET_EULER)))
         L.append("| Euler worst-case error over the trace (deg, vs float64 of the same q) | 0.001 | "
                  "%.1e | %s |" % (euler_error_deg(d), "met" if euler_error_deg(d) <= 1e-3 else "missed"))
-    sz = sizes.get("pf_fusion_t_paper_part")
-    if sz is not None:
+    rob = results["O2"].get("bench_robust_update")
+    if rob is not None:
+        v = int(np.median(rob.instr))
+        L.append("| robust 9-axis update (float), median instructions | %d | %d | %s |" % (
+            TARGET_ROBUST_UPDATE, v, verdict(v, TARGET_ROBUST_UPDATE)))
+    for shim, what, lim in (
+            ("bench_fx_update", "fixed-point paper 9-axis update", TARGET_FX_UPDATE),
+            ("bench_robust_fx_update", "fixed-point robust 9-axis update", TARGET_FX_ROBUST_UPDATE),
+            ("bench_fx_update_imu", "fixed-point paper 6-axis update", TARGET_FX_UPDATE_IMU),
+            ("bench_robust_fx_update_imu", "fixed-point robust 6-axis update", None),
+            ("bench_fx_euler", "fixed-point Euler conversion", TARGET_FX_EULER)):
+        r = results["O2"].get(shim)
+        if r is None:
+            continue
+        v = int(np.median(r.instr))
+        if lim is None:
+            L.append("| %s, median instructions | none given | %d | (no target; the 6-axis "
+                     "target is the paper mode's) |" % (what, v))
+        else:
+            L.append("| %s, median instructions | %d | %d | %s |" % (what, lim, v, verdict(v, lim)))
+    paper = sizes.get("pf_fusion_t_paper_part")
+    whole = sizes.get("pf_fusion_t")
+    rs = sizes.get("pf_robust_state_t")
+    if paper is not None:
         L.append("| paper-mode state (`pf_fusion_t` before the robust mode's `rc`, `rs`), bytes "
-                 "| %d | %d | %s |" % (TARGET_STATE_BYTES, sz, verdict(sz, TARGET_STATE_BYTES)))
-    sz = sizes.get("pf_fusion_t")
-    if sz is not None:
-        L.append("| whole `sizeof(pf_fusion_t)` (with the robust mode), bytes | %d | %d | %s |" % (
-            TARGET_STATE_BYTES, sz, verdict(sz, TARGET_STATE_BYTES)))
+                 "| %d | %d | %s |" % (TARGET_STATE_BYTES, paper, verdict(paper, TARGET_STATE_BYTES)))
+    if whole is not None:
+        L.append("| whole `sizeof(pf_fusion_t)`, what a paper-mode firmware allocates too, bytes "
+                 "| %d | %d | %s |" % (TARGET_STATE_BYTES, whole, verdict(whole, TARGET_STATE_BYTES)))
+        L.append("| robust mode: whole `sizeof(pf_fusion_t)`, bytes | %d | %d | %s |" % (
+            TARGET_STATE_BYTES_ROBUST, whole, verdict(whole, TARGET_STATE_BYTES_ROBUST)))
+    if paper is not None and rs is not None:
+        L.append("| robust mode without its coefficients (paper part + `rs`, the bias and "
+                 "rejection state), bytes | %d | %d | %s |" % (
+                     TARGET_STATE_BYTES_ROBUST, paper + rs,
+                     verdict(paper + rs, TARGET_STATE_BYTES_ROBUST)))
     L.append("| fusion module .text (pf_fusion.o, functions linked), bytes, -O2 | %d | %d | %s |" % (
         TARGET_FUSION_TEXT, fus_text, verdict(fus_text, TARGET_FUSION_TEXT)))
     fus_os = flash_by_module(elf_path("Os").replace(".elf", ".map")).get("pf_fusion", {}).get("text", 0)
     L.append("| fusion module .text, bytes, -Os | %d | %d | %s |" % (
         TARGET_FUSION_TEXT, fus_os, verdict(fus_os, TARGET_FUSION_TEXT)))
     L.append("")
+    rc = sizes.get("pf_robust_coef_t")
+    if None not in (paper, whole, rc, rs):
+        L.append("State: `sizeof(pf_fusion_t)` = %d B = %d (paper part: attitude, dt / 2, "
+                 "alpha, reference triad, flags, mode) + %d (`rc`, `pf_robust_coef_t`: the robust "
+                 "mode's coefficients, derived by init) + %d (`rs`, `pf_robust_state_t`: the "
+                 "robust mode's bias, low-pass, field-reference and rejection state, changed by "
+                 "the updates)%s. The struct is the same in the `PF_FIXED=0` and `=1` builds "
+                 "(tests/test_fixed_m3.py) and in either mode, so the state targets are missed "
+                 "except for the paper part on its own.\n" % (
+                     whole, paper, rc, rs,
+                     "" if paper + rc + rs == whole else " + %d padding" % (whole - paper - rc - rs)))
+    for shim, what in (("bench_robust_fx_update", "fixed-point robust 9-axis"),
+                       ("bench_robust_fx_update_imu", "fixed-point robust 6-axis")):
+        r = results["O2"].get(shim)
+        if r is not None and len(r.instr) > 1:
+            L.append("%s update: median %d, max %d after the first sample (the slow supervisor's "
+                     "tick samples); the first sample, which runs the float start: %d.\n" % (
+                         what[0].upper() + what[1:], np.median(r.instr), r.instr[1:].max(),
+                         r.instr[0]))
     L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
     # Profiles of the median updates.
     for shim, what in (("bench_update", "a 9-axis update"), ("bench_update_imu", "a 6-axis update"),
-                       ("bench_euler", "an Euler conversion")):
+                       ("bench_euler", "an Euler conversion"),
+                       ("bench_fx_update", "a fixed-point 9-axis update"),
+                       ("bench_robust_fx_update", "a fixed-point robust 9-axis update")):
         res = results["O2"].get(shim)
         if res is None:
             continue
