@@ -36,7 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
-from pyfusion import _fusion  # noqa: E402
+from pyfusion import _fusion, _fusion_fx  # noqa: E402
 from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad  # noqa: E402
 
 G = 9.80665
@@ -45,11 +45,12 @@ G = 9.80665
 # ---- filters: each takes (gyr rad/s, acc m/s^2, mag uT, rate) float64 and
 # returns (N, 4) quaternions in the filter's own convention -----------------
 
-def run_pyfusion(gyr, acc, mag, rate, mode, nine_axis=True):
+def run_pyfusion(gyr, acc, mag, rate, mode, nine_axis=True, mod=_fusion):
+    """mod: pyfusion._fusion (float) or pyfusion._fusion_fx (PF_FIXED=1)."""
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     dt = 1.0 / rate
     alpha = dt / 7.0 if mode == _fusion.MODE_PAPER else 0.01
-    core = _fusion.FusionCore(dt, alpha, float("nan"), mode=mode)
+    core = mod.FusionCore(dt, alpha, float("nan"), mode=mode)
     n = len(gyr)
     q = np.zeros((n, 4), np.float32)
     st = np.zeros(n, np.int8)
@@ -199,7 +200,17 @@ def m3_counts(n=160):
     m = m3run.M3(m3bench.elf_path("O2"))
     gyr, acc, mag, _, rate = traces.trace(n + 1)
     out = {}
-    for name, mode in (("paper", _fusion.MODE_PAPER), ("robust", _fusion.MODE_ROBUST)):
+    # The default image is the float build; the fixed-point entry points are
+    # linked in it too and called directly (as a PF_FIXED=1 build dispatches).
+    for name, mode, shim, target in (
+            ("paper", _fusion.MODE_PAPER, "bench_update", "pf_fusion_update"),
+            ("robust", _fusion.MODE_ROBUST, "bench_update", "pf_fusion_update"),
+            ("paper, fixed point (PF_FIXED)", _fusion.MODE_PAPER, "bench_fx_update",
+             "pf_fusion_fx_update"),
+            ("robust, fixed point (PF_FIXED)", _fusion.MODE_ROBUST, "bench_robust_fx_update",
+             "pf_robust_fx_update")):
+        if not (m.has(shim) and m.has(target)):
+            continue
         d = dict(_fusion.DEFAULT_PARAMS)
         d.update(dt_s=1.0 / rate, alpha=0.01, inclination_rad=float("nan"), mode=mode)
         pb = b"".join(struct.pack("<I", v) if k == "mode" else struct.pack("<f", v)
@@ -211,7 +222,7 @@ def m3_counts(n=160):
         c = []
         for i in range(n + 1):
             m.write(inb, np.concatenate([gyr[i], acc[i], mag[i]]), np.float32)
-            r = m.call("bench_update", f, inb, outb, count="block", target="pf_fusion_update")
+            r = m.call(shim, f, inb, outb, count="block", target=target)
             if i:
                 c.append(r.instr)
         out[name] = (int(np.median(c)), int(np.mean(c)), int(np.max(c)))
@@ -290,6 +301,13 @@ def main(argv=None):
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST), True),
         ("pyfusion robust, 6-axis",
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False), False),
+        ("pyfusion paper, fixed point (PF_FIXED)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_PAPER, mod=_fusion_fx), True),
+        ("pyfusion robust, fixed point (PF_FIXED)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, mod=_fusion_fx), True),
+        ("pyfusion robust, 6-axis, fixed point (PF_FIXED)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False, mod=_fusion_fx),
+         False),
         ("VQF 2.1.2 (defaults)", run_vqf, True),
         ("imufusion (gain 0.5, rejection 10, gyro offset)", run_imufusion, True),
         ("imufusion (gain 0.2, rejection 10, gyro offset)",

@@ -102,6 +102,8 @@ typedef struct {
 #define PF_FUSION_FLAG_ACC_DIST 16u /* robust: last accelerometer sample set aside */
 #define PF_FUSION_FLAG_MAG_DIST 32u /* robust: magnetic disturbance detected */
 #define PF_FUSION_FLAG_GREF 64u    /* robust: reference |a| known */
+#define PF_FUSION_FLAG_MAG_DUE 128u /* robust: the field supervisor's tick is due (it runs on
+                                      the next sample with a usable field) */
 
 /* Robust mode: the slow supervisor (magnetic disturbance state machine,
  * field reference, rest detection, gyro bias) runs on every

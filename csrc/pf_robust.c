@@ -425,7 +425,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     pf_quat_t q;
     pf_mat3_t R;
     float n2a, ax, ay, dx, dy;
-    int acc_ok, mag_ok, slow_mag, slow_bias;
+    int acc_ok, mag_ok, slow_bias;
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
@@ -478,7 +478,13 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     R = pf_mat3_from_quat(q);
     /* The supervisor's two halves on different samples (half a tick apart),
      * so that no single update carries both: a lower worst case. */
-    slow_mag = s->tick == 0u;
+    /* The field half is due on tick 0 and runs on the next sample with a
+     * usable field (with the magnetometer on every second or eighth
+     * sample, or at 75 Hz against 200 Hz, tick 0 could otherwise never
+     * see one: found by tests/test_robust_fixed.py's reference). */
+    if (s->tick == 0u) {
+        f->flags |= PF_FUSION_FLAG_MAG_DUE;
+    }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
@@ -531,7 +537,8 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
             /* sin of the angle from +y to the field, turning towards +y;
              * beyond 90 deg the full rate (sin saturated at 1). */
             float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
-            if (slow_mag) {
+            if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
+                f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
                 pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
             }
             cE.z = s->k_head * e;

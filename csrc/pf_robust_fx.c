@@ -254,7 +254,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     int64_t lp1x, lp1y, lp2x, lp2y;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
     uint64_t n2, hi, lo, h2 = 0u;
-    int slow_mag, slow_bias, rej;
+    int slow_bias, rej;
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
@@ -308,18 +308,21 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
                   pf_fx_mul(q.z, hx)),
         pf_fx_q30(pf_fx_mul(q.z, PF_FX_ONE) + pf_fx_mul(q.w, hz) + pf_fx_mul(q.x, hy) -
                   pf_fx_mul(q.y, hx))));
-    /* R(q): diagonal 1 - 2 (. + .), off-diagonal 2 (. -+ .), from Q60. */
+    /* R(q): diagonal 1 - 2 (. + .), off-diagonal 2 (. -+ .), from Q60,
+     * the diagonal as (2^59 - (. + .)) / 2^29 so that no intermediate
+     * leaves int32_t (2 (. + .) reaches 2 in a half turn: 2^31 in Q30;
+     * found by the fuzz corpus). Every entry is in [-1, 1] + rounding. */
     {
         int64_t xx = pf_fx_mul(q.x, q.x), yy = pf_fx_mul(q.y, q.y), zz = pf_fx_mul(q.z, q.z);
         int64_t xy = pf_fx_mul(q.x, q.y), xz = pf_fx_mul(q.x, q.z), yz = pf_fx_mul(q.y, q.z);
         int64_t wx = pf_fx_mul(q.w, q.x), wy = pf_fx_mul(q.w, q.y), wz = pf_fx_mul(q.w, q.z);
-        const int64_t half = (int64_t)1 << 28;
-        r0 = pf_fxv(PF_FX_ONE - pf_fx_shr(yy + zz + half, 29u), pf_fx_shr(xy - wz + half, 29u),
+        const int64_t half = (int64_t)1 << 28, one = ((int64_t)1 << 59) + half;
+        r0 = pf_fxv(pf_fx_shr(one - (yy + zz), 29u), pf_fx_shr(xy - wz + half, 29u),
                     pf_fx_shr(xz + wy + half, 29u));
-        r1 = pf_fxv(pf_fx_shr(xy + wz + half, 29u), PF_FX_ONE - pf_fx_shr(xx + zz + half, 29u),
+        r1 = pf_fxv(pf_fx_shr(xy + wz + half, 29u), pf_fx_shr(one - (xx + zz), 29u),
                     pf_fx_shr(yz - wx + half, 29u));
         r2 = pf_fxv(pf_fx_shr(xz - wy + half, 29u), pf_fx_shr(yz + wx + half, 29u),
-                    PF_FX_ONE - pf_fx_shr(xx + yy + half, 29u));
+                    pf_fx_shr(one - (xx + yy), 29u));
     }
     if (use_mag) {
         mx = pf_fx_row_dot(r0, m);
@@ -334,7 +337,9 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
 
     /* ---- the step (pf_robust_update from here on) ---- */
     f->q = pf_fxq_to_float(q);
-    slow_mag = s->tick == 0u;
+    if (s->tick == 0u) {
+        f->flags |= PF_FUSION_FLAG_MAG_DUE; /* as pf_robust.c */
+    }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
@@ -373,7 +378,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         uint32_t k;
         int32_t y = pf_fx_rsqrt_norm(h2, &k);
         e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
-        if (slow_mag) {
+        if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
+            f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
             pf_robust_mag_tick(f, pf_fx_to_float((int32_t)pf_fx_isqrt64(h2), qm),
                                pf_fx_to_float(pf_fx_row_dot(r2, m), qm),
                                pf_fx_u64_out(pf_fx_rate2(g, b, 0), 48));

@@ -89,6 +89,7 @@ cdef extern from "pf_fusion.h" nogil:
         PF_FUSION_FLAG_ACC_DIST
         PF_FUSION_FLAG_MAG_DIST
         PF_FUSION_FLAG_GREF
+        PF_FUSION_FLAG_MAG_DUE
     pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)

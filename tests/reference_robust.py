@@ -41,6 +41,7 @@ FLAG_REST = 8
 FLAG_ACC_DIST = 16
 FLAG_MAG_DIST = 32
 FLAG_GREF = 64
+FLAG_MAG_DUE = 128
 OK, E_GYR, E_ACC, E_MAG, E_MAG_PARALLEL = 0, -2, -3, -4, -5
 
 # float32 constants of pf_robust.c, as the float64 numbers they are.
@@ -274,7 +275,9 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         out["margin"] = mg.value
         return out
     r0, r1, r2 = rotation_rows(q)
-    slow_mag = s["tick"] == 0
+    slow_mag = False
+    if s["tick"] == 0:
+        flags |= FLAG_MAG_DUE  # due on tick 0, runs on the next sample with a field
     slow_bias = s["tick"] == slow // 2
     s["tick"] = (s["tick"] + 1) % slow
 
@@ -309,7 +312,9 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
                 e = mx * rh
             else:
                 e = 1.0 if mx >= 0.0 else -1.0
+            slow_mag = bool(flags & FLAG_MAG_DUE)
             if slow_mag:
+                flags &= ~FLAG_MAG_DUE
                 flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, m), _dot(w, w), mg)
             ce[2] = s["k_head"] * e
         else:

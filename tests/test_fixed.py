@@ -313,6 +313,46 @@ def test_robust_gyro_full_scale_and_long_period(dt, rate_dps, nine_axis):
         assert not np.array_equal(f32(out[0]), f32(out[1]))
 
 
+def _warm_robust(make, n=40):
+    """A robust filter after n regular samples (the integer step runs from
+    the second one on)."""
+    f = make()
+    for i in range(n):
+        assert f.update([0.2, -0.1, 0.05], tbi.A0, tbi.M0) == Status.OK
+    return f
+
+
+ROBUST_TABLE = ([(c[0], c[1], c[2], c[3]) for c in tbi.CASES] +
+                [("edge acc %s" % (v,), tbi.G0, v, tbi.M0) for v in EDGE_VECTORS] +
+                [("edge mag %s" % (v,), tbi.G0, tbi.A0, v) for v in EDGE_VECTORS] +
+                [("gyr 2000 dps", [34.9, -34.9, 34.9], tbi.A0, tbi.M0),
+                 ("acc 16 g", tbi.G0, [0.0, 0.0, 16 * 9.8], tbi.M0),
+                 ("acc 40 g", tbi.G0, [0.0, 300.0, 250.0], tbi.M0),
+                 ("acc free fall", tbi.G0, [1e-3, 0.0, 0.0], tbi.M0),
+                 ("mag weak", tbi.G0, tbi.A0, [0.0, 1e-12, -1e-12])])
+
+
+@pytest.mark.parametrize("name,g,a,m", ROBUST_TABLE, ids=[c[0] for c in ROBUST_TABLE])
+@pytest.mark.parametrize("nine_axis", [True, False], ids=["9axis", "6axis"])
+def test_robust_bad_input_table_fixed(name, g, a, m, nine_axis):
+    """The bad-input table (tests/test_bad_input.py) and the edge vectors
+    above, each as a robust-mode sample after a warm-up, against both
+    builds: the same status, a finite unit attitude, within 1e-6 rad of
+    each other, and a good sample afterwards processed normally."""
+    fl = _warm_robust(lambda: pyfusion.Fusion(0.005))
+    fx = _warm_robust(lambda: FusionFixed(0.005))
+    if nine_axis:
+        s1, s2 = fl.update(g, a, m), fx.update(g, a, m)
+    else:
+        s1, s2 = fl.update(g, a), fx.update(g, a)
+    assert s1 == s2, (s1, s2)
+    assert tbi.unit_finite(fx.quat)
+    if name != "gyr huge finite":  # (half a turn about [1, 1, 1]: see above)
+        assert ref.quat_angle(fl.quat, fx.quat) < 1e-6
+    assert fl.update(tbi.G0, tbi.A0, tbi.M0) == fx.update(tbi.G0, tbi.A0, tbi.M0) == Status.OK
+    assert tbi.unit_finite(fx.quat)
+
+
 # ---- Euler ----------------------------------------------------------------------
 
 def scipy_zyx(q):

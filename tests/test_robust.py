@@ -113,6 +113,26 @@ def test_magnet_pass_while_rotating():
     assert e_pap[:, 0].max() > 10.0
 
 
+@pytest.mark.parametrize("every,phase", [(1, 0), (2, 0), (2, 1), (8, 0), (8, 3), (8, 5)])
+def test_magnet_detected_whatever_the_magnetometer_phase(every, phase):
+    """The magnet of the test above with the magnetometer on one sample in
+    `every` (6-axis steps between), at each phase against the supervisor's
+    8-sample tick. The field supervisor is due on tick 0 and runs on the
+    next sample with a field, so the disturbance is flagged at every phase
+    and yaw stays within the bound (before, with the supervisor only on the
+    tick-0 sample itself, a magnetometer on even samples was never checked:
+    10 deg of yaw, found by tests/test_robust_fixed.py's reference)."""
+    tr = sim.static(30.0, FS, Q0)
+    ext = rs.magnet_pass(tr, 40.0, 15.0, 1.5)
+    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
+    use = (np.arange(tr.n) % every == phase).astype(np.uint8)
+    q, st, b, fl = rs.run(g, a, m, DT, use_mag=use)
+    assert np.count_nonzero(fl & _fusion.FLAG_MAG_DIST) > 100
+    # (yaw is unknown until the first magnetometer sample, at `phase`)
+    d = np.abs(rs.euler_deg(q) - rs.euler_deg(tr.quat))[phase + 1:].max(axis=0)
+    assert d[2] < 3.5, d
+
+
 def _push_stop(peak_g=5.0, width_s=0.05, glide_s=0.4, n_push=10, period_s=2.0, dur_s=25.0):
     """5 g half-sine pushes, each stopped by an opposite one glide_s later,
     along a horizontal earth direction: velocity stays bounded (what a
