@@ -1,12 +1,16 @@
-"""The fixed-point paper mode (PF_FIXED) as Cortex-M3 firmware: bit-identical
-to the host build (pyfusion._fusion_fx, compiled with PF_FIXED=1) and within
-its instruction budgets.
+"""The fixed-point code (PF_FIXED: the paper mode, the robust mode and the
+Euler conversion) as Cortex-M3 firmware: bit-identical to the host build
+(pyfusion._fusion_fx, compiled with PF_FIXED=1) and within its instruction
+budgets.
 
-The firmware image of bench/cortex_m3 is built with the default PF_FIXED=0
-and holds the fixed entry points as well (bench_modules.c calls
-pf_fusion_fx_update / _update_imu the way pf_fusion.c dispatches to them
-with PF_FIXED=1, and pf_euler_fx_from_quat). Without the cross compiler or
-the 'firmware' extra these tests skip, except with CI=true, where they fail.
+The default firmware image of bench/cortex_m3 is built with PF_FIXED=0 (the
+Makefile's FIXED=0; pf_config.h alone would choose 1 for this core) and
+holds the fixed entry points as well: bench_modules.c calls
+pf_fusion_fx_update / _update_imu and pf_robust_fx_update the way
+pf_fusion.c dispatches to them with PF_FIXED=1, and pf_euler_fx_from_quat.
+The PF_FIXED=1 image (build/fixed) is tested through the public functions.
+Without the cross compiler or the 'firmware' extra these tests skip, except
+with CI=true, where they fail.
 """
 import fcntl
 import os
@@ -184,3 +188,231 @@ def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
                          ("bench_euler", BUDGETS["bench_fx_euler"])):
         r = m3bench.run_row(m, rows[shim], d)
         assert np.median(r.instr) <= budget, (shim, np.median(r.instr))
+
+
+# ---- the robust mode with integer internals (pf_robust_fx.c) -----------------
+#
+# Initialised as a user would: pf_fusion_init in the emulator with the packed
+# robust parameters (tests/test_robust_m3.py), so the coefficients derived on
+# the chip take part. Two ways into the integer step: in the default image
+# (PF_FIXED=0) bench_robust_fx_run_batch calls pf_robust_fx_update the way
+# pf_fusion.c's PF_FIXED=1 dispatch does; in the PF_FIXED=1 image the public
+# pf_fusion_update / _update_imu (bench_run_batch) dispatch to it themselves.
+
+# Instructions of pf_robust_fx_update (through its shims, -O2) over
+# BUDGET_N samples of the benchmark trace, as bench/results/cortex_m3.md
+# counts them. Measured 1,861 (9-axis) and 1,622 (6-axis) median; the
+# largest after the first sample (the first runs the float start: 4,126 and
+# 1,471) are the slow supervisor's tick samples, 3,123 and 2,435. The
+# regression budgets are those plus about 2 %; the issue's target for the
+# 9-axis median is 2,000 (it gave none for the robust 6-axis step). The
+# float robust step measures 6,247 / 5,282 median: the integer step must
+# stay within a third of it (0.30 and 0.31 now).
+ROBUST_BUDGETS = {            # shim: (median budget, max-after-the-first budget)
+    "bench_robust_fx_update": (1900, 3185),
+    "bench_robust_fx_update_imu": (1655, 2485),
+}
+ROBUST_TARGET_MEDIAN = 2000   # the issue's target, fixed robust 9-axis
+# The public functions of the PF_FIXED=1 image in robust mode: the same step
+# plus the dispatch in pf_fusion_update (measured 1,884 / 1,644 median,
+# 3,146 / 2,457 max after the first sample).
+ROBUST_PUBLIC_BUDGETS = {
+    "bench_update": (1925, 3210),
+    "bench_update_imu": (1680, 2510),
+}
+
+
+def _robust_trace(n=8000, seed=11):
+    """The benchmark recording (rest, then fast rotation: the rest detector,
+    the bias learning and the recording's own magnetic-disturbance flags all
+    run) with a quarter of 6-axis steps, a field 40 % too strong for 3 s,
+    three 0.1 s bursts of |a| x 2.2 (set aside by the rejection), and bad
+    samples: NaN gyro axis, zero acc, NaN mag axis, zero mag, mag parallel to
+    gravity, infinite acc axis (those run the float step from the same state,
+    pf_robust_fx.c's envelope)."""
+    import traces
+    gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
+    rng = np.random.default_rng(seed)
+    use_mag[rng.random(n) < 0.25] = 0
+    mag[3000:3000 + int(3 * rate)] *= np.float32(1.4)
+    for s in (1500, 2500, 4500):
+        acc[s:s + 30] *= np.float32(2.2)
+    for k, i in enumerate(rng.choice(np.arange(100, n), 60, replace=False)):
+        kind = k % 6
+        if kind == 0:
+            gyr[i, k % 3] = np.nan
+        elif kind == 1:
+            acc[i] = 0
+        elif kind == 2:
+            mag[i, k % 3] = np.nan
+            use_mag[i] = 1
+        elif kind == 3:
+            mag[i] = 0
+            use_mag[i] = 1
+        elif kind == 4:
+            mag[i] = acc[i] * 3
+            use_mag[i] = 1
+        else:
+            acc[i, k % 3] = np.inf
+    return gyr, acc, mag, use_mag, np.float32(1.0 / rate)
+
+
+def _host_robust(mod, gyr, acc, mag, use_mag, dt):
+    """(q, status, flags, final state bytes) of mod.FusionCore in robust mode."""
+    core = mod.FusionCore(float(dt), 0.01, float("nan"), mode=mod.MODE_ROBUST)
+    n = len(gyr)
+    q = np.zeros((n, 4), np.float32)
+    st = np.zeros(n, np.int8)
+    bias = np.zeros((n, 3), np.float32)
+    flags = np.zeros(n, np.uint32)
+    core.update_batch_diag(gyr, acc, mag, use_mag, q, st, bias, flags)
+    return q, st, flags, core.state_bytes()
+
+
+@pytest.fixture(scope="module")
+def robust_host():
+    gyr, acc, mag, use_mag, dt = _robust_trace()
+    return (gyr, acc, mag, use_mag, dt), _host_robust(_fusion_fx, gyr, acc, mag, use_mag, dt)
+
+
+def _fw_robust_batch(m, entry, gyr, acc, mag, use_mag, dt):
+    """pf_fusion_init (robust, in the emulator), then `entry` over the
+    trace in one call. Returns (q, status, init state bytes, final state bytes)."""
+    from test_robust_m3 import _fw_init
+    n = len(gyr)
+    m.reset_ram()
+    f = _fw_init(m, np.float32(dt))
+    size = _fusion_fx.STATE_SIZE
+    init = m.read(f, size, np.uint8).tobytes()
+    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
+    um = m.alloc_array(use_mag, np.uint8)
+    q_out, st_out = m.alloc(16 * n), m.alloc(n)
+    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
+    m.call(entry, f, batch, paint=False)
+    return (m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8), init,
+            m.read(f, size, np.uint8).tobytes())
+
+
+def test_robust_trace_exercises_the_integer_step(robust_host):
+    """The trace is a test of the integer step, not of its float fallback:
+    every status path and the supervisor's flags occur, and the PF_FIXED=1
+    host build differs from the float build on almost every sample (within
+    a few 1e-6; tests/test_fixed.py states the accuracy)."""
+    from pyfusion import _fusion
+    trace, (q, st, flags, _) = robust_host
+    codes = _fusion_fx.STATUS_CODES
+    assert {int(s) for s in st} >= {0, codes["E_GYR"], codes["E_ACC"], codes["E_MAG"]}
+    for flag in ("FLAG_REST", "FLAG_ACC_DIST", "FLAG_MAG_DIST"):
+        on = (flags & getattr(_fusion_fx, flag)) != 0
+        assert 0 < on.sum() < len(on), flag
+    q_float, st_float, _, _ = _host_robust(_fusion, *trace)
+    np.testing.assert_array_equal(st, st_float)
+    differ = np.any(q.view(np.uint32) != q_float.view(np.uint32), axis=1)
+    assert differ.mean() > 0.9
+    assert np.abs(q - q_float).max() < 1e-5
+
+
+@pytest.mark.parametrize("opt", ["O2", "Os"])
+def test_robust_fx_firmware_bit_identical_to_host(fw, robust_host, opt):
+    """Default image: pf_robust_fx_update over 8,000 samples (9- and 6-axis,
+    bad samples, disturbances) in one call: every quaternion bit and status,
+    and the whole state after init and at the end, equal the PF_FIXED=1 host
+    build in robust mode. Stated bound 0 ulp: fixed-width integer code and
+    exactly rounded float operations only."""
+    m3run, m3bench = fw
+    m = m3run.M3(m3bench.elf_path(opt))
+    trace, (q_host, st_host, _, state_host) = robust_host
+    q_fw, st_fw, init_fw, state_fw = _fw_robust_batch(m, "bench_robust_fx_run_batch", *trace)
+    assert init_fw == _fusion_fx.FusionCore(float(trace[4]), 0.01, float("nan"),
+                                            mode=_fusion_fx.MODE_ROBUST).state_bytes()
+    np.testing.assert_array_equal(st_fw, st_host)
+    np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
+    assert state_fw == state_host
+
+
+@pytest.mark.parametrize("opt", ["O2", "Os"])
+def test_pf_fixed_image_robust_dispatch_bit_identical_to_host(fw, fixed_image, robust_host, opt):
+    """PF_FIXED=1 image: the public pf_fusion_update / _update_imu in robust
+    mode (bench_run_batch) give the host PF_FIXED=1 build's bits, statuses
+    and final state."""
+    m3run, m3bench = fw
+    m = m3run.M3(os.path.join(fixed_image, "stm32f103_%s.elf" % opt))
+    assert int(m.read(m.sym("bench_config_pf_fixed"), 1, np.uint32)[0]) == 1
+    trace, (q_host, st_host, _, state_host) = robust_host
+    q_fw, st_fw, _, state_fw = _fw_robust_batch(m, "bench_run_batch", *trace)
+    np.testing.assert_array_equal(st_fw, st_host)
+    np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
+    assert state_fw == state_host
+
+
+def _robust_counts(m3bench, m, d, shims, public=False):
+    """{shim: instructions per call} over the benchmark trace, robust init
+    (bench_robust_init: pf_fusion_init with dt). public: the bench_update /
+    _update_imu rows (pf_fusion_update counted) with that init."""
+    rows = {row.shim: row for row in m3bench.ROWS}
+    out = {}
+    for shim in shims:
+        row = rows[shim]
+        if public:
+            row = row._replace(init="bench_robust_init", init_in=lambda d: [d["dt"]])
+        r = m3bench.run_row(m, row, d)
+        assert r is not None, "%s missing from the image" % shim
+        assert np.all(r.status == 0)
+        out[shim] = r.instr
+    return out
+
+
+@pytest.fixture(scope="module")
+def robust_counts(fw, m3):
+    m3run, m3bench = fw
+    d = m3bench.make_data(BUDGET_N)
+    return _robust_counts(m3bench, m3, d, list(ROBUST_BUDGETS) +
+                          ["bench_robust_update", "bench_robust_update_imu"])
+
+
+@pytest.mark.parametrize("shim", sorted(ROBUST_BUDGETS))
+def test_robust_fx_instruction_budget(robust_counts, shim):
+    """Median and, after the first sample (the float start), maximum."""
+    med_budget, max_budget = ROBUST_BUDGETS[shim]
+    instr = robust_counts[shim]
+    med = float(np.median(instr))
+    assert med <= med_budget, (shim, med)
+    assert instr[1:].max() <= max_budget, (shim, int(instr[1:].max()))
+    if shim == "bench_robust_fx_update":
+        assert med <= ROBUST_TARGET_MEDIAN
+
+
+def test_robust_fx_is_a_third_of_float(robust_counts):
+    for fx, fl in (("bench_robust_fx_update", "bench_robust_update"),
+                   ("bench_robust_fx_update_imu", "bench_robust_update_imu")):
+        ratio = np.median(robust_counts[fx]) / np.median(robust_counts[fl])
+        assert ratio <= 1.0 / 3.0, (fx, ratio)
+
+
+def test_pf_fixed_image_robust_public_functions_within_budget(fw, fixed_image):
+    """pf_fusion_update / _update_imu of the PF_FIXED=1 image in robust mode,
+    the dispatch counted."""
+    m3run, m3bench = fw
+    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
+    counts = _robust_counts(m3bench, m, m3bench.make_data(BUDGET_N), ROBUST_PUBLIC_BUDGETS,
+                            public=True)
+    for shim, (med_budget, max_budget) in ROBUST_PUBLIC_BUDGETS.items():
+        assert np.median(counts[shim]) <= min(med_budget, ROBUST_TARGET_MEDIAN), shim
+        assert counts[shim][1:].max() <= max_budget, shim
+
+
+def test_state_struct_same_in_both_builds(fw, m3, fixed_image):
+    """pf_fusion_t is one struct for PF_FIXED=0 and =1 (the integer code
+    keeps its state as float): 60 bytes of paper-mode state, the robust
+    coefficients rc (64) and state rs (92), no padding. (The issue's "at
+    most 64 bytes, 96 with the robust mode's state" is met by the paper part
+    alone; bench/results/cortex_m3.md reports it.)"""
+    m3run, m3bench = fw
+    default = m3bench.struct_sizes(m3)
+    fixed = m3bench.struct_sizes(m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf")))
+    assert default == fixed
+    assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == (
+        default["pf_fusion_t_paper_part"] + default["pf_robust_coef_t"]
+        + default["pf_robust_state_t"])
+    assert (default["pf_robust_coef_t"], default["pf_robust_state_t"]) == (
+        _fusion_fx.ROBUST_COEF_SIZE, _fusion_fx.ROBUST_STATE_SIZE)
