@@ -46,7 +46,7 @@
  * heading conversion (eq. (20)) with integer internals (pf_fusion_fx.c,
  * pf_robust_fx.c, pf_euler_fx.c): the same float API, state struct and
  * statuses, the floats converted at the boundary. On a Cortex-M3 without FPU
- * that is 1/5 (paper) and 1/3.5 (robust) of the float path's instructions,
+ * that is 1/5 (paper) and 1/3.3 (robust) of the float path's instructions,
  * within 1e-4 deg of it per update (bench/results/cortex_m3.md,
  * tests/test_fixed*.py, tests/test_robust_fixed.py). 0 keeps the float code
  * everywhere. Init, set_quat, the paper mode's 9-axis samples before the
