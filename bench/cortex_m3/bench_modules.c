@@ -132,18 +132,12 @@ int32_t bench_robust_init(void *ctx, const float *in, float *out)
     return (int32_t)pf_fusion_init((pf_fusion_t *)ctx, &p);
 }
 
-/* One robust step through `step` (pf_robust_update or, with integer
- * internals, pf_robust_fx_update), q to out[0..3]. use_mag 0 is the
- * 6-axis step (mag ignored). */
-typedef pf_status_t (*bench_robust_fn)(pf_fusion_t *, pf_vec3_t, pf_vec3_t, pf_vec3_t, int);
-
-static int32_t bench_robust_step(bench_robust_fn step, void *ctx, const float *in, float *out,
-                                 int use_mag)
+/* ctx = pf_fusion_t; in = gyr[3], acc[3], mag[3]; out = q[4]. */
+int32_t bench_robust_update(void *ctx, const float *in, float *out)
 {
     pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_vec3_t mag = use_mag ? pf_vec3(in[6], in[7], in[8]) : pf_vec3(0.0f, 0.0f, 0.0f);
-    pf_status_t st = step(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]), mag,
-                          use_mag);
+    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+                                      pf_vec3(in[6], in[7], in[8]), 1);
     pf_quat_t q = pf_fusion_quat(f);
     out[0] = q.w;
     out[1] = q.x;
@@ -152,16 +146,18 @@ static int32_t bench_robust_step(bench_robust_fn step, void *ctx, const float *i
     return (int32_t)st;
 }
 
-/* ctx = pf_fusion_t; in = gyr[3], acc[3], mag[3]; out = q[4]. */
-int32_t bench_robust_update(void *ctx, const float *in, float *out)
-{
-    return bench_robust_step(pf_robust_update, ctx, in, out, 1);
-}
-
 /* The robust mode's 6-axis step (in = gyr[3], acc[3]). */
 int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
 {
-    return bench_robust_step(pf_robust_update, ctx, in, out, 0);
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+                                      pf_vec3(0.0f, 0.0f, 0.0f), 0);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
 }
 
 #if defined(PF_BENCH_HAVE_FUSION_FX)
@@ -169,12 +165,28 @@ int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
  * called the way pf_fusion.c dispatches to them in a PF_FIXED=1 build. */
 int32_t bench_robust_fx_update(void *ctx, const float *in, float *out)
 {
-    return bench_robust_step(pf_robust_fx_update, ctx, in, out, 1);
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
 }
 
 int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
 {
-    return bench_robust_step(pf_robust_fx_update, ctx, in, out, 0);
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(0.0f, 0.0f, 0.0f), 0);
+    pf_quat_t q = pf_fusion_quat(f);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
 }
 
 /* bench_run_batch (bench_shims.c) with pf_robust_fx_update called exactly
