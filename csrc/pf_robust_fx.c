@@ -36,7 +36,7 @@
  * fits its format as stated (gyro and rates below 64 rad/s, |h_i| < 0.5,
  * |a_i| below 16 |g|, |a| above 2^-10 |g|, the reference |g| and the field
  * between 2^-30 and 2^30 and 2^-40 and 2^40 of their units, a horizontal
- * field above 2^-10 of the field, dt / 2 between 2^-16 and 2^17 s), the
+ * field above 2^-10 of the field, dt / 2 between 2^-15 and 2^17 s), the
  * filter has started (first samples set the attitude in pf_robust.c) and
  * the inputs are finite and non-zero. Anything else runs pf_robust_update
  * for that sample, from the same state, so bad data gets exactly the float
@@ -267,10 +267,11 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     ub = pf_float_bits(f->half_dt_s);
     ed = (ub >> 23) & 0xffu;
     g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
-    if (ed < 111u || ed > 143u || g2b < 127u - 60u || g2b > 127u + 60u) {
+    if (ed < 112u || ed > 143u || g2b < 127u - 60u || g2b > 127u + 60u) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    sh = 144u - ed; /* [1, 33]: 29 + sh < 63 in pf_fx_half */
+    sh = 144u - ed; /* [1, 32]: pf_fx_shr's range (found at the edges by the
+                       * tests' UBSan harness: 33 lost the sign), 29 + sh < 63 */
     md = (int32_t)((ub & 0x007fffffu) | 0x00800000u);
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
     qa = 24 - ((int32_t)kq - 64);

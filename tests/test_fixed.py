@@ -649,14 +649,10 @@ int main(void)
 """
 
 
-def test_fixed_path_has_no_undefined_behaviour(tmp_path):
-    """400k updates (9- and 6-axis, paper and robust mode, random bits,
-    every float exponent, NaN, Inf, subnormals, dt up to 1 s, robust time
-    constants and limits of any value), Euler / heading / atan2 of arbitrary
-    inputs, built with -DPF_FIXED=1 under clang's UBSan and ASan with
-    -fno-sanitize-recover: no signed overflow, no out-of-range shift or
-    conversion, no out-of-bounds access; and every attitude a finite unit
-    quaternion with finite angles."""
+def _run_ub_harness(tmp_path, source):
+    """Builds a harness with the fixed-point sources (-DPF_FIXED=1) under
+    clang's ASan + UBSan (signed overflow, shifts, conversions; recovery
+    off), runs it and checks it prints "bad 0"."""
     import os
     import shutil
     import subprocess
@@ -672,7 +668,7 @@ def test_fixed_path_has_no_undefined_behaviour(tmp_path):
         with open(os.path.join(csrc, name)) as fh:
             fl += fh.read().split()
     src = tmp_path / "ub.c"
-    src.write_text(UB_HARNESS)
+    src.write_text(source)
     exe = str(tmp_path / "ub")
     srcs = [os.path.join(csrc, f) for f in ("pf_fusion.c", "pf_robust.c", "pf_euler.c",
                                             "pf_fusion_fx.c", "pf_euler_fx.c", "pf_robust_fx.c")]
@@ -684,7 +680,146 @@ def test_fixed_path_has_no_undefined_behaviour(tmp_path):
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=0")
     run = subprocess.run([exe], capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert run.stdout.strip() == "bad 0"
+    assert run.stdout.split()[:2] == ["bad", "0"], run.stdout
+    return run.stdout
+
+
+def test_fixed_path_has_no_undefined_behaviour(tmp_path):
+    """400k updates (9- and 6-axis, paper and robust mode, random bits,
+    every float exponent, NaN, Inf, subnormals, dt up to 1 s, robust time
+    constants and limits of any value), Euler / heading / atan2 of arbitrary
+    inputs, built with -DPF_FIXED=1 under clang's UBSan and ASan with
+    -fno-sanitize-recover: no signed overflow, no out-of-range shift or
+    conversion, no out-of-bounds access; and every attitude a finite unit
+    quaternion with finite angles."""
+    _run_ub_harness(tmp_path, UB_HARNESS)
+
+
+ROBUST_EDGE_HARNESS = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include "pf.h"
+#include "pf_robust.h"
+
+static uint32_t rng_s = 4242u;
+static uint32_t rnd(void)
+{
+    rng_s ^= rng_s << 13; rng_s ^= rng_s >> 17; rng_s ^= rng_s << 5;
+    return rng_s;
+}
+/* +-m 2^e, e in [lo, hi], m in [1, 2): often exactly 1 or the float just
+ * below 2, the edges of each format's range. */
+static float scaled(int lo, int hi, int sign)
+{
+    int e = lo + (int)(rnd() % (uint32_t)(hi - lo + 1));
+    float m = 1.0f + (float)(rnd() >> 9) / 8388608.0f;
+    uint32_t k = rnd() % 4u;
+    if (k == 0u) m = 1.0f;
+    if (k == 1u) m = 1.99999988f;
+    return ((sign && (rnd() & 1u)) ? -1.0f : 1.0f) * ldexpf(m, e);
+}
+/* mostly inside [2^lo, 2^(top + 1)), its mantissa up to the float below 2
+ * (the largest value inside a limit of 2^(top + 1)); one time in 16 the
+ * next binade, past the limit (the float fallback must take it). */
+static float edge(int lo, int top, int sign)
+{
+    return (rnd() % 16u == 0u) ? scaled(top + 1, top + 1, sign) : scaled(lo, top, sign);
+}
+static pf_vec3_t vec(int lo, int hi)
+{
+    pf_vec3_t v = pf_vec3(edge(lo, hi, 1), edge(lo, hi, 1), edge(lo, hi, 1));
+    uint32_t k = rnd() % 8u;
+    if (k == 0u) v.y = 0.0f;                      /* sparse vectors, a single axis */
+    if (k == 1u) { v.x = 0.0f; v.z = 0.0f; }
+    return v;
+}
+static pf_quat_t quat(void)
+{
+    static const pf_quat_t special[] = {{0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}, {1, 0, 0, 0},
+                                        {0, 0.70710678f, 0.70710678f, 0}, {-1, 0, 0, 0},
+                                        {0, 0.6f, -0.8f, 0}, {0.5f, 0.5f, 0.5f, 0.5f}};
+    pf_quat_t q;
+    if (rnd() & 1u) return special[rnd() % 8u];
+    q = pf_quat((float)(int32_t)rnd(), (float)(int32_t)rnd(), (float)(int32_t)rnd(),
+                (float)(int32_t)rnd());
+    return pf_quat_normalize(q);
+}
+
+int main(void)
+{
+    uint32_t i, bad = 0u, integer = 0u;
+    for (i = 0u; i < 300000u; ++i) {
+        pf_fusion_t f;
+        pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+        pf_quat_t q;
+        int k, e2 = -60 + (int)(rnd() % 121u);     /* g2 over the whole envelope and past it */
+        float n2;
+        p.mode = PF_FUSION_MODE_ROBUST;
+        (void)pf_fusion_init(&f, &p);
+        f.flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF | PF_FUSION_FLAG_HEADING |
+                   PF_FUSION_FLAG_REF;
+        f.q = quat();
+        /* envelope [2^-15, 2^17); small mostly, so that |h_i| < 0.5 at
+         * rates near 64 rad/s; sometimes anywhere, past both ends */
+        f.half_dt_s = (rnd() % 4u == 0u) ? scaled(-17, 18, 0) : edge(-15, -9, 0);
+        k = (e2 >= 0) ? e2 / 2 : -((1 - e2) / 2);  /* floor(e2 / 2) */
+        f.rs.g2 = scaled(e2, e2, 0);
+        /* every value up to and past the edge of its format */
+        f.rs.bias = vec(2, 5);                      /* rates: below 2^6 rad/s */
+        f.rs.corr = vec(2, 5);
+        f.rs.lp1x = edge(k - 6, k + 4, 1);          /* low-passes: below 2^(k + 5) */
+        f.rs.lp1y = edge(k - 6, k + 4, 1);
+        f.rs.lp2x = edge(k - 6, k + 4, 1);
+        f.rs.lp2y = edge(k - 6, k + 4, 1);
+        f.rs.k_acc_g = edge(1 - k, 5 - k, 0);       /* Q(48 - qa): below 2^(6 - k) */
+        f.rc.k_acc = edge(2, 5, 0);                 /* gains: below 64 1/s */
+        f.rs.k_head = (rnd() & 1u) ? 0.0f : edge(2, 5, 0);
+        f.rc.b_lp = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
+        f.rs.acc_hi = (rnd() & 1u) ? 3.4e38f : scaled(e2 - 2, e2 + 4, 0);
+        f.rs.acc_lo = (rnd() & 1u) ? 0.0f : scaled(e2 - 4, e2, 0);
+        f.rs.n_acc_rej = (uint16_t)(rnd() % 3u);
+        f.rc.n_acc_max = rnd() % 3u;
+        f.rs.tick = (uint16_t)(rnd() % PF_ROBUST_SLOW);
+        {
+            /* acc: from 2^(k - 10) (the lower limit, |a| >= 2^-10 |g|) to
+             * below 2^(k + 5) (16 |g| or more) per component */
+            pf_vec3_t g = vec(2, 5), a = vec(k - 10, k + 4), m = vec(-44, 44);
+            int use_mag = (int)(rnd() & 1u);
+            pf_fusion_t f2 = f;
+            (void)pf_robust_fx_update(&f, g, a, m, use_mag);
+            /* the float step from the same state: a different result (in
+             * the last bits) means the integer step ran */
+            (void)pf_robust_update(&f2, g, a, m, use_mag);
+            if (memcmp(&f.q, &f2.q, sizeof f.q) != 0) ++integer;
+        }
+        q = pf_fusion_quat(&f);
+        n2 = pf_quat_dot(q, q);
+        if (!pf_quat_isfinite(q) || n2 < 0.99999f || n2 > 1.00001f) ++bad;
+    }
+    printf("bad %u integer %u\n", (unsigned)bad, (unsigned)integer);
+    return bad != 0u;
+}
+"""
+
+
+def test_robust_fixed_step_at_its_format_edges(tmp_path):
+    """The robust integer step (pf_robust_fx_update) from states built at
+    the edges of its formats (csrc/pf_robust_fx.c): the reference |g| over
+    2^-60 .. 2^60 (the envelope and past it), rates, biases, corrections
+    and gains at and around 64 rad/s, low-passes and accelerations at and
+    around their 2^(29 - qa) limits, the rate gain k_acc / |g| at its
+    Q(48 - qa) limit, dt / 2 from 2^-18 to 2^18 s, half turns and random
+    attitudes, fields of any scale from 2^-44 to 2^44, mantissas exactly 1
+    or just below 2: 300k steps under UBSan and ASan, no overflow, shift or
+    conversion out of range (values past an edge must take the float
+    fallback), and every attitude a finite unit quaternion. The integer
+    step must really run on a good share of them (its attitude differs from
+    the float step's from the same state; measured 21 %): the harness
+    found sh = 33 in the gyro increment, where pf_fx_shr loses the sign."""
+    out = _run_ub_harness(tmp_path, ROBUST_EDGE_HARNESS).split()
+    assert int(out[3]) > 300000 // 10, out
 
 
 def test_accmag_at_shepperd_extremes():
