@@ -57,7 +57,10 @@ typedef struct {
     float tau_acc_s;        /* inclination correction time constant (3 s): the double
                                pole of the accelerometer loop, which low-passes the
                                earth-frame acceleration twice before correcting */
-    float tau_mag_s;        /* heading correction time constant (7 s), about earth z only */
+    float tau_mag_s;        /* heading correction time constant (7 s), about earth z only;
+                               6-axis steps keep the last 9-axis step's correction for up
+                               to 0.2 s, so it holds for a magnetometer slower than the
+                               IMU (5 Hz and up) */
     float acc_reject;       /* |a| deviating from its first value by more than this
                                fraction (1.0: beyond 2 g) suspends the inclination
                                correction; 0 = never */
@@ -132,11 +135,13 @@ typedef struct {
     uint32_t n_acc_max;  /* acc_reject_max_s in samples (at most 65535) */
     uint32_t n_mag_max;  /* mag_reject_max_s in ticks (at most 65535) */
     uint32_t n_mag_new;  /* mag_new_s in ticks (at most 65535) */
-    uint32_t n_mag_ok;   /* ticks of undisturbed field before it is trusted again */
+    uint16_t n_mag_ok;   /* ticks of undisturbed field before it is trusted again */
+    uint16_t n_head_hold; /* 6-axis samples that keep the last heading correction
+                             (0.2 s, at most 255) */
     uint32_t n_rest;     /* rest_min_s in ticks (at most 65535) */
 } pf_robust_coef_t;
 
-/* Robust mode: state changed by the updates (92 bytes). */
+/* Robust mode: state changed by the updates (96 bytes). */
 typedef struct {
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
@@ -150,12 +155,14 @@ typedef struct {
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
     float n2a_tick;     /* |a|^2 at the last supervisor tick */
+    float head_rate;    /* last heading correction rate about earth z, rad/s */
     uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
     uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
     uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
-    uint16_t tick;      /* sample counter, modulo PF_ROBUST_SLOW */
+    uint8_t tick;       /* sample counter, modulo PF_ROBUST_SLOW */
+    uint8_t n_head_hold; /* 6-axis samples left that apply head_rate */
 } pf_robust_state_t;
 
 /* Filter state: caller-owned, may be placed statically. Every field is

@@ -16,6 +16,11 @@
 /* The field must look undisturbed this long before the reference is trusted
  * again after a disturbance. */
 #define PF_MAG_OK_S 0.5f
+/* A heading correction is kept on the 6-axis samples between magnetometer
+ * samples for at most this long, so the heading time constant is tau_mag_s
+ * whatever the magnetometer's rate (HMC5883L: 75 Hz, against a 200 Hz or
+ * faster IMU), and a magnetometer that stops stops the correction. */
+#define PF_HEAD_HOLD_S 0.2f
 /* A candidate field counts as tested only while the body turns faster than
  * this (20 deg/s): a field that stays consistent under rotation is the
  * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
@@ -155,8 +160,12 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
     c->n_mag_new = pf_steps(p->mag_new_s, tick);
-    c->n_mag_ok = pf_steps(PF_MAG_OK_S, tick);
+    c->n_mag_ok = (uint16_t)pf_steps(PF_MAG_OK_S, tick);
     c->n_rest = pf_steps(p->rest_min_s, tick);
+    c->n_head_hold = (uint16_t)pf_steps(PF_HEAD_HOLD_S, dt);
+    if (c->n_head_hold > 255u) {
+        c->n_head_hold = 255u; /* the state's counter is 8 bits (above 1.3 kHz) */
+    }
 
     s->bias = pf_vec3(0.0f, 0.0f, 0.0f);
     s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
@@ -174,6 +183,8 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     s->h_new = 0.0f;
     s->v_new = 0.0f;
     s->n2a_tick = 0.0f;
+    s->head_rate = 0.0f;
+    s->n_head_hold = 0u;
     s->n_acc_rej = 0u;
     s->n_mag_ok = 0u;
     s->n_mag_new = 0u;
@@ -486,7 +497,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         f->flags |= PF_FUSION_FLAG_MAG_DUE;
     }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
-    s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
+    s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* ---- inclination ---- */
     ax = pf_vec3_dot(R.r0, acc);
@@ -542,9 +553,20 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                 pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
             }
             cE.z = s->k_head * e;
+            /* kept for the 6-axis samples up to the next field sample */
+            s->head_rate = cE.z;
+            s->n_head_hold = (uint8_t)c->n_head_hold;
         } else {
             st = PF_E_MAG_PARALLEL;
+            s->n_head_hold = 0u;
         }
+    } else if (use_mag) {
+        s->n_head_hold = 0u; /* a bad field: no heading correction */
+    } else if (s->n_head_hold > 0u) {
+        /* 6-axis step between field samples: the last heading correction,
+         * so the heading gain does not fall with the magnetometer's rate */
+        s->n_head_hold--;
+        cE.z = s->head_rate;
     }
 
     /* Correction rate into the body frame for the next step: R^T cE. */

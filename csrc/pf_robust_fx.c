@@ -250,7 +250,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
     pf_fxq_t q;
     uint32_t ub, ed, sh, g2b, kq;
-    int32_t qa, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl;
+    int32_t qa, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
     int64_t lp1x, lp1y, lp2x, lp2y;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
     uint64_t n2, hi, lo, h2 = 0u;
@@ -281,7 +281,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_in64(s->lp1x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1x) && pf_fx_in64(s->lp1y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1y) &&
           pf_fx_in64(s->lp2x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2x) && pf_fx_in64(s->lp2y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2y) &&
           pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
-          pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)))) {
+          pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)) &&
+          (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     n2 = pf_fxv_norm2(a); /* |a|^2 in Q(2 qa), < 3 2^58 */
@@ -342,7 +343,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         f->flags |= PF_FUSION_FLAG_MAG_DUE; /* as pf_robust.c */
     }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
-    s->tick = (uint16_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
+    s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* inclination: the earth-frame horizontal acceleration, low-passed twice */
     ax = pf_fx_row_dot(r0, a);
@@ -389,6 +390,11 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
             }
         }
         cE.z = pf_fx_q30(pf_fx_mul(khead, e));
+        s->head_rate = pf_fx_to_float(cE.z, 24); /* kept for the 6-axis samples */
+        s->n_head_hold = (uint8_t)c->n_head_hold;
+    } else if (s->n_head_hold > 0u) {
+        s->n_head_hold--; /* 6-axis step between field samples (pf_robust.c) */
+        cE.z = hrate;
     }
 
     /* correction rate into the body frame for the next step: R^T cE */

@@ -99,7 +99,9 @@ class Fusion:
         simulated scenarios, not per trial):
 
         ``tau_acc_s`` (3.0) inclination correction time constant, s;
-        ``tau_mag_s`` (7.0) heading correction time constant, s;
+        ``tau_mag_s`` (7.0) heading correction time constant, s (6-axis
+        steps keep the last correction for up to 0.2 s, so it holds for a
+        magnetometer slower than the IMU);
         ``acc_reject`` (1.0) |a| off its rest value by more than this
         fraction suspends the inclination correction (0 = never);
         ``acc_reject_max_s`` (2.0) at most this much more suspended than

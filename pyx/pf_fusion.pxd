@@ -43,7 +43,8 @@ cdef extern from "pf_fusion.h" nogil:
         uint32_t n_acc_max
         uint32_t n_mag_max
         uint32_t n_mag_new
-        uint32_t n_mag_ok
+        uint16_t n_mag_ok
+        uint16_t n_head_hold
         uint32_t n_rest
     ctypedef struct pf_robust_state_t:
         pf_vec3_t bias
@@ -62,12 +63,14 @@ cdef extern from "pf_fusion.h" nogil:
         float h_new
         float v_new
         float n2a_tick
+        float head_rate
         uint16_t n_acc_rej
         uint16_t n_mag_ok
         uint16_t n_mag_new
         uint16_t n_mag_rej
         uint16_t n_rest
-        uint16_t tick
+        uint8_t tick
+        uint8_t n_head_hold
     ctypedef struct pf_fusion_t:
         pf_quat_t q
         float half_dt_s

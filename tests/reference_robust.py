@@ -317,8 +317,17 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
                 flags &= ~FLAG_MAG_DUE
                 flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, m), _dot(w, w), mg)
             ce[2] = s["k_head"] * e
+            s["head_rate"] = ce[2]
+            s["n_head_hold"] = c["n_head_hold"]
         else:
             st = E_MAG_PARALLEL
+            s["n_head_hold"] = 0
+    elif use_mag:
+        s["n_head_hold"] = 0  # a bad field: no heading correction
+    elif s["n_head_hold"] > 0:
+        # 6-axis step between field samples: the last heading correction
+        s["n_head_hold"] -= 1
+        ce[2] = s["head_rate"]
 
     # R^T cE: the correction rate in the body frame, for the next step
     d = [r0[i] * ce[0] + r1[i] * ce[1] + r2[i] * ce[2] for i in range(3)]

@@ -781,7 +781,7 @@ int main(void)
         f.rs.acc_lo = (rnd() & 1u) ? 0.0f : scaled(e2 - 4, e2, 0);
         f.rs.n_acc_rej = (uint16_t)(rnd() % 3u);
         f.rc.n_acc_max = rnd() % 3u;
-        f.rs.tick = (uint16_t)(rnd() % PF_ROBUST_SLOW);
+        f.rs.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
         {
             /* acc: from 2^(k - 10) (the lower limit, |a| >= 2^-10 |g|) to
              * below 2^(k + 5) (16 |g| or more) per component */

@@ -201,24 +201,24 @@ def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
 
 # Instructions of pf_robust_fx_update (through its shims, -O2) over
 # BUDGET_N samples of the benchmark trace, as bench/results/cortex_m3.md
-# counts them. Measured 1,861 (9-axis) and 1,622 (6-axis) median; the
+# counts them. Measured 1,885 (9-axis) and 1,627 (6-axis) median; the
 # largest after the first sample (the first runs the float start: 4,126 and
-# 1,471) are the slow supervisor's tick samples, 3,123 and 2,435. The
+# 1,471) are the slow supervisor's tick samples, 3,147 and 2,440. The
 # regression budgets are those plus about 2 %; the target for the
 # 9-axis median is 2,000 (it gave none for the robust 6-axis step). The
-# float robust step measures 6,247 / 5,282 median: the integer step must
+# float robust step measures 6,250 / 5,289 median: the integer step must
 # stay within a third of it (0.30 and 0.31 now).
 ROBUST_BUDGETS = {            # shim: (median budget, max-after-the-first budget)
-    "bench_robust_fx_update": (1900, 3185),
-    "bench_robust_fx_update_imu": (1655, 2485),
+    "bench_robust_fx_update": (1925, 3210),
+    "bench_robust_fx_update_imu": (1660, 2490),
 }
 ROBUST_TARGET_MEDIAN = 2000   # the target, fixed robust 9-axis
 # The public functions of the PF_FIXED=1 image in robust mode: the same step
-# plus the dispatch in pf_fusion_update (measured 1,884 / 1,644 median,
-# 3,146 / 2,457 max after the first sample).
+# plus the dispatch in pf_fusion_update (measured 1,908 / 1,649 median,
+# 3,170 / 2,462 max after the first sample).
 ROBUST_PUBLIC_BUDGETS = {
-    "bench_update": (1925, 3210),
-    "bench_update_imu": (1680, 2510),
+    "bench_update": (1945, 3235),
+    "bench_update_imu": (1685, 2515),
 }
 
 

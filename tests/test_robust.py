@@ -133,6 +133,31 @@ def test_magnet_detected_whatever_the_magnetometer_phase(every, phase):
     assert d[2] < 3.5, d
 
 
+def test_heading_time_constant_whatever_the_magnetometer_rate():
+    """A 10 deg heading error at rest, exact sensors, with the magnetometer
+    on every sample, one in 3, at 75 Hz (the HMC5883L's fastest rate)
+    against the 200 Hz IMU, and one in 40 (5 Hz): the last heading
+    correction is kept on the 6-axis steps between field samples (for up to
+    0.2 s), so the error falls by 1/e in tau_mag_s = 7 s at every rate
+    (measured 3.60, 3.60, 3.60, 3.66 deg at 7 s; 10 e^-1 = 3.68). Without
+    that, a 75 Hz magnetometer made the time constant 19 s. A
+    magnetometer that stops (none after 2 s) stops the correction."""
+    tr = sim.static(15.0, FS, Q0)
+    g, a, m = rs.sensors(tr)
+    q0 = sim.quat_from_euler_deg(10.0, -20.0, 40.0)
+    n = np.arange(tr.n)
+    patterns = {"every": n >= 0, "1/3": n % 3 == 0,
+                "75 Hz": np.floor(n * 75 / FS) != np.floor((n - 1) * 75 / FS), "1/40": n % 40 == 0}
+    at7 = {}
+    for name, use in patterns.items():
+        e = rs.errors_deg(rs.run(g, a, m, DT, use_mag=use.astype(np.uint8), q0=q0)[0], tr)
+        at7[name] = e[int(7 * FS), 1]
+    for name, v in at7.items():
+        assert abs(v - 10 * math.exp(-1)) < 0.25, at7
+    e = rs.errors_deg(rs.run(g, a, m, DT, use_mag=(n < 2 * FS).astype(np.uint8), q0=q0)[0], tr)
+    assert e[-1, 1] > 6.5 and abs(e[-1, 1] - e[int(3 * FS), 1]) < 0.1
+
+
 def _push_stop(peak_g=5.0, width_s=0.05, glide_s=0.4, n_push=10, period_s=2.0, dur_s=25.0):
     """5 g half-sine pushes, each stopped by an opposite one glide_s later,
     along a horizontal earth direction: velocity stays bounded (what a
