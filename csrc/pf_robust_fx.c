@@ -253,7 +253,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
     pf_fxq_t q;
     uint32_t ub, ed, sh, g2b, kq;
-    int32_t qa, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
+    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
     int64_t lp1x, lp1y, lp2x, lp2y;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
     uint64_t n2, hi, lo, h2 = 0u;
@@ -278,11 +278,12 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     md = (int32_t)((ub & 0x007fffffu) | 0x00800000u);
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
     qa = 24 - ((int32_t)kq - 64);
+    ql = qa + (int32_t)PF_FX_LP_FRAC;
     if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
-          pf_fx_in64(s->lp1x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1x) && pf_fx_in64(s->lp1y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp1y) &&
-          pf_fx_in64(s->lp2x, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2x) && pf_fx_in64(s->lp2y, qa + (int32_t)PF_FX_LP_FRAC, 45, &lp2y) &&
+          pf_fx_in64(s->lp1x, ql, 45, &lp1x) && pf_fx_in64(s->lp1y, ql, 45, &lp1y) &&
+          pf_fx_in64(s->lp2x, ql, 45, &lp2x) && pf_fx_in64(s->lp2y, ql, 45, &lp2y) &&
           pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
           pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
@@ -357,10 +358,10 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     lp1y = pf_fx_lp_step(lp1y, bl, dy);
     lp2x = pf_fx_lp_step(lp2x, bl, pf_fx_lp_q(lp1x - lp2x));
     lp2y = pf_fx_lp_step(lp2y, bl, pf_fx_lp_q(lp1y - lp2y));
-    s->lp1x = pf_fx_s64_out(lp1x, qa + (int32_t)PF_FX_LP_FRAC);
-    s->lp1y = pf_fx_s64_out(lp1y, qa + (int32_t)PF_FX_LP_FRAC);
-    s->lp2x = pf_fx_s64_out(lp2x, qa + (int32_t)PF_FX_LP_FRAC);
-    s->lp2y = pf_fx_s64_out(lp2y, qa + (int32_t)PF_FX_LP_FRAC);
+    s->lp1x = pf_fx_s64_out(lp1x, ql);
+    s->lp1y = pf_fx_s64_out(lp1y, ql);
+    s->lp2x = pf_fx_s64_out(lp2x, ql);
+    s->lp2y = pf_fx_s64_out(lp2y, ql);
     hi = pf_fx_u64_in(s->acc_hi, 2 * qa);
     lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
     rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
