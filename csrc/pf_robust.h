@@ -14,12 +14,15 @@
  *     acceleration (its earth-frame mean is zero when the velocity is bounded);
  *   - heading: the horizontal part of the earth-frame field is fed back as a
  *     rate about earth z only (gain 1 / tau_mag), so a magnetic error can
- *     never tilt roll or pitch;
+ *     never tilt roll or pitch; the 6-axis steps between magnetometer
+ *     samples keep the last such rate for up to 0.2 s, so tau_mag holds
+ *     whatever the magnetometer's rate;
  *   - samples whose |a| says the body accelerates are set aside, for a bounded
  *     share of the time; the field's horizontal and vertical components are
- *     tracked against a reference, the heading correction is suspended when
- *     they deviate, and a new field that persists while the body turns
- *     becomes the reference;
+ *     tracked against a reference (every PF_ROBUST_SLOW-th sample, or the
+ *     first sample with a field after it), the heading correction is
+ *     suspended when they deviate, and a new field that persists while the
+ *     body turns becomes the reference;
  *   - the gyro bias is learned at rest (from the gyro itself) and in motion
  *     (integral of the correction rate, as in Mahony's filter), clamped.
  * Both corrections are converted to a body-frame rate and added to the next
