@@ -21,10 +21,6 @@
  * whatever the magnetometer's rate (HMC5883L: 75 Hz, against a 200 Hz or
  * faster IMU), and a magnetometer that stops stops the correction. */
 #define PF_HEAD_HOLD_S 0.2f
-/* A candidate field counts as tested only while the body turns faster than
- * this (20 deg/s): a field that stays consistent under rotation is the
- * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
-#define PF_MAG_NEW_GYR2 0.121847f
 
 static const pf_fusion_params_t pf_robust_defaults = PF_FUSION_PARAMS_DEFAULT;
 

@@ -38,6 +38,11 @@
 extern "C" {
 #endif
 
+/* A candidate field counts as tested only while the body turns faster than
+ * this (20 deg/s): a field that stays consistent under rotation is the
+ * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
+#define PF_MAG_NEW_GYR2 0.121847f
+
 /* Checks the robust-mode fields of p and writes f->rc and f->rs (the rest of
  * f is pf_fusion_init's). Returns PF_OK or PF_E_PARAM; on PF_E_PARAM the
  * coefficients are those of PF_FUSION_PARAMS_DEFAULT with p->dt_s when that

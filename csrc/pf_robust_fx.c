@@ -4,9 +4,11 @@
  * pf_fusion.c dispatches every robust-mode update here when PF_FIXED is 1.
  * Same state (pf_fusion_t, float), same statuses, same equations in the
  * same order; the floats are converted in at the start and rounded back
- * out at the end. The slow supervisor (pf_robust_mag_tick and
- * pf_robust_bias_tick, every PF_ROBUST_SLOW-th sample, a few float
- * operations) is called with the same float arguments as in pf_robust.c.
+ * out at the end. Of the slow supervisor (every PF_ROBUST_SLOW-th sample),
+ * both halves run in integers too (pf_fx_mag_tick; pf_fx_bias_tick while
+ * the body moves); at rest, and when a reference or coefficient does not
+ * fit, the float pf_robust_mag_tick / pf_robust_bias_tick run, with the
+ * same float arguments as in pf_robust.c.
  *
  * Formats (pf_fx.h for the helpers):
  *   q, R                 Q30: unit quaternion, rotation matrix entries <= 1
@@ -243,6 +245,138 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
     return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
 }
 
+/* pf_robust_mag_tick (pf_robust.c) in integers: the same decisions, in the
+ * same order, on the horizontal field h and the vertical component v in
+ * the sample's block format Q(qm) (below 2^30) and |w|^2 in Q48. The
+ * deviation tests are exact (|dh| + |dv| < 2^32, times 2^30 against the
+ * Q30 threshold times a sum below 2^31); the references follow in Q(qm)
+ * and are stored back as floats. Returns 0, with nothing changed, when a
+ * reference or a coefficient does not fit (a reference at twice the
+ * present field or more, mag_reject >= 2): the caller then runs the float
+ * tick. */
+static int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    uint32_t tb = pf_float_bits(c->mag_th);
+    int32_t hr, vr, hn, vn, th, kr;
+    int64_t dev, lim;
+    int dist;
+    if (tb == 0u || (tb >> 31) != 0u) {
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
+        s->k_head = c->k_mag; /* rejection disabled */
+        return 1;
+    }
+    if (!(pf_fx_in(s->h_ref, qm, 30, &hr) && pf_fx_in(s->v_ref, qm, 30, &vr) &&
+          pf_fx_in(s->h_new, qm, 30, &hn) && pf_fx_in(s->v_new, qm, 30, &vn) &&
+          pf_fx_in(c->mag_th, 30, 31, &th) && pf_fx_in(c->k_ref, 30, 31, &kr))) {
+        return 0;
+    }
+    f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
+    dev = ((int64_t)h > hr ? (int64_t)h - hr : (int64_t)hr - h) +
+          ((int64_t)v > vr ? (int64_t)v - vr : (int64_t)vr - v);
+    lim = (int64_t)th * ((int64_t)hr + (vr < 0 ? -(int64_t)vr : vr)); /* < 2^62 */
+    if (dev * ((int64_t)1 << 30) < lim) {
+        if (s->n_mag_ok < c->n_mag_ok) {
+            s->n_mag_ok++;
+        } else {
+            hr += pf_fx_q30(pf_fx_mul(kr, h - hr));
+            vr += pf_fx_q30(pf_fx_mul(kr, v - vr));
+        }
+    } else {
+        s->n_mag_ok = 0u;
+    }
+    dist = s->n_mag_ok < c->n_mag_ok;
+
+    dev = ((int64_t)h > hn ? (int64_t)h - hn : (int64_t)hn - h) +
+          ((int64_t)v > vn ? (int64_t)v - vn : (int64_t)vn - v);
+    lim = (int64_t)th * ((int64_t)hn + (vn < 0 ? -(int64_t)vn : vn));
+    if (dev * ((int64_t)1 << 30) < lim) {
+        if (w2 >= pf_fx_u64_in(PF_MAG_NEW_GYR2, 48) && s->n_mag_new < c->n_mag_new) {
+            s->n_mag_new++;
+        }
+        hn += pf_fx_q30(pf_fx_mul(kr, h - hn));
+        vn += pf_fx_q30(pf_fx_mul(kr, v - vn));
+        if (dist && s->n_mag_new >= c->n_mag_new) {
+            hr = hn;
+            vr = vn;
+            s->n_mag_ok = (uint16_t)c->n_mag_ok;
+            dist = 0;
+        }
+    } else {
+        s->n_mag_new = 0u;
+        hn = h;
+        vn = v;
+    }
+    s->h_ref = pf_fx_to_float(hr, qm);
+    s->v_ref = pf_fx_to_float(vr, qm);
+    s->h_new = pf_fx_to_float(hn, qm);
+    s->v_new = pf_fx_to_float(vn, qm);
+
+    if (dist) {
+        f->flags |= PF_FUSION_FLAG_MAG_DIST;
+        if (s->n_mag_rej < c->n_mag_max) {
+            s->n_mag_rej++;
+            s->k_head = 0.0f;
+        } else {
+            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
+        }
+        return 1;
+    }
+    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
+    s->k_head = c->k_mag;
+    return 1;
+}
+
+/* pf_robust_bias_tick (pf_robust.c) in integers while the body moves: the
+ * rest test on |w|^2 (Q48), dev2 and |a|^2 (Q(2 qa)) against thresholds
+ * built from g2 in Q(2 qa) (below 2^50: g2 >> 20 times rest_acc in Q30,
+ * relative error 2^-28), and the bias integrator b -= k_bias d in Q24,
+ * clipped. Returns 0, with nothing changed, when the test says rest (the
+ * float tick then runs: it learns the bias and |g| there) or a coefficient
+ * does not fit (rest_acc or k_bias >= 2, a bias limit of 64 rad/s or
+ * more). */
+static int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint64_t n2, int32_t qa,
+                           pf_fxv_t b, pf_fxv_t d)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    uint64_t g2 = pf_fx_u64_in(s->g2, 2 * qa), nt = pf_fx_u64_in(s->n2a_tick, 2 * qa);
+    uint64_t ra2, dt2;
+    int32_t ra, kb, clip;
+    uint32_t n_rest;
+    if (!(pf_fx_in(c->rest_acc, 30, 31, &ra) && pf_fx_in(c->k_bias, 30, 31, &kb) &&
+          pf_fx_in(pf_bits_float(c->bias_clip), 24, 30, &clip)) ||
+        g2 >= ((uint64_t)1 << 51)) {
+        return 0;
+    }
+    ra2 = ((g2 >> 20) * (uint64_t)ra) >> 10; /* rest_acc g2, < 2^52 */
+    dt2 = (n2 > nt) ? n2 - nt : nt - n2;
+    n_rest = s->n_rest;
+    if (w2 < pf_fx_u64_in(c->rest_gyr2, 48) && dt2 < 2u * ra2 &&
+        dev2 < (((ra2 >> 20) * (uint64_t)ra) >> 10)) {
+        if (n_rest < c->n_rest) {
+            ++n_rest;
+        }
+    } else {
+        n_rest = 0u;
+    }
+    if (n_rest >= c->n_rest) {
+        return 0; /* rest: the float tick */
+    }
+    s->n_rest = (uint16_t)n_rest;
+    s->n2a_tick = pf_fx_u64_out(n2, 2 * qa);
+    f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
+    /* in motion: integrate the correction (Mahony's integral term) */
+    b = pf_fxv(b.x - pf_fx_q30(pf_fx_mul(kb, d.x)), b.y - pf_fx_q30(pf_fx_mul(kb, d.y)),
+               b.z - pf_fx_q30(pf_fx_mul(kb, d.z)));
+    b.x = (b.x > clip) ? clip : (b.x < -clip) ? -clip : b.x;
+    b.y = (b.y > clip) ? clip : (b.y < -clip) ? -clip : b.y;
+    b.z = (b.z > clip) ? clip : (b.z < -clip) ? -clip : b.z;
+    s->bias = pf_vec3(pf_fx_to_float(b.x, 24), pf_fx_to_float(b.y, 24), pf_fx_to_float(b.z, 24));
+    return 1;
+}
+
 pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
@@ -386,9 +520,12 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
         if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
             f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
-            pf_robust_mag_tick(f, pf_fx_to_float((int32_t)pf_fx_isqrt64(h2), qm),
-                               pf_fx_to_float(pf_fx_row_dot(r2, m), qm),
-                               pf_fx_u64_out(pf_fx_rate2(g, b, 0), 48));
+            int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
+            uint64_t w2 = pf_fx_rate2(g, b, 0);
+            if (!pf_fx_mag_tick(f, hq, vq, qm, w2)) {
+                pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
+                                   pf_fx_u64_out(w2, 48));
+            }
             if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
                 khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
             }
@@ -414,11 +551,13 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         pf_fxv_t wq;
         uint64_t w2 = pf_fx_rate2(g, b, &wq);
         uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
-                              pf_fx_to_float(wq.z, 24));
-        pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
-                            pf_fx_u64_out(n2, 2 * qa),
-                            small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
+        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, small ? d : pf_fxv(0, 0, 0))) {
+            pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
+                                  pf_fx_to_float(wq.z, 24));
+            pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
+                                pf_fx_u64_out(n2, 2 * qa),
+                                small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
+        }
     }
     return PF_OK;
 }

@@ -103,7 +103,7 @@ def test_fixed_point_scores_as_the_float_path(trials, mode, nine_axis, alpha):
     """The PF_FIXED=1 build (what a Cortex-M3 runs by default) on the same
     seven recordings: every trial's total, heading and inclination RMSE
     within 0.01 deg of the float build's (measured, largest over the trials
-    and measures: robust 3.4e-5, robust 6-axis 4.5e-6, paper 9.6e-5 deg)."""
+    and measures: robust 8.4e-5, robust 6-axis 3.0e-5, paper 9.6e-5 deg)."""
     for t in trials:
         fl = _run(t, mode, nine_axis, alpha)
         fx = _run(t, mode, nine_axis, alpha, mod=_fusion_fx)
