@@ -782,6 +782,24 @@ int main(void)
         f.rs.n_acc_rej = (uint16_t)(rnd() % 3u);
         f.rc.n_acc_max = rnd() % 3u;
         f.rs.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
+        /* the supervisor's state and coefficients (its integer halves) */
+        if (rnd() & 1u) f.flags |= PF_FUSION_FLAG_MAG_DUE;
+        f.rs.h_ref = edge(-44, 44, 0);
+        f.rs.v_ref = edge(-44, 44, 1);
+        f.rs.h_new = (rnd() & 1u) ? f.rs.h_ref : edge(-44, 44, 0);
+        f.rs.v_new = (rnd() & 1u) ? f.rs.v_ref : edge(-44, 44, 1);
+        f.rs.n2a_tick = scaled(e2 - 2, e2 + 2, 0);
+        f.rs.n_rest = (uint16_t)(rnd() % 4u);
+        f.rs.n_mag_ok = (uint16_t)(rnd() % 16u);
+        f.rs.n_mag_new = (uint16_t)(rnd() % 16u);
+        f.rs.n_mag_rej = (uint16_t)(rnd() % 4u);
+        f.rc.mag_th = (rnd() % 8u == 0u) ? 0.0f : edge(-10, 0, 0);
+        f.rc.k_ref = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
+        f.rc.rest_acc = edge(-8, 0, 0);
+        f.rc.rest_gyr2 = scaled(-20, 10, 0);
+        f.rc.k_bias = (rnd() % 8u == 0u) ? 0.0f : edge(-20, 0, 0);
+        f.rc.bias_clip = pf_float_bits(edge(-10, 5, 0));
+        f.rc.n_rest = rnd() % 4u;
         {
             /* acc: from 2^(k - 10) (the lower limit, |a| >= 2^-10 |g|) to
              * below 2^(k + 5) (16 |g| or more) per component */
@@ -817,7 +835,10 @@ def test_robust_fixed_step_at_its_format_edges(tmp_path):
     fallback), and every attitude a finite unit quaternion. The integer
     step must really run on a good share of them (its attitude differs from
     the float step's from the same state; measured 21 %): the harness
-    found sh = 33 in the gyro increment, where pf_fx_shr loses the sign."""
+    found sh = 33 in the gyro increment, where pf_fx_shr loses the sign.
+    The supervisor's references, thresholds, gains and counters are drawn
+    the same way, so its integer halves (pf_fx_mag_tick, pf_fx_bias_tick)
+    run at their edges too."""
     out = _run_ub_harness(tmp_path, ROBUST_EDGE_HARNESS).split()
     assert int(out[3]) > 300000 // 10, out
 
