@@ -223,7 +223,7 @@ static pf_quat_t pf_heading_quat(float hx, float hy)
 
 /* The accelerometer's reference magnitude |g|^2 and what derives from it:
  * the inclination gain per unit of acceleration and the |a| gate. */
-static void pf_gref_set(pf_fusion_t *f, float g2)
+void pf_robust_gref_set(pf_fusion_t *f, float g2)
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
@@ -255,7 +255,7 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
         f->flags |= PF_FUSION_FLAG_TILT;
     }
     if (!(f->flags & PF_FUSION_FLAG_GREF)) {
-        pf_gref_set(f, n2a);
+        pf_robust_gref_set(f, n2a);
         f->flags |= PF_FUSION_FLAG_GREF;
     }
     if (!mag_ok) {
@@ -375,7 +375,7 @@ void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, floa
          * follow it too (temperature, a start in motion). */
         f->flags |= PF_FUSION_FLAG_REST;
         s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, c->k_rest));
-        pf_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
+        pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
     } else {
         /* In motion: integrate the correction (Mahony's integral term). */
         f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;

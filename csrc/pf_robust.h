@@ -71,6 +71,10 @@ void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2);
 void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
                          pf_vec3_t d);
 
+/* Sets the accelerometer's reference |g|^2 and what derives from it (the
+ * inclination gain per unit of acceleration, the |a| gate). */
+void pf_robust_gref_set(pf_fusion_t *f, float g2);
+
 /* pf_robust_update with Q30 / Q24 integer internals (pf_robust_fx.c; the
  * PF_FIXED dispatch of pf_fusion.c): same contract, statuses and float
  * state. Samples outside its integer envelope (first samples, bad data,

@@ -5,10 +5,11 @@
  * Same state (pf_fusion_t, float), same statuses, same equations in the
  * same order; the floats are converted in at the start and rounded back
  * out at the end. Of the slow supervisor (every PF_ROBUST_SLOW-th sample),
- * both halves run in integers too (pf_fx_mag_tick; pf_fx_bias_tick while
- * the body moves); at rest, and when a reference or coefficient does not
- * fit, the float pf_robust_mag_tick / pf_robust_bias_tick run, with the
- * same float arguments as in pf_robust.c.
+ * both halves run in integers too (pf_fx_mag_tick, pf_fx_bias_tick; the
+ * |g| reference learned at rest is updated in float); when a reference or
+ * coefficient does not fit, the float pf_robust_mag_tick /
+ * pf_robust_bias_tick run, with the same float arguments as in
+ * pf_robust.c.
  *
  * Formats (pf_fx.h for the helpers):
  *   q, R                 Q30: unit quaternion, rotation matrix entries <= 1
@@ -56,6 +57,15 @@
  */
 #include "pf_fx.h"
 #include "pf_robust.h"
+
+/* The supervisor's halves run on one sample in PF_ROBUST_SLOW: kept out of
+ * line, so that they do not take registers from the every-sample path
+ * (inlined, they cost it 10 to 20 instructions). */
+#if defined(__GNUC__)
+#define PF_FX_COLD static __attribute__((noinline))
+#else
+#define PF_FX_COLD static
+#endif
 
 /* round(f 2^q) in *out when |f| 2^q < 2^lim (lim <= 31), from the
  * exponent alone (f = m 2^(e - 150), m < 2^24); 0 for NaN, Inf or a value
@@ -254,7 +264,7 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
  * reference or a coefficient does not fit (a reference at twice the
  * present field or more, mag_reject >= 2): the caller then runs the float
  * tick. */
-static int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
+PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
@@ -328,24 +338,26 @@ static int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, uint
     return 1;
 }
 
-/* pf_robust_bias_tick (pf_robust.c) in integers while the body moves: the
- * rest test on |w|^2 (Q48), dev2 and |a|^2 (Q(2 qa)) against thresholds
- * built from g2 in Q(2 qa) (below 2^50: g2 >> 20 times rest_acc in Q30,
- * relative error 2^-28), and the bias integrator b -= k_bias d in Q24,
- * clipped. Returns 0, with nothing changed, when the test says rest (the
- * float tick then runs: it learns the bias and |g| there) or a coefficient
- * does not fit (rest_acc or k_bias >= 2, a bias limit of 64 rad/s or
- * more). */
-static int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint64_t n2, int32_t qa,
-                           pf_fxv_t b, pf_fxv_t d)
+/* pf_robust_bias_tick (pf_robust.c) in integers: the rest test on |w|^2
+ * (Q48), dev2 and |a|^2 (Q(2 qa)) against thresholds built from g2 in
+ * Q(2 qa) (below 2^50: g2 >> 20 times rest_acc in Q30, relative error
+ * 2^-28); at rest b += k_rest w and the |g| reference's update (float, as
+ * pf_robust.c: pf_robust_gref_set), in motion b -= k_bias d; in Q24,
+ * clipped. Returns 0, with nothing changed, when a coefficient does not fit
+ * (rest_acc, k_rest or k_bias >= 2, a bias limit of 64 rad/s or more): the
+ * caller then runs the float tick. */
+PF_FX_COLD int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint64_t n2,
+                               int32_t qa, pf_fxv_t b, pf_fxv_t w, pf_fxv_t d)
 {
     const pf_robust_coef_t *c = &f->rc;
     pf_robust_state_t *s = &f->rs;
     uint64_t g2 = pf_fx_u64_in(s->g2, 2 * qa), nt = pf_fx_u64_in(s->n2a_tick, 2 * qa);
     uint64_t ra2, dt2;
-    int32_t ra, kb, clip;
+    int32_t ra, kb, kr, clip;
     uint32_t n_rest;
+    float n2a;
     if (!(pf_fx_in(c->rest_acc, 30, 31, &ra) && pf_fx_in(c->k_bias, 30, 31, &kb) &&
+          pf_fx_in(c->k_rest, 30, 31, &kr) &&
           pf_fx_in(pf_bits_float(c->bias_clip), 24, 30, &clip)) ||
         g2 >= ((uint64_t)1 << 51)) {
         return 0;
@@ -361,15 +373,21 @@ static int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint64_t 
     } else {
         n_rest = 0u;
     }
-    if (n_rest >= c->n_rest) {
-        return 0; /* rest: the float tick */
-    }
     s->n_rest = (uint16_t)n_rest;
-    s->n2a_tick = pf_fx_u64_out(n2, 2 * qa);
-    f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
-    /* in motion: integrate the correction (Mahony's integral term) */
-    b = pf_fxv(b.x - pf_fx_q30(pf_fx_mul(kb, d.x)), b.y - pf_fx_q30(pf_fx_mul(kb, d.y)),
-               b.z - pf_fx_q30(pf_fx_mul(kb, d.z)));
+    n2a = pf_fx_u64_out(n2, 2 * qa);
+    s->n2a_tick = n2a;
+    if (n_rest >= c->n_rest) {
+        /* at rest the gyro reads its bias, and |a| is |g|: follow both */
+        f->flags |= PF_FUSION_FLAG_REST;
+        b = pf_fxv(b.x + pf_fx_q30(pf_fx_mul(kr, w.x)), b.y + pf_fx_q30(pf_fx_mul(kr, w.y)),
+                   b.z + pf_fx_q30(pf_fx_mul(kr, w.z)));
+        pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
+    } else {
+        /* in motion: integrate the correction (Mahony's integral term) */
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
+        b = pf_fxv(b.x - pf_fx_q30(pf_fx_mul(kb, d.x)), b.y - pf_fx_q30(pf_fx_mul(kb, d.y)),
+                   b.z - pf_fx_q30(pf_fx_mul(kb, d.z)));
+    }
     b.x = (b.x > clip) ? clip : (b.x < -clip) ? -clip : b.x;
     b.y = (b.y > clip) ? clip : (b.y < -clip) ? -clip : b.y;
     b.z = (b.z > clip) ? clip : (b.z < -clip) ? -clip : b.z;
@@ -551,7 +569,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         pf_fxv_t wq;
         uint64_t w2 = pf_fx_rate2(g, b, &wq);
         uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, small ? d : pf_fxv(0, 0, 0))) {
+        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, small ? d : pf_fxv(0, 0, 0))) {
             pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
                                   pf_fx_to_float(wq.z, 24));
             pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
