@@ -51,9 +51,10 @@
  * tests/test_fixed*.py, tests/test_robust_fixed.py). 0 keeps the float code
  * everywhere. Init, set_quat, the paper mode's 9-axis samples before the
  * reference field is known (the dip is taken from the data), the robust
- * mode's first samples and slow supervisor, and any sample outside the
- * integer envelope (bad data, extreme parameters) run the float code in
- * both settings, so the API and its statuses are the same either way.
+ * mode's first samples and its |g| reference update at rest, and any
+ * sample outside the integer envelope (bad data, extreme parameters) run
+ * the float code in both settings, so the API and its statuses are the
+ * same either way.
  *
  * Default: fixed point on an ARM target without a floating-point unit
  * (Cortex-M0/M0+/M3, and M4/M33 built with -mfloat-abi=soft), float
