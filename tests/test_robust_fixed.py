@@ -343,7 +343,7 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     whose increment b_lp dx is rounded to Q21 stops moving while |dx| <
     2^-21 / (2 b_lp) = 2.4e-4 m/s^2 (b_lp = 1e-3 at 1 kHz and tau_acc 3 s),
     a 1.4e-3 deg tilt per stage; this test found that (fixed max 3.4e-3,
-    final 2.8e-3 deg then). Measured now: fixed max 5.7e-4, final 1.5e-4
+    final 2.8e-3 deg then). Measured now: fixed max 7.2e-4, final 2.3e-4
     deg, below the float build's 2.2e-3 / 1.0e-3.
 
     With noise (0.002 rad/s, 0.02 m/s^2, 0.2 uT: it dithers both dead bands
