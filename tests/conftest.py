@@ -59,16 +59,24 @@ def fw_batch(m, gyr, acc, mag, use_mag, dt, entry="bench_run_batch"):
     the batch. Returns (q (N, 4) float32, status (N,) int8)."""
     import numpy as np
 
-    n = len(gyr)
     m.reset_ram()
     f = m.alloc(1024)
     inb, outb = m.alloc(64), m.alloc(64)
     m.write(inb, [dt, 0.01, np.nan], np.float32)
     assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
+    return fw_run_batch(m, f, gyr, acc, mag, use_mag, entry)
+
+
+def fw_run_batch(m, f, gyr, acc, mag, use_mag, entry="bench_run_batch"):
+    """The trace through the batch shim `entry` (a pf_bench_batch_t of
+    bench.h) on the firmware filter state at address f, already
+    initialised. Returns (q (N, 4) float32, status (N,) int8)."""
+    import numpy as np
+
+    n = len(gyr)
     bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
     um = m.alloc_array(use_mag, np.uint8)
-    q_out = m.alloc(16 * n)
-    st_out = m.alloc(n)
+    q_out, st_out = m.alloc(16 * n), m.alloc(n)
     batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
     m.call(entry, f, batch, paint=False)
     return m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8)

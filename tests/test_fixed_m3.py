@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import fw_batch
+from conftest import fw_batch, fw_run_batch
 
 from pyfusion import _fusion_fx
 
@@ -152,19 +152,9 @@ def test_pf_fixed_image_dispatch_bit_identical_to_host(fw, fixed_image):
     m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
     gyr, acc, mag, use_mag, dt = _trace()
     n = len(gyr)
-    m.reset_ram()
-    f = m.alloc(1024)
-    inb, outb = m.alloc(64), m.alloc(64)
-    m.write(inb, [dt, 0.01, np.nan], np.float32)
-    assert m.call("bench_fusion_init", f, inb, outb, paint=False).ret == 0
-    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
-    um = m.alloc_array(use_mag, np.uint8)
-    q_out, st_out = m.alloc(16 * n), m.alloc(n)
-    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
-    m.call("bench_run_batch", f, batch, paint=False)
-    q_fw = m.read(q_out, 4 * n, np.float32).reshape(n, 4)
+    q_fw, st_fw = fw_batch(m, gyr, acc, mag, use_mag, dt)  # bench_run_batch
     q_host, st_host = _host_batch(gyr, acc, mag, use_mag, dt)
-    np.testing.assert_array_equal(m.read(st_out, n, np.int8), st_host)
+    np.testing.assert_array_equal(st_fw, st_host)
     np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
     host = np.zeros((n, 3), np.float32)
     _fusion_fx.euler_from_quat(q_host, host)
@@ -280,18 +270,12 @@ def _fw_robust_batch(m, entry, gyr, acc, mag, use_mag, dt):
     """pf_fusion_init (robust, in the emulator), then `entry` over the
     trace in one call. Returns (q, status, init state bytes, final state bytes)."""
     from test_robust_m3 import _fw_init
-    n = len(gyr)
     m.reset_ram()
     f = _fw_init(m, np.float32(dt))
     size = _fusion_fx.STATE_SIZE
     init = m.read(f, size, np.uint8).tobytes()
-    bufs = [m.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
-    um = m.alloc_array(use_mag, np.uint8)
-    q_out, st_out = m.alloc(16 * n), m.alloc(n)
-    batch = m.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
-    m.call(entry, f, batch, paint=False)
-    return (m.read(q_out, 4 * n, np.float32).reshape(n, 4), m.read(st_out, n, np.int8), init,
-            m.read(f, size, np.uint8).tobytes())
+    q, st = fw_run_batch(m, f, gyr, acc, mag, use_mag, entry)
+    return q, st, init, m.read(f, size, np.uint8).tobytes()
 
 
 def test_robust_trace_exercises_the_integer_step(robust_host):

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import fw_run_batch
 from pyfusion import _fusion
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -92,14 +93,9 @@ def test_batch_bit_identical(m3):
 
     m3.reset_ram()
     f = _fw_init(m3, np.float32(dt))
-    bufs = [m3.alloc_array(a, np.float32) for a in (gyr, acc, mag)]
-    um = m3.alloc_array(use_mag, np.uint8)
-    q_out, st_out = m3.alloc(16 * n), m3.alloc(n)
-    batch = m3.alloc_array(np.array(bufs + [um, q_out, st_out, n], np.uint32), np.uint32)
-    m3.call("bench_run_batch", f, batch, paint=False)
-    q_fw = m3.read(q_out, 4 * n, np.float32).reshape(n, 4)
+    q_fw, st_fw = fw_run_batch(m3, f, gyr, acc, mag, use_mag)
     np.testing.assert_array_equal(q_fw.view(np.uint32), q.view(np.uint32))
-    np.testing.assert_array_equal(m3.read(st_out, n, np.int8), st)
+    np.testing.assert_array_equal(st_fw, st)
     sb = host.state_bytes()
     assert m3.read(f, len(sb), np.uint8).tobytes() == sb
     assert {int(s) for s in st} >= {0, _fusion.STATUS_CODES["E_ACC"]}
