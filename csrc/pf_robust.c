@@ -282,6 +282,25 @@ static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_
     return PF_OK;
 }
 
+void pf_robust_head_gain(pf_fusion_t *f, int dist)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    if (dist) {
+        f->flags |= PF_FUSION_FLAG_MAG_DIST;
+        if (s->n_mag_rej < c->n_mag_max) {
+            s->n_mag_rej++;
+            s->k_head = 0.0f;
+        } else {
+            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
+        }
+        return;
+    }
+    /* Recover the suspension budget twice as fast as it was spent. */
+    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
+    s->k_head = c->k_mag;
+}
+
 /* The magnetic disturbance state machine (one tick) on the horizontal field
  * magnitude h and vertical component v; sets the heading gain k_head and
  * the PF_FUSION_FLAG_MAG_DIST flag. */
@@ -332,19 +351,7 @@ void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2)
         s->v_new = v;
     }
 
-    if (dist) {
-        f->flags |= PF_FUSION_FLAG_MAG_DIST;
-        if (s->n_mag_rej < c->n_mag_max) {
-            s->n_mag_rej++;
-            s->k_head = 0.0f;
-        } else {
-            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
-        }
-        return;
-    }
-    /* Recover the suspension budget twice as fast as it was spent. */
-    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
-    s->k_head = c->k_mag;
+    pf_robust_head_gain(f, dist);
 }
 
 /* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2

@@ -71,6 +71,12 @@ void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2);
 void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
                          pf_vec3_t d);
 
+/* The end of a field-supervisor tick: with dist (a disturbance not
+ * resolved by a new reference) sets PF_FUSION_FLAG_MAG_DIST and suspends
+ * the heading correction (k_head 0) while the suspension budget lasts,
+ * then halves it; without, recovers the budget and restores k_mag. */
+void pf_robust_head_gain(pf_fusion_t *f, int dist);
+
 /* Sets the accelerometer's reference |g|^2 and what derives from it (the
  * inclination gain per unit of acceleration, the |a| gate). */
 void pf_robust_gref_set(pf_fusion_t *f, float g2);

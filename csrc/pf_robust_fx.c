@@ -323,18 +323,7 @@ PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, 
     s->h_new = pf_fx_to_float(hn, qm);
     s->v_new = pf_fx_to_float(vn, qm);
 
-    if (dist) {
-        f->flags |= PF_FUSION_FLAG_MAG_DIST;
-        if (s->n_mag_rej < c->n_mag_max) {
-            s->n_mag_rej++;
-            s->k_head = 0.0f;
-        } else {
-            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
-        }
-        return 1;
-    }
-    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
-    s->k_head = c->k_mag;
+    pf_robust_head_gain(f, dist); /* as pf_robust_mag_tick */
     return 1;
 }
 
