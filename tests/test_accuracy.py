@@ -22,6 +22,9 @@ from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad
 ROOT = Path(__file__).resolve().parents[1]
 DATA = broad_dir(ROOT)
 
+# The seven recordings the defaults were first chosen on (the data README
+# names them); the others of the directory are not scored here.
+FIRST_SEVEN = ("02", "07", "11", "16", "25", "31", "33")
 # Measured with the defaults (bench/accuracy.py): mean over the seven trials.
 MEASURED = {"total": 1.351, "heading": 1.135, "inclination": 0.648}
 MEASURED_6AXIS_INCL = 0.651
@@ -45,10 +48,12 @@ def trials():
         pytest.skip("BROAD development data not found at %s" % DATA)
     out = []
     for name, d in load_broad(DATA):
+        if name[:2] not in FIRST_SEVEN:
+            continue
         f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
         out.append((name, f32(d["gyr"]), f32(d["acc"]), f32(d["mag"]), d["quat"],
                     d["movement"].astype(bool), float(d["rate"])))
-    assert len(out) == 7
+    assert [t[0][:2] for t in out] == list(FIRST_SEVEN)
     return out
 
 
