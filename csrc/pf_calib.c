@@ -825,3 +825,37 @@ pf_status_t pf_calib_ellipsoid_solve(const pf_calib_fit_t *a, const pf_calib_sol
     out->quality = q;
     return PF_OK;
 }
+
+static void pf_cal_affine(pf_vec3_t b, const float m[3][3], pf_calib_affine_t *out)
+{
+    uint32_t i, j;
+    out->b = b;
+    for (i = 0; i < 3u; ++i) {
+        for (j = 0; j < 3u; ++j) {
+            out->m[i][j] = m[i][j];
+        }
+    }
+}
+
+void pf_calib_affine_from_gyro(const pf_calib_gyro_result_t *r, pf_calib_affine_t *out)
+{
+    const float k = r->gain_rad_s_lsb;
+    const float m[3][3] = { { k, 0.0f, 0.0f }, { 0.0f, k, 0.0f }, { 0.0f, 0.0f, k } };
+    PF_ASSERT(r != 0 && out != 0);
+    pf_cal_affine(r->bias_lsb, m, out);
+}
+
+void pf_calib_affine_from_sphere(const pf_calib_sphere_t *cal, pf_calib_affine_t *out)
+{
+    const float m[3][3] = { { cal->gain.x, 0.0f, 0.0f },
+                            { 0.0f, cal->gain.y, 0.0f },
+                            { 0.0f, 0.0f, cal->gain.z } };
+    PF_ASSERT(cal != 0 && out != 0);
+    pf_cal_affine(pf_vec3_scale(cal->offset, -1.0f), m, out);
+}
+
+void pf_calib_affine_from_ellipsoid(const pf_calib_ellipsoid_t *cal, pf_calib_affine_t *out)
+{
+    PF_ASSERT(cal != 0 && out != 0);
+    pf_cal_affine(pf_vec3_scale(cal->offset, -1.0f), cal->w, out);
+}

@@ -260,6 +260,33 @@ PF_INLINE pf_vec3_t pf_calib_ellipsoid_apply(const pf_calib_ellipsoid_t *cal, pf
                    cal->w[2][0] * d.x + cal->w[2][1] * d.y + cal->w[2][2] * d.z);
 }
 
+/* ---- one form for every sensor ------------------------------------------ */
+
+/* A sensor's calibration as one affine map, c = M (raw - b): the form the
+ * calibration file and the device's stored calibration use for the gyro,
+ * the accelerometer and the magnetometer alike (the gyro's M also converts
+ * counts to rad/s; an accelerometer's or magnetometer's converts to the
+ * fit's output unit). */
+typedef struct {
+    pf_vec3_t b;   /* offset, raw units */
+    float m[3][3]; /* M, output units per raw unit, row-major */
+} pf_calib_affine_t;
+
+/* c = M (raw - b). */
+PF_INLINE pf_vec3_t pf_calib_affine_apply(const pf_calib_affine_t *cal, pf_vec3_t raw)
+{
+    pf_vec3_t d = pf_vec3_sub(raw, cal->b);
+    return pf_vec3(cal->m[0][0] * d.x + cal->m[0][1] * d.y + cal->m[0][2] * d.z,
+                   cal->m[1][0] * d.x + cal->m[1][1] * d.y + cal->m[1][2] * d.z,
+                   cal->m[2][0] * d.x + cal->m[2][1] * d.y + cal->m[2][2] * d.z);
+}
+
+/* The fits above in the affine form: b = bias, M = gain I (gyro); b = -o,
+ * M = diag(g) (sphere) or W (ellipsoid). */
+void pf_calib_affine_from_gyro(const pf_calib_gyro_result_t *r, pf_calib_affine_t *out);
+void pf_calib_affine_from_sphere(const pf_calib_sphere_t *cal, pf_calib_affine_t *out);
+void pf_calib_affine_from_ellipsoid(const pf_calib_ellipsoid_t *cal, pf_calib_affine_t *out);
+
 /* The 35 monomial sums with the current block folded in, in the order
  * degree 0..4, within a degree x exponent descending, then y descending
  * (1, x, y, z, x^2, xy, xz, y^2, yz, z^2, x^3, ...). For tests and for

@@ -177,6 +177,21 @@ class _Calibration:
         """A standalone C header with this calibration as ``static const`` ``name``."""
         return c_header({name: self}, guard or (_check_name(name) + "_H"))
 
+    def affine(self):
+        """The calibration as ``(b, M)`` with ``c = M @ (raw - b)`` (float32
+        values as float64 arrays, shapes (3,) and (3, 3)): the one form the
+        device stores for every sensor (``pf_calib_affine_t``)."""
+        b, m = _calib.affine_from(*self._affine_args())
+        return np.array(b, dtype=np.float64), np.array(m, dtype=np.float64)
+
+    def apply_affine(self, raw):
+        """``raw`` (N, 3) through ``pf_calib_affine_apply`` with :meth:`affine`."""
+        b, m = self.affine()
+        r = _as_rows(raw, "raw")
+        out = np.empty(r.shape, np.float32)
+        _calib.affine_apply(r, *(float(v) for v in b), np.ascontiguousarray(m, np.float32), out)
+        return out.astype(np.float64)
+
 
 @dataclasses.dataclass(frozen=True)
 class GyroCalibration(_Calibration):
@@ -194,6 +209,9 @@ class GyroCalibration(_Calibration):
         out = np.empty(r.shape, np.float32)
         _calib.gyro_apply(r, *(float(b) for b in self.bias_lsb), float(self.gain_rad_s_lsb), out)
         return out.astype(np.float64)
+
+    def _affine_args(self):
+        return "gyro", [float(v) for v in self.bias_lsb], float(self.gain_rad_s_lsb)
 
     @property
     def bias_rad_s(self):
@@ -216,6 +234,9 @@ class SphereCalibration(_Calibration):
     gain: np.ndarray
     field: float
     quality: CalibQuality
+
+    def _affine_args(self):
+        return "sphere", [float(v) for v in self.offset], [float(v) for v in self.gain]
 
     @property
     def matrix(self):
@@ -252,6 +273,10 @@ class EllipsoidCalibration(_Calibration):
     matrix: np.ndarray
     field: float
     quality: CalibQuality
+
+    def _affine_args(self):
+        return ("ellipsoid", [float(v) for v in self.offset],
+                [[float(v) for v in row] for row in self.matrix])
 
     def apply(self, samples):
         """Samples (N, 3) in the fitted unit -> calibrated (N, 3), by the C apply."""

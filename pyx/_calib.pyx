@@ -227,3 +227,50 @@ def ellipsoid_apply(const float[:, ::1] m, float ox, float oy, float oz,
             out[i, 0] = v.x
             out[i, 1] = v.y
             out[i, 2] = v.z
+
+
+def affine_apply(const float[:, ::1] raw, float bx, float by, float bz,
+                 const float[:, ::1] m, float[:, ::1] out):
+    """c = M (raw - b) by pf_calib_affine_apply, row by row."""
+    cdef pf_calib_affine_t c
+    cdef pf_vec3_t v
+    cdef Py_ssize_t i, j
+    c.b = pf_vec3(bx, by, bz)
+    for i in range(3):
+        for j in range(3):
+            c.m[i][j] = m[i, j]
+    with nogil:
+        for i in range(raw.shape[0]):
+            v = pf_calib_affine_apply(&c, pf_vec3(raw[i, 0], raw[i, 1], raw[i, 2]))
+            out[i, 0] = v.x
+            out[i, 1] = v.y
+            out[i, 2] = v.z
+
+
+def affine_from(kind, offset, matrix_or_gain):
+    """(b, M) of pf_calib_affine_from_<kind> for a gyro result (offset =
+    bias_lsb, matrix_or_gain = gain), a sphere (offset, gain) or an
+    ellipsoid (offset, W): the C conversion, so the host and the device
+    store the same numbers."""
+    cdef pf_calib_affine_t a
+    cdef pf_calib_gyro_result_t g
+    cdef pf_calib_sphere_t sph
+    cdef pf_calib_ellipsoid_t ell
+    cdef int i, j
+    if kind == "gyro":
+        g.bias_lsb = pf_vec3(offset[0], offset[1], offset[2])
+        g.gain_rad_s_lsb = matrix_or_gain
+        pf_calib_affine_from_gyro(&g, &a)
+    elif kind == "sphere":
+        sph.offset = pf_vec3(offset[0], offset[1], offset[2])
+        sph.gain = pf_vec3(matrix_or_gain[0], matrix_or_gain[1], matrix_or_gain[2])
+        pf_calib_affine_from_sphere(&sph, &a)
+    elif kind == "ellipsoid":
+        ell.offset = pf_vec3(offset[0], offset[1], offset[2])
+        for i in range(3):
+            for j in range(3):
+                ell.w[i][j] = matrix_or_gain[i][j]
+        pf_calib_affine_from_ellipsoid(&ell, &a)
+    else:
+        raise ValueError(f"kind must be 'gyro', 'sphere' or 'ellipsoid', not {kind!r}")
+    return (a.b.x, a.b.y, a.b.z), [[a.m[i][j] for j in range(3)] for i in range(3)]

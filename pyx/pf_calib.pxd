@@ -82,3 +82,11 @@ cdef extern from "pf_calib.h" nogil:
     pf_vec3_t pf_calib_sphere_apply(const pf_calib_sphere_t *cal, pf_vec3_t m)
     pf_vec3_t pf_calib_ellipsoid_apply(const pf_calib_ellipsoid_t *cal, pf_vec3_t m)
     void pf_calib_fit_moments(const pf_calib_fit_t *a, float *mom_out)
+    ctypedef struct pf_calib_affine_t:
+        pf_vec3_t b
+        float m[3][3]
+    pf_vec3_t pf_calib_affine_apply(const pf_calib_affine_t *cal, pf_vec3_t raw)
+    void pf_calib_affine_from_gyro(const pf_calib_gyro_result_t *r, pf_calib_affine_t *out)
+    void pf_calib_affine_from_sphere(const pf_calib_sphere_t *cal, pf_calib_affine_t *out)
+    void pf_calib_affine_from_ellipsoid(const pf_calib_ellipsoid_t *cal,
+                                        pf_calib_affine_t *out)

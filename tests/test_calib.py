@@ -686,3 +686,21 @@ def test_centring_and_scaling_is_what_makes_float32_work():
     assert ev[-1] / ev[0] > 1e12
     for prior in (None, ((0.0, 0.0, 0.0), 0.0)):   # batch and firmware default
         assert pyfusion.fit_sphere(raw, prior=prior).quality.condition < 20
+
+
+def test_affine_form_equals_each_model():
+    """pf_calib_affine_t (c = M (raw - b), the stored form of every sensor)
+    gives bit for bit what each model's own apply gives: b = -offset makes
+    raw - b the same IEEE sum as raw + offset, and the zero entries of M add
+    exact zeros."""
+    gyr = sim_gyro_rest(3)
+    gcal = pyfusion.calibrate_gyro(gyr)
+    b, m = gcal.affine()
+    assert np.array_equal(b, np.asarray(gcal.bias_lsb, np.float32).astype(np.float64))
+    assert np.array_equal(m, np.eye(3) * np.float32(gcal.gain_rad_s_lsb))
+    assert np.array_equal(gcal.apply_affine(gyr), gcal.apply(gyr))
+    acc = sim_acc(4)[0]
+    for cal in (pyfusion.fit_sphere(acc), pyfusion.fit_ellipsoid(acc)):
+        b, m = cal.affine()
+        assert np.array_equal(b, -np.asarray(cal.offset, np.float32).astype(np.float64))
+        assert np.array_equal(cal.apply_affine(acc), cal.apply(acc))
