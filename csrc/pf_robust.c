@@ -581,17 +581,20 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         /* A filtered tilt beyond 1/4 rad (a correction rate past k_acc / 4)
          * is no bias, which could tilt by at most bias_clip x tau_acc (5
          * deg/s x 3 s): a sustained acceleration; it is not integrated.
-         * The whole correction is integrated, heading included: feeding
-         * the inclination part alone scored 1.32 instead of 1.36 deg on
-         * the recordings, but its residual is low-passed (seconds old)
-         * while the body turns, so alone it points the estimate the wrong
-         * way under steady rotation (the 1 kHz soak: z bias -0.21 for
-         * +0.2 deg/s, 1.6 deg rms; with the heading part 0.30 deg rms). */
+         * Only the inclination correction is integrated: indoors the field
+         * is not homogeneous and iron or a magnet disturbs it, often by
+         * less than the disturbance test can see, and a bias learned from
+         * the heading correction would carry each such error into the
+         * gyro, and through it into roll and pitch once the body turns.
+         * The magnetometer thus never moves the bias; the component about
+         * earth z is learned at rest, and in motion whenever the body
+         * turns that axis horizontal. */
         uint32_t lim = pf_float_bits(0.25f * c->k_acc);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
+        pf_vec3_t di = pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y));
         pf_robust_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, n2a,
-                            small ? d : pf_vec3(0.0f, 0.0f, 0.0f));
+                            small ? di : pf_vec3(0.0f, 0.0f, 0.0f));
     }
     return st;
 }

@@ -552,18 +552,25 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     s->corr = pf_vec3(pf_fx_to_float(d.x, 24), pf_fx_to_float(d.y, 24), pf_fx_to_float(d.z, 24));
 
     if (slow_bias) {
-        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 is not integrated */
+        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 is not
+         * integrated, and only the inclination part of the correction is */
         int32_t lim = kacc >> 2;
         int small = cE.x < lim && cE.x > -lim && cE.y < lim && cE.y > -lim;
-        pf_fxv_t wq;
+        pf_fxv_t wq, di = pf_fxv(0, 0, 0);
         uint64_t w2 = pf_fx_rate2(g, b, &wq);
         uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, small ? d : pf_fxv(0, 0, 0))) {
+        if (small) {
+            di = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y)),
+                        pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y)),
+                        pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y)));
+        }
+        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, di)) {
             pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
                                   pf_fx_to_float(wq.z, 24));
             pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
                                 pf_fx_u64_out(n2, 2 * qa),
-                                small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
+                                pf_vec3(pf_fx_to_float(di.x, 24), pf_fx_to_float(di.y, 24),
+                                        pf_fx_to_float(di.z, 24)));
         }
     }
     return PF_OK;

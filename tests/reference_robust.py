@@ -335,8 +335,10 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     if slow_bias:
         lim = 0.25 * c["k_acc"]
         small = mg.lt(abs(ce[0]), lim) and mg.lt(abs(ce[1]), lim)
+        # only the inclination part of the correction is integrated
+        di = [r0[i] * ce[0] + r1[i] * ce[1] for i in range(3)]
         flags = bias_tick(s, c, flags, w, _dot(w, w), dx * dx + dy * dy, n2a,
-                          d if small else [0.0, 0.0, 0.0], mg)
+                          di if small else [0.0, 0.0, 0.0], mg)
     out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag,
                slow_bias=slow_bias)
     return out
