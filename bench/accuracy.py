@@ -7,7 +7,7 @@ the movement phases):
 - pyfusion paper mode (the paper's method as printed; alpha = dt / 7 s, the
   best constant alpha of the issue: 0.0005 at 285.7 Hz);
 - pyfusion robust mode (defaults), 9-axis, and 6-axis (inclination only);
-- VQF 2.1.2 with its defaults (pip install vqf);
+- VQF 2.1.2 with its defaults (pip install vqf), 9-axis and 6-axis;
 - imufusion 1.3.3 (x-io Fusion, pip install imufusion) with its gyro offset
   estimator, two gains;
 - Madgwick from the ahrs package 0.4 (pip install ahrs), beta 0.12 (the
@@ -17,11 +17,13 @@ The outside filters' frame conventions are not tuned per trial: each one's
 fixed conversion to body-to-earth ENU quaternions is picked once, from a
 synthetic check with known attitudes (``_convention``), and must reproduce
 those attitudes to 0.5 deg. Missing packages are reported and skipped.
+Means are reported over the first seven recordings (the ones the robust
+defaults were first chosen on), the eight added later, and all fifteen.
 When the Cortex-M3 harness (bench/cortex_m3) and the cross compiler are
 there, the per-update instruction counts of both modes are measured too.
 
     .venv/bin/python bench/accuracy.py [--data DIR] [--out bench/results/accuracy.md]
-        [--no-madgwick] [--no-m3]
+        [--no-madgwick] [--no-m3] [--no-sim] [--require-peers]
 """
 import argparse
 import math
@@ -64,6 +66,13 @@ def run_vqf(gyr, acc, mag, rate):
     v = vqf.VQF(1.0 / rate)
     c = np.ascontiguousarray
     return v.updateBatch(c(gyr), c(acc), c(mag))["quat9D"]
+
+
+def run_vqf6(gyr, acc, mag, rate):
+    import vqf
+    v = vqf.VQF(1.0 / rate)
+    c = np.ascontiguousarray
+    return v.updateBatch(c(gyr), c(acc))["quat6D"]
 
 
 def run_imufusion(gyr, acc, mag, rate, gain=0.5, rejection=10.0, bias=True):
@@ -288,6 +297,9 @@ def main(argv=None):
     ap.add_argument("--no-madgwick", action="store_true", help="skip ahrs' Madgwick (slow)")
     ap.add_argument("--no-m3", action="store_true", help="skip the Cortex-M3 counts")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulated scenarios")
+    ap.add_argument("--require-peers", action="store_true",
+                    help="fail instead of skipping a peer filter whose package is missing "
+                         "(make bench installs them)")
     args = ap.parse_args(argv)
 
     trials = list(load_broad(args.data))
@@ -309,6 +321,7 @@ def main(argv=None):
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False, mod=_fusion_fx),
          False),
         ("VQF 2.1.2 (defaults)", run_vqf, True),
+        ("VQF 2.1.2 (defaults), 6-axis", run_vqf6, False),
         ("imufusion (gain 0.5, rejection 10, gyro offset)", run_imufusion, True),
         ("imufusion (gain 0.2, rejection 10, gyro offset)",
          lambda g, a, m, r: run_imufusion(g, a, m, r, 0.2, 10.0), True),
@@ -322,6 +335,8 @@ def main(argv=None):
         try:
             convert, key, cerr = _convention(fn, nine)
         except ImportError as exc:
+            if args.require_peers:
+                sys.exit("%s: %s (pip install vqf imufusion ahrs)" % (name, exc))
             notes.append("%s: skipped (%s)" % (name, exc))
             print(notes[-1])
             continue
@@ -332,9 +347,14 @@ def main(argv=None):
             per.append(broad_errors(q, d["quat"], d["movement"]))
         mean = {k: float(np.mean([e[k] for e in per])) for k in per[0]}
         rows.append((name, nine, per, mean))
-        print("%-38s total %6.3f heading %6.3f incl %6.3f  (%s, %.1f s)"
-              % (name, mean["total"], mean["heading"], mean["inclination"],
-                 "%s%s" % (key[0], " inv" if key[1] else ""), time.time() - t0))
+        names = [t[0] for t in trials]
+        sets = "  ".join("%s %s" % (label, "%.3f/%.3f/%.3f" % tuple(
+            m[k] for k in ("total", "heading", "inclination")) if m else "-")
+            for label, m in (("first7", set_means(names, per, FIRST_SEVEN)),
+                             ("added8", set_means(names, per, ADDED_EIGHT)),
+                             ("all", mean)))
+        print("%-48s %s  (%s, %.1f s)" % (name, sets, "%s%s" % (key[0], " inv" if key[1] else ""),
+                                          time.time() - t0))
         if cerr > 0.05:
             notes.append("%s: convention check residual %.2f deg" % (name, cerr))
 
@@ -344,22 +364,46 @@ def main(argv=None):
     print("written", args.out)
 
 
+# The recordings the robust defaults were first chosen on, and the ones
+# added later (the data README names both): reported apart, so that a
+# change fitted to the first seven shows on the eight it was not chosen on.
+FIRST_SEVEN = ("02", "07", "11", "16", "25", "31", "33")
+ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
+SETS = (("the first seven (%s)" % ", ".join(FIRST_SEVEN), FIRST_SEVEN),
+        ("the added eight (%s)" % ", ".join(ADDED_EIGHT), ADDED_EIGHT),
+        ("all fifteen", FIRST_SEVEN + ADDED_EIGHT))
+
+
+def set_means(names, per, ids):
+    """Mean of each measure over the trials whose two-digit id is in ids
+    (None when the directory holds none of them)."""
+    sel = [e for n, e in zip(names, per) if n[:2] in ids]
+    if not sel:
+        return None
+    return {k: float(np.mean([e[k] for e in sel])) for k in sel[0]}
+
+
 def write_md(path, trials, rows, counts, notes, sims=None):
     names = [t[0] for t in trials]
     lines = ["# Accuracy on the BROAD development recordings", "",
-             "Written by `bench/accuracy.py` (`.venv/bin/python bench/accuracy.py`). Seven trials "
+             "Written by `bench/accuracy.py` (`make bench`). %d trials "
              "of BROAD (Laidig et al., Data 6(7):72, 2021, CC BY 4.0) in "
              "`../shared/data/broad_dev`, scored by `pyfusion.score.broad_errors`: RMSE in "
              "degrees over the movement phases, NaN reference rows skipped, mean over the trials. "
-             "6-axis output is judged on inclination only.", "",
-             "## Mean over the seven trials", "",
-             "| filter | total | heading | inclination |", "|---|---|---|---|"]
-    for name, nine, per, mean in rows:
-        if nine:
-            lines.append("| %s | %.3f | %.3f | %.3f |" % (name, mean["total"], mean["heading"],
-                                                        mean["inclination"]))
-        else:
-            lines.append("| %s | - | - | %.3f |" % (name, mean["inclination"]))
+             "6-axis output is judged on inclination only. Every filter runs with the same "
+             "settings on every trial." % len(names)]
+    for title, ids in SETS:
+        lines += ["", "## Mean over %s" % title, "",
+                  "| filter | total | heading | inclination |", "|---|---|---|---|"]
+        for name, nine, per, _ in rows:
+            mean = set_means(names, per, ids)
+            if mean is None:
+                continue
+            if nine:
+                lines.append("| %s | %.3f | %.3f | %.3f |" % (name, mean["total"],
+                                                            mean["heading"], mean["inclination"]))
+            else:
+                lines.append("| %s | - | - | %.3f |" % (name, mean["inclination"]))
     for metric in ("total", "heading", "inclination"):
         lines += ["", "## Per trial: %s" % metric, "",
                   "| filter | " + " | ".join(n[:2] for n in names) + " |",
