@@ -54,7 +54,8 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
         !(p->alpha >= 0.0f && p->alpha <= 1.0f) ||
         (pf_isfinite(p->inclination_rad) && pf_absf(p->inclination_rad) > PF_HALF_PI) ||
         (!pf_isfinite(p->inclination_rad) && p->inclination_rad == p->inclination_rad) ||
-        p->mode > PF_FUSION_MODE_ROBUST) {
+        p->mode > PF_FUSION_MODE_ROBUST || !pf_isfinite(p->gyr_range_rad_s) ||
+        !(p->gyr_range_rad_s > 0.0f)) {
         /* The last test rejects +-Inf (not finite, but equal to itself); NaN
          * asks for the dip to be estimated. */
         st = PF_E_PARAM;
@@ -74,10 +75,16 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
                          : NAN;
     f->flags = 0u;
     f->mode = p->mode;
+    /* Within 3 % of full scale: the MPU6050's sensitivity tolerance, so a
+     * rail reading still counts after a gain calibration within it. */
+    f->gyr_sat = pf_float_bits(0.97f * p->gyr_range_rad_s);
     /* The robust mode's coefficients and state are always written, so the
      * struct never holds garbage whatever the mode. */
-    if (pf_robust_init(f, p) != PF_OK && p->mode == PF_FUSION_MODE_ROBUST) {
-        st = PF_E_PARAM;
+    {
+        pf_status_t sr = pf_robust_init(f, p);
+        if (sr != PF_OK && p->mode == PF_FUSION_MODE_ROBUST && st == PF_OK) {
+            st = sr;
+        }
     }
     f->ref = pf_fusion_ref_from_dip(0.0f, 1.0f);
     if (pf_isfinite(p->inclination_rad)) {
@@ -86,7 +93,7 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
         float c = cosf(p->inclination_rad);
         if (c > 1.0e-3f) {
             f->ref = pf_fusion_ref_from_dip(s, c);
-            f->flags = PF_FUSION_FLAG_REF;
+            f->flags |= PF_FUSION_FLAG_REF;
         } else {
             /* At +-90 deg dip the field is parallel to gravity: no heading
              * can ever be computed. */
@@ -396,9 +403,27 @@ static pf_status_t pf_step_imu(pf_fusion_t *f, pf_quat_t q_gyr, pf_vec3_t acc)
     return PF_OK;
 }
 
+/* Sets or clears PF_FUSION_FLAG_GYR_SAT for the sample (and, for the
+ * robust mode's bias tick, PF_FUSION_FLAG_SAT_SEEN): an axis whose |rate|
+ * is at 97 % of the full scale or more, compared as float bits (NaN too,
+ * whose bits order above every finite value; such a sample is refused
+ * anyway). */
+static void pf_gyr_sat_check(pf_fusion_t *f, pf_vec3_t g)
+{
+    uint32_t lim = f->gyr_sat;
+    if ((pf_float_bits(g.x) & 0x7fffffffu) >= lim || (pf_float_bits(g.y) & 0x7fffffffu) >= lim ||
+        (pf_float_bits(g.z) & 0x7fffffffu) >= lim) {
+        f->flags |= PF_FUSION_FLAG_GYR_SAT | PF_FUSION_FLAG_SAT_SEEN;
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST; /* a gyro at its rail is no rest */
+    } else {
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_GYR_SAT;
+    }
+}
+
 pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
 {
     PF_ASSERT(f != 0);
+    pf_gyr_sat_check(f, gyr_rad_s);
     if (f->mode == PF_FUSION_MODE_ROBUST) {
 #if PF_FIXED
         return pf_robust_fx_update(f, gyr_rad_s, acc, acc, 0); /* pf_robust_fx.c */
@@ -472,6 +497,7 @@ static pf_status_t pf_paper_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
 pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
 {
     PF_ASSERT(f != 0);
+    pf_gyr_sat_check(f, gyr_rad_s);
     if (f->mode == PF_FUSION_MODE_ROBUST) {
 #if PF_FIXED
         return pf_robust_fx_update(f, gyr_rad_s, acc, mag, 1); /* pf_robust_fx.c */
@@ -529,6 +555,7 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
             if (mag == 0 || (mag_new != 0 && !mag_new[k])) {
                 st = pf_fusion_update_imu(f, g, a);
             } else if (pre) {
+                pf_gyr_sat_check(f, g);
                 st = pf_paper_update(f, g, a, pf_row3(mag, k), 1, st_am[i], q_am[i]);
             } else {
                 st = pf_fusion_update(f, g, a, pf_row3(mag, k));
@@ -538,6 +565,59 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
             q_out[4u * k + 1u] = f->q.x;
             q_out[4u * k + 2u] = f->q.y;
             q_out[4u * k + 3u] = f->q.z;
+        }
+    }
+}
+
+pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc)
+{
+    pf_quat_t q = f->q;
+    pf_vec3_t e;
+    if (f->mode != PF_FUSION_MODE_ROBUST || !(f->flags & PF_FUSION_FLAG_GREF)) {
+        return pf_vec3(NAN, NAN, NAN);
+    }
+    e = pf_quat_rotate(q, acc);
+    e.z -= pf_sqrtf(f->rs.g2);
+    return e;
+}
+
+void pf_fusion_update_batch_ex(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               float *q_out, int8_t *status_out, uint32_t *flags_out,
+                               float *bias_out, float *lin_acc_out)
+{
+    uint32_t k;
+    PF_ASSERT(f != 0);
+    if (flags_out == 0 && bias_out == 0 && lin_acc_out == 0) {
+        pf_fusion_update_batch(f, n, gyr_rad_s, acc, mag, mag_new, q_out, status_out);
+        return;
+    }
+    for (k = 0u; k < n; ++k) {
+        pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
+        pf_status_t st;
+        if (mag == 0 || (mag_new != 0 && !mag_new[k])) {
+            st = pf_fusion_update_imu(f, g, a);
+        } else {
+            st = pf_fusion_update(f, g, a, pf_row3(mag, k));
+        }
+        status_out[k] = (int8_t)st;
+        q_out[4u * k] = f->q.w;
+        q_out[4u * k + 1u] = f->q.x;
+        q_out[4u * k + 2u] = f->q.y;
+        q_out[4u * k + 3u] = f->q.z;
+        if (flags_out != 0) {
+            flags_out[k] = f->flags;
+        }
+        if (bias_out != 0) {
+            bias_out[3u * k] = f->rs.bias.x;
+            bias_out[3u * k + 1u] = f->rs.bias.y;
+            bias_out[3u * k + 2u] = f->rs.bias.z;
+        }
+        if (lin_acc_out != 0) {
+            pf_vec3_t l = pf_fusion_lin_acc(f, a);
+            lin_acc_out[3u * k] = l.x;
+            lin_acc_out[3u * k + 1u] = l.y;
+            lin_acc_out[3u * k + 2u] = l.z;
         }
     }
 }

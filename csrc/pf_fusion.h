@@ -77,6 +77,14 @@ typedef struct {
     float tau_bias_rest_s;  /* gyro bias learning time constant at rest (2 s); 0 = off */
     float tau_bias_motion_s;/* time constant of the bias integrator in motion (30 s); 0 = off */
     float bias_clip_rad_s;  /* |bias| limit per axis, >= 0 (5 deg/s) */
+
+    /* ---- both modes ---- */
+    float gyr_range_rad_s;  /* the gyro's full scale, finite and > 0 (2000 deg/s, the
+                               MPU6050's widest range): an axis within 3 % of it (the
+                               data sheet's sensitivity tolerance, so also after a
+                               gain calibration) is taken as at its rail and sets
+                               PF_FUSION_FLAG_GYR_SAT; set it to the range the gyro is
+                               configured for */
 } pf_fusion_params_t;
 
 /* Defaults: 200 Hz, the paper's mode with alpha 0.01 and the dip taken from
@@ -85,7 +93,7 @@ typedef struct {
  * scenarios, for when mode is set to PF_FUSION_MODE_ROBUST. */
 #define PF_FUSION_PARAMS_DEFAULT                                                          \
     { 0.005f, 0.01f, NAN, PF_FUSION_MODE_PAPER, 3.0f, 7.0f, 1.0f, 2.0f, 0.12f, 60.0f,      \
-      20.0f, 0.0349066f, 0.05f, 1.5f, 2.0f, 30.0f, 0.0872665f }
+      20.0f, 0.0349066f, 0.05f, 1.5f, 2.0f, 30.0f, 0.0872665f, 34.906586f }
 
 /* The reference triad of eq. (11)-(12) in the earth frame, normalised. The
  * plane normal a_c x h_c is always [-1, 0, 0] (for cos I > 0), so only the
@@ -107,6 +115,16 @@ typedef struct {
 #define PF_FUSION_FLAG_GREF 64u    /* robust: reference |a| known */
 #define PF_FUSION_FLAG_MAG_DUE 128u /* robust: the field supervisor's tick is due (it runs on
                                       the next sample with a usable field) */
+#define PF_FUSION_FLAG_GYR_SAT 256u /* both modes: a gyro axis of the last sample was at its
+                                      rail (gyr_range_rad_s). A flag, not a status: the step
+                                      still runs (the rail value is the best rate there is)
+                                      and the status keeps telling about acc and mag; the
+                                      robust mode learns no bias until a supervisor tick has
+                                      seen no saturated sample */
+#define PF_FUSION_FLAG_SAT_SEEN 512u /* robust, internal: a saturated sample since the last
+                                       bias tick */
+#define PF_FUSION_FLAG_NO_BIAS 1024u /* robust: bias learning turned off at init because dt is
+                                       too long for its time scales (PF_E_SLOW) */
 
 /* Robust mode: the slow supervisor (magnetic disturbance state machine,
  * field reference, rest detection, gyro bias) runs on every
@@ -139,9 +157,11 @@ typedef struct {
     uint16_t n_head_hold; /* 6-axis samples that keep the last heading correction
                              (0.2 s, at most 255) */
     uint32_t n_rest;     /* rest_min_s in ticks (at most 65535) */
+    uint16_t n_mag_stuck; /* ticks of an unchanging field while turning that make it a
+                             stuck magnetometer (2 s) */
 } pf_robust_coef_t;
 
-/* Robust mode: state changed by the updates (96 bytes). */
+/* Robust mode: state changed by the updates. */
 typedef struct {
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
@@ -156,11 +176,13 @@ typedef struct {
     float h_new, v_new; /* candidate for a new reference */
     float n2a_tick;     /* |a|^2 at the last supervisor tick */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
+    pf_vec3_t mag_last; /* field at the last supervisor tick (stuck-sensor test) */
     uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
     uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
     uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
+    uint16_t n_mag_stuck; /* consecutive ticks with a bit-identical field while turning */
     uint8_t tick;       /* sample counter, modulo PF_ROBUST_SLOW */
     uint8_t n_head_hold; /* 6-axis samples left that apply head_rate */
 } pf_robust_state_t;
@@ -176,6 +198,8 @@ typedef struct {
     pf_fusion_ref_t ref; /* reference triad (valid when PF_FUSION_FLAG_REF) */
     uint32_t flags;      /* PF_FUSION_FLAG_* */
     uint32_t mode;       /* PF_FUSION_MODE_* */
+    uint32_t gyr_sat;    /* bits of 0.97 gyr_range_rad_s: |rate| bits at or above it are
+                            at the rail (an integer compare) */
     pf_robust_coef_t rc; /* robust mode coefficients */
     pf_robust_state_t rs; /* robust mode state */
 } pf_fusion_t;
@@ -225,6 +249,23 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out);
+
+/* pf_fusion_update_batch with the per-sample outputs a user acts on, each
+ * optional (NULL: not written): flags_out n words (PF_FUSION_FLAG_*: REST,
+ * ACC_DIST, MAG_DIST, GYR_SAT), bias_out n x 3 (pf_fusion_bias after the
+ * step), lin_acc_out n x 3 (pf_fusion_lin_acc of the row's accelerometer
+ * sample after the step). Bit-identical to the per-sample calls. */
+void pf_fusion_update_batch_ex(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               float *q_out, int8_t *status_out, uint32_t *flags_out,
+                               float *bias_out, float *lin_acc_out);
+
+/* Earth-frame linear acceleration of the accelerometer sample acc at the
+ * current attitude: R(q) acc less gravity, [0, 0, |g|], in acc's unit. |g|
+ * is the robust mode's reference magnitude (the first sample's |a|, then
+ * followed at rest); in the paper mode, and before the reference is known,
+ * every component is NaN. */
+pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc);
 
 /* The current attitude, body to earth, [w, x, y, z]. */
 PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)

@@ -21,6 +21,12 @@
  * whatever the magnetometer's rate (HMC5883L: 75 Hz, against a 200 Hz or
  * faster IMU), and a magnetometer that stops stops the correction. */
 #define PF_HEAD_HOLD_S 0.2f
+/* A field bit-identical from tick to tick for this long while the body
+ * turns faster than PF_MAG_NEW_GYR2 (20 deg/s, so 40 deg or more) is a
+ * stuck magnetometer: a working one changes by far more than its noise
+ * over such a turn, and even the HMC5883L's slowest continuous rate (0.75
+ * Hz) delivers a new sample within it. */
+#define PF_MAG_STUCK_S 2.0f
 
 static const pf_fusion_params_t pf_robust_defaults = PF_FUSION_PARAMS_DEFAULT;
 
@@ -158,6 +164,26 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     c->n_mag_new = pf_steps(p->mag_new_s, tick);
     c->n_mag_ok = (uint16_t)pf_steps(PF_MAG_OK_S, tick);
     c->n_rest = pf_steps(p->rest_min_s, tick);
+    c->n_mag_stuck = (uint16_t)pf_steps(PF_MAG_STUCK_S, tick);
+    if (c->n_mag_stuck < 2u) {
+        c->n_mag_stuck = 2u; /* two unchanged ticks at the least */
+    }
+    /* Bias learning needs the supervisor's tick well inside its time
+     * scales: rest is only told from a pause when rest_min_s spans two
+     * ticks or more, and the rest low-pass (one step per tick) follows the
+     * gyro only when a tick is at most half its time constant. A slower
+     * configuration (dt = 1 s: 8 s ticks) would learn from motion as if it
+     * were rest and pin the bias at its clip: learning is turned off and
+     * init says so (PF_E_SLOW); the attitude filter itself still runs. */
+    if (st == PF_OK && (p->tau_bias_rest_s > 0.0f || p->tau_bias_motion_s > 0.0f) &&
+        (tick > 0.5f * p->rest_min_s || tick > 0.5f * p->tau_bias_rest_s)) {
+        c->k_rest = 0.0f;
+        c->k_bias = 0.0f;
+        if (p->mode == PF_FUSION_MODE_ROBUST) {
+            f->flags |= PF_FUSION_FLAG_NO_BIAS;
+        }
+        st = PF_E_SLOW;
+    }
     c->n_head_hold = (uint16_t)pf_steps(PF_HEAD_HOLD_S, dt);
     if (c->n_head_hold > 255u) {
         c->n_head_hold = 255u; /* the state's counter is 8 bits (above 1.3 kHz) */
@@ -180,6 +206,8 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     s->v_new = 0.0f;
     s->n2a_tick = 0.0f;
     s->head_rate = 0.0f;
+    s->mag_last = pf_vec3(0.0f, 0.0f, 0.0f);
+    s->n_mag_stuck = 0u;
     s->n_head_hold = 0u;
     s->n_acc_rej = 0u;
     s->n_mag_ok = 0u;
@@ -354,6 +382,27 @@ void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2)
     pf_robust_head_gain(f, dist);
 }
 
+int pf_robust_mag_stuck(pf_fusion_t *f, pf_vec3_t mag, float w2)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    int same = pf_float_bits(mag.x) == pf_float_bits(s->mag_last.x) &&
+               pf_float_bits(mag.y) == pf_float_bits(s->mag_last.y) &&
+               pf_float_bits(mag.z) == pf_float_bits(s->mag_last.z);
+    s->mag_last = mag;
+    if (!same) {
+        s->n_mag_stuck = 0u;
+    } else if (w2 >= PF_MAG_NEW_GYR2 && s->n_mag_stuck < c->n_mag_stuck) {
+        s->n_mag_stuck++; /* at rest an unchanged field says nothing */
+    }
+    if (s->n_mag_stuck >= c->n_mag_stuck) {
+        f->flags |= PF_FUSION_FLAG_MAG_DIST;
+        s->k_head = 0.0f;
+        return 1;
+    }
+    return 0;
+}
+
 /* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
  * its square; dev2: earth-frame horizontal acceleration change against its
  * first low-pass; n2a: |a|^2; d: the body-frame inclination
@@ -370,6 +419,14 @@ void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, floa
     float ra2 = c->rest_acc * s->g2;
     float dt2 = pf_absf(n2a - s->n2a_tick);
     s->n2a_tick = n2a;
+    if (f->flags & PF_FUSION_FLAG_SAT_SEEN) {
+        /* a gyro axis at its rail since the last tick: its rate is not the
+         * body's, so neither the rest test nor the corrections say anything
+         * about the bias; learn nothing, and start the rest test anew */
+        f->flags &= ~(uint32_t)(PF_FUSION_FLAG_SAT_SEEN | PF_FUSION_FLAG_REST);
+        s->n_rest = 0u;
+        return;
+    }
     if (w2 < c->rest_gyr2 && dt2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
@@ -429,6 +486,41 @@ static pf_vec3_t pf_clamp_unit(pf_vec3_t h)
     return pf_vec3_scale(h, pf_rsqrtf(n2));
 }
 
+/* The heading correction rate about earth z from a usable field sample
+ * at the attitude R (and, when due, the field supervisor's tick with the
+ * stuck-sensor test); *st becomes PF_E_MAG_PARALLEL when the field has no
+ * horizontal part. */
+static float pf_robust_heading(pf_fusion_t *f, const pf_mat3_t *R, pf_vec3_t mag, pf_vec3_t w,
+                               pf_status_t *st)
+{
+    const pf_robust_coef_t *c = &f->rc;
+    pf_robust_state_t *s = &f->rs;
+    float mx = pf_vec3_dot(R->r0, mag);
+    float my = pf_vec3_dot(R->r1, mag);
+    float h2 = mx * mx + my * my;
+    float rate;
+    if (pf_isfinite(h2) && h2 >= 1.0e-30f) {
+        float rh = pf_rsqrtf(h2);
+        /* sin of the angle from +y to the field, turning towards +y;
+         * beyond 90 deg the full rate (sin saturated at 1). */
+        float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
+        if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
+            float w2 = pf_vec3_dot(w, w);
+            f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
+            pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R->r2, mag), w2);
+            (void)pf_robust_mag_stuck(f, mag, w2);
+        }
+        rate = s->k_head * e;
+        /* kept for the 6-axis samples up to the next field sample */
+        s->head_rate = rate;
+        s->n_head_hold = (uint8_t)c->n_head_hold;
+        return rate;
+    }
+    *st = PF_E_MAG_PARALLEL;
+    s->n_head_hold = 0u;
+    return 0.0f;
+}
+
 pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag)
 {
@@ -486,7 +578,25 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     q = pf_quat_normalize(q);
     f->q = q;
     if (!acc_ok) {
+        /* Gyro-only step: nothing about the bias can be learned (and rest
+         * must be seen anew afterwards), but a valid field still corrects
+         * the heading, about earth z through the tilt the gyro carries,
+         * so a long accelerometer dropout does not leave the heading to
+         * the gyro alone. */
         s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+        s->n_rest = 0u;
+        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
+        if (mag_ok && (f->flags & PF_FUSION_FLAG_HEADING)) {
+            pf_status_t sm = st;
+            float cz;
+            R = pf_mat3_from_quat(q);
+            if (s->tick == 0u) {
+                f->flags |= PF_FUSION_FLAG_MAG_DUE;
+            }
+            s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
+            cz = pf_robust_heading(f, &R, mag, w, &sm);
+            s->corr = pf_vec3_scale(R.r2, cz);
+        }
         return st;
     }
     R = pf_mat3_from_quat(q);
@@ -543,26 +653,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 
     /* ---- heading ---- */
     if (mag_ok) {
-        float mx = pf_vec3_dot(R.r0, mag);
-        float my = pf_vec3_dot(R.r1, mag);
-        float h2 = mx * mx + my * my;
-        if (pf_isfinite(h2) && h2 >= 1.0e-30f) {
-            float rh = pf_rsqrtf(h2);
-            /* sin of the angle from +y to the field, turning towards +y;
-             * beyond 90 deg the full rate (sin saturated at 1). */
-            float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
-            if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
-                f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
-                pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
-            }
-            cE.z = s->k_head * e;
-            /* kept for the 6-axis samples up to the next field sample */
-            s->head_rate = cE.z;
-            s->n_head_hold = (uint8_t)c->n_head_hold;
-        } else {
-            st = PF_E_MAG_PARALLEL;
-            s->n_head_hold = 0u;
-        }
+        cE.z = pf_robust_heading(f, &R, mag, w, &st);
     } else if (use_mag) {
         s->n_head_hold = 0u; /* a bad field: no heading correction */
     } else if (s->n_head_hold > 0u) {

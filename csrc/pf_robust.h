@@ -46,7 +46,8 @@ extern "C" {
 /* Checks the robust-mode fields of p and writes f->rc and f->rs (the rest of
  * f is pf_fusion_init's). Returns PF_OK or PF_E_PARAM; on PF_E_PARAM the
  * coefficients are those of PF_FUSION_PARAMS_DEFAULT with p->dt_s when that
- * is valid. */
+ * is valid. Returns PF_E_SLOW (bias learning turned off, everything else
+ * initialised) when dt is too long for the bias learning's time scales. */
 pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *p);
 
 /* One step; use_mag = 0 is a 6-axis step (mag ignored). Statuses as
@@ -70,6 +71,15 @@ void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2);
  * integrate (0 when the tilt is too large to be a bias). */
 void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
                          pf_vec3_t d);
+
+/* The stuck-magnetometer test, on the field of each supervisor tick: a
+ * field bit-identical to the last tick's while the body turns (w2 the
+ * squared bias-corrected rate at or above PF_MAG_NEW_GYR2) for
+ * PF_MAG_STUCK_S is a magnetic fault: sets PF_FUSION_FLAG_MAG_DIST and
+ * suspends the heading correction (k_head 0) until the field changes.
+ * Returns 1 while the field is taken as stuck. Called after
+ * pf_robust_mag_tick (its outcome overrides the tick's gain). */
+int pf_robust_mag_stuck(pf_fusion_t *f, pf_vec3_t mag, float w2);
 
 /* The end of a field-supervisor tick: with dist (a disturbance not
  * resolved by a new reference) sets PF_FUSION_FLAG_MAG_DIST and suspends

@@ -533,6 +533,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
                 pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
                                    pf_fx_u64_out(w2, 48));
             }
+            (void)pf_robust_mag_stuck(f, mag, pf_fx_u64_out(w2, 48)); /* as pf_robust.c */
             if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
                 khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
             }
@@ -564,7 +565,10 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
                         pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y)),
                         pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y)));
         }
-        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, di)) {
+        /* a saturated sample since the last tick: the float tick, which
+         * learns nothing then (pf_robust.c) */
+        if ((f->flags & PF_FUSION_FLAG_SAT_SEEN) != 0u ||
+            !pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, di)) {
             pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
                                   pf_fx_to_float(wq.z, 24));
             pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),

@@ -20,6 +20,10 @@ typedef enum {
     PF_E_MAG = -4,          /* update: magnetometer not finite or zero; accelerometer-only step */
     PF_E_MAG_PARALLEL = -5, /* update: acc and mag (anti)parallel, no plane normal;
                                accelerometer-only step */
+    PF_E_SLOW = -6,         /* init, robust mode: dt too long for the bias learning's time
+                               scales (the supervisor's tick longer than half of
+                               rest_min_s or tau_bias_rest_s); the filter is initialised
+                               and runs, with bias learning turned off */
 
     /* ---- calibration ---- */
     PF_E_CALIB_PARAM = -20,    /* init/solve: a parameter is out of range or not finite */

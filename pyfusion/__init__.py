@@ -15,7 +15,7 @@ Calibration (``pyfusion.calib``)::
 # pyfusion._calib / pyfusion._sensors, the names of the C extensions.
 from . import calib, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
-from .fusion import Fusion, Status
+from .fusion import Details, Fusion, Status
 from .fixed import FusionFixed  # both modes built with PF_FIXED=1 (pyfusion.fixed)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
 from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
@@ -23,6 +23,7 @@ from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
 __version__ = "0.1.0"
 
 __all__ = [
+    "Details",
     "Fusion",
     "Status",
     "quat_to_euler",

@@ -18,7 +18,10 @@ column. Give calibrated data (see ``python -m pyfusion calibrate``).
 Output CSV, one row per input row:
   t_s, qw, qx, qy, qz (body to earth; earth x = east, y = magnetic north,
   z = up), roll_deg, pitch_deg, yaw_deg (ZYX, eq. (20)), heading_deg
-  (clockwise from magnetic north), status (pyfusion.Status code of the step).
+  (clockwise from magnetic north), status (pyfusion.Status code of the step);
+  with --details also rest, acc_dist, mag_dist, gyr_sat (0/1 flags),
+  bias_x/y/z_rad_s (gyro bias estimate) and lin_acc_e/n/u (earth-frame
+  linear acceleration, gravity removed, in the accelerometer's unit).
 
 Exit status 0 on success, 2 on bad usage or an unreadable file.
 """
@@ -61,6 +64,10 @@ def _parser():
     p.add_argument("--inclination-deg", type=float,
                    help="magnetic dip (default: from the first sample)")
     p.add_argument("--no-mag", action="store_true", help="ignore mx,my,mz (6-axis)")
+    p.add_argument("--details", action="store_true",
+                   help="also write, per row, the rest / acceleration / magnetic disturbance / "
+                        "gyro saturation flags, the gyro bias estimate and the earth-frame "
+                        "linear acceleration (" + DETAIL_COLUMNS + ")")
     return p
 
 
@@ -94,8 +101,9 @@ def _group(cols, names, required):
 
 
 def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=None,
-         inclination_deg=None, use_mag=True, warn=None, mode=None):
-    """Run the filter over parsed columns; returns (t_s, q, status).
+         inclination_deg=None, use_mag=True, warn=None, mode=None, details=False):
+    """Run the filter over parsed columns; returns (t_s, q, status), and
+    with details=True (t_s, q, status, Fusion.update_batch's Details).
 
     mode None picks "paper" when alpha or inclination_deg is given (they are
     paper-mode parameters), else "robust" (the package default)."""
@@ -142,25 +150,41 @@ def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=N
             raise UsageError("--alpha and --inclination-deg are paper-mode parameters (--mode paper)")
         f = Fusion(dt, mode="robust")
     if mag is None:
-        q, st = f.update_batch(gyr, acc)
+        out = f.update_batch(gyr, acc, details=details)
     else:
         new = np.all(np.isfinite(mag), axis=1)
         if "mag_new" in cols:
             new &= np.nan_to_num(cols["mag_new"]) != 0
-        q, st = f.update_batch(gyr, acc, np.where(new[:, None], mag, 0.0), mag_new=new)
-    return t, q, st
+        out = f.update_batch(gyr, acc, np.where(new[:, None], mag, 0.0), mag_new=new,
+                             details=details)
+    return (t,) + tuple(out)
 
 
-def write_csv(fh, t, q, st):
+DETAIL_COLUMNS = ("rest,acc_dist,mag_dist,gyr_sat,bias_x_rad_s,bias_y_rad_s,bias_z_rad_s,"
+                  "lin_acc_e,lin_acc_n,lin_acc_u")
+
+
+def write_csv(fh, t, q, st, details=None):
+    """details (Fusion.update_batch's Details) adds DETAIL_COLUMNS: the
+    flags as 0/1, the gyro bias estimate and the earth-frame (east, north,
+    up) linear acceleration in the input's accelerometer unit."""
     from .quat import heading, quat_to_euler
 
     e = quat_to_euler(q, degrees=True)
     h = heading(q, degrees=True)
-    fh.write("t_s,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,heading_deg,status\n")
+    fh.write("t_s,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,heading_deg,status"
+             + ("," + DETAIL_COLUMNS if details is not None else "") + "\n")
     for i in range(q.shape[0]):
-        fh.write("%.6f,%.8f,%.8f,%.8f,%.8f,%.5f,%.5f,%.5f,%.5f,%d\n"
-                 % (t[i], q[i, 0], q[i, 1], q[i, 2], q[i, 3], e[i, 0], e[i, 1], e[i, 2], h[i],
-                    st[i]))
+        row = ("%.6f,%.8f,%.8f,%.8f,%.8f,%.5f,%.5f,%.5f,%.5f,%d"
+               % (t[i], q[i, 0], q[i, 1], q[i, 2], q[i, 3], e[i, 0], e[i, 1], e[i, 2], h[i],
+                  st[i]))
+        if details is not None:
+            d = details
+            row += (",%d,%d,%d,%d,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g"
+                    % (d.rest[i], d.acc_disturbed[i], d.mag_disturbed[i], d.gyr_saturated[i],
+                       d.bias[i, 0], d.bias[i, 1], d.bias[i, 2], d.lin_acc[i, 0],
+                       d.lin_acc[i, 1], d.lin_acc[i, 2]))
+        fh.write(row + "\n")
 
 
 def main(argv=None):
@@ -175,14 +199,17 @@ def main(argv=None):
         except OSError as exc:
             raise UsageError(f"{args.csv}: {exc.strerror}") from None
         cols = read_csv(text)
-        t, q, st = fuse(cols, args.rate, args.time_col, args.time_unit, args.gyr_unit, args.alpha,
-                        args.inclination_deg, not args.no_mag,
-                        warn=lambda m: print(m, file=sys.stderr), mode=args.mode)
+        res = fuse(cols, args.rate, args.time_col, args.time_unit, args.gyr_unit, args.alpha,
+                   args.inclination_deg, not args.no_mag,
+                   warn=lambda m: print(m, file=sys.stderr), mode=args.mode,
+                   details=args.details)
+        t, q, st = res[:3]
+        det = res[3] if args.details else None
     except (UsageError, ValueError) as exc:
         print(f"fuse: {exc}", file=sys.stderr)
         return 2
     buf = io.StringIO()
-    write_csv(buf, t, q, st)
+    write_csv(buf, t, q, st, det)
     if args.out == "-":
         sys.stdout.write(buf.getvalue())
     else:

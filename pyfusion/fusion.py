@@ -8,15 +8,17 @@ Frames and units (../shared/paper/NOTES.md):
 * gyro in rad/s; accelerometer and magnetometer in any unit (only their
   directions enter the fusion); the sample period in seconds.
 """
+import collections
 import enum
 import math
+import warnings
 
 import numpy as np
 
 from . import _fusion
 from ._validate import as_float32_rows, as_mask, as_real, as_vec3
 
-__all__ = ["Fusion", "Status"]
+__all__ = ["Details", "Fusion", "Status"]
 
 
 class Status(enum.IntEnum):
@@ -29,6 +31,9 @@ class Status(enum.IntEnum):
     E_MAG           magnetometer not finite or zero: accelerometer-only step
     E_MAG_PARALLEL  acc and mag within 0.57 deg of (anti)parallel, so no
                     plane normal exists: accelerometer-only step
+    E_SLOW          init, robust mode: dt too long for the gyro bias
+                    learning's time scales; the filter runs with bias
+                    learning turned off (``Fusion`` warns)
     """
 
     OK = _fusion.STATUS_CODES["OK"]
@@ -37,6 +42,7 @@ class Status(enum.IntEnum):
     E_ACC = _fusion.STATUS_CODES["E_ACC"]
     E_MAG = _fusion.STATUS_CODES["E_MAG"]
     E_MAG_PARALLEL = _fusion.STATUS_CODES["E_MAG_PARALLEL"]
+    E_SLOW = _fusion.STATUS_CODES["E_SLOW"]
 
 
 # Status by value: a dict lookup is ~20x cheaper than Status(value) in the
@@ -56,6 +62,11 @@ def _is3(v):
     return (t is list or t is tuple or (t is np.ndarray and v.ndim == 1)) and len(v) == 3
 
 _UNSET = object()  # "not given": alpha=None stays an error
+
+
+Details = collections.namedtuple(
+    "Details", "rest acc_disturbed mag_disturbed gyr_saturated bias lin_acc")
+Details.__doc__ = """Per-sample outputs of ``Fusion.update_batch(..., details=True)``."""
 
 
 class Fusion:
@@ -114,6 +125,9 @@ class Fusion:
         (1.5): rest detection thresholds; ``tau_bias_rest_s`` (2.0) and
         ``tau_bias_motion_s`` (30) gyro bias learning time constants at rest
         and in motion, s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias limit.
+        Both modes: ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest
+        range) the gyro's full scale; an axis within 3 % of it is taken as
+        at its rail (``Details.gyr_saturated``; no bias learning then).
 
     Notes
     -----
@@ -139,8 +153,9 @@ class Fusion:
             mode = "paper" if alpha is not _UNSET else "robust"
         if mode not in ("paper", "robust"):
             raise ValueError(f"mode: must be 'paper' or 'robust', got {mode!r}")
-        if mode == "paper" and tuning:
-            raise ValueError(f"{next(iter(tuning))}: a robust-mode parameter (mode='paper')")
+        robust_only = [k for k in tuning if k != "gyr_range_rad_s"]
+        if mode == "paper" and robust_only:
+            raise ValueError(f"{robust_only[0]}: a robust-mode parameter (mode='paper')")
         if alpha is _UNSET:
             alpha = 0.01
         alpha = as_real(alpha, "alpha")
@@ -148,7 +163,7 @@ class Fusion:
             if k not in _fusion.ROBUST_PARAMS:
                 raise TypeError(f"Fusion: unknown parameter {k!r}")
             v = as_real(v, k)
-            positive = k in ("tau_acc_s", "tau_mag_s")
+            positive = k in ("tau_acc_s", "tau_mag_s", "gyr_range_rad_s")
             if not (math.isfinite(v) and (v > 0.0 if positive else v >= 0.0)):
                 raise ValueError(f"{k}: must be finite and {'> 0' if positive else '>= 0'}, "
                                  f"got {v!r}")
@@ -171,7 +186,11 @@ class Fusion:
         self._tuning = dict(tuning)
         self._params = (dt_s, alpha, incl)
         self._core = self._make_core()
-        if self._core.init_status != 0:  # pragma: no cover - validated above
+        if self._core.init_status == Status.E_SLOW:
+            warnings.warn(f"dt_s={dt_s!r} is too long for the gyro bias learning's time "
+                          "scales (rest_min_s, tau_bias_rest_s): bias learning is off",
+                          RuntimeWarning, stacklevel=2)
+        elif self._core.init_status != 0:  # pragma: no cover - validated above
             raise ValueError(f"invalid parameters: {Status(self._core.init_status).name}")
 
     def _make_core(self):
@@ -294,7 +313,7 @@ class Fusion:
         m = as_vec3(mag, "mag")
         return _STATUS[self._core.update(*g, *a, *m)]
 
-    def update_batch(self, gyr, acc, mag=None, mag_new=None):
+    def update_batch(self, gyr, acc, mag=None, mag_new=None, details=False):
         """Run the filter over N samples in one C loop (GIL released).
 
         Parameters
@@ -315,12 +334,21 @@ class Fusion:
             The attitude after each sample, [w, x, y, z] (float32 values).
         status : ndarray, shape (N,), int8
             The :class:`Status` of each step.
+        details : Details, only when ``details=True``
+            Per sample, after its step: ``rest``, ``acc_disturbed``,
+            ``mag_disturbed``, ``gyr_saturated`` (bool arrays, the flags of
+            :attr:`rest` etc.), ``bias`` (N, 3) the gyro bias estimate in
+            rad/s, and ``lin_acc`` (N, 3) the earth-frame (ENU) linear
+            acceleration in the accelerometer's unit, gravity removed (NaN
+            in the paper mode).
 
         The result is identical, bit for bit, to calling :meth:`update` per
         sample.
         """
         if mag_new is not None and mag is None:
             raise ValueError("mag_new: given without mag")
+        if details:
+            return self._update_batch_details(gyr, acc, mag, mag_new)
         if _is_f64_rows(gyr) and _is_f64_rows(acc, gyr.shape[0]) and (
                 mag is None or _is_f64_rows(mag, gyr.shape[0])):
             # float64 C-contiguous input (the common case): rounded to float32
@@ -347,6 +375,33 @@ class Fusion:
             use = np.ones(n, np.uint8) if mag_new is None else as_mask(mag_new, "mag_new", n)
             self._core.update_batch(g, a, m, use, q, st)
         return q.astype(np.float64), st
+
+    def _update_batch_details(self, gyr, acc, mag, mag_new):
+        g = as_float32_rows(gyr, "gyr", 3, allow_1d=False)
+        n = g.shape[0]
+        a = as_float32_rows(acc, "acc", 3, n=n, allow_1d=False)
+        m = use = None
+        if mag is not None:
+            m = as_float32_rows(mag, "mag", 3, n=n, allow_1d=False)
+            use = np.ones(n, np.uint8) if mag_new is None else as_mask(mag_new, "mag_new", n)
+        q = np.empty((n, 4), np.float32)
+        st = np.empty(n, np.int8)
+        fl = np.zeros(n, np.uint32)
+        b = np.empty((n, 3), np.float32)
+        la = np.empty((n, 3), np.float32)
+        self._core.update_batch_ex(g, a, m, use, q, st, fl, b, la)
+        d = Details(rest=(fl & _fusion.FLAG_REST) != 0,
+                    acc_disturbed=(fl & _fusion.FLAG_ACC_DIST) != 0,
+                    mag_disturbed=(fl & _fusion.FLAG_MAG_DIST) != 0,
+                    gyr_saturated=(fl & _fusion.FLAG_GYR_SAT) != 0,
+                    bias=b.astype(np.float64), lin_acc=la.astype(np.float64))
+        return q.astype(np.float64), st, d
+
+    @property
+    def gyr_saturated(self):
+        """A gyro axis of the last sample was at its rail (within 3 % of
+        ``gyr_range_rad_s``). Both modes."""
+        return bool(self._core.flags & _fusion.FLAG_GYR_SAT)
 
     def __repr__(self):
         name = type(self).__name__

@@ -1,10 +1,10 @@
 import enum
-from typing import Any, Literal, Optional, Tuple
+from typing import Any, Literal, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Fusion", "Status"]
+__all__ = ["Details", "Fusion", "Status"]
 
 class Status(enum.IntEnum):
     OK = 0
@@ -13,6 +13,15 @@ class Status(enum.IntEnum):
     E_ACC = -3
     E_MAG = -4
     E_MAG_PARALLEL = -5
+    E_SLOW = -6
+
+class Details(NamedTuple):
+    rest: NDArray[np.bool_]
+    acc_disturbed: NDArray[np.bool_]
+    mag_disturbed: NDArray[np.bool_]
+    gyr_saturated: NDArray[np.bool_]
+    bias: NDArray[np.float64]
+    lin_acc: NDArray[np.float64]
 
 class Fusion:
     def __init__(
@@ -38,6 +47,8 @@ class Fusion:
     @property
     def mag_disturbed(self) -> bool: ...
     @property
+    def gyr_saturated(self) -> bool: ...
+    @property
     def quat(self) -> NDArray[np.float64]: ...
     @property
     def initialised(self) -> bool: ...
@@ -55,4 +66,6 @@ class Fusion:
         acc: ArrayLike,
         mag: Optional[ArrayLike] = None,
         mag_new: Optional[ArrayLike] = None,
-    ) -> Tuple[NDArray[np.float64], NDArray[np.int8]]: ...
+        details: bool = False,
+    ) -> Union[Tuple[NDArray[np.float64], NDArray[np.int8]],
+               Tuple[NDArray[np.float64], NDArray[np.int8], Details]]: ...

@@ -16,6 +16,7 @@ STATUS_CODES = {
     "E_GYR": PF_E_GYR,
     "E_ACC": PF_E_ACC,
     "E_MAG": PF_E_MAG,
+    "E_SLOW": PF_E_SLOW,
     "E_MAG_PARALLEL": PF_E_MAG_PARALLEL,
 }
 FLAG_TILT = PF_FUSION_FLAG_TILT
@@ -24,6 +25,8 @@ FLAG_REF = PF_FUSION_FLAG_REF
 FLAG_REST = PF_FUSION_FLAG_REST
 FLAG_ACC_DIST = PF_FUSION_FLAG_ACC_DIST
 FLAG_MAG_DIST = PF_FUSION_FLAG_MAG_DIST
+FLAG_GYR_SAT = PF_FUSION_FLAG_GYR_SAT
+FLAG_NO_BIAS = PF_FUSION_FLAG_NO_BIAS
 MODE_PAPER = PF_FUSION_MODE_PAPER
 MODE_ROBUST = PF_FUSION_MODE_ROBUST
 ROBUST_SLOW = PF_ROBUST_SLOW
@@ -106,6 +109,26 @@ cdef class FusionCore:
         with nogil:
             pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], &mag[0, 0],
                                    &use_mag[0], &q_out[0, 0], &status_out[0])
+
+    def update_batch_ex(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                        const float[:, ::1] mag, const uint8_t[::1] use_mag,
+                        float[:, ::1] q_out, int8_t[::1] status_out, uint32_t[::1] flags_out,
+                        float[:, ::1] bias_out, float[:, ::1] lin_acc_out):
+        """update_batch with the per-sample flags, bias estimate and
+        earth-frame linear acceleration (pf_fusion_update_batch_ex); mag and
+        use_mag may be None (6-axis steps throughout)."""
+        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef const float *m = NULL
+        cdef const uint8_t *u = NULL
+        if n == 0:
+            return
+        if mag is not None:
+            m = &mag[0, 0]
+            u = &use_mag[0]
+        with nogil:
+            pf_fusion_update_batch_ex(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, &q_out[0, 0],
+                                      &status_out[0], &flags_out[0], &bias_out[0, 0],
+                                      &lin_acc_out[0, 0])
 
     def update_batch_f64(self, const double[:, ::1] gyr, const double[:, ::1] acc,
                          const double[:, ::1] mag, const uint8_t[::1] use_mag,

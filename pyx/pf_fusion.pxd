@@ -21,6 +21,7 @@ cdef extern from "pf_fusion.h" nogil:
         float tau_bias_rest_s
         float tau_bias_motion_s
         float bias_clip_rad_s
+        float gyr_range_rad_s
     ctypedef struct pf_fusion_ref_t:
         float dy
         float dz
@@ -46,6 +47,7 @@ cdef extern from "pf_fusion.h" nogil:
         uint16_t n_mag_ok
         uint16_t n_head_hold
         uint32_t n_rest
+        uint16_t n_mag_stuck
     ctypedef struct pf_robust_state_t:
         pf_vec3_t bias
         pf_vec3_t corr
@@ -64,11 +66,13 @@ cdef extern from "pf_fusion.h" nogil:
         float v_new
         float n2a_tick
         float head_rate
+        pf_vec3_t mag_last
         uint16_t n_acc_rej
         uint16_t n_mag_ok
         uint16_t n_mag_new
         uint16_t n_mag_rej
         uint16_t n_rest
+        uint16_t n_mag_stuck
         uint8_t tick
         uint8_t n_head_hold
     ctypedef struct pf_fusion_t:
@@ -79,6 +83,7 @@ cdef extern from "pf_fusion.h" nogil:
         pf_fusion_ref_t ref
         uint32_t flags
         uint32_t mode
+        uint32_t gyr_sat
         pf_robust_coef_t rc
         pf_robust_state_t rs
     enum:
@@ -93,12 +98,20 @@ cdef extern from "pf_fusion.h" nogil:
         PF_FUSION_FLAG_MAG_DIST
         PF_FUSION_FLAG_GREF
         PF_FUSION_FLAG_MAG_DUE
+        PF_FUSION_FLAG_GYR_SAT
+        PF_FUSION_FLAG_SAT_SEEN
+        PF_FUSION_FLAG_NO_BIAS
     pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
     void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
                                 const float *mag, const uint8_t *mag_new, float *q_out,
                                 int8_t *status_out)
+    void pf_fusion_update_batch_ex(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                                   const float *acc, const float *mag, const uint8_t *mag_new,
+                                   float *q_out, int8_t *status_out, uint32_t *flags_out,
+                                   float *bias_out, float *lin_acc_out)
+    pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc)
     pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
     pf_vec3_t pf_fusion_bias(const pf_fusion_t *f)
     pf_status_t pf_fusion_set_quat(pf_fusion_t *f, pf_quat_t q)

@@ -9,6 +9,7 @@ cdef extern from "pf_status.h" nogil:
         PF_E_ACC
         PF_E_MAG
         PF_E_MAG_PARALLEL
+        PF_E_SLOW
         PF_E_CALIB_PARAM
         PF_E_CALIB_SAMPLE
         PF_E_CALIB_OVERFLOW
