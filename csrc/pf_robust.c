@@ -176,7 +176,8 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
      * were rest and pin the bias at its clip: learning is turned off and
      * init says so (PF_E_SLOW); the attitude filter itself still runs. */
     if (st == PF_OK && (p->tau_bias_rest_s > 0.0f || p->tau_bias_motion_s > 0.0f) &&
-        (tick > 0.5f * p->rest_min_s || tick > 0.5f * p->tau_bias_rest_s)) {
+        (tick > 0.5f * p->rest_min_s ||
+         (p->tau_bias_rest_s > 0.0f && tick > 0.5f * p->tau_bias_rest_s))) {
         c->k_rest = 0.0f;
         c->k_bias = 0.0f;
         if (p->mode == PF_FUSION_MODE_ROBUST) {

@@ -42,6 +42,8 @@ FLAG_ACC_DIST = 16
 FLAG_MAG_DIST = 32
 FLAG_GREF = 64
 FLAG_MAG_DUE = 128
+FLAG_GYR_SAT = 256
+FLAG_SAT_SEEN = 512
 OK, E_GYR, E_ACC, E_MAG, E_MAG_PARALLEL = 0, -2, -3, -4, -5
 
 # float32 constants of pf_robust.c, as the float64 numbers they are.
@@ -49,6 +51,8 @@ F32_MAX = float(np.finfo(np.float32).max)
 F32_1E_30 = float(np.float32(1.0e-30))      # the |a|^2 and h^2 floors
 F32_3_4E38 = float(np.float32(3.4e38))      # acc_hi with rejection disabled
 MAG_NEW_GYR2 = float(np.float32(0.121847))  # PF_MAG_NEW_GYR2, (20 deg/s)^2
+# pf_fusion.c: the rail threshold 0.97 gyr_range_rad_s of the default range
+GYR_SAT = float(np.float32(np.float32(0.97) * np.float32(34.906586)))
 
 
 class FastStart(Exception):
@@ -191,11 +195,54 @@ def mag_tick(s, c, flags, h, v, w2, mg):
     return flags
 
 
+def mag_stuck(s, c, flags, m, w2, mg):
+    """pf_robust_mag_stuck: a field bit-identical to the last tick's while
+    turning, for n_mag_stuck ticks, is a fault; returns flags."""
+    f32 = [float(np.float32(x)) for x in m]
+    same = f32 == [float(x) for x in s["mag_last"]]
+    s["mag_last"] = f32
+    if not same:
+        s["n_mag_stuck"] = 0
+    elif not mg.lt(w2, MAG_NEW_GYR2) and s["n_mag_stuck"] < c["n_mag_stuck"]:
+        s["n_mag_stuck"] += 1
+    if s["n_mag_stuck"] >= c["n_mag_stuck"]:
+        flags |= FLAG_MAG_DIST
+        s["k_head"] = 0.0
+    return flags
+
+
+def heading(s, c, flags, r0, r1, r2, m, w, mg):
+    """pf_robust_heading: (rate about earth z, flags, parallel, slow_mag)."""
+    mx, my = _dot(r0, m), _dot(r1, m)
+    h2 = mx * mx + my * my
+    if _overflows_f32(h2) or mg.lt(h2, F32_1E_30):
+        s["n_head_hold"] = 0
+        return 0.0, flags, True, False
+    rh = 1.0 / math.sqrt(h2)
+    if my >= 0.0:
+        e = mx * rh
+    else:
+        e = 1.0 if mx >= 0.0 else -1.0
+    slow_mag = bool(flags & FLAG_MAG_DUE)
+    if slow_mag:
+        flags &= ~FLAG_MAG_DUE
+        flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, m), _dot(w, w), mg)
+        flags = mag_stuck(s, c, flags, m, _dot(w, w), mg)
+    rate = s["k_head"] * e
+    s["head_rate"] = rate
+    s["n_head_hold"] = c["n_head_hold"]
+    return rate, flags, False, slow_mag
+
+
 def bias_tick(s, c, flags, w, w2, dev2, n2a, d, mg):
     """pf_bias_tick: rest detection and the gyro bias; returns flags."""
     ra2 = c["rest_acc"] * s["g2"]
     dt2 = abs(n2a - s["n2a_tick"])
     s["n2a_tick"] = n2a
+    if flags & FLAG_SAT_SEEN:
+        # a saturated sample since the last tick: nothing learned
+        s["n_rest"] = 0
+        return flags & ~(FLAG_SAT_SEEN | FLAG_REST)
     if (mg.lt(w2, c["rest_gyr2"]) and mg.lt(dt2, 2.0 * ra2)
             and mg.lt(dev2, c["rest_acc"] * ra2)):
         if s["n_rest"] < c["n_rest"]:
@@ -224,6 +271,7 @@ def state_from_c(rs):
     s = {k: (float(v) if isinstance(v, float) else v) for k, v in rs.items()}
     s["bias"] = _vec(rs["bias"])
     s["corr"] = _vec(rs["corr"])
+    s["mag_last"] = _vec(rs["mag_last"])
     return s
 
 
@@ -247,6 +295,12 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     out = dict(status=OK, q=q, rs=s, flags=flags, margin=math.inf, slow_mag=False,
                slow_bias=False, acc_gate="")
 
+    # pf_fusion.c's dispatch: the rail test before the step
+    if any(not (abs(x) < GYR_SAT) for x in g):
+        flags = (flags | FLAG_GYR_SAT | FLAG_SAT_SEEN) & ~FLAG_REST
+    else:
+        flags &= ~FLAG_GYR_SAT
+    out["flags"] = flags
     if not _finite(g):
         out["status"] = E_GYR
         return out
@@ -270,9 +324,20 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     q = gyro_step(q, [w[i] + s["corr"][i] for i in range(3)], half_dt_s)
     out["q"] = q
     if not acc_ok:
+        # gyro-only step: no bias learning, rest seen anew; a valid field
+        # still corrects the heading through the tilt the gyro carries
         s["corr"] = [0.0, 0.0, 0.0]
-        out["status"] = st
-        out["margin"] = mg.value
+        s["n_rest"] = 0
+        flags &= ~FLAG_REST
+        slow_mag = False
+        if mag_ok and (flags & FLAG_HEADING):
+            r0, r1, r2 = rotation_rows(q)
+            if s["tick"] == 0:
+                flags |= FLAG_MAG_DUE
+            s["tick"] = (s["tick"] + 1) % slow
+            cz, flags, _, slow_mag = heading(s, c, flags, r0, r1, r2, m, w, mg)
+            s["corr"] = [r2[i] * cz for i in range(3)]
+        out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag)
         return out
     r0, r1, r2 = rotation_rows(q)
     slow_mag = False
@@ -304,24 +369,9 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
 
     # heading: the horizontal field turned towards +y, about earth z only
     if mag_ok:
-        mx, my = _dot(r0, m), _dot(r1, m)
-        h2 = mx * mx + my * my
-        if not _overflows_f32(h2) and not mg.lt(h2, F32_1E_30):
-            rh = 1.0 / math.sqrt(h2)
-            if my >= 0.0:
-                e = mx * rh
-            else:
-                e = 1.0 if mx >= 0.0 else -1.0
-            slow_mag = bool(flags & FLAG_MAG_DUE)
-            if slow_mag:
-                flags &= ~FLAG_MAG_DUE
-                flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, m), _dot(w, w), mg)
-            ce[2] = s["k_head"] * e
-            s["head_rate"] = ce[2]
-            s["n_head_hold"] = c["n_head_hold"]
-        else:
+        ce[2], flags, par, slow_mag = heading(s, c, flags, r0, r1, r2, m, w, mg)
+        if par:
             st = E_MAG_PARALLEL
-            s["n_head_hold"] = 0
     elif use_mag:
         s["n_head_hold"] = 0  # a bad field: no heading correction
     elif s["n_head_hold"] > 0:
