@@ -52,7 +52,7 @@ def main(argv=None):
     use = np.ones(args.n, np.uint8)
 
     def core_batch():
-        c = _f.FusionCore(dt, 0.01, float("nan"))
+        c = _f.FusionCore(dt, 0.01, float("nan"), mode=_f.MODE_PAPER)
         c.update_batch(g32, a32, m32, use, q, st)
     t = best_of(core_batch, 5)
     rows.append(("pyfusion paper mode, C loop only (float32 in, no conversion)", t / args.n * 1e9, args.n))

@@ -41,27 +41,21 @@
 #endif
 
 /*
- * PF_FIXED: 1 runs every filter update (pf_fusion_update / _update_imu in
- * the paper mode, eq. (7)-(19), and in the robust mode) and the Euler /
- * heading conversion (eq. (20)) with integer internals (pf_fusion_fx.c,
- * pf_robust_fx.c, pf_euler_fx.c): the same float API, state struct and
- * statuses, the floats converted at the boundary. On a Cortex-M3 without FPU
- * that is 1/5 (paper) and 1/3.3 (robust) of the float path's instructions,
- * within 1e-4 deg of it per update (bench/results/cortex_m3.md,
- * tests/test_fixed*.py, tests/test_robust_fixed.py). 0 keeps the float code
- * everywhere. Init, set_quat, the paper mode's 9-axis samples before the
- * reference field is known (the dip is taken from the data), the robust
- * mode's first samples and its |g| reference update at rest, and any
- * sample outside the integer envelope (bad data, extreme parameters) run
- * the float code in both settings, so the API and its statuses are the
- * same either way.
+ * PF_FIXED: 1 runs the filter updates of both modes and the Euler / heading
+ * conversion with integer internals (pf_paper_fx.c, pf_robust_fx.c,
+ * pf_euler_fx.c) behind the same float API, state and statuses; 0 keeps the
+ * float code everywhere. On a core without FPU the integer step is several
+ * times cheaper (bench/results/cortex_m3.md) and agrees with the float step
+ * to float rounding. Init, set_quat, the first samples (which set the
+ * attitude), the paper mode's samples before the reference field is known,
+ * the robust mode's slow supervisor and any sample outside the integer
+ * envelope (bad data, extreme parameters; docs/design.md) run the float code
+ * in both settings.
  *
  * Default: fixed point on an ARM target without a floating-point unit
  * (Cortex-M0/M0+/M3, and M4/M33 built with -mfloat-abi=soft), float
- * elsewhere (host, Cortex-M4F/M7 with hard or softfp float). Define PF_FIXED
- * to 0 or 1 to override. Both settings give the same integers on every
- * target (pf_fx.h), so a host build with -DPF_FIXED=1 reproduces the
- * firmware bit for bit.
+ * elsewhere. Both settings give the same integers on every target (pf_fx.h),
+ * so a host build with -DPF_FIXED=1 reproduces the firmware bit for bit.
  */
 #ifndef PF_FIXED
 #if defined(__arm__) && !defined(__ARM_FP)
@@ -69,6 +63,35 @@
 #else
 #define PF_FIXED 0
 #endif
+#endif
+
+/*
+ * PF_FUSION_PAPER, PF_FUSION_ROBUST: which fusion modes pf_fusion.c offers
+ * (1 = compiled in, the default for both). pf_fusion_t holds the state of
+ * the modes compiled in (a union), so a firmware that uses only the paper
+ * mode builds with -DPF_FUSION_ROBUST=0 and gets the paper mode's small
+ * state; -DPF_FUSION_PAPER=0 leaves the paper code out of the image.
+ * pf_fusion_init refuses a mode left out (PF_E_PARAM). At least one must be 1.
+ */
+#ifndef PF_FUSION_PAPER
+#define PF_FUSION_PAPER 1
+#endif
+#ifndef PF_FUSION_ROBUST
+#define PF_FUSION_ROBUST 1
+#endif
+#if !PF_FUSION_PAPER && !PF_FUSION_ROBUST
+#error "pf_config.h: PF_FUSION_PAPER and PF_FUSION_ROBUST cannot both be 0"
+#endif
+
+/*
+ * PF_ROBUST_SLOW: the robust mode's slow supervisor (magnetic disturbance,
+ * field reference, rest detection, gyro bias) runs on every PF_ROBUST_SLOW-th
+ * sample. Its time scales are 0.5 s and more, so 8 samples (40 ms at 200 Hz)
+ * lose nothing and save most of its cost on the others. A power of two from
+ * 1 to 64.
+ */
+#ifndef PF_ROBUST_SLOW
+#define PF_ROBUST_SLOW 8u
 #endif
 
 #endif /* PF_CONFIG_H */

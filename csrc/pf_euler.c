@@ -2,9 +2,6 @@
  * pf_euler.c - eq. (20) with a polynomial atan2. See pf_euler.h.
  */
 #include "pf_euler.h"
-#if PF_FIXED
-#include "pf_fx.h"
-#endif
 
 #define PF_PI 3.14159265f
 #define PF_HALF_PI_F 1.57079633f

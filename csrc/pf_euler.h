@@ -8,6 +8,8 @@
 #ifndef PF_EULER_H
 #define PF_EULER_H
 
+#include <stdint.h>
+
 #include "pf_config.h"
 #include "pf_math.h"
 
@@ -48,6 +50,18 @@ pf_euler_t pf_euler_from_quat(pf_quat_t q);
 /* Compass heading in [0, 2 pi): clockwise from magnetic north, i.e.
  * pi/2 - yaw wrapped into range. */
 float pf_euler_heading(pf_quat_t q);
+
+/* The two conversions with Q30 / Q29 integer internals (pf_euler_fx.c),
+ * which pf_euler_from_quat and pf_euler_heading run when PF_FIXED is 1
+ * (callable in any build). They give NaN for a quaternion that is not
+ * finite or has |q|^2 > 1.5 (it must be unit). */
+pf_euler_t pf_euler_fx_from_quat(pf_quat_t q);
+float pf_euler_fx_heading(pf_quat_t q);
+
+/* atan2 of two integers of the same scale (not both 0: returns 0), as a Q29
+ * angle in [-pi, pi], by the integer octant reduction and polynomial of
+ * pf_euler_fx.c. */
+int32_t pf_euler_fx_atan2(int32_t y, int32_t x);
 
 #ifdef __cplusplus
 }

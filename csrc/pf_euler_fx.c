@@ -1,7 +1,7 @@
 /*
  * pf_euler_fx.c - eq. (20) (roll misprint corrected, NOTES.md) and the
  * compass heading with Q30 / Q29 integer internals behind the float API of
- * pf_euler.h; pf_euler.c dispatches here when PF_FIXED is 1.
+ * pf_euler.h; pf_euler.c calls these when PF_FIXED is 1.
  *
  * The matrix terms are formed in Q60 from the Q30 quaternion and rounded to
  * Q30 (halved, as in pf_euler.c: atan2 depends only on the ratio); atan2 is
@@ -13,6 +13,7 @@
  * rounding of the input quaternion then adds what it adds to the float path
  * (amplified by 1 / cos(pitch) for roll and yaw).
  */
+#include "pf_euler.h"
 #include "pf_fx.h"
 
 #define PF_FX_PI_Q29 1686629713       /* round(pi 2^29) */

@@ -1,7 +1,7 @@
 /*
- * pf_fx.h - internal: Q-format integer helpers of the fixed-point paper mode
- * (pf_fusion_fx.c) and Euler conversion (pf_euler_fx.c). Not a public
- * header: the public API stays the float one of pf_fusion.h / pf_euler.h.
+ * pf_fx.h - internal: the Q-format integer helpers of the fixed-point files
+ * (pf_paper_fx.c, pf_robust_fx.c, pf_euler_fx.c). Not a public header: the
+ * public API stays the float one.
  *
  * Formats: Qn is a signed (int32_t) or unsigned (uint32_t) integer v for the
  * real number v / 2^n. Q30 holds unit quaternion and unit vector components
@@ -26,8 +26,6 @@
 
 #include "pf_config.h"
 #include "pf_math.h"
-#include "pf_euler.h"
-#include "pf_fusion.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -260,28 +258,6 @@ PF_FX_HOT pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
     return pf_fxv(pf_fx_norm_comp(v.x, y, k), pf_fx_norm_comp(v.y, y, k),
                   pf_fx_norm_comp(v.z, y, k));
 }
-
-/* ---- entry points of the fixed-point files (pf_fusion.c and pf_euler.c
- * dispatch to them when PF_FIXED is 1; the tests and the Cortex-M3 harness
- * may call them directly in any build) ---- */
-
-/* The paper-mode pf_fusion_update once the reference field is known
- * (PF_FUSION_FLAG_REF): same contract, statuses and state. */
-pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
-                                pf_vec3_t mag);
-
-/* The paper-mode pf_fusion_update_imu: same contract, statuses and state
- * (the first usable sample's tilt included). */
-pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
-
-/* atan2 of two integers of the same scale (not both 0: returns 0), as a Q29
- * angle in [-pi, pi]; error at most 5e-8 rad (the degree-15 polynomial's
- * 3.7e-8 plus roundings; 4.1e-8 measured on 400k pairs in the tests). */
-int32_t pf_euler_fx_atan2(int32_t y, int32_t x);
-
-/* pf_euler_from_quat and pf_euler_heading in Q30 / Q29 integers. */
-pf_euler_t pf_euler_fx_from_quat(pf_quat_t q);
-float pf_euler_fx_heading(pf_quat_t q);
 
 #ifdef __cplusplus
 }

@@ -75,6 +75,18 @@ PF_INLINE uint32_t pf_float_key(float f)
     return u ^ ((0u - (u >> 31)) | 0x80000000u);
 }
 
+/* x clamped to [-lim, lim], lim given as the bits of a non-negative float.
+ * Non-negative floats order like their bit patterns, so the test is an
+ * integer compare (cheap without an FPU); NaN clamps to +-lim. */
+PF_INLINE float pf_clip_abs(float x, uint32_t lim_bits)
+{
+    uint32_t u = pf_float_bits(x);
+    if ((u & 0x7fffffffu) > lim_bits) {
+        return pf_bits_float((u & 0x80000000u) | lim_bits);
+    }
+    return x;
+}
+
 /* 1/sqrt(m) for m in Q30 with m in [1, 4) (an integer in [2^30, 2^32)),
  * in Q31: y in [2^30, 2^31]. A 192-entry seed (relative error below 0.4 %)
  * and two Newton steps y <- y (3 - m y^2) / 2 with 32x32->64 multiplies (a

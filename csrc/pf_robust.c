@@ -1,8 +1,9 @@
 /*
- * pf_robust.c - the robust fusion mode. See pf_robust.h for the method and
- * pf_fusion.h for the parameters.
+ * pf_robust.c - the robust fusion mode's init and per-sample step in float.
+ * See pf_robust.h for the method and the parameters; the slow supervisor is
+ * pf_robust_tick.c.
  *
- * Numerics: as pf_fusion.c, only exactly rounded float operations and
+ * Numerics: as pf_paper.c, only exactly rounded float operations and
  * integer operations, also in init (no libm), so the host and the
  * Cortex-M3 give bit-identical attitudes. Per 9-axis sample: one quaternion
  * product and normalisation, one rotation matrix, two reciprocal square
@@ -10,6 +11,7 @@
  * every PF_ROBUST_SLOW-th sample.
  */
 #include "pf_robust.h"
+#include "pf_robust_tick.h"
 
 /* Time constant of the field reference's slow tracking (as VQF's). */
 #define PF_MAG_REF_TAU_S 20.0f
@@ -22,7 +24,7 @@
  * faster IMU), and a magnetometer that stops stops the correction. */
 #define PF_HEAD_HOLD_S 0.2f
 
-static const pf_fusion_params_t pf_robust_defaults = PF_FUSION_PARAMS_DEFAULT;
+static const pf_robust_params_t pf_robust_defaults = PF_ROBUST_PARAMS_DEFAULT;
 
 /* 1 - exp(-dt / tau): the per-step coefficient of a first-order low-pass
  * with time constant tau (exact for a signal held over each step). Built
@@ -65,7 +67,7 @@ static float pf_lp_coef(float dt_s, float tau_s)
 /* t_s in steps of dt_s, rounded, saturated at 65535 (the state's
  * counters are 16 bits; they saturate at the limit they are compared with,
  * so they never wrap). */
-static uint32_t pf_steps(float t_s, float dt_s)
+static uint16_t pf_steps(float t_s, float dt_s)
 {
     float n = t_s / dt_s + 0.5f;
     /* Converting NaN or a negative float to unsigned is undefined: NaN
@@ -73,19 +75,7 @@ static uint32_t pf_steps(float t_s, float dt_s)
     if (!(n < 65535.0f)) {
         return 65535u;
     }
-    return (n >= 0.0f) ? (uint32_t)n : 0u;
-}
-
-/* x clamped to [-lim, lim], lim given as the bits of a non-negative float.
- * Non-negative floats order like their bit patterns, so the test is an
- * integer compare (cheap without an FPU); NaN clamps to +-lim. */
-static float pf_clip_abs(float x, uint32_t lim_bits)
-{
-    uint32_t u = pf_float_bits(x);
-    if ((u & 0x7fffffffu) > lim_bits) {
-        return pf_bits_float((u & 0x80000000u) | lim_bits);
-    }
-    return x;
+    return (n >= 0.0f) ? (uint16_t)n : 0u;
 }
 
 /* 1 when the float is +-0 (an integer test). */
@@ -104,7 +94,7 @@ static int pf_ok_nonneg(float t)
     return pf_isfinite(t) && t >= 0.0f;
 }
 
-static int pf_params_ok(const pf_fusion_params_t *p)
+static int pf_params_ok(const pf_robust_params_t *p)
 {
     return pf_ok_tau(p->tau_acc_s) && pf_ok_tau(p->tau_mag_s) && pf_ok_nonneg(p->acc_reject) &&
            pf_ok_nonneg(p->acc_reject_max_s) && pf_ok_nonneg(p->mag_reject) &&
@@ -114,20 +104,27 @@ static int pf_params_ok(const pf_fusion_params_t *p)
            pf_ok_nonneg(p->tau_bias_motion_s) && pf_ok_nonneg(p->bias_clip_rad_s);
 }
 
-pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
+pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *params)
 {
-    const pf_fusion_params_t *p = params;
-    pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    float dt = 2.0f * f->half_dt_s; /* already checked by pf_fusion_init */
-    float tick = dt * (float)PF_ROBUST_SLOW;
+    const pf_robust_params_t *p = params;
+    pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
     pf_status_t st = PF_OK;
+    float dt, tick;
     PF_ASSERT(f != 0 && params != 0);
 
+    if (!pf_isfinite(dt_s) || !(dt_s > 0.0f)) {
+        st = PF_E_PARAM;
+        dt_s = 0.005f;
+        p = &pf_robust_defaults;
+    }
     if (!pf_params_ok(p)) {
         st = PF_E_PARAM;
         p = &pf_robust_defaults;
     }
+    c->half_dt_s = 0.5f * dt_s;
+    dt = 2.0f * c->half_dt_s;
+    tick = dt * (float)PF_ROBUST_SLOW;
     /* Inclination loop: two first-order low-passes with b = 3 / tau_acc,
      * then a feedback gain k. Linearised, s^3 + 2 b s^2 + b^2 s + k b^2 = 0.
      * k = 4 b / 27 would give a double root at -b/3 = -1/tau_acc (no
@@ -156,12 +153,16 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
     c->n_mag_new = pf_steps(p->mag_new_s, tick);
-    c->n_mag_ok = (uint16_t)pf_steps(PF_MAG_OK_S, tick);
+    c->n_mag_ok = pf_steps(PF_MAG_OK_S, tick);
     c->n_rest = pf_steps(p->rest_min_s, tick);
-    c->n_head_hold = (uint16_t)pf_steps(PF_HEAD_HOLD_S, dt);
-    if (c->n_head_hold > 255u) {
-        c->n_head_hold = 255u; /* the state's counter is 8 bits (above 1.3 kHz) */
+    {
+        uint16_t hold = pf_steps(PF_HEAD_HOLD_S, dt);
+        /* the state's counter is 8 bits (reached above 1.3 kHz) */
+        c->n_head_hold = (uint8_t)((hold > 255u) ? 255u : hold);
     }
+
+    s->q = pf_quat_identity();
+    s->flags = 0u;
 
     s->bias = pf_vec3(0.0f, 0.0f, 0.0f);
     s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
@@ -190,207 +191,48 @@ pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     return st;
 }
 
-/* Rows of the rotation matrix of unit q (body to earth). */
-typedef struct {
-    pf_vec3_t r0, r1, r2;
-} pf_mat3_t;
-
-static pf_mat3_t pf_mat3_from_quat(pf_quat_t q)
-{
-    pf_mat3_t m;
-    float x2 = 2.0f * q.x, y2 = 2.0f * q.y, z2 = 2.0f * q.z;
-    float xx = q.x * x2, yy = q.y * y2, zz = q.z * z2;
-    float xy = q.x * y2, xz = q.x * z2, yz = q.y * z2;
-    float wx = q.w * x2, wy = q.w * y2, wz = q.w * z2;
-    m.r0 = pf_vec3(1.0f - (yy + zz), xy - wz, xz + wy);
-    m.r1 = pf_vec3(xy + wz, 1.0f - (xx + zz), yz - wx);
-    m.r2 = pf_vec3(xz - wy, yz + wx, 1.0f - (xx + yy));
-    return m;
-}
-
-/* The rotation about earth z taking the horizontal direction (hx, hy) onto
- * +y (magnetic north): normalise([1 + cos, 0, 0, sin]) of the angle from
- * +y, the trigonometry-free half-angle form (NOTES.md, eq. (14)). */
-static pf_quat_t pf_heading_quat(float hx, float hy)
-{
-    float r = pf_rsqrtf(hx * hx + hy * hy);
-    float w = 1.0f + hy * r;
-    if (w < 1.0e-6f) {
-        return pf_quat(0.0f, 0.0f, 0.0f, 1.0f); /* pointing south: half a turn */
-    }
-    return pf_quat_normalize(pf_quat(w, 0.0f, 0.0f, hx * r));
-}
-
-/* The accelerometer's reference magnitude |g|^2 and what derives from it:
- * the inclination gain per unit of acceleration and the |a| gate. */
-void pf_robust_gref_set(pf_fusion_t *f, float g2)
-{
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    s->g2 = g2;
-    s->k_acc_g = c->k_acc * pf_rsqrtf(g2);
-    /* |a| within (1 -+ acc_reject) of |g|, compared squared. */
-    s->acc_hi = (1.0f + c->acc_th) * (1.0f + c->acc_th) * g2;
-    s->acc_lo = (c->acc_th < 1.0f) ? (1.0f - c->acc_th) * (1.0f - c->acc_th) * g2 : 0.0f;
-    if (c->acc_th <= 0.0f) {
-        s->acc_hi = 3.4e38f; /* rejection disabled */
-        s->acc_lo = 0.0f;
-    }
-}
-
 /* Fast start: the first usable sample sets the attitude outright, the
  * inclination from the accelerometer alone and the heading from the
  * horizontal part of the field alone (so neither error leaks into the
  * other), and with it the references |a| and the field components. Parts
- * already known (pf_fusion_set_quat, an earlier sample) are kept. */
-static pf_status_t pf_robust_first(pf_fusion_t *f, pf_vec3_t acc, float n2a, pf_vec3_t mag,
+ * already known (pf_robust_set_quat, an earlier sample) are kept. */
+static pf_status_t pf_robust_first(pf_robust_t *f, pf_vec3_t acc, float n2a, pf_vec3_t mag,
                                    int mag_ok)
 {
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
     pf_vec3_t mE;
     float h2;
-    if (!(f->flags & PF_FUSION_FLAG_TILT)) {
-        (void)pf_fusion_acc_tilt(acc, &f->q);
-        f->flags |= PF_FUSION_FLAG_TILT;
+    if (!(s->flags & PF_ATT_TILT)) {
+        (void)pf_att_tilt(acc, &s->q);
+        s->flags |= PF_ATT_TILT;
     }
-    if (!(f->flags & PF_FUSION_FLAG_GREF)) {
+    if (!(s->flags & PF_ROBUST_GREF)) {
         pf_robust_gref_set(f, n2a);
-        f->flags |= PF_FUSION_FLAG_GREF;
+        s->flags |= PF_ROBUST_GREF;
     }
     if (!mag_ok) {
         return PF_E_MAG;
     }
-    mE = pf_quat_rotate(f->q, mag);
+    mE = pf_quat_rotate(s->q, mag);
     h2 = mE.x * mE.x + mE.y * mE.y;
     if (!(h2 > 1.0e-4f * (h2 + mE.z * mE.z))) {
         return PF_E_MAG_PARALLEL; /* field (anti)parallel to gravity: no heading */
     }
-    if (!(f->flags & PF_FUSION_FLAG_HEADING)) {
-        f->q = pf_quat_mul(pf_heading_quat(mE.x, mE.y), f->q);
-        f->flags |= PF_FUSION_FLAG_HEADING;
+    if (!(s->flags & PF_ATT_HEADING)) {
+        s->q = pf_quat_mul(pf_att_heading(mE.x, mE.y), s->q);
+        s->flags |= PF_ATT_HEADING;
     }
-    if (!(f->flags & PF_FUSION_FLAG_REF)) {
+    if (!(s->flags & PF_ATT_REF)) {
         /* h and v do not change with a rotation about z. */
         s->h_ref = pf_sqrtf(h2);
         s->v_ref = mE.z;
         s->h_new = s->h_ref;
         s->v_new = s->v_ref;
-        s->n_mag_ok = (uint16_t)c->n_mag_ok;
-        f->flags |= PF_FUSION_FLAG_REF;
+        s->n_mag_ok = c->n_mag_ok;
+        s->flags |= PF_ATT_REF;
     }
     return PF_OK;
-}
-
-void pf_robust_head_gain(pf_fusion_t *f, int dist)
-{
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    if (dist) {
-        f->flags |= PF_FUSION_FLAG_MAG_DIST;
-        if (s->n_mag_rej < c->n_mag_max) {
-            s->n_mag_rej++;
-            s->k_head = 0.0f;
-        } else {
-            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
-        }
-        return;
-    }
-    /* Recover the suspension budget twice as fast as it was spent. */
-    s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
-    s->k_head = c->k_mag;
-}
-
-/* The magnetic disturbance state machine (one tick) on the horizontal field
- * magnitude h and vertical component v; sets the heading gain k_head and
- * the PF_FUSION_FLAG_MAG_DIST flag. */
-void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2)
-{
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    int dist;
-
-    f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
-    if (c->mag_th <= 0.0f) {
-        s->k_head = c->k_mag; /* rejection disabled */
-        return;
-    }
-    /* Deviation from the reference, both components against the same
-     * fraction of the field (|h| + |v| is within sqrt(2) of |m|). */
-    if (pf_absf(h - s->h_ref) + pf_absf(v - s->v_ref) <
-        c->mag_th * (s->h_ref + pf_absf(s->v_ref))) {
-        if (s->n_mag_ok < c->n_mag_ok) {
-            s->n_mag_ok++;
-        } else {
-            /* Undisturbed: follow slow changes of the field over the room. */
-            s->h_ref += c->k_ref * (h - s->h_ref);
-            s->v_ref += c->k_ref * (v - s->v_ref);
-        }
-    } else {
-        s->n_mag_ok = 0u;
-    }
-    dist = s->n_mag_ok < c->n_mag_ok;
-
-    /* A candidate new field, accepted once it has held while turning. */
-    if (pf_absf(h - s->h_new) + pf_absf(v - s->v_new) <
-        c->mag_th * (s->h_new + pf_absf(s->v_new))) {
-        if (w2 >= PF_MAG_NEW_GYR2 && s->n_mag_new < c->n_mag_new) {
-            s->n_mag_new++;
-        }
-        s->h_new += c->k_ref * (h - s->h_new);
-        s->v_new += c->k_ref * (v - s->v_new);
-        if (dist && s->n_mag_new >= c->n_mag_new) {
-            s->h_ref = s->h_new;
-            s->v_ref = s->v_new;
-            s->n_mag_ok = (uint16_t)c->n_mag_ok;
-            dist = 0;
-        }
-    } else {
-        s->n_mag_new = 0u;
-        s->h_new = h;
-        s->v_new = v;
-    }
-
-    pf_robust_head_gain(f, dist);
-}
-
-/* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
- * its square; dev2: earth-frame horizontal acceleration change against its
- * first low-pass; n2a: |a|^2; d: the body-frame inclination
- * correction rate. */
-void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
-                         pf_vec3_t d)
-{
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    /* |a| steady: |a|^2 changed by less than 2 rest_acc g^2 since the last
-     * tick (|a| by less than rest_acc g; against the last tick, not against
-     * g^2, so that a wrong g^2 can be re-learned), and its horizontal
-     * earth-frame part within rest_acc g of its mean. */
-    float ra2 = c->rest_acc * s->g2;
-    float dt2 = pf_absf(n2a - s->n2a_tick);
-    s->n2a_tick = n2a;
-    if (w2 < c->rest_gyr2 && dt2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
-        if (s->n_rest < c->n_rest) {
-            s->n_rest++;
-        }
-    } else {
-        s->n_rest = 0u;
-    }
-    if (s->n_rest >= c->n_rest) {
-        /* At rest the gyro reads its bias: follow it; and |a| is |g|:
-         * follow it too (temperature, a start in motion). */
-        f->flags |= PF_FUSION_FLAG_REST;
-        s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, c->k_rest));
-        pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
-    } else {
-        /* In motion: integrate the correction (Mahony's integral term). */
-        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
-        s->bias = pf_vec3_sub(s->bias, pf_vec3_scale(d, c->k_bias));
-    }
-    s->bias.x = pf_clip_abs(s->bias.x, c->bias_clip);
-    s->bias.y = pf_clip_abs(s->bias.y, c->bias_clip);
-    s->bias.z = pf_clip_abs(s->bias.z, c->bias_clip);
 }
 
 /* The gyro increment's h cut to unit length (a quarter turn per step) when
@@ -429,11 +271,11 @@ static pf_vec3_t pf_clamp_unit(pf_vec3_t h)
     return pf_vec3_scale(h, pf_rsqrtf(n2));
 }
 
-pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag)
 {
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
     pf_status_t st = PF_OK;
     pf_vec3_t w, h, cE, d;
     pf_quat_t q;
@@ -461,10 +303,10 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         st = PF_E_ACC;
     }
 
-    /* Fast start (also after pf_fusion_set_quat, and for a late first
+    /* Fast start (also after pf_robust_set_quat, and for a late first
      * magnetometer sample). */
-    if (acc_ok && ((~f->flags & (PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF)) != 0u ||
-                   (mag_ok && (~f->flags & (PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF)) != 0u))) {
+    if (acc_ok && ((~s->flags & (PF_ATT_TILT | PF_ROBUST_GREF)) != 0u ||
+                   (mag_ok && (~s->flags & (PF_ATT_HEADING | PF_ATT_REF)) != 0u))) {
         pf_status_t st0 = pf_robust_first(f, acc, n2a, mag, mag_ok);
         return use_mag ? st0 : PF_OK;
     }
@@ -474,22 +316,22 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * 2 atan(|h|) instead of 2 |h|, a relative error |h|^2 / 3 (3e-5 at
      * 5 rad/s and 285 Hz), far below the gyro's scale tolerance (3 %). */
     w = pf_vec3_sub(gyr_rad_s, s->bias);
-    h = pf_vec3_scale(pf_vec3_add(w, s->corr), f->half_dt_s);
+    h = pf_vec3_scale(pf_vec3_add(w, s->corr), c->half_dt_s);
     if (!(pf_vec3_dot(h, h) <= 1.0f)) {
         h = pf_clamp_unit(h);
     }
-    q = f->q;
+    q = s->q;
     q = pf_quat(q.w - (q.x * h.x + q.y * h.y + q.z * h.z),
                 q.x + (q.w * h.x + q.y * h.z - q.z * h.y),
                 q.y + (q.w * h.y - q.x * h.z + q.z * h.x),
                 q.z + (q.w * h.z + q.x * h.y - q.y * h.x));
     q = pf_quat_normalize(q);
-    f->q = q;
+    s->q = q;
     if (!acc_ok) {
         s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
         return st;
     }
-    R = pf_mat3_from_quat(q);
+    R = pf_att_matrix(q);
     /* The supervisor's two halves on different samples (half a tick apart),
      * so that no single update carries both: a lower worst case. */
     /* The field half is due on tick 0 and runs on the next sample with a
@@ -497,7 +339,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * sample, or at 75 Hz against 200 Hz, tick 0 could otherwise never
      * see one: found by tests/test_robust_fixed.py's reference). */
     if (s->tick == 0u) {
-        f->flags |= PF_FUSION_FLAG_MAG_DUE;
+        s->flags |= PF_ROBUST_MAG_DUE;
     }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
@@ -508,7 +350,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     dx = ax - s->lp1x;
     dy = ay - s->lp1y;
     cE = pf_vec3(0.0f, 0.0f, 0.0f);
-    f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
+    s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     if ((n2a > s->acc_hi || n2a < s->acc_lo) && s->n_acc_rej < c->n_acc_max) {
         /* |a| says the body accelerates: suspend the correction. The
          * low-pass still takes the sample: the earth-frame mean of a
@@ -520,7 +362,7 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
          * samples than were accepted are ever set aside: a permanent
          * disturbance cannot stop the correction. */
         s->n_acc_rej++;
-        f->flags |= PF_FUSION_FLAG_ACC_DIST;
+        s->flags |= PF_ROBUST_ACC_DIST;
         s->lp1x += c->b_lp * dx;
         s->lp1y += c->b_lp * dy;
         s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
@@ -551,8 +393,8 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
             /* sin of the angle from +y to the field, turning towards +y;
              * beyond 90 deg the full rate (sin saturated at 1). */
             float e = (my >= 0.0f) ? mx * rh : (mx >= 0.0f ? 1.0f : -1.0f);
-            if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
-                f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
+            if (s->flags & PF_ROBUST_MAG_DUE) {
+                s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
                 pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R.r2, mag), pf_vec3_dot(w, w));
             }
             cE.z = s->k_head * e;
@@ -594,4 +436,14 @@ pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                             small ? d : pf_vec3(0.0f, 0.0f, 0.0f));
     }
     return st;
+}
+
+pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
+{
+    PF_ASSERT(f != 0);
+    if (pf_att_set_quat(q, &f->state.q) != PF_OK) {
+        return PF_E_PARAM;
+    }
+    f->state.flags |= PF_ATT_TILT | PF_ATT_HEADING;
+    return PF_OK;
 }

@@ -1,8 +1,7 @@
 /*
- * pf_robust.h - internal entry points of the robust fusion mode
- * (PF_FUSION_MODE_ROBUST). Users call pf_fusion_init / pf_fusion_update /
- * pf_fusion_update_imu, which dispatch here; this header is for pf_fusion.c,
- * the tests and the benchmark.
+ * pf_robust.h - the robust fusion mode (PF_FUSION_MODE_ROBUST, the default
+ * of pf_fusion.h): its parameters, coefficients and state, its float and
+ * integer updates.
  *
  * The structure stays the paper's (gyro integration, an attitude from the
  * accelerometer and the magnetometer, a blend of the two), with the blend
@@ -32,61 +31,141 @@
 #ifndef PF_ROBUST_H
 #define PF_ROBUST_H
 
-#include "pf_fusion.h"
+#include <stdint.h>
+
+#include "pf_attitude.h"
+#include "pf_config.h"
+#include "pf_math.h"
+#include "pf_status.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/* A candidate field counts as tested only while the body turns faster than
- * this (20 deg/s): a field that stays consistent under rotation is the
- * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
-#define PF_MAG_NEW_GYR2 0.121847f
+/* Flags of the robust mode's state, above the PF_ATT_* ones. */
+#define PF_ROBUST_REST 8u      /* the body is at rest (bias being learned) */
+#define PF_ROBUST_ACC_DIST 16u /* the last accelerometer sample was set aside */
+#define PF_ROBUST_MAG_DIST 32u /* magnetic disturbance detected */
+#define PF_ROBUST_GREF 64u     /* reference |a| known */
+#define PF_ROBUST_MAG_DUE 128u /* the field supervisor's tick is due (it runs on the
+                                  next sample with a usable field) */
 
-/* Checks the robust-mode fields of p and writes f->rc and f->rs (the rest of
- * f is pf_fusion_init's). Returns PF_OK or PF_E_PARAM; on PF_E_PARAM the
- * coefficients are those of PF_FUSION_PARAMS_DEFAULT with p->dt_s when that
- * is valid. */
-pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *p);
+/* What the user tunes; every time in s, > 0 unless stated. Thresholds on
+ * the accelerometer and magnetometer are relative, so the sensors may be in
+ * any unit. */
+typedef struct {
+    float tau_acc_s;         /* inclination correction time constant: the double pole
+                                of the accelerometer loop, which low-passes the
+                                earth-frame acceleration twice before correcting */
+    float tau_mag_s;         /* heading correction time constant, about earth z only;
+                                6-axis steps keep the last 9-axis step's correction for
+                                up to 0.2 s, so it holds for a magnetometer slower than
+                                the IMU (5 Hz and up) */
+    float acc_reject;        /* |a| deviating from its reference by more than this
+                                fraction (1.0: beyond 2 g) suspends the inclination
+                                correction; 0 = never */
+    float acc_reject_max_s;  /* longest suspension before the correction resumes anyway */
+    float mag_reject;        /* horizontal and vertical field components deviating from
+                                their reference by more than this fraction of the field
+                                suspend the heading correction; 0 = never */
+    float mag_reject_max_s;  /* longest full suspension; then the gain is halved */
+    float mag_new_s;         /* a new field that stays consistent while the body turns
+                                for this long replaces the reference */
+    float rest_gyr_rad_s;    /* rest: bias-corrected rate below this ... */
+    float rest_acc;          /* ... and accelerometer steady within this fraction ... */
+    float rest_min_s;        /* ... for this long */
+    float tau_bias_rest_s;   /* gyro bias learning time constant at rest; 0 = off */
+    float tau_bias_motion_s; /* time constant of the bias integrator in motion; 0 = off */
+    float bias_clip_rad_s;   /* |bias| limit per axis, >= 0 */
+} pf_robust_params_t;
 
-/* One step; use_mag = 0 is a 6-axis step (mag ignored). Statuses as
+#define PF_ROBUST_PARAMS_DEFAULT                                                          \
+    { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .acc_reject_max_s = 2.0f,  \
+      .mag_reject = 0.12f, .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f,                 \
+      .rest_gyr_rad_s = 0.0349066f, .rest_acc = 0.05f, .rest_min_s = 1.5f,                \
+      .tau_bias_rest_s = 2.0f, .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f }
+
+/* Derived once by pf_robust_init from dt and the params. "Per tick"
+ * coefficients belong to the slow supervisor (field reference, rest
+ * detection, bias), which runs every PF_ROBUST_SLOW-th sample. */
+typedef struct {
+    float half_dt_s;      /* dt / 2 */
+    float b_lp;           /* earth-frame acceleration low-pass, per sample */
+    float k_acc;          /* inclination feedback gain, 1/s */
+    float k_mag;          /* heading feedback gain, 1/s */
+    float k_ref;          /* field reference tracking, per tick */
+    float k_rest;         /* bias learning at rest, per tick */
+    float k_bias;         /* bias integrator in motion, per tick (s) */
+    float acc_th;         /* acc_reject */
+    float mag_th;         /* mag_reject */
+    float rest_gyr2;      /* rest_gyr_rad_s^2 */
+    float rest_acc;       /* rest_acc */
+    uint32_t bias_clip;   /* bit pattern of bias_clip_rad_s (compared as an integer) */
+    uint16_t n_acc_max;   /* acc_reject_max_s in samples */
+    uint16_t n_mag_max;   /* mag_reject_max_s in ticks */
+    uint16_t n_mag_new;   /* mag_new_s in ticks */
+    uint16_t n_mag_ok;    /* ticks of undisturbed field before it is trusted again */
+    uint16_t n_rest;      /* rest_min_s in ticks */
+    uint8_t n_head_hold;  /* 6-axis samples that keep the last heading correction (0.2 s) */
+} pf_robust_coef_t;
+
+/* Changed by the updates. */
+typedef struct {
+    pf_quat_t q;        /* attitude, body to earth, unit */
+    pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
+    pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
+    float lp1x, lp1y;   /* earth-frame horizontal acceleration, first low-pass */
+    float lp2x, lp2y;   /* second low-pass: what the inclination loop corrects */
+    float g2;           /* reference |a|^2 */
+    float k_acc_g;      /* k_acc / |g| */
+    float acc_hi;       /* (1 + acc_reject)^2 g2: larger |a|^2 is set aside */
+    float acc_lo;       /* (1 - acc_reject)^2 g2: smaller |a|^2 is set aside */
+    float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
+    float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
+    float h_new, v_new; /* candidate for a new reference */
+    float n2a_tick;     /* |a|^2 at the last supervisor tick */
+    float head_rate;    /* last heading correction rate about earth z, rad/s */
+    uint32_t flags;     /* PF_ATT_* and PF_ROBUST_* */
+    uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
+    uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
+    uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
+    uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
+    uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
+    uint8_t tick;       /* sample counter, modulo PF_ROBUST_SLOW */
+    uint8_t n_head_hold; /* 6-axis samples left that apply head_rate */
+} pf_robust_state_t;
+
+/* The whole filter: caller-owned, may be placed statically; every field is
+ * written by pf_robust_init. */
+typedef struct {
+    pf_robust_coef_t coef;
+    pf_robust_state_t state;
+} pf_robust_t;
+
+/* Checks dt_s (finite, > 0) and p, initialises f: identity attitude, nothing
+ * seen yet. Returns PF_OK or PF_E_PARAM (dt_s not finite or <= 0, a time
+ * constant not finite and > 0 where required, a threshold negative or not
+ * finite); on error f is initialised with PF_ROBUST_PARAMS_DEFAULT (and dt
+ * 5 ms when dt_s is the bad one), never garbage. */
+pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p);
+
+/* One step in float; use_mag = 0 is a 6-axis step (mag ignored). Statuses as
  * pf_fusion_update / pf_fusion_update_imu:
  *   PF_OK, PF_E_GYR (attitude held), PF_E_ACC (gyro-only step),
  *   PF_E_MAG (mag not finite or zero: no heading correction),
  *   PF_E_MAG_PARALLEL (the field has no horizontal part: no heading correction). */
-pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag);
 
-/* The slow supervisor's two halves (pf_robust.c), also called by the
- * fixed-point step (pf_robust_fx.c) on its tick samples, with the same
- * float arguments:
- * magnetic disturbance state machine on the horizontal field magnitude h,
- * the vertical component v and the squared bias-corrected rate w2; */
-void pf_robust_mag_tick(pf_fusion_t *f, float h, float v, float w2);
-
-/* rest detection and gyro bias: w the bias-corrected rate, w2 its square,
- * dev2 the earth-frame horizontal acceleration change against its first
- * low-pass (squared), n2a |a|^2, d the body-frame correction rate to
- * integrate (0 when the tilt is too large to be a bias). */
-void pf_robust_bias_tick(pf_fusion_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
-                         pf_vec3_t d);
-
-/* The end of a field-supervisor tick: with dist (a disturbance not
- * resolved by a new reference) sets PF_FUSION_FLAG_MAG_DIST and suspends
- * the heading correction (k_head 0) while the suspension budget lasts,
- * then halves it; without, recovers the budget and restores k_mag. */
-void pf_robust_head_gain(pf_fusion_t *f, int dist);
-
-/* Sets the accelerometer's reference |g|^2 and what derives from it (the
- * inclination gain per unit of acceleration, the |a| gate). */
-void pf_robust_gref_set(pf_fusion_t *f, float g2);
-
-/* pf_robust_update with Q30 / Q24 integer internals (pf_robust_fx.c; the
- * PF_FIXED dispatch of pf_fusion.c): same contract, statuses and float
- * state. Samples outside its integer envelope (first samples, bad data,
- * extreme parameters) run pf_robust_update itself. */
-pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+/* pf_robust_update with Q30 / Q24 integer internals (pf_robust_fx.c): same
+ * contract, statuses and state. Samples outside its integer envelope (first
+ * samples, bad data, extreme parameters) run pf_robust_update itself. */
+pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag);
+
+/* Sets the attitude (normalised) and marks it initialised; PF_E_PARAM for a
+ * zero or non-finite q (ignored). */
+pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q);
 
 #ifdef __cplusplus
 }

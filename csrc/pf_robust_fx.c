@@ -57,6 +57,7 @@
  */
 #include "pf_fx.h"
 #include "pf_robust.h"
+#include "pf_robust_tick.h"
 
 /* The supervisor's halves run on one sample in PF_ROBUST_SLOW: kept out of
  * line, so that they do not take registers from the every-sample path
@@ -264,16 +265,16 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
  * reference or a coefficient does not fit (a reference at twice the
  * present field or more, mag_reject >= 2): the caller then runs the float
  * tick. */
-PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
+PF_FX_COLD int pf_fx_mag_tick(pf_robust_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
 {
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
     uint32_t tb = pf_float_bits(c->mag_th);
     int32_t hr, vr, hn, vn, th, kr;
     int64_t dev, lim;
     int dist;
     if (tb == 0u || (tb >> 31) != 0u) {
-        f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
+        s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
         s->k_head = c->k_mag; /* rejection disabled */
         return 1;
     }
@@ -282,7 +283,7 @@ PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, 
           pf_fx_in(c->mag_th, 30, 31, &th) && pf_fx_in(c->k_ref, 30, 31, &kr))) {
         return 0;
     }
-    f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DIST;
+    s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
     dev = ((int64_t)h > hr ? (int64_t)h - hr : (int64_t)hr - h) +
           ((int64_t)v > vr ? (int64_t)v - vr : (int64_t)vr - v);
     lim = (int64_t)th * ((int64_t)hr + (vr < 0 ? -(int64_t)vr : vr)); /* < 2^62 */
@@ -310,7 +311,7 @@ PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, 
         if (dist && s->n_mag_new >= c->n_mag_new) {
             hr = hn;
             vr = vn;
-            s->n_mag_ok = (uint16_t)c->n_mag_ok;
+            s->n_mag_ok = c->n_mag_ok;
             dist = 0;
         }
     } else {
@@ -335,11 +336,11 @@ PF_FX_COLD int pf_fx_mag_tick(pf_fusion_t *f, int32_t h, int32_t v, int32_t qm, 
  * clipped. Returns 0, with nothing changed, when a coefficient does not fit
  * (rest_acc, k_rest or k_bias >= 2, a bias limit of 64 rad/s or more): the
  * caller then runs the float tick. */
-PF_FX_COLD int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint64_t n2,
+PF_FX_COLD int pf_fx_bias_tick(pf_robust_t *f, uint64_t w2, uint64_t dev2, uint64_t n2,
                                int32_t qa, pf_fxv_t b, pf_fxv_t w, pf_fxv_t d)
 {
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
     uint64_t g2 = pf_fx_u64_in(s->g2, 2 * qa), nt = pf_fx_u64_in(s->n2a_tick, 2 * qa);
     uint64_t ra2, dt2;
     int32_t ra, kb, kr, clip;
@@ -367,13 +368,13 @@ PF_FX_COLD int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint6
     s->n2a_tick = n2a;
     if (n_rest >= c->n_rest) {
         /* at rest the gyro reads its bias, and |a| is |g|: follow both */
-        f->flags |= PF_FUSION_FLAG_REST;
+        s->flags |= PF_ROBUST_REST;
         b = pf_fxv(b.x + pf_fx_q30(pf_fx_mul(kr, w.x)), b.y + pf_fx_q30(pf_fx_mul(kr, w.y)),
                    b.z + pf_fx_q30(pf_fx_mul(kr, w.z)));
         pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
     } else {
         /* in motion: integrate the correction (Mahony's integral term) */
-        f->flags &= ~(uint32_t)PF_FUSION_FLAG_REST;
+        s->flags &= ~(uint32_t)PF_ROBUST_REST;
         b = pf_fxv(b.x - pf_fx_q30(pf_fx_mul(kb, d.x)), b.y - pf_fx_q30(pf_fx_mul(kb, d.y)),
                    b.z - pf_fx_q30(pf_fx_mul(kb, d.z)));
     }
@@ -384,13 +385,13 @@ PF_FX_COLD int pf_fx_bias_tick(pf_fusion_t *f, uint64_t w2, uint64_t dev2, uint6
     return 1;
 }
 
-pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
-    const pf_robust_coef_t *c = &f->rc;
-    pf_robust_state_t *s = &f->rs;
-    const uint32_t started = PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF;
-    const uint32_t headed = PF_FUSION_FLAG_HEADING | PF_FUSION_FLAG_REF;
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
+    const uint32_t started = PF_ATT_TILT | PF_ROBUST_GREF;
+    const uint32_t headed = PF_ATT_HEADING | PF_ATT_REF;
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
     pf_fxq_t q;
     uint32_t ub, ed, sh, g2b, kq;
@@ -405,10 +406,10 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         return PF_E_GYR;
     }
     /* ---- into integers; anything outside the envelope: the float step ---- */
-    if ((~f->flags & started) != 0u || (use_mag && (~f->flags & headed) != 0u)) {
+    if ((~s->flags & started) != 0u || (use_mag && (~s->flags & headed) != 0u)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    ub = pf_float_bits(f->half_dt_s);
+    ub = pf_float_bits(c->half_dt_s);
     ed = (ub >> 23) & 0xffu;
     g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
     if (ed < 112u || ed > 143u || g2b < 127u - 60u || g2b > 127u + 60u) {
@@ -445,7 +446,7 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_half((int64_t)g.z - b.z + cr.z, md, sh, &hz))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    q = pf_fxq_from_float(f->q);
+    q = pf_fxq_from_float(s->q);
     q = pf_fxq_normalize(pf_fxq(
         pf_fx_q30(pf_fx_mul(q.w, PF_FX_ONE) - pf_fx_mul(q.x, hx) - pf_fx_mul(q.y, hy) -
                   pf_fx_mul(q.z, hz)),
@@ -483,9 +484,9 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     }
 
     /* ---- the step (pf_robust_update from here on) ---- */
-    f->q = pf_fxq_to_float(q);
+    s->q = pf_fxq_to_float(q);
     if (s->tick == 0u) {
-        f->flags |= PF_FUSION_FLAG_MAG_DUE; /* as pf_robust.c */
+        s->flags |= PF_ROBUST_MAG_DUE; /* as pf_robust.c */
     }
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
@@ -507,10 +508,10 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
     rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
     cE = pf_fxv(0, 0, 0);
-    f->flags &= ~(uint32_t)PF_FUSION_FLAG_ACC_DIST;
+    s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     if (rej) {
         s->n_acc_rej++;
-        f->flags |= PF_FUSION_FLAG_ACC_DIST;
+        s->flags |= PF_ROBUST_ACC_DIST;
     } else {
         if (s->n_acc_rej > 0u) {
             s->n_acc_rej--;
@@ -525,8 +526,8 @@ pf_status_t pf_robust_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         uint32_t k;
         int32_t y = pf_fx_rsqrt_norm(h2, &k);
         e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
-        if (f->flags & PF_FUSION_FLAG_MAG_DUE) {
-            f->flags &= ~(uint32_t)PF_FUSION_FLAG_MAG_DUE;
+        if (s->flags & PF_ROBUST_MAG_DUE) {
+            s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
             int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
             uint64_t w2 = pf_fx_rate2(g, b, 0);
             if (!pf_fx_mag_tick(f, hq, vq, qm, w2)) {

@@ -1,13 +1,19 @@
-# distutils: sources = csrc/pf_fusion.c csrc/pf_robust.c csrc/pf_euler.c
+# distutils: sources = csrc/pf_fusion.c csrc/pf_paper.c csrc/pf_robust.c csrc/pf_robust_tick.c csrc/pf_attitude.c csrc/pf_euler.c
 # cython: language_level=3
-"""Low-level wrapper of csrc/pf_fusion.c, csrc/pf_robust.c and csrc/pf_euler.c.
+"""Low-level wrapper of the fusion API (csrc/pf_fusion.h) with both modes
+(csrc/pf_paper.h, csrc/pf_robust.h) and the Euler conversion (csrc/pf_euler.h).
 
 Arguments here are already validated, float32 and C-contiguous: the public
 API in ``pyfusion.fusion`` and ``pyfusion.euler`` does that and is what users
 call. Every loop runs with the GIL released.
 """
 from libc.stdint cimport uint32_t, int8_t, uint8_t
+import copy
+
 from pf_math cimport *
+from pf_attitude cimport *
+from pf_paper cimport *
+from pf_robust cimport *
 from pf_fusion cimport *
 
 STATUS_CODES = {
@@ -26,6 +32,10 @@ FLAG_ACC_DIST = PF_FUSION_FLAG_ACC_DIST
 FLAG_MAG_DIST = PF_FUSION_FLAG_MAG_DIST
 MODE_PAPER = PF_FUSION_MODE_PAPER
 MODE_ROBUST = PF_FUSION_MODE_ROBUST
+
+cdef extern from "pf_config.h":
+    int PF_ROBUST_SLOW
+
 ROBUST_SLOW = PF_ROBUST_SLOW
 
 
@@ -39,15 +49,17 @@ cdef extern from *:
     """
     pf_fusion_params_t pf_pyx_default_params() nogil
 
-# PF_FUSION_PARAMS_DEFAULT as a dict {field: value} (Cython converts structs).
+# PF_FUSION_PARAMS_DEFAULT as a nested dict {field: value, "paper": {...},
+# "robust": {...}} (Cython converts structs).
 DEFAULT_PARAMS = pf_pyx_default_params()
 # The robust mode's tuning fields, in header order.
-ROBUST_PARAMS = tuple(k for k in DEFAULT_PARAMS
-                      if k not in ("dt_s", "alpha", "inclination_rad", "mode"))
+ROBUST_PARAMS = tuple(DEFAULT_PARAMS["robust"])
 ATAN2F_MAX_ERR_RAD = PF_ATAN2F_MAX_ERR_RAD
 STATE_SIZE = sizeof(pf_fusion_t)
-# The robust mode's parts of pf_fusion_t: coefficients derived once by init,
-# and the state its updates change.
+# Each mode's own filter type (what a firmware with one mode compiled in
+# holds inside pf_fusion_t), and the robust mode's coefficients and state.
+PAPER_SIZE = sizeof(pf_paper_t)
+ROBUST_SIZE = sizeof(pf_robust_t)
 ROBUST_COEF_SIZE = sizeof(pf_robust_coef_t)
 ROBUST_STATE_SIZE = sizeof(pf_robust_state_t)
 
@@ -76,14 +88,14 @@ cdef class FusionCore:
         """mode: MODE_PAPER / MODE_ROBUST (None: PF_FUSION_PARAMS_DEFAULT's);
         robust: any of ROBUST_PARAMS (others keep their defaults)."""
         cdef pf_fusion_params_t p
-        d = dict(DEFAULT_PARAMS)
+        d = copy.deepcopy(DEFAULT_PARAMS)
         for k in robust:
             if k not in ROBUST_PARAMS:
                 raise TypeError(f"FusionCore: unknown parameter {k!r}")
-        d.update(robust)
+        d["robust"].update(robust)
         d["dt_s"] = dt_s
-        d["alpha"] = alpha
-        d["inclination_rad"] = inclination_rad
+        d["paper"]["alpha"] = alpha
+        d["paper"]["inclination_rad"] = inclination_rad
         if mode is not None:
             d["mode"] = mode
         p = d
@@ -173,15 +185,16 @@ cdef class FusionCore:
                 else:
                     st = pf_fusion_update_imu(&self.f, _v(gyr, i), _v(acc, i))
                 status_out[i] = <int8_t>st
-                _put(q_out, i, self.f.q)
+                _put(q_out, i, pf_fusion_quat(&self.f))
                 b = pf_fusion_bias(&self.f)
                 bias_out[i, 0] = b.x
                 bias_out[i, 1] = b.y
                 bias_out[i, 2] = b.z
-                flags_out[i] = self.f.flags
+                flags_out[i] = pf_fusion_flags(&self.f)
 
     def quat(self):
-        return (self.f.q.w, self.f.q.x, self.f.q.y, self.f.q.z)
+        cdef pf_quat_t q = pf_fusion_quat(&self.f)
+        return (q.w, q.x, q.y, q.z)
 
     @property
     def mode(self):
@@ -195,45 +208,65 @@ cdef class FusionCore:
 
     @property
     def rest(self):
-        return bool(self.f.flags & PF_FUSION_FLAG_REST)
+        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_REST)
 
     @property
     def acc_disturbed(self):
-        return bool(self.f.flags & PF_FUSION_FLAG_ACC_DIST)
+        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_ACC_DIST)
 
     @property
     def mag_disturbed(self):
-        return bool(self.f.flags & PF_FUSION_FLAG_MAG_DIST)
+        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_MAG_DIST)
+
+    def _robust(self):
+        if self.f.mode != PF_FUSION_MODE_ROBUST:
+            raise AttributeError("not the robust mode")
 
     @property
     def robust_coef(self):
-        return self.f.rc
+        """pf_robust_coef_t as a dict (robust mode only)."""
+        self._robust()
+        return self.f.m.robust.coef
 
     @property
     def robust_state(self):
-        return self.f.rs
+        """pf_robust_state_t as a dict (robust mode only)."""
+        self._robust()
+        return self.f.m.robust.state
 
     def set_quat(self, float w, float x, float y, float z):
         return pf_fusion_set_quat(&self.f, pf_quat(w, x, y, z))
 
     @property
     def flags(self):
-        return self.f.flags
+        return pf_fusion_flags(&self.f)
 
     @property
     def ref(self):
-        return (self.f.ref.dy, self.f.ref.dz, self.f.ref.ey, self.f.ref.ez)
+        """The paper mode's reference triad (dy, dz, ey, ez)."""
+        cdef pf_paper_ref_t r = self.f.m.paper.state.ref
+        if self.f.mode != PF_FUSION_MODE_PAPER:
+            raise AttributeError("not the paper mode")
+        return (r.dy, r.dz, r.ey, r.ez)
 
     @property
     def half_dt_s(self):
-        return self.f.half_dt_s
+        if self.f.mode == PF_FUSION_MODE_ROBUST:
+            return self.f.m.robust.coef.half_dt_s
+        return self.f.m.paper.coef.half_dt_s
 
     @property
     def alpha(self):
-        return self.f.alpha
+        if self.f.mode != PF_FUSION_MODE_PAPER:
+            raise AttributeError("not the paper mode")
+        return self.f.m.paper.coef.alpha
 
     def state_bytes(self):
-        return bytes((<unsigned char *>&self.f)[:sizeof(pf_fusion_t)])
+        """The bytes of pf_fusion_t that the selected mode uses: the mode
+        word and that mode's filter struct."""
+        cdef size_t n = <size_t>(<char *>&self.f.m - <char *>&self.f)
+        n += sizeof(pf_robust_t) if self.f.mode == PF_FUSION_MODE_ROBUST else sizeof(pf_paper_t)
+        return bytes((<unsigned char *>&self.f)[:n])
 
 
 # ---- the equations one by one, over arrays ---------------------------------
@@ -243,23 +276,23 @@ def gyro_step(const float[:, ::1] q, const float[:, ::1] gyr, float half_dt_s,
     cdef Py_ssize_t i
     with nogil:
         for i in range(q.shape[0]):
-            _put(out, i, pf_fusion_gyro_step(_q(q, i), _v(gyr, i), half_dt_s))
+            _put(out, i, pf_paper_gyro_step(_q(q, i), _v(gyr, i), half_dt_s))
 
 
 def ref_from_dip(float sin_i, float cos_i):
-    cdef pf_fusion_ref_t r = pf_fusion_ref_from_dip(sin_i, cos_i)
+    cdef pf_paper_ref_t r = pf_paper_ref_from_dip(sin_i, cos_i)
     return (r.dy, r.dz, r.ey, r.ez)
 
 
 def accmag(const float[:, ::1] acc, const float[:, ::1] mag, float sin_i, float cos_i,
            float[:, ::1] out, int8_t[::1] status_out):
     cdef Py_ssize_t i
-    cdef pf_fusion_ref_t r = pf_fusion_ref_from_dip(sin_i, cos_i)
+    cdef pf_paper_ref_t r = pf_paper_ref_from_dip(sin_i, cos_i)
     cdef pf_quat_t q
     with nogil:
         for i in range(acc.shape[0]):
             q = pf_quat(0.0, 0.0, 0.0, 0.0)
-            status_out[i] = <int8_t>pf_fusion_accmag(_v(acc, i), _v(mag, i), &r, &q)
+            status_out[i] = <int8_t>pf_paper_accmag(_v(acc, i), _v(mag, i), &r, &q)
             _put(out, i, q)
 
 
@@ -269,7 +302,7 @@ def acc_tilt(const float[:, ::1] acc, float[:, ::1] out, int8_t[::1] status_out)
     with nogil:
         for i in range(acc.shape[0]):
             q = pf_quat(0.0, 0.0, 0.0, 0.0)
-            status_out[i] = <int8_t>pf_fusion_acc_tilt(_v(acc, i), &q)
+            status_out[i] = <int8_t>pf_att_tilt(_v(acc, i), &q)
             _put(out, i, q)
 
 
@@ -278,7 +311,7 @@ def interp(const float[:, ::1] q_gyr, const float[:, ::1] q_am, float alpha,
     cdef Py_ssize_t i
     with nogil:
         for i in range(q_gyr.shape[0]):
-            _put(out, i, pf_fusion_interp(_q(q_gyr, i), _q(q_am, i), alpha))
+            _put(out, i, pf_paper_interp(_q(q_gyr, i), _q(q_am, i), alpha))
 
 
 def quat_mul(const float[:, ::1] a, const float[:, ::1] b, float[:, ::1] out):

@@ -1,9 +1,10 @@
-# distutils: sources = csrc/pf_fusion.c csrc/pf_robust.c csrc/pf_euler.c csrc/pf_fusion_fx.c csrc/pf_euler_fx.c csrc/pf_robust_fx.c
+# distutils: sources = csrc/pf_fusion.c csrc/pf_paper.c csrc/pf_robust.c csrc/pf_robust_tick.c csrc/pf_attitude.c csrc/pf_euler.c csrc/pf_paper_fx.c csrc/pf_euler_fx.c csrc/pf_robust_fx.c
 # distutils: define_macros = PF_FIXED=1
 # cython: language_level=3
 """The fusion wrapper of ``_fusion.pyx`` built again with PF_FIXED=1: the
-paper mode's updates and the Euler / heading conversion run the Q30 integer
-code of csrc/pf_fusion_fx.c and csrc/pf_euler_fx.c behind the same float API
+updates of both modes and the Euler / heading conversion run the integer
+code of csrc/pf_paper_fx.c, csrc/pf_robust_fx.c and csrc/pf_euler_fx.c behind
+the same float API
 (``pyfusion.fixed`` is the Python face). Everything below the include is a
 test hook on the integer primitives of csrc/pf_fx.h (tests/test_fixed.py).
 """
@@ -11,6 +12,9 @@ include "_fusion.pyx"
 
 from libc.stdint cimport int32_t, int64_t, uint64_t
 from libc.math cimport sqrt, ldexp, fabs
+
+cdef extern from "pf_euler.h" nogil:
+    int32_t pf_euler_fx_atan2(int32_t y, int32_t x)
 
 cdef extern from "pf_fx.h" nogil:
     int32_t pf_fx_rsqrt_m(uint32_t m)
@@ -20,12 +24,11 @@ cdef extern from "pf_fx.h" nogil:
     int32_t pf_fx_from_float(float f, int32_t q)
     float pf_fx_to_float(int32_t v, int32_t q)
     int32_t pf_fx_shr(int64_t v, uint32_t s)
-    int32_t pf_euler_fx_atan2(int32_t y, int32_t x)
-
-FIXED = PF_FIXED
 
 cdef extern from "pf_config.h":
     int PF_FIXED
+
+FIXED = PF_FIXED
 
 
 def fx_rsqrt_m(uint32_t m):

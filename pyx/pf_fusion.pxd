@@ -1,88 +1,11 @@
-# Mirrors csrc/pf_fusion.h, csrc/pf_robust.h and csrc/pf_euler.h.
-from libc.stdint cimport uint8_t, int8_t, uint16_t, uint32_t
+# Mirrors csrc/pf_fusion.h (with both modes compiled in).
+from libc.stdint cimport uint8_t, int8_t, uint32_t
 from pf_math cimport pf_vec3_t, pf_quat_t, pf_status_t
+from pf_paper cimport pf_paper_params_t, pf_paper_t
+from pf_robust cimport pf_robust_params_t, pf_robust_t
 
 cdef extern from "pf_fusion.h" nogil:
-    ctypedef struct pf_fusion_params_t:
-        float dt_s
-        float alpha
-        float inclination_rad
-        uint32_t mode
-        float tau_acc_s
-        float tau_mag_s
-        float acc_reject
-        float acc_reject_max_s
-        float mag_reject
-        float mag_reject_max_s
-        float mag_new_s
-        float rest_gyr_rad_s
-        float rest_acc
-        float rest_min_s
-        float tau_bias_rest_s
-        float tau_bias_motion_s
-        float bias_clip_rad_s
-    ctypedef struct pf_fusion_ref_t:
-        float dy
-        float dz
-        float ey
-        float ez
-        float qw
-        float qx
-    ctypedef struct pf_robust_coef_t:
-        float b_lp
-        float k_acc
-        float k_mag
-        float k_ref
-        float k_rest
-        float k_bias
-        float acc_th
-        float mag_th
-        float rest_gyr2
-        float rest_acc
-        uint32_t bias_clip
-        uint32_t n_acc_max
-        uint32_t n_mag_max
-        uint32_t n_mag_new
-        uint16_t n_mag_ok
-        uint16_t n_head_hold
-        uint32_t n_rest
-    ctypedef struct pf_robust_state_t:
-        pf_vec3_t bias
-        pf_vec3_t corr
-        float lp1x
-        float lp1y
-        float lp2x
-        float lp2y
-        float g2
-        float k_acc_g
-        float acc_hi
-        float acc_lo
-        float k_head
-        float h_ref
-        float v_ref
-        float h_new
-        float v_new
-        float n2a_tick
-        float head_rate
-        uint16_t n_acc_rej
-        uint16_t n_mag_ok
-        uint16_t n_mag_new
-        uint16_t n_mag_rej
-        uint16_t n_rest
-        uint8_t tick
-        uint8_t n_head_hold
-    ctypedef struct pf_fusion_t:
-        pf_quat_t q
-        float half_dt_s
-        float alpha
-        float alpha_ratio
-        pf_fusion_ref_t ref
-        uint32_t flags
-        uint32_t mode
-        pf_robust_coef_t rc
-        pf_robust_state_t rs
     enum:
-        PF_ROBUST_SLOW
         PF_FUSION_MODE_PAPER
         PF_FUSION_MODE_ROBUST
         PF_FUSION_FLAG_TILT
@@ -91,26 +14,27 @@ cdef extern from "pf_fusion.h" nogil:
         PF_FUSION_FLAG_REST
         PF_FUSION_FLAG_ACC_DIST
         PF_FUSION_FLAG_MAG_DIST
-        PF_FUSION_FLAG_GREF
-        PF_FUSION_FLAG_MAG_DUE
+    ctypedef struct pf_fusion_params_t:
+        float dt_s
+        uint32_t mode
+        pf_paper_params_t paper
+        pf_robust_params_t robust
+    ctypedef union pf_fusion_modes_t:
+        pf_paper_t paper
+        pf_robust_t robust
+    ctypedef struct pf_fusion_t:
+        uint32_t mode
+        pf_fusion_modes_t m
     pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
-    void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
-                                const float *mag, const uint8_t *mag_new, float *q_out,
-                                int8_t *status_out)
+    void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                                const float *acc, const float *mag, const uint8_t *mag_new,
+                                float *q_out, int8_t *status_out)
     pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
+    uint32_t pf_fusion_flags(const pf_fusion_t *f)
     pf_vec3_t pf_fusion_bias(const pf_fusion_t *f)
     pf_status_t pf_fusion_set_quat(pf_fusion_t *f, pf_quat_t q)
-    pf_quat_t pf_fusion_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
-    pf_fusion_ref_t pf_fusion_ref_from_dip(float sin_i, float cos_i)
-    pf_status_t pf_fusion_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref, pf_quat_t *q_out)
-    pf_status_t pf_fusion_acc_tilt(pf_vec3_t acc, pf_quat_t *q_out)
-    pf_quat_t pf_fusion_interp(pf_quat_t q_gyr, pf_quat_t q_am, float alpha)
-
-cdef extern from "pf_robust.h" nogil:
-    pf_status_t pf_robust_init(pf_fusion_t *f, const pf_fusion_params_t *p)
-    pf_status_t pf_robust_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag, int use_mag)
 
 cdef extern from "pf_euler.h" nogil:
     ctypedef struct pf_euler_t:

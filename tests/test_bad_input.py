@@ -128,12 +128,12 @@ def test_c_init_rejects_what_python_rejects():
     for dt, al, inc in [(0.0, 0.1, NAN), (-1.0, 0.1, NAN), (NAN, 0.1, NAN), (INF, 0.1, NAN),
                         (0.01, -0.1, NAN), (0.01, 1.1, NAN), (0.01, NAN, NAN), (0.01, 0.1, INF),
                         (0.01, 0.1, -INF), (0.01, 0.1, 1.6), (0.01, 0.1, math.pi / 2)]:
-        c = _fusion.FusionCore(dt, al, inc)
+        c = _fusion.FusionCore(dt, al, inc, mode=_fusion.MODE_PAPER)
         assert c.init_status == Status.E_PARAM, (dt, al, inc)
         # still a defined state: identity, default coefficients
         assert c.quat() == (1.0, 0.0, 0.0, 0.0) and c.half_dt_s > 0
     for dt, al, inc in [(1e-6, 0.0, NAN), (10.0, 1.0, 0.0), (0.01, 0.5, -1.5), (0.01, 0.5, 1.5)]:
-        assert _fusion.FusionCore(dt, al, inc).init_status == Status.OK
+        assert _fusion.FusionCore(dt, al, inc, mode=_fusion.MODE_PAPER).init_status == Status.OK
 
 
 @pytest.mark.parametrize("bad,exc", [

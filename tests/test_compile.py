@@ -44,7 +44,7 @@ def compile_one(cc, src, out, extra):
 
 def test_sources_exist():
     names = {os.path.basename(s) for s in SOURCES}
-    assert {"pf_fusion.c", "pf_euler.c", "pf_fusion_fx.c", "pf_euler_fx.c"} <= names
+    assert {"pf_fusion.c", "pf_euler.c", "pf_paper_fx.c", "pf_euler_fx.c"} <= names
 
 
 # Both settings of the compile-time fixed-point option (csrc/pf_config.h).
@@ -93,3 +93,95 @@ def test_double_detector_is_not_blind(tmp_path):
     subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-O2", "-c", str(src), "-o", str(obj)], check=True)
     undef = subprocess.run([need("arm-none-eabi-nm"), "-u", str(obj)], capture_output=True, text=True).stdout.split()
     assert any(DOUBLE_SYMS.match(s) for s in undef)
+
+
+# ---- the layering of csrc/ (docs/design.md) ----------------------------------
+
+INTERNAL_HEADERS = {"pf_fx.h", "pf_robust_tick.h", "pf_linalg.h"}
+
+
+def _includes():
+    """{file: set of csrc headers it includes}."""
+    out = {}
+    for path in sorted(glob.glob(os.path.join(CSRC, "*.[ch]"))):
+        with open(path) as fh:
+            out[os.path.basename(path)] = set(re.findall(r'^#include "(pf_\w+\.h)"', fh.read(),
+                                                         flags=re.M))
+    return out
+
+
+def _cycle(graph):
+    """A cycle of the directed graph {node: set of nodes}, or None."""
+    state = {}
+
+    def visit(n, path):
+        state[n] = 1
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                return path[path.index(m):] + [m] if m in path else [n, m]
+            if m not in state:
+                c = visit(m, path + [m])
+                if c:
+                    return c
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state:
+            c = visit(n, [n])
+            if c:
+                return c
+    return None
+
+
+def _calls(tmp_path, fixed):
+    """{source: set of other sources whose functions it calls}, from the
+    symbols of the host objects."""
+    cc = need("gcc")
+    nm = need("nm")
+    defined, undefined = {}, {}
+    for src in SOURCES:
+        name = os.path.basename(src)
+        obj = tmp_path / (name + ".o")
+        compile_one(cc, src, obj, ["-O2", fixed])
+        out = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True).stdout
+        for ln in out.splitlines():
+            parts = ln.split()
+            if len(parts) == 3 and parts[1] in "TDRB":
+                defined[parts[2]] = name
+            elif len(parts) == 2 and parts[0] == "U":
+                undefined.setdefault(name, set()).add(parts[1])
+    return {n: {defined[s] for s in u if s in defined and defined[s] != n}
+            for n, u in undefined.items()}
+
+
+def test_headers_form_no_include_cycle():
+    inc = _includes()
+    assert _cycle({h: v for h, v in inc.items() if h.endswith(".h")}) is None
+
+
+@FIXED
+def test_sources_form_no_call_cycle_and_calls_go_down(fixed, tmp_path):
+    """No call cycle between files; within a fusion mode the integer file
+    calls the float one (its fallback) and never the reverse; the algorithm
+    files never call the public dispatch (pf_fusion.c)."""
+    calls = _calls(tmp_path, fixed)
+    assert _cycle(calls) is None, _cycle(calls)
+    for mode in ("paper", "robust", "euler"):
+        assert f"pf_{mode}_fx.c" not in calls.get(f"pf_{mode}.c", set()) or mode == "euler"
+        assert f"pf_{mode}.c" not in calls.get(f"pf_{mode}_fx.c", set()) or mode != "euler"
+    for src, callees in calls.items():
+        if src != "pf_fusion.c":
+            assert "pf_fusion.c" not in callees, src
+
+
+def test_only_the_api_includes_the_api_header():
+    """pf_fusion.h is the public API on top: no algorithm file includes it,
+    and the umbrella pf.h includes no internal header."""
+    inc = _includes()
+    users = {f for f, hs in inc.items() if "pf_fusion.h" in hs}
+    assert users == {"pf_fusion.c", "pf.h"}, users
+    assert not inc["pf.h"] & INTERNAL_HEADERS
+    for h in INTERNAL_HEADERS & set(inc):
+        with open(os.path.join(CSRC, h)) as fh:
+            assert "internal" in fh.read(40 * 80), h

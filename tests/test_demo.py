@@ -125,7 +125,7 @@ def test_pipeline_from_the_register_bytes(result):
     mg = (mag + m.offset) @ np.asarray(m.matrix).T
     use = rec.mag_new[sl] & ~np.any(mag == -4096, axis=1)
     use[0] = rec.t_mag_s[0] <= rec.traj.t_s[sl][0]  # start-up reads the latest sample
-    f = _fusion.FusionCore(1 / 200, 0.01, math.radians(rec.earth.inclination_deg))
+    f = _fusion.FusionCore(1 / 200, 0.01, math.radians(rec.earth.inclination_deg), mode=_fusion.MODE_PAPER)
     q = np.empty((len(gyr), 4), np.float32)
     st = np.empty(len(gyr), np.int8)
     f32 = lambda x: np.ascontiguousarray(x, np.float32)  # noqa: E731

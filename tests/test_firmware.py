@@ -45,7 +45,7 @@ BUDGET_FUSION_TEXT = 10240  # bytes of pf_fusion.o .text at -O2 (target 4096: se
 
 def _host_batch(gyr, acc, mag, use_mag, dt):
     from pyfusion import _fusion
-    core = _fusion.FusionCore(float(dt), 0.01, float("nan"))
+    core = _fusion.FusionCore(float(dt), 0.01, float("nan"), mode=_fusion.MODE_PAPER)
     n = len(gyr)
     q = np.zeros((n, 4), np.float32)
     st = np.zeros(n, np.int8)

@@ -597,19 +597,19 @@ int main(void)
         pf_euler_t e;
         float n2;
         p.dt_s = dts[rnd() % 8u];
-        p.alpha = (rnd() & 1u) ? 0.01f : (float)(rnd() % 1001u) / 1000.0f;
-        p.inclination_rad = (rnd() & 1u) ? 1.0f : NAN;
+        p.paper.alpha = (rnd() & 1u) ? 0.01f : (float)(rnd() % 1001u) / 1000.0f;
+        p.paper.inclination_rad = (rnd() & 1u) ? 1.0f : NAN;
         if (rnd() & 1u) {
             /* the robust mode (pf_robust_fx.c), sometimes with extreme
              * time constants, thresholds and bias limits */
             p.mode = PF_FUSION_MODE_ROBUST;
             if (rnd() % 4u == 0u) {
-                p.tau_acc_s = any_float();
-                p.tau_mag_s = any_float();
-                p.acc_reject = any_float();
-                p.bias_clip_rad_s = any_float();
-                p.tau_bias_motion_s = any_float();
-                p.tau_bias_rest_s = any_float();
+                p.robust.tau_acc_s = any_float();
+                p.robust.tau_mag_s = any_float();
+                p.robust.acc_reject = any_float();
+                p.robust.bias_clip_rad_s = any_float();
+                p.robust.tau_bias_motion_s = any_float();
+                p.robust.tau_bias_rest_s = any_float();
             }
         }
         (void)pf_fusion_init(&f, &p);
@@ -670,8 +670,7 @@ def _run_ub_harness(tmp_path, source):
     src = tmp_path / "ub.c"
     src.write_text(source)
     exe = str(tmp_path / "ub")
-    srcs = [os.path.join(csrc, f) for f in ("pf_fusion.c", "pf_robust.c", "pf_euler.c",
-                                            "pf_fusion_fx.c", "pf_euler_fx.c", "pf_robust_fx.c")]
+    srcs = sorted(os.path.join(csrc, f) for f in os.listdir(csrc) if f.endswith(".c"))
     cmd = [cc, "-g", "-O1", "-fsanitize=address,undefined,integer", "-fno-sanitize=unsigned-integer-overflow,unsigned-shift-base,implicit-unsigned-integer-truncation,implicit-integer-sign-change",
            "-fno-sanitize-recover=all", "-DPF_FIXED=1", *fl, "-Wno-error", "-I", csrc, *srcs,
            str(src), "-lm", "-o", exe]
@@ -757,60 +756,62 @@ int main(void)
         int k, e2 = -60 + (int)(rnd() % 121u);     /* g2 over the whole envelope and past it */
         float n2;
         p.mode = PF_FUSION_MODE_ROBUST;
+        pf_robust_t *r;
         (void)pf_fusion_init(&f, &p);
-        f.flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_GREF | PF_FUSION_FLAG_HEADING |
+        r = &f.m.robust;
+        r->state.flags |= PF_FUSION_FLAG_TILT | PF_ROBUST_GREF | PF_FUSION_FLAG_HEADING |
                    PF_FUSION_FLAG_REF;
-        f.q = quat();
+        r->state.q = quat();
         /* envelope [2^-15, 2^17); small mostly, so that |h_i| < 0.5 at
          * rates near 64 rad/s; sometimes anywhere, past both ends */
-        f.half_dt_s = (rnd() % 4u == 0u) ? scaled(-17, 18, 0) : edge(-15, -9, 0);
+        r->coef.half_dt_s = (rnd() % 4u == 0u) ? scaled(-17, 18, 0) : edge(-15, -9, 0);
         k = (e2 >= 0) ? e2 / 2 : -((1 - e2) / 2);  /* floor(e2 / 2) */
-        f.rs.g2 = scaled(e2, e2, 0);
+        r->state.g2 = scaled(e2, e2, 0);
         /* every value up to and past the edge of its format */
-        f.rs.bias = vec(2, 5);                      /* rates: below 2^6 rad/s */
-        f.rs.corr = vec(2, 5);
-        f.rs.lp1x = edge(k - 6, k + 4, 1);          /* low-passes: below 2^(k + 5) */
-        f.rs.lp1y = edge(k - 6, k + 4, 1);
-        f.rs.lp2x = edge(k - 6, k + 4, 1);
-        f.rs.lp2y = edge(k - 6, k + 4, 1);
-        f.rs.k_acc_g = edge(1 - k, 5 - k, 0);       /* Q(48 - qa): below 2^(6 - k) */
-        f.rc.k_acc = edge(2, 5, 0);                 /* gains: below 64 1/s */
-        f.rs.k_head = (rnd() & 1u) ? 0.0f : edge(2, 5, 0);
-        f.rc.b_lp = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
-        f.rs.acc_hi = (rnd() & 1u) ? 3.4e38f : scaled(e2 - 2, e2 + 4, 0);
-        f.rs.acc_lo = (rnd() & 1u) ? 0.0f : scaled(e2 - 4, e2, 0);
-        f.rs.n_acc_rej = (uint16_t)(rnd() % 3u);
-        f.rc.n_acc_max = rnd() % 3u;
-        f.rs.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
+        r->state.bias = vec(2, 5);                      /* rates: below 2^6 rad/s */
+        r->state.corr = vec(2, 5);
+        r->state.lp1x = edge(k - 6, k + 4, 1);          /* low-passes: below 2^(k + 5) */
+        r->state.lp1y = edge(k - 6, k + 4, 1);
+        r->state.lp2x = edge(k - 6, k + 4, 1);
+        r->state.lp2y = edge(k - 6, k + 4, 1);
+        r->state.k_acc_g = edge(1 - k, 5 - k, 0);       /* Q(48 - qa): below 2^(6 - k) */
+        r->coef.k_acc = edge(2, 5, 0);                 /* gains: below 64 1/s */
+        r->state.k_head = (rnd() & 1u) ? 0.0f : edge(2, 5, 0);
+        r->coef.b_lp = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
+        r->state.acc_hi = (rnd() & 1u) ? 3.4e38f : scaled(e2 - 2, e2 + 4, 0);
+        r->state.acc_lo = (rnd() & 1u) ? 0.0f : scaled(e2 - 4, e2, 0);
+        r->state.n_acc_rej = (uint16_t)(rnd() % 3u);
+        r->coef.n_acc_max = (uint16_t)(rnd() % 3u);
+        r->state.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
         /* the supervisor's state and coefficients (its integer halves) */
-        if (rnd() & 1u) f.flags |= PF_FUSION_FLAG_MAG_DUE;
-        f.rs.h_ref = edge(-44, 44, 0);
-        f.rs.v_ref = edge(-44, 44, 1);
-        f.rs.h_new = (rnd() & 1u) ? f.rs.h_ref : edge(-44, 44, 0);
-        f.rs.v_new = (rnd() & 1u) ? f.rs.v_ref : edge(-44, 44, 1);
-        f.rs.n2a_tick = scaled(e2 - 2, e2 + 2, 0);
-        f.rs.n_rest = (uint16_t)(rnd() % 4u);
-        f.rs.n_mag_ok = (uint16_t)(rnd() % 16u);
-        f.rs.n_mag_new = (uint16_t)(rnd() % 16u);
-        f.rs.n_mag_rej = (uint16_t)(rnd() % 4u);
-        f.rc.mag_th = (rnd() % 8u == 0u) ? 0.0f : edge(-10, 0, 0);
-        f.rc.k_ref = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
-        f.rc.rest_acc = edge(-8, 0, 0);
-        f.rc.rest_gyr2 = scaled(-20, 10, 0);
-        f.rc.k_bias = (rnd() % 8u == 0u) ? 0.0f : edge(-20, 0, 0);
-        f.rc.bias_clip = pf_float_bits(edge(-10, 5, 0));
-        f.rc.n_rest = rnd() % 4u;
+        if (rnd() & 1u) r->state.flags |= PF_ROBUST_MAG_DUE;
+        r->state.h_ref = edge(-44, 44, 0);
+        r->state.v_ref = edge(-44, 44, 1);
+        r->state.h_new = (rnd() & 1u) ? r->state.h_ref : edge(-44, 44, 0);
+        r->state.v_new = (rnd() & 1u) ? r->state.v_ref : edge(-44, 44, 1);
+        r->state.n2a_tick = scaled(e2 - 2, e2 + 2, 0);
+        r->state.n_rest = (uint16_t)(rnd() % 4u);
+        r->state.n_mag_ok = (uint16_t)(rnd() % 16u);
+        r->state.n_mag_new = (uint16_t)(rnd() % 16u);
+        r->state.n_mag_rej = (uint16_t)(rnd() % 4u);
+        r->coef.mag_th = (rnd() % 8u == 0u) ? 0.0f : edge(-10, 0, 0);
+        r->coef.k_ref = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
+        r->coef.rest_acc = edge(-8, 0, 0);
+        r->coef.rest_gyr2 = scaled(-20, 10, 0);
+        r->coef.k_bias = (rnd() % 8u == 0u) ? 0.0f : edge(-20, 0, 0);
+        r->coef.bias_clip = pf_float_bits(edge(-10, 5, 0));
+        r->coef.n_rest = (uint16_t)(rnd() % 4u);
         {
             /* acc: from 2^(k - 10) (the lower limit, |a| >= 2^-10 |g|) to
              * below 2^(k + 5) (16 |g| or more) per component */
             pf_vec3_t g = vec(2, 5), a = vec(k - 10, k + 4), m = vec(-44, 44);
             int use_mag = (int)(rnd() & 1u);
             pf_fusion_t f2 = f;
-            (void)pf_robust_fx_update(&f, g, a, m, use_mag);
+            (void)pf_robust_fx_update(r, g, a, m, use_mag);
             /* the float step from the same state: a different result (in
              * the last bits) means the integer step ran */
-            (void)pf_robust_update(&f2, g, a, m, use_mag);
-            if (memcmp(&f.q, &f2.q, sizeof f.q) != 0) ++integer;
+            (void)pf_robust_update(&f2.m.robust, g, a, m, use_mag);
+            if (memcmp(&r->state.q, &f2.m.robust.state.q, sizeof r->state.q) != 0) ++integer;
         }
         q = pf_fusion_quat(&f);
         n2 = pf_quat_dot(q, q);

@@ -387,17 +387,18 @@ def test_pf_fixed_image_robust_public_functions_within_budget(fw, fixed_image):
 
 
 def test_state_struct_same_in_both_builds(fw, m3, fixed_image):
-    """pf_fusion_t is one struct for PF_FIXED=0 and =1 (the integer code
-    keeps its state as float): 60 bytes of paper-mode state, the robust
-    coefficients rc (64) and state rs (92), no padding. (The issue's "at
-    most 64 bytes, 96 with the robust mode's state" is met by the paper part
-    alone; bench/results/cortex_m3.md reports it.)"""
+    """The state structs are the same for PF_FIXED=0 and =1 (the integer code
+    keeps its state as float) and on the host and the Cortex-M3:
+    pf_fusion_t is the mode word and the union of pf_paper_t and pf_robust_t
+    (= its coefficients + state, no padding)."""
     m3run, m3bench = fw
     default = m3bench.struct_sizes(m3)
     fixed = m3bench.struct_sizes(m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf")))
     assert default == fixed
-    assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == (
-        default["pf_fusion_t_paper_part"] + default["pf_robust_coef_t"]
-        + default["pf_robust_state_t"])
+    assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == 4 + max(
+        default["pf_paper_t"], default["pf_robust_t"])
+    assert default["pf_fusion_t_paper_only"] == 4 + default["pf_paper_t"] <= 64
+    assert default["pf_robust_t"] == _fusion_fx.ROBUST_SIZE == (
+        default["pf_robust_coef_t"] + default["pf_robust_state_t"])
     assert (default["pf_robust_coef_t"], default["pf_robust_state_t"]) == (
         _fusion_fx.ROBUST_COEF_SIZE, _fusion_fx.ROBUST_STATE_SIZE)

@@ -31,15 +31,24 @@ NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT
 
 
 def test_state_fits_budget():
-    """The robust mode's changing state fits the 96-byte budget; its
-    coefficients (derived once by init from the params) are reported apart."""
-    assert _fusion.ROBUST_STATE_SIZE <= 96
-    assert _fusion.ROBUST_COEF_SIZE <= 64
+    """The robust mode's whole filter (coefficients derived once by init, and
+    the state the updates change: attitude, flags, bias, low-passes, field
+    reference, counters) fits 220 bytes, and so does pf_fusion_t with both
+    modes; a firmware with only the paper mode compiled in holds at most 64
+    (the mode word and pf_paper_t)."""
+    assert _fusion.ROBUST_SIZE == _fusion.ROBUST_COEF_SIZE + _fusion.ROBUST_STATE_SIZE
+    assert _fusion.ROBUST_SIZE <= 220 and _fusion.STATE_SIZE <= 220
+    assert _fusion.ROBUST_COEF_SIZE <= 64 and _fusion.ROBUST_STATE_SIZE <= 120
+    assert 4 + _fusion.PAPER_SIZE <= 64
 
 
 def test_default_params_are_the_documented_ones():
     d = _fusion.DEFAULT_PARAMS
-    assert d["mode"] in (_fusion.MODE_PAPER, _fusion.MODE_ROBUST)
+    assert d["mode"] == _fusion.MODE_ROBUST  # one default, in C and Python
+    assert math.isclose(d["dt_s"], 0.005, rel_tol=1e-6)
+    assert math.isclose(d["paper"]["alpha"], 0.01, rel_tol=1e-6)
+    assert math.isnan(d["paper"]["inclination_rad"])
+    d = d["robust"]
     assert d["tau_acc_s"] == 3.0 and d["tau_mag_s"] == 7.0
     assert math.isclose(d["rest_gyr_rad_s"], math.radians(2.0), rel_tol=1e-6)
     assert math.isclose(d["bias_clip_rad_s"], math.radians(5.0), rel_tol=1e-6)

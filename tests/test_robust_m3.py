@@ -41,13 +41,12 @@ TARGET_MEDIAN = 7000
 
 def _params_bytes(dt):
     """pf_fusion_params_t with the robust mode and default tuning, packed in
-    header order (all 4-byte fields: floats and one uint32)."""
-    d = dict(_fusion.DEFAULT_PARAMS)
-    d.update(dt_s=dt, alpha=0.01, inclination_rad=float("nan"), mode=_fusion.MODE_ROBUST)
-    out = b""
-    for k, v in d.items():
-        out += struct.pack("<I", v) if k == "mode" else struct.pack("<f", v)
-    assert len(out) == 17 * 4
+    header order (dt_s, mode, then the paper's and the robust mode's params:
+    all 4-byte fields, floats but the uint32 mode)."""
+    d = _fusion.DEFAULT_PARAMS
+    out = struct.pack("<fI", dt, _fusion.MODE_ROBUST)
+    out += struct.pack("<ff", 0.01, float("nan"))
+    out += b"".join(struct.pack("<f", v) for v in d["robust"].values())
     return out
 
 

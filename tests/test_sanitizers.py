@@ -128,6 +128,19 @@ def build_script(_fusion=_fusion):
     _fusion.euler_heading(q, hd)
     for qi, ei, hi in zip(q, e, hd):
         s.add(f"euler {hxs(qi)}", hxs(ei), hx(hi))
+    # the integer conversion, callable in every build
+    from pyfusion import _fusion_fx
+    _fusion_fx.euler_from_quat(q, e)
+    _fusion_fx.euler_heading(q, hd)
+    for qi, ei, hi in zip(q, e, hd):
+        s.add(f"fxeuler {hxs(qi)}", hxs(ei), hx(hi))
+    iy = np.concatenate([[0, 1, -1, 2**31 - 1, -2**31, 0], rng.integers(-2**31, 2**31, 100)])
+    ix = np.concatenate([[0, 0, 0, -2**31, 2**31 - 1, -5], rng.integers(-2**31, 2**31, 100)])
+    iy, ix = iy.astype(np.int32), ix.astype(np.int32)
+    ang = np.empty_like(iy)
+    _fusion_fx.fx_atan2(iy, ix, ang)
+    for a, b, c in zip(iy, ix, ang):
+        s.add(f"fxatan2 {a} {b}", int(c))
 
     # eq. (7)-(8): ordinary, fast, clamped (|w| dt > 2), non-finite |h|^2
     q = quats(rng, 60)
@@ -212,6 +225,7 @@ def build_script(_fusion=_fusion):
                     s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
                 if k % 50 == 0:
                     s.add("fbias", hxs(core.bias))
+                    s.add("fflags", core.flags)
                 if k == n // 2:
                     for qs in ([0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [0.5, 0.5, 0.5, 0.5],
                                [3e38, 3e38, 0, 0]):
@@ -316,6 +330,19 @@ def build_script(_fusion=_fusion):
     for mi, oi in zip(m, out):
         s.add(f"eapply {hxs(off[0])} {hxs(w.ravel())} {hxs(mi)}", hxs(oi))
 
+    # the affine form every stored calibration takes
+    for kind, a0, a1, args in (("gyro", [10.5, -3.25, 0.0], 1.3323e-4, None),
+                               ("sphere", off[0], gain[0], None),
+                               ("ellipsoid", off[0], w, "ellip")):
+        b, mat = _calib.affine_from(kind, [float(v) for v in a0],
+                                    a1 if kind == "gyro" else np.asarray(a1, np.float32).tolist())
+        tail = hx(a1) if kind == "gyro" else hxs(np.ravel(a1))
+        s.add(f"afrom {args or kind} {hxs(a0)} {tail}", hxs(b), hxs(np.ravel(mat)))
+        mat = rows(mat, 3)
+        _calib.affine_apply(m, *b, mat, out)
+        for mi, oi in zip(m, out):
+            s.add(f"aapply {hxs(b)} {hxs(mat.ravel())} {hxs(mi)}", hxs(oi))
+
     # field fits: a noisy ellipsoid (magnetometer counts), a cap, a plane,
     # rejected samples, degenerate priors
     u = rng.standard_normal((400, 3))
@@ -411,8 +438,9 @@ def test_sanitizer_build_catches_an_overrun(tmp_path):
                    'pf_fusion_update_batch(&f, 2u, g, a, NULL, NULL, q, st); free(g); return 0;}\n')
     exe = str(tmp_path / "overrun")
     cmd = [need("clang"), "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-           *flags("numerics.flags"), "-I", CSRC, str(src), os.path.join(CSRC, "pf_fusion.c"),
-           os.path.join(CSRC, "pf_robust.c"), "-lm", "-o", exe]
+           *flags("numerics.flags"), "-I", CSRC, str(src),
+           *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
+           "-lm", "-o", exe]
     subprocess.run(cmd, check=True, capture_output=True)
     res = subprocess.run([exe], capture_output=True, text=True,
                          env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))

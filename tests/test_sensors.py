@@ -126,7 +126,7 @@ def test_hmc_out_of_range_and_edges():
 def test_overflowed_mag_makes_filter_drop_the_magnetometer():
     from pyfusion import _fusion
     s = sensors.hmc5883l_parse(struct.pack(">3h", -4096, 0, 0))
-    f = _fusion.FusionCore(0.005, 0.01, float("nan"))
+    f = _fusion.FusionCore(0.005, 0.01, float("nan"), mode=_fusion.MODE_PAPER)
     st = f.update(0, 0, 0, 0, 0, 9.8, *map(float, s.mag_ut[0]))
     assert st == _fusion.STATUS_CODES["E_MAG"]
     assert all(math.isfinite(c) for c in f.quat())
@@ -224,7 +224,7 @@ def test_mixed_rates_through_the_byte_path(imu_hz):
     # 75 Hz (+0.2 % clock error) whatever the IMU rate
     assert new.sum() / (tr.n / imu_hz) == pytest.approx(75.0 * 1.002, rel=0.01)
     alpha = 0.01 * 200.0 / imu_hz  # the same 0.5 s time constant at every rate
-    f = _fusion.FusionCore(1.0 / imu_hz, alpha, math.radians(57.4))
+    f = _fusion.FusionCore(1.0 / imu_hz, alpha, math.radians(57.4), mode=_fusion.MODE_PAPER)
     q = np.empty((tr.n, 4), np.float32)
     st = np.empty(tr.n, np.int8)
     f.update_batch(imu.gyr_rad_s, imu.acc_m_s2, np.nan_to_num(mag.mag_ut), new.astype(np.uint8),

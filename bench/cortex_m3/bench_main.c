@@ -130,9 +130,9 @@ int main(void)
         for (j = 0u; j < 3u; ++j) {
             in[4u + j] = s[j];
         }
-        in[7] = filt.half_dt_s;
+        in[7] = filt.m.paper.coef.half_dt_s;
         pf_bench_result.ticks[SLOT_GYRO][i] = measure(bench_gyro_step, 0, in, qg, &st);
-        pf_bench_result.ticks[SLOT_ACCMAG][i] = measure(bench_accmag, &filt.ref, s + 3, out, &st);
+        pf_bench_result.ticks[SLOT_ACCMAG][i] = measure(bench_accmag, &filt.m.paper.state.ref, s + 3, out, &st);
         if (st == 0) {
             q_am = pf_quat(out[0], out[1], out[2], out[3]);
         }
@@ -143,7 +143,7 @@ int main(void)
         in[5] = q_am.x;
         in[6] = q_am.y;
         in[7] = q_am.z;
-        in[8] = filt.alpha;
+        in[8] = filt.m.paper.coef.alpha;
         pf_bench_result.ticks[SLOT_INTERP][i] = measure(bench_interp, 0, in, out, &st);
         pf_bench_result.ticks[SLOT_EULER][i] =
             measure(bench_euler, 0, pf_bench_result.q[i], out, &st);

@@ -122,7 +122,7 @@ int32_t bench_calib_ellipsoid_solve(void *ctx, const float *in, float *out)
 #include "pf_robust.h"
 
 /* ctx = pf_fusion_t; in = dt_s. Robust mode with its defaults, through
- * pf_fusion_init (pf_robust_init alone leaves the attitude and dt unset). */
+ * pf_fusion_init. */
 int32_t bench_robust_init(void *ctx, const float *in, float *out)
 {
     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
@@ -136,7 +136,7 @@ int32_t bench_robust_init(void *ctx, const float *in, float *out)
 int32_t bench_robust_update(void *ctx, const float *in, float *out)
 {
     pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+    pf_status_t st = pf_robust_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
                                       pf_vec3(in[6], in[7], in[8]), 1);
     pf_quat_t q = pf_fusion_quat(f);
     out[0] = q.w;
@@ -150,7 +150,7 @@ int32_t bench_robust_update(void *ctx, const float *in, float *out)
 int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
 {
     pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_status_t st = pf_robust_update(f, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
+    pf_status_t st = pf_robust_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
                                       pf_vec3(0.0f, 0.0f, 0.0f), 0);
     pf_quat_t q = pf_fusion_quat(f);
     out[0] = q.w;
@@ -160,13 +160,13 @@ int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
     return (int32_t)st;
 }
 
-#if defined(PF_BENCH_HAVE_FUSION_FX)
+#if defined(PF_BENCH_HAVE_PAPER_FX)
 /* The same two with integer internals (PF_FIXED, csrc/pf_robust_fx.c),
  * called the way pf_fusion.c dispatches to them in a PF_FIXED=1 build. */
 int32_t bench_robust_fx_update(void *ctx, const float *in, float *out)
 {
     pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+    pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
                                          pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
     pf_quat_t q = pf_fusion_quat(f);
     out[0] = q.w;
@@ -179,7 +179,7 @@ int32_t bench_robust_fx_update(void *ctx, const float *in, float *out)
 int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
 {
     pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_status_t st = pf_robust_fx_update(f, pf_vec3(in[0], in[1], in[2]),
+    pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
                                          pf_vec3(in[3], in[4], in[5]), pf_vec3(0.0f, 0.0f, 0.0f), 0);
     pf_quat_t q = pf_fusion_quat(f);
     out[0] = q.w;
@@ -203,9 +203,9 @@ void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
         const float *g = b->gyr + 3u * i, *a = b->acc + 3u * i, *m = b->mag + 3u * i;
         pf_vec3_t gv = pf_vec3(g[0], g[1], g[2]), av = pf_vec3(a[0], a[1], a[2]);
         if (b->use_mag[i]) {
-            st = pf_robust_fx_update(f, gv, av, pf_vec3(m[0], m[1], m[2]), 1);
+            st = pf_robust_fx_update(&f->m.robust, gv, av, pf_vec3(m[0], m[1], m[2]), 1);
         } else {
-            st = pf_robust_fx_update(f, gv, av, av, 0);
+            st = pf_robust_fx_update(&f->m.robust, gv, av, av, 0);
         }
         b->status_out[i] = (int8_t)st;
         q = pf_fusion_quat(f);
@@ -218,10 +218,9 @@ void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
 #endif
 #endif
 
-#ifdef PF_BENCH_HAVE_FUSION_FX
-#include "pf_fx.h"
+#ifdef PF_BENCH_HAVE_PAPER_FX
 
-/* The fixed-point paper mode (PF_FIXED, csrc/pf_fusion_fx.c), called the way
+/* The fixed-point paper mode (PF_FIXED, csrc/pf_paper_fx.c), called the way
  * pf_fusion.c dispatches to it with PF_FIXED=1: every 6-axis step, and the
  * 9-axis step once the reference field is known (the float one before).
  * The default image is built with PF_FIXED=0 (the Makefile's FIXED=0,
@@ -229,13 +228,13 @@ void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
  * the fixed entry points directly, so one image holds both paths. */
 static pf_status_t bench_fx_step9(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m)
 {
-    return (f->flags & PF_FUSION_FLAG_REF) ? pf_fusion_fx_update(f, g, a, m)
-                                           : pf_fusion_update(f, g, a, m);
+    return (f->m.paper.state.flags & PF_ATT_REF) ? pf_paper_fx_update(&f->m.paper, g, a, m)
+                                                 : pf_fusion_update(f, g, a, m);
 }
 
 static pf_status_t bench_fx_step6(pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a)
 {
-    return pf_fusion_fx_update_imu(f, g, a);
+    return pf_paper_fx_update_imu(&f->m.paper, g, a);
 }
 
 static void bench_fx_put(float *out, pf_quat_t q)

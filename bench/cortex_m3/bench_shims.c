@@ -35,22 +35,23 @@ int32_t bench_nop(void *ctx, const float *in, float *out)
     return 0;
 }
 
-/* ctx = pf_fusion_t; in = dt_s, alpha, inclination_rad. */
+/* ctx = pf_fusion_t; in = dt_s, alpha, inclination_rad: the paper mode. */
 int32_t bench_fusion_init(void *ctx, const float *in, float *out)
 {
     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
     (void)out;
     p.dt_s = in[0];
-    p.alpha = in[1];
-    p.inclination_rad = in[2];
+    p.mode = PF_FUSION_MODE_PAPER;
+    p.paper.alpha = in[1];
+    p.paper.inclination_rad = in[2];
     return (int32_t)pf_fusion_init((pf_fusion_t *)ctx, &p);
 }
 
-/* ctx = pf_fusion_ref_t; in = sin I, cos I. */
+/* ctx = pf_paper_ref_t; in = sin I, cos I. */
 int32_t bench_ref_from_dip(void *ctx, const float *in, float *out)
 {
     (void)out;
-    *(pf_fusion_ref_t *)ctx = pf_fusion_ref_from_dip(in[0], in[1]);
+    *(pf_paper_ref_t *)ctx = pf_paper_ref_from_dip(in[0], in[1]);
     return 0;
 }
 
@@ -58,15 +59,15 @@ int32_t bench_ref_from_dip(void *ctx, const float *in, float *out)
 int32_t bench_gyro_step(void *ctx, const float *in, float *out)
 {
     (void)ctx;
-    put_quat(out, pf_fusion_gyro_step(quat_at(in), vec_at(in + 4), in[7]));
+    put_quat(out, pf_paper_gyro_step(quat_at(in), vec_at(in + 4), in[7]));
     return 0;
 }
 
-/* ctx = pf_fusion_ref_t; in = acc[3], mag[3]; out = q[4]. */
+/* ctx = pf_paper_ref_t; in = acc[3], mag[3]; out = q[4]. */
 int32_t bench_accmag(void *ctx, const float *in, float *out)
 {
     pf_quat_t q = pf_quat_identity();
-    pf_status_t st = pf_fusion_accmag(vec_at(in), vec_at(in + 3), (const pf_fusion_ref_t *)ctx, &q);
+    pf_status_t st = pf_paper_accmag(vec_at(in), vec_at(in + 3), (const pf_paper_ref_t *)ctx, &q);
     put_quat(out, q);
     return (int32_t)st;
 }
@@ -75,7 +76,7 @@ int32_t bench_accmag(void *ctx, const float *in, float *out)
 int32_t bench_acc_tilt(void *ctx, const float *in, float *out)
 {
     pf_quat_t q = pf_quat_identity();
-    pf_status_t st = pf_fusion_acc_tilt(vec_at(in), &q);
+    pf_status_t st = pf_att_tilt(vec_at(in), &q);
     (void)ctx;
     put_quat(out, q);
     return (int32_t)st;
@@ -85,7 +86,7 @@ int32_t bench_acc_tilt(void *ctx, const float *in, float *out)
 int32_t bench_interp(void *ctx, const float *in, float *out)
 {
     (void)ctx;
-    put_quat(out, pf_fusion_interp(quat_at(in), quat_at(in + 4), in[8]));
+    put_quat(out, pf_paper_interp(quat_at(in), quat_at(in + 4), in[8]));
     return 0;
 }
 
@@ -145,13 +146,16 @@ int32_t bench_rsqrtf(void *ctx, const float *in, float *out)
 /* sizeof of every state struct, for the RAM table (kept by the linker
  * script: KEEP .rodata.bench_*). */
 const uint32_t bench_sizeof_pf_fusion_t = (uint32_t)sizeof(pf_fusion_t);
-const uint32_t bench_sizeof_pf_fusion_ref_t = (uint32_t)sizeof(pf_fusion_ref_t);
-/* The paper mode's part of pf_fusion_t: everything before the robust mode's
- * coefficients and state, which the struct also carries. */
-const uint32_t bench_sizeof_pf_fusion_t_paper_part = (uint32_t)offsetof(pf_fusion_t, rc);
-/* ... and those two parts: the coefficients pf_fusion_init derives (rc) and
- * the state the robust updates change (rs). The struct is the same in the
- * PF_FIXED=0 and =1 builds. */
+const uint32_t bench_sizeof_pf_paper_ref_t = (uint32_t)sizeof(pf_paper_ref_t);
+/* pf_fusion_t with the paper mode alone compiled in (PF_FUSION_ROBUST=0):
+ * the mode word and pf_paper_t. */
+const uint32_t bench_sizeof_pf_fusion_t_paper_only =
+    (uint32_t)(offsetof(pf_fusion_t, m) + sizeof(pf_paper_t));
+const uint32_t bench_sizeof_pf_paper_t = (uint32_t)sizeof(pf_paper_t);
+const uint32_t bench_sizeof_pf_robust_t = (uint32_t)sizeof(pf_robust_t);
+/* The robust mode's two parts: the coefficients pf_robust_init derives and
+ * the state the updates change. The structs are the same in the PF_FIXED=0
+ * and =1 builds. */
 const uint32_t bench_sizeof_pf_robust_coef_t = (uint32_t)sizeof(pf_robust_coef_t);
 const uint32_t bench_sizeof_pf_robust_state_t = (uint32_t)sizeof(pf_robust_state_t);
 

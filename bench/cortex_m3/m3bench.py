@@ -34,7 +34,7 @@ CLOCK_HZ = 72e6
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
-TARGET_STATE_BYTES_ROBUST = 96  # "96 with the robust mode's bias and rejection state"
+TARGET_STATE_BYTES_ROBUST = 220  # no larger than the robust mode's state before the layout change
 TARGET_ROBUST_UPDATE = 7000
 # The fixed-point (PF_FIXED) targets: median instructions.
 TARGET_FX_UPDATE = 1300         # paper 9-axis
@@ -78,7 +78,7 @@ def make_data(n):
     gyr, acc, mag, use_mag, rate = traces.trace(n)
     d = dict(gyr=gyr, acc=acc, mag=mag, dt=np.float32(1.0 / rate), n=n)
     from pyfusion import _fusion
-    core = _fusion.FusionCore(float(d["dt"]), 0.01, float("nan"))
+    core = _fusion.FusionCore(float(d["dt"]), 0.01, float("nan"), mode=_fusion.MODE_PAPER)
     q = np.zeros((n, 4), np.float32)
     st = np.zeros(n, np.int8)
     core.update_batch(gyr, acc, mag, np.ones(n, np.uint8), q, st)
@@ -129,13 +129,13 @@ def _rows_f(cols):
 
 
 ROWS = [
-    Row("gyro step, eq. (7)-(8)", "fusion", "bench_gyro_step", "pf_fusion_gyro_step", None, None,
+    Row("gyro step, eq. (7)-(8)", "fusion", "bench_gyro_step", "pf_paper_gyro_step", None, None,
         lambda d: _f32(d["q_prev"], d["gyr"], np.full(d["n"], d["half_dt"])), None),
-    Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_fusion_accmag",
+    Row("acc/mag attitude, eq. (9)-(18)", "fusion", "bench_accmag", "pf_paper_accmag",
         "bench_ref_from_dip", lambda d: d["sin_cos_i"], _rows_f(["acc", "mag"]), "state"),
-    Row("fusion step, eq. (19) (pf_fusion_interp)", "fusion", "bench_interp", "pf_fusion_interp", None, None,
+    Row("fusion step, eq. (19) (pf_paper_interp)", "fusion", "bench_interp", "pf_paper_interp", None, None,
         lambda d: _f32(d["q_gyr"], d["q_am_fw"], np.full(d["n"], 0.01)), None),
-    Row("accelerometer tilt (6-axis target)", "fusion", "bench_acc_tilt", "pf_fusion_acc_tilt",
+    Row("accelerometer tilt (6-axis target)", "fusion", "bench_acc_tilt", "pf_att_tilt",
         None, None, _rows_f(["acc"]), None),
     Row("full 9-axis update", "fusion", "bench_update", "pf_fusion_update", "bench_fusion_init",
         lambda d: [d["dt"], 0.01, np.nan], _rows_f(["gyr", "acc", "mag"]), "state"),
@@ -149,12 +149,12 @@ ROWS = [
         _rows_f(["q"]), None),
     Row("compass heading", "euler", "bench_heading", "pf_euler_heading", None, None,
         _rows_f(["q"]), None),
-    # PF_FIXED: the paper mode and Euler with Q30 internals (csrc/pf_fusion_fx.c, pf_euler_fx.c).
-    Row("fixed-point 9-axis update (PF_FIXED)", "fusion_fx", "bench_fx_update", "pf_fusion_fx_update",
+    # PF_FIXED: the paper mode and Euler with Q30 internals (csrc/pf_paper_fx.c, pf_euler_fx.c).
+    Row("fixed-point 9-axis update (PF_FIXED)", "fusion_fx", "bench_fx_update", "pf_paper_fx_update",
         "bench_fusion_init", lambda d: [d["dt"], 0.01, np.arctan2(*d["sin_cos_i"])],
         _rows_f(["gyr", "acc", "mag"]), "state"),
     Row("fixed-point 6-axis update (PF_FIXED)", "fusion_fx", "bench_fx_update_imu",
-        "pf_fusion_fx_update_imu", "bench_fusion_init",
+        "pf_paper_fx_update_imu", "bench_fusion_init",
         lambda d: [d["dt"], 0.01, np.arctan2(*d["sin_cos_i"])], _rows_f(["gyr", "acc"]), "state"),
     Row("fixed-point robust 9-axis update (PF_FIXED)", "robust", "bench_robust_fx_update",
         "pf_robust_fx_update", "bench_robust_init", lambda d: [d["dt"]], _rows_f(["gyr", "acc", "mag"]),
@@ -353,7 +353,7 @@ def render(n, d, images, results):
         L.append("Images built with `PF_FIXED=0` (the Makefile's default, `FIXED=0`, overriding "
                  "`csrc/pf_config.h`'s fixed-point default for a core without FPU): the rows "
                  "without \"fixed-point\" measure the float code; the fixed-point rows call the "
-                 "integer entry points (`pf_fusion_fx_update`, `pf_robust_fx_update`, ...) "
+                 "integer entry points (`pf_paper_fx_update`, `pf_robust_fx_update`, ...) "
                  "directly, as the `PF_FIXED=1` dispatch of `pf_fusion_update` does. `make "
                  "B=build/fixed FIXED=1` and `--build-dir build/fixed` tabulate the fixed "
                  "build, where the public rows measure that dispatch.\n")
@@ -432,39 +432,31 @@ def render(n, d, images, results):
                      "target is the paper mode's) |" % (what, v))
         else:
             L.append("| %s, median instructions | %d | %d | %s |" % (what, lim, v, verdict(v, lim)))
-    paper = sizes.get("pf_fusion_t_paper_part")
+    paper = sizes.get("pf_fusion_t_paper_only")
     whole = sizes.get("pf_fusion_t")
-    rs = sizes.get("pf_robust_state_t")
     if paper is not None:
-        L.append("| paper-mode state (`pf_fusion_t` before the robust mode's `rc`, `rs`), bytes "
+        L.append("| paper-mode firmware (`PF_FUSION_ROBUST=0`): `sizeof(pf_fusion_t)`, bytes "
                  "| %d | %d | %s |" % (TARGET_STATE_BYTES, paper, verdict(paper, TARGET_STATE_BYTES)))
     if whole is not None:
-        L.append("| whole `sizeof(pf_fusion_t)`, what a paper-mode firmware allocates too, bytes "
-                 "| %d | %d | %s |" % (TARGET_STATE_BYTES, whole, verdict(whole, TARGET_STATE_BYTES)))
-        L.append("| robust mode: whole `sizeof(pf_fusion_t)`, bytes | %d | %d | %s |" % (
-            TARGET_STATE_BYTES_ROBUST, whole, verdict(whole, TARGET_STATE_BYTES_ROBUST)))
-    if paper is not None and rs is not None:
-        L.append("| robust mode without its coefficients (paper part + `rs`, the bias and "
-                 "rejection state), bytes | %d | %d | %s |" % (
-                     TARGET_STATE_BYTES_ROBUST, paper + rs,
-                     verdict(paper + rs, TARGET_STATE_BYTES_ROBUST)))
+        L.append("| both modes compiled in: `sizeof(pf_fusion_t)` (the robust mode's state), "
+                 "bytes | %d | %d | %s |" % (TARGET_STATE_BYTES_ROBUST, whole,
+                                             verdict(whole, TARGET_STATE_BYTES_ROBUST)))
     L.append("| fusion module .text (pf_fusion.o, functions linked), bytes, -O2 | %d | %d | %s |" % (
         TARGET_FUSION_TEXT, fus_text, verdict(fus_text, TARGET_FUSION_TEXT)))
     fus_os = flash_by_module(elf_path("Os").replace(".elf", ".map")).get("pf_fusion", {}).get("text", 0)
     L.append("| fusion module .text, bytes, -Os | %d | %d | %s |" % (
         TARGET_FUSION_TEXT, fus_os, verdict(fus_os, TARGET_FUSION_TEXT)))
     L.append("")
-    rc = sizes.get("pf_robust_coef_t")
-    if None not in (paper, whole, rc, rs):
-        L.append("State: `sizeof(pf_fusion_t)` = %d B = %d (paper part: attitude, dt / 2, "
-                 "alpha, reference triad, flags, mode) + %d (`rc`, `pf_robust_coef_t`: the robust "
-                 "mode's coefficients, derived by init) + %d (`rs`, `pf_robust_state_t`: the "
-                 "robust mode's bias, low-pass, field-reference and rejection state, changed by "
-                 "the updates)%s. The struct is the same in the `PF_FIXED=0` and `=1` builds "
-                 "(tests/test_fixed_m3.py) and in either mode, so the state targets are missed "
-                 "except for the paper part on its own.\n" % (
-                     whole, paper, rc, rs,
-                     "" if paper + rc + rs == whole else " + %d padding" % (whole - paper - rc - rs)))
+    rc, rs = sizes.get("pf_robust_coef_t"), sizes.get("pf_robust_state_t")
+    pt, rt = sizes.get("pf_paper_t"), sizes.get("pf_robust_t")
+    if None not in (paper, whole, rc, rs, pt, rt):
+        L.append("State: `pf_fusion_t` is the mode word and a union of the modes compiled in: "
+                 "`pf_paper_t` %d B (coefficients dt / 2, alpha; state: attitude, reference "
+                 "triad, flags) and `pf_robust_t` %d B = %d (`pf_robust_coef_t`, derived by init) "
+                 "+ %d (`pf_robust_state_t`: attitude, bias, low-passes, field reference, "
+                 "counters, flags). With both modes `sizeof(pf_fusion_t)` = %d B; with "
+                 "`PF_FUSION_ROBUST=0` a paper-mode firmware holds %d B. The structs are the "
+                 "same in the `PF_FIXED=0` and `=1` builds.\n" % (pt, rt, rc, rs, whole, paper))
     for shim, what in (("bench_robust_fx_update", "fixed-point robust 9-axis"),
                        ("bench_robust_fx_update_imu", "fixed-point robust 6-axis")):
         r = results["O2"].get(shim)

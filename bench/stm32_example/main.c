@@ -373,8 +373,9 @@ int main(void)
     (void)pf_mpu6050_scale_init(&s_imu_scale, GYRO_FS, ACCEL_FS);
     (void)pf_hmc5883l_scale_init(&s_mag_scale, MAG_GAIN);
     p.dt_s = 1.0f / (float)PF_EXAMPLE_RATE_HZ;
-    p.alpha = PF_EXAMPLE_ALPHA;
-    p.inclination_rad = PF_EXAMPLE_INCLINATION_RAD;
+    p.mode = PF_FUSION_MODE_PAPER;
+    p.paper.alpha = PF_EXAMPLE_ALPHA;
+    p.paper.inclination_rad = PF_EXAMPLE_INCLINATION_RAD;
     (void)pf_fusion_init(&s_filter, &p);
     timer_init(PF_EXAMPLE_RATE_HZ);
     for (;;) {

@@ -37,6 +37,12 @@
  *   sapply OX OY OZ GX GY GZ X Y Z -> x y z
  *   eapply OX OY OZ W00 .. W22 X Y Z -> x y z
  *   fbias                        -> bx by bz
+ *   fflags                       -> flags (decimal)
+ *   fxeuler W X Y Z              -> roll pitch yaw heading   (integer conversion)
+ *   fxatan2 Y X                  -> angle (Q29, decimal; Y and X decimal int32)
+ *   afrom gyro BX BY BZ GAIN | sphere OX OY OZ GX GY GZ | ellip OX OY OZ W00 .. W22
+ *                                -> bx by bz m00 .. m22
+ *   aapply BX BY BZ M00 .. M22 X Y Z -> x y z
  *   mpuraw B0..B13               -> ax ay az temp gx gy gz (counts)
  *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
  *
@@ -157,10 +163,10 @@ int main(void)
         } else if (!strcmp(op, "gstep")) {
             pf_quat_t q = rq();
             pf_vec3_t g = rv();
-            pq(pf_fusion_gyro_step(q, g, rf()));
+            pq(pf_paper_gyro_step(q, g, rf()));
         } else if (!strcmp(op, "ref")) {
             float s = rf();
-            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf_paper_ref_t r = pf_paper_ref_from_dip(s, rf());
             pf(r.dy);
             pf(r.dz);
             pf(r.ey);
@@ -168,22 +174,22 @@ int main(void)
         } else if (!strcmp(op, "accmag")) {
             pf_vec3_t a = rv(), m = rv();
             float s = rf();
-            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf_paper_ref_t r = pf_paper_ref_from_dip(s, rf());
             pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
-            printf("%d", (int)pf_fusion_accmag(a, m, &r, &q));
+            printf("%d", (int)pf_paper_accmag(a, m, &r, &q));
             pq(q);
         } else if (!strcmp(op, "tilt")) {
             pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
-            printf("%d", (int)pf_fusion_acc_tilt(rv(), &q));
+            printf("%d", (int)pf_att_tilt(rv(), &q));
             pq(q);
         } else if (!strcmp(op, "interp")) {
             pf_quat_t a = rq(), b = rq();
-            pq(pf_fusion_interp(a, b, rf()));
+            pq(pf_paper_interp(a, b, rf()));
         } else if (!strcmp(op, "finit")) {
             pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
             p.dt_s = rf();
-            p.alpha = rf();
-            p.inclination_rad = rf();
+            p.paper.alpha = rf();
+            p.paper.inclination_rad = rf();
             p.mode = (uint32_t)ri();
             printf("%d", (int)pf_fusion_init(&filt, &p));
             pq(pf_fusion_quat(&filt));
@@ -351,6 +357,56 @@ int main(void)
             pv(pf_calib_ellipsoid_apply(&c, rv()));
         } else if (!strcmp(op, "fbias")) {
             pv(pf_fusion_bias(&filt));
+        } else if (!strcmp(op, "fflags")) {
+            printf("%u", (unsigned)pf_fusion_flags(&filt));
+        } else if (!strcmp(op, "fxeuler")) {
+            pf_quat_t q = rq();
+            pf_euler_t e = pf_euler_fx_from_quat(q);
+            pf(e.roll_rad);
+            pf(e.pitch_rad);
+            pf(e.yaw_rad);
+            pf(pf_euler_fx_heading(q));
+        } else if (!strcmp(op, "fxatan2")) {
+            int32_t y = (int32_t)ri();
+            printf("%ld", (long)pf_euler_fx_atan2(y, (int32_t)ri()));
+        } else if (!strcmp(op, "afrom")) {
+            char *kind = tok();
+            pf_calib_affine_t a;
+            int i, j;
+            memset(&a, 0, sizeof a);
+            if (kind != NULL && !strcmp(kind, "gyro")) {
+                pf_calib_gyro_result_t r;
+                memset(&r, 0, sizeof r);
+                r.bias_lsb = rv();
+                r.gain_rad_s_lsb = rf();
+                pf_calib_affine_from_gyro(&r, &a);
+            } else if (kind != NULL && !strcmp(kind, "sphere")) {
+                pf_calib_sphere_t c;
+                memset(&c, 0, sizeof c);
+                c.offset = rv();
+                c.gain = rv();
+                pf_calib_affine_from_sphere(&c, &a);
+            } else {
+                pf_calib_ellipsoid_t c;
+                memset(&c, 0, sizeof c);
+                c.offset = rv();
+                for (i = 0; i < 3; ++i) {
+                    for (j = 0; j < 3; ++j) c.w[i][j] = rf();
+                }
+                pf_calib_affine_from_ellipsoid(&c, &a);
+            }
+            pv(a.b);
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) pf(a.m[i][j]);
+            }
+        } else if (!strcmp(op, "aapply")) {
+            pf_calib_affine_t a;
+            int i, j;
+            a.b = rv();
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) a.m[i][j] = rf();
+            }
+            pv(pf_calib_affine_apply(&a, rv()));
         } else if (!strcmp(op, "mpuraw")) {
             uint8_t b[14];
             pf_mpu6050_raw_t raw;

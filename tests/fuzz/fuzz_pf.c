@@ -219,7 +219,7 @@ static void batch_flush(batch_t *b, const pf_fusion_t *now)
         CHECK(memcmp(&q[4u * i], &b->q[4u * i], 4u * sizeof(float)) == 0,
               "batch row %u: quaternion differs from the per-sample path", i);
     }
-    CHECK(same_q(f.q, now->q) && f.flags == now->flags, "batch end state differs");
+    CHECK(same_q(pf_fusion_quat(&f), pf_fusion_quat(now)) && pf_fusion_flags(&f) == pf_fusion_flags(now), "batch end state differs");
     b->n = 0u;
 }
 
@@ -239,10 +239,10 @@ static void batch_record(batch_t *b, pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, p
     put3(&b->acc[3u * i], a);
     put3(&b->mag[3u * i], m);
     b->mag_new[i] = (uint8_t)(use_mag ? 1u + (i & 7u) : 0u); /* any non-zero means new */
-    b->q[4u * i] = f->q.w;
-    b->q[4u * i + 1u] = f->q.x;
-    b->q[4u * i + 2u] = f->q.y;
-    b->q[4u * i + 3u] = f->q.z;
+    b->q[4u * i] = pf_fusion_quat(f).w;
+    b->q[4u * i + 1u] = pf_fusion_quat(f).x;
+    b->q[4u * i + 2u] = pf_fusion_quat(f).y;
+    b->q[4u * i + 3u] = pf_fusion_quat(f).z;
     b->st[i] = (int8_t)st;
     b->all_mag &= use_mag;
     b->no_mag &= !use_mag;
@@ -259,27 +259,27 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
     *p = d;
     p->mode = (sel & 1u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
     if (sel & 2u) p->dt_s = f32(c);
-    if (sel & 4u) p->alpha = f32(c);
-    if (sel & 8u) p->inclination_rad = f32(c);
+    if (sel & 4u) p->paper.alpha = f32(c);
+    if (sel & 8u) p->paper.inclination_rad = f32(c);
     if (sel & 16u) p->mode = u8(c); /* unknown modes too */
     if (sel & 32u) {
         /* robust fields: a mask of which of the 13 to replace */
         uint16_t m = u16(c);
         float *fields[13];
         int k;
-        fields[0] = &p->tau_acc_s;
-        fields[1] = &p->tau_mag_s;
-        fields[2] = &p->acc_reject;
-        fields[3] = &p->acc_reject_max_s;
-        fields[4] = &p->mag_reject;
-        fields[5] = &p->mag_reject_max_s;
-        fields[6] = &p->mag_new_s;
-        fields[7] = &p->rest_gyr_rad_s;
-        fields[8] = &p->rest_acc;
-        fields[9] = &p->rest_min_s;
-        fields[10] = &p->tau_bias_rest_s;
-        fields[11] = &p->tau_bias_motion_s;
-        fields[12] = &p->bias_clip_rad_s;
+        fields[0] = &p->robust.tau_acc_s;
+        fields[1] = &p->robust.tau_mag_s;
+        fields[2] = &p->robust.acc_reject;
+        fields[3] = &p->robust.acc_reject_max_s;
+        fields[4] = &p->robust.mag_reject;
+        fields[5] = &p->robust.mag_reject_max_s;
+        fields[6] = &p->robust.mag_new_s;
+        fields[7] = &p->robust.rest_gyr_rad_s;
+        fields[8] = &p->robust.rest_acc;
+        fields[9] = &p->robust.rest_min_s;
+        fields[10] = &p->robust.tau_bias_rest_s;
+        fields[11] = &p->robust.tau_bias_motion_s;
+        fields[12] = &p->robust.bias_clip_rad_s;
         for (k = 0; k < 13; ++k) {
             if (m & (1u << k)) *fields[k] = f32(c);
         }
@@ -324,8 +324,14 @@ static void fuzz_fusion(cursor_t *c)
     fuzz_params(c, &p);
     st = pf_fusion_init(&f, &p);
     CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
-    check_unit(f.q, "after init");
-    CHECK(isfinite(f.half_dt_s) && f.half_dt_s >= 0.0f, "init: half_dt_s %g", (double)f.half_dt_s);
+    check_unit(pf_fusion_quat(&f), "after init");
+    {
+        float hdt = (f.mode == PF_FUSION_MODE_ROBUST) ? f.m.robust.coef.half_dt_s
+                                                      : f.m.paper.coef.half_dt_s;
+        CHECK(f.mode == PF_FUSION_MODE_ROBUST || f.mode == PF_FUSION_MODE_PAPER, "init: mode %u",
+              (unsigned)f.mode);
+        CHECK(isfinite(hdt) && hdt >= 0.0f, "init: half_dt_s %g", (double)hdt);
+    }
     batch_start(&b, &f);
 
     while (more(c) && steps < 20000u) {
@@ -339,21 +345,21 @@ static void fuzz_fusion(cursor_t *c)
         case 4: plausible(c, &pose, &g, &a, &m); break;
         case 5: reps = 1u + (uint32_t)u16(c) % 2000u; break; /* hold the sample (stuck sensor) */
         case 6: {                                         /* set_quat */
-            pf_quat_t q0 = f.q, qs;
+            pf_quat_t q0 = pf_fusion_quat(&f), qs;
             float w = f32(c), x = f32(c), y = f32(c);
             qs = pf_quat(w, x, y, f32(c));
             batch_flush(&b, &f);
             st = pf_fusion_set_quat(&f, qs);
             CHECK(st == PF_OK || st == PF_E_PARAM, "set_quat status %d", st);
-            if (st != PF_OK) CHECK(same_q(q0, f.q), "set_quat refused but changed q");
-            check_unit(f.q, "after set_quat");
+            if (st != PF_OK) CHECK(same_q(q0, pf_fusion_quat(&f)), "set_quat refused but changed q");
+            check_unit(pf_fusion_quat(&f), "after set_quat");
             batch_start(&b, &f);
             continue;
         }
         default: use_mag = !use_mag; break;               /* toggle 9 / 6 axis */
         }
         for (r = 0u; r < reps && steps < 20000u; ++r, ++steps) {
-            pf_quat_t q0 = f.q;
+            pf_quat_t q0 = pf_fusion_quat(&f);
             if (use_mag) {
                 st = pf_fusion_update(&f, g, a, m);
                 CHECK(st_update(st), "update status %d", st);
@@ -362,7 +368,7 @@ static void fuzz_fusion(cursor_t *c)
                 CHECK(st_imu(st), "update_imu status %d", st);
             }
             check_unit(pf_fusion_quat(&f), use_mag ? "after update" : "after update_imu");
-            if (st == PF_E_GYR) CHECK(same_q(q0, f.q), "E_GYR but the attitude moved");
+            if (st == PF_E_GYR) CHECK(same_q(q0, pf_fusion_quat(&f)), "E_GYR but the attitude moved");
             if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
             CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
             batch_record(&b, &f, g, a, m, use_mag, st);
@@ -383,7 +389,7 @@ static void fuzz_equations(cursor_t *c)
             pf_quat_t q = pf_quat(w, x, y, f32(c));
             pf_vec3_t g = vec3(c);
             float h = f32(c);
-            pf_quat_t r = pf_fusion_gyro_step(q, g, h);
+            pf_quat_t r = pf_paper_gyro_step(q, g, h);
             /* unit in, finite rate and step: unit out up to rounding */
             if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1.0e-6 && finite_v(g) && isfinite(h)) {
                 CHECK(finite_q(r) && fabs(norm_q(r) - 1.0) < 1.0e-5, "gyro_step not unit");
@@ -392,7 +398,7 @@ static void fuzz_equations(cursor_t *c)
         }
         case 1: {
             float s = f32(c), co = f32(c);
-            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, co);
+            pf_paper_ref_t r = pf_paper_ref_from_dip(s, co);
             if (isfinite(s) && isfinite(co) && co > 1.0e-3f && fabs((double)s * s + (double)co * co - 1.0) < 1e-6) {
                 CHECK(isfinite(r.dy) && isfinite(r.dz) && isfinite(r.ey) && isfinite(r.ez),
                       "ref_from_dip(%g, %g) not finite", (double)s, (double)co);
@@ -402,13 +408,13 @@ static void fuzz_equations(cursor_t *c)
         case 2: {
             pf_vec3_t a = vec3(c), m = vec3(c);
             float incl = f32(c);
-            pf_fusion_ref_t ref = pf_fusion_ref_from_dip(0.8433914f, 0.5372996f);
+            pf_paper_ref_t ref = pf_paper_ref_from_dip(0.8433914f, 0.5372996f);
             pf_quat_t q = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), q0 = q;
             pf_status_t st;
             if (isfinite(incl) && fabsf(incl) < 1.5f) {
-                ref = pf_fusion_ref_from_dip(sinf(incl), cosf(incl));
+                ref = pf_paper_ref_from_dip(sinf(incl), cosf(incl));
             }
-            st = pf_fusion_accmag(a, m, &ref, &q);
+            st = pf_paper_accmag(a, m, &ref, &q);
             CHECK(st == PF_OK || st == PF_E_ACC || st == PF_E_MAG || st == PF_E_MAG_PARALLEL,
                   "accmag status %d", st);
             if (st == PF_OK) check_unit(q, "accmag");
@@ -418,7 +424,7 @@ static void fuzz_equations(cursor_t *c)
         case 3: {
             pf_vec3_t a = vec3(c);
             pf_quat_t q = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), q0 = q;
-            pf_status_t st = pf_fusion_acc_tilt(a, &q);
+            pf_status_t st = pf_att_tilt(a, &q);
             CHECK(st == PF_OK || st == PF_E_ACC, "acc_tilt status %d", st);
             if (st == PF_OK) check_unit(q, "acc_tilt");
             else CHECK(same_q(q, q0), "acc_tilt failed but wrote q_out");
@@ -432,7 +438,7 @@ static void fuzz_equations(cursor_t *c)
             w = f32(c); x = f32(c); y = f32(c);
             q2 = pf_quat(w, x, y, f32(c));
             al = f32(c);
-            r = pf_fusion_interp(q1, q2, al);
+            r = pf_paper_interp(q1, q2, al);
             if (finite_q(q1) && finite_q(q2) && fabs(norm_q(q1) - 1.0) < 1e-6 &&
                 fabs(norm_q(q2) - 1.0) < 1e-6 && al >= 0.0f && al <= 1.0f) {
                 check_unit(r, "interp");
@@ -442,8 +448,8 @@ static void fuzz_equations(cursor_t *c)
         case 5: {
             float w = f32(c), x = f32(c), y = f32(c);
             pf_quat_t q = pf_quat(w, x, y, f32(c));
-            pf_euler_t e = pf_euler_from_quat(q);
-            float hd = pf_euler_heading(q);
+            pf_euler_t e = pf_euler_from_quat(q), ex = pf_euler_fx_from_quat(q);
+            float hd = pf_euler_heading(q), hx = pf_euler_fx_heading(q);
             if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1e-5) {
                 const float pi = 3.14159274f; /* float(pi), rounded up */
                 CHECK(isfinite(e.roll_rad) && isfinite(e.pitch_rad) && isfinite(e.yaw_rad),
@@ -451,6 +457,12 @@ static void fuzz_equations(cursor_t *c)
                 CHECK(fabsf(e.roll_rad) <= pi && fabsf(e.yaw_rad) <= pi &&
                       fabsf(e.pitch_rad) <= 0.5f * pi, "euler out of range");
                 CHECK(isfinite(hd) && hd >= 0.0f && hd <= 2.0f * pi, "heading %g", (double)hd);
+                /* the integer conversion: finite and in range for a unit q too */
+                CHECK(isfinite(ex.roll_rad) && isfinite(ex.pitch_rad) && isfinite(ex.yaw_rad) &&
+                      fabsf(ex.roll_rad) <= pi && fabsf(ex.yaw_rad) <= pi &&
+                      fabsf(ex.pitch_rad) <= 0.5f * pi, "fixed-point euler");
+                CHECK(isfinite(hx) && hx >= 0.0f && hx < 2.0f * pi, "fixed-point heading %g",
+                      (double)hx);
             }
             break;
         }
@@ -458,6 +470,14 @@ static void fuzz_equations(cursor_t *c)
             float y = f32(c), x = f32(c);
             float r = pf_atan2f(y, x);
             float s = pf_rsqrtf(x);
+            {
+                /* the integer atan2 on the bits as integers: within [-pi, pi] in Q29 */
+                int32_t iy = (int32_t)(pf_float_bits(y) ^ 0x5a5a5a5au);
+                int32_t ix = (int32_t)pf_float_bits(x);
+                int32_t ia = pf_euler_fx_atan2(iy, ix);
+                CHECK(ia >= -1686629714 && ia <= 1686629714, "fx_atan2(%ld, %ld) = %ld", (long)iy,
+                      (long)ix, (long)ia);
+            }
             if (isfinite(y) && isfinite(x)) {
                 CHECK(isfinite(r) && fabsf(r) <= 3.14159274f, "atan2f(%a, %a) = %a", (double)y,
                       (double)x, (double)r);
@@ -546,11 +566,11 @@ static void fuzz_sensors(cursor_t *c)
             st = pf_fusion_update_imu(&f, s.gyr_rad_s, s.acc_m_s2);
             CHECK(st_imu(st) && st != PF_E_GYR, "update_imu status %d", st);
         }
-        check_unit(f.q, "sensor path");
+        check_unit(pf_fusion_quat(&f), "sensor path");
         if (op & 4u) {
-            pf_euler_t e = pf_euler_from_quat(f.q);
+            pf_euler_t e = pf_euler_from_quat(pf_fusion_quat(&f));
             CHECK(isfinite(e.roll_rad) && isfinite(e.pitch_rad) && isfinite(e.yaw_rad) &&
-                  isfinite(pf_euler_heading(f.q)), "euler of the filter's attitude");
+                  isfinite(pf_euler_heading(pf_fusion_quat(&f))), "euler of the filter's attitude");
         }
     }
 }
@@ -601,6 +621,15 @@ static void fuzz_calib_gyro(cursor_t *c)
                       r.gain_rad_s_lsb > 0.0f && r.n >= 2u, "gyro result not finite");
                 v = pf_calib_gyro_apply(&r, s[0], s[1], s[2]);
                 CHECK(finite_v(v), "gyro apply not finite");
+                {
+                    /* the stored (affine) form gives the same values (+0 and -0 alike:
+                 * M's zero entries add a zero of either sign) */
+                    pf_calib_affine_t af;
+                    pf_vec3_t w;
+                    pf_calib_affine_from_gyro(&r, &af);
+                    w = pf_calib_affine_apply(&af, pf_vec3((float)s[0], (float)s[1], (float)s[2]));
+                    CHECK(v.x == w.x && v.y == w.y && v.z == w.z, "affine gyro apply differs");
+                }
             }
         }
     }
@@ -728,6 +757,14 @@ static void fuzz_calib_fit(cursor_t *c)
                 check_quality(&sc.quality, "sphere");
                 CHECK(finite_v(pf_calib_sphere_apply(&sc, m)) || !apply_bounded(m, sc.offset, g3(&sc)),
                       "sphere apply of a sample within range not finite");
+                {
+                    pf_calib_affine_t af;
+                    pf_vec3_t u = pf_calib_sphere_apply(&sc, m), w;
+                    pf_calib_affine_from_sphere(&sc, &af);
+                    w = pf_calib_affine_apply(&af, m);
+                    CHECK(!finite_v(u) || (u.x == w.x && u.y == w.y && u.z == w.z),
+                          "affine sphere apply differs");
+                }
             }
             st = pf_calib_ellipsoid_solve(&fa, &sp, &ec);
             CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
@@ -745,6 +782,14 @@ static void fuzz_calib_fit(cursor_t *c)
                 check_quality(&ec.quality, "ellipsoid");
                 CHECK(finite_v(pf_calib_ellipsoid_apply(&ec, m)) || !apply_bounded(m, ec.offset, ec.w),
                       "ellipsoid apply of a sample within range not finite");
+                {
+                    pf_calib_affine_t af;
+                    pf_vec3_t u = pf_calib_ellipsoid_apply(&ec, m), w;
+                    pf_calib_affine_from_ellipsoid(&ec, &af);
+                    w = pf_calib_affine_apply(&af, m);
+                    CHECK(!finite_v(u) || (u.x == w.x && u.y == w.y && u.z == w.z),
+                          "affine ellipsoid apply differs");
+                }
             }
         }
     }

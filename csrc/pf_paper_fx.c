@@ -1,14 +1,13 @@
 /*
- * pf_fusion_fx.c - the paper mode, eq. (7)-(19), with Q30 integer internals
- * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c dispatches every
+ * pf_paper_fx.c - the paper mode, eq. (7)-(19), with Q30 integer internals
+ * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c sends every
  * paper-mode 6-axis step here, and every 9-axis step once the reference
  * field is known; the 9-axis samples before (which take the dip from the
- * data), init, set_quat, the robust mode and out-of-envelope gyro samples
- * stay in the float code. Same state (pf_fusion_t, float), same statuses for
- * the same inputs, same equations; only the arithmetic differs: one
- * conversion of the float inputs and state in, Q30 integers with 32x32->64
- * multiplies (one SMULL / SMLAL each on the Cortex-M3) through the step, and
- * one rounding to float out.
+ * data), init, set_quat and out-of-envelope gyro samples run the float code
+ * of pf_paper.c. Same state, same statuses for the same inputs, same
+ * equations; only the arithmetic differs: one conversion of the float inputs
+ * and state in, Q30 integers with 32x32->64 multiplies (one SMULL / SMLAL
+ * each on the Cortex-M3) through the step, and one rounding to float out.
  *
  * Formats and bounds (every valid input; pf_fx.h for the helpers):
  *   q, r, q_gyr, target    Q30, components <= 1 + 2^-29 (unit up to rounding)
@@ -27,7 +26,7 @@
  * Envelope: the gyro increment is integer when every |w_i| dt / 2 < 0.5
  * (|w_i| dt < 1 rad per axis: 2000 deg/s up to dt = 28 ms); otherwise (bad
  * data or a huge dt, including the |w| dt > 2 clamp of NOTES.md) the float
- * pf_fusion_gyro_step runs for that sample, exactly as the float path.
+ * pf_paper_gyro_step runs for that sample, exactly as the float path.
  *
  * Accuracy: Q30 roundings are ~1e-9 each; the attitude is stored back as
  * float after each step (the public state), so the per-step error is that
@@ -37,15 +36,16 @@
  * their cross products (half a unit of Q30, which eq. (19) never integrates).
  */
 #include "pf_fx.h"
+#include "pf_paper.h"
 
 /* |a^ x h^|^2 below sin^2(0.57 deg) = 1e-4f (PF_PARALLEL_SIN2 of
- * pf_fusion.c) in Q60: float(1e-4f) 2^60. */
+ * pf_paper.c) in Q60: float(1e-4f) 2^60. */
 #define PF_FX_PARALLEL_Q60 115292147548160u
 
-/* 1 + v.z below 1e-6 (pf_quat_to_up) in Q30. */
+/* 1 + v.z below 1e-6 (pf_att_to_up) in Q30. */
 #define PF_FX_DOWN_Q30 1074
 
-/* |v|^2 limits of pf_unit (pf_fusion.c): 1e-30f <= |v|^2 < Inf. t below is
+/* |v|^2 limits of pf_att_unit (pf_attitude.h): 1e-30f <= |v|^2 < Inf. t below is
  * the top of |v|^2 in Q30 after scaling the largest component into
  * [2^29, 2^30), |v|^2 = t 2^(2E - 28) with E the largest exponent:
  * t >= float(1e-30f) 2^128 for E = -50, 2^130 for E = -51 (exact). */
@@ -89,7 +89,7 @@ static int32_t pf_fx_comp(uint32_t u, uint32_t emax)
 }
 
 /*
- * pf_unit of pf_fusion.c in Q30: the unit vector of v, or 0 when v is not
+ * pf_att_unit in Q30: the unit vector of v, or 0 when v is not
  * finite or |v|^2 lies outside [1e-30, float max] (the float path's test,
  * here decided on the sum of squares of the float components computed
  * exactly instead of rounded: the two can differ only for |v| within float
@@ -153,9 +153,9 @@ static int pf_fx_half_angle(float g, uint32_t md, uint32_t ed, int32_t *h)
 }
 
 /* eq. (7)-(8): q (x) [sqrt(1 - |h|^2), h] in Q30 from the float state. */
-static pf_fxq_t pf_fx_gyro(const pf_fusion_t *f, pf_vec3_t gyr)
+static pf_fxq_t pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr)
 {
-    uint32_t ub = pf_float_bits(f->half_dt_s), ed = (ub >> 23) & 0xffu;
+    uint32_t ub = pf_float_bits(f->coef.half_dt_s), ed = (ub >> 23) & 0xffu;
     uint32_t md = (ub & 0x007fffffu) | 0x00800000u, h2, rw;
     int32_t hx = 0, hy = 0, hz = 0;
     if (ed == 0u || !(pf_fx_half_angle(gyr.x, md, ed, &hx) &&
@@ -163,7 +163,7 @@ static pf_fxq_t pf_fx_gyro(const pf_fusion_t *f, pf_vec3_t gyr)
                       pf_fx_half_angle(gyr.z, md, ed, &hz))) {
         /* Out of the envelope (or dt / 2 subnormal): the float eq. (7) with
          * its clamp. */
-        return pf_fxq_from_float(pf_fusion_gyro_step(f->q, gyr, f->half_dt_s));
+        return pf_fxq_from_float(pf_paper_gyro_step(f->state.q, gyr, f->coef.half_dt_s));
     }
     /* |h|^2 < 0.75 */
     h2 = (uint32_t)pf_fx_q30(pf_fx_mul(hx, hx) + pf_fx_mul(hy, hy) + pf_fx_mul(hz, hz));
@@ -176,16 +176,16 @@ static pf_fxq_t pf_fx_gyro(const pf_fusion_t *f, pf_vec3_t gyr)
     } else {
         rw = pf_fx_isqrt64((uint64_t)((uint32_t)PF_FX_ONE - h2) << 30); /* [0.5, 1) */
     }
-    return pf_fxq_mul(pf_fxq_from_float(f->q), pf_fxq((int32_t)rw, hx, hy, hz));
+    return pf_fxq_mul(pf_fxq_from_float(f->state.q), pf_fxq((int32_t)rw, hx, hy, hz));
 }
 
 /* Shepperd's method on the rows r0, r1, r2 (Q30) of the rotation matrix,
- * as pf_quat_from_rows of pf_fusion.c (same branch choice, ties resolved the
+ * as pf_quat_from_rows of pf_paper.c (same branch choice, ties resolved the
  * same way up to rounding): the unnormalised quaternion in Q28 (t and the
  * sums and differences of two entries are at most 4; |q| = 2 sqrt(t)), and
  * t in Q30 in *t_out, clamped to [1, 4) (rounding may step past either end
  * by a few units), for the scale 0.5 / sqrt(t) the caller folds into its
- * next multiplication, as pf_fusion.c does. */
+ * next multiplication, as pf_paper.c does. */
 static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2, uint32_t *t_out)
 {
     int64_t tr = (int64_t)r0.x + r1.y + r2.z;
@@ -225,12 +225,12 @@ static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2, uint
     return q;
 }
 
-/* eq. (9)-(18) as pf_accmag_scaled of pf_fusion.c: q_am unnormalised in
+/* eq. (9)-(18) as pf_accmag_scaled of pf_paper.c: q_am unnormalised in
  * Q28 in *q_out and y = 1 / sqrt(t) (Q31) in *y_out, so that q_out_i y is
  * the unit q_am in Q60 (q_out = 2 sqrt(t) q_am, the q_ref factor being unit).
  * The cross and q_ref products truncate instead of rounding (a bias of half
  * a unit of Q30, 5e-10 rad, on a target that eq. (19) only approaches). */
-static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_fusion_ref_t *ref,
+static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_paper_ref_t *ref,
                                 pf_fxq_t *q_out, int32_t *y_out)
 {
     pf_fxv_t a, h, n, d, e;
@@ -295,7 +295,7 @@ static pf_fxq_t pf_fx_blend(pf_fxq_t g, pf_fxq_t m, int32_t be, int32_t al)
                                    pf_fx_q30(pf_fx_mul(be, g.z) + pf_fx_mul(al, m.z))));
 }
 
-/* Smallest rotation taking unit v onto z (pf_quat_to_up):
+/* Smallest rotation taking unit v onto z (pf_att_to_up):
  * normalise([1 + v.z, v.y, -v.x, 0]); 1 + v.z <= 2 + 2^-29 is held in 64 bits. */
 static pf_fxq_t pf_fx_to_up(pf_fxv_t v)
 {
@@ -342,26 +342,26 @@ static pf_fxq_t pf_fx_tilt_target(pf_fxq_t q, pf_fxv_t a)
                   pf_fx_q30(pf_fx_mul(u.w, q.z) + pf_fx_mul(u.x, q.y) - pf_fx_mul(u.y, q.x)));
 }
 
-/* pf_step_imu of pf_fusion.c. */
-static pf_status_t pf_fx_step_imu(pf_fusion_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
+/* pf_paper_step_imu of pf_paper.c. */
+static pf_status_t pf_fx_step_imu(pf_paper_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
 {
     pf_fxv_t a;
     int32_t al;
     if (!pf_fx_unit(acc, &a)) {
-        f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
+        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
         return PF_E_ACC;
     }
-    if (!(f->flags & PF_FUSION_FLAG_TILT)) {
-        f->q = pf_fxq_to_float(pf_fx_to_up(a));
-        f->flags |= PF_FUSION_FLAG_TILT;
+    if (!(f->state.flags & PF_ATT_TILT)) {
+        f->state.q = pf_fxq_to_float(pf_fx_to_up(a));
+        f->state.flags |= PF_ATT_TILT;
         return PF_OK;
     }
-    al = pf_fx_from_float(f->alpha, 30);
-    f->q = pf_fxq_to_float(pf_fx_blend(q_gyr, pf_fx_tilt_target(q_gyr, a), PF_FX_ONE - al, al));
+    al = pf_fx_from_float(f->coef.alpha, 30);
+    f->state.q = pf_fxq_to_float(pf_fx_blend(q_gyr, pf_fx_tilt_target(q_gyr, a), PF_FX_ONE - al, al));
     return PF_OK;
 }
 
-pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
+pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
 {
     PF_ASSERT(f != 0);
     if (!pf_vec3_isfinite(gyr_rad_s)) {
@@ -370,35 +370,35 @@ pf_status_t pf_fusion_fx_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3
     return pf_fx_step_imu(f, pf_fx_gyro(f, gyr_rad_s), acc);
 }
 
-pf_status_t pf_fusion_fx_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag)
 {
     pf_fxq_t q_gyr, q_am;
     pf_status_t st;
     int32_t y, al;
-    PF_ASSERT(f != 0 && (f->flags & PF_FUSION_FLAG_REF));
+    PF_ASSERT(f != 0 && (f->state.flags & PF_ATT_REF));
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
     q_gyr = pf_fx_gyro(f, gyr_rad_s);                /* eq. (7)-(8) */
-    st = pf_fx_accmag(acc, mag, &f->ref, &q_am, &y); /* eq. (9)-(18) */
+    st = pf_fx_accmag(acc, mag, &f->state.ref, &q_am, &y); /* eq. (9)-(18) */
     if (st == PF_E_ACC) {
-        f->q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
+        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
         return st;
     }
     if (st != PF_OK) {
         (void)pf_fx_step_imu(f, q_gyr, acc);
         return st;
     }
-    if (!(f->flags & PF_FUSION_FLAG_HEADING)) {
-        f->q = pf_fxq_to_float(pf_fxq_normalize(q_am));
-        f->flags |= PF_FUSION_FLAG_TILT | PF_FUSION_FLAG_HEADING;
+    if (!(f->state.flags & PF_ATT_HEADING)) {
+        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_am));
+        f->state.flags |= PF_ATT_TILT | PF_ATT_HEADING;
         return PF_OK;
     }
     /* eq. (19): alpha / sqrt(t) <= 1 in Q31 (alpha in Q30 times y in Q31),
      * times q_am in Q28: alpha q_am in Q60. */
-    al = pf_fx_from_float(f->alpha, 30);
-    f->q = pf_fxq_to_float(pf_fx_blend(q_gyr, q_am, PF_FX_ONE - al,
+    al = pf_fx_from_float(f->coef.alpha, 30);
+    f->state.q = pf_fxq_to_float(pf_fx_blend(q_gyr, q_am, PF_FX_ONE - al,
                                        pf_fx_shr(pf_fx_mul(al, y), 30u)));
     return PF_OK;
 }

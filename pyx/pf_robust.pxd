@@ -1,0 +1,80 @@
+# Mirrors csrc/pf_robust.h.
+from libc.stdint cimport uint8_t, uint16_t, uint32_t
+from pf_math cimport pf_vec3_t, pf_quat_t, pf_status_t
+
+cdef extern from "pf_robust.h" nogil:
+    enum:
+        PF_ROBUST_REST
+        PF_ROBUST_ACC_DIST
+        PF_ROBUST_MAG_DIST
+        PF_ROBUST_GREF
+        PF_ROBUST_MAG_DUE
+    ctypedef struct pf_robust_params_t:
+        float tau_acc_s
+        float tau_mag_s
+        float acc_reject
+        float acc_reject_max_s
+        float mag_reject
+        float mag_reject_max_s
+        float mag_new_s
+        float rest_gyr_rad_s
+        float rest_acc
+        float rest_min_s
+        float tau_bias_rest_s
+        float tau_bias_motion_s
+        float bias_clip_rad_s
+    ctypedef struct pf_robust_coef_t:
+        float half_dt_s
+        float b_lp
+        float k_acc
+        float k_mag
+        float k_ref
+        float k_rest
+        float k_bias
+        float acc_th
+        float mag_th
+        float rest_gyr2
+        float rest_acc
+        uint32_t bias_clip
+        uint16_t n_acc_max
+        uint16_t n_mag_max
+        uint16_t n_mag_new
+        uint16_t n_mag_ok
+        uint16_t n_rest
+        uint8_t n_head_hold
+    ctypedef struct pf_robust_state_t:
+        pf_quat_t q
+        pf_vec3_t bias
+        pf_vec3_t corr
+        float lp1x
+        float lp1y
+        float lp2x
+        float lp2y
+        float g2
+        float k_acc_g
+        float acc_hi
+        float acc_lo
+        float k_head
+        float h_ref
+        float v_ref
+        float h_new
+        float v_new
+        float n2a_tick
+        float head_rate
+        uint32_t flags
+        uint16_t n_acc_rej
+        uint16_t n_mag_ok
+        uint16_t n_mag_new
+        uint16_t n_mag_rej
+        uint16_t n_rest
+        uint8_t tick
+        uint8_t n_head_hold
+    ctypedef struct pf_robust_t:
+        pf_robust_coef_t coef
+        pf_robust_state_t state
+    pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p)
+    pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                 pf_vec3_t mag, int use_mag)
+    pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                    pf_vec3_t mag, int use_mag)
+    pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
