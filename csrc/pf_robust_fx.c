@@ -2,14 +2,11 @@
  * pf_robust_fx.c - the robust mode's per-sample step (pf_robust.c) with
  * integer internals behind the float API (PF_FIXED, pf_config.h).
  * pf_fusion.c dispatches every robust-mode update here when PF_FIXED is 1.
- * Same state (pf_fusion_t, float), same statuses, same equations in the
+ * Same state (pf_robust_t, float), same statuses, same equations in the
  * same order; the floats are converted in at the start and rounded back
- * out at the end. Of the slow supervisor (every PF_ROBUST_SLOW-th sample),
- * both halves run in integers too (pf_fx_mag_tick, pf_fx_bias_tick; the
- * |g| reference learned at rest is updated in float); when a reference or
- * coefficient does not fit, the float pf_robust_mag_tick /
- * pf_robust_bias_tick run, with the same float arguments as in
- * pf_robust.c.
+ * out at the end. The slow supervisor (every PF_ROBUST_SLOW-th sample) is
+ * the float one of pf_robust_tick.c, called with the same float arguments
+ * as pf_robust.c gives it.
  *
  * Formats (pf_fx.h for the helpers):
  *   q, R                 Q30: unit quaternion, rotation matrix entries <= 1
@@ -29,8 +26,8 @@
  *   |a|^2, acc_hi/lo     Q(2 qa) in uint64 (< 3 2^58), exact
  *   field                block floating point: the largest component in
  *                        [2^28, 2^29), so mx, my, v < 2^29.8, mx^2 + my^2 <
- *                        2^60; only its direction and the supervisor's
- *                        ratios h / h_ref, v / v_ref use its scale
+ *                        2^60; only its direction is used here (the
+ *                        supervisor gets h and v as floats)
  *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp2 (Qqa) is Q48, the
  *                        correction rate before its clip at k_acc
  *   b_lp                 Q30 (<= 1)
@@ -58,15 +55,6 @@
 #include "pf_fx.h"
 #include "pf_robust.h"
 #include "pf_robust_tick.h"
-
-/* The supervisor's halves run on one sample in PF_ROBUST_SLOW: kept out of
- * line, so that they do not take registers from the every-sample path
- * (inlined, they cost it 10 to 20 instructions). */
-#if defined(__GNUC__)
-#define PF_FX_COLD static __attribute__((noinline))
-#else
-#define PF_FX_COLD static
-#endif
 
 /* round(f 2^q) in *out when |f| 2^q < 2^lim (lim <= 31), from the
  * exponent alone (f = m 2^(e - 150), m < 2^24); 0 for NaN, Inf or a value
@@ -256,135 +244,6 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
     return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
 }
 
-/* pf_robust_mag_tick (pf_robust.c) in integers: the same decisions, in the
- * same order, on the horizontal field h and the vertical component v in
- * the sample's block format Q(qm) (below 2^30) and |w|^2 in Q48. The
- * deviation tests are exact (|dh| + |dv| < 2^32, times 2^30 against the
- * Q30 threshold times a sum below 2^31); the references follow in Q(qm)
- * and are stored back as floats. Returns 0, with nothing changed, when a
- * reference or a coefficient does not fit (a reference at twice the
- * present field or more, mag_reject >= 2): the caller then runs the float
- * tick. */
-PF_FX_COLD int pf_fx_mag_tick(pf_robust_t *f, int32_t h, int32_t v, int32_t qm, uint64_t w2)
-{
-    const pf_robust_coef_t *c = &f->coef;
-    pf_robust_state_t *s = &f->state;
-    uint32_t tb = pf_float_bits(c->mag_th);
-    int32_t hr, vr, hn, vn, th, kr;
-    int64_t dev, lim;
-    int dist;
-    if (tb == 0u || (tb >> 31) != 0u) {
-        s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
-        s->k_head = c->k_mag; /* rejection disabled */
-        return 1;
-    }
-    if (!(pf_fx_in(s->h_ref, qm, 30, &hr) && pf_fx_in(s->v_ref, qm, 30, &vr) &&
-          pf_fx_in(s->h_new, qm, 30, &hn) && pf_fx_in(s->v_new, qm, 30, &vn) &&
-          pf_fx_in(c->mag_th, 30, 31, &th) && pf_fx_in(c->k_ref, 30, 31, &kr))) {
-        return 0;
-    }
-    s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
-    dev = ((int64_t)h > hr ? (int64_t)h - hr : (int64_t)hr - h) +
-          ((int64_t)v > vr ? (int64_t)v - vr : (int64_t)vr - v);
-    lim = (int64_t)th * ((int64_t)hr + (vr < 0 ? -(int64_t)vr : vr)); /* < 2^62 */
-    if (dev * ((int64_t)1 << 30) < lim) {
-        if (s->n_mag_ok < c->n_mag_ok) {
-            s->n_mag_ok++;
-        } else {
-            hr += pf_fx_q30(pf_fx_mul(kr, h - hr));
-            vr += pf_fx_q30(pf_fx_mul(kr, v - vr));
-        }
-    } else {
-        s->n_mag_ok = 0u;
-    }
-    dist = s->n_mag_ok < c->n_mag_ok;
-
-    dev = ((int64_t)h > hn ? (int64_t)h - hn : (int64_t)hn - h) +
-          ((int64_t)v > vn ? (int64_t)v - vn : (int64_t)vn - v);
-    lim = (int64_t)th * ((int64_t)hn + (vn < 0 ? -(int64_t)vn : vn));
-    if (dev * ((int64_t)1 << 30) < lim) {
-        if (w2 >= pf_fx_u64_in(PF_MAG_NEW_GYR2, 48) && s->n_mag_new < c->n_mag_new) {
-            s->n_mag_new++;
-        }
-        hn += pf_fx_q30(pf_fx_mul(kr, h - hn));
-        vn += pf_fx_q30(pf_fx_mul(kr, v - vn));
-        if (dist && s->n_mag_new >= c->n_mag_new) {
-            hr = hn;
-            vr = vn;
-            s->n_mag_ok = c->n_mag_ok;
-            dist = 0;
-        }
-    } else {
-        s->n_mag_new = 0u;
-        hn = h;
-        vn = v;
-    }
-    s->h_ref = pf_fx_to_float(hr, qm);
-    s->v_ref = pf_fx_to_float(vr, qm);
-    s->h_new = pf_fx_to_float(hn, qm);
-    s->v_new = pf_fx_to_float(vn, qm);
-
-    pf_robust_head_gain(f, dist); /* as pf_robust_mag_tick */
-    return 1;
-}
-
-/* pf_robust_bias_tick (pf_robust.c) in integers: the rest test on |w|^2
- * (Q48), dev2 and |a|^2 (Q(2 qa)) against thresholds built from g2 in
- * Q(2 qa) (below 2^50: g2 >> 20 times rest_acc in Q30, relative error
- * 2^-28); at rest b += k_rest w and the |g| reference's update (float, as
- * pf_robust.c: pf_robust_gref_set), in motion b -= k_bias d; in Q24,
- * clipped. Returns 0, with nothing changed, when a coefficient does not fit
- * (rest_acc, k_rest or k_bias >= 2, a bias limit of 64 rad/s or more): the
- * caller then runs the float tick. */
-PF_FX_COLD int pf_fx_bias_tick(pf_robust_t *f, uint64_t w2, uint64_t dev2, uint64_t n2,
-                               int32_t qa, pf_fxv_t b, pf_fxv_t w, pf_fxv_t d)
-{
-    const pf_robust_coef_t *c = &f->coef;
-    pf_robust_state_t *s = &f->state;
-    uint64_t g2 = pf_fx_u64_in(s->g2, 2 * qa), nt = pf_fx_u64_in(s->n2a_tick, 2 * qa);
-    uint64_t ra2, dt2;
-    int32_t ra, kb, kr, clip;
-    uint32_t n_rest;
-    float n2a;
-    if (!(pf_fx_in(c->rest_acc, 30, 31, &ra) && pf_fx_in(c->k_bias, 30, 31, &kb) &&
-          pf_fx_in(c->k_rest, 30, 31, &kr) &&
-          pf_fx_in(pf_bits_float(c->bias_clip), 24, 30, &clip)) ||
-        g2 >= ((uint64_t)1 << 51)) {
-        return 0;
-    }
-    ra2 = ((g2 >> 20) * (uint64_t)ra) >> 10; /* rest_acc g2, < 2^52 */
-    dt2 = (n2 > nt) ? n2 - nt : nt - n2;
-    n_rest = s->n_rest;
-    if (w2 < pf_fx_u64_in(c->rest_gyr2, 48) && dt2 < 2u * ra2 &&
-        dev2 < (((ra2 >> 20) * (uint64_t)ra) >> 10)) {
-        if (n_rest < c->n_rest) {
-            ++n_rest;
-        }
-    } else {
-        n_rest = 0u;
-    }
-    s->n_rest = (uint16_t)n_rest;
-    n2a = pf_fx_u64_out(n2, 2 * qa);
-    s->n2a_tick = n2a;
-    if (n_rest >= c->n_rest) {
-        /* at rest the gyro reads its bias, and |a| is |g|: follow both */
-        s->flags |= PF_ROBUST_REST;
-        b = pf_fxv(b.x + pf_fx_q30(pf_fx_mul(kr, w.x)), b.y + pf_fx_q30(pf_fx_mul(kr, w.y)),
-                   b.z + pf_fx_q30(pf_fx_mul(kr, w.z)));
-        pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
-    } else {
-        /* in motion: integrate the correction (Mahony's integral term) */
-        s->flags &= ~(uint32_t)PF_ROBUST_REST;
-        b = pf_fxv(b.x - pf_fx_q30(pf_fx_mul(kb, d.x)), b.y - pf_fx_q30(pf_fx_mul(kb, d.y)),
-                   b.z - pf_fx_q30(pf_fx_mul(kb, d.z)));
-    }
-    b.x = (b.x > clip) ? clip : (b.x < -clip) ? -clip : b.x;
-    b.y = (b.y > clip) ? clip : (b.y < -clip) ? -clip : b.y;
-    b.z = (b.z > clip) ? clip : (b.z < -clip) ? -clip : b.z;
-    s->bias = pf_vec3(pf_fx_to_float(b.x, 24), pf_fx_to_float(b.y, 24), pf_fx_to_float(b.z, 24));
-    return 1;
-}
-
 pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
@@ -530,10 +389,8 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
             s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
             int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
             uint64_t w2 = pf_fx_rate2(g, b, 0);
-            if (!pf_fx_mag_tick(f, hq, vq, qm, w2)) {
-                pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
-                                   pf_fx_u64_out(w2, 48));
-            }
+            pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
+                               pf_fx_u64_out(w2, 48));
             if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
                 khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
             }
@@ -559,13 +416,10 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         pf_fxv_t wq;
         uint64_t w2 = pf_fx_rate2(g, b, &wq);
         uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        if (!pf_fx_bias_tick(f, w2, dev2, n2, qa, b, wq, small ? d : pf_fxv(0, 0, 0))) {
-            pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
-                                  pf_fx_to_float(wq.z, 24));
-            pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
-                                pf_fx_u64_out(n2, 2 * qa),
-                                small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
-        }
+        pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
+                              pf_fx_to_float(wq.z, 24));
+        pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
+                            pf_fx_u64_out(n2, 2 * qa), small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
     }
     return PF_OK;
 }

@@ -24,7 +24,11 @@ void pf_robust_gref_set(pf_robust_t *f, float g2)
     }
 }
 
-void pf_robust_head_gain(pf_robust_t *f, int dist)
+/* The end of a field-supervisor tick: with dist (a disturbance not resolved
+ * by a new reference) sets PF_ROBUST_MAG_DIST and suspends the heading
+ * correction while the suspension budget lasts, then halves it; without,
+ * recovers the budget and restores k_mag. */
+static void pf_robust_head_gain(pf_robust_t *f, int dist)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;

@@ -31,12 +31,6 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2);
 void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
                          pf_vec3_t d);
 
-/* The end of a field-supervisor tick: with dist (a disturbance not resolved
- * by a new reference) sets PF_ROBUST_MAG_DIST and suspends the heading
- * correction while the suspension budget lasts, then halves it; without,
- * recovers the budget and restores k_mag. */
-void pf_robust_head_gain(pf_robust_t *f, int dist);
-
 /* Sets the accelerometer's reference |g|^2 and what derives from it (the
  * inclination gain per unit of acceleration, the |a| gate). */
 void pf_robust_gref_set(pf_robust_t *f, float g2);

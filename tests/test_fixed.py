@@ -783,7 +783,7 @@ int main(void)
         r->state.n_acc_rej = (uint16_t)(rnd() % 3u);
         r->coef.n_acc_max = (uint16_t)(rnd() % 3u);
         r->state.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
-        /* the supervisor's state and coefficients (its integer halves) */
+        /* the supervisor's state and coefficients */
         if (rnd() & 1u) r->state.flags |= PF_ROBUST_MAG_DUE;
         r->state.h_ref = edge(-44, 44, 0);
         r->state.v_ref = edge(-44, 44, 1);
@@ -834,12 +834,10 @@ def test_robust_fixed_step_at_its_format_edges(tmp_path):
     or just below 2: 300k steps under UBSan and ASan, no overflow, shift or
     conversion out of range (values past an edge must take the float
     fallback), and every attitude a finite unit quaternion. The integer
-    step must really run on a good share of them (its attitude differs from
-    the float step's from the same state; measured 21 %): the harness
-    found sh = 33 in the gyro increment, where pf_fx_shr loses the sign.
-    The supervisor's references, thresholds, gains and counters are drawn
-    the same way, so its integer halves (pf_fx_mag_tick, pf_fx_bias_tick)
-    run at their edges too."""
+    step must really run on at least a tenth of them (its attitude differs
+    from the float step's from the same state). The supervisor's
+    references, thresholds, gains and counters are drawn the same way, so
+    the float supervisor runs from the integer step at their edges too."""
     out = _run_ub_harness(tmp_path, ROBUST_EDGE_HARNESS).split()
     assert int(out[3]) > 300000 // 10, out
 

@@ -191,25 +191,22 @@ def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
 
 # Instructions of pf_robust_fx_update (through its shims, -O2) over
 # BUDGET_N samples of the benchmark trace, as bench/results/cortex_m3.md
-# counts them. Measured 1,868 (9-axis) and 1,613 (6-axis) median; the
-# largest after the first sample (the first runs the float start: 4,126 and
-# 1,471) are the slow supervisor's tick samples, 2,323 and 2,034 (its
-# integer halves; 3,147 and 2,440 when it was float). The
-# regression budgets are those plus about 2 %; the target for the
-# 9-axis median is 2,000 (it gave none for the robust 6-axis step). The
-# float robust step measures 6,250 / 5,289 median: the integer step must
-# stay within a third of it (0.30 and 0.31 now).
+# counts them: median budgets and budgets for the largest call after the
+# first (the first runs the float start). The largest are the slow
+# supervisor's tick samples, which run the float supervisor of
+# pf_robust_tick.c (one code for both builds). Budgets are the measured
+# counts plus about 2 %; the target for the 9-axis median is 2,000, and the
+# integer step must stay within a third of the float step's median.
 ROBUST_BUDGETS = {            # shim: (median budget, max-after-the-first budget)
-    "bench_robust_fx_update": (1905, 2370),
-    "bench_robust_fx_update_imu": (1645, 2075),
+    "bench_robust_fx_update": (1905, 3215),
+    "bench_robust_fx_update_imu": (1645, 2490),
 }
 ROBUST_TARGET_MEDIAN = 2000   # the target, fixed robust 9-axis
 # The public functions of the PF_FIXED=1 image in robust mode: the same step
-# plus the dispatch in pf_fusion_update (measured 1,891 / 1,635 median,
-# 2,346 / 2,056 max after the first sample).
+# plus the dispatch in pf_fusion_update.
 ROBUST_PUBLIC_BUDGETS = {
-    "bench_update": (1930, 2395),
-    "bench_update_imu": (1670, 2100),
+    "bench_update": (1930, 3240),
+    "bench_update_imu": (1670, 2510),
 }
 
 
