@@ -259,6 +259,120 @@ PF_FX_HOT pf_fxv_t pf_fxv_normalize(pf_fxv_t v, uint64_t n2)
                   pf_fx_norm_comp(v.z, y, k));
 }
 
+/* ---- rates, the gyro increment, Q30 quaternions and vectors ---- */
+
+/* round(f 2^q) in *out when |f| 2^q < 2^lim (lim <= 31), from the
+ * exponent alone (f = m 2^(e - 150), m < 2^24); 0 for NaN, Inf or a value
+ * out of range. Zero and subnormal f give 0. */
+PF_FX_HOT int pf_fx_in(float f, int32_t q, int32_t lim, int32_t *out)
+{
+    int32_t e = (int32_t)((pf_float_bits(f) >> 23) & 0xffu);
+    if (e == 255 || e + q > 126 + lim) {
+        return 0;
+    }
+    *out = pf_fx_from_float(f, q);
+    return 1;
+}
+
+/* Rates: three Q24 values of a float vector, |x| < 64 rad/s. */
+PF_FX_HOT int pf_fx_rate_in(pf_vec3_t v, pf_fxv_t *out)
+{
+    return pf_fx_in(v.x, 24, 30, &out->x) && pf_fx_in(v.y, 24, 30, &out->y) &&
+           pf_fx_in(v.z, 24, 30, &out->z);
+}
+
+/* dt / 2 as its significand md and the shift sh of pf_fx_half: for dt / 2 =
+ * md 2^(ed - 150) with the biased exponent ed in [112, 143] (dt / 2 in
+ * [2^-15, 2^17) s), sh = 144 - ed is in [1, 32], pf_fx_shr's range, and
+ * 29 + sh < 63; 0 outside (the float step then runs). */
+PF_FX_HOT int pf_fx_half_dt(float half_dt_s, int32_t *md, uint32_t *sh)
+{
+    uint32_t ub = pf_float_bits(half_dt_s), ed = (ub >> 23) & 0xffu;
+    if (ed < 112u || ed > 143u) {
+        return 0;
+    }
+    *sh = 144u - ed;
+    *md = (int32_t)((ub & 0x007fffffu) | 0x00800000u);
+    return 1;
+}
+
+/* The gyro increment's half angle h_i = u_i dt / 2 in Q30 (eq. (7)) for a
+ * Q24 rate u_i (|u_i| < 3 2^30: a rate, plus bias and correction in the
+ * robust step) and md, sh of pf_fx_half_dt: u md 2^-sh, rounded; 0 when
+ * |h_i| >= 0.5 (outside the envelope). The product is below 3 2^54. */
+PF_FX_HOT int pf_fx_half(int64_t u, int32_t md, uint32_t sh, int32_t *h)
+{
+    int64_t p = u * (int64_t)md;
+    int64_t lim = (int64_t)1 << (29u + sh);
+    if (p >= lim || p <= -lim) {
+        return 0;
+    }
+    *h = pf_fx_shr(p + ((int64_t)1 << (sh - 1u)), sh);
+    return 1;
+}
+
+/* Hamilton product a (x) b in Q30 (pf_quat_mul). */
+PF_FX_HOT pf_fxq_t pf_fxq_mul(pf_fxq_t a, pf_fxq_t b)
+{
+    return pf_fxq(pf_fx_q30(pf_fx_mul(a.w, b.w) - pf_fx_mul(a.x, b.x) - pf_fx_mul(a.y, b.y) -
+                            pf_fx_mul(a.z, b.z)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.x) + pf_fx_mul(a.x, b.w) + pf_fx_mul(a.y, b.z) -
+                            pf_fx_mul(a.z, b.y)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.y) - pf_fx_mul(a.x, b.z) + pf_fx_mul(a.y, b.w) +
+                            pf_fx_mul(a.z, b.x)),
+                  pf_fx_q30(pf_fx_mul(a.w, b.z) + pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x) +
+                            pf_fx_mul(a.z, b.w)));
+}
+
+/* a x b in Q30, truncated (used where half a unit of bias does not
+ * accumulate: the acc/mag and tilt targets). */
+PF_INLINE pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
+{
+    return pf_fxv(pf_fx_shr(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y), 30u),
+                  pf_fx_shr(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z), 30u),
+                  pf_fx_shr(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x), 30u));
+}
+
+/* R(q) v = v + 2 (w (u x v) + u x (u x v)) for unit q (pf_quat_rotate). The
+ * bracket is (R(q) v - v) / 2, at most 1; it is kept in Q60 and doubled on
+ * the way to Q30. */
+PF_INLINE pf_fxv_t pf_fxq_rotate(pf_fxq_t q, pf_fxv_t v)
+{
+    pf_fxv_t u = pf_fxv(q.x, q.y, q.z), t = pf_fxv_cross(u, v);
+    int64_t cx = pf_fx_mul(q.w, t.x) + pf_fx_mul(u.y, t.z) - pf_fx_mul(u.z, t.y);
+    int64_t cy = pf_fx_mul(q.w, t.y) + pf_fx_mul(u.z, t.x) - pf_fx_mul(u.x, t.z);
+    int64_t cz = pf_fx_mul(q.w, t.z) + pf_fx_mul(u.x, t.y) - pf_fx_mul(u.y, t.x);
+    const int64_t half = (int64_t)1 << 28;
+    return pf_fxv(pf_fx_shr(pf_fx_mul(v.x, (int32_t)1 << 29) + cx + half, 29u),
+                  pf_fx_shr(pf_fx_mul(v.y, (int32_t)1 << 29) + cy + half, 29u),
+                  pf_fx_shr(pf_fx_mul(v.z, (int32_t)1 << 29) + cz + half, 29u));
+}
+
+/* The rows of R(q) (body to earth) for unit q in Q30: diagonal
+ * 1 - 2 (. + .), off-diagonal 2 (. -+ .), from Q60, the diagonal as
+ * (2^59 - (. + .)) / 2^29 so that no intermediate leaves int32_t (2 (. + .)
+ * reaches 2 in a half turn: 2^31 in Q30). Every entry is in [-1, 1] up to
+ * rounding. */
+PF_FX_HOT void pf_fxq_matrix(pf_fxq_t q, pf_fxv_t *r0, pf_fxv_t *r1, pf_fxv_t *r2)
+{
+    int64_t xx = pf_fx_mul(q.x, q.x), yy = pf_fx_mul(q.y, q.y), zz = pf_fx_mul(q.z, q.z);
+    int64_t xy = pf_fx_mul(q.x, q.y), xz = pf_fx_mul(q.x, q.z), yz = pf_fx_mul(q.y, q.z);
+    int64_t wx = pf_fx_mul(q.w, q.x), wy = pf_fx_mul(q.w, q.y), wz = pf_fx_mul(q.w, q.z);
+    const int64_t half = (int64_t)1 << 28, one = ((int64_t)1 << 59) + half;
+    *r0 = pf_fxv(pf_fx_shr(one - (yy + zz), 29u), pf_fx_shr(xy - wz + half, 29u),
+                 pf_fx_shr(xz + wy + half, 29u));
+    *r1 = pf_fxv(pf_fx_shr(xy + wz + half, 29u), pf_fx_shr(one - (xx + zz), 29u),
+                 pf_fx_shr(yz - wx + half, 29u));
+    *r2 = pf_fxv(pf_fx_shr(xz - wy + half, 29u), pf_fx_shr(yz + wx + half, 29u),
+                 pf_fx_shr(one - (xx + yy), 29u));
+}
+
+/* Row i of R(q) (body to earth) times v, for Q30 R and any Qn v: Qn. */
+PF_FX_HOT int32_t pf_fx_row_dot(pf_fxv_t r, pf_fxv_t v)
+{
+    return pf_fx_q30(pf_fx_mul(r.x, v.x) + pf_fx_mul(r.y, v.y) + pf_fx_mul(r.z, v.z));
+}
+
 #ifdef __cplusplus
 }
 #endif

@@ -23,10 +23,11 @@
  *   eq. (19) sum           |(1 - alpha) q_gyr +- alpha q_am| <= 1, Q60 < 2^61
  * Every Q60 sum is at most four products of Q30 numbers below 2 (< 2^63).
  *
- * Envelope: the gyro increment is integer when every |w_i| dt / 2 < 0.5
- * (|w_i| dt < 1 rad per axis: 2000 deg/s up to dt = 28 ms); otherwise (bad
- * data or a huge dt, including the |w| dt > 2 clamp of NOTES.md) the float
- * pf_paper_gyro_step runs for that sample, exactly as the float path.
+ * Envelope: the gyro increment is integer (pf_fx_half, shared with the
+ * robust step) when every rate is below 64 rad/s, |w_i| dt / 2 < 0.5 and
+ * dt / 2 is in [2^-15, 2^17) s; otherwise (bad data, a huge or tiny dt,
+ * the |w| dt > 2 clamp of docs/design.md) the float pf_paper_gyro_step
+ * runs for that sample and the rest of the step stays in integers.
  *
  * Accuracy: Q30 roundings are ~1e-9 each; the attitude is stored back as
  * float after each step (the public state), so the per-step error is that
@@ -51,28 +52,6 @@
  * t >= float(1e-30f) 2^128 for E = -50, 2^130 for E = -51 (exact). */
 #define PF_FX_TINY_T50 340282368u
 #define PF_FX_TINY_T51 1361129472u
-
-/* Hamilton product a (x) b in Q30 (pf_quat_mul). */
-static pf_fxq_t pf_fxq_mul(pf_fxq_t a, pf_fxq_t b)
-{
-    return pf_fxq(pf_fx_q30(pf_fx_mul(a.w, b.w) - pf_fx_mul(a.x, b.x) - pf_fx_mul(a.y, b.y) -
-                            pf_fx_mul(a.z, b.z)),
-                  pf_fx_q30(pf_fx_mul(a.w, b.x) + pf_fx_mul(a.x, b.w) + pf_fx_mul(a.y, b.z) -
-                            pf_fx_mul(a.z, b.y)),
-                  pf_fx_q30(pf_fx_mul(a.w, b.y) - pf_fx_mul(a.x, b.z) + pf_fx_mul(a.y, b.w) +
-                            pf_fx_mul(a.z, b.x)),
-                  pf_fx_q30(pf_fx_mul(a.w, b.z) + pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x) +
-                            pf_fx_mul(a.z, b.w)));
-}
-
-/* a x b in Q30, truncated (only in the acc/mag and tilt targets, where
- * half a unit of bias does not accumulate). */
-static pf_fxv_t pf_fxv_cross(pf_fxv_t a, pf_fxv_t b)
-{
-    return pf_fxv(pf_fx_shr(pf_fx_mul(a.y, b.z) - pf_fx_mul(a.z, b.y), 30u),
-                  pf_fx_shr(pf_fx_mul(a.z, b.x) - pf_fx_mul(a.x, b.z), 30u),
-                  pf_fx_shr(pf_fx_mul(a.x, b.y) - pf_fx_mul(a.y, b.x), 30u));
-}
 
 /* One float component as its significand times 2^(e_max - e) in the scale
  * where the largest component lies in [2^29, 2^30): sig 2^6 >> (e_max - e),
@@ -122,47 +101,16 @@ static int pf_fx_unit(pf_vec3_t v, pf_fxv_t *u)
     return 1;
 }
 
-/* The half-angle increment h_i = w_i dt / 2 in Q30 from the two floats'
- * significands (a 24 x 24 -> 48-bit UMULL), rounded; 0 when |h_i| >= 0.5
- * (outside the integer envelope). md, ed: significand and biased exponent
- * of dt / 2 (ed > 0). */
-static int pf_fx_half_angle(float g, uint32_t md, uint32_t ed, int32_t *h)
-{
-    uint32_t u = pf_float_bits(g), e = (u >> 23) & 0xffu, s, v;
-    uint64_t p;
-    if (e == 0u) {
-        *h = 0; /* |w| < 2^-126 rad/s */
-        return 1;
-    }
-    /* h 2^30 = p 2^(e + ed - 270), p in [2^46, 2^48) */
-    if (e + ed >= 270u - 17u) {
-        return 0; /* |h| >= 2^46 2^-17 2^-30 = 0.5 */
-    }
-    s = 270u - e - ed; /* >= 18 */
-    if (s >= 64u) {
-        *h = 0;
-        return 1;
-    }
-    p = (uint64_t)((u & 0x007fffffu) | 0x00800000u) * md;
-    v = (uint32_t)((p + ((uint64_t)1 << (s - 1u))) >> s);
-    if (v >= 0x20000000u) {
-        return 0;
-    }
-    *h = (u >> 31) ? -(int32_t)v : (int32_t)v;
-    return 1;
-}
-
 /* eq. (7)-(8): q (x) [sqrt(1 - |h|^2), h] in Q30 from the float state. */
 static pf_fxq_t pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr)
 {
-    uint32_t ub = pf_float_bits(f->coef.half_dt_s), ed = (ub >> 23) & 0xffu;
-    uint32_t md = (ub & 0x007fffffu) | 0x00800000u, h2, rw;
-    int32_t hx = 0, hy = 0, hz = 0;
-    if (ed == 0u || !(pf_fx_half_angle(gyr.x, md, ed, &hx) &&
-                      pf_fx_half_angle(gyr.y, md, ed, &hy) &&
-                      pf_fx_half_angle(gyr.z, md, ed, &hz))) {
-        /* Out of the envelope (or dt / 2 subnormal): the float eq. (7) with
-         * its clamp. */
+    uint32_t sh, h2, rw;
+    int32_t md, hx = 0, hy = 0, hz = 0;
+    pf_fxv_t g;
+    if (!(pf_fx_half_dt(f->coef.half_dt_s, &md, &sh) && pf_fx_rate_in(gyr, &g) &&
+          pf_fx_half(g.x, md, sh, &hx) && pf_fx_half(g.y, md, sh, &hy) &&
+          pf_fx_half(g.z, md, sh, &hz))) {
+        /* Out of the envelope: the float eq. (7) with its clamp. */
         return pf_fxq_from_float(pf_paper_gyro_step(f->state.q, gyr, f->coef.half_dt_s));
     }
     /* |h|^2 < 0.75 */
@@ -317,25 +265,10 @@ static pf_fxq_t pf_fx_to_up(pf_fxv_t v)
     }
 }
 
-/* R(q) v = v + 2 (w (u x v) + u x (u x v)) for unit q (pf_quat_rotate). The
- * bracket is (R(q) v - v) / 2, at most 1; it is kept in Q60 and doubled on
- * the way to Q30. */
-static pf_fxv_t pf_fx_rotate(pf_fxq_t q, pf_fxv_t v)
-{
-    pf_fxv_t u = pf_fxv(q.x, q.y, q.z), t = pf_fxv_cross(u, v);
-    int64_t cx = pf_fx_mul(q.w, t.x) + pf_fx_mul(u.y, t.z) - pf_fx_mul(u.z, t.y);
-    int64_t cy = pf_fx_mul(q.w, t.y) + pf_fx_mul(u.z, t.x) - pf_fx_mul(u.x, t.z);
-    int64_t cz = pf_fx_mul(q.w, t.z) + pf_fx_mul(u.x, t.y) - pf_fx_mul(u.y, t.x);
-    const int64_t half = (int64_t)1 << 28;
-    return pf_fxv(pf_fx_shr(pf_fx_mul(v.x, (int32_t)1 << 29) + cx + half, 29u),
-                  pf_fx_shr(pf_fx_mul(v.y, (int32_t)1 << 29) + cy + half, 29u),
-                  pf_fx_shr(pf_fx_mul(v.z, (int32_t)1 << 29) + cz + half, 29u));
-}
-
 /* The 6-axis correction target (pf_tilt_target): u (x) q with u = to_up(R(q) a). */
 static pf_fxq_t pf_fx_tilt_target(pf_fxq_t q, pf_fxv_t a)
 {
-    pf_fxq_t u = pf_fx_to_up(pf_fx_rotate(q, a));
+    pf_fxq_t u = pf_fx_to_up(pf_fxq_rotate(q, a));
     return pf_fxq(pf_fx_q30(pf_fx_mul(u.w, q.w) - pf_fx_mul(u.x, q.x) - pf_fx_mul(u.y, q.y)),
                   pf_fx_q30(pf_fx_mul(u.w, q.x) + pf_fx_mul(u.x, q.w) + pf_fx_mul(u.y, q.z)),
                   pf_fx_q30(pf_fx_mul(u.w, q.y) - pf_fx_mul(u.x, q.z) + pf_fx_mul(u.y, q.w)),

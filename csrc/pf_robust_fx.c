@@ -56,19 +56,6 @@
 #include "pf_robust.h"
 #include "pf_robust_tick.h"
 
-/* round(f 2^q) in *out when |f| 2^q < 2^lim (lim <= 31), from the
- * exponent alone (f = m 2^(e - 150), m < 2^24); 0 for NaN, Inf or a value
- * out of range. Zero and subnormal f give 0. */
-PF_FX_HOT int pf_fx_in(float f, int32_t q, int32_t lim, int32_t *out)
-{
-    int32_t e = (int32_t)((pf_float_bits(f) >> 23) & 0xffu);
-    if (e == 255 || e + q > 126 + lim) {
-        return 0;
-    }
-    *out = pf_fx_from_float(f, q);
-    return 1;
-}
-
 /* floor(f 2^q) for a non-negative float f as a uint64_t, saturated at
  * 2^64 - 1 (acc_hi of a disabled rejection is 3.4e38). */
 static uint64_t pf_fx_u64_in(float f, int32_t q)
@@ -192,12 +179,6 @@ static int pf_fx_block(pf_vec3_t v, uint32_t lo, uint32_t hi, pf_fxv_t *out, int
     return 1;
 }
 
-/* Row i of R(q) (body to earth) times v, for Q30 R and any Qn v: Qn. */
-PF_FX_HOT int32_t pf_fx_row_dot(pf_fxv_t r, pf_fxv_t v)
-{
-    return pf_fx_q30(pf_fx_mul(r.x, v.x) + pf_fx_mul(r.y, v.y) + pf_fx_mul(r.z, v.z));
-}
-
 /* |x| clipped at lim >= 0, for a product p in Q48 -> Q24 (rounded). */
 static int32_t pf_fx_clip48(int64_t p, int32_t lim)
 {
@@ -209,27 +190,6 @@ static int32_t pf_fx_clip48(int64_t p, int32_t lim)
         return -lim;
     }
     return pf_fx_shr(p + ((int64_t)1 << 23), 24u);
-}
-
-/* Rates: three Q24 values of a float vector, |x| < 64 rad/s. */
-static int pf_fx_rate_in(pf_vec3_t v, pf_fxv_t *out)
-{
-    return pf_fx_in(v.x, 24, 30, &out->x) && pf_fx_in(v.y, 24, 30, &out->y) &&
-           pf_fx_in(v.z, 24, 30, &out->z);
-}
-
-/* Half-angle increment h_i = u_i dt / 2 in Q30 for a Q24 rate u_i (|u_i| <
- * 3 2^30) and dt / 2 = md 2^(ed - 150): u md 2^(ed - 144), rounded; 0 when
- * |h_i| >= 0.5 (outside the envelope). */
-PF_FX_HOT int pf_fx_half(int64_t u, int32_t md, uint32_t sh, int32_t *h)
-{
-    int64_t p = u * (int64_t)md; /* |.| < 3 2^54 */
-    int64_t lim = (int64_t)1 << (29u + sh);
-    if (p >= lim || p <= -lim) {
-        return 0;
-    }
-    *h = pf_fx_shr(p + ((int64_t)1 << (sh - 1u)), sh);
-    return 1;
 }
 
 /* The bias-corrected rate w = g - b (Q24, |w_i| < 2^31) in *w when w is not
@@ -253,7 +213,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     const uint32_t headed = PF_ATT_HEADING | PF_ATT_REF;
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
     pf_fxq_t q;
-    uint32_t ub, ed, sh, g2b, kq;
+    uint32_t sh, g2b, kq;
     int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
     int64_t lp1x, lp1y, lp2x, lp2y;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
@@ -268,15 +228,10 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if ((~s->flags & started) != 0u || (use_mag && (~s->flags & headed) != 0u)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    ub = pf_float_bits(c->half_dt_s);
-    ed = (ub >> 23) & 0xffu;
     g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
-    if (ed < 112u || ed > 143u || g2b < 127u - 60u || g2b > 127u + 60u) {
+    if (!pf_fx_half_dt(c->half_dt_s, &md, &sh) || g2b < 127u - 60u || g2b > 127u + 60u) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    sh = 144u - ed; /* [1, 32]: pf_fx_shr's range (found at the edges by the
-                       * tests' UBSan harness: 33 lost the sign), 29 + sh < 63 */
-    md = (int32_t)((ub & 0x007fffffu) | 0x00800000u);
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
     qa = 24 - ((int32_t)kq - 64);
     ql = qa + (int32_t)PF_FX_LP_FRAC;
@@ -305,32 +260,8 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_half((int64_t)g.z - b.z + cr.z, md, sh, &hz))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    q = pf_fxq_from_float(s->q);
-    q = pf_fxq_normalize(pf_fxq(
-        pf_fx_q30(pf_fx_mul(q.w, PF_FX_ONE) - pf_fx_mul(q.x, hx) - pf_fx_mul(q.y, hy) -
-                  pf_fx_mul(q.z, hz)),
-        pf_fx_q30(pf_fx_mul(q.x, PF_FX_ONE) + pf_fx_mul(q.w, hx) + pf_fx_mul(q.y, hz) -
-                  pf_fx_mul(q.z, hy)),
-        pf_fx_q30(pf_fx_mul(q.y, PF_FX_ONE) + pf_fx_mul(q.w, hy) - pf_fx_mul(q.x, hz) +
-                  pf_fx_mul(q.z, hx)),
-        pf_fx_q30(pf_fx_mul(q.z, PF_FX_ONE) + pf_fx_mul(q.w, hz) + pf_fx_mul(q.x, hy) -
-                  pf_fx_mul(q.y, hx))));
-    /* R(q): diagonal 1 - 2 (. + .), off-diagonal 2 (. -+ .), from Q60,
-     * the diagonal as (2^59 - (. + .)) / 2^29 so that no intermediate
-     * leaves int32_t (2 (. + .) reaches 2 in a half turn: 2^31 in Q30;
-     * found by the fuzz corpus). Every entry is in [-1, 1] + rounding. */
-    {
-        int64_t xx = pf_fx_mul(q.x, q.x), yy = pf_fx_mul(q.y, q.y), zz = pf_fx_mul(q.z, q.z);
-        int64_t xy = pf_fx_mul(q.x, q.y), xz = pf_fx_mul(q.x, q.z), yz = pf_fx_mul(q.y, q.z);
-        int64_t wx = pf_fx_mul(q.w, q.x), wy = pf_fx_mul(q.w, q.y), wz = pf_fx_mul(q.w, q.z);
-        const int64_t half = (int64_t)1 << 28, one = ((int64_t)1 << 59) + half;
-        r0 = pf_fxv(pf_fx_shr(one - (yy + zz), 29u), pf_fx_shr(xy - wz + half, 29u),
-                    pf_fx_shr(xz + wy + half, 29u));
-        r1 = pf_fxv(pf_fx_shr(xy + wz + half, 29u), pf_fx_shr(one - (xx + zz), 29u),
-                    pf_fx_shr(yz - wx + half, 29u));
-        r2 = pf_fxv(pf_fx_shr(xz - wy + half, 29u), pf_fx_shr(yz + wx + half, 29u),
-                    pf_fx_shr(one - (xx + yy), 29u));
-    }
+    q = pf_fxq_normalize(pf_fxq_mul(pf_fxq_from_float(s->q), pf_fxq(PF_FX_ONE, hx, hy, hz)));
+    pf_fxq_matrix(q, &r0, &r1, &r2);
     if (use_mag) {
         mx = pf_fx_row_dot(r0, m);
         my = pf_fx_row_dot(r1, m);
