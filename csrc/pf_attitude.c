@@ -37,13 +37,14 @@ pf_quat_t pf_att_heading(float hx, float hy)
     return pf_quat_normalize(pf_quat(w, 0.0f, 0.0f, hx * r));
 }
 
-pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out)
+pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out, uint32_t *flags)
 {
     float n2 = pf_quat_dot(q, q);
-    PF_ASSERT(q_out != 0);
+    PF_ASSERT(q_out != 0 && flags != 0);
     if (!pf_quat_isfinite(q) || !(n2 >= 1.0e-30f) || !pf_isfinite(n2)) {
         return PF_E_PARAM;
     }
     *q_out = pf_quat_normalize(q);
+    *flags |= PF_ATT_TILT | PF_ATT_HEADING;
     return PF_OK;
 }

@@ -78,9 +78,10 @@ pf_status_t pf_att_tilt(pf_vec3_t acc, pf_quat_t *q_out);
  * south. (hx, hy) not both zero. */
 pf_quat_t pf_att_heading(float hx, float hy);
 
-/* q normalised into *q_out and PF_OK, or PF_E_PARAM (q zero or not finite;
- * *q_out untouched): the check of every mode's set_quat. */
-pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out);
+/* Every mode's set_quat: q normalised into *q_out, PF_ATT_TILT and
+ * PF_ATT_HEADING set in *flags, and PF_OK; or PF_E_PARAM (q zero or not
+ * finite) with nothing written. */
+pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out, uint32_t *flags);
 
 #ifdef __cplusplus
 }

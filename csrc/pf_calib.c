@@ -19,6 +19,7 @@
  * its gradient and its Gauss-Newton matrix need nothing but the 35 sums.
  */
 #include "pf_calib.h"
+#include "pf_linalg.h"
 
 /* Largest linear system: the ellipsoid's 10 quadric coefficients. */
 #define PF_CAL_N 10
@@ -258,118 +259,6 @@ void pf_calib_fit_moments(const pf_calib_fit_t *a, float mom_out[PF_CALIB_NMOM])
     }
 }
 
-/* ---- small dense linear algebra (n <= 10, symmetric) -------------------- */
-
-/* Cyclic Jacobi eigen-decomposition of the symmetric n x n matrix s
- * (overwritten: its diagonal becomes the eigenvalues). When v is not NULL it
- * receives the eigenvectors as columns. Sweeps stop when the off-diagonal
- * part is below float resolution of the diagonal, at most 20 (quadratic
- * convergence: 6-8 sweeps suffice for n = 9 in float). */
-static void pf_cal_jacobi(pf_cal_mat_t s, pf_cal_mat_t v, uint32_t n)
-{
-    uint32_t sweep, p, q, r;
-    if (v != 0) {
-        for (p = 0; p < n; ++p) {
-            for (q = 0; q < n; ++q) {
-                v[p][q] = (p == q) ? 1.0f : 0.0f;
-            }
-        }
-    }
-    for (sweep = 0; sweep < 20u; ++sweep) {
-        float off = 0.0f, dia = 0.0f;
-        for (p = 0; p < n; ++p) {
-            dia += s[p][p] * s[p][p];
-            for (q = p + 1u; q < n; ++q) {
-                off += s[p][q] * s[p][q];
-            }
-        }
-        if (!(off > 1.0e-16f * dia)) { /* also stops on NaN */
-            break;
-        }
-        for (p = 0; p + 1u < n; ++p) {
-            for (q = p + 1u; q < n; ++q) {
-                float apq = s[p][q], theta, t, c, sn, tau;
-                if (apq == 0.0f) {
-                    continue;
-                }
-                /* Rotation zeroing s[p][q] (Numerical Recipes' stable form). */
-                theta = (s[q][q] - s[p][p]) / (2.0f * apq);
-                if (pf_absf(theta) > 1.0e15f) {
-                    t = 0.5f / theta;
-                } else {
-                    t = 1.0f / (pf_absf(theta) + pf_sqrtf(theta * theta + 1.0f));
-                    if (theta < 0.0f) {
-                        t = -t;
-                    }
-                }
-                c = pf_rsqrtf(t * t + 1.0f);
-                sn = t * c;
-                tau = sn / (1.0f + c);
-                s[p][p] -= t * apq;
-                s[q][q] += t * apq;
-                s[p][q] = 0.0f;
-                s[q][p] = 0.0f;
-                for (r = 0; r < n; ++r) {
-                    if (r != p && r != q) {
-                        float g = s[r][p], h = s[r][q];
-                        s[r][p] = g - sn * (h + g * tau);
-                        s[r][q] = h + sn * (g - h * tau);
-                        s[p][r] = s[r][p];
-                        s[q][r] = s[r][q];
-                    }
-                }
-                if (v != 0) {
-                    for (r = 0; r < n; ++r) {
-                        float g = v[r][p], h = v[r][q];
-                        v[r][p] = g - sn * (h + g * tau);
-                        v[r][q] = h + sn * (g - h * tau);
-                    }
-                }
-            }
-        }
-    }
-}
-
-/* Solves h x = b for symmetric positive definite h by Cholesky (h is
- * overwritten with its factor). Returns 0 when a pivot is not positive. */
-static int pf_cal_cholesky_solve(pf_cal_mat_t h, const float *b, float *x, uint32_t n)
-{
-    float inv_d[PF_CAL_N];
-    uint32_t i, j, k;
-    for (j = 0; j < n; ++j) {
-        float d = h[j][j];
-        for (k = 0; k < j; ++k) {
-            d -= h[j][k] * h[j][k];
-        }
-        if (!(d > 0.0f) || !pf_isfinite(d)) {
-            return 0;
-        }
-        inv_d[j] = pf_rsqrtf(d);
-        for (i = j + 1u; i < n; ++i) {
-            float sij = h[i][j];
-            for (k = 0; k < j; ++k) {
-                sij -= h[i][k] * h[j][k];
-            }
-            h[i][j] = sij * inv_d[j];
-        }
-    }
-    for (i = 0; i < n; ++i) { /* L y = b */
-        float y = b[i];
-        for (k = 0; k < i; ++k) {
-            y -= h[i][k] * x[k];
-        }
-        x[i] = y * inv_d[i];
-    }
-    for (i = n; i-- > 0u;) { /* L^T x = y */
-        float y = x[i];
-        for (k = i + 1u; k < n; ++k) {
-            y -= h[k][i] * x[k];
-        }
-        x[i] = y * inv_d[i];
-    }
-    return 1;
-}
-
 /* ---- field fits: solve --------------------------------------------------- */
 
 /* Exponents of the quadric features phi. */
@@ -471,34 +360,24 @@ static float pf_cal_objective(pf_cal_mat_t mm, const float pc[PF_CAL_N], float *
     return u;
 }
 
-/* Everything both models share. model 0: sphere (diagonal A), 1: ellipsoid.
- * On success writes theta (A and e in accumulator coordinates), the
- * square root W of A, and the quality metrics (n fields included). */
-static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_params_t *sp,
-                                int model, float th[PF_CAL_NTHETA], float wm[3][3],
-                                pf_calib_quality_t *qo)
-{
-    float mom[PF_CALIB_NMOM];
-    pf_cal_mat_t mm, h, tmp, jac, vec;
-    float g[PF_CAL_N], t[PF_CAL_N], qv[PF_CAL_N], pc[PF_CAL_N];
-    float am[3][3], mean[3], u_cur, u_tol, lmax, lmin, inv_n;
-    const uint8_t *fre = model ? pf_ellipsoid_free : pf_sphere_free;
-    const uint8_t *sel = model ? pf_ellipsoid_theta : pf_sphere_theta;
-    uint32_t nf = model ? 9u : 6u;
-    uint32_t min_n = sp->min_samples ? sp->min_samples : (model ? 150u : 100u);
-    uint32_t i, j, k, it;
+/* What distinguishes the two models in the solve. */
+typedef struct {
+    const uint8_t *fre; /* free features of the linear fit (pf_*_free) */
+    const uint8_t *sel; /* parameters theta refined (pf_*_theta) */
+    uint32_t nf;        /* their number */
+    uint32_t min_n;     /* default fewest samples */
+    int diagonal;       /* the paper's model: A (and W) diagonal */
+} pf_cal_model_t;
 
-    if (!pf_isfinite(sp->field) || !(sp->field > 0.0f) || !(sp->min_coverage >= 0.0f) ||
-        !(sp->min_coverage <= 1.0f) || !pf_isfinite(sp->max_condition) ||
-        !(sp->max_condition > 1.0f) || sp->iterations > 100u || !pf_isfinite(sp->max_rms_pct) ||
-        !(sp->max_rms_pct > 0.0f)) {
-        return PF_E_CALIB_PARAM;
-    }
-    if (a->n < min_n || a->n < 10u) {
-        return PF_E_CALIB_FEW;
-    }
-    pf_calib_fit_moments(a, mom);
-    inv_n = 1.0f / (float)a->n;
+static const pf_cal_model_t pf_cal_sphere_model = { pf_sphere_free, pf_sphere_theta, 6u, 100u, 1 };
+static const pf_cal_model_t pf_cal_ellipsoid_model = { pf_ellipsoid_free, pf_ellipsoid_theta, 9u,
+                                                       150u, 0 };
+
+/* The normal matrix M = mean(phi phi^T): U / n = p^T M p, each entry the
+ * mean of one degree <= 4 monomial. */
+static void pf_cal_normal(const float mom[PF_CALIB_NMOM], float inv_n, pf_cal_mat_t mm)
+{
+    uint32_t i, j;
     for (i = 0; i < PF_CAL_N; ++i) {
         for (j = 0; j < PF_CAL_N; ++j) {
             mm[i][j] = mom[pf_mom_idx((uint32_t)pf_feat_exp[i][0] + pf_feat_exp[j][0],
@@ -507,10 +386,20 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
                        inv_n;
         }
     }
+}
 
-    /* Linear fit: p = e_{z^2} + sum_f t_f b_f with b_f = e_f - e_{z^2} for
-     * f = x^2, y^2 (so trace A = 1) and b_f = e_f otherwise; minimising
-     * p^T M p gives (B^T M B) t = -B^T M e_{z^2}. */
+/* The linear fit: p = e_{z^2} + sum_f t_f b_f with b_f = e_f - e_{z^2} for
+ * f = x^2, y^2 (so trace A = 1) and b_f = e_f otherwise; minimising
+ * p^T M p gives (B^T M B) t = -B^T M e_{z^2}. Writes the quadric
+ * coefficients qv and the condition of B^T M B (from its eigenvalues);
+ * PF_E_CALIB_SINGULAR when it is singular or above max_condition. */
+static pf_status_t pf_cal_linear_fit(pf_cal_mat_t mm, const pf_cal_model_t *md,
+                                     float max_condition, float qv[PF_CAL_N], float *condition)
+{
+    pf_cal_mat_t tmp, h, vec;
+    float g[PF_CAL_N], t[PF_CAL_N], lmax, lmin;
+    const uint8_t *fre = md->fre;
+    uint32_t nf = md->nf, i, j;
     for (i = 0; i < PF_CAL_N; ++i) { /* tmp = M B */
         for (j = 0; j < nf; ++j) {
             uint32_t f = fre[j];
@@ -524,23 +413,22 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
         }
         g[i] = -(mm[f][2] - ((f < 2u) ? mm[2][2] : 0.0f));
     }
-    /* Condition from the eigenvalues (a copy: Jacobi overwrites). */
-    for (i = 0; i < nf; ++i) {
+    for (i = 0; i < nf; ++i) { /* a copy: Jacobi overwrites */
         for (j = 0; j < nf; ++j) {
             vec[i][j] = h[i][j];
         }
     }
-    pf_cal_jacobi(vec, 0, nf);
+    pf_linalg_jacobi(&vec[0][0], 0, nf, PF_CAL_N);
     lmax = lmin = vec[0][0];
     for (i = 1; i < nf; ++i) {
         lmax = (vec[i][i] > lmax) ? vec[i][i] : lmax;
         lmin = (vec[i][i] < lmin) ? vec[i][i] : lmin;
     }
-    if (!(lmin > 0.0f) || !(lmax <= sp->max_condition * lmin)) {
+    if (!(lmin > 0.0f) || !(lmax <= max_condition * lmin)) {
         return PF_E_CALIB_SINGULAR;
     }
-    qo->condition = lmax / lmin;
-    if (!pf_cal_cholesky_solve(h, g, t, nf)) {
+    *condition = lmax / lmin;
+    if (!pf_linalg_cholesky_solve(&h[0][0], g, t, nf, PF_CAL_N)) {
         return PF_E_CALIB_SINGULAR;
     }
     for (i = 0; i < PF_CAL_N; ++i) {
@@ -553,9 +441,16 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
             qv[2] -= t[j];
         }
     }
+    return PF_OK;
+}
 
-    /* Linear quadric -> theta: A' from the quadratic part, e = -A'^-1 d / 2,
-     * then the scale that makes the constant term e^T A e - 1. */
+/* The linear quadric as theta: A' from the quadratic part, the centre
+ * e = -A'^-1 d / 2, then the scale that makes the constant term e^T A e - 1.
+ * PF_E_CALIB_SHAPE when the quadric is not an ellipsoid. */
+static pf_status_t pf_cal_quadric_theta(const float qv[PF_CAL_N], float th[PF_CAL_NTHETA])
+{
+    float am[3][3], h[3][3], g[3], kk;
+    uint32_t i, j;
     th[0] = qv[0];
     th[1] = qv[1];
     th[2] = qv[2];
@@ -569,34 +464,42 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
         }
         g[i] = -0.5f * qv[6u + i];
     }
-    if (!pf_cal_cholesky_solve(h, g, &th[6], 3u)) {
+    if (!pf_linalg_cholesky_solve(&h[0][0], g, &th[6], 3u, 3u)) {
         return PF_E_CALIB_SHAPE; /* quadratic part not positive definite */
     }
-    {
-        float kk = -qv[9];
-        for (i = 0; i < 3u; ++i) {
-            kk += th[6u + i] * (am[i][0] * th[6] + am[i][1] * th[7] + am[i][2] * th[8]);
-        }
-        if (!(kk > 0.0f) || !pf_isfinite(kk)) {
-            return PF_E_CALIB_SHAPE;
-        }
-        kk = 1.0f / kk;
-        for (i = 0; i < 6u; ++i) {
-            th[i] *= kk;
-        }
+    kk = -qv[9];
+    for (i = 0; i < 3u; ++i) {
+        kk += th[6u + i] * (am[i][0] * th[6] + am[i][1] * th[7] + am[i][2] * th[8]);
     }
+    if (!(kk > 0.0f) || !pf_isfinite(kk)) {
+        return PF_E_CALIB_SHAPE;
+    }
+    kk = 1.0f / kk;
+    for (i = 0; i < 6u; ++i) {
+        th[i] *= kk;
+    }
+    return PF_OK;
+}
 
-    /* Gauss-Newton on the exact objective: U / n = p^T M p, gradient
-     * 2 J^T M p, Gauss-Newton matrix 2 J^T M J, all exact from the moments.
-     * From the linear solution Gauss-Newton is in its region of quadratic
-     * convergence, so full steps are taken; a step that raises U by more than
-     * U's own rounding bound (near the optimum U is a difference of O(1)
-     * terms and cannot tell better from worse there) is halved, up to 4 times. */
+/* Gauss-Newton on the exact objective: U / n = p^T M p, gradient
+ * 2 J^T M p, Gauss-Newton matrix 2 J^T M J, all exact from the moments.
+ * From the linear solution Gauss-Newton is in its region of quadratic
+ * convergence, so full steps are taken; a step that raises U by more than
+ * U's own rounding bound (near the optimum U is a difference of O(1) terms
+ * and cannot tell better from worse there) is halved, up to 4 times.
+ * Refines th in place; writes rms_linear_pct, rms_pct and iterations. */
+static void pf_cal_refine(pf_cal_mat_t mm, const pf_cal_model_t *md, uint32_t iterations,
+                          float th[PF_CAL_NTHETA], pf_calib_quality_t *qo)
+{
+    pf_cal_mat_t h, tmp, jac;
+    float g[PF_CAL_N], t[PF_CAL_N], pc[PF_CAL_N], u_cur, u_tol;
+    const uint8_t *sel = md->sel;
+    uint32_t nf = md->nf, i, j, k, it;
     pf_cal_coeffs(th, pc, 0, sel, nf);
     u_cur = pf_cal_objective(mm, pc, &u_tol);
     qo->rms_linear_pct = 50.0f * pf_sqrtf(u_cur);
     qo->iterations = 0u;
-    for (it = 0; it < sp->iterations; ++it) {
+    for (it = 0; it < iterations; ++it) {
         float step = 0.0f, trial[PF_CAL_NTHETA], ptrial[PF_CAL_N], mp[PF_CAL_N];
         uint32_t half;
         int accepted = 0;
@@ -629,7 +532,7 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
             }
             g[i] = -r;
         }
-        if (!pf_cal_cholesky_solve(h, g, t, nf)) {
+        if (!pf_linalg_cholesky_solve(&h[0][0], g, t, nf, PF_CAL_N)) {
             break;
         }
         for (half = 0; half < 5u && !accepted; ++half) {
@@ -667,15 +570,21 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
         }
     }
     qo->rms_pct = 50.0f * pf_sqrtf(u_cur > 0.0f ? u_cur : 0.0f);
+}
 
-    /* W = sqrt(A) = V sqrt(L) V^T; A must be positive definite. */
+/* W = sqrt(A) = V sqrt(L) V^T (exactly diagonal for the paper's model);
+ * PF_E_CALIB_SHAPE unless A is positive definite. */
+static pf_status_t pf_cal_sqrt(const float th[PF_CAL_NTHETA], int diagonal, float wm[3][3])
+{
+    float am[3][3], h[3][3], vec[3][3], g[3];
+    uint32_t i, j, k;
     pf_cal_amat(th, am);
     for (i = 0; i < 3u; ++i) {
         for (j = 0; j < 3u; ++j) {
             h[i][j] = am[i][j];
         }
     }
-    pf_cal_jacobi(h, vec, 3u);
+    pf_linalg_jacobi(&h[0][0], &vec[0][0], 3u, 3u);
     for (k = 0; k < 3u; ++k) {
         if (!(h[k][k] > 0.0f) || !pf_isfinite(h[k][k])) {
             return PF_E_CALIB_SHAPE;
@@ -688,23 +597,31 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
                        vec[i][2] * g[2] * vec[j][2];
         }
     }
-    if (model == 0) { /* exactly diagonal: no rounding from the rotation */
+    if (diagonal) { /* exactly diagonal: no rounding from the rotation */
         for (i = 0; i < 3u; ++i) {
             for (j = 0; j < 3u; ++j) {
                 wm[i][j] = (i == j) ? pf_sqrtf(am[i][i]) : 0.0f;
             }
         }
     }
+    return PF_OK;
+}
 
-    /* Coverage: covariance of the calibrated directions W (x - e), from the
-     * first and second moments (c / G has length 1 to within the residual).
-     * Chosen over a bitmask of occupied direction cells because it needs no
-     * state beyond the sums, it is taken about the fitted centre (cells would
-     * have to be binned about the prior centre, before any fit), and its
-     * smallest eigenvalue is what makes the offset and gain along that
-     * direction observable. It is measured about the fitted centre, so a
-     * wrong fit (a tiny sphere through a one-pose cloud) can look covered:
-     * the residual check below catches that case. */
+/* Coverage and mean direction: the covariance of the calibrated directions
+ * W (x - e), from the first and second moments (c / G has length 1 to
+ * within the residual). Chosen over a bitmask of occupied direction cells
+ * because it needs no state beyond the sums, it is taken about the fitted
+ * centre (cells would have to be binned about the prior centre, before any
+ * fit), and its smallest eigenvalue is what makes the offset and gain along
+ * that direction observable. Measured about the fitted centre, a wrong fit
+ * (a tiny sphere through a one-pose cloud) can look covered: the residual
+ * check catches that case. */
+static void pf_cal_coverage(const float mom[PF_CALIB_NMOM], float inv_n,
+                            const float th[PF_CAL_NTHETA], const float wm[3][3],
+                            pf_calib_quality_t *qo)
+{
+    float mean[3], cov[3][3], h[3][3], dm[3], um[3], lmin;
+    uint32_t i, j, k;
     mean[0] = mom[1] * inv_n;
     mean[1] = mom[2] * inv_n;
     mean[2] = mom[3] * inv_n;
@@ -713,35 +630,73 @@ static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_pa
             uint32_t ex[3] = { 0u, 0u, 0u };
             ex[i] += 1u;
             ex[j] += 1u;
-            tmp[i][j] = mom[pf_mom_idx(ex[0], ex[1], ex[2])] * inv_n - mean[i] * mean[j];
+            cov[i][j] = mom[pf_mom_idx(ex[0], ex[1], ex[2])] * inv_n - mean[i] * mean[j];
         }
     }
     for (i = 0; i < 3u; ++i) { /* W cov W */
         for (j = 0; j < 3u; ++j) {
             float s = 0.0f;
             for (k = 0; k < 3u; ++k) {
-                s += wm[i][0] * tmp[0][k] * wm[k][j] + wm[i][1] * tmp[1][k] * wm[k][j] +
-                     wm[i][2] * tmp[2][k] * wm[k][j];
+                s += wm[i][0] * cov[0][k] * wm[k][j] + wm[i][1] * cov[1][k] * wm[k][j] +
+                     wm[i][2] * cov[2][k] * wm[k][j];
             }
             h[i][j] = s;
         }
     }
-    pf_cal_jacobi(h, 0, 3u);
+    pf_linalg_jacobi(&h[0][0], 0, 3u, 3u);
     lmin = h[0][0];
     lmin = (h[1][1] < lmin) ? h[1][1] : lmin;
     lmin = (h[2][2] < lmin) ? h[2][2] : lmin;
     lmin *= 3.0f;
     qo->coverage = (lmin > 1.0f) ? 1.0f : ((lmin > 0.0f) ? lmin : 0.0f);
-    {
-        float dm[3], um[3];
-        for (i = 0; i < 3u; ++i) {
-            dm[i] = mean[i] - th[6u + i];
-        }
-        for (i = 0; i < 3u; ++i) {
-            um[i] = wm[i][0] * dm[0] + wm[i][1] * dm[1] + wm[i][2] * dm[2];
-        }
-        qo->mean_dir = pf_sqrtf(um[0] * um[0] + um[1] * um[1] + um[2] * um[2]);
+    for (i = 0; i < 3u; ++i) {
+        dm[i] = mean[i] - th[6u + i];
     }
+    for (i = 0; i < 3u; ++i) {
+        um[i] = wm[i][0] * dm[0] + wm[i][1] * dm[1] + wm[i][2] * dm[2];
+    }
+    qo->mean_dir = pf_sqrtf(um[0] * um[0] + um[1] * um[1] + um[2] * um[2]);
+}
+
+/* Both models' solve, step by step: checks, normal matrix, linear fit,
+ * quadric to theta, Gauss-Newton refinement, sqrt(A), coverage, then the
+ * acceptance checks. On success writes theta (A and e in accumulator
+ * coordinates), W = sqrt(A) and the quality metrics. */
+static pf_status_t pf_cal_solve(const pf_calib_fit_t *a, const pf_calib_solve_params_t *sp,
+                                const pf_cal_model_t *md, float th[PF_CAL_NTHETA],
+                                float wm[3][3], pf_calib_quality_t *qo)
+{
+    float mom[PF_CALIB_NMOM], qv[PF_CAL_N], inv_n;
+    pf_cal_mat_t mm;
+    uint32_t min_n = sp->min_samples ? sp->min_samples : md->min_n;
+    pf_status_t st;
+
+    if (!pf_isfinite(sp->field) || !(sp->field > 0.0f) || !(sp->min_coverage >= 0.0f) ||
+        !(sp->min_coverage <= 1.0f) || !pf_isfinite(sp->max_condition) ||
+        !(sp->max_condition > 1.0f) || sp->iterations > 100u || !pf_isfinite(sp->max_rms_pct) ||
+        !(sp->max_rms_pct > 0.0f)) {
+        return PF_E_CALIB_PARAM;
+    }
+    if (a->n < min_n || a->n < 10u) {
+        return PF_E_CALIB_FEW;
+    }
+    pf_calib_fit_moments(a, mom);
+    inv_n = 1.0f / (float)a->n;
+    pf_cal_normal(mom, inv_n, mm);
+    st = pf_cal_linear_fit(mm, md, sp->max_condition, qv, &qo->condition);
+    if (st != PF_OK) {
+        return st;
+    }
+    st = pf_cal_quadric_theta(qv, th);
+    if (st != PF_OK) {
+        return st;
+    }
+    pf_cal_refine(mm, md, sp->iterations, th, qo);
+    st = pf_cal_sqrt(th, md->diagonal, wm);
+    if (st != PF_OK) {
+        return st;
+    }
+    pf_cal_coverage(mom, inv_n, th, (const float(*)[3])wm, qo);
     qo->n = a->n;
     qo->n_rejected = a->n_nonfinite + a->n_overflow;
     if (!(qo->rms_pct <= sp->max_rms_pct)) {
@@ -769,7 +724,7 @@ pf_status_t pf_calib_sphere_solve(const pf_calib_fit_t *a, const pf_calib_solve_
     pf_calib_quality_t q;
     pf_status_t st;
     PF_ASSERT(a != 0 && sp != 0 && out != 0);
-    st = pf_cal_solve(a, sp, 0, th, wm, &q);
+    st = pf_cal_solve(a, sp, &pf_cal_sphere_model, th, wm, &q);
     if (st != PF_OK) {
         return st;
     }
@@ -798,7 +753,7 @@ pf_status_t pf_calib_ellipsoid_solve(const pf_calib_fit_t *a, const pf_calib_sol
     uint32_t i, j;
     int ok;
     PF_ASSERT(a != 0 && sp != 0 && out != 0);
-    st = pf_cal_solve(a, sp, 1, th, wm, &q);
+    st = pf_cal_solve(a, sp, &pf_cal_ellipsoid_model, th, wm, &q);
     if (st != PF_OK) {
         return st;
     }

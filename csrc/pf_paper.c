@@ -72,11 +72,7 @@ pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *pa
 pf_status_t pf_paper_set_quat(pf_paper_t *f, pf_quat_t q)
 {
     PF_ASSERT(f != 0);
-    if (pf_att_set_quat(q, &f->state.q) != PF_OK) {
-        return PF_E_PARAM;
-    }
-    f->state.flags |= PF_ATT_TILT | PF_ATT_HEADING;
-    return PF_OK;
+    return pf_att_set_quat(q, &f->state.q, &f->state.flags);
 }
 
 pf_paper_ref_t pf_paper_ref_from_dip(float sin_i, float cos_i)

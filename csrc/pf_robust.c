@@ -441,9 +441,5 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
 {
     PF_ASSERT(f != 0);
-    if (pf_att_set_quat(q, &f->state.q) != PF_OK) {
-        return PF_E_PARAM;
-    }
-    f->state.flags |= PF_ATT_TILT | PF_ATT_HEADING;
-    return PF_OK;
+    return pf_att_set_quat(q, &f->state.q, &f->state.flags);
 }

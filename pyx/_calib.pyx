@@ -1,4 +1,4 @@
-# distutils: sources = csrc/pf_calib.c
+# distutils: sources = csrc/pf_calib.c csrc/pf_linalg.c
 # cython: language_level=3
 """Low-level wrapper of csrc/pf_calib.c.
 

@@ -16,4 +16,4 @@ cdef extern from "pf_attitude.h" nogil:
     pf_quat_t pf_att_to_up(pf_vec3_t v)
     pf_status_t pf_att_tilt(pf_vec3_t acc, pf_quat_t *q_out)
     pf_quat_t pf_att_heading(float hx, float hy)
-    pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out)
+    pf_status_t pf_att_set_quat(pf_quat_t q, pf_quat_t *q_out, uint32_t *flags)

@@ -547,7 +547,8 @@ def test_c_header_compiles_and_applies_bit_exact(tmp_path):
     exe = tmp_path / "probe"
     subprocess.run([cc, *flags, *[w for w in warn if w != "-Wconversion"], "-O2", "-I", str(tmp_path),
                     "-I", os.path.join(root, "csrc"), str(tmp_path / "probe.c"),
-                    os.path.join(root, "csrc", "pf_calib.c"), "-o", str(exe), "-lm"], check=True)
+                    os.path.join(root, "csrc", "pf_calib.c"), os.path.join(root, "csrc", "pf_linalg.c"),
+                    "-o", str(exe), "-lm"], check=True)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
     want = []
     for a, mm, g in zip(probe_a, probe_m, probe_g):

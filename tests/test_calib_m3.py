@@ -74,7 +74,8 @@ def device(tmp_path_factory):
     subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft", "-O2", *_flags("numerics.flags"),
                     *_flags("warnings.flags"), "-ffunction-sections", "-I", os.path.join(ROOT, "csrc"),
                     "-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-T", str(d / "calib.ld"),
-                    os.path.join(ROOT, "csrc", "pf_calib.c"), "-lm", "-o", str(elf)], check=True)
+                    os.path.join(ROOT, "csrc", "pf_calib.c"), os.path.join(ROOT, "csrc", "pf_linalg.c"),
+                    "-lm", "-o", str(elf)], check=True)
     return Device(str(elf))
 
 
