@@ -125,9 +125,9 @@ class Fusion:
         (1.5): rest detection thresholds; ``tau_bias_rest_s`` (2.0) and
         ``tau_bias_motion_s`` (30) gyro bias learning time constants at rest
         and in motion, s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias limit.
-        Both modes: ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest
-        range) the gyro's full scale; an axis within 3 % of it is taken as
-        at its rail (``Details.gyr_saturated``; no bias learning then).
+        ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest range) the
+        gyro's full scale; an axis within 3 % of it is taken as at its rail
+        (:attr:`gyr_saturated`; no bias learning then).
 
     Notes
     -----
@@ -153,9 +153,8 @@ class Fusion:
             mode = "paper" if alpha is not _UNSET else "robust"
         if mode not in ("paper", "robust"):
             raise ValueError(f"mode: must be 'paper' or 'robust', got {mode!r}")
-        robust_only = [k for k in tuning if k != "gyr_range_rad_s"]
-        if mode == "paper" and robust_only:
-            raise ValueError(f"{robust_only[0]}: a robust-mode parameter (mode='paper')")
+        if mode == "paper" and tuning:
+            raise ValueError(f"{next(iter(tuning))}: a robust-mode parameter (mode='paper')")
         if alpha is _UNSET:
             alpha = 0.01
         alpha = as_real(alpha, "alpha")
@@ -399,8 +398,9 @@ class Fusion:
 
     @property
     def gyr_saturated(self):
-        """A gyro axis of the last sample was at its rail (within 3 % of
-        ``gyr_range_rad_s``). Both modes."""
+        """Robust mode: a gyro axis of the last sample was at its rail
+        (within 3 % of ``gyr_range_rad_s``); the step still ran, with the
+        rail value, and no bias is learned meanwhile."""
         return bool(self._core.flags & _fusion.FLAG_GYR_SAT)
 
     def __repr__(self):

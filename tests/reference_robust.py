@@ -51,8 +51,6 @@ F32_MAX = float(np.finfo(np.float32).max)
 F32_1E_30 = float(np.float32(1.0e-30))      # the |a|^2 and h^2 floors
 F32_3_4E38 = float(np.float32(3.4e38))      # acc_hi with rejection disabled
 MAG_NEW_GYR2 = float(np.float32(0.121847))  # PF_MAG_NEW_GYR2, (20 deg/s)^2
-# pf_fusion.c: the rail threshold 0.97 gyr_range_rad_s of the default range
-GYR_SAT = float(np.float32(np.float32(0.97) * np.float32(34.906586)))
 
 
 class FastStart(Exception):
@@ -195,17 +193,29 @@ def mag_tick(s, c, flags, h, v, w2, mg):
     return flags
 
 
+def _rotl32(x, k):
+    return ((x << k) | (x >> (32 - k))) & 0xFFFFFFFF
+
+
+def mag_signature(m):
+    """pf_mag_sig: a 16-bit signature of the float32 field's bit patterns."""
+    x, y, z = (int(v) for v in np.array(m, np.float32).view(np.uint32))
+    h = x ^ _rotl32(y, 11) ^ _rotl32(z, 22)
+    return (h ^ (h >> 16)) & 0xFFFF
+
+
 def mag_stuck(s, c, flags, m, w2, mg):
-    """pf_robust_mag_stuck: a field bit-identical to the last tick's while
-    turning, for n_mag_stuck ticks, is a fault; returns flags."""
-    f32 = [float(np.float32(x)) for x in m]
-    same = f32 == [float(x) for x in s["mag_last"]]
-    s["mag_last"] = f32
-    if not same:
+    """pf_robust_mag_stuck: a field unchanged since the last tick while
+    turning, for 4 n_mag_ok ticks (2 s; at least 2), is a fault; returns
+    flags."""
+    n = min(max(4 * c["n_mag_ok"], 2), 65535)
+    sig = mag_signature(m)
+    if sig != s["mag_sig"]:
         s["n_mag_stuck"] = 0
-    elif not mg.lt(w2, MAG_NEW_GYR2) and s["n_mag_stuck"] < c["n_mag_stuck"]:
+    elif not mg.lt(w2, MAG_NEW_GYR2) and s["n_mag_stuck"] < n:
         s["n_mag_stuck"] += 1
-    if s["n_mag_stuck"] >= c["n_mag_stuck"]:
+    s["mag_sig"] = sig
+    if s["n_mag_stuck"] >= n:
         flags |= FLAG_MAG_DIST
         s["k_head"] = 0.0
     return flags
@@ -271,7 +281,6 @@ def state_from_c(rs):
     s = {k: (float(v) if isinstance(v, float) else v) for k, v in rs.items()}
     s["bias"] = _vec(rs["bias"])
     s["corr"] = _vec(rs["corr"])
-    s["mag_last"] = _vec(rs["mag_last"])
     return s
 
 
@@ -295,15 +304,15 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     out = dict(status=OK, q=q, rs=s, flags=flags, margin=math.inf, slow_mag=False,
                slow_bias=False, acc_gate="")
 
-    # pf_fusion.c's dispatch: the rail test before the step
-    if any(not (abs(x) < GYR_SAT) for x in g):
+    if not _finite(g):
+        out["status"] = E_GYR
+        return out
+    # pf_robust_gyr_sat: the rail test, 0.97 gyr_range_rad_s (coef gyr_sat)
+    if any(not (abs(x) < f32_bits_to_float(c["gyr_sat"])) for x in g):
         flags = (flags | FLAG_GYR_SAT | FLAG_SAT_SEEN) & ~FLAG_REST
     else:
         flags &= ~FLAG_GYR_SAT
     out["flags"] = flags
-    if not _finite(g):
-        out["status"] = E_GYR
-        return out
     n2a = _dot(a, a)
     # float32 |a|^2: Inf beyond the float32 range, and the 1e-30 floor
     acc_ok = _finite(a) and not _overflows_f32(n2a) and not mg.lt(n2a, F32_1E_30)
@@ -324,10 +333,9 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     q = gyro_step(q, [w[i] + s["corr"][i] for i in range(3)], half_dt_s)
     out["q"] = q
     if not acc_ok:
-        # gyro-only step: no bias learning, rest seen anew; a valid field
-        # still corrects the heading through the tilt the gyro carries
+        # gyro-only step: no bias learning, not rest; a valid field still
+        # corrects the heading through the tilt the gyro carries
         s["corr"] = [0.0, 0.0, 0.0]
-        s["n_rest"] = 0
         flags &= ~FLAG_REST
         slow_mag = False
         if mag_ok and (flags & FLAG_HEADING):

@@ -41,8 +41,7 @@ def test_gyro_at_its_rail_is_flagged_and_teaches_no_bias(mod):
     every one of those samples carries FLAG_GYR_SAT, no other does, and the
     bias estimate does not move from the last tick before the rail to the
     end (a learning filter would take the rail's 35 rad/s as rest or as a
-    correction to integrate: the bias would jump to its 5 deg/s clip). The
-    paper mode flags the same samples."""
+    correction to integrate: the bias would jump to its 5 deg/s clip)."""
     tr = sim.static(60.0, FS, Q0)
     bias = np.radians([0.5, -0.3, 0.2])
     g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
@@ -57,8 +56,6 @@ def test_gyro_at_its_rail_is_flagged_and_teaches_no_bias(mod):
     # the 5 s of false rotation scrambled the attitude; once the tilt has
     # recovered the body is at rest again and the bias is re-learned
     assert np.degrees(np.abs(b[-1] - bias)).max() < 0.05, np.degrees(b[-1] - bias)
-    _, _, flp, _, _ = _run(mod, g, a, m, mode=_fusion.MODE_PAPER)
-    assert np.array_equal((flp & _fusion.FLAG_GYR_SAT) != 0, sat)
 
 
 def test_gyro_range_is_a_parameter():

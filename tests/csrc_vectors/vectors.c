@@ -37,6 +37,14 @@
  *   sapply OX OY OZ GX GY GZ X Y Z -> x y z
  *   eapply OX OY OZ W00 .. W22 X Y Z -> x y z
  *   fbias                        -> bx by bz
+ *   fflags                       -> flags (decimal)
+ *   fbatchx N USE + N rows       -> per row: status q flags bias lin_acc
+                                    (pf_fusion_update_batch_ex, every output)
+ *   fxeuler W X Y Z              -> roll pitch yaw heading   (integer conversion)
+ *   fxatan2 Y X                  -> angle (Q29, decimal; Y and X decimal int32)
+ *   afrom gyro BX BY BZ GAIN | sphere OX OY OZ GX GY GZ | ellip OX OY OZ W00 .. W22
+ *                                -> bx by bz m00 .. m22
+ *   aapply BX BY BZ M00 .. M22 X Y Z -> x y z
  *   mpuraw B0..B13               -> ax ay az temp gx gy gz (counts)
  *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
  *
@@ -157,10 +165,10 @@ int main(void)
         } else if (!strcmp(op, "gstep")) {
             pf_quat_t q = rq();
             pf_vec3_t g = rv();
-            pq(pf_fusion_gyro_step(q, g, rf()));
+            pq(pf_paper_gyro_step(q, g, rf()));
         } else if (!strcmp(op, "ref")) {
             float s = rf();
-            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf_paper_ref_t r = pf_paper_ref_from_dip(s, rf());
             pf(r.dy);
             pf(r.dz);
             pf(r.ey);
@@ -168,22 +176,22 @@ int main(void)
         } else if (!strcmp(op, "accmag")) {
             pf_vec3_t a = rv(), m = rv();
             float s = rf();
-            pf_fusion_ref_t r = pf_fusion_ref_from_dip(s, rf());
+            pf_paper_ref_t r = pf_paper_ref_from_dip(s, rf());
             pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
-            printf("%d", (int)pf_fusion_accmag(a, m, &r, &q));
+            printf("%d", (int)pf_paper_accmag(a, m, &r, &q));
             pq(q);
         } else if (!strcmp(op, "tilt")) {
             pf_quat_t q = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
-            printf("%d", (int)pf_fusion_acc_tilt(rv(), &q));
+            printf("%d", (int)pf_att_tilt(rv(), &q));
             pq(q);
         } else if (!strcmp(op, "interp")) {
             pf_quat_t a = rq(), b = rq();
-            pq(pf_fusion_interp(a, b, rf()));
+            pq(pf_paper_interp(a, b, rf()));
         } else if (!strcmp(op, "finit")) {
             pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
             p.dt_s = rf();
-            p.alpha = rf();
-            p.inclination_rad = rf();
+            p.paper.alpha = rf();
+            p.paper.inclination_rad = rf();
             p.mode = (uint32_t)ri();
             printf("%d", (int)pf_fusion_init(&filt, &p));
             pq(pf_fusion_quat(&filt));
@@ -223,6 +231,43 @@ int main(void)
                 if (i + 1u < n) printf("\n");
             }
             free(g); free(a); free(m); free(q); free(nw); free(st);
+        } else if (!strcmp(op, "fbatchx")) {
+            /* heap buffers of exactly n rows, so ASan sees any overrun */
+            uint32_t n = (uint32_t)ri(), i, k;
+            int use_mag = (int)ri();
+            float *g = malloc(3u * n * sizeof *g + 1u), *a = malloc(3u * n * sizeof *a + 1u);
+            float *m = malloc(3u * n * sizeof *m + 1u), *q = malloc(4u * n * sizeof *q + 1u);
+            float *bo = malloc(3u * n * sizeof *bo + 1u), *lo = malloc(3u * n * sizeof *lo + 1u);
+            uint32_t *fo = malloc(n * sizeof *fo + 1u);
+            uint8_t *nw = malloc(n + 1u);
+            int8_t *st = malloc(n + 1u);
+            if (!g || !a || !m || !q || !bo || !lo || !fo || !nw || !st) return 2;
+            for (i = 0u; i < n; ++i) {
+                if (!fgets(line, sizeof line, stdin)) return 3;
+                (void)strtok(line, " \t\r\n"); /* "row" */
+                for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
+                nw[i] = (uint8_t)ri();
+            }
+            pf_fusion_update_batch_ex(&filt, n, g, a, use_mag ? m : NULL,
+                                      use_mag == 2 ? nw : NULL, q, st, fo, bo, lo);
+            for (i = 0u; i < n; ++i) {
+                printf("%d", (int)st[i]);
+                for (k = 0u; k < 4u; ++k) pf(q[4u * i + k]);
+                printf(" %u", (unsigned)fo[i]);
+                for (k = 0u; k < 3u; ++k) pf(bo[3u * i + k]);
+                for (k = 0u; k < 3u; ++k) pf(lo[3u * i + k]);
+                if (i + 1u < n) printf("\n");
+            }
+            /* the single-row accessor agrees with the batch's last row */
+            if (n > 0u) {
+                pf_vec3_t l = pf_fusion_lin_acc(&filt, pf_vec3(a[3u * n - 3u], a[3u * n - 2u],
+                                                                a[3u * n - 1u]));
+                if (memcmp(&l.x, &lo[3u * n - 3u], sizeof l.x) != 0 &&
+                    !(l.x != l.x && lo[3u * n - 3u] != lo[3u * n - 3u])) return 4;
+            }
+            free(g); free(a); free(m); free(q); free(bo); free(lo); free(fo); free(nw); free(st);
         } else if (!strcmp(op, "mpu")) {
             uint8_t b[14];
             pf_mpu6050_scale_t s;
@@ -351,6 +396,56 @@ int main(void)
             pv(pf_calib_ellipsoid_apply(&c, rv()));
         } else if (!strcmp(op, "fbias")) {
             pv(pf_fusion_bias(&filt));
+        } else if (!strcmp(op, "fflags")) {
+            printf("%u", (unsigned)pf_fusion_flags(&filt));
+        } else if (!strcmp(op, "fxeuler")) {
+            pf_quat_t q = rq();
+            pf_euler_t e = pf_euler_fx_from_quat(q);
+            pf(e.roll_rad);
+            pf(e.pitch_rad);
+            pf(e.yaw_rad);
+            pf(pf_euler_fx_heading(q));
+        } else if (!strcmp(op, "fxatan2")) {
+            int32_t y = (int32_t)ri();
+            printf("%ld", (long)pf_euler_fx_atan2(y, (int32_t)ri()));
+        } else if (!strcmp(op, "afrom")) {
+            char *kind = tok();
+            pf_calib_affine_t a;
+            int i, j;
+            memset(&a, 0, sizeof a);
+            if (kind != NULL && !strcmp(kind, "gyro")) {
+                pf_calib_gyro_result_t r;
+                memset(&r, 0, sizeof r);
+                r.bias_lsb = rv();
+                r.gain_rad_s_lsb = rf();
+                pf_calib_affine_from_gyro(&r, &a);
+            } else if (kind != NULL && !strcmp(kind, "sphere")) {
+                pf_calib_sphere_t c;
+                memset(&c, 0, sizeof c);
+                c.offset = rv();
+                c.gain = rv();
+                pf_calib_affine_from_sphere(&c, &a);
+            } else {
+                pf_calib_ellipsoid_t c;
+                memset(&c, 0, sizeof c);
+                c.offset = rv();
+                for (i = 0; i < 3; ++i) {
+                    for (j = 0; j < 3; ++j) c.w[i][j] = rf();
+                }
+                pf_calib_affine_from_ellipsoid(&c, &a);
+            }
+            pv(a.b);
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) pf(a.m[i][j]);
+            }
+        } else if (!strcmp(op, "aapply")) {
+            pf_calib_affine_t a;
+            int i, j;
+            a.b = rv();
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) a.m[i][j] = rf();
+            }
+            pv(pf_calib_affine_apply(&a, rv()));
         } else if (!strcmp(op, "mpuraw")) {
             uint8_t b[14];
             pf_mpu6050_raw_t raw;
