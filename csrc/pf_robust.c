@@ -1,7 +1,7 @@
 /*
  * pf_robust.c - the robust fusion mode's init and per-sample step in float.
- * See pf_robust.h for the method and the parameters; the slow supervisor is
- * pf_robust_tick.c.
+ * See pf_robust.h for the method and the parameters; the slow supervisor
+ * (field reference, rest, the gyro model) is pf_robust_tick.c.
  *
  * Numerics: as pf_paper.c, only exactly rounded float operations and
  * integer operations, also in init (no libm), so the host and the
@@ -98,7 +98,7 @@ static int pf_ok_nonneg(float t)
 static int pf_params_ok(const pf_robust_params_t *p)
 {
     return pf_ok_tau(p->tau_acc_s) && pf_ok_tau(p->tau_mag_s) && pf_ok_nonneg(p->acc_reject) &&
-           pf_ok_nonneg(p->acc_reject_max_s) && pf_ok_nonneg(p->mag_reject) &&
+           pf_ok_nonneg(p->mag_reject) &&
            pf_ok_nonneg(p->mag_reject_max_s) && pf_ok_nonneg(p->mag_new_s) &&
            pf_ok_nonneg(p->rest_gyr_rad_s) && pf_ok_nonneg(p->rest_acc) &&
            pf_ok_nonneg(p->rest_min_s) && pf_ok_nonneg(p->tau_bias_rest_s) &&
@@ -127,24 +127,33 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->half_dt_s = 0.5f * dt_s;
     dt = 2.0f * c->half_dt_s;
     tick = dt * (float)PF_ROBUST_SLOW;
-    /* Inclination loop: two first-order low-passes with b = 3 / tau_acc,
-     * then a feedback gain k. Linearised, s^3 + 2 b s^2 + b^2 s + k b^2 = 0.
-     * k = 4 b / 27 would give a double root at -b/3 = -1/tau_acc (no
-     * overshoot); k = 10 b / 27 = 10 / (9 tau_acc) puts a pair at
-     * (-0.251 +- 0.429 i) b (damping 0.51) and one at -1.50 b: a faster
-     * loop for the same low-pass. On the development recordings the
-     * inclination RMSE is flat across k = 8 b / 27 .. 12 b / 27 (0.650 ..
-     * 0.662 deg) and worse at 4 b / 27 (0.69). */
-    c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 3.0f);
-    c->k_acc = 10.0f / (9.0f * p->tau_acc_s);
+    /* Inclination loop: one first-order low-pass of the earth-frame
+     * horizontal acceleration at the rate b, fed back with the gain k.
+     * Linearised, s^2 + b s + k b = 0: with b = k = sqrt(2) / tau_acc the
+     * natural frequency is sqrt(2) / tau_acc (a second-order Butterworth
+     * low-pass at tau_acc has the same, so linear acceleration above it is
+     * attenuated as much) and the damping 1/2: a smaller b for the same
+     * natural frequency, so a gyro error settles at a smaller tilt
+     * (bias / k), at the price of a resonance near 1 / tau_acc, below the
+     * frequencies at which a body is moved by hand. */
+    c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 1.41421356f);
+    c->k_acc = 1.41421356f / p->tau_acc_s;
     c->k_mag = 1.0f / p->tau_mag_s;
     c->k_ref = pf_lp_coef(tick, PF_MAG_REF_TAU_S);
+    /* The rest estimate averages its samples with the gain 1 / n (n
+     * samples so far), which falls to k_rest: then it follows a drift with
+     * the time constant tau_bias_rest_s. */
     c->k_rest = (p->tau_bias_rest_s > 0.0f) ? pf_lp_coef(tick, p->tau_bias_rest_s) : 0.0f;
-    /* The integrator's time constant: a bias error beta makes the loops
-     * settle at a correction rate of -beta, which the integrator removes at
-     * the rate 1 / tau_bias_motion. Per tick, hence the tick length. */
+    /* The learning's time constant in motion: a bias error beta makes the
+     * loop settle at a correction rate of -beta, which it removes at the
+     * rate 1 / tau_bias_motion. Per tick, hence the tick length. */
     c->k_bias = (p->tau_bias_motion_s > 0.0f) ? tick / p->tau_bias_motion_s : 0.0f;
-    c->acc_th = p->acc_reject;
+    c->acc_hi = (1.0f + p->acc_reject) * (1.0f + p->acc_reject);
+    c->acc_lo = (p->acc_reject < 1.0f) ? (1.0f - p->acc_reject) * (1.0f - p->acc_reject) : 0.0f;
+    if (!(p->acc_reject > 0.0f)) {
+        c->acc_hi = 3.4e38f; /* never */
+        c->acc_lo = 0.0f;
+    }
     c->mag_th = p->mag_reject;
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
@@ -155,7 +164,6 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     /* Within 3 % of full scale: the MPU6050's sensitivity tolerance, so a
      * rail reading still counts after a gain calibration within it. */
     c->gyr_sat = pf_float_bits(0.97f * p->gyr_range_rad_s);
-    c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
     c->n_mag_new = pf_steps(p->mag_new_s, tick);
     c->n_mag_ok = pf_steps(PF_MAG_OK_S, tick);
@@ -179,37 +187,39 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
         (tick > 0.5f * p->rest_min_s ||
          (p->tau_bias_rest_s > 0.0f && tick > 0.5f * p->tau_bias_rest_s))) {
         c->k_rest = 0.0f;
-        c->k_bias = 0.0f;
+        c->k_bias = 0.0f; /* also the scale and the field's age are not learned */
         s->flags = PF_ROBUST_NO_BIAS;
         st = PF_E_SLOW;
     }
 
     s->bias = pf_vec3(0.0f, 0.0f, 0.0f);
     s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
-    s->lp1x = 0.0f;
-    s->lp1y = 0.0f;
-    s->lp2x = 0.0f;
-    s->lp2y = 0.0f;
+    s->acc_tick = pf_vec3(0.0f, 0.0f, 0.0f);
+    s->q_lp = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
+    s->lpx = 0.0f;
+    s->lpy = 0.0f;
     s->g2 = 0.0f;
     s->k_acc_g = 0.0f;
-    s->acc_hi = 0.0f;
-    s->acc_lo = 0.0f;
-    s->k_head = c->k_mag;
     s->h_ref = 0.0f;
     s->v_ref = 0.0f;
     s->h_new = 0.0f;
     s->v_new = 0.0f;
-    s->n2a_tick = 0.0f;
     s->head_rate = 0.0f;
-    s->mag_sig = 0u;
-    s->n_mag_stuck = 0u;
-    s->n_head_hold = 0u;
-    s->n_acc_rej = 0u;
+    s->scale = 0.0f;
+    s->sr_x = 0.0f;
+    s->sr_y = 0.0f;
+    s->sr_pow = 0.0f;
+    s->mag_delay = 0.0f;
+    s->delay_pow = 0.0f;
+    s->rest_n = 0.0f;
     s->n_mag_ok = 0u;
     s->n_mag_new = 0u;
     s->n_mag_rej = 0u;
     s->n_rest = 0u;
+    s->mag_sig = 0u;
+    s->n_mag_stuck = 0u;
     s->tick = 0u;
+    s->n_head_hold = 0u;
     return st;
 }
 
@@ -307,16 +317,21 @@ void pf_robust_gyr_sat(pf_robust_t *f, pf_vec3_t g)
 }
 
 /* The heading correction rate about earth z from a usable field sample at
- * the attitude R (and, when due, the field supervisor's tick with the
- * stuck-sensor test; w the bias-corrected rate); *st becomes
- * PF_E_MAG_PARALLEL when the field has no horizontal part. */
+ * the attitude R (and, when due, the field supervisor's tick: disturbance
+ * state machine, stuck-sensor test, the field's age); w is the
+ * bias-corrected rate; *st becomes PF_E_MAG_PARALLEL when the field has no
+ * horizontal part. The field is first rotated forward over its age:
+ * mag + mag_delay (mag x w) is the field the body would read now (a vector
+ * fixed in the earth frame turns by -w in the body frame). */
 static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag, pf_vec3_t w,
                                pf_status_t *st)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
-    float mx = pf_vec3_dot(R->r0, mag);
-    float my = pf_vec3_dot(R->r1, mag);
+    pf_vec3_t u = pf_vec3_cross(mag, w);
+    pf_vec3_t mc = pf_vec3_add(mag, pf_vec3_scale(u, s->mag_delay));
+    float mx = pf_vec3_dot(R->r0, mc);
+    float my = pf_vec3_dot(R->r1, mc);
     float h2 = mx * mx + my * my;
     if (pf_isfinite(h2) && h2 >= 1.0e-30f) {
         float rh = pf_rsqrtf(h2);
@@ -326,17 +341,30 @@ static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag
         if (s->flags & PF_ROBUST_MAG_DUE) {
             float w2 = pf_vec3_dot(w, w);
             s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
-            pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R->r2, mag), w2);
+            pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R->r2, mc), w2);
             pf_robust_mag_stuck(f, mag, w2);
+            pf_robust_delay_tick(f, mx, my, pf_vec3_dot(R->r0, u), pf_vec3_dot(R->r1, u));
         }
         /* kept for the 6-axis samples up to the next field sample */
-        s->head_rate = s->k_head * e;
-        s->n_head_hold = (uint8_t)c->n_head_hold;
+        s->head_rate = pf_robust_k_head(f) * e;
+        s->n_head_hold = c->n_head_hold;
         return s->head_rate;
     }
     *st = PF_E_MAG_PARALLEL;
     s->n_head_hold = 0u;
     return 0.0f;
+}
+
+/* The gyro's scale error about horizontal axes removed from the
+ * bias-corrected rate w at the attitude q: the part of w about earth z
+ * (z_b = R(q)^T e_z, the third row of R(q)) is kept, the rest divided by
+ * 1 + scale (to first order: less scale times it). */
+static pf_vec3_t pf_robust_scale_out(pf_quat_t q, pf_vec3_t w, float scale)
+{
+    pf_vec3_t zb = pf_vec3(2.0f * (q.x * q.z - q.w * q.y), 2.0f * (q.y * q.z + q.w * q.x),
+                           1.0f - 2.0f * (q.x * q.x + q.y * q.y));
+    pf_vec3_t wh = pf_vec3_sub(w, pf_vec3_scale(zb, pf_vec3_dot(zb, w)));
+    return pf_vec3_sub(w, pf_vec3_scale(wh, scale));
 }
 
 pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
@@ -348,7 +376,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     pf_vec3_t w, h, cE, d;
     pf_quat_t q;
     pf_mat3_t R;
-    float n2a, ax, ay, dx, dy;
+    float n2a, ax, ay, dx, dy, bl, kg;
     int acc_ok, mag_ok, slow_bias;
     PF_ASSERT(f != 0);
 
@@ -380,11 +408,12 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         return use_mag ? st0 : PF_OK;
     }
 
-    /* eq. (7)-(8) with the bias removed and last step's correction added:
-     * q (x) [1, h], then normalised. The first-order increment turns by
-     * 2 atan(|h|) instead of 2 |h|, a relative error |h|^2 / 3 (3e-5 at
-     * 5 rad/s and 285 Hz), far below the gyro's scale tolerance (3 %). */
-    w = pf_vec3_sub(gyr_rad_s, s->bias);
+    /* eq. (7)-(8) with the gyro model applied (bias removed, scale about
+     * horizontal axes) and last step's correction added: q (x) [1, h], then
+     * normalised. The first-order increment turns by 2 atan(|h|) instead
+     * of 2 |h|, a relative error |h|^2 / 3 (3e-5 at 5 rad/s and 285 Hz),
+     * far below the gyro's scale tolerance (3 %). */
+    w = pf_robust_scale_out(s->q, pf_vec3_sub(gyr_rad_s, s->bias), s->scale);
     h = pf_vec3_scale(pf_vec3_add(w, s->corr), c->half_dt_s);
     if (!(pf_vec3_dot(h, h) <= 1.0f)) {
         h = pf_clamp_unit(h);
@@ -397,8 +426,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     q = pf_quat_normalize(q);
     s->q = q;
     if (!acc_ok) {
-        /* Gyro-only step: nothing about the bias is learned (the bias
-         * tick runs only with an accelerometer sample, and this one is not
+        /* Gyro-only step: nothing about the gyro is learned (the bias tick
+         * runs only with an accelerometer sample, and this one is not
          * taken as rest), but a valid field still corrects the heading,
          * about earth z through the tilt the gyro carries, so a long
          * accelerometer dropout does not leave the heading to the gyro
@@ -432,41 +461,30 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     /* ---- inclination ---- */
     ax = pf_vec3_dot(R.r0, acc);
     ay = pf_vec3_dot(R.r1, acc);
-    dx = ax - s->lp1x;
-    dy = ay - s->lp1y;
-    cE = pf_vec3(0.0f, 0.0f, 0.0f);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    if ((n2a > s->acc_hi || n2a < s->acc_lo) && s->n_acc_rej < c->n_acc_max) {
-        /* |a| says the body accelerates: suspend the correction. The
-         * low-pass still takes the sample: the earth-frame mean of a
-         * bounded-velocity motion's acceleration is zero, and leaving out
-         * only its strong phases would bias that mean (measured: holding
-         * the low-pass instead costs 3 to 10 deg on the fast-translation
-         * recording; normalising each sample to |g|, 12 deg). The counter
-         * falls by one per accepted sample, so at most n_acc_max more
-         * samples than were accepted are ever set aside: a permanent
-         * disturbance cannot stop the correction. */
-        s->n_acc_rej++;
+    if (n2a > c->acc_hi * s->g2 || n2a < c->acc_lo * s->g2) {
         s->flags |= PF_ROBUST_ACC_DIST;
-        s->lp1x += c->b_lp * dx;
-        s->lp1y += c->b_lp * dy;
-        s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
-        s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
-    } else {
-        if (s->n_acc_rej > 0u) {
-            s->n_acc_rej--;
-        }
-        s->lp1x += c->b_lp * dx;
-        s->lp1y += c->b_lp * dy;
-        s->lp2x += c->b_lp * (s->lp1x - s->lp2x);
-        s->lp2y += c->b_lp * (s->lp1y - s->lp2y);
-        /* Rotate the filtered up direction onto z: the rate about
-         * (lp x z) / g = [lp2y, -lp2x, 0] / g, as pf_quat_to_up's axis,
-         * each component bounded by k_acc (a tilt of 90 deg), so that no
-         * acceleration, however large, turns the estimate faster. */
-        cE.x = pf_clip_abs(s->k_acc_g * s->lp2y, pf_float_bits(c->k_acc));
-        cE.y = pf_clip_abs(-s->k_acc_g * s->lp2x, pf_float_bits(c->k_acc));
     }
+    /* While the gyro reports no rotation, and at rest, the loop runs
+     * PF_ROBUST_STILL times slower (b and k both): the attitude has not
+     * changed, so what the accelerometer disagrees with is acceleration
+     * or noise; the bias is known from the rest, so the gyro holds. */
+    bl = c->b_lp;
+    kg = s->k_acc_g;
+    if (pf_vec3_dot(w, w) < c->rest_gyr2 || (s->flags & PF_ROBUST_REST)) {
+        bl *= PF_ROBUST_STILL;
+        kg *= PF_ROBUST_STILL;
+    }
+    dx = ax - s->lpx;
+    dy = ay - s->lpy;
+    s->lpx += bl * dx;
+    s->lpy += bl * dy;
+    /* Rotate the filtered up direction onto z: the rate about
+     * (lp x z) / g = [lpy, -lpx, 0] / g, as pf_att_to_up's axis, each
+     * component bounded by k_acc (a tilt of 90 deg), so that no
+     * acceleration, however large, turns the estimate faster. */
+    cE = pf_vec3(pf_clip_abs(kg * s->lpy, pf_float_bits(c->k_acc)),
+                 pf_clip_abs(-kg * s->lpx, pf_float_bits(c->k_acc)), 0.0f);
 
     /* ---- heading ---- */
     if (mag_ok) {
@@ -487,22 +505,19 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 
     if (slow_bias) {
         /* A filtered tilt beyond 1/4 rad (a correction rate past k_acc / 4)
-         * is no bias, which could tilt by at most bias_clip x tau_acc (5
-         * deg/s x 3 s): a sustained acceleration; it is not integrated.
-         * Only the inclination correction is integrated: indoors the field
-         * is not homogeneous and iron or a magnet disturbs it, often by
-         * less than the disturbance test can see, and a bias learned from
-         * the heading correction would carry each such error into the
-         * gyro, and through it into roll and pitch once the body turns.
-         * The magnetometer thus never moves the bias; the component about
-         * earth z is learned at rest, and in motion whenever the body
-         * turns that axis horizontal. */
+         * is no gyro error, which could tilt by at most bias_clip / k_acc
+         * (5 deg/s x 2.1 s): a sustained acceleration; the gyro model
+         * learns nothing from it. Only the inclination correction teaches
+         * the gyro model: indoors the field is not homogeneous and iron or
+         * a magnet disturbs it, often by less than the disturbance test can
+         * see, and a gyro model learned from the heading correction would
+         * carry each such error into roll and pitch once the body turns.
+         * The component about earth z is learned at rest, and in motion
+         * whenever the body turns that axis horizontal. */
         uint32_t lim = pf_float_bits(0.25f * c->k_acc);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
-        pf_vec3_t di = pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y));
-        pf_robust_bias_tick(f, w, pf_vec3_dot(w, w), dx * dx + dy * dy, n2a,
-                            small ? di : pf_vec3(0.0f, 0.0f, 0.0f));
+        pf_robust_bias_tick(f, w, acc, &R, small ? cE.x : 0.0f, small ? cE.y : 0.0f);
     }
     return st;
 }

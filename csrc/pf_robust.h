@@ -6,26 +6,38 @@
  * The structure stays the paper's (gyro integration, an attitude from the
  * accelerometer and the magnetometer, a blend of the two), with the blend
  * split in two and made rate independent:
- *   - inclination: the accelerometer rotated into the earth frame is low-passed
- *     twice (time constant tau_acc / 3 each) and its horizontal part fed back
- *     as an earth-frame rotation rate about a horizontal axis; the loop has a
- *     double pole at -1 / tau_acc, and the low-pass removes most linear
- *     acceleration (its earth-frame mean is zero when the velocity is bounded);
+ *   - inclination: the accelerometer rotated into the earth frame is
+ *     low-passed once (rate sqrt(2) / tau_acc) and its horizontal part fed
+ *     back as an earth-frame rotation rate about a horizontal axis (gain
+ *     sqrt(2) / tau_acc): a second-order loop with natural frequency
+ *     sqrt(2) / tau_acc and damping 1/2. Every sample enters the low-pass:
+ *     the earth-frame mean of a bounded-velocity motion's acceleration is
+ *     zero, and leaving out its strong phases would bias that mean. While
+ *     the gyro reports no rotation (below rest_gyr_rad_s), and at rest, the
+ *     loop runs four times slower: the attitude cannot have changed, so the
+ *     accelerometer's disagreement is acceleration or noise;
  *   - heading: the horizontal part of the earth-frame field is fed back as a
  *     rate about earth z only (gain 1 / tau_mag), so a magnetic error can
  *     never tilt roll or pitch; the 6-axis steps between magnetometer
  *     samples keep the last such rate for up to 0.2 s, so tau_mag holds
- *     whatever the magnetometer's rate;
- *   - samples whose |a| says the body accelerates are set aside, for a bounded
- *     share of the time; the field's horizontal and vertical components are
- *     tracked against a reference (every PF_ROBUST_SLOW-th sample, or the
- *     first sample with a field after it), the heading correction is
- *     suspended when they deviate, and a new field that persists while the
- *     body turns becomes the reference;
- *   - the gyro bias is learned at rest (from the gyro itself) and in motion
- *     (integral of the inclination correction rate, as in Mahony's filter;
- *     the magnetometer never moves it), clamped; never from a gyro-only
- *     step or while a gyro axis is at its rail.
+ *     whatever the magnetometer's rate. The field sample is rotated forward
+ *     by the gyro over its age (mag_delay, learned while the body turns: a
+ *     magnetometer sample is older than the IMU sample it comes with);
+ *   - the field's horizontal and vertical components are tracked against a
+ *     reference (every PF_ROBUST_SLOW-th sample, or the first sample with a
+ *     field after it), the heading correction is suspended when they
+ *     deviate, and a new field that persists while the body turns becomes
+ *     the reference;
+ *   - the gyro model is learned: the bias at rest (from the gyro itself,
+ *     averaged over the rest) and in motion (from the inclination
+ *     correction, against the attitude low-passed at the loop's own rate),
+ *     and the gyro's scale error about horizontal axes from the
+ *     inclination correction while the body turns. The magnetometer never
+ *     moves them; nothing is learned from a gyro-only step or while a gyro
+ *     axis is at its rail;
+ *   - when a rest begins, an accelerometer more than 1 deg off the estimate
+ *     sets the tilt outright (a disturbance longer than the loop could
+ *     ride out, such as a sustained acceleration, is then gone at once).
  * Both corrections are converted to a body-frame rate and added to the next
  * gyro sample, so each update costs one quaternion product, one rotation
  * matrix and no trigonometry.
@@ -46,7 +58,9 @@ extern "C" {
 
 /* Flags of the robust mode's state, above the PF_ATT_* ones. */
 #define PF_ROBUST_REST 8u      /* the body is at rest (bias being learned) */
-#define PF_ROBUST_ACC_DIST 16u /* the last accelerometer sample was set aside */
+#define PF_ROBUST_ACC_DIST 16u /* the last accelerometer sample's |a| was off |g| by more
+                                  than acc_reject (the body accelerates; the sample is
+                                  still used: the low-pass averages the acceleration out) */
 #define PF_ROBUST_MAG_DIST 32u /* magnetic disturbance detected */
 #define PF_ROBUST_GREF 64u     /* reference |a| known */
 #define PF_ROBUST_MAG_DUE 128u /* the field supervisor's tick is due (it runs on the
@@ -60,22 +74,24 @@ extern "C" {
 #define PF_ROBUST_SAT_SEEN 512u /* a saturated gyro sample since the last bias tick */
 #define PF_ROBUST_NO_BIAS 1024u /* bias learning turned off at init: dt too long for its
                                    time scales (PF_E_SLOW) */
+#define PF_ROBUST_HEAD_OFF 2048u  /* heading correction suspended (k_head 0) */
+#define PF_ROBUST_HEAD_HALF 4096u /* heading correction at half gain (suspended too long) */
+#define PF_ROBUST_SNAP 8192u      /* internal: a rest began this tick; the step sets the tilt
+                                     from the accelerometer if they disagree */
 
 /* What the user tunes; every time in s, > 0 unless stated. Thresholds on
  * the accelerometer and magnetometer are relative, so the sensors may be in
  * any unit. */
 typedef struct {
-    float tau_acc_s;         /* inclination correction time constant: the double pole
-                                of the accelerometer loop, which low-passes the
-                                earth-frame acceleration twice before correcting */
+    float tau_acc_s;         /* inclination loop time scale: low-pass rate and feedback
+                                gain both sqrt(2) / tau_acc_s (natural frequency
+                                sqrt(2) / tau_acc_s, damping 1/2) */
     float tau_mag_s;         /* heading correction time constant, about earth z only;
                                 6-axis steps keep the last 9-axis step's correction for
                                 up to 0.2 s, so it holds for a magnetometer slower than
                                 the IMU (5 Hz and up) */
     float acc_reject;        /* |a| deviating from its reference by more than this
-                                fraction (1.0: beyond 2 g) suspends the inclination
-                                correction; 0 = never */
-    float acc_reject_max_s;  /* longest suspension before the correction resumes anyway */
+                                fraction sets PF_ROBUST_ACC_DIST; 0 = never */
     float mag_reject;        /* horizontal and vertical field components deviating from
                                 their reference by more than this fraction of the field
                                 suspend the heading correction; 0 = never */
@@ -85,8 +101,9 @@ typedef struct {
     float rest_gyr_rad_s;    /* rest: bias-corrected rate below this ... */
     float rest_acc;          /* ... and accelerometer steady within this fraction ... */
     float rest_min_s;        /* ... for this long */
-    float tau_bias_rest_s;   /* gyro bias learning time constant at rest; 0 = off */
-    float tau_bias_motion_s; /* time constant of the bias integrator in motion; 0 = off */
+    float tau_bias_rest_s;   /* the rest bias estimate averages the rest samples, up to
+                                this long a window (it then follows slow drift); 0 = off */
+    float tau_bias_motion_s; /* time constant of the bias learning in motion; 0 = off */
     float bias_clip_rad_s;   /* |bias| limit per axis, >= 0 */
     float gyr_range_rad_s;   /* the gyro's full scale, finite and > 0: an axis within 3 %
                                 of it (the MPU6050's sensitivity tolerance, so also after
@@ -96,31 +113,31 @@ typedef struct {
 } pf_robust_params_t;
 
 #define PF_ROBUST_PARAMS_DEFAULT                                                          \
-    { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .acc_reject_max_s = 2.0f,  \
-      .mag_reject = 0.12f, .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f,                 \
-      .rest_gyr_rad_s = 0.0349066f, .rest_acc = 0.05f, .rest_min_s = 1.5f,                \
-      .tau_bias_rest_s = 2.0f, .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f, \
+    { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .mag_reject = 0.12f,      \
+      .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f, .rest_gyr_rad_s = 0.0349066f,        \
+      .rest_acc = 0.05f, .rest_min_s = 1.5f, .tau_bias_rest_s = 10.0f,                    \
+      .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f,                          \
       .gyr_range_rad_s = 34.906586f }
 
 /* Derived once by pf_robust_init from dt and the params. "Per tick"
  * coefficients belong to the slow supervisor (field reference, rest
- * detection, bias), which runs every PF_ROBUST_SLOW-th sample. */
+ * detection, gyro model), which runs every PF_ROBUST_SLOW-th sample. */
 typedef struct {
     float half_dt_s;      /* dt / 2 */
     float b_lp;           /* earth-frame acceleration low-pass, per sample */
     float k_acc;          /* inclination feedback gain, 1/s */
     float k_mag;          /* heading feedback gain, 1/s */
     float k_ref;          /* field reference tracking, per tick */
-    float k_rest;         /* bias learning at rest, per tick */
-    float k_bias;         /* bias integrator in motion, per tick (s) */
-    float acc_th;         /* acc_reject */
+    float k_rest;         /* smallest rest bias averaging gain, per tick */
+    float k_bias;         /* bias learning in motion, per tick (s) */
+    float acc_hi;         /* (1 + acc_reject)^2: |a|^2 above acc_hi g^2 is ACC_DIST */
+    float acc_lo;         /* (1 - acc_reject)^2: |a|^2 below acc_lo g^2 is ACC_DIST */
     float mag_th;         /* mag_reject */
     float rest_gyr2;      /* rest_gyr_rad_s^2 */
     float rest_acc;       /* rest_acc */
     uint32_t bias_clip;   /* bit pattern of bias_clip_rad_s (compared as an integer) */
     uint32_t gyr_sat;     /* bit pattern of 0.97 gyr_range_rad_s: |rate| bits at or above
                              it are at the rail (an integer compare) */
-    uint16_t n_acc_max;   /* acc_reject_max_s in samples */
     uint16_t n_mag_max;   /* mag_reject_max_s in ticks */
     uint16_t n_mag_new;   /* mag_new_s in ticks */
     uint16_t n_mag_ok;    /* ticks of undisturbed field before it is trusted again */
@@ -133,25 +150,30 @@ typedef struct {
     pf_quat_t q;        /* attitude, body to earth, unit */
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
-    float lp1x, lp1y;   /* earth-frame horizontal acceleration, first low-pass */
-    float lp2x, lp2y;   /* second low-pass: what the inclination loop corrects */
+    pf_vec3_t acc_tick; /* accelerometer sample of the last bias tick (rest test) */
+    pf_quat_t q_lp;     /* attitude low-passed per tick at half the loop gain, not
+                           normalised: R(q_lp) is the bias regressor in motion */
+    float lpx, lpy;     /* earth-frame horizontal acceleration, low-passed */
     float g2;           /* reference |a|^2 */
     float k_acc_g;      /* k_acc / |g| */
-    float acc_hi;       /* (1 + acc_reject)^2 g2: larger |a|^2 is set aside */
-    float acc_lo;       /* (1 - acc_reject)^2 g2: smaller |a|^2 is set aside */
-    float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
-    float n2a_tick;     /* |a|^2 at the last supervisor tick */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
+    float scale;        /* gyro scale error about horizontal axes (rates read 1 + scale
+                           times the true rate), at most 5 % either way */
+    float sr_x, sr_y;   /* earth-frame horizontal rate, low-passed as q_lp: the scale
+                           error's regressor */
+    float sr_pow;       /* mean of sr_x^2 + sr_y^2: the scale learning's normaliser */
+    float mag_delay;    /* age of a magnetometer sample against the gyro's, s */
+    float delay_pow;    /* mean square of the delay's regressor: its normaliser */
+    float rest_n;       /* rest bias averaging: ticks averaged, forgotten in motion */
     uint32_t flags;     /* PF_ATT_* and PF_ROBUST_* */
-    uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
     uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
     uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
-    uint16_t mag_sig;   /* 16-bit signature of the field at the last field tick */
-    uint16_t n_mag_stuck; /* consecutive ticks with an unchanged field while turning */
+    uint8_t mag_sig;    /* 8-bit signature of the field at the last field tick */
+    uint8_t n_mag_stuck; /* consecutive ticks with an unchanged field while turning */
     uint8_t tick;       /* sample counter, modulo PF_ROBUST_SLOW */
     uint8_t n_head_hold; /* 6-axis samples left that apply head_rate */
 } pf_robust_state_t;

@@ -204,6 +204,22 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
     return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
 }
 
+/* The third row of R(q) for a Q30 unit quaternion: earth z in the body
+ * frame, Q30 (as pf_fxq_matrix's r2). */
+PF_FX_HOT pf_fxv_t pf_fxq_up(pf_fxq_t q)
+{
+    const int64_t half = (int64_t)1 << 28, one = ((int64_t)1 << 59) + half;
+    return pf_fxv(pf_fx_shr(pf_fx_mul(q.x, q.z) - pf_fx_mul(q.w, q.y) + half, 29u),
+                  pf_fx_shr(pf_fx_mul(q.y, q.z) + pf_fx_mul(q.w, q.x) + half, 29u),
+                  pf_fx_shr(one - (pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y)), 29u));
+}
+
+/* A Q30 vector as floats (the supervisor's arguments). */
+static pf_vec3_t pf_fxv_out(pf_fxv_t v, int32_t q)
+{
+    return pf_vec3(pf_fx_to_float(v.x, q), pf_fx_to_float(v.y, q), pf_fx_to_float(v.z, q));
+}
+
 pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
@@ -211,14 +227,14 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_robust_state_t *s = &f->state;
     const uint32_t started = PF_ATT_TILT | PF_ROBUST_GREF;
     const uint32_t headed = PF_ATT_HEADING | PF_ATT_REF;
-    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
-    pf_fxq_t q;
+    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d, w, zb;
+    pf_fxq_t q0, q;
     uint32_t sh, g2b, kq;
-    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
-    int64_t lp1x, lp1y, lp2x, lp2y;
-    int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
-    uint64_t n2, hi, lo, h2 = 0u;
-    int slow_bias, rej;
+    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0, sc, dl = 0;
+    int64_t lpx, lpy;
+    int32_t ax, ay, dx, dy, wv, mx = 0, my = 0, e = 0;
+    uint64_t n2, w2, h2 = 0u;
+    int slow_bias;
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
@@ -239,10 +255,11 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
-          pf_fx_in64(s->lp1x, ql, 45, &lp1x) && pf_fx_in64(s->lp1y, ql, 45, &lp1y) &&
-          pf_fx_in64(s->lp2x, ql, 45, &lp2x) && pf_fx_in64(s->lp2y, ql, 45, &lp2y) &&
+          pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
           pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
-          pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)) &&
+          pf_fx_in(c->b_lp, 30, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
+                        pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
@@ -254,19 +271,47 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (use_mag && !pf_fx_block(mag, 127u - 40u, 127u + 40u, &m, &qm)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* NaN, Inf, 0, extreme */
     }
-    /* The gyro increment, with the bias removed and last step's correction
-     * added (pf_robust.c): q (x) [1, h], normalised. */
-    if (!(pf_fx_half((int64_t)g.x - b.x + cr.x, md, sh, &hx) &&
-          pf_fx_half((int64_t)g.y - b.y + cr.y, md, sh, &hy) &&
-          pf_fx_half((int64_t)g.z - b.z + cr.z, md, sh, &hz))) {
+    /* The gyro model (pf_robust.c): w = g - b, less scale times its part
+     * about horizontal axes (zb, earth z in the body frame, of the attitude
+     * before the step). |g - b| < 2^31 (Q24, below 128 rad/s); wv and the
+     * horizontal part are below 2^31 too, and scale (Q30, below 2^-3) times
+     * it below 2^58. */
+    q0 = pf_fxq_from_float(s->q);
+    zb = pf_fxq_up(q0);
+    w = pf_fxv((int32_t)((int64_t)g.x - b.x), (int32_t)((int64_t)g.y - b.y),
+               (int32_t)((int64_t)g.z - b.z));
+    wv = pf_fx_row_dot(zb, w);
+    w = pf_fxv(w.x - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.x - pf_fx_q30(pf_fx_mul(zb.x, wv))))),
+               w.y - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.y - pf_fx_q30(pf_fx_mul(zb.y, wv))))),
+               w.z - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.z - pf_fx_q30(pf_fx_mul(zb.z, wv))))));
+    /* The gyro increment with last step's correction added (pf_robust.c):
+     * q (x) [1, h], normalised. */
+    if (!(pf_fx_half((int64_t)w.x + cr.x, md, sh, &hx) &&
+          pf_fx_half((int64_t)w.y + cr.y, md, sh, &hy) &&
+          pf_fx_half((int64_t)w.z + cr.z, md, sh, &hz))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    q = pf_fxq_normalize(pf_fxq_mul(pf_fxq_from_float(s->q), pf_fxq(PF_FX_ONE, hx, hy, hz)));
+    q = pf_fxq_normalize(pf_fxq_mul(q0, pf_fxq(PF_FX_ONE, hx, hy, hz)));
     pf_fxq_matrix(q, &r0, &r1, &r2);
     if (use_mag) {
+        /* The field rotated forward over its age (pf_robust.c): m + (m x dw)
+         * with dw = mag_delay w in Q28 rad; beyond 1/4 rad per axis (a
+         * sample far older than the rotation allows) the float step. Then
+         * |m x dw| < 2^29.8 x 0.44, and the sum fits. */
+        int32_t dwx = pf_fx_shr(pf_fx_mul(dl, w.x) + ((int64_t)1 << 25), 26u);
+        int32_t dwy = pf_fx_shr(pf_fx_mul(dl, w.y) + ((int64_t)1 << 25), 26u);
+        int32_t dwz = pf_fx_shr(pf_fx_mul(dl, w.z) + ((int64_t)1 << 25), 26u);
+        const int32_t dlim = (int32_t)1 << 26;
+        if (dwx >= dlim || dwx <= -dlim || dwy >= dlim || dwy <= -dlim || dwz >= dlim ||
+            dwz <= -dlim) {
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+        }
+        m = pf_fxv(m.x + pf_fx_shr(pf_fx_mul(m.y, dwz) - pf_fx_mul(m.z, dwy) + ((int64_t)1 << 27), 28u),
+                   m.y + pf_fx_shr(pf_fx_mul(m.z, dwx) - pf_fx_mul(m.x, dwz) + ((int64_t)1 << 27), 28u),
+                   m.z + pf_fx_shr(pf_fx_mul(m.x, dwy) - pf_fx_mul(m.y, dwx) + ((int64_t)1 << 27), 28u));
         mx = pf_fx_row_dot(r0, m);
         my = pf_fx_row_dot(r1, m);
-        h2 = (uint64_t)(pf_fx_mul(mx, mx) + pf_fx_mul(my, my)); /* < 2^60 */
+        h2 = (uint64_t)(pf_fx_mul(mx, mx) + pf_fx_mul(my, my)); /* < 2^62 */
         if (h2 < ((uint64_t)1 << 38)) {
             /* horizontal field below 2^-10 of the field: the float step
              * decides (PF_E_MAG_PARALLEL or a step). Nothing written yet. */
@@ -282,35 +327,41 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
-    /* inclination: the earth-frame horizontal acceleration, low-passed twice */
+    /* inclination: the earth-frame horizontal acceleration, low-passed */
     ax = pf_fx_row_dot(r0, a);
     ay = pf_fx_row_dot(r1, a);
-    dx = ax - pf_fx_lp_q(lp1x);
-    dy = ay - pf_fx_lp_q(lp1y);
-    lp1x = pf_fx_lp_step(lp1x, bl, dx);
-    lp1y = pf_fx_lp_step(lp1y, bl, dy);
-    lp2x = pf_fx_lp_step(lp2x, bl, pf_fx_lp_q(lp1x - lp2x));
-    lp2y = pf_fx_lp_step(lp2y, bl, pf_fx_lp_q(lp1y - lp2y));
-    s->lp1x = pf_fx_s64_out(lp1x, ql);
-    s->lp1y = pf_fx_s64_out(lp1y, ql);
-    s->lp2x = pf_fx_s64_out(lp2x, ql);
-    s->lp2y = pf_fx_s64_out(lp2y, ql);
-    hi = pf_fx_u64_in(s->acc_hi, 2 * qa);
-    lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
-    rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
-    cE = pf_fxv(0, 0, 0);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    if (rej) {
-        s->n_acc_rej++;
-        s->flags |= PF_ROBUST_ACC_DIST;
-    } else {
-        if (s->n_acc_rej > 0u) {
-            s->n_acc_rej--;
+    {
+        /* |a|^2 against acc_lo g^2 and acc_hi g^2: within [g^2 / 2, 2 g^2]
+         * it is inside whenever acc_lo <= 1/2 and acc_hi >= 2 (acc_reject
+         * 0.42 and more, the default 1), without float products; otherwise
+         * the float step's products. */
+        uint64_t g2q = pf_fx_u64_in(s->g2, 2 * qa);
+        if (!(n2 >= (g2q >> 1) && n2 <= (g2q << 1) && pf_float_bits(c->acc_lo) <= 0x3f000000u &&
+              pf_float_bits(c->acc_hi) >= 0x40000000u)) {
+            float f2 = pf_fx_u64_out(n2, 2 * qa);
+            if (f2 > c->acc_hi * s->g2 || f2 < c->acc_lo * s->g2) {
+                s->flags |= PF_ROBUST_ACC_DIST;
+            }
         }
-        /* [lp2y, -lp2x] k_acc / |g|, each clipped at k_acc */
-        cE.x = pf_fx_clip48(pf_fx_mul(kg, pf_fx_lp_q(lp2y)), kacc);
-        cE.y = pf_fx_clip48(-pf_fx_mul(kg, pf_fx_lp_q(lp2x)), kacc);
     }
+    w2 = pf_fx_rate2(w, pf_fxv(0, 0, 0), 0);
+    if (w2 < pf_fx_u64_in(c->rest_gyr2, 48) || (s->flags & PF_ROBUST_REST)) {
+        /* still, or at rest (pf_robust.c): PF_ROBUST_STILL of the rate */
+        if (!(pf_fx_in(c->b_lp * PF_ROBUST_STILL, 30, 31, &bl) &&
+              pf_fx_in(s->k_acc_g * PF_ROBUST_STILL, 48 - qa, 30, &kg))) {
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* not reached */
+        }
+    }
+    dx = ax - pf_fx_lp_q(lpx);
+    dy = ay - pf_fx_lp_q(lpy);
+    lpx = pf_fx_lp_step(lpx, bl, dx);
+    lpy = pf_fx_lp_step(lpy, bl, dy);
+    s->lpx = pf_fx_s64_out(lpx, ql);
+    s->lpy = pf_fx_s64_out(lpy, ql);
+    /* [lpy, -lpx] k_acc / |g|, each clipped at k_acc */
+    cE = pf_fxv(pf_fx_clip48(pf_fx_mul(kg, pf_fx_lp_q(lpy)), kacc),
+                pf_fx_clip48(-pf_fx_mul(kg, pf_fx_lp_q(lpx)), kacc), 0);
 
     /* heading: the sine of the angle from +y to the horizontal field */
     if (use_mag) {
@@ -318,19 +369,23 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         int32_t y = pf_fx_rsqrt_norm(h2, &k);
         e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
         if (s->flags & PF_ROBUST_MAG_DUE) {
-            s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
+            /* the supervisor in float, with pf_robust.c's arguments */
             int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
-            uint64_t w2 = pf_fx_rate2(g, b, 0);
-            pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
-                               pf_fx_u64_out(w2, 48));
-            pf_robust_mag_stuck(f, mag, pf_fx_u64_out(w2, 48)); /* as pf_robust.c */
-            if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
-                khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
+            float w2f = pf_fx_u64_out(w2, 48);
+            pf_vec3_t u = pf_vec3_cross(mag, pf_fxv_out(w, 24));
+            s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
+            pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm), w2f);
+            pf_robust_mag_stuck(f, mag, w2f);
+            pf_robust_delay_tick(f, pf_fx_to_float(mx, qm), pf_fx_to_float(my, qm),
+                                 pf_vec3_dot(pf_fxv_out(r0, 30), u),
+                                 pf_vec3_dot(pf_fxv_out(r1, 30), u));
+            if (!pf_fx_in(pf_robust_k_head(f), 24, 30, &khead)) {
+                khead = 0; /* not reached: k_mag was converted above */
             }
         }
         cE.z = pf_fx_q30(pf_fx_mul(khead, e));
         s->head_rate = pf_fx_to_float(cE.z, 24); /* kept for the 6-axis samples */
-        s->n_head_hold = (uint8_t)c->n_head_hold;
+        s->n_head_hold = c->n_head_hold;
     } else if (s->n_head_hold > 0u) {
         s->n_head_hold--; /* 6-axis step between field samples (pf_robust.c) */
         cE.z = hrate;
@@ -340,27 +395,20 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     d = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y) + pf_fx_mul(r2.x, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y) + pf_fx_mul(r2.y, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y) + pf_fx_mul(r2.z, cE.z)));
-    s->corr = pf_vec3(pf_fx_to_float(d.x, 24), pf_fx_to_float(d.y, 24), pf_fx_to_float(d.z, 24));
+    s->corr = pf_fxv_out(d, 24);
 
     if (slow_bias) {
-        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 is not
-         * integrated, and only the inclination part of the correction is */
+        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 teaches the gyro
+         * model nothing; the supervisor in float */
         int32_t lim = kacc >> 2;
         int small = cE.x < lim && cE.x > -lim && cE.y < lim && cE.y > -lim;
-        pf_fxv_t wq, di = pf_fxv(0, 0, 0);
-        uint64_t w2 = pf_fx_rate2(g, b, &wq);
-        uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
-                              pf_fx_to_float(wq.z, 24));
-        if (small) {
-            di = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y)),
-                        pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y)),
-                        pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y)));
-        }
-        pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
-                            pf_fx_u64_out(n2, 2 * qa),
-                            pf_vec3(pf_fx_to_float(di.x, 24), pf_fx_to_float(di.y, 24),
-                                    pf_fx_to_float(di.z, 24)));
+        pf_mat3_t R;
+        R.r0 = pf_fxv_out(r0, 30);
+        R.r1 = pf_fxv_out(r1, 30);
+        R.r2 = pf_fxv_out(r2, 30);
+        pf_robust_bias_tick(f, pf_fxv_out(w, 24), acc, &R,
+                            small ? pf_fx_to_float(cE.x, 24) : 0.0f,
+                            small ? pf_fx_to_float(cE.y, 24) : 0.0f);
     }
     return PF_OK;
 }

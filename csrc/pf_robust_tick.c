@@ -1,55 +1,47 @@
 /*
  * pf_robust_tick.c - the robust mode's slow supervisor, one tick every
  * PF_ROBUST_SLOW samples: the magnetic disturbance state machine and field
- * reference, rest detection and the gyro bias, and the accelerometer's |g|
- * reference. Float, and shared: the integer step (pf_robust_fx.c) calls
- * these with the same float arguments as the float step (pf_robust.c).
+ * reference, the magnetometer's sample age, rest detection and the gyro
+ * model (bias, scale), and the accelerometer's |g| reference. Float, and
+ * shared: the integer step (pf_robust_fx.c) calls these with the same float
+ * arguments as the float step (pf_robust.c).
  */
 #include "pf_robust_tick.h"
 
 /* The accelerometer's reference magnitude |g|^2 and what derives from it:
- * the inclination gain per unit of acceleration and the |a| gate. */
+ * the inclination gain per unit of acceleration. */
 void pf_robust_gref_set(pf_robust_t *f, float g2)
 {
-    const pf_robust_coef_t *c = &f->coef;
-    pf_robust_state_t *s = &f->state;
-    s->g2 = g2;
-    s->k_acc_g = c->k_acc * pf_rsqrtf(g2);
-    /* |a| within (1 -+ acc_reject) of |g|, compared squared. */
-    s->acc_hi = (1.0f + c->acc_th) * (1.0f + c->acc_th) * g2;
-    s->acc_lo = (c->acc_th < 1.0f) ? (1.0f - c->acc_th) * (1.0f - c->acc_th) * g2 : 0.0f;
-    if (c->acc_th <= 0.0f) {
-        s->acc_hi = 3.4e38f; /* rejection disabled */
-        s->acc_lo = 0.0f;
-    }
+    f->state.g2 = g2;
+    f->state.k_acc_g = f->coef.k_acc * pf_rsqrtf(g2);
 }
 
 /* The end of a field-supervisor tick: with dist (a disturbance not resolved
  * by a new reference) sets PF_ROBUST_MAG_DIST and suspends the heading
  * correction while the suspension budget lasts, then halves it; without,
- * recovers the budget and restores k_mag. */
+ * recovers the budget and restores the full gain. */
 static void pf_robust_head_gain(pf_robust_t *f, int dist)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
+    s->flags &= ~(uint32_t)(PF_ROBUST_HEAD_OFF | PF_ROBUST_HEAD_HALF);
     if (dist) {
         s->flags |= PF_ROBUST_MAG_DIST;
         if (s->n_mag_rej < c->n_mag_max) {
             s->n_mag_rej++;
-            s->k_head = 0.0f;
+            s->flags |= PF_ROBUST_HEAD_OFF;
         } else {
-            s->k_head = 0.5f * c->k_mag; /* too long suspended: correct, slowly */
+            s->flags |= PF_ROBUST_HEAD_HALF; /* too long suspended: correct, slowly */
         }
         return;
     }
     /* Recover the suspension budget twice as fast as it was spent. */
     s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
-    s->k_head = c->k_mag;
 }
 
 /* The magnetic disturbance state machine (one tick) on the horizontal field
- * magnitude h and vertical component v; sets the heading gain k_head and
- * the PF_ROBUST_MAG_DIST flag. */
+ * magnitude h and vertical component v; sets the heading gain and the
+ * PF_ROBUST_MAG_DIST flag. */
 void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
 {
     const pf_robust_coef_t *c = &f->coef;
@@ -58,7 +50,8 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
 
     s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
     if (c->mag_th <= 0.0f) {
-        s->k_head = c->k_mag; /* rejection disabled */
+        /* rejection disabled */
+        s->flags &= ~(uint32_t)(PF_ROBUST_HEAD_OFF | PF_ROBUST_HEAD_HALF);
         return;
     }
     /* Deviation from the reference, both components against the same
@@ -100,33 +93,36 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
     pf_robust_head_gain(f, dist);
 }
 
-/* A field unchanged from tick to tick for 4 x PF_MAG_OK_S (2 s) while the
- * body turns faster than PF_MAG_NEW_GYR2 (20 deg/s, so 40 deg or more) is a
- * stuck magnetometer: a working one changes by far more than its noise
- * over such a turn, and even the HMC5883L's slowest continuous rate (0.75
- * Hz) delivers a new sample within it. At least two ticks. */
+/* A field unchanged from tick to tick for 4 x 0.5 s (four times the
+ * undisturbed time n_mag_ok stands for: 2 s) while the body turns faster
+ * than PF_MAG_NEW_GYR2 (20 deg/s, so 40 deg or more) is a stuck
+ * magnetometer: a working one changes by far more than its noise over such
+ * a turn, and even the HMC5883L's slowest continuous rate (0.75 Hz)
+ * delivers a new sample within it. At least two ticks, at most 255 (the
+ * counter is 8 bits: reached above 1 kHz). */
 static uint32_t pf_mag_stuck_ticks(const pf_robust_coef_t *c)
 {
     uint32_t n = 4u * (uint32_t)c->n_mag_ok;
-    return (n < 2u) ? 2u : (n > 65535u ? 65535u : n);
+    return (n < 2u) ? 2u : (n > 255u ? 255u : n);
 }
 
-/* "Unchanged" is an equal 16-bit signature of the three components' bits
+/* "Unchanged" is an equal 8-bit signature of the three components' bits
  * (each rotated differently, so equal changes cannot cancel): a working
  * sensor whose noise changes the sample gives an equal signature on one
- * tick in 65536, and the test asks for dozens in a row. */
-static uint16_t pf_mag_sig(pf_vec3_t m)
+ * tick in 256, and the test asks for dozens in a row. */
+static uint8_t pf_mag_sig(pf_vec3_t m)
 {
     uint32_t x = pf_float_bits(m.x), y = pf_float_bits(m.y), z = pf_float_bits(m.z);
     uint32_t h = x ^ ((y << 11) | (y >> 21)) ^ ((z << 22) | (z >> 10));
-    return (uint16_t)((h ^ (h >> 16)) & 0xffffu);
+    h ^= h >> 16;
+    return (uint8_t)((h ^ (h >> 8)) & 0xffu);
 }
 
 void pf_robust_mag_stuck(pf_robust_t *f, pf_vec3_t mag, float w2)
 {
     pf_robust_state_t *s = &f->state;
     uint32_t n = pf_mag_stuck_ticks(&f->coef);
-    uint16_t sig = pf_mag_sig(mag);
+    uint8_t sig = pf_mag_sig(mag);
     if (sig != s->mag_sig) {
         s->n_mag_stuck = 0u;
     } else if (w2 >= PF_MAG_NEW_GYR2 && s->n_mag_stuck < n) {
@@ -134,36 +130,130 @@ void pf_robust_mag_stuck(pf_robust_t *f, pf_vec3_t mag, float w2)
     }
     s->mag_sig = sig;
     if (s->n_mag_stuck >= n) {
-        s->flags |= PF_ROBUST_MAG_DIST;
-        s->k_head = 0.0f;
+        s->flags |= PF_ROBUST_MAG_DIST | PF_ROBUST_HEAD_OFF;
+        s->flags &= ~(uint32_t)PF_ROBUST_HEAD_HALF;
     }
 }
 
-/* Rest detection and the gyro bias (one tick). w: bias-corrected rate, w2
- * its square; dev2: earth-frame horizontal acceleration change against its
- * first low-pass; n2a: |a|^2; d: the body-frame inclination
- * correction rate. */
-void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
-                         pf_vec3_t d)
+/* The tick length in s. */
+static float pf_tick_s(const pf_robust_coef_t *c)
+{
+    return 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
+}
+
+void pf_robust_delay_tick(pf_robust_t *f, float mx, float my, float ux, float uy)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
-    /* |a| steady: |a|^2 changed by less than 2 rest_acc g^2 since the last
-     * tick (|a| by less than rest_acc g; against the last tick, not against
-     * g^2, so that a wrong g^2 can be re-learned), and its horizontal
-     * earth-frame part within rest_acc g of its mean. */
-    float ra2 = c->rest_acc * s->g2;
-    float dt2 = pf_absf(n2a - s->n2a_tick);
-    s->n2a_tick = n2a;
+    float h2 = mx * mx + my * my, phi, k;
+    if ((s->flags & (PF_ROBUST_HEAD_OFF | PF_ROBUST_NO_BIAS)) || !(my > 0.0f) ||
+        !(h2 >= 1.0e-30f) || !pf_isfinite(h2)) {
+        return;
+    }
+    /* The innovation is the angle t = atan2(mx, my) (its sine mx / |h|
+     * here, within 90 deg of north); a further age d turns the field by d
+     * (ux, uy), so t by d phi, phi = (my ux - mx uy) / h^2 (rad/s). The
+     * normalised gradient step on t^2, with phi's mean square (plus 1
+     * rad^2/s^2, so a field that hardly turns teaches little). */
+    phi = (my * ux - mx * uy) / h2;
+    k = pf_tick_s(c) / PF_DELAY_TAU_S;
+    s->delay_pow += k * (phi * phi - s->delay_pow);
+    s->mag_delay -= k * (mx * pf_rsqrtf(h2)) * phi / (s->delay_pow + 1.0f);
+    if (!(s->mag_delay >= 0.0f)) {
+        s->mag_delay = 0.0f; /* also NaN, from a non-finite product */
+    } else if (s->mag_delay > PF_DELAY_MAX_S) {
+        s->mag_delay = PF_DELAY_MAX_S;
+    }
+}
+
+/* At the first tick of a rest: when the accelerometer (rest: no linear
+ * acceleration) is more than 1 deg off the estimate, the tilt is set from
+ * it (the smallest rotation of the earth-frame acceleration onto z) and
+ * the low-pass and the correction start afresh. */
+static void pf_robust_snap(pf_robust_t *f, pf_vec3_t acc, const pf_mat3_t *R)
+{
+    pf_robust_state_t *s = &f->state;
+    pf_vec3_t aE = pf_vec3(pf_vec3_dot(R->r0, acc), pf_vec3_dot(R->r1, acc),
+                           pf_vec3_dot(R->r2, acc));
+    float n2 = pf_vec3_dot(aE, aE);
+    if (!(aE.x * aE.x + aE.y * aE.y > PF_SNAP_SIN2 * n2) || !pf_isfinite(n2)) {
+        return;
+    }
+    s->q = pf_quat_normalize(pf_quat_mul(pf_att_to_up(pf_vec3_scale(aE, pf_rsqrtf(n2))), s->q));
+    s->lpx = 0.0f;
+    s->lpy = 0.0f;
+    s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+}
+
+/* In motion: the bias against R of the low-passed attitude, and the scale
+ * error about horizontal axes against the low-passed earth-frame
+ * horizontal rate. The loop's correction answers a gyro error e (earth
+ * frame) as -H e, H the loop's low-pass: a bias b gives e = R b, so the
+ * correction is -H[R] b, not -R b, while the body turns (with R, a turning
+ * body would point the bias the wrong way). H[R] is taken as R(q_lp), q_lp
+ * the attitude low-passed per tick at half the loop gain (not normalised,
+ * so it shrinks as H[R] does when the body turns to and fro). */
+static void pf_robust_motion_tick(pf_robust_t *f, pf_vec3_t w, const pf_mat3_t *R, float cex,
+                                  float cey)
+{
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
+    pf_quat_t q = s->q, l;
+    float T = pf_tick_s(c), kl = 0.5f * c->k_acc * T, ks = T / PF_SCALE_TAU_S;
+    float ux = pf_vec3_dot(R->r0, w), uy = pf_vec3_dot(R->r1, w);
+    float ww, xx, yy, zz;
+    pf_vec3_t d;
+    if (pf_quat_dot(q, s->q_lp) < 0.0f) {
+        q = pf_quat(-q.w, -q.x, -q.y, -q.z); /* q and -q: the same attitude */
+    }
+    l = s->q_lp;
+    l = pf_quat(l.w + kl * (q.w - l.w), l.x + kl * (q.x - l.x), l.y + kl * (q.y - l.y),
+                l.z + kl * (q.z - l.z));
+    s->q_lp = l;
+    s->sr_x += kl * (ux - s->sr_x);
+    s->sr_y += kl * (uy - s->sr_y);
+    s->sr_pow += ks * (s->sr_x * s->sr_x + s->sr_y * s->sr_y - s->sr_pow);
+    if (c->k_bias <= 0.0f) {
+        return; /* learning in motion off */
+    }
+    /* The first two rows of R(l), scaled by |l|^2: d = R(l)_h^T cE_h. */
+    ww = l.w * l.w;
+    xx = l.x * l.x;
+    yy = l.y * l.y;
+    zz = l.z * l.z;
+    d = pf_vec3((ww + xx - yy - zz) * cex + 2.0f * (l.x * l.y + l.w * l.z) * cey,
+                2.0f * (l.x * l.y - l.w * l.z) * cex + (ww - xx + yy - zz) * cey,
+                2.0f * (l.x * l.z + l.w * l.y) * cex + 2.0f * (l.y * l.z - l.w * l.x) * cey);
+    s->bias = pf_vec3_sub(s->bias, pf_vec3_scale(d, c->k_bias));
+    /* The scale: the correction answers a scale error s as -H[u] s with u
+     * the earth-frame horizontal rate; the normalised gradient step. */
+    s->scale -= ks * (s->sr_x * cex + s->sr_y * cey) / (s->sr_pow + PF_SCALE_W0 * PF_SCALE_W0);
+    s->scale = pf_clip_abs(s->scale, pf_float_bits(PF_SCALE_MAX));
+}
+
+void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_mat3_t *R,
+                         float cex, float cey)
+{
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
+    /* The accelerometer steady: changed by less than rest_acc |g| since
+     * the last tick (against the last tick, not against |g|, so that a
+     * wrong |g| can be re-learned; and not against the inclination loop's
+     * low-pass, which may still hold a disturbance). */
+    pf_vec3_t da = pf_vec3_sub(acc, s->acc_tick);
+    float dev2 = pf_vec3_dot(da, da);
+    float w2 = pf_vec3_dot(w, w);
+    int was_rest = (s->flags & PF_ROBUST_REST) != 0u;
+    s->acc_tick = acc;
     if (s->flags & PF_ROBUST_SAT_SEEN) {
         /* a gyro axis at its rail since the last tick: its rate is not the
          * body's, so neither the rest test nor the corrections say anything
-         * about the bias */
+         * about the gyro */
         s->flags &= ~(uint32_t)(PF_ROBUST_SAT_SEEN | PF_ROBUST_REST);
         s->n_rest = 0u;
         return;
     }
-    if (w2 < c->rest_gyr2 && dt2 < 2.0f * ra2 && dev2 < c->rest_acc * ra2) {
+    if (w2 < c->rest_gyr2 && dev2 < c->rest_acc * c->rest_acc * s->g2) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
         }
@@ -171,19 +261,32 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, float w2, float dev2, floa
         s->n_rest = 0u;
     }
     if (s->n_rest >= c->n_rest) {
-        /* At rest the gyro reads its bias: follow it; and |a| is |g|:
-         * follow it too (temperature, a start in motion). */
+        /* At rest the gyro reads its bias and |a| is |g| (temperature, a
+         * start in motion): both averaged over the rest, with the gain
+         * 1 / n, n the ticks averaged so far (forgotten in motion), down to
+         * k_rest, which then follows a drift. */
         s->flags |= PF_ROBUST_REST;
-        s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, c->k_rest));
-        pf_robust_gref_set(f, s->g2 + c->k_rest * (n2a - s->g2));
+        if (!was_rest) {
+            pf_robust_snap(f, acc, R);
+        }
+        if (c->k_rest > 0.0f) {
+            float k;
+            if (s->rest_n * c->k_rest < 1.0f) {
+                s->rest_n += 1.0f; /* beyond 1 / k_rest the gain is k_rest anyway */
+            }
+            k = 1.0f / s->rest_n;
+            k = (k > c->k_rest) ? k : c->k_rest;
+            s->bias = pf_vec3_add(s->bias, pf_vec3_scale(w, k));
+            pf_robust_gref_set(f, s->g2 + k * (acc.x * acc.x + acc.y * acc.y + acc.z * acc.z - s->g2));
+        }
     } else {
-        /* In motion: integrate the inclination correction (Mahony's
-         * integral term). */
         s->flags &= ~(uint32_t)PF_ROBUST_REST;
-        s->bias = pf_vec3_sub(s->bias, pf_vec3_scale(d, c->k_bias));
+        s->rest_n -= s->rest_n * (pf_tick_s(c) / PF_REST_FORGET_S);
+        if (!(s->flags & PF_ROBUST_NO_BIAS)) {
+            pf_robust_motion_tick(f, w, R, cex, cey);
+        }
     }
     s->bias.x = pf_clip_abs(s->bias.x, c->bias_clip);
     s->bias.y = pf_clip_abs(s->bias.y, c->bias_clip);
     s->bias.z = pf_clip_abs(s->bias.z, c->bias_clip);
 }
-

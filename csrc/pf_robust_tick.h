@@ -18,29 +18,75 @@ extern "C" {
  * earth's, one riding with the body would not be. Squared, rad^2/s^2. */
 #define PF_MAG_NEW_GYR2 0.121847f
 
+/* Time scale of the inclination loop while the gyro reports no rotation,
+ * and at rest: PF_ROBUST_STILL times its rate. */
+#define PF_ROBUST_STILL 0.25f
+/* The gyro scale error about horizontal axes: learned with this time
+ * constant from the inclination correction while the body turns (its
+ * regressor is normalised by its mean square plus PF_SCALE_W0^2, so a
+ * rotation slower than PF_SCALE_W0 teaches proportionally less), at most
+ * PF_SCALE_MAX either way (the MPU6050's tolerance is 3 %). */
+#define PF_SCALE_TAU_S 300.0f
+#define PF_SCALE_W0 0.2f
+#define PF_SCALE_MAX 0.05f
+/* The magnetometer sample's age: learned with this time constant from the
+ * heading innovation while the body turns, within [0, PF_DELAY_MAX_S]. */
+#define PF_DELAY_TAU_S 200.0f
+#define PF_DELAY_MAX_S 0.05f
+/* What the rest bias average has seen is forgotten in motion with this
+ * time constant (a bias drifts with temperature). */
+#define PF_REST_FORGET_S 100.0f
+/* When a rest begins, an accelerometer more than 1 deg off the estimate
+ * (sin^2 of 1 deg) sets the tilt. */
+#define PF_SNAP_SIN2 3.0459e-4f
+
+/* The heading gain in use: k_mag, half of it (PF_ROBUST_HEAD_HALF) or 0
+ * (PF_ROBUST_HEAD_OFF), as the field supervisor decided. */
+PF_INLINE float pf_robust_k_head(const pf_robust_t *f)
+{
+    uint32_t fl = f->state.flags;
+    if (fl & PF_ROBUST_HEAD_OFF) {
+        return 0.0f;
+    }
+    return (fl & PF_ROBUST_HEAD_HALF) ? 0.5f * f->coef.k_mag : f->coef.k_mag;
+}
+
 /* The magnetic disturbance state machine (one tick) on the horizontal field
  * magnitude h, the vertical component v (the sample's unit) and the squared
  * bias-corrected rate w2: field reference tracking, a candidate new field,
- * PF_ROBUST_MAG_DIST and the heading gain k_head. */
+ * PF_ROBUST_MAG_DIST and the heading gain (PF_ROBUST_HEAD_OFF / _HALF). */
 void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2);
 
-/* Rest detection and gyro bias (one tick): w the bias-corrected rate, w2
- * its square, dev2 the earth-frame horizontal acceleration change against
- * its first low-pass (squared), n2a |a|^2, d the body-frame inclination
- * correction rate to integrate in motion (0 when the tilt is too large to
- * be a bias). Learns nothing, and restarts the rest test, when a gyro
- * sample since the last tick was at its rail (PF_ROBUST_SAT_SEEN). */
-void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, float w2, float dev2, float n2a,
-                         pf_vec3_t d);
+/* Rest detection and the gyro model (one tick, on a sample with an
+ * accelerometer reading): w the rate with the gyro model applied, acc the
+ * accelerometer sample, R the attitude after the step, cex, cey the
+ * earth-frame inclination correction rate (0 when the tilt is too large to
+ * be a gyro error). At rest: the bias and |g| averaged over the rest, and
+ * at the rest's first tick the tilt set from the accelerometer when they
+ * disagree by more than 1 deg; in motion: the bias (against R of the
+ * low-passed attitude) and the scale error about horizontal axes.
+ * Learns nothing, and restarts the rest test, when a gyro sample since the
+ * last tick was at its rail (PF_ROBUST_SAT_SEEN). */
+void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_mat3_t *R,
+                         float cex, float cey);
 
 /* The stuck-magnetometer test, on the field of each field-supervisor tick
  * (after pf_robust_mag_tick, whose gain it overrides): a field
  * bit-identical to the last tick's while the body turns (w2 at or above
- * PF_MAG_NEW_GYR2) for 2 s is a magnetic fault: sets
- * PF_ROBUST_MAG_DIST and suspends the heading correction (k_head 0) until
+ * PF_MAG_NEW_GYR2) for 2 s (or 255 ticks, above 1 kHz) is a magnetic
+ * fault: sets PF_ROBUST_MAG_DIST and suspends the heading correction until
  * the field changes. At rest an unchanged field says nothing (the count
  * holds). */
 void pf_robust_mag_stuck(pf_robust_t *f, pf_vec3_t mag, float w2);
+
+/* The magnetometer sample's age (one field tick), from the heading
+ * innovation: mx, my the earth-frame horizontal field after the age
+ * correction, ux, uy the same components of mag x w (the field's change
+ * per second of age). The innovation's part that follows the rotation is
+ * the age not yet accounted for. Learned only while the field is trusted
+ * (heading correction at full or half gain) and points within 90 deg of
+ * north. */
+void pf_robust_delay_tick(pf_robust_t *f, float mx, float my, float ux, float uy);
 
 /* The gyro rail test of each sample (both steps, before anything else
  * uses the rate): sets PF_ROBUST_GYR_SAT and PF_ROBUST_SAT_SEEN (and
@@ -50,7 +96,7 @@ void pf_robust_mag_stuck(pf_robust_t *f, pf_vec3_t mag, float w2);
 void pf_robust_gyr_sat(pf_robust_t *f, pf_vec3_t g);
 
 /* Sets the accelerometer's reference |g|^2 and what derives from it (the
- * inclination gain per unit of acceleration, the |a| gate). */
+ * inclination gain per unit of acceleration). */
 void pf_robust_gref_set(pf_robust_t *f, float g2);
 
 #ifdef __cplusplus

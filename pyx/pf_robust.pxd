@@ -12,11 +12,12 @@ cdef extern from "pf_robust.h" nogil:
         PF_ROBUST_GYR_SAT
         PF_ROBUST_SAT_SEEN
         PF_ROBUST_NO_BIAS
+        PF_ROBUST_HEAD_OFF
+        PF_ROBUST_HEAD_HALF
     ctypedef struct pf_robust_params_t:
         float tau_acc_s
         float tau_mag_s
         float acc_reject
-        float acc_reject_max_s
         float mag_reject
         float mag_reject_max_s
         float mag_new_s
@@ -35,13 +36,13 @@ cdef extern from "pf_robust.h" nogil:
         float k_ref
         float k_rest
         float k_bias
-        float acc_th
+        float acc_hi
+        float acc_lo
         float mag_th
         float rest_gyr2
         float rest_acc
         uint32_t bias_clip
         uint32_t gyr_sat
-        uint16_t n_acc_max
         uint16_t n_mag_max
         uint16_t n_mag_new
         uint16_t n_mag_ok
@@ -51,29 +52,31 @@ cdef extern from "pf_robust.h" nogil:
         pf_quat_t q
         pf_vec3_t bias
         pf_vec3_t corr
-        float lp1x
-        float lp1y
-        float lp2x
-        float lp2y
+        pf_vec3_t acc_tick
+        pf_quat_t q_lp
+        float lpx
+        float lpy
         float g2
         float k_acc_g
-        float acc_hi
-        float acc_lo
-        float k_head
         float h_ref
         float v_ref
         float h_new
         float v_new
-        float n2a_tick
         float head_rate
+        float scale
+        float sr_x
+        float sr_y
+        float sr_pow
+        float mag_delay
+        float delay_pow
+        float rest_n
         uint32_t flags
-        uint16_t n_acc_rej
         uint16_t n_mag_ok
         uint16_t n_mag_new
         uint16_t n_mag_rej
         uint16_t n_rest
-        uint16_t mag_sig
-        uint16_t n_mag_stuck
+        uint8_t mag_sig
+        uint8_t n_mag_stuck
         uint8_t tick
         uint8_t n_head_hold
     ctypedef struct pf_robust_t:
