@@ -355,18 +355,6 @@ static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag
     return 0.0f;
 }
 
-/* The gyro's scale error about horizontal axes removed from the
- * bias-corrected rate w at the attitude q: the part of w about earth z
- * (z_b = R(q)^T e_z, the third row of R(q)) is kept, the rest divided by
- * 1 + scale (to first order: less scale times it). */
-static pf_vec3_t pf_robust_scale_out(pf_quat_t q, pf_vec3_t w, float scale)
-{
-    pf_vec3_t zb = pf_vec3(2.0f * (q.x * q.z - q.w * q.y), 2.0f * (q.y * q.z + q.w * q.x),
-                           1.0f - 2.0f * (q.x * q.x + q.y * q.y));
-    pf_vec3_t wh = pf_vec3_sub(w, pf_vec3_scale(zb, pf_vec3_dot(zb, w)));
-    return pf_vec3_sub(w, pf_vec3_scale(wh, scale));
-}
-
 pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag)
 {
@@ -408,14 +396,21 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         return use_mag ? st0 : PF_OK;
     }
 
-    /* eq. (7)-(8) with the gyro model applied (bias removed, scale about
-     * horizontal axes) and last step's correction added: q (x) [1, h], then
-     * normalised. The first-order increment turns by 2 atan(|h|) instead
-     * of 2 |h|, a relative error |h|^2 / 3 (3e-5 at 5 rad/s and 285 Hz),
-     * far below the gyro's scale tolerance (3 %). */
-    w = pf_robust_scale_out(s->q, pf_vec3_sub(gyr_rad_s, s->bias), s->scale);
+    /* eq. (7)-(8) with the gyro model applied (bias removed, the rate
+     * divided by 1 + scale, to first order: times 1 - scale) and last
+     * step's correction added: q (x) [1, h], then normalised. The
+     * first-order increment turns by 2 atan(|h|) instead of 2 |h|, a
+     * relative error |h|^2 / 3 (3e-5 at 5 rad/s and 285 Hz), far below the
+     * gyro's scale tolerance (3 %). */
+    w = pf_vec3_sub(gyr_rad_s, s->bias);
+    w = pf_vec3_sub(w, pf_vec3_scale(w, s->scale));
     h = pf_vec3_scale(pf_vec3_add(w, s->corr), c->half_dt_s);
-    if (!(pf_vec3_dot(h, h) <= 1.0f)) {
+    /* |h| > 1 needs a component of at least 1/sqrt(3): below 1/2 in every
+     * one (bit tests, NaN fails them) it cannot be. */
+    if (!((pf_float_bits(h.x) & 0x7fffffffu) < 0x3f000000u &&
+          (pf_float_bits(h.y) & 0x7fffffffu) < 0x3f000000u &&
+          (pf_float_bits(h.z) & 0x7fffffffu) < 0x3f000000u) &&
+        !(pf_vec3_dot(h, h) <= 1.0f)) {
         h = pf_clamp_unit(h);
     }
     q = s->q;
@@ -432,17 +427,19 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
          * about earth z through the tilt the gyro carries, so a long
          * accelerometer dropout does not leave the heading to the gyro
          * alone. */
-        s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+        float cz;
         s->flags &= ~(uint32_t)PF_ROBUST_REST;
+        R = pf_att_matrix(q);
+        cz = s->scale * pf_vec3_dot(R.r2, w); /* the scale's part about earth z, as below */
         if (mag_ok && (s->flags & PF_ATT_HEADING)) {
             pf_status_t sm = st; /* the status stays PF_E_ACC */
-            R = pf_att_matrix(q);
             if (s->tick == 0u) {
                 s->flags |= PF_ROBUST_MAG_DUE;
             }
             s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
-            s->corr = pf_vec3_scale(R.r2, pf_robust_heading(f, &R, mag, w, &sm));
+            cz += pf_robust_heading(f, &R, mag, w, &sm);
         }
+        s->corr = pf_vec3_scale(R.r2, cz);
         return st;
     }
     R = pf_att_matrix(q);
@@ -462,18 +459,19 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     ax = pf_vec3_dot(R.r0, acc);
     ay = pf_vec3_dot(R.r1, acc);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    if (n2a > c->acc_hi * s->g2 || n2a < c->acc_lo * s->g2) {
+    if (pf_robust_acc_dist(c, n2a, s->g2)) {
         s->flags |= PF_ROBUST_ACC_DIST;
     }
-    /* While the gyro reports no rotation, and at rest, the loop runs
-     * PF_ROBUST_STILL times slower (b and k both): the attitude has not
-     * changed, so what the accelerometer disagrees with is acceleration
-     * or noise; the bias is known from the rest, so the gyro holds. */
+    /* While the gyro reports no rotation (at the last bias tick), and at
+     * rest, the loop runs PF_STILL_RATE times slower (b and k both): the
+     * attitude has not changed, so what the accelerometer disagrees with
+     * is acceleration or noise; the bias is known from the rest, so the
+     * gyro holds. */
     bl = c->b_lp;
     kg = s->k_acc_g;
-    if (pf_vec3_dot(w, w) < c->rest_gyr2 || (s->flags & PF_ROBUST_REST)) {
-        bl *= PF_ROBUST_STILL;
-        kg *= PF_ROBUST_STILL;
+    if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
+        bl *= PF_STILL_RATE;
+        kg *= PF_STILL_RATE;
     }
     dx = ax - s->lpx;
     dy = ay - s->lpy;
@@ -498,6 +496,11 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         cE.z = s->head_rate;
     }
 
+    /* The scale error is learned about horizontal axes only: its part
+     * about earth z is given back to the next step (one sample late, a
+     * rate error of scale times the rate's change over a sample), so that
+     * the accelerometer does not move the heading. */
+    cE.z += s->scale * pf_vec3_dot(R.r2, w);
     /* Correction rate into the body frame for the next step: R^T cE. */
     d = pf_vec3_add(pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y)),
                     pf_vec3_scale(R.r2, cE.z));

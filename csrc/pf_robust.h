@@ -31,10 +31,10 @@
  *   - the gyro model is learned: the bias at rest (from the gyro itself,
  *     averaged over the rest) and in motion (from the inclination
  *     correction, against the attitude low-passed at the loop's own rate),
- *     and the gyro's scale error about horizontal axes from the
- *     inclination correction while the body turns. The magnetometer never
- *     moves them; nothing is learned from a gyro-only step or while a gyro
- *     axis is at its rail;
+ *     and the gyro's scale error (one gain for its three axes) from the
+ *     inclination correction while the body turns about a horizontal
+ *     axis. The magnetometer never moves them; nothing is learned from a
+ *     gyro-only step or while a gyro axis is at its rail;
  *   - when a rest begins, an accelerometer more than 1 deg off the estimate
  *     sets the tilt outright (a disturbance longer than the loop could
  *     ride out, such as a sustained acceleration, is then gone at once).
@@ -76,8 +76,8 @@ extern "C" {
                                    time scales (PF_E_SLOW) */
 #define PF_ROBUST_HEAD_OFF 2048u  /* heading correction suspended (k_head 0) */
 #define PF_ROBUST_HEAD_HALF 4096u /* heading correction at half gain (suspended too long) */
-#define PF_ROBUST_SNAP 8192u      /* internal: a rest began this tick; the step sets the tilt
-                                     from the accelerometer if they disagree */
+#define PF_ROBUST_STILL 8192u     /* the gyro reported no rotation (below rest_gyr_rad_s) at
+                                     the last bias tick: the inclination loop runs slower */
 
 /* What the user tunes; every time in s, > 0 unless stated. Thresholds on
  * the accelerometer and magnetometer are relative, so the sensors may be in
@@ -159,8 +159,8 @@ typedef struct {
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
-    float scale;        /* gyro scale error about horizontal axes (rates read 1 + scale
-                           times the true rate), at most 5 % either way */
+    float scale;        /* gyro scale error (rates read 1 + scale times the true
+                           rate), at most 5 % either way */
     float sr_x, sr_y;   /* earth-frame horizontal rate, low-passed as q_lp: the scale
                            error's regressor */
     float sr_pow;       /* mean of sr_x^2 + sr_y^2: the scale learning's normaliser */

@@ -56,22 +56,6 @@
 #include "pf_robust.h"
 #include "pf_robust_tick.h"
 
-/* floor(f 2^q) for a non-negative float f as a uint64_t, saturated at
- * 2^64 - 1 (acc_hi of a disabled rejection is 3.4e38). */
-static uint64_t pf_fx_u64_in(float f, int32_t q)
-{
-    uint32_t u = pf_float_bits(f);
-    int32_t e = (int32_t)((u >> 23) & 0xffu), sh = e - 150 + q;
-    uint64_t m = (uint64_t)((u & 0x007fffffu) | 0x00800000u);
-    if (e == 0 || sh <= -24) {
-        return 0u;
-    }
-    if (sh >= 40) {
-        return ~(uint64_t)0;
-    }
-    return (sh >= 0) ? m << (uint32_t)sh : m >> (uint32_t)(-sh);
-}
-
 /* v 2^-q as a float for v < 2^63 (the supervisor's |a|^2, |w|^2, dev2):
  * the top 31 bits, truncated below (a relative 2^-30 before the float's
  * own rounding). */
@@ -204,16 +188,6 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
     return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
 }
 
-/* The third row of R(q) for a Q30 unit quaternion: earth z in the body
- * frame, Q30 (as pf_fxq_matrix's r2). */
-PF_FX_HOT pf_fxv_t pf_fxq_up(pf_fxq_t q)
-{
-    const int64_t half = (int64_t)1 << 28, one = ((int64_t)1 << 59) + half;
-    return pf_fxv(pf_fx_shr(pf_fx_mul(q.x, q.z) - pf_fx_mul(q.w, q.y) + half, 29u),
-                  pf_fx_shr(pf_fx_mul(q.y, q.z) + pf_fx_mul(q.w, q.x) + half, 29u),
-                  pf_fx_shr(one - (pf_fx_mul(q.x, q.x) + pf_fx_mul(q.y, q.y)), 29u));
-}
-
 /* A Q30 vector as floats (the supervisor's arguments). */
 static pf_vec3_t pf_fxv_out(pf_fxv_t v, int32_t q)
 {
@@ -227,13 +201,13 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_robust_state_t *s = &f->state;
     const uint32_t started = PF_ATT_TILT | PF_ROBUST_GREF;
     const uint32_t headed = PF_ATT_HEADING | PF_ATT_REF;
-    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d, w, zb;
+    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d, w;
     pf_fxq_t q0, q;
     uint32_t sh, g2b, kq;
     int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0, sc, dl = 0;
     int64_t lpx, lpy;
-    int32_t ax, ay, dx, dy, wv, mx = 0, my = 0, e = 0;
-    uint64_t n2, w2, h2 = 0u;
+    int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
+    uint64_t n2, h2 = 0u;
     int slow_bias;
     PF_ASSERT(f != 0);
 
@@ -271,19 +245,14 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (use_mag && !pf_fx_block(mag, 127u - 40u, 127u + 40u, &m, &qm)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* NaN, Inf, 0, extreme */
     }
-    /* The gyro model (pf_robust.c): w = g - b, less scale times its part
-     * about horizontal axes (zb, earth z in the body frame, of the attitude
-     * before the step). |g - b| < 2^31 (Q24, below 128 rad/s); wv and the
-     * horizontal part are below 2^31 too, and scale (Q30, below 2^-3) times
-     * it below 2^58. */
+    /* The gyro model (pf_robust.c): w = g - b, less scale times w. |g - b|
+     * < 2^31 (Q24, below 128 rad/s); scale (Q30, below 2^-4) times it is
+     * below 2^57. */
     q0 = pf_fxq_from_float(s->q);
-    zb = pf_fxq_up(q0);
     w = pf_fxv((int32_t)((int64_t)g.x - b.x), (int32_t)((int64_t)g.y - b.y),
                (int32_t)((int64_t)g.z - b.z));
-    wv = pf_fx_row_dot(zb, w);
-    w = pf_fxv(w.x - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.x - pf_fx_q30(pf_fx_mul(zb.x, wv))))),
-               w.y - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.y - pf_fx_q30(pf_fx_mul(zb.y, wv))))),
-               w.z - pf_fx_q30(pf_fx_mul(sc, (int32_t)((int64_t)w.z - pf_fx_q30(pf_fx_mul(zb.z, wv))))));
+    w = pf_fxv(w.x - pf_fx_q30(pf_fx_mul(sc, w.x)), w.y - pf_fx_q30(pf_fx_mul(sc, w.y)),
+               w.z - pf_fx_q30(pf_fx_mul(sc, w.z)));
     /* The gyro increment with last step's correction added (pf_robust.c):
      * q (x) [1, h], normalised. */
     if (!(pf_fx_half((int64_t)w.x + cr.x, md, sh, &hx) &&
@@ -331,27 +300,14 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     ax = pf_fx_row_dot(r0, a);
     ay = pf_fx_row_dot(r1, a);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    {
-        /* |a|^2 against acc_lo g^2 and acc_hi g^2: within [g^2 / 2, 2 g^2]
-         * it is inside whenever acc_lo <= 1/2 and acc_hi >= 2 (acc_reject
-         * 0.42 and more, the default 1), without float products; otherwise
-         * the float step's products. */
-        uint64_t g2q = pf_fx_u64_in(s->g2, 2 * qa);
-        if (!(n2 >= (g2q >> 1) && n2 <= (g2q << 1) && pf_float_bits(c->acc_lo) <= 0x3f000000u &&
-              pf_float_bits(c->acc_hi) >= 0x40000000u)) {
-            float f2 = pf_fx_u64_out(n2, 2 * qa);
-            if (f2 > c->acc_hi * s->g2 || f2 < c->acc_lo * s->g2) {
-                s->flags |= PF_ROBUST_ACC_DIST;
-            }
-        }
+    if (pf_robust_acc_dist(c, pf_fx_u64_out(n2, 2 * qa), s->g2)) {
+        s->flags |= PF_ROBUST_ACC_DIST;
     }
-    w2 = pf_fx_rate2(w, pf_fxv(0, 0, 0), 0);
-    if (w2 < pf_fx_u64_in(c->rest_gyr2, 48) || (s->flags & PF_ROBUST_REST)) {
-        /* still, or at rest (pf_robust.c): PF_ROBUST_STILL of the rate */
-        if (!(pf_fx_in(c->b_lp * PF_ROBUST_STILL, 30, 31, &bl) &&
-              pf_fx_in(s->k_acc_g * PF_ROBUST_STILL, 48 - qa, 30, &kg))) {
-            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* not reached */
-        }
+    if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
+        /* still, or at rest (pf_robust.c): PF_STILL_RATE of the rate, b and
+         * k / |g| converted from the float products (fit as the others) */
+        (void)pf_fx_in(c->b_lp * PF_STILL_RATE, 30, 31, &bl);
+        (void)pf_fx_in(s->k_acc_g * PF_STILL_RATE, 48 - qa, 30, &kg);
     }
     dx = ax - pf_fx_lp_q(lpx);
     dy = ay - pf_fx_lp_q(lpy);
@@ -371,7 +327,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         if (s->flags & PF_ROBUST_MAG_DUE) {
             /* the supervisor in float, with pf_robust.c's arguments */
             int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
-            float w2f = pf_fx_u64_out(w2, 48);
+            float w2f = pf_fx_u64_out(pf_fx_rate2(w, pf_fxv(0, 0, 0), 0), 48);
             pf_vec3_t u = pf_vec3_cross(mag, pf_fxv_out(w, 24));
             s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
             pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm), w2f);
@@ -391,6 +347,8 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         cE.z = hrate;
     }
 
+    /* the scale's part about earth z given back (pf_robust.c) */
+    cE.z += pf_fx_q30(pf_fx_mul(sc, pf_fx_row_dot(r2, w)));
     /* correction rate into the body frame for the next step: R^T cE */
     d = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y) + pf_fx_mul(r2.x, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y) + pf_fx_mul(r2.y, cE.z)),

@@ -185,9 +185,10 @@ static void pf_robust_snap(pf_robust_t *f, pf_vec3_t acc, const pf_mat3_t *R)
     s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
 }
 
-/* In motion: the bias against R of the low-passed attitude, and the scale
- * error about horizontal axes against the low-passed earth-frame
- * horizontal rate. The loop's correction answers a gyro error e (earth
+/* In motion: the bias against R of the low-passed attitude, and the
+ * gyro's scale error against the low-passed earth-frame horizontal rate
+ * (the inclination loop sees the scale error only about horizontal axes;
+ * it is one gain for the three axes, applied to the whole rate). The loop's correction answers a gyro error e (earth
  * frame) as -H e, H the loop's low-pass: a bias b gives e = R b, so the
  * correction is -H[R] b, not -R b, while the body turns (with R, a turning
  * body would point the bias the wrong way). H[R] is taken as R(q_lp), q_lp
@@ -245,6 +246,10 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
     float w2 = pf_vec3_dot(w, w);
     int was_rest = (s->flags & PF_ROBUST_REST) != 0u;
     s->acc_tick = acc;
+    s->flags &= ~(uint32_t)PF_ROBUST_STILL;
+    if (w2 < c->rest_gyr2) {
+        s->flags |= PF_ROBUST_STILL;
+    }
     if (s->flags & PF_ROBUST_SAT_SEEN) {
         /* a gyro axis at its rail since the last tick: its rate is not the
          * body's, so neither the rest test nor the corrections say anything

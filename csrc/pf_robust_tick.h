@@ -19,10 +19,10 @@ extern "C" {
 #define PF_MAG_NEW_GYR2 0.121847f
 
 /* Time scale of the inclination loop while the gyro reports no rotation,
- * and at rest: PF_ROBUST_STILL times its rate. */
-#define PF_ROBUST_STILL 0.25f
-/* The gyro scale error about horizontal axes: learned with this time
- * constant from the inclination correction while the body turns (its
+ * and at rest: PF_STILL_RATE times its rate. */
+#define PF_STILL_RATE 0.25f
+/* The gyro scale error: learned with this time constant from the
+ * inclination correction while the body turns (its
  * regressor is normalised by its mean square plus PF_SCALE_W0^2, so a
  * rotation slower than PF_SCALE_W0 teaches proportionally less), at most
  * PF_SCALE_MAX either way (the MPU6050's tolerance is 3 %). */
@@ -51,6 +51,21 @@ PF_INLINE float pf_robust_k_head(const pf_robust_t *f)
     return (fl & PF_ROBUST_HEAD_HALF) ? 0.5f * f->coef.k_mag : f->coef.k_mag;
 }
 
+/* 1 when |a|^2 = n2a is outside [acc_lo, acc_hi] g^2 (PF_ROBUST_ACC_DIST).
+ * Within [g^2 / 2, 2 g^2] (decided on the bit patterns of the positive
+ * floats: one exponent apart) it is inside whenever acc_lo <= 1/2 and
+ * acc_hi >= 2 (acc_reject 0.42 and more, the default 1), without a
+ * product; otherwise the products decide. */
+PF_INLINE int pf_robust_acc_dist(const pf_robust_coef_t *c, float n2a, float g2)
+{
+    uint32_t a = pf_float_bits(n2a), g = pf_float_bits(g2);
+    if (a >= g - 0x00800000u && a <= g + 0x00800000u && pf_float_bits(c->acc_lo) <= 0x3f000000u &&
+        pf_float_bits(c->acc_hi) >= 0x40000000u) {
+        return 0;
+    }
+    return n2a > c->acc_hi * g2 || n2a < c->acc_lo * g2;
+}
+
 /* The magnetic disturbance state machine (one tick) on the horizontal field
  * magnitude h, the vertical component v (the sample's unit) and the squared
  * bias-corrected rate w2: field reference tracking, a candidate new field,
@@ -64,7 +79,7 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2);
  * be a gyro error). At rest: the bias and |g| averaged over the rest, and
  * at the rest's first tick the tilt set from the accelerometer when they
  * disagree by more than 1 deg; in motion: the bias (against R of the
- * low-passed attitude) and the scale error about horizontal axes.
+ * low-passed attitude) and the scale error; PF_ROBUST_STILL from the rate.
  * Learns nothing, and restarts the rest test, when a gyro sample since the
  * last tick was at its rail (PF_ROBUST_SAT_SEEN). */
 void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_mat3_t *R,

@@ -14,6 +14,7 @@ cdef extern from "pf_robust.h" nogil:
         PF_ROBUST_NO_BIAS
         PF_ROBUST_HEAD_OFF
         PF_ROBUST_HEAD_HALF
+        PF_ROBUST_STILL
     ctypedef struct pf_robust_params_t:
         float tau_acc_s
         float tau_mag_s
