@@ -321,18 +321,25 @@ void pf_robust_gyr_sat(pf_robust_t *f, pf_vec3_t g)
  * state machine, stuck-sensor test, the field's age); w is the
  * bias-corrected rate; *st becomes PF_E_MAG_PARALLEL when the field has no
  * horizontal part. The field is first rotated forward over its age:
- * mag + mag_delay (mag x w) is the field the body would read now (a vector
+ * mag + mag x (mag_delay w) is the field the body would read now (a vector
  * fixed in the earth frame turns by -w in the body frame). */
 static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag, pf_vec3_t w,
                                pf_status_t *st)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
-    pf_vec3_t u = pf_vec3_cross(mag, w);
-    pf_vec3_t mc = pf_vec3_add(mag, pf_vec3_scale(u, s->mag_delay));
-    float mx = pf_vec3_dot(R->r0, mc);
-    float my = pf_vec3_dot(R->r1, mc);
-    float h2 = mx * mx + my * my;
+    pf_vec3_t dw = pf_vec3_scale(w, s->mag_delay), mc = mag;
+    float mx, my, h2;
+    /* |dw| below 1/4 rad per axis (bit tests; NaN fails them): beyond, a
+     * sample far older than its rotation allows, taken as it is */
+    if ((pf_float_bits(dw.x) & 0x7fffffffu) < 0x3e800000u &&
+        (pf_float_bits(dw.y) & 0x7fffffffu) < 0x3e800000u &&
+        (pf_float_bits(dw.z) & 0x7fffffffu) < 0x3e800000u) {
+        mc = pf_vec3_add(mag, pf_vec3_cross(mag, dw));
+    }
+    mx = pf_vec3_dot(R->r0, mc);
+    my = pf_vec3_dot(R->r1, mc);
+    h2 = mx * mx + my * my;
     if (pf_isfinite(h2) && h2 >= 1.0e-30f) {
         float rh = pf_rsqrtf(h2);
         /* sin of the angle from +y to the field, turning towards +y;
@@ -343,6 +350,7 @@ static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag
             s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
             pf_robust_mag_tick(f, h2 * rh, pf_vec3_dot(R->r2, mc), w2);
             pf_robust_mag_stuck(f, mag, w2);
+            pf_vec3_t u = pf_vec3_cross(mag, w);
             pf_robust_delay_tick(f, mx, my, pf_vec3_dot(R->r0, u), pf_vec3_dot(R->r1, u));
         }
         /* kept for the 6-axis samples up to the next field sample */

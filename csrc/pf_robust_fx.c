@@ -264,9 +264,10 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_fxq_matrix(q, &r0, &r1, &r2);
     if (use_mag) {
         /* The field rotated forward over its age (pf_robust.c): m + (m x dw)
-         * with dw = mag_delay w in Q28 rad; beyond 1/4 rad per axis (a
-         * sample far older than the rotation allows) the float step. Then
-         * |m x dw| < 2^29.8 x 0.44, and the sum fits. */
+         * with dw = mag_delay w in Q28 rad; from 1/4 rad on an axis (a sample
+         * far older than the rotation allows) the float step, which then
+         * takes the sample as it is. Below, |m x dw| < 2^29.8 x 0.36, and
+         * the sum fits. */
         int32_t dwx = pf_fx_shr(pf_fx_mul(dl, w.x) + ((int64_t)1 << 25), 26u);
         int32_t dwy = pf_fx_shr(pf_fx_mul(dl, w.y) + ((int64_t)1 << 25), 26u);
         int32_t dwz = pf_fx_shr(pf_fx_mul(dl, w.z) + ((int64_t)1 << 25), 26u);

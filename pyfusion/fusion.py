@@ -76,11 +76,10 @@ class Fusion:
     structure (gyro integration, an accelerometer / magnetometer attitude,
     blending) but corrects inclination (from the accelerometer, low-passed
     in the earth frame) and heading (from the magnetometer, about earth z
-    only) separately with time constants in seconds, sets aside linear
-    acceleration and magnetic disturbances, and learns the gyro bias. On the
-    BROAD development recordings: 1.35 deg total, 0.648 deg inclination RMSE
-    (the paper's method: 9.2 / 7.3; VQF: 1.91 / 0.648); see
-    bench/results/accuracy.md.
+    only) separately with time constants in seconds, sets magnetic
+    disturbances aside, and learns a gyro model (bias, scale) and the
+    magnetometer sample's age. Its accuracy on real recordings, against
+    VQF, imufusion and Madgwick, is in bench/results/accuracy.md.
 
     ``mode="paper"`` is the paper's method exactly as printed, eq. (7)-(19).
 
@@ -114,17 +113,18 @@ class Fusion:
         steps keep the last correction for up to 0.2 s, so it holds for a
         magnetometer slower than the IMU);
         ``acc_reject`` (1.0) |a| off its rest value by more than this
-        fraction suspends the inclination correction (0 = never);
-        ``acc_reject_max_s`` (2.0) at most this much more suspended than
-        accepted time, s; ``mag_reject`` (0.12) field components off their
+        fraction sets :attr:`acc_disturbed` (0 = never; the sample is still
+        used); ``mag_reject`` (0.12) field components off their
         reference by more than this fraction of the field suspend the heading
         correction (0 = never); ``mag_reject_max_s`` (60) longest full
         suspension, then half gain, s; ``mag_new_s`` (20) a new field
         consistent this long while turning becomes the reference, s;
         ``rest_gyr_rad_s`` (2 deg/s), ``rest_acc`` (0.05), ``rest_min_s``
-        (1.5): rest detection thresholds; ``tau_bias_rest_s`` (2.0) and
-        ``tau_bias_motion_s`` (30) gyro bias learning time constants at rest
-        and in motion, s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias limit.
+        (1.5): rest detection thresholds; ``tau_bias_rest_s`` (10) the
+        longest window the rest bias estimate averages over, s, and
+        ``tau_bias_motion_s`` (30) the time constant of learning in motion
+        (bias and scale), s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias
+        limit.
         ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest range) the
         gyro's full scale; an axis within 3 % of it is taken as at its rail
         (:attr:`gyr_saturated`; no bias learning then).
@@ -227,8 +227,8 @@ class Fusion:
 
     @property
     def acc_disturbed(self):
-        """Robust mode: the last accelerometer sample was set aside (|a| far
-        from its rest value)."""
+        """Robust mode: the last accelerometer sample's |a| was far from its
+        rest value (more than ``acc_reject``): the body accelerates."""
         return self._core.acc_disturbed
 
     @property

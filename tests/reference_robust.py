@@ -1,6 +1,7 @@
 """Independent float64 reference of one step of the robust fusion mode,
-pf_robust_update in csrc/pf_robust.c, written from that file's equations
-in plain Python floats (float64).
+pf_robust_update in csrc/pf_robust.c (with the supervisor of
+csrc/pf_robust_tick.c), written from those files' equations in plain Python
+floats (float64).
 
 Nothing is shared with the C module: the inputs are the state the C filter
 exposes (``FusionCore.quat()``, ``.robust_state``, ``.robust_coef``,
@@ -13,11 +14,16 @@ Covered: the regular path (the filter initialised: TILT and GREF set, and
 HEADING and REF for a 9-axis step with a usable field), 9- and 6-axis steps,
 the statuses and the in-band handling of unusable samples (gyro not finite:
 attitude held; accelerometer not finite, zero, or its square overflowing
-float32: gyro-only step; field not finite or zero: E_MAG; no horizontal
-field: E_MAG_PARALLEL), the gyro increment clamp, the accelerometer gate and
-low-passes, the heading correction, and the slow supervisor (pf_mag_tick on
-tick 0, pf_bias_tick on tick PF_ROBUST_SLOW / 2). Not covered: the fast
-start (pf_robust_first; ``robust_step`` raises ``FastStart``).
+float32: gyro-only step, with the heading still corrected by a valid field;
+field not finite or zero: E_MAG; no horizontal field: E_MAG_PARALLEL), the
+gyro rail flag, the gyro model (bias, scale), the increment clamp, the
+inclination loop (its low-pass, the slower rate while still or at rest,
+the |a| flag), the heading correction with the field's age rotated out, and
+the slow supervisor (the field tick on tick 0: disturbance state machine,
+stuck sensor, the field's age; the bias tick on tick PF_ROBUST_SLOW / 2:
+rest test, rest averages, the tilt set at a rest's start, the gyro model in
+motion). Not covered: the fast start (pf_robust_first; ``robust_step``
+raises ``FastStart``).
 
 Decisions the C code takes on float32 values (threshold comparisons) are
 taken here on float64 values; the two can differ only when the compared
@@ -33,7 +39,8 @@ import math
 
 import numpy as np
 
-# pf_fusion.h / pf_status.h, restated (not imported from the extension).
+# pf_fusion.h / pf_robust.h / pf_status.h, restated (not imported from the
+# extension).
 FLAG_TILT = 1
 FLAG_HEADING = 2
 FLAG_REF = 4
@@ -44,13 +51,25 @@ FLAG_GREF = 64
 FLAG_MAG_DUE = 128
 FLAG_GYR_SAT = 256
 FLAG_SAT_SEEN = 512
+FLAG_NO_BIAS = 1024
+FLAG_HEAD_OFF = 2048
+FLAG_HEAD_HALF = 4096
+FLAG_STILL = 8192
 OK, E_GYR, E_ACC, E_MAG, E_MAG_PARALLEL = 0, -2, -3, -4, -5
 
-# float32 constants of pf_robust.c, as the float64 numbers they are.
+# float32 constants of pf_robust.c / pf_robust_tick.h, as the float64
+# numbers they are.
 F32_MAX = float(np.finfo(np.float32).max)
 F32_1E_30 = float(np.float32(1.0e-30))      # the |a|^2 and h^2 floors
-F32_3_4E38 = float(np.float32(3.4e38))      # acc_hi with rejection disabled
 MAG_NEW_GYR2 = float(np.float32(0.121847))  # PF_MAG_NEW_GYR2, (20 deg/s)^2
+STILL_RATE = 0.25                           # PF_STILL_RATE
+SCALE_TAU_S = 300.0                         # PF_SCALE_TAU_S
+SCALE_W0 = float(np.float32(0.2))           # PF_SCALE_W0
+SCALE_MAX = float(np.float32(0.05))         # PF_SCALE_MAX
+DELAY_TAU_S = 200.0                         # PF_DELAY_TAU_S
+DELAY_MAX_S = float(np.float32(0.05))       # PF_DELAY_MAX_S
+REST_FORGET_S = 100.0                       # PF_REST_FORGET_S
+SNAP_SIN2 = float(np.float32(3.0459e-4))    # PF_SNAP_SIN2, sin^2(1 deg)
 
 
 class FastStart(Exception):
@@ -74,6 +93,10 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
 def _clip(x, lim):
     """pf_clip_abs: x clamped to [-lim, lim]."""
     if abs(x) > lim:
@@ -81,11 +104,22 @@ def _clip(x, lim):
     return x
 
 
+def _qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return [aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw]
+
+
+def _qnorm(q):
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]
+
+
 def rotation_rows(q):
     """Rows of R(q) (v_E = R v_body) of q normalised, written out from the
-    quaternion (not from pf_mat3_from_quat)."""
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    w, x, y, z = (c / n for c in q)
+    quaternion (not from pf_att_matrix)."""
+    w, x, y, z = _qnorm(q)
     return (
         (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
         (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
@@ -112,13 +146,7 @@ def gyro_step(q, w_corr, half_dt_s):
     h = [x * half_dt_s for x in w_corr]
     if not (_dot(h, h) <= 1.0) or any(_overflows_f32(x) for x in h):
         h = clamp_unit(h)
-    qw, qx, qy, qz = q
-    r = [qw - (qx * h[0] + qy * h[1] + qz * h[2]),
-         qx + (qw * h[0] + qy * h[2] - qz * h[1]),
-         qy + (qw * h[1] - qx * h[2] + qz * h[0]),
-         qz + (qw * h[2] + qx * h[1] - qy * h[0])]
-    n = math.sqrt(sum(c * c for c in r))
-    return [c / n for c in r]
+    return _qnorm(_qmul(q, [1.0, h[0], h[1], h[2]]))
 
 
 class _Margin:
@@ -138,24 +166,43 @@ class _Margin:
         return self.lt(b, a)
 
 
+def _tick_s(c):
+    return 2.0 * c["half_dt_s"] * 8.0
+
+
 def gref_set(s, c, g2):
-    """pf_gref_set: |g|^2 and what derives from it."""
+    """pf_robust_gref_set: |g|^2 and the gain per unit of acceleration."""
     s["g2"] = g2
     s["k_acc_g"] = c["k_acc"] / math.sqrt(g2)
-    th = c["acc_th"]
-    s["acc_hi"] = (1.0 + th) * (1.0 + th) * g2
-    s["acc_lo"] = (1.0 - th) * (1.0 - th) * g2 if th < 1.0 else 0.0
-    if th <= 0.0:
-        s["acc_hi"] = F32_3_4E38
-        s["acc_lo"] = 0.0
+
+
+def k_head(c, flags):
+    """pf_robust_k_head: the heading gain the supervisor decided."""
+    if flags & FLAG_HEAD_OFF:
+        return 0.0
+    return 0.5 * c["k_mag"] if flags & FLAG_HEAD_HALF else c["k_mag"]
+
+
+def head_gain(s, c, flags, dist):
+    """pf_robust_head_gain; returns flags."""
+    flags &= ~(FLAG_HEAD_OFF | FLAG_HEAD_HALF)
+    if dist:
+        flags |= FLAG_MAG_DIST
+        if s["n_mag_rej"] < c["n_mag_max"]:
+            s["n_mag_rej"] += 1
+            flags |= FLAG_HEAD_OFF
+        else:
+            flags |= FLAG_HEAD_HALF
+        return flags
+    s["n_mag_rej"] = s["n_mag_rej"] - 2 if s["n_mag_rej"] > 2 else 0
+    return flags
 
 
 def mag_tick(s, c, flags, h, v, w2, mg):
-    """pf_mag_tick: the magnetic disturbance state machine; returns flags."""
+    """pf_robust_mag_tick: the magnetic disturbance state machine."""
     flags &= ~FLAG_MAG_DIST
     if c["mag_th"] <= 0.0:
-        s["k_head"] = c["k_mag"]
-        return flags
+        return flags & ~(FLAG_HEAD_OFF | FLAG_HEAD_HALF)
     th = c["mag_th"]
     if mg.lt(abs(h - s["h_ref"]) + abs(v - s["v_ref"]), th * (s["h_ref"] + abs(s["v_ref"]))):
         if s["n_mag_ok"] < c["n_mag_ok"]:
@@ -180,17 +227,7 @@ def mag_tick(s, c, flags, h, v, w2, mg):
         s["n_mag_new"] = 0
         s["h_new"] = h
         s["v_new"] = v
-    if dist:
-        flags |= FLAG_MAG_DIST
-        if s["n_mag_rej"] < c["n_mag_max"]:
-            s["n_mag_rej"] += 1
-            s["k_head"] = 0.0
-        else:
-            s["k_head"] = 0.5 * c["k_mag"]
-        return flags
-    s["n_mag_rej"] = s["n_mag_rej"] - 2 if s["n_mag_rej"] > 2 else 0
-    s["k_head"] = c["k_mag"]
-    return flags
+    return head_gain(s, c, flags, dist)
 
 
 def _rotl32(x, k):
@@ -198,17 +235,17 @@ def _rotl32(x, k):
 
 
 def mag_signature(m):
-    """pf_mag_sig: a 16-bit signature of the float32 field's bit patterns."""
+    """pf_mag_sig: an 8-bit signature of the float32 field's bit patterns."""
     x, y, z = (int(v) for v in np.array(m, np.float32).view(np.uint32))
     h = x ^ _rotl32(y, 11) ^ _rotl32(z, 22)
-    return (h ^ (h >> 16)) & 0xFFFF
+    h ^= h >> 16
+    return (h ^ (h >> 8)) & 0xFF
 
 
 def mag_stuck(s, c, flags, m, w2, mg):
     """pf_robust_mag_stuck: a field unchanged since the last tick while
-    turning, for 4 n_mag_ok ticks (2 s; at least 2), is a fault; returns
-    flags."""
-    n = min(max(4 * c["n_mag_ok"], 2), 65535)
+    turning, for 4 n_mag_ok ticks (2 s; 2 to 255), is a fault."""
+    n = min(max(4 * c["n_mag_ok"], 2), 255)
     sig = mag_signature(m)
     if sig != s["mag_sig"]:
         s["n_mag_stuck"] = 0
@@ -216,14 +253,31 @@ def mag_stuck(s, c, flags, m, w2, mg):
         s["n_mag_stuck"] += 1
     s["mag_sig"] = sig
     if s["n_mag_stuck"] >= n:
-        flags |= FLAG_MAG_DIST
-        s["k_head"] = 0.0
+        flags = (flags | FLAG_MAG_DIST | FLAG_HEAD_OFF) & ~FLAG_HEAD_HALF
     return flags
+
+
+def delay_tick(s, c, flags, mx, my, ux, uy):
+    """pf_robust_delay_tick: the field sample's age from the heading
+    innovation while the body turns."""
+    h2 = mx * mx + my * my
+    if flags & (FLAG_HEAD_OFF | FLAG_NO_BIAS) or not my > 0.0 or not h2 >= F32_1E_30:
+        return
+    phi = (my * ux - mx * uy) / h2
+    k = _tick_s(c) / DELAY_TAU_S
+    s["delay_pow"] += k * (phi * phi - s["delay_pow"])
+    s["mag_delay"] -= k * (mx / math.sqrt(h2)) * phi / (s["delay_pow"] + 1.0)
+    s["mag_delay"] = min(max(s["mag_delay"], 0.0), DELAY_MAX_S)
 
 
 def heading(s, c, flags, r0, r1, r2, m, w, mg):
     """pf_robust_heading: (rate about earth z, flags, parallel, slow_mag)."""
-    mx, my = _dot(r0, m), _dot(r1, m)
+    dw = [s["mag_delay"] * x for x in w]
+    mc = list(m)
+    if all(abs(x) < 0.25 for x in dw):  # beyond, the sample is taken as it is
+        cr = _cross(m, dw)
+        mc = [m[i] + cr[i] for i in range(3)]
+    mx, my = _dot(r0, mc), _dot(r1, mc)
     h2 = mx * mx + my * my
     if _overflows_f32(h2) or mg.lt(h2, F32_1E_30):
         s["n_head_hold"] = 0
@@ -235,52 +289,117 @@ def heading(s, c, flags, r0, r1, r2, m, w, mg):
         e = 1.0 if mx >= 0.0 else -1.0
     slow_mag = bool(flags & FLAG_MAG_DUE)
     if slow_mag:
+        w2 = _dot(w, w)
         flags &= ~FLAG_MAG_DUE
-        flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, m), _dot(w, w), mg)
-        flags = mag_stuck(s, c, flags, m, _dot(w, w), mg)
-    rate = s["k_head"] * e
+        flags = mag_tick(s, c, flags, h2 * rh, _dot(r2, mc), w2, mg)
+        flags = mag_stuck(s, c, flags, m, w2, mg)
+        u = _cross(m, w)
+        delay_tick(s, c, flags, mx, my, _dot(r0, u), _dot(r1, u))
+    rate = k_head(c, flags) * e
     s["head_rate"] = rate
     s["n_head_hold"] = c["n_head_hold"]
     return rate, flags, False, slow_mag
 
 
-def bias_tick(s, c, flags, w, w2, dev2, n2a, d, mg):
-    """pf_bias_tick: rest detection and the gyro bias; returns flags."""
-    ra2 = c["rest_acc"] * s["g2"]
-    dt2 = abs(n2a - s["n2a_tick"])
-    s["n2a_tick"] = n2a
+def to_up(v):
+    """pf_att_to_up: the smallest rotation of the unit v onto earth z."""
+    w = 1.0 + v[2]
+    if w < 1.0e-6:
+        return [0.0, 1.0, 0.0, 0.0]
+    return _qnorm([w, v[1], -v[0], 0.0])
+
+
+def snap(s, q, acc, rows, mg):
+    """pf_robust_snap: the tilt set from the accelerometer at a rest's
+    start when they disagree by more than 1 deg; returns the attitude."""
+    ae = [_dot(r, acc) for r in rows]
+    n2 = _dot(ae, ae)
+    if not mg.gt(ae[0] * ae[0] + ae[1] * ae[1], SNAP_SIN2 * n2):
+        return q
+    n = math.sqrt(n2)
+    s["lpx"] = s["lpy"] = 0.0
+    s["corr"] = [0.0, 0.0, 0.0]
+    return _qnorm(_qmul(to_up([x / n for x in ae]), q))
+
+
+def motion_tick(s, c, q, w, r0, r1, cex, cey):
+    """pf_robust_motion_tick: the bias against R(q_lp) and the scale."""
+    t = _tick_s(c)
+    kl, ks = 0.5 * c["k_acc"] * t, t / SCALE_TAU_S
+    ql = s["q_lp"]
+    if sum(a * b for a, b in zip(q, ql)) < 0.0:
+        q = [-x for x in q]
+    ql = [ql[i] + kl * (q[i] - ql[i]) for i in range(4)]
+    s["q_lp"] = ql
+    ux, uy = _dot(r0, w), _dot(r1, w)
+    s["sr_x"] += kl * (ux - s["sr_x"])
+    s["sr_y"] += kl * (uy - s["sr_y"])
+    s["sr_pow"] += ks * (s["sr_x"] ** 2 + s["sr_y"] ** 2 - s["sr_pow"])
+    if c["k_bias"] <= 0.0:
+        return
+    lw, lx, ly, lz = ql
+    ww, xx, yy, zz = lw * lw, lx * lx, ly * ly, lz * lz
+    d = [(ww + xx - yy - zz) * cex + 2 * (lx * ly + lw * lz) * cey,
+         2 * (lx * ly - lw * lz) * cex + (ww - xx + yy - zz) * cey,
+         2 * (lx * lz + lw * ly) * cex + 2 * (ly * lz - lw * lx) * cey]
+    s["bias"] = [s["bias"][i] - c["k_bias"] * d[i] for i in range(3)]
+    s["scale"] -= ks * (s["sr_x"] * cex + s["sr_y"] * cey) / (s["sr_pow"] + SCALE_W0 * SCALE_W0)
+    s["scale"] = _clip(s["scale"], SCALE_MAX)
+
+
+def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
+    """pf_robust_bias_tick: rest and the gyro model; returns (flags, q)."""
+    da = [acc[i] - s["acc_tick"][i] for i in range(3)]
+    dev2, w2 = _dot(da, da), _dot(w, w)
+    was_rest = bool(flags & FLAG_REST)
+    s["acc_tick"] = list(acc)
+    flags &= ~FLAG_STILL
+    if mg.lt(w2, c["rest_gyr2"]):
+        flags |= FLAG_STILL
     if flags & FLAG_SAT_SEEN:
-        # a saturated sample since the last tick: nothing learned
         s["n_rest"] = 0
-        return flags & ~(FLAG_SAT_SEEN | FLAG_REST)
-    if (mg.lt(w2, c["rest_gyr2"]) and mg.lt(dt2, 2.0 * ra2)
-            and mg.lt(dev2, c["rest_acc"] * ra2)):
+        return flags & ~(FLAG_SAT_SEEN | FLAG_REST), q
+    if mg.lt(w2, c["rest_gyr2"]) and mg.lt(dev2, c["rest_acc"] ** 2 * s["g2"]):
         if s["n_rest"] < c["n_rest"]:
             s["n_rest"] += 1
     else:
         s["n_rest"] = 0
-    b = s["bias"]
     if s["n_rest"] >= c["n_rest"]:
         flags |= FLAG_REST
-        b = [b[i] + w[i] * c["k_rest"] for i in range(3)]
-        gref_set(s, c, s["g2"] + c["k_rest"] * (n2a - s["g2"]))
+        if not was_rest:
+            q = snap(s, q, acc, rows, mg)
+        if c["k_rest"] > 0.0:
+            if s["rest_n"] * c["k_rest"] < 1.0:
+                s["rest_n"] += 1.0
+            k = max(1.0 / s["rest_n"], c["k_rest"])
+            s["bias"] = [s["bias"][i] + k * w[i] for i in range(3)]
+            gref_set(s, c, s["g2"] + k * (_dot(acc, acc) - s["g2"]))
     else:
         flags &= ~FLAG_REST
-        b = [b[i] - d[i] * c["k_bias"] for i in range(3)]
+        s["rest_n"] -= s["rest_n"] * (_tick_s(c) / REST_FORGET_S)
+        if not flags & FLAG_NO_BIAS:
+            motion_tick(s, c, q, w, rows[0], rows[1], cex, cey)
     lim = f32_bits_to_float(c["bias_clip"])
-    s["bias"] = [_clip(x, lim) for x in b]
-    return flags
+    s["bias"] = [_clip(x, lim) for x in s["bias"]]
+    return flags, q
 
 
 def _vec(d):
     return [float(d["x"]), float(d["y"]), float(d["z"])]
 
 
+def _quat(d):
+    return [float(d["w"]), float(d["x"]), float(d["y"]), float(d["z"])]
+
+
 def state_from_c(rs):
-    """The C robust_state dict with its vectors as lists of float64."""
+    """The C robust_state dict with its vectors and quaternions as lists of
+    float64 (the attitude itself is passed to robust_step apart)."""
     s = {k: (float(v) if isinstance(v, float) else v) for k, v in rs.items()}
-    s["bias"] = _vec(rs["bias"])
-    s["corr"] = _vec(rs["corr"])
+    for k in ("bias", "corr", "acc_tick"):
+        s[k] = _vec(rs[k])
+    s["q_lp"] = _quat(rs["q_lp"])
+    s.pop("q", None)
     return s
 
 
@@ -291,10 +410,10 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     Returns a dict: status, q (list [w, x, y, z]), rs (the new robust state,
     vectors as lists), flags, margin (smallest relative distance of a
     threshold decision taken at this step; inf if none), slow_mag /
-    slow_bias (whether the supervisor halves ran), acc_gate ("low" / "high"
-    when |a|^2 is outside the gate, "" inside). Raises FastStart when
+    slow_bias (whether the supervisor halves ran). Raises FastStart when
     the C code would take the fast-start path instead."""
-    c = rc
+    c = dict(rc)
+    c["half_dt_s"] = half_dt_s
     s = state_from_c(rs) if isinstance(rs["bias"], dict) else copy.deepcopy(rs)
     q = [float(x) for x in q]
     g = [float(x) for x in gyr]
@@ -302,7 +421,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     m = [float(x) for x in mag] if (use_mag and mag is not None) else None
     mg = _Margin()
     out = dict(status=OK, q=q, rs=s, flags=flags, margin=math.inf, slow_mag=False,
-               slow_bias=False, acc_gate="")
+               slow_bias=False)
 
     if not _finite(g):
         out["status"] = E_GYR
@@ -328,23 +447,26 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
                    (mag_ok and (~flags & (FLAG_HEADING | FLAG_REF)))):
         raise FastStart()
 
-    # eq. (7)-(8): bias removed, last step's correction added
+    # eq. (7)-(8): the gyro model (bias removed, rate times 1 - scale) and
+    # last step's correction added
     w = [g[i] - s["bias"][i] for i in range(3)]
+    w = [x - s["scale"] * x for x in w]
     q = gyro_step(q, [w[i] + s["corr"][i] for i in range(3)], half_dt_s)
     out["q"] = q
     if not acc_ok:
-        # gyro-only step: no bias learning, not rest; a valid field still
+        # gyro-only step: nothing learned, not rest; a valid field still
         # corrects the heading through the tilt the gyro carries
-        s["corr"] = [0.0, 0.0, 0.0]
         flags &= ~FLAG_REST
+        r0, r1, r2 = rotation_rows(q)
+        cz = s["scale"] * _dot(r2, w)
         slow_mag = False
         if mag_ok and (flags & FLAG_HEADING):
-            r0, r1, r2 = rotation_rows(q)
             if s["tick"] == 0:
                 flags |= FLAG_MAG_DUE
             s["tick"] = (s["tick"] + 1) % slow
-            cz, flags, _, slow_mag = heading(s, c, flags, r0, r1, r2, m, w, mg)
-            s["corr"] = [r2[i] * cz for i in range(3)]
+            rate, flags, _, slow_mag = heading(s, c, flags, r0, r1, r2, m, w, mg)
+            cz += rate
+        s["corr"] = [r2[i] * cz for i in range(3)]
         out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag)
         return out
     r0, r1, r2 = rotation_rows(q)
@@ -354,26 +476,17 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     slow_bias = s["tick"] == slow // 2
     s["tick"] = (s["tick"] + 1) % slow
 
-    # inclination: the earth-frame horizontal acceleration, low-passed twice
+    # inclination: the earth-frame horizontal acceleration, low-passed
     ax, ay = _dot(r0, a), _dot(r1, a)
-    dx, dy = ax - s["lp1x"], ay - s["lp1y"]
-    ce = [0.0, 0.0, 0.0]
     flags &= ~FLAG_ACC_DIST
-    b = c["b_lp"]
-    outside = mg.gt(n2a, s["acc_hi"]) or mg.lt(n2a, s["acc_lo"])
-    s["lp1x"] += b * dx
-    s["lp1y"] += b * dy
-    s["lp2x"] += b * (s["lp1x"] - s["lp2x"])
-    s["lp2y"] += b * (s["lp1y"] - s["lp2y"])
-    out["acc_gate"] = "low" if n2a < s["acc_lo"] else ("high" if outside else "")
-    if outside and s["n_acc_rej"] < c["n_acc_max"]:
-        s["n_acc_rej"] += 1
+    if mg.gt(n2a, c["acc_hi"] * s["g2"]) or mg.lt(n2a, c["acc_lo"] * s["g2"]):
         flags |= FLAG_ACC_DIST
-    else:
-        if s["n_acc_rej"] > 0:
-            s["n_acc_rej"] -= 1
-        ce[0] = _clip(s["k_acc_g"] * s["lp2y"], c["k_acc"])
-        ce[1] = _clip(-s["k_acc_g"] * s["lp2x"], c["k_acc"])
+    bl, kg = c["b_lp"], s["k_acc_g"]
+    if flags & (FLAG_STILL | FLAG_REST):
+        bl, kg = bl * STILL_RATE, kg * STILL_RATE
+    s["lpx"] += bl * (ax - s["lpx"])
+    s["lpy"] += bl * (ay - s["lpy"])
+    ce = [_clip(kg * s["lpy"], c["k_acc"]), _clip(-kg * s["lpx"], c["k_acc"]), 0.0]
 
     # heading: the horizontal field turned towards +y, about earth z only
     if mag_ok:
@@ -386,18 +499,17 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         # 6-axis step between field samples: the last heading correction
         s["n_head_hold"] -= 1
         ce[2] = s["head_rate"]
+    # the scale's part about earth z given back
+    ce[2] += s["scale"] * _dot(r2, w)
 
     # R^T cE: the correction rate in the body frame, for the next step
-    d = [r0[i] * ce[0] + r1[i] * ce[1] + r2[i] * ce[2] for i in range(3)]
-    s["corr"] = d
+    s["corr"] = [r0[i] * ce[0] + r1[i] * ce[1] + r2[i] * ce[2] for i in range(3)]
     if slow_bias:
         lim = 0.25 * c["k_acc"]
         small = mg.lt(abs(ce[0]), lim) and mg.lt(abs(ce[1]), lim)
-        # only the inclination part of the correction is integrated
-        di = [r0[i] * ce[0] + r1[i] * ce[1] for i in range(3)]
-        flags = bias_tick(s, c, flags, w, _dot(w, w), dx * dx + dy * dy, n2a,
-                          di if small else [0.0, 0.0, 0.0], mg)
+        flags, q = bias_tick(s, c, flags, q, w, a, (r0, r1, r2),
+                             ce[0] if small else 0.0, ce[1] if small else 0.0, mg)
+        out["q"] = q
     out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag,
                slow_bias=slow_bias)
     return out
-

@@ -142,13 +142,14 @@ def scenario(fs, reps=1, seed=0):
 # rad; a low-pass off by 1e-5 m/s^2 on every step would add up over its
 # 1 / b_lp (200 at 200 Hz) steps of memory to 2e-3 m/s^2, a 0.01 deg tilt.
 STATE_TOL = {
-    "bias": (1e-6, 0.0), "corr": (1e-6, 0.0),
-    "lp1x": (1e-5, 0.0), "lp1y": (1e-5, 0.0), "lp2x": (1e-5, 0.0), "lp2y": (1e-5, 0.0),
-    "g2": (0.0, 1e-5), "k_acc_g": (0.0, 1e-5), "acc_hi": (0.0, 1e-5), "acc_lo": (0.0, 1e-5),
-    "k_head": (0.0, 1e-6), "n2a_tick": (0.0, 1e-5),
+    "bias": (1e-6, 0.0), "corr": (1e-6, 0.0), "lpx": (1e-5, 0.0), "lpy": (1e-5, 0.0),
+    "g2": (0.0, 1e-5), "k_acc_g": (0.0, 1e-5),
     "h_ref": (0.0, 1e-5), "v_ref": (0.0, 1e-5), "h_new": (0.0, 1e-5), "v_new": (0.0, 1e-5),
+    "head_rate": (1e-6, 0.0), "acc_tick": (0.0, 1e-5), "q_lp": (1e-6, 0.0),
+    "scale": (1e-7, 0.0), "sr_x": (1e-6, 0.0), "sr_y": (1e-6, 0.0), "sr_pow": (1e-6, 1e-5),
+    "mag_delay": (1e-7, 0.0), "delay_pow": (1e-6, 1e-5), "rest_n": (0.0, 1e-5),
 }
-COUNTERS = ("n_acc_rej", "n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "tick")
+COUNTERS = ("n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "n_mag_stuck", "tick")
 # A decision within this relative distance of its threshold may legitimately
 # go either way between float32 / Q30 and float64; such steps are counted,
 # and their flags, counters and state not compared (measured: none on these
@@ -183,8 +184,8 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
     slow = mod.ROBUST_SLOW
     err = err_chain = 0.0
     edge = 0
-    seen = dict(acc_dist=0, acc_low=0, acc_budget=0, mag_dist=0, rest=0, k_head0=0, clip=0,
-                ticks=0, imu=0, fast=0)
+    seen = dict(acc_dist=0, mag_dist=0, rest=0, k_head0=0, clip=0, ticks=0, imu=0, fast=0,
+                still=0)
     prev = None  # the reference's previous output, for the chained attitude
     for i in range(len(g)):
         q0, s0, fl0 = core.quat(), core.robust_state, core.flags
@@ -224,11 +225,10 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
         prev = r if r["status"] in (rr.OK, rr.E_MAG, rr.E_MAG_PARALLEL) else None
         fl = core.flags
         seen["acc_dist"] += bool(fl & rr.FLAG_ACC_DIST)
-        seen["acc_low"] += r["acc_gate"] == "low"
-        seen["acc_budget"] += r["acc_gate"] != "" and not fl & rr.FLAG_ACC_DIST
         seen["mag_dist"] += bool(fl & rr.FLAG_MAG_DIST)
         seen["rest"] += bool(fl & rr.FLAG_REST)
-        seen["k_head0"] += r["rs"]["k_head"] == 0.0
+        seen["still"] += bool(fl & rr.FLAG_STILL)
+        seen["k_head0"] += bool(fl & rr.FLAG_HEAD_OFF)
         lim = rr.f32_bits_to_float(rc["bias_clip"])
         seen["clip"] += r["slow_bias"] and max(abs(x) for x in r["rs"]["bias"]) == lim
         seen["ticks"] += r["slow_mag"] + r["slow_bias"]
@@ -248,10 +248,10 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
 @pytest.mark.parametrize("case", ["default_200hz", "edges_100hz"])
 def test_every_update_matches_float64_reference(mod, case):
     """Every update of a 25 s scenario (5000 samples at 200 Hz, or 2500 at
-    100 Hz with tuning that reaches the other branches: the |a| gate at 30 %,
-    so the drops fall below its lower edge, with a 0.02 s budget that the
-    bursts exhaust; magnetic rejection off; no learning at rest; a fast bias
-    integrator clipped at 0.05 deg/s) against the float64 reference
+    100 Hz with tuning that reaches the other branches: the |a| flag at
+    30 %, so the drops fall below its lower edge; magnetic rejection off;
+    no learning at rest; a fast learning in motion with the bias clipped at
+    0.05 deg/s) against the float64 reference
     stepped from the C state: attitude within
     1e-4 deg (also with the reference's own correction and bias carried
     from its previous step, which checks the correction it computes through
@@ -260,7 +260,7 @@ def test_every_update_matches_float64_reference(mod, case):
     if case == "default_200hz":
         fs, tuning = 200.0, {}
     else:
-        fs, tuning = 100.0, dict(acc_reject=0.3, acc_reject_max_s=0.02, mag_reject=0.0,
+        fs, tuning = 100.0, dict(acc_reject=0.3, mag_reject=0.0,
                                  tau_bias_rest_s=0.0, tau_bias_motion_s=5.0,
                                  bias_clip_rad_s=0.05 * DEG, rest_min_s=0.5)
     tr, g, a, m, use = scenario(fs, seed=1)
@@ -268,12 +268,11 @@ def test_every_update_matches_float64_reference(mod, case):
     assert err <= PER_UPDATE_RAD and err_chain <= PER_UPDATE_RAD
     assert edge <= len(g) // 1000, edge
     assert seen["fast"] == 1 and seen["imu"] > 0.1 * len(g) and seen["ticks"] > len(g) / 5
-    assert seen["acc_dist"] > 0 and seen["rest"] > 0
+    assert seen["acc_dist"] > 0 and seen["rest"] > 0 and seen["still"] > 0
     if case == "default_200hz":
         assert seen["mag_dist"] > 0 and seen["k_head0"] > 0
     else:
         assert seen["mag_dist"] == 0 and seen["clip"] > 0
-        assert seen["acc_low"] > 0 and seen["acc_budget"] > 0
 
 
 def test_reference_is_a_whole_filter_that_tracks_truth():
