@@ -246,13 +246,21 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* NaN, Inf, 0, extreme */
     }
     /* The gyro model (pf_robust.c): w = g - b, less scale times w. |g - b|
-     * < 2^31 (Q24, below 128 rad/s); scale (Q30, below 2^-4) times it is
-     * below 2^57. */
+     * < 2^31 (Q24, below 128 rad/s), scale (Q30) below 2^-3: w (1 - scale)
+     * below 2^31.2 in an int64_t; from 2^31 on (past 128 rad/s) the float
+     * step. */
     q0 = pf_fxq_from_float(s->q);
-    w = pf_fxv((int32_t)((int64_t)g.x - b.x), (int32_t)((int64_t)g.y - b.y),
-               (int32_t)((int64_t)g.z - b.z));
-    w = pf_fxv(w.x - pf_fx_q30(pf_fx_mul(sc, w.x)), w.y - pf_fx_q30(pf_fx_mul(sc, w.y)),
-               w.z - pf_fx_q30(pf_fx_mul(sc, w.z)));
+    {
+        int64_t wx = (int64_t)g.x - b.x, wy = (int64_t)g.y - b.y, wz = (int64_t)g.z - b.z;
+        const int64_t lim = (int64_t)1 << 31;
+        wx -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wx));
+        wy -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wy));
+        wz -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wz));
+        if (wx >= lim || wx <= -lim || wy >= lim || wy <= -lim || wz >= lim || wz <= -lim) {
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+        }
+        w = pf_fxv((int32_t)wx, (int32_t)wy, (int32_t)wz);
+    }
     /* The gyro increment with last step's correction added (pf_robust.c):
      * q (x) [1, h], normalised. */
     if (!(pf_fx_half((int64_t)w.x + cr.x, md, sh, &hx) &&
@@ -348,8 +356,14 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         cE.z = hrate;
     }
 
-    /* the scale's part about earth z given back (pf_robust.c) */
-    cE.z += pf_fx_q30(pf_fx_mul(sc, pf_fx_row_dot(r2, w)));
+    /* the scale's part about earth z given back (pf_robust.c): r2 . w in
+     * Q54 (three products below 2^61), to Q24 (below 2^32.6), times scale
+     * (below 2^27), below 2^60 */
+    {
+        int64_t wv = pf_fx_mul(r2.x, w.x) + pf_fx_mul(r2.y, w.y) + pf_fx_mul(r2.z, w.z);
+        int64_t wv24 = (int64_t)pf_fx_shr64(wv + ((int64_t)1 << 29), 30u);
+        cE.z += pf_fx_q30(wv24 * (int64_t)sc);
+    }
     /* correction rate into the body frame for the next step: R^T cE */
     d = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y) + pf_fx_mul(r2.x, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y) + pf_fx_mul(r2.y, cE.z)),

@@ -770,18 +770,19 @@ int main(void)
         /* every value up to and past the edge of its format */
         r->state.bias = vec(2, 5);                      /* rates: below 2^6 rad/s */
         r->state.corr = vec(2, 5);
-        r->state.lp1x = edge(k - 6, k + 4, 1);          /* low-passes: below 2^(k + 5) */
-        r->state.lp1y = edge(k - 6, k + 4, 1);
-        r->state.lp2x = edge(k - 6, k + 4, 1);
-        r->state.lp2y = edge(k - 6, k + 4, 1);
+        r->state.lpx = edge(k - 6, k + 4, 1);           /* low-pass: below 2^(k + 5) */
+        r->state.lpy = edge(k - 6, k + 4, 1);
         r->state.k_acc_g = edge(1 - k, 5 - k, 0);       /* Q(48 - qa): below 2^(6 - k) */
         r->coef.k_acc = edge(2, 5, 0);                 /* gains: below 64 1/s */
-        r->state.k_head = (rnd() & 1u) ? 0.0f : edge(2, 5, 0);
+        r->coef.k_mag = edge(2, 5, 0);
+        r->state.flags |= (rnd() & 1u) ? PF_ROBUST_HEAD_OFF : ((rnd() & 1u) ? PF_ROBUST_HEAD_HALF : 0u);
+        if (rnd() & 1u) r->state.flags |= (rnd() & 1u) ? PF_ROBUST_STILL : PF_ROBUST_REST;
         r->coef.b_lp = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
-        r->state.acc_hi = (rnd() & 1u) ? 3.4e38f : scaled(e2 - 2, e2 + 4, 0);
-        r->state.acc_lo = (rnd() & 1u) ? 0.0f : scaled(e2 - 4, e2, 0);
-        r->state.n_acc_rej = (uint16_t)(rnd() % 3u);
-        r->coef.n_acc_max = (uint16_t)(rnd() % 3u);
+        r->coef.acc_hi = (rnd() & 1u) ? 3.4e38f : scaled(-2, 4, 0);
+        r->coef.acc_lo = (rnd() & 1u) ? 0.0f : scaled(-4, 0, 0);
+        /* the gyro model: scale below 2^-4, the field's age below 2^-4 s */
+        r->state.scale = edge(-12, -5, 1);
+        r->state.mag_delay = (rnd() & 1u) ? 0.0f : edge(-10, -5, 0);
         r->state.tick = (uint8_t)(rnd() % PF_ROBUST_SLOW);
         /* the supervisor's state and coefficients */
         if (rnd() & 1u) r->state.flags |= PF_ROBUST_MAG_DUE;
@@ -789,7 +790,13 @@ int main(void)
         r->state.v_ref = edge(-44, 44, 1);
         r->state.h_new = (rnd() & 1u) ? r->state.h_ref : edge(-44, 44, 0);
         r->state.v_new = (rnd() & 1u) ? r->state.v_ref : edge(-44, 44, 1);
-        r->state.n2a_tick = scaled(e2 - 2, e2 + 2, 0);
+        r->state.acc_tick = vec(k - 10, k + 4);
+        r->state.q_lp = quat();
+        r->state.sr_x = edge(-4, 5, 1);
+        r->state.sr_y = edge(-4, 5, 1);
+        r->state.sr_pow = scaled(-10, 10, 0);
+        r->state.delay_pow = scaled(-10, 10, 0);
+        r->state.rest_n = scaled(0, 12, 0);
         r->state.n_rest = (uint16_t)(rnd() % 4u);
         r->state.n_mag_ok = (uint16_t)(rnd() % 16u);
         r->state.n_mag_new = (uint16_t)(rnd() % 16u);
