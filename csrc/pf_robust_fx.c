@@ -204,7 +204,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d, w;
     pf_fxq_t q0, q;
     uint32_t sh, g2b, kq;
-    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0, sc, dl = 0;
+    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0, sc, dl = 0, ks;
     int64_t lpx, lpy;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
     uint64_t n2, h2 = 0u;
@@ -226,12 +226,16 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
     qa = 24 - ((int32_t)kq - 64);
     ql = qa + (int32_t)PF_FX_LP_FRAC;
+    /* still, or at rest (pf_robust.c): the loop at PF_STILL_RATE = 1/4 of
+     * its rate; b and k / |g| are converted with two fraction bits fewer,
+     * exactly the float products' values */
+    ks = (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) ? 2 : 0;
     if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
           pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
-          pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
-          pf_fx_in(c->b_lp, 30, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
+          pf_fx_in(c->b_lp, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
           (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
                         pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
@@ -311,12 +315,6 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     if (pf_robust_acc_dist(c, pf_fx_u64_out(n2, 2 * qa), s->g2)) {
         s->flags |= PF_ROBUST_ACC_DIST;
-    }
-    if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
-        /* still, or at rest (pf_robust.c): PF_STILL_RATE of the rate, b and
-         * k / |g| converted from the float products (fit as the others) */
-        (void)pf_fx_in(c->b_lp * PF_STILL_RATE, 30, 31, &bl);
-        (void)pf_fx_in(s->k_acc_g * PF_STILL_RATE, 48 - qa, 30, &kg);
     }
     dx = ax - pf_fx_lp_q(lpx);
     dy = ay - pf_fx_lp_q(lpy);

@@ -238,11 +238,15 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
     /* The accelerometer steady: changed by less than rest_acc |g| since
-     * the last tick (against the last tick, not against |g|, so that a
-     * wrong |g| can be re-learned; and not against the inclination loop's
-     * low-pass, which may still hold a disturbance). */
+     * the last tick (against the last tick, not against the inclination
+     * loop's low-pass, which may still hold a disturbance), and reading
+     * about |g| (|a|^2 within a factor 2 of g^2, on the floats' bits: a
+     * sustained acceleration is no rest; loose, so that a wrong |g| can
+     * be re-learned). */
     pf_vec3_t da = pf_vec3_sub(acc, s->acc_tick);
     float dev2 = pf_vec3_dot(da, da);
+    uint32_t a2 = pf_float_bits(pf_vec3_dot(acc, acc)), g2 = pf_float_bits(s->g2);
+    int about_g = a2 >= g2 - 0x00800000u && a2 <= g2 + 0x00800000u;
     float w2 = pf_vec3_dot(w, w);
     int was_rest = (s->flags & PF_ROBUST_REST) != 0u;
     s->acc_tick = acc;
@@ -258,7 +262,7 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
         s->n_rest = 0u;
         return;
     }
-    if (w2 < c->rest_gyr2 && dev2 < c->rest_acc * c->rest_acc * s->g2) {
+    if (w2 < c->rest_gyr2 && dev2 < c->rest_acc * c->rest_acc * s->g2 && about_g) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
         }

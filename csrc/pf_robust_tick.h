@@ -19,7 +19,8 @@ extern "C" {
 #define PF_MAG_NEW_GYR2 0.121847f
 
 /* Time scale of the inclination loop while the gyro reports no rotation,
- * and at rest: PF_STILL_RATE times its rate. */
+ * and at rest: PF_STILL_RATE times its rate (a power of two: the integer
+ * step converts with two fraction bits fewer). */
 #define PF_STILL_RATE 0.25f
 /* The gyro scale error: learned with this time constant from the
  * inclination correction while the body turns (its

@@ -359,7 +359,9 @@ def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
     if flags & FLAG_SAT_SEEN:
         s["n_rest"] = 0
         return flags & ~(FLAG_SAT_SEEN | FLAG_REST), q
-    if mg.lt(w2, c["rest_gyr2"]) and mg.lt(dev2, c["rest_acc"] ** 2 * s["g2"]):
+    a2 = _dot(acc, acc)
+    about_g = not mg.lt(a2, 0.5 * s["g2"]) and not mg.gt(a2, 2.0 * s["g2"])
+    if mg.lt(w2, c["rest_gyr2"]) and mg.lt(dev2, c["rest_acc"] ** 2 * s["g2"]) and about_g:
         if s["n_rest"] < c["n_rest"]:
             s["n_rest"] += 1
     else:

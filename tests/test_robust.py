@@ -32,13 +32,13 @@ NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT
 
 def test_state_fits_budget():
     """The robust mode's whole filter (coefficients derived once by init, and
-    the state the updates change: attitude, flags, bias, low-passes, field
-    reference, counters) fits 220 bytes, and so does pf_fusion_t with both
-    modes; a firmware with only the paper mode compiled in holds at most 64
-    (the mode word and pf_paper_t)."""
+    the state the updates change: attitude, flags, gyro model, low-passes,
+    field reference, counters) fits 216 bytes, so that pf_fusion_t with both
+    modes (the mode word and the union) fits 220; a firmware with only the
+    paper mode compiled in holds at most 64 (the mode word and pf_paper_t)."""
     assert _fusion.ROBUST_SIZE == _fusion.ROBUST_COEF_SIZE + _fusion.ROBUST_STATE_SIZE
-    assert _fusion.ROBUST_SIZE <= 220 and _fusion.STATE_SIZE <= 220
-    assert _fusion.ROBUST_COEF_SIZE <= 64 and _fusion.ROBUST_STATE_SIZE <= 120
+    assert _fusion.ROBUST_SIZE <= 216 and _fusion.STATE_SIZE <= 220
+    assert _fusion.ROBUST_COEF_SIZE <= 68 and _fusion.ROBUST_STATE_SIZE <= 148
     assert 4 + _fusion.PAPER_SIZE <= 64
 
 
@@ -192,43 +192,43 @@ def test_5g_push_stop_inclination_bounded():
     assert e.max() < 1.0
 
 
-def test_5g_translation_and_rejection():
+def test_5g_translation_is_averaged_out():
     """Moved back and forth with 5 g peaks at 1 Hz for 20 s. The earth-frame
-    low-pass keeps inclination within 2 deg even without rejection
-    (measured 1.64); suspending the correction while |a| > 2 g brings the
-    peak under 0.8 (measured 0.42). Paper mode: 19 deg."""
+    low-pass takes every sample (the earth-frame mean of a bounded-velocity
+    motion's acceleration is zero) and keeps inclination within 0.8 deg
+    (measured 0.30); the paper mode, following the accelerometer, 19 deg.
+    The |a| flag reports the acceleration."""
     tr = sim.translation(20.0, FS, peak_acc_g=5.0, freq_hz=1.0, q_start=Q0)
     g, a, m = rs.sensors(tr, **NOISE)
     q, _, _, fl = rs.run(g, a, m, DT)
-    e_rej = rs.errors_deg(q, tr)[:, 2].max()
-    e_off = rs.errors_deg(rs.run(g, a, m, DT, acc_reject=0.0)[0], tr)[:, 2].max()
+    e = rs.errors_deg(q, tr)[:, 2].max()
     e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 3.0)[0], tr)[:, 2].max()
-    assert e_off < 2.0
-    assert e_rej < 0.8 and e_rej < 0.7 * e_off
+    assert e < 0.8, e
     assert e_pap > 10.0
-    assert np.mean(fl & _fusion.FLAG_ACC_DIST > 0) > 0.2  # the flag reports it
+    assert np.mean(fl & _fusion.FLAG_ACC_DIST > 0) > 0.2
 
 
-def test_acceleration_rejection_is_bounded():
+def test_sustained_acceleration_ends_at_the_next_rest():
     """A sustained 5 g (4 s, velocity growing by 200 m/s: no bounded-motion
-    filter can tell it from tilt) is set aside for at most acc_reject_max_s
-    more samples than were accepted: the first 1 s entirely, then every
-    other sample, so the correction resumes at half weight; afterwards the
-    filter recovers (final inclination error within 5 deg, measured 2.8;
-    the paper mode's 0.3, its peak 42 against our 76)."""
+    filter can tell it from tilt) tilts the estimate while it lasts, less
+    than the paper mode (peak 33 deg against 41: the gyro reports no
+    rotation, so the loop runs four times slower); once the body is at rest
+    (1.5 s after the acceleration, |a| back at |g|) the tilt is set from the
+    accelerometer: from 8 s on within 0.3 deg (measured 0.07), where the
+    paper mode is still 10 deg off. The flag marks the acceleration and
+    nothing after it; a sustained acceleration is not taken as rest."""
     tr = sim.sustained_accel(20.0, FS, acc_g=5.0, hold_s=3.0, q_start=Q0)
     g, a, m = rs.sensors(tr, **NOISE)
-    q, _, _, fl = rs.run(g, a, m, DT, acc_reject_max_s=1.0)
-    dist = (fl & _fusion.FLAG_ACC_DIST) > 0
-    first = int(np.argmax(dist))
-    assert dist[first:first + int(FS)].all()  # the first second: all set aside
-    for end in range(first + int(FS), tr.n, 50):  # then never more than budget + accepted
-        rejected = dist[first:end].sum()
-        assert rejected <= FS + (end - first - rejected) + 1
-    assert not dist[int(8 * FS):].any()
     q, _, _, fl = rs.run(g, a, m, DT)
     e = rs.errors_deg(q, tr)[:, 2]
-    assert e[-1] < 5.0
+    e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 3.0)[0], tr)[:, 2]
+    k8 = int(8 * FS)
+    assert e.max() < e_pap.max()
+    assert e[k8:].max() < 0.3, e[k8:].max()
+    assert e_pap[k8] > 10.0
+    dist = (fl & _fusion.FLAG_ACC_DIST) > 0
+    assert dist[int(2 * FS):int(4 * FS)].all() and not dist[int(6 * FS):].any()
+    assert not (fl[int(2 * FS):int(5 * FS)] & _fusion.FLAG_REST).any()
     assert np.isfinite(q).all()
 
 

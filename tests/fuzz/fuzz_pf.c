@@ -290,7 +290,7 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
         fields[0] = &p->robust.tau_acc_s;
         fields[1] = &p->robust.tau_mag_s;
         fields[2] = &p->robust.acc_reject;
-        fields[3] = &p->robust.acc_reject_max_s;
+        fields[3] = &p->robust.gyr_range_rad_s;
         fields[4] = &p->robust.mag_reject;
         fields[5] = &p->robust.mag_reject_max_s;
         fields[6] = &p->robust.mag_new_s;
