@@ -1,5 +1,5 @@
 import enum
-from typing import Any, Literal, NamedTuple, Optional, Tuple, Union
+from typing import Any, Literal, NamedTuple, Optional, Tuple, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,12 +60,22 @@ class Fusion:
     def reset(self) -> None: ...
     def state_bytes(self) -> bytes: ...
     def update(self, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None) -> Status: ...
+    @overload
     def update_batch(
         self,
         gyr: ArrayLike,
         acc: ArrayLike,
         mag: Optional[ArrayLike] = None,
         mag_new: Optional[ArrayLike] = None,
-        details: bool = False,
-    ) -> Union[Tuple[NDArray[np.float64], NDArray[np.int8]],
-               Tuple[NDArray[np.float64], NDArray[np.int8], Details]]: ...
+        details: Literal[False] = False,
+    ) -> Tuple[NDArray[np.float64], NDArray[np.int8]]: ...
+    @overload
+    def update_batch(
+        self,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: Optional[ArrayLike] = None,
+        mag_new: Optional[ArrayLike] = None,
+        *,
+        details: Literal[True],
+    ) -> Tuple[NDArray[np.float64], NDArray[np.int8], Details]: ...
