@@ -32,18 +32,24 @@ ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
 # mean over each set, 9-axis total / heading / inclination and 6-axis
 # inclination.
 MEASURED = {
-    "first": {"total": 1.313, "heading": 1.092, "inclination": 0.651, "incl6": 0.651},
-    "added": {"total": 2.555, "heading": 2.306, "inclination": 1.035, "incl6": 1.036},
-    "all": {"total": 1.975, "heading": 1.739, "inclination": 0.856, "incl6": 0.856},
+    "first": {"total": 1.352, "heading": 1.166, "inclination": 0.627, "incl6": 0.627},
+    "added": {"total": 2.107, "heading": 1.907, "inclination": 0.766, "incl6": 0.765},
+    "all": {"total": 1.755, "heading": 1.561, "inclination": 0.701, "incl6": 0.701},
 }
 # Margin for harmless numerical changes (operation order, a cheaper
-# normalisation): 0.10 deg total/heading, 0.03 deg inclination, 5 to 8 % of
-# the figures; a real regression costs more (learning the bias from the
-# heading correction as well: +0.18 total on the added eight; without
-# magnetic disturbance rejection: +1.1 total on the first seven; without
-# the rest bias estimate: +0.9 total).
-MARGIN = {"total": 0.10, "heading": 0.10, "inclination": 0.03, "incl6": 0.03}
+# normalisation; the fixed-point build differs by less than 0.004 deg on
+# any trial): 0.04 deg total/heading, 0.015 deg inclination, 2 to 3 % of
+# the figures. A real regression costs more: the magnetometer sample's age
+# not learned, +0.25 heading on all fifteen; the gyro's scale not learned,
+# +0.07 inclination; the earlier 3rd-order loop, +0.07 inclination; the
+# bias in motion against R instead of R of the low-passed attitude, +0.09
+# inclination; without magnetic disturbance rejection, +0.6 total.
+MARGIN = {"total": 0.04, "heading": 0.04, "inclination": 0.015, "incl6": 0.015}
 FLOOR = {"total": 3.0, "inclination": 1.0}
+# The issue's targets (all fifteen, the same defaults for every recording):
+# 9-axis total / heading / inclination, 6-axis inclination; and on the added
+# eight alone each of the three no worse than VQF's.
+TARGET_ALL = {"total": 1.80, "heading": 1.60, "inclination": 0.75, "incl6": 0.75}
 # VQF 2.1.2 with its defaults on the same sets (bench/accuracy.py runs it).
 VQF = {"first": {"total": 1.908, "heading": 1.760, "inclination": 0.648},
        "added": {"total": 2.252, "heading": 2.010, "inclination": 0.952},
@@ -92,15 +98,12 @@ def test_robust_mode_on_the_development_recordings(trials, which):
     for k in mean:
         assert mean[k] < MEASURED[which][k] + MARGIN[k], (which, k, mean[k])
     assert mean["total"] < FLOOR["total"]
-    if which == "first":
-        # ahead of VQF on the seven on total and heading, level on inclination
-        assert mean["total"] < VQF["first"]["total"]
-        assert mean["heading"] < VQF["first"]["heading"]
-        assert mean["inclination"] < VQF["first"]["inclination"] + MARGIN["inclination"]
+    # ahead of VQF on every set and measure
+    for k in mean:
+        assert mean[k] < VQF[which][k], (which, k, mean[k], VQF[which][k])
     if which == "all":
-        # ahead of VQF on all fifteen on total and heading
-        assert mean["total"] < VQF["all"]["total"]
-        assert mean["heading"] < VQF["all"]["heading"]
+        for k in mean:
+            assert mean[k] <= TARGET_ALL[k], (k, mean[k])
         for t, e in zip(trials, errs):  # no trial left far behind
             assert e["total"] < 2.0 * FLOOR["total"], (t[0], e)
 
@@ -111,13 +114,17 @@ def test_robust_mode_six_axis_inclination(trials, which):
     errs = [_run(t, _fusion.MODE_ROBUST, nine_axis=False) for t in trials]
     incl = _set_means(trials, errs, SETS[which], ("inclination",))["inclination"]
     assert incl < MEASURED[which]["incl6"] + MARGIN["incl6"], (which, incl)
+    assert incl < VQF[which]["inclination"]  # VQF's 6-axis inclination is its 9-axis one
+    if which == "all":
+        assert incl <= TARGET_ALL["incl6"]
 
 
 def test_paper_mode_is_far_behind(trials):
     """The paper's method as printed, with the best alpha the issue found
-    (0.0005 at 285 Hz): about 9 deg total (9.19 measured here, 9.1 in the
-    issue's independent float64 implementation). The robust mode is more
-    than four times better on the same data."""
+    (0.0005 at 285 Hz): about 9 deg total (9.6 measured here over the
+    fifteen; 9.1 in an independent float64 implementation on the first
+    seven). The robust mode is more than four times better on the same
+    data."""
     errs = [_run(t, _fusion.MODE_PAPER, alpha=0.0005) for t in trials]
     rob = [_run(t, _fusion.MODE_ROBUST) for t in trials]
     assert np.mean([e["total"] for e in errs]) > 4.0 * np.mean([e["total"] for e in rob])
@@ -131,7 +138,7 @@ def test_fixed_point_scores_as_the_float_path(trials, mode, nine_axis, alpha):
     """The PF_FIXED=1 build (what a Cortex-M3 runs by default) on the same
     fifteen recordings: every trial's total, heading and inclination RMSE
     within 0.01 deg of the float build's (measured, largest over the trials
-    and measures: robust 8.4e-5, robust 6-axis 3.0e-5, paper 9.6e-5 deg)."""
+    and measures: robust 2.1e-4, robust 6-axis 7.7e-6, paper 1.1e-4 deg)."""
     for t in trials:
         fl = _run(t, mode, nine_axis, alpha)
         fx = _run(t, mode, nine_axis, alpha, mod=_fusion_fx)
@@ -205,8 +212,9 @@ def test_same_defaults_at_a_lower_rate(trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
-    rate's figures: measured 1.40 total, 0.68 inclination (71 Hz: 1.54,
-    0.79). Bounds: the full-rate bounds plus 0.1 deg."""
+    rate's figures on the first seven: measured 1.35 total, 0.63
+    inclination (71 Hz: 1.47, 0.66). Bounds: the full-rate bounds plus 0.1
+    deg."""
     res = []
     for name, g, a, m, qr, mv, rate in trials:
         if name[:2] not in FIRST_SEVEN:
