@@ -413,12 +413,53 @@ def run(quick=False, seed=0, mode="paper"):
 
 # ---- output ------------------------------------------------------------------
 
+# Why the robust mode can come out worse than the paper's method on a row
+# (printed under the table for every row where it does; a row without an
+# entry says so).
+ROBUST_WORSE_WHY = {
+    "5 g sustained, along gravity":
+        "the gyro's acceleration sensitivity (0.1 deg/s per g, about 0.6 deg/s at 6 g) turns "
+        "the heading while the acceleration lasts; the robust mode's heading loop (7 s) takes "
+        "it out more slowly than the paper's correction (about 1.3 s at the magnetometer's "
+        "75 Hz)",
+    "dynamic tracking, 40 deg/s":
+        "the gyro's scale and cross-axis errors (this session has no gyro scale calibration: "
+        "about 1 % per axis here) integrate over each swing; the paper's 0.5 s correction "
+        "follows the accelerometer, which in a rotation about the sensor reads gravity alone, "
+        "while the robust mode's loop, set for motion with linear acceleration, learns the "
+        "scale only over minutes of motion",
+    "dynamic tracking, 300 deg/s":
+        "as at 40 deg/s: the gyro's scale and cross-axis errors (no gyro scale calibration in "
+        "this session) over swings of 90 deg; the paper's 0.5 s correction follows the "
+        "accelerometer, which reads gravity alone in this rotation about the sensor",
+    "static accuracy (not claimed)":
+        "calibration residuals, not noise: the paper's triad (eq. (10)-(18)) spreads the "
+        "accelerometer's and magnetometer's residual direction errors over all three axes, "
+        "the robust mode takes the tilt from the accelerometer alone and the heading from the "
+        "horizontal field alone",
+}
+
+
+def robust_worse(rows, robust):
+    """The claims where the robust mode's figure is larger (worse: every
+    figure of the table is an error, a drift or a resolution) than the
+    paper's method's; a missing figure (NaN) counts as worse."""
+    out = []
+    for p, r in zip(rows, robust):
+        if np.isnan(r.value) and not np.isnan(p.value):
+            out.append(r.claim)
+        elif not np.isnan(r.value) and not np.isnan(p.value) and r.value > p.value:
+            out.append(r.claim)
+    return out
+
+
 def format_table(rows, others=(), robust=None):
     """The claim table. ``others``: row lists of further seeds, shown as the
     range of each measured figure (a simulated device is one draw of the data
     sheet's spreads; the range says how much a figure depends on the draw).
     ``robust``: the rows of the same session in the robust mode, shown as a
-    column next to the paper's method."""
+    column next to the paper's method, a * where it is worse (the reason
+    follows the table)."""
     head = ["claim", "paper", "measured here"]
     if others:
         head.append("over %d devices" % (len(others) + 1))
@@ -426,6 +467,7 @@ def format_table(rows, others=(), robust=None):
         head.append("robust mode")
     head.append("how")
     body = []
+    worse = robust_worse(rows, robust) if robust is not None else []
     for i, r in enumerate(rows):
         b = [r.claim, r.paper, r.text]
         if others:
@@ -433,7 +475,7 @@ def format_table(rows, others=(), robust=None):
             b.append("n/a" if np.isnan(v).all() else "%.3g .. %.3g %s" % (
                 np.nanmin(v), np.nanmax(v), r.unit))
         if robust is not None:
-            b.append(robust[i].text)
+            b.append(robust[i].text + (" *" if robust[i].claim in worse else ""))
         b.append(r.method)
         body.append(b)
     nc = len(head) - 1
@@ -442,6 +484,11 @@ def format_table(rows, others=(), robust=None):
     lines.append("  ".join("-" * w[i] if i < nc else "---" for i in range(nc + 1)))
     for b in body:
         lines.append("  ".join(c.ljust(w[i]) if i < nc else c for i, c in enumerate(b)))
+    if worse:
+        lines.append("")
+    for claim in worse:
+        lines.append("* robust mode worse than the paper's method on %s: %s" % (
+            claim, ROBUST_WORSE_WHY.get(claim, "no reason recorded")))
     return "\n".join(lines)
 
 

@@ -211,3 +211,23 @@ def test_robust_column_is_the_robust_mode(result):
     assert r["5 g vibration (37 Hz)"] < 0.2 * p["5 g vibration (37 Hz)"]
     assert r["motor interference"] < 0.2 * p["motor interference"]
     assert not np.array_equal(rob.experiments["static"].q_fused, result.experiments["static"].q_fused)
+
+
+def test_robust_mode_on_the_default_session():
+    """The demo's own session (seed 0, full length), as `python -m pyfusion
+    demo` prints it: at rest the robust mode is at least as quiet as the
+    paper's method (static drift and precision no larger: measured 0.035 /
+    0.034 deg against 0.267 / 0.036) and resolves at least as small a step;
+    every row where it is worse carries its reason under the table."""
+    paper = demo.run(seed=0)
+    rob = demo.run(seed=0, mode="robust")
+    p = {r.claim: r.value for r in paper.rows}
+    r = {x.claim: x.value for x in rob.rows}
+    for claim in ("static drift", "precision", "effective resolution"):
+        assert r[claim] <= p[claim], (claim, r[claim], p[claim])
+    worse = demo.robust_worse(paper.rows, rob.rows)
+    assert set(worse) <= set(demo.ROBUST_WORSE_WHY), worse
+    table = demo.format_table(paper.rows, robust=rob.rows)
+    for claim in worse:
+        assert ("* robust mode worse than the paper's method on %s: %s"
+                % (claim, demo.ROBUST_WORSE_WHY[claim])) in table
