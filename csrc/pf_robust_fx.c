@@ -13,30 +13,38 @@
  *   h = (w + corr) dt/2  Q30 per axis, |h_i| < 0.5 (the envelope below)
  *   rates                Q24 rad/s: gyro, bias, correction, the held heading
  *                        rate, gains k_acc and k_head; |x| < 64 rad/s
- *                        (3,667 deg/s) on entry
+ *                        (3,667 deg/s) on entry; the model's rate
+ *                        w = (g - b)(1 - scale) below 128 rad/s
+ *   scale                Q30, |scale| < 2^-3 on entry
+ *   mag_delay            Q30 s, below 2^-4 s on entry; mag_delay w in Q28
+ *                        rad, below 1/4 rad per axis (else the float step)
  *   acceleration         Qqa with qa = 24 - floor(log2(g2) / 2), so the
  *                        reference |g| is in [2^24, 2^25): acc, the
- *                        earth-frame ax, ay and both low-passes (these
- *                        with 16 more fraction bits in an int64_t through
- *                        the step, PF_FX_LP_FRAC, |lp| < 2^45 there on
- *                        entry); |a_i| < 2^29 (16 to 32 |g|) on entry, so
- *                        |a| < 2^29.8
- *                        and every rotated component and low-pass (convex
- *                        combinations of them) fits; dx = ax - lp1x < 2^31
- *   |a|^2, acc_hi/lo     Q(2 qa) in uint64 (< 3 2^58), exact
+ *                        earth-frame ax, ay and the low-pass (this with 16
+ *                        more fraction bits in an int64_t through the step,
+ *                        PF_FX_LP_FRAC, |lp| < 2^45 there on entry); |a_i| <
+ *                        2^29 (16 to 32 |g|) on entry, so |a| < 2^29.8 and
+ *                        every rotated component and the low-pass (convex
+ *                        combinations of them) fit; dx = ax - lpx < 2^31
+ *   |a|^2                Q(2 qa) in uint64 (< 3 2^58), exact
  *   field                block floating point: the largest component in
- *                        [2^28, 2^29), so mx, my, v < 2^29.8, mx^2 + my^2 <
- *                        2^60; only its direction is used here (the
+ *                        [2^28, 2^29); after the age correction |m| <
+ *                        2^29.8 x 1.36, so mx, my, v < 2^30.3 and mx^2 + my^2
+ *                        < 2^61; only its direction is used here (the
  *                        supervisor gets h and v as floats)
- *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp2 (Qqa) is Q48, the
- *                        correction rate before its clip at k_acc
+ *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp (Qqa) is Q48, the
+ *                        correction rate before its clip at k_acc; while
+ *                        still or at rest it and b_lp are converted with two
+ *                        fraction bits fewer (PF_STILL_RATE = 1/4)
  *   b_lp                 Q30 (<= 1)
  * Every product is of two int32 (SMULL) but the gyro increment's (a rate
  * sum below 3 2^30 times dt / 2's 24-bit significand, below 2^56), every
  * sum of at most three products below 2^61.
  *
  * Envelope: a sample runs in integers when every input and state value
- * fits its format as stated (gyro and rates below 64 rad/s, |h_i| < 0.5,
+ * fits its format as stated (gyro and rates below 64 rad/s, the model's
+ * rate below 128 rad/s, |h_i| < 0.5, the field's age times the rate below
+ * 1/4 rad,
  * |a_i| below 16 to 32 |g|, |a| above 2^-10 |g|, the reference |g| and the field
  * between 2^-30 and 2^30 and 2^-40 and 2^40 of their units, a horizontal
  * field above 2^-10 of the field, dt / 2 between 2^-15 and 2^17 s), the
