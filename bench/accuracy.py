@@ -215,15 +215,15 @@ def m3_counts(n=160):
             ("paper", _fusion.MODE_PAPER, "bench_update", "pf_fusion_update"),
             ("robust", _fusion.MODE_ROBUST, "bench_update", "pf_fusion_update"),
             ("paper, fixed point (PF_FIXED)", _fusion.MODE_PAPER, "bench_fx_update",
-             "pf_fusion_fx_update"),
+             "pf_paper_fx_update"),
             ("robust, fixed point (PF_FIXED)", _fusion.MODE_ROBUST, "bench_robust_fx_update",
              "pf_robust_fx_update")):
         if not (m.has(shim) and m.has(target)):
             continue
-        d = dict(_fusion.DEFAULT_PARAMS)
-        d.update(dt_s=1.0 / rate, alpha=0.01, inclination_rad=float("nan"), mode=mode)
-        pb = b"".join(struct.pack("<I", v) if k == "mode" else struct.pack("<f", v)
-                      for k, v in d.items())
+        # pf_fusion_params_t in header order: dt_s, mode, the paper's
+        # params (alpha, inclination), the robust mode's (its defaults)
+        pb = struct.pack("<fI", 1.0 / rate, mode) + struct.pack("<ff", 0.01, float("nan"))
+        pb += b"".join(struct.pack("<f", v) for v in _fusion.DEFAULT_PARAMS["robust"].values())
         m.reset_ram()
         f = m.alloc(1024)
         assert m.call("pf_fusion_init", f, m.alloc(128, pb), paint=False).ret == 0
