@@ -10,6 +10,8 @@ command -v qemu-system-arm >/dev/null 2>&1 || need+=(qemu-system-arm)
 # clang with ASan/UBSan and libFuzzer (the runtimes are in libclang-rt-14-dev,
 # only recommended by clang, so named here), cppcheck, clang-tidy.
 command -v clang >/dev/null 2>&1 || need+=(clang)
+# g++: pf.h included from C++ (tests/test_compile.py).
+command -v g++ >/dev/null 2>&1 || need+=(g++)
 compgen -G "/usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a" >/dev/null \
     || need+=(libclang-rt-14-dev)
 command -v cppcheck >/dev/null 2>&1 || need+=(cppcheck)

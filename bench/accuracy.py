@@ -1,6 +1,6 @@
 """Accuracy benchmark on the BROAD development recordings.
 
-Runs, side by side and scored by the same function (pyfusion.score,
+Runs, side by side and scored by the same function (bench/broad.py,
 the benchmark's measure: total / heading / inclination RMSE in degrees over
 the movement phases):
 
@@ -36,8 +36,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
-from pyfusion import _fusion, _fusion_fx  # noqa: E402
-from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad  # noqa: E402
+from broad import broad_dir, broad_errors, error_angles, load_broad  # noqa: E402
+from pyfusion import _fusion, _fusion_fx, sim  # noqa: E402
 
 G = 9.80665
 
@@ -232,20 +232,25 @@ def m3_counts(n=160):
 # ---- simulated scenarios ---------------------------------------------------
 
 def sim_scenarios():
-    """Known-truth scenarios (pyfusion.sim trajectories, ideal sensors plus
-    white noise; tests/robust_scenarios.py builds the sensors): peak and
-    final errors of the paper mode (alpha = dt / 3 s, the robust mode's
+    """Known-truth scenarios (pyfusion.sim trajectories, sim.ideal_sensors
+    plus white noise, the scenarios of tests/test_robust.py): peak and final
+    errors of the paper mode (alpha = dt / 3 s, the robust mode's
     inclination time constant) and of the robust mode (defaults)."""
-    sys.path.insert(0, os.path.join(ROOT, "tests"))
-    import robust_scenarios as rs
-    import test_robust as tr_mod
-    from pyfusion import sim
-    fs, q0 = tr_mod.FS, tr_mod.Q0
+    fs, q0 = 200.0, sim.quat_from_euler_deg(10.0, -20.0, 30.0)
     dt = 1.0 / fs
-    noise = tr_mod.NOISE
+    noise = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT per sample
 
     def magnet(traj, t_mid):
-        return dict(mag_extra_earth=rs.magnet_pass(traj, 40.0, t_mid, 1.5))
+        return dict(mag_extra_earth=sim.magnet_pass(traj, 40.0, t_mid, 1.5))
+
+    def run(g, a, m, mode, alpha):
+        core = _fusion.FusionCore(dt, alpha, float("nan"),
+                                  mode=_fusion.MODE_PAPER if mode == "paper" else _fusion.MODE_ROBUST)
+        n = len(g)
+        q = np.zeros((n, 4), np.float32)
+        st = np.zeros(n, np.int8)
+        core.update_batch(g, a, m, np.ones(n, np.uint8), q, st)
+        return q.astype(np.float64)
 
     st = sim.static(30.0, fs, q0)
     ro = sim.rotation(40.0, fs, peak_rate_dps=60.0, q_start=q0)
@@ -253,7 +258,7 @@ def sim_scenarios():
         ("magnet passing (40 uT), at rest", st, magnet(st, 15.0)),
         ("magnet passing (40 uT), turning 60 deg/s", ro, magnet(ro, 20.0)),
         ("5 g back-and-forth translation, 1 Hz", sim.translation(20.0, fs, 5.0, 1.0, q_start=q0), {}),
-        ("5 g pushes, each stopped again", tr_mod._push_stop(), {}),
+        ("5 g pushes, each stopped again", sim.push_stop(fs, q0), {}),
         ("5 g pulses (50 ms, every 1 s, same direction)",
          sim.accel_pulses(20.0, fs, 5.0, 0.05, 1.0, q_start=q0), {}),
         ("5 g vibration, 37 Hz (after 2 s at rest)",
@@ -266,12 +271,13 @@ def sim_scenarios():
          dict(gyr_bias=np.radians([0.5, -0.8, 1.2]))),
     ]
     out = []
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     for name, traj, extra in cases:
-        g, a, m = rs.sensors(traj, **noise, **extra)
+        g, a, m = (f32(v) for v in sim.ideal_sensors(traj, **noise, **extra))
         row = [name]
         for mode, alpha in (("paper", dt / 3.0), ("robust", 0.01)):
-            q = rs.run(g, a, m, dt, mode=mode, alpha=alpha)[0]
-            e = rs.errors_deg(q, traj)
+            q = run(g, a, m, mode, alpha)
+            e = np.degrees(error_angles(q, traj.quat))
             row.append((e[:, 2].max(), e[-1, 2], e[:, 0].max(), e[-1, 0]))
         out.append(row)
         print("%-58s paper incl max %6.2f  robust incl max %6.2f total max %6.2f"
@@ -283,7 +289,7 @@ def sim_scenarios():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", default=str(broad_dir(ROOT)))
+    ap.add_argument("--data", default=str(broad_dir()))
     ap.add_argument("--out", default=os.path.join(HERE, "results", "accuracy.md"))
     ap.add_argument("--no-madgwick", action="store_true", help="skip ahrs' Madgwick (slow)")
     ap.add_argument("--no-m3", action="store_true", help="skip the Cortex-M3 counts")
@@ -349,7 +355,8 @@ def write_md(path, trials, rows, counts, notes, sims=None):
     lines = ["# Accuracy on the BROAD development recordings", "",
              "Written by `bench/accuracy.py` (`.venv/bin/python bench/accuracy.py`). Seven trials "
              "of BROAD (Laidig et al., Data 6(7):72, 2021, CC BY 4.0) in "
-             "`../shared/data/broad_dev`, scored by `pyfusion.score.broad_errors`: RMSE in "
+             "`$PF_BROAD_DIR` (default `../shared/data/broad_dev`), scored by "
+             "`bench/broad.py`'s `broad_errors`: RMSE in "
              "degrees over the movement phases, NaN reference rows skipped, mean over the trials. "
              "6-axis output is judged on inclination only.", "",
              "## Mean over the seven trials", "",
@@ -381,7 +388,7 @@ def write_md(path, trials, rows, counts, notes, sims=None):
     if sims:
         lines += ["", "## Simulated scenarios (known truth)", "",
                   "200 Hz, `pyfusion.sim` trajectories, ideal sensors plus white noise (gyro "
-                  "0.002 rad/s, acc 0.02 m/s^2, mag 0.2 uT per sample); built as in "
+                  "0.002 rad/s, acc 0.02 m/s^2, mag 0.2 uT per sample), the scenarios of "
                   "`tests/test_robust.py`. Errors in degrees: peak / final. Paper mode with "
                   "alpha = dt / 3 s.", "",
                   "| scenario | paper incl. | robust incl. | robust total |", "|---|---|---|---|"]

@@ -7,11 +7,9 @@ asserts nothing.
 
     .venv/bin/python bench/calib_speed.py [--n 10000] [--repeat 7] [--no-m3]
 
-Cortex-M3 counts are exact when the firmware harness image is built
-(make -C bench/cortex_m3): its runner counts every instruction, IT-skipped ones
-included. Otherwise they come from tests/test_calib_m3.py's Unicorn runner
-(per-instruction hook): lower bounds, since Unicorn does not report
-instructions in a failed IT condition.
+Cortex-M3 counts come from the firmware harness image (make -C
+bench/cortex_m3, built here when missing) under its emulator, m3run.py,
+which counts every instruction, IT-skipped ones included.
 """
 import argparse
 import math
@@ -24,7 +22,6 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
 
 import pyfusion  # noqa: E402
 from pyfusion import _calib  # noqa: E402
@@ -96,17 +93,27 @@ def host(n, repeat):
     return rows
 
 
+def fit_params(centre=(0.0, 0.0, 0.0), radius=float("nan"), reject=float("nan")):
+    """pf_calib_fit_params_t, packed."""
+    return struct.pack("<5f", *centre, radius, reject)
+
+
+def solve_params(field=1.0, min_samples=0, min_cov=0.1, max_cond=1e4, iterations=8, max_rms_pct=5.0):
+    """pf_calib_solve_params_t, packed."""
+    return struct.pack("<fIffIf", field, min_samples, min_cov, max_cond, iterations, max_rms_pct)
+
+
 def m3_exact(n_add=500):
     """Exact counts (every instruction, IT-skipped ones too) with the firmware
     harness's runner on its STM32F103 image (make -C bench/cortex_m3)."""
-    elf = os.path.join(HERE, "cortex_m3", "build", "stm32f103_O2.elf")
-    if not os.path.exists(elf):
-        return None, f"harness image {elf} not built (make -C bench/cortex_m3)"
-    sys.path.insert(0, os.path.join(HERE, "cortex_m3"))
+    fw = os.path.join(HERE, "cortex_m3")
+    elf = os.path.join(fw, "build", "stm32f103_O2.elf")
     try:
+        import subprocess
+        subprocess.run(["make", "-s", "-C", fw], check=True, capture_output=True)
+        sys.path.insert(0, fw)
         import m3run
-        import test_calib_m3 as t
-    except ImportError as exc:
+    except Exception as exc:  # noqa: BLE001 - report and go on
         return None, f"not run ({exc})"
     dev = m3run.M3(elf)
     if not dev.has("pf_calib_sphere_solve"):
@@ -118,10 +125,10 @@ def m3_exact(n_add=500):
         return addr
 
     a = dev.alloc(_calib.FIT_STATE_SIZE)
-    dev.call("pf_calib_fit_init", a, put(t.fit_params()))
+    dev.call("pf_calib_fit_init", a, put(fit_params()))
     m = samples(n_add).astype(np.float32)
-    add = [dev.call("pf_calib_fit_add", a, *(t.f32bits(v) for v in row), count="exact") for row in m]
-    sp, out = put(t.solve_params()), dev.alloc(128)
+    add = [dev.call("pf_calib_fit_add", a, *row, count="exact") for row in m]
+    sp, out = put(solve_params()), dev.alloc(128)
     rs = dev.call("pf_calib_sphere_solve", a, sp, out, count="exact")
     re_ = dev.call("pf_calib_ellipsoid_solve", a, sp, out, count="exact")
     g = dev.alloc(_calib.GYRO_STATE_SIZE)
@@ -140,52 +147,6 @@ def m3_exact(n_add=500):
     return rows, "ok"
 
 
-def m3_counts(n_add=300):
-    try:
-        import pytest  # the runner's fixture helpers raise pytest outcomes
-        import test_calib_m3 as t
-    except ImportError as exc:
-        return None, f"not run ({exc})"
-    import shutil
-    import subprocess
-    import tempfile
-    cc = shutil.which("arm-none-eabi-gcc")
-    if cc is None:
-        return None, "not run (arm-none-eabi-gcc missing)"
-    d = tempfile.mkdtemp(prefix="calm3_")
-    with open(os.path.join(d, "calib.ld"), "w") as fh:
-        fh.write(t.LINKER)
-    elf = os.path.join(d, "calib.elf")
-    subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft", "-O2", *t._flags("numerics.flags"),
-                    "-ffunction-sections", "-I", os.path.join(t.ROOT, "csrc"), "-nostartfiles",
-                    "--specs=nano.specs", "--specs=nosys.specs", "-T", os.path.join(d, "calib.ld"),
-                    os.path.join(t.ROOT, "csrc", "pf_calib.c"), "-lm", "-o", elf], check=True)
-    dev = t.Device(elf)
-    m = samples(n_add).astype(np.float32)
-    a = dev.alloc(_calib.FIT_STATE_SIZE)
-    p = dev.alloc(20)
-    dev.write(p, t.fit_params())
-    dev.call("pf_calib_fit_init", a, p)
-    counts = [dev.call("pf_calib_fit_add", a, *(t.f32bits(v) for v in row))[1] for row in m]
-    sp = dev.alloc(24)
-    dev.write(sp, t.solve_params())
-    out = dev.alloc(128)
-    st_s, n_s = dev.call("pf_calib_sphere_solve", a, sp, out)
-    st_e, n_e = dev.call("pf_calib_ellipsoid_solve", a, sp, out)
-    c = dev.alloc(_calib.GYRO_STATE_SIZE)
-    dev.write(p, struct.pack("<IfI", 0, 0.25, 200))
-    dev.call("pf_calib_gyro_init", c, p)
-    g = [dev.call("pf_calib_gyro_add", c, 400 + (k % 7), -1600, 90)[1] for k in range(300)]
-    st_g, n_g = dev.call("pf_calib_gyro_solve", c, out)
-    del pytest
-    rows = [("pf_calib_fit_add (per sample, median of %d)" % n_add, int(np.median(counts))),
-            ("pf_calib_sphere_solve (status %d)" % st_s, n_s),
-            ("pf_calib_ellipsoid_solve (status %d)" % st_e, n_e),
-            ("pf_calib_gyro_add (per sample, median of 300)", int(np.median(g))),
-            ("pf_calib_gyro_solve (status %d)" % st_g, n_g)]
-    return rows, "ok"
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10000)
@@ -199,22 +160,14 @@ def main(argv=None):
         print(f"| {name} | {t * 1e3:.3f} | {t / args.n * 1e9:.0f} |")
     if not args.no_m3:
         rows, why = m3_exact()
-        if rows is not None:
-            print("\nCortex-M3 (bench/cortex_m3 STM32F103 image, -O2, soft float; exact instruction counts; "
-                  "cycles from the harness's TRM model, typical, 0 wait states)\n"
-                  "| function | instructions | cycles (model) | ms @ 72 MHz (model) | stack B |\n|---|---|---|---|---|")
-            for name, n, cyc, stack in rows:
-                print(f"| {name} | {n} | {cyc:.0f} | {cyc / 72e3:.3f} | {stack} |")
-            return 0
-        print(f"\nexact counts: {why}; falling back to the test runner (lower bounds)")
-        rows, why = m3_counts()
         if rows is None:
             print(f"\nCortex-M3 counts: {why}")
-        else:
-            print("\nCortex-M3 (arm-none-eabi-gcc -O2, soft float; Unicorn per-instruction hook, "
-                  "lower bounds)\n| function | instructions | at 72 MHz, 1 instr/cycle (ms) |\n|---|---|---|")
-            for name, n in rows:
-                print(f"| {name} | {n} | {n / 72e3:.3f} |")
+            return 0
+        print("\nCortex-M3 (bench/cortex_m3 STM32F103 image, -O2, soft float; exact instruction counts; "
+              "cycles from the harness's TRM model, typical, 0 wait states)\n"
+              "| function | instructions | cycles (model) | ms @ 72 MHz (model) | stack B |\n|---|---|---|---|---|")
+        for name, n, cyc, stack in rows:
+            print(f"| {name} | {n} | {cyc:.0f} | {cyc / 72e3:.3f} | {stack} |")
     return 0
 
 

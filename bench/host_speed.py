@@ -14,10 +14,10 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
+sys.path.insert(0, os.path.dirname(HERE))
 
 import pyfusion  # noqa: E402
-import trajectory  # noqa: E402
+from pyfusion import sim  # noqa: E402
 
 
 def best_of(fn, repeat):
@@ -36,8 +36,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     dt = 0.005
-    d = trajectory.make(n=args.n, dt=dt, rate_rad_s=1.5, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5, seed=3)
-    gyr, acc, mag = (np.ascontiguousarray(d[k]) for k in ("gyr", "acc", "mag"))
+    traj = sim.random_rotation(args.n, 1.0 / dt, 1.5, seed=3)
+    gyr, acc, mag = sim.ideal_sensors(traj, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5, seed=3)
     rows = []  # (name, ns/sample, n)
 
     t = best_of(lambda: pyfusion.Fusion(dt, 0.01, mode="paper").update_batch(gyr, acc, mag), 5)

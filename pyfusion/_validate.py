@@ -3,12 +3,17 @@
 Everything is converted once, here, to C-contiguous float32 (the C module is
 single precision), and rejected with an exception that names the argument.
 """
+from __future__ import annotations
+
 import numbers
+from typing import Any, Optional, Tuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 
-def as_float32_rows(value, name, width, n=None, allow_1d=True):
+def as_float32_rows(value: Any, name: str, width: int, n: Optional[int] = None,
+                    allow_1d: bool = True) -> NDArray[np.float32]:
     """Return ``value`` as a C-contiguous float32 array of shape (N, width).
 
     A 1-D input of length ``width`` is taken as one row when ``allow_1d``.
@@ -37,7 +42,7 @@ def as_float32_rows(value, name, width, n=None, allow_1d=True):
 _SCALARS = (float, int, np.float64, np.float32)
 
 
-def as_vec3(value, name):
+def as_vec3(value: Any, name: str) -> Tuple[float, float, float]:
     """One 3-vector as three Python floats (the C call's double -> float cast
     rounds them to nearest, exactly as numpy's float32 conversion does). Plain lists, tuples and 1-D arrays
     of numbers take a fast path: the per-sample update is dominated by this."""
@@ -53,10 +58,11 @@ def as_vec3(value, name):
     arr = as_float32_rows(value, name, 3)
     if arr.shape[0] != 1:
         raise ValueError(f"{name}: expected one 3-vector, got shape {np.shape(value)}")
-    return tuple(float(v) for v in arr[0])
+    a, b, c = (float(v) for v in arr[0])
+    return a, b, c
 
 
-def as_mask(value, name, n):
+def as_mask(value: Any, name: str, n: int) -> NDArray[np.uint8]:
     """A boolean mask of length n as C-contiguous uint8."""
     arr = np.asarray(value)
     if arr.dtype == object or not (arr.dtype == np.bool_ or np.issubdtype(arr.dtype, np.integer)):
@@ -66,7 +72,7 @@ def as_mask(value, name, n):
     return np.ascontiguousarray(arr != 0, dtype=np.uint8)
 
 
-def as_real(value, name):
+def as_real(value: Any, name: str) -> float:
     """A real scalar as float; bool and non-numbers are TypeError."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")

@@ -27,11 +27,15 @@ Example::
 
 Command line: ``python -m pyfusion calibrate FILE.csv`` (see README).
 """
+from __future__ import annotations
+
 import dataclasses
 import enum
 import math
+from typing import Any, Dict, List, Mapping, NoReturn, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _calib
 from ._validate import as_real
@@ -51,7 +55,7 @@ __all__ = [
 ]
 
 # MPU6050 data sheet: FS_SEL 0..3.
-GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
+GYRO_LSB_PER_DPS: Dict[int, float] = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
 
 
 class CalibStatus(enum.IntEnum):
@@ -85,7 +89,7 @@ class CalibStatus(enum.IntEnum):
 class CalibrationError(ValueError):
     """A fit the C module refused; ``.status`` is the ``CalibStatus``."""
 
-    def __init__(self, status, message):
+    def __init__(self, status: int, message: str) -> None:
         self.status = CalibStatus(status)
         super().__init__(f"{self.status.name}: {message}")
 
@@ -125,7 +129,7 @@ class CalibQuality:
     iterations: int
 
 
-def _f32(x):
+def _f32(x: float) -> str:
     """A float32 value as a C literal that reads back to the same float."""
     v = float(np.float32(x))
     if not math.isfinite(v):
@@ -136,24 +140,31 @@ def _f32(x):
     return s + "f"
 
 
-def _quality_c(q):
+def _quality_c(q: CalibQuality) -> str:
     return "{ %s, %s, %s, %s, %s, %du, %du, %du }" % (
         _f32(q.rms_pct), _f32(q.coverage), _f32(q.mean_dir), _f32(q.condition),
         _f32(q.rms_linear_pct), q.n, q.n_rejected, q.iterations)
 
 
-def _vec_c(v):
+def _xyz(v: Any) -> Tuple[float, float, float]:
+    """Three components as Python floats (the C call's float arguments)."""
+    x, y, z = (float(c) for c in v)
+    return x, y, z
+
+
+def _vec_c(v: Any) -> str:
     return "{ %s, %s, %s }" % tuple(_f32(x) for x in v)
 
 
-def _check_name(name):
+def _check_name(name: Any) -> str:
     if not (isinstance(name, str) and name and (name[0].isalpha() or name[0] == "_")
             and all(ch.isalnum() or ch == "_" for ch in name)):
         raise ValueError(f"name: {name!r} is not a C identifier")
     return name
 
 
-def c_header(calibrations, guard="PF_CALIBRATION_H", comment=None):
+def c_header(calibrations: Mapping[str, "_Calibration"], guard: str = "PF_CALIBRATION_H",
+             comment: Optional[str] = None) -> str:
     """One C header declaring ``static const`` constants for several calibrations.
 
     ``calibrations`` maps C identifiers to calibration objects, e.g.
@@ -173,23 +184,29 @@ def c_header(calibrations, guard="PF_CALIBRATION_H", comment=None):
 
 
 class _Calibration:
-    def to_c_header(self, name="PF_CAL", guard=None):
+    def _affine_args(self) -> Tuple[str, List[float], Any]:
+        raise NotImplementedError
+
+    def _c_decl(self, name: str) -> List[str]:
+        raise NotImplementedError
+
+    def to_c_header(self, name: str = "PF_CAL", guard: Optional[str] = None) -> str:
         """A standalone C header with this calibration as ``static const`` ``name``."""
         return c_header({name: self}, guard or (_check_name(name) + "_H"))
 
-    def affine(self):
+    def affine(self) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The calibration as ``(b, M)`` with ``c = M @ (raw - b)`` (float32
         values as float64 arrays, shapes (3,) and (3, 3)): the one form the
         device stores for every sensor (``pf_calib_affine_t``)."""
         b, m = _calib.affine_from(*self._affine_args())
         return np.array(b, dtype=np.float64), np.array(m, dtype=np.float64)
 
-    def apply_affine(self, raw):
+    def apply_affine(self, raw: ArrayLike) -> NDArray[np.float64]:
         """``raw`` (N, 3) through ``pf_calib_affine_apply`` with :meth:`affine`."""
         b, m = self.affine()
         r = _as_rows(raw, "raw")
         out = np.empty(r.shape, np.float32)
-        _calib.affine_apply(r, *(float(v) for v in b), np.ascontiguousarray(m, np.float32), out)
+        _calib.affine_apply(r, *_xyz(b), np.ascontiguousarray(m, np.float32), out)
         return out.astype(np.float64)
 
 
@@ -203,21 +220,22 @@ class GyroCalibration(_Calibration):
     n: int
     full_scale_dps: int
 
-    def apply(self, raw):
+    def apply(self, raw: ArrayLike) -> NDArray[np.float64]:
         """Raw int16 counts (N, 3) -> rad/s (N, 3), float64 of the C float32 result."""
         r = _as_int16_rows(raw, "raw")
         out = np.empty(r.shape, np.float32)
-        _calib.gyro_apply(r, *(float(b) for b in self.bias_lsb), float(self.gain_rad_s_lsb), out)
+        _calib.gyro_apply(r, *_xyz(self.bias_lsb), float(self.gain_rad_s_lsb), out)
         return out.astype(np.float64)
 
-    def _affine_args(self):
+    def _affine_args(self) -> Tuple[str, List[float], Any]:
         return "gyro", [float(v) for v in self.bias_lsb], float(self.gain_rad_s_lsb)
 
     @property
-    def bias_rad_s(self):
+    def bias_rad_s(self) -> NDArray[np.float64]:
+        """The bias in rad/s: bias_lsb times the gain."""
         return np.asarray(self.bias_lsb, dtype=np.float64) * float(self.gain_rad_s_lsb)
 
-    def _c_decl(self, name):
+    def _c_decl(self, name: str) -> List[str]:
         return [
             f"/* Gyro bias, eq. (1)-(2): rate = (raw - bias) * gain. MPU6050 +-{self.full_scale_dps} deg/s;",
             f" * {self.n} samples at rest, per-axis std {', '.join('%.2f' % s for s in self.std_lsb)} LSB. */",
@@ -235,26 +253,26 @@ class SphereCalibration(_Calibration):
     field: float
     quality: CalibQuality
 
-    def _affine_args(self):
+    def _affine_args(self) -> Tuple[str, List[float], Any]:
         return "sphere", [float(v) for v in self.offset], [float(v) for v in self.gain]
 
     @property
-    def matrix(self):
+    def matrix(self) -> NDArray[np.float64]:
         """The 3x3 correction matrix, diag(gain)."""
         return np.diag(np.asarray(self.gain, dtype=np.float64))
 
-    def apply(self, samples):
+    def apply(self, samples: ArrayLike) -> NDArray[np.float64]:
         """Samples (N, 3) in the fitted unit -> calibrated (N, 3), by the C apply."""
         m = _as_rows(samples, "samples")
         out = np.empty(m.shape, np.float32)
-        _calib.sphere_apply(m, *(float(v) for v in self.offset), *(float(v) for v in self.gain), out)
+        _calib.sphere_apply(m, *_xyz(self.offset), *_xyz(self.gain), out)
         return out.astype(np.float64)
 
-    def residual_pct(self, samples):
+    def residual_pct(self, samples: ArrayLike) -> NDArray[np.float64]:
         """Exact per-sample |c|/field - 1 in percent (float64, from ``apply``)."""
         return (np.linalg.norm(self.apply(samples), axis=1) / self.field - 1.0) * 100.0
 
-    def _c_decl(self, name):
+    def _c_decl(self, name: str) -> List[str]:
         q = self.quality
         return [
             f"/* Sphere fit (paper eq. (3)-(6)): c = (m + offset) * gain, |c| = {self.field:g}.",
@@ -274,23 +292,23 @@ class EllipsoidCalibration(_Calibration):
     field: float
     quality: CalibQuality
 
-    def _affine_args(self):
+    def _affine_args(self) -> Tuple[str, List[float], Any]:
         return ("ellipsoid", [float(v) for v in self.offset],
                 [[float(v) for v in row] for row in self.matrix])
 
-    def apply(self, samples):
+    def apply(self, samples: ArrayLike) -> NDArray[np.float64]:
         """Samples (N, 3) in the fitted unit -> calibrated (N, 3), by the C apply."""
         m = _as_rows(samples, "samples")
         out = np.empty(m.shape, np.float32)
         w = np.ascontiguousarray(self.matrix, dtype=np.float32)
-        _calib.ellipsoid_apply(m, *(float(v) for v in self.offset), w, out)
+        _calib.ellipsoid_apply(m, *_xyz(self.offset), w, out)
         return out.astype(np.float64)
 
-    def residual_pct(self, samples):
+    def residual_pct(self, samples: ArrayLike) -> NDArray[np.float64]:
         """Exact per-sample |c|/field - 1 in percent (float64, from ``apply``)."""
         return (np.linalg.norm(self.apply(samples), axis=1) / self.field - 1.0) * 100.0
 
-    def _c_decl(self, name):
+    def _c_decl(self, name: str) -> List[str]:
         q = self.quality
         rows = ", ".join(_vec_c(r) for r in self.matrix)
         return [
@@ -305,7 +323,7 @@ class EllipsoidCalibration(_Calibration):
 
 # ---- argument checking -------------------------------------------------------
 
-def _as_array(value, name):
+def _as_array(value: Any, name: str) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except Exception as exc:
@@ -318,7 +336,7 @@ def _as_array(value, name):
     return arr
 
 
-def _as_rows(value, name):
+def _as_rows(value: Any, name: str) -> NDArray[np.float32]:
     arr = _as_array(value, name)
     with np.errstate(over="ignore"):
         out = np.ascontiguousarray(arr, dtype=np.float32)
@@ -330,7 +348,7 @@ def _as_rows(value, name):
     return out
 
 
-def _as_int16_rows(value, name):
+def _as_int16_rows(value: Any, name: str) -> NDArray[np.int16]:
     arr = _as_array(value, name)
     if np.issubdtype(arr.dtype, np.floating):
         if not np.isfinite(arr).all() or (arr != np.round(arr)).any():
@@ -340,7 +358,7 @@ def _as_int16_rows(value, name):
     return np.ascontiguousarray(arr, dtype=np.int16)
 
 
-def _as_uint(value, name, lo, hi):
+def _as_uint(value: Any, name: str, lo: int, hi: int) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name}: expected an integer, got {type(value).__name__}")
     if not lo <= int(value) <= hi:
@@ -348,7 +366,7 @@ def _as_uint(value, name, lo, hi):
     return int(value)
 
 
-def _as_pos(value, name):
+def _as_pos(value: Any, name: str) -> float:
     v = as_real(value, name)
     if not (math.isfinite(v) and v > 0.0):
         raise ValueError(f"{name}: must be finite and > 0, got {value}")
@@ -357,7 +375,8 @@ def _as_pos(value, name):
 
 # ---- estimators --------------------------------------------------------------
 
-def calibrate_gyro(raw, full_scale_dps=250, max_std_dps=0.25, min_samples=200):
+def calibrate_gyro(raw: ArrayLike, full_scale_dps: int = 250, max_std_dps: float = 0.25,
+                   min_samples: int = 200) -> GyroCalibration:
     """Gyro bias from raw MPU6050 counts taken at rest, eq. (1)-(2).
 
     Parameters
@@ -384,14 +403,15 @@ def calibrate_gyro(raw, full_scale_dps=250, max_std_dps=0.25, min_samples=200):
     st = np.empty(r.shape[0], np.int8)
     core.add_batch(r, st)
     status, res = core.solve()
-    if status != 0:
+    if status != 0 or res is None:
         raise CalibrationError(status, _WHY.get(CalibStatus(status), "") +
                                f" ({core.n} samples, {core.n_saturated} saturated)")
     return GyroCalibration(np.array(res["bias_lsb"]), res["gain_rad_s_lsb"], np.array(res["std_lsb"]),
                            int(res["n"]), int(full_scale_dps))
 
 
-def _accumulate(samples, prior, reject):
+def _accumulate(samples: ArrayLike, prior: Optional[Tuple[ArrayLike, float]],
+                reject: Optional[float]) -> _calib.FitCore:
     m = _as_rows(samples, "samples")
     if reject is None:
         rej = math.nan
@@ -433,7 +453,8 @@ def _accumulate(samples, prior, reject):
     return core
 
 
-def _solve_args(field, min_samples, min_coverage, max_condition, iterations, max_rms_pct):
+def _solve_args(field: float, min_samples: Optional[int], min_coverage: float, max_condition: float,
+                iterations: int, max_rms_pct: float) -> Tuple[float, int, float, float, int, float]:
     f = _as_pos(field, "field")
     mn = 0 if min_samples is None else _as_uint(min_samples, "min_samples", 10, _calib.FIT_MAX_SAMPLES)
     cov = as_real(min_coverage, "min_coverage")
@@ -447,12 +468,12 @@ def _solve_args(field, min_samples, min_coverage, max_condition, iterations, max
     return f, mn, cov, cond, it, rms
 
 
-def _raise(status, core):
+def _raise(status: int, core: _calib.FitCore) -> NoReturn:
     raise CalibrationError(status, _WHY.get(CalibStatus(status), "") +
                            f" ({core.n} samples used, {core.n_nonfinite + core.n_overflow} rejected)")
 
 
-def _doc_common():
+def _doc_common() -> str:
     return """
     Parameters
     ----------
@@ -478,23 +499,27 @@ def _doc_common():
     """
 
 
-def fit_sphere(samples, field=1.0, *, reject=None, prior=None, min_samples=None,
-               min_coverage=0.1, max_condition=1e4, iterations=8, max_rms_pct=5.0):
+def fit_sphere(samples: ArrayLike, field: float = 1.0, *, reject: Optional[float] = None,
+               prior: Optional[Tuple[ArrayLike, float]] = None, min_samples: Optional[int] = None,
+               min_coverage: float = 0.1, max_condition: float = 1e4, iterations: int = 8,
+               max_rms_pct: float = 5.0) -> SphereCalibration:
     core = _accumulate(samples, prior, reject)
     status, res = core.solve_sphere(*_solve_args(field, min_samples, min_coverage, max_condition,
                                                  iterations, max_rms_pct))
-    if status != 0:
+    if status != 0 or res is None:
         _raise(status, core)
     return SphereCalibration(np.array(res["offset"]), np.array(res["gain"]), float(field),
                              CalibQuality(**res["quality"]))
 
 
-def fit_ellipsoid(samples, field=1.0, *, reject=None, prior=None, min_samples=None,
-                  min_coverage=0.1, max_condition=1e4, iterations=8, max_rms_pct=5.0):
+def fit_ellipsoid(samples: ArrayLike, field: float = 1.0, *, reject: Optional[float] = None,
+                  prior: Optional[Tuple[ArrayLike, float]] = None, min_samples: Optional[int] = None,
+                  min_coverage: float = 0.1, max_condition: float = 1e4, iterations: int = 8,
+                  max_rms_pct: float = 5.0) -> EllipsoidCalibration:
     core = _accumulate(samples, prior, reject)
     status, res = core.solve_ellipsoid(*_solve_args(field, min_samples, min_coverage,
                                                     max_condition, iterations, max_rms_pct))
-    if status != 0:
+    if status != 0 or res is None:
         _raise(status, core)
     return EllipsoidCalibration(np.array(res["offset"]), np.array(res["w"]), float(field),
                                 CalibQuality(**res["quality"]))

@@ -21,6 +21,7 @@ import math
 import os
 import sys
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -69,7 +70,7 @@ class DemoResult:
     notes: list
     calibration: dict
     recording: object = None  # the sim.Recording of the whole session
-    spans: dict = None        # experiment name -> slice of the recording
+    spans: Optional[dict] = None  # experiment name -> slice of the recording
 
 
 # ---- the session -------------------------------------------------------------

@@ -6,15 +6,20 @@ runs by default.
 Same API and conventions as :class:`pyfusion.Fusion` (both modes) and
 :func:`pyfusion.quat_to_euler` / :func:`pyfusion.heading`; only the
 arithmetic inside the C updates differs (integer internals:
-csrc/pf_fusion_fx.c for the paper mode, csrc/pf_robust_fx.c for the robust
-mode, csrc/pf_euler_fx.c), within 1e-4 deg of a float64 reference per
-update and with the float build's statuses for every input.
+csrc/pf_paper_fx.c for the paper mode, csrc/pf_robust_fx.c for the robust
+mode, csrc/pf_euler_fx.c; docs/design.md), within 1e-4 deg of a float64
+reference per update and with the float build's statuses for every input.
 """
+from __future__ import annotations
+
+from typing import Any, Union
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _fusion_fx
 from .fusion import Fusion
-from .quat import _rows
+from .quat import euler_of, heading_of
 
 __all__ = ["FusionFixed", "quat_to_euler_fixed", "heading_fixed"]
 
@@ -31,30 +36,20 @@ class FusionFixed(Fusion):
     'paper'
     """
 
-    def _make_core(self):
-        m = _fusion_fx.MODE_ROBUST if self._mode == "robust" else _fusion_fx.MODE_PAPER
-        return _fusion_fx.FusionCore(*self._params, mode=m, **self._tuning)
+    def _make_core(self) -> Any:
+        f: Any = self  # the settings Fusion keeps (pyfusion/fusion.py)
+        m = _fusion_fx.MODE_ROBUST if f._mode == "robust" else _fusion_fx.MODE_PAPER
+        dt_s, alpha, incl = f._params
+        return _fusion_fx.FusionCore(dt_s, alpha, incl, mode=m, **f._tuning)
 
 
-def quat_to_euler_fixed(q, degrees=False):
+def quat_to_euler_fixed(q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]:
     """:func:`pyfusion.quat_to_euler` computed by the fixed-point code
     (``pf_euler_fx_from_quat``); NaN for a quaternion that is not finite or
     has |q|^2 > 1.5 (it must be unit)."""
-    arr, single = _rows(q)
-    out = np.empty((arr.shape[0], 3), np.float32)
-    _fusion_fx.euler_from_quat(arr, out)
-    res = out.astype(np.float64)
-    if degrees:
-        res = np.degrees(res)
-    return res[0] if single else res
+    return euler_of(_fusion_fx, q, degrees)
 
 
-def heading_fixed(q, degrees=False):
+def heading_fixed(q: ArrayLike, degrees: bool = False) -> Union[float, NDArray[np.float64]]:
     """:func:`pyfusion.heading` computed by the fixed-point code."""
-    arr, single = _rows(q)
-    out = np.empty(arr.shape[0], np.float32)
-    _fusion_fx.euler_heading(arr, out)
-    res = out.astype(np.float64)
-    if degrees:
-        res = np.degrees(res)
-    return res[0] if single else res
+    return heading_of(_fusion_fx, q, degrees)

@@ -3,7 +3,13 @@
 Quaternions are [w, x, y, z] and rotate body vectors into the earth frame
 (x = east, y = magnetic north, z = up), as everywhere in pyfusion.
 """
+from __future__ import annotations
+
+from types import ModuleType
+from typing import Any, Tuple, Union
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _fusion
 from ._validate import as_float32_rows
@@ -14,12 +20,34 @@ __all__ = ["quat_to_euler", "heading", "to_scipy", "from_scipy", "ATAN2_MAX_ERR_
 ATAN2_MAX_ERR_RAD = float(_fusion.ATAN2F_MAX_ERR_RAD)
 
 
-def _rows(q, name="q"):
+def _rows(q: ArrayLike, name: str = "q") -> Tuple[NDArray[np.float32], bool]:
     arr = as_float32_rows(q, name, 4)
     return arr, np.ndim(q) == 1
 
 
-def quat_to_euler(q, degrees=False):
+def euler_of(core: ModuleType, q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]:
+    """quat_to_euler computed by the extension `core` (_fusion or _fusion_fx)."""
+    arr, single = _rows(q)
+    out = np.empty((arr.shape[0], 3), np.float32)
+    core.euler_from_quat(arr, out)
+    res = out.astype(np.float64)
+    if degrees:
+        res = np.degrees(res)
+    return res[0] if single else res
+
+
+def heading_of(core: ModuleType, q: ArrayLike, degrees: bool = False) -> Any:
+    """heading computed by the extension `core` (_fusion or _fusion_fx)."""
+    arr, single = _rows(q)
+    out = np.empty(arr.shape[0], np.float32)
+    core.euler_heading(arr, out)
+    res = out.astype(np.float64)
+    if degrees:
+        res = np.degrees(res)
+    return res[0] if single else res
+
+
+def quat_to_euler(q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]:
     """ZYX Euler angles [roll, pitch, yaw] of quaternions, eq. (20) corrected.
 
     Parameters
@@ -37,30 +65,19 @@ def quat_to_euler(q, degrees=False):
         module (``pf_euler_from_quat``), exactly what the firmware computes;
         worst-case error about ``ATAN2_MAX_ERR_RAD`` per angle.
     """
-    arr, single = _rows(q)
-    out = np.empty((arr.shape[0], 3), np.float32)
-    _fusion.euler_from_quat(arr, out)
-    res = out.astype(np.float64)
-    if degrees:
-        res = np.degrees(res)
-    return res[0] if single else res
+    return euler_of(_fusion, q, degrees)
 
 
-def heading(q, degrees=False):
+def heading(q: ArrayLike, degrees: bool = False) -> Union[float, NDArray[np.float64]]:
     """Compass heading: clockwise from magnetic north, in [0, 2 pi).
 
-    Equal to pi/2 - yaw, wrapped (NOTES.md). ``q`` as in :func:`quat_to_euler`.
+    Equal to pi/2 - yaw, wrapped (docs/design.md). ``q`` as in
+    :func:`quat_to_euler`; a float for one quaternion, else (N,).
     """
-    arr, single = _rows(q)
-    out = np.empty(arr.shape[0], np.float32)
-    _fusion.euler_heading(arr, out)
-    res = out.astype(np.float64)
-    if degrees:
-        res = np.degrees(res)
-    return res[0] if single else res
+    return heading_of(_fusion, q, degrees)
 
 
-def to_scipy(q):
+def to_scipy(q: ArrayLike) -> NDArray[np.float64]:
     """[w, x, y, z] -> [x, y, z, w] (``scipy.spatial.transform.Rotation.from_quat``)."""
     q = np.asarray(q, dtype=np.float64)
     if q.shape[-1:] != (4,):
@@ -68,7 +85,7 @@ def to_scipy(q):
     return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
 
-def from_scipy(q_xyzw):
+def from_scipy(q_xyzw: ArrayLike) -> NDArray[np.float64]:
     """[x, y, z, w] (``Rotation.as_quat()``) -> [w, x, y, z]."""
     q = np.asarray(q_xyzw, dtype=np.float64)
     if q.shape[-1:] != (4,):

@@ -16,10 +16,13 @@ Mixed rates: the magnetometer runs at its own rate (75 Hz at most); the filter
 runs at the IMU rate and uses a magnetometer sample only on the IMU step where
 it is new. :func:`mag_hold` builds that per-step mask from time stamps.
 """
+from __future__ import annotations
+
 import enum
-from typing import NamedTuple
+from typing import Any, Dict, NamedTuple, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _sensors
 
@@ -39,15 +42,15 @@ __all__ = [
 ]
 
 #: LSB per deg/s for GYRO_CONFIG FS_SEL 0..3 (+-250/500/1000/2000 deg/s).
-MPU6050_GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
+MPU6050_GYRO_LSB_PER_DPS: Tuple[float, ...] = (131.0, 65.5, 32.8, 16.4)
 #: LSB per g for ACCEL_CONFIG AFS_SEL 0..3 (+-2/4/8/16 g).
-MPU6050_ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
+MPU6050_ACCEL_LSB_PER_G: Tuple[float, ...] = (16384.0, 8192.0, 4096.0, 2048.0)
 #: LSB per gauss for HMC5883L config register B gain 0..7.
-HMC5883L_LSB_PER_GAUSS = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
+HMC5883L_LSB_PER_GAUSS: Tuple[float, ...] = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
 #: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
-HMC5883L_RATES_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
-MPU6050_REG = dict(_sensors.MPU6050_REG)
-HMC5883L_REG = dict(_sensors.HMC5883L_REG)
+HMC5883L_RATES_HZ: Tuple[float, ...] = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
+MPU6050_REG: Dict[str, int] = dict(_sensors.MPU6050_REG)
+HMC5883L_REG: Dict[str, int] = dict(_sensors.HMC5883L_REG)
 
 
 class SensorStatus(enum.IntEnum):
@@ -84,7 +87,10 @@ class Hmc5883lSamples(NamedTuple):
     status: np.ndarray  #: (N,) int8: 0, E_MAG_OVERFLOW or E_SENSOR_RANGE
 
 
-def _as_rows(buf, width, name):
+Bytes = Union[bytes, bytearray, memoryview, ArrayLike]
+
+
+def _as_rows(buf: Any, width: int, name: str) -> NDArray[np.uint8]:
     if isinstance(buf, (bytes, bytearray, memoryview)):
         arr = np.frombuffer(bytes(buf), dtype=np.uint8)
         if arr.size % width:
@@ -104,13 +110,13 @@ def _as_rows(buf, width, name):
     return np.ascontiguousarray(arr)
 
 
-def _setting(value, n, name):
+def _setting(value: Any, n: int, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < n:
         raise ValueError(f"{name}: must be an integer register value 0..{n - 1}, got {value!r}")
     return int(value)
 
 
-def mpu6050_parse(buf, gyro_fs=0, accel_fs=0):
+def mpu6050_parse(buf: Bytes, gyro_fs: int = 0, accel_fs: int = 0) -> Mpu6050Samples:
     """Parse MPU6050 14-byte bursts (``pf_mpu6050_parse``).
 
     Parameters
@@ -135,7 +141,7 @@ def mpu6050_parse(buf, gyro_fs=0, accel_fs=0):
     return Mpu6050Samples(acc, gyr, temp, raw, sat, st)
 
 
-def hmc5883l_parse(buf, gain=1):
+def hmc5883l_parse(buf: Bytes, gain: int = 1) -> Hmc5883lSamples:
     """Parse HMC5883L 6-byte data reads (``pf_hmc5883l_parse``).
 
     Parameters
@@ -156,7 +162,8 @@ def hmc5883l_parse(buf, gain=1):
     return Hmc5883lSamples(mag, raw, st)
 
 
-def mag_hold(t_imu_s, t_mag_s, mag):
+def mag_hold(t_imu_s: ArrayLike, t_mag_s: ArrayLike,
+             mag: ArrayLike) -> Tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Put magnetometer samples onto the IMU time grid.
 
     For IMU step k the magnetometer sample is new when one was taken in

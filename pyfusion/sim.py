@@ -1,7 +1,7 @@
 """A seeded simulator of the MPU6050 + HMC5883L with exactly known attitude.
 
-Frames (../shared/paper/NOTES.md): quaternions [w, x, y, z] rotate body
-vectors into the earth frame; earth x = east, y = magnetic north, z = up; an
+Frames (docs/design.md): quaternions [w, x, y, z] rotate body vectors into
+the earth frame; earth x = east, y = magnetic north, z = up; an
 accelerometer at rest reads +1 g along up.
 
 Trajectories are defined by a body angular velocity that is constant over
@@ -11,7 +11,7 @@ true attitude and the true gyro rate agree exactly:
 over (t[k-1], t[k]] -- the interval the filter integrates at step k. Linear
 acceleration is given in the earth frame at the sample times.
 
-The sensor models follow the data sheets (FACTS.md): white noise from the
+The sensor models follow the data sheets (docs/sensors.md): white noise from the
 noise densities, turn-on bias, a first-order Gauss-Markov bias whose Allan
 deviation peak reads as the configured bias instability, scale and
 cross-axis errors, the gyro's linear-acceleration sensitivity, quantisation
@@ -24,18 +24,28 @@ firmware would read.
 Everything random comes from one ``numpy.random.Generator`` seeded by the
 caller: the same seed gives the same bytes.
 
+For tests and benchmarks with known truth there are also ideal sensors in SI
+units (:func:`ideal_sensors`: exact readings plus only the errors asked for),
+random piecewise-constant rotations (:func:`random_rotation`), disturbances
+(:func:`magnet_pass`, :func:`push_stop`) and the raw-count sets a
+calibration takes (:func:`acc_rest_counts`, :func:`mag_rest_counts`,
+:func:`gyro_rest_counts`).
+
 Not modelled: the MPU6050's digital low-pass filter (its bandwidth and up to
 19 ms of delay; the noise here is white up to the Nyquist frequency with the
 data sheet's density, so averages over more than a few samples, which is what
 the filter sees at small alpha, have the right statistics), nonlinearity,
 temperature dependence, and the HMC5883L's first-reading-after-gain-change.
 """
+from __future__ import annotations
+
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .sensors import (HMC5883L_LSB_PER_GAUSS, MPU6050_ACCEL_LSB_PER_G,
                       MPU6050_GYRO_LSB_PER_DPS)
@@ -69,7 +79,19 @@ __all__ = [
     "quat_conj",
     "quat_log",
     "quat_from_euler_deg",
+    "random_quat",
+    "random_rotation",
+    "ideal_sensors",
+    "magnet_pass",
+    "push_stop",
+    "uniform_directions",
+    "acc_rest_counts",
+    "mag_rest_counts",
+    "soft_iron_matrix",
+    "gyro_rest_counts",
 ]
+
+Array = NDArray[np.float64]
 
 G_M_S2 = 9.80665
 DEG = math.pi / 180.0
@@ -77,7 +99,7 @@ DEG = math.pi / 180.0
 
 # ---- quaternion helpers, float64 -------------------------------------------
 
-def quat_mul(a, b):
+def quat_mul(a: ArrayLike, b: ArrayLike) -> Array:
     """Hamilton product of (..., 4) arrays [w, x, y, z]."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -91,12 +113,13 @@ def quat_mul(a, b):
     ], axis=-1)
 
 
-def quat_conj(q):
+def quat_conj(q: ArrayLike) -> Array:
+    """Conjugate (the inverse rotation of a unit quaternion)."""
     q = np.asarray(q, dtype=np.float64)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_exp(rotvec):
+def quat_exp(rotvec: ArrayLike) -> Array:
     """Unit quaternion of rotation vector(s) (..., 3) (angle * axis, rad)."""
     v = np.asarray(rotvec, dtype=np.float64)
     ang = np.linalg.norm(v, axis=-1, keepdims=True)
@@ -108,7 +131,7 @@ def quat_exp(rotvec):
     return np.concatenate([np.cos(half), v * k], axis=-1)
 
 
-def quat_log(q):
+def quat_log(q: ArrayLike) -> Array:
     """Rotation vector(s) (..., 3) of unit quaternion(s), angle in [0, pi]."""
     q = np.asarray(q, dtype=np.float64)
     q = np.where(q[..., :1] < 0, -q, q)
@@ -119,7 +142,7 @@ def quat_log(q):
     return q[..., 1:] * k
 
 
-def quat_rotate(q, v):
+def quat_rotate(q: ArrayLike, v: ArrayLike) -> Array:
     """v_E = q v_A conj(q) for (..., 4) q and (..., 3) v."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
@@ -129,7 +152,7 @@ def quat_rotate(q, v):
     return v + w * t + np.cross(u, t)
 
 
-def _rotate_inv(q, v):
+def _rotate_inv(q: ArrayLike, v: ArrayLike) -> Array:
     return quat_rotate(quat_conj(q), v)
 
 
@@ -137,7 +160,7 @@ def _rotate_inv(q, v):
 
 @dataclass(frozen=True)
 class EarthField:
-    """Geomagnetic field at a place (IGRF/WMM figures of FACTS.md).
+    """Geomagnetic field at a place (IGRF/WMM figures, docs/sensors.md).
 
     ``vector_ut`` is the field in the project's earth frame, which is tied to
     magnetic north: [0, B cos I, -B sin I]. Declination is kept for users who
@@ -149,7 +172,7 @@ class EarthField:
     declination_deg: float = -6.5
 
     @property
-    def vector_ut(self):
+    def vector_ut(self) -> Array:
         i = self.inclination_deg * DEG
         return np.array([0.0, self.field_ut * math.cos(i), -self.field_ut * math.sin(i)])
 
@@ -177,23 +200,23 @@ class Trajectory:
     q_start: np.ndarray
 
     @property
-    def n(self):
+    def n(self) -> int:
         return self.quat.shape[0]
 
     @property
-    def dt_s(self):
+    def dt_s(self) -> float:
         return 1.0 / self.rate_hz
 
     @property
-    def t_s(self):
+    def t_s(self) -> Array:
         return np.arange(self.n) / self.rate_hz
 
-    def specific_force_body(self):
+    def specific_force_body(self) -> Array:
         """What an ideal accelerometer reads, m/s^2: R^T (a_lin + g up)."""
         f_earth = self.acc_lin_m_s2 + np.array([0.0, 0.0, G_M_S2])
         return _rotate_inv(self.quat, f_earth)
 
-    def quat_at(self, t_s):
+    def quat_at(self, t_s: ArrayLike) -> Array:
         """Exact attitude at arbitrary times within the trajectory: the
         piecewise-constant rate integrated from the previous sample."""
         t = np.asarray(t_s, dtype=np.float64)
@@ -203,7 +226,8 @@ class Trajectory:
         return quat_mul(prev, quat_exp(self.gyr_rad_s[k] * tau[..., None]))
 
     @classmethod
-    def from_body_rate(cls, rate_hz, gyr_rad_s, q_start=None, acc_lin_m_s2=None):
+    def from_body_rate(cls, rate_hz: float, gyr_rad_s: ArrayLike, q_start: Optional[ArrayLike] = None,
+                       acc_lin_m_s2: Optional[ArrayLike] = None) -> Trajectory:
         """Integrate piecewise-constant body rates exactly (exponential map)."""
         w = np.asarray(gyr_rad_s, dtype=np.float64).reshape(-1, 3)
         n = w.shape[0]
@@ -224,32 +248,33 @@ class Trajectory:
         return cls(float(rate_hz), quat, w.copy(), acc, q0)
 
 
-def _unit(q):
+def _unit(q: ArrayLike) -> Array:
     q = np.asarray(q, dtype=np.float64).reshape(4)
     return q / np.linalg.norm(q)
 
 
-def _n(duration_s, rate_hz):
+def _n(duration_s: float, rate_hz: float) -> int:
     n = int(round(duration_s * rate_hz))
     if n < 1:
         raise ValueError("duration_s * rate_hz must give at least one sample")
     return n
 
 
-def _mid_times(n, rate_hz):
+def _mid_times(n: int, rate_hz: float) -> Array:
     """Midpoints of the intervals (t[k-1], t[k]]: where a smooth rate profile
     is sampled to make the piecewise-constant one."""
-    return (np.arange(n) - 0.5) / rate_hz
+    return np.asarray((np.arange(n) - 0.5) / rate_hz, dtype=np.float64)
 
 
-def static(duration_s, rate_hz, q_start=None):
+def static(duration_s: float, rate_hz: float, q_start: Optional[ArrayLike] = None) -> Trajectory:
     """At rest at attitude q_start (default identity: level, body y north)."""
     n = _n(duration_s, rate_hz)
     return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start)
 
 
-def rotation(duration_s, rate_hz, peak_rate_dps=30.0, freqs_hz=(0.11, 0.17, 0.23),
-             q_start=None, phase_rad=(0.0, 1.0, 2.0), ramp_s=1.0):
+def rotation(duration_s: float, rate_hz: float, peak_rate_dps: float = 30.0,
+             freqs_hz: Sequence[float] = (0.11, 0.17, 0.23), q_start: Optional[ArrayLike] = None,
+             phase_rad: Sequence[float] = (0.0, 1.0, 2.0), ramp_s: float = 1.0) -> Trajectory:
     """Smooth rotation about all three axes: body rate
     peak * sin(2 pi f_i t + phase_i) per axis, faded in and out over ramp_s.
     30 deg/s gives tens of degrees of attitude change (slow); use a few
@@ -261,7 +286,7 @@ def rotation(duration_s, rate_hz, peak_rate_dps=30.0, freqs_hz=(0.11, 0.17, 0.23
     return Trajectory.from_body_rate(rate_hz, w * (peak_rate_dps * DEG) * env[:, None], q_start)
 
 
-def _envelope(t, duration_s, ramp_s):
+def _envelope(t: Array, duration_s: float, ramp_s: float) -> Array:
     if ramp_s <= 0:
         return np.ones_like(t)
     up = np.clip(t / ramp_s, 0.0, 1.0)
@@ -269,8 +294,9 @@ def _envelope(t, duration_s, ramp_s):
     return np.minimum(0.5 - 0.5 * np.cos(math.pi * up), 0.5 - 0.5 * np.cos(math.pi * down))
 
 
-def steps(rate_hz, step_deg, n_steps, hold_s=2.0, move_s=0.2, axis=(1.0, 0.0, 0.0),
-          q_start=None, lead_s=2.0):
+def steps(rate_hz: float, step_deg: float, n_steps: int, hold_s: float = 2.0, move_s: float = 0.2,
+          axis: ArrayLike = (1.0, 0.0, 0.0), q_start: Optional[ArrayLike] = None,
+          lead_s: float = 2.0) -> Trajectory:
     """A staircase: rest lead_s, then n_steps rotations of step_deg about the
     body axis (each at constant rate over move_s), each followed by hold_s of
     rest. For the effective-resolution test."""
@@ -285,8 +311,9 @@ def steps(rate_hz, step_deg, n_steps, hold_s=2.0, move_s=0.2, axis=(1.0, 0.0, 0.
     return Trajectory.from_body_rate(rate_hz, w, q_start)
 
 
-def translation(duration_s, rate_hz, peak_acc_g=5.0, freq_hz=1.0, direction=(1.0, 0.0, 0.0),
-                q_start=None, ramp_s=0.5):
+def translation(duration_s: float, rate_hz: float, peak_acc_g: float = 5.0, freq_hz: float = 1.0,
+                direction: ArrayLike = (1.0, 0.0, 0.0), q_start: Optional[ArrayLike] = None,
+                ramp_s: float = 0.5) -> Trajectory:
     """At fixed attitude, moved back and forth: earth-frame linear
     acceleration peak * sin(2 pi f t) along direction."""
     n = _n(duration_s, rate_hz)
@@ -297,8 +324,9 @@ def translation(duration_s, rate_hz, peak_acc_g=5.0, freq_hz=1.0, direction=(1.0
     return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start, a[:, None] * d)
 
 
-def accel_pulses(duration_s, rate_hz, peak_g=5.0, width_s=0.05, period_s=1.0,
-                 direction=(1.0, 0.0, 0.0), first_s=1.0, q_start=None):
+def accel_pulses(duration_s: float, rate_hz: float, peak_g: float = 5.0, width_s: float = 0.05,
+                 period_s: float = 1.0, direction: ArrayLike = (1.0, 0.0, 0.0), first_s: float = 1.0,
+                 q_start: Optional[ArrayLike] = None) -> Trajectory:
     """Brief shocks at fixed attitude: half-sine linear-acceleration pulses of
     peak_g and width_s every period_s, starting at first_s."""
     n = _n(duration_s, rate_hz)
@@ -311,8 +339,9 @@ def accel_pulses(duration_s, rate_hz, peak_g=5.0, width_s=0.05, period_s=1.0,
     return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start, a[:, None] * d)
 
 
-def sustained_accel(duration_s, rate_hz, acc_g=5.0, direction=(1.0, 0.0, 0.0), start_s=1.0,
-                    hold_s=3.0, ramp_s=0.5, q_start=None):
+def sustained_accel(duration_s: float, rate_hz: float, acc_g: float = 5.0,
+                    direction: ArrayLike = (1.0, 0.0, 0.0), start_s: float = 1.0, hold_s: float = 3.0,
+                    ramp_s: float = 0.5, q_start: Optional[ArrayLike] = None) -> Trajectory:
     """A sustained linear acceleration of acc_g along an earth direction,
     raised-cosine ramped in and out over ramp_s, held hold_s (as in a
     centrifuge or a lift, without the rotation)."""
@@ -327,8 +356,9 @@ def sustained_accel(duration_s, rate_hz, acc_g=5.0, direction=(1.0, 0.0, 0.0), s
                                      (acc_g * G_M_S2 * env)[:, None] * d)
 
 
-def vibration(duration_s, rate_hz, acc_amp_g=1.0, freq_hz=37.0, ang_amp_deg=0.1,
-              q_start=None, seed_phase=0.3):
+def vibration(duration_s: float, rate_hz: float, acc_amp_g: float = 1.0, freq_hz: float = 37.0,
+              ang_amp_deg: float = 0.1, q_start: Optional[ArrayLike] = None,
+              seed_phase: float = 0.3) -> Trajectory:
     """Mounted on a vibrating frame: linear acceleration acc_amp_g at freq_hz
     along all three earth axes (different phases) and a small angular
     oscillation of ang_amp_deg about every body axis."""
@@ -342,7 +372,8 @@ def vibration(duration_s, rate_hz, acc_amp_g=1.0, freq_hz=37.0, ang_amp_deg=0.1,
     return Trajectory.from_body_rate(rate_hz, w, q_start, a)
 
 
-def sphere_poses(rate_hz, n_poses=26, hold_s=1.0, move_s=1.0, q_start=None):
+def sphere_poses(rate_hz: float, n_poses: int = 26, hold_s: float = 1.0, move_s: float = 1.0,
+                 q_start: Optional[ArrayLike] = None) -> Trajectory:
     """A rotation sequence that points the body up axis at n_poses directions
     spread evenly over the sphere (Fibonacci lattice), each with a different
     yaw, holding each pose hold_s: for accelerometer / magnetometer
@@ -370,7 +401,7 @@ def sphere_poses(rate_hz, n_poses=26, hold_s=1.0, move_s=1.0, q_start=None):
     return Trajectory.from_body_rate(rate_hz, np.concatenate(rates), q0)
 
 
-def slew(rate_hz, q_from, q_to, move_s=1.0):
+def slew(rate_hz: float, q_from: ArrayLike, q_to: ArrayLike, move_s: float = 1.0) -> Trajectory:
     """Rotate from attitude q_from to q_to at constant body rate in move_s (the
     shortest way); the last sample is exactly q_to up to rounding."""
     q0 = _unit(q_from)
@@ -379,7 +410,7 @@ def slew(rate_hz, q_from, q_to, move_s=1.0):
     return Trajectory.from_body_rate(rate_hz, np.tile(rv / (n / rate_hz), (n, 1)), q0)
 
 
-def quat_from_euler_deg(roll, pitch, yaw):
+def quat_from_euler_deg(roll: float, pitch: float, yaw: float) -> Array:
     """[w, x, y, z] of ZYX Euler angles (eq. (20) convention), degrees."""
     r, p, y = (math.radians(a) / 2.0 for a in (roll, pitch, yaw))
     qz = np.array([math.cos(y), 0.0, 0.0, math.sin(y)])
@@ -388,7 +419,7 @@ def quat_from_euler_deg(roll, pitch, yaw):
     return quat_mul(quat_mul(qz, qy), qx)
 
 
-def _from_to(f, t):
+def _from_to(f: Array, t: Array) -> Array:
     """Smallest rotation taking unit f onto unit t."""
     f = f / np.linalg.norm(f)
     t = t / np.linalg.norm(t)
@@ -402,7 +433,7 @@ def _from_to(f, t):
     return q / np.linalg.norm(q)
 
 
-def concat(*trajs):
+def concat(*trajs: Trajectory) -> Trajectory:
     """Join trajectories of one rate end to end. Each is re-based onto the
     attitude where the previous one ended (body rates are unchanged; the
     earth-frame linear acceleration is rotated with it)."""
@@ -425,11 +456,71 @@ def concat(*trajs):
                       trajs[0].q_start.copy())
 
 
+def random_quat(n: int, rng: np.random.Generator) -> Array:
+    """n attitudes uniform over the rotations (normalised 4-d normal draws)."""
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def random_rotation(n: int, rate_hz: float, rms_rate_rad_s: float = 1.0, seg: int = 50,
+                    q_start: Optional[ArrayLike] = None, seed: int = 0,
+                    rng: Optional[np.random.Generator] = None) -> Trajectory:
+    """Tumbling at random: the body rate is constant over segments of seg
+    samples, each segment's rate normal with rms_rate_rad_s rms magnitude;
+    sample 0 is at rest at q_start (default: a random attitude, drawn after
+    the rates). Each segment is integrated in closed form,
+    q_s (x) exp(w k dt), so long trajectories cost one array operation per
+    segment and the attitude stays exact."""
+    rng = np.random.default_rng(seed) if rng is None else rng
+    dt = 1.0 / rate_hz
+    nseg = -(-n // seg)
+    rates = rng.normal(scale=rms_rate_rad_s / math.sqrt(3.0), size=(nseg, 3))
+    q0 = random_quat(1, rng)[0] if q_start is None else _unit(q_start)
+    w = np.repeat(rates, seg, axis=0)[:n]
+    w[0] = 0.0
+    quat = np.empty((n, 4))
+    quat[0] = q0
+    k = np.arange(1, seg + 1)[:, None]
+    qs, i = q0, 1
+    for r in rates:
+        m = min(seg, n - i)
+        if m <= 0:
+            break
+        w[i:i + m] = r
+        quat[i:i + m] = quat_mul(qs, quat_exp(r * dt * k[:m]))
+        qs = quat[i + m - 1] / np.linalg.norm(quat[i + m - 1])
+        i += m
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return Trajectory(float(rate_hz), quat, w, np.zeros((n, 3)), q0.copy())
+
+
+def push_stop(rate_hz: float, q_start: Optional[ArrayLike] = None, peak_g: float = 5.0,
+              width_s: float = 0.05, glide_s: float = 0.4, n_push: int = 10,
+              period_s: float = 2.0, duration_s: float = 25.0,
+              direction: ArrayLike = (0.6, 0.8, 0.0), first_s: float = 2.0) -> Trajectory:
+    """At fixed attitude, pushed and stopped again: n_push half-sine pulses
+    of peak_g and width_s along an earth direction every period_s from
+    first_s, each followed glide_s later by the opposite pulse, so the
+    velocity returns to zero (a pushed object that stops)."""
+    n = _n(duration_s, rate_hz)
+    t = np.arange(n) / rate_hz
+    acc = np.zeros(n)
+    for k in range(n_push):
+        t0 = first_s + k * period_s
+        for sgn, ts in ((1.0, t0), (-1.0, t0 + width_s + glide_s)):
+            ph = t - ts
+            on = (ph >= 0) & (ph < width_s)
+            acc += np.where(on, sgn * peak_g * G_M_S2 * np.sin(math.pi * ph / width_s), 0.0)
+    d = np.asarray(direction, dtype=np.float64)
+    return Trajectory.from_body_rate(rate_hz, np.zeros((n, 3)), q_start,
+                                     acc[:, None] * (d / np.linalg.norm(d)))
+
+
 # ---- sensor configurations --------------------------------------------------
 
 @dataclass
 class Mpu6050Config:
-    """MPU6050 error model; defaults from the data sheet (FACTS.md).
+    """MPU6050 error model; defaults from the data sheet (docs/sensors.md).
 
     Standard deviations of the per-device errors drawn at start-up are chosen
     so the data sheet's limits are about 3 sigma. Set a field to 0 to remove
@@ -447,15 +538,15 @@ class Mpu6050Config:
     gyro_cross_axis: float = 0.005          # std of each off-diagonal (max +-2 %)
     gyro_g_sens_dps_per_g: float = 0.1      # rate offset per g of specific force
     acc_noise_ug_rthz: float = 400.0
-    acc_bias_mg: tuple = (17.0, 17.0, 27.0)  # std per axis (data sheet: 50, 50, 80)
+    acc_bias_mg: Tuple[float, float, float] = (17.0, 17.0, 27.0)  # std per axis (data sheet: 50, 50, 80)
     acc_scale_err: float = 0.01
     acc_cross_axis: float = 0.005
     temp_degc: float = 25.0
 
     @classmethod
-    def ideal(cls, **kw):
+    def ideal(cls, **kw: Any) -> Mpu6050Config:
         """No errors but quantisation and saturation."""
-        base = dict(gyro_noise_dps_rthz=0.0, gyro_bias_instability_dph=0.0,
+        base: Dict[str, Any] = dict(gyro_noise_dps_rthz=0.0, gyro_bias_instability_dph=0.0,
                     gyro_turn_on_bias_dps=0.0, gyro_scale_err=0.0, gyro_cross_axis=0.0,
                     gyro_g_sens_dps_per_g=0.0, acc_noise_ug_rthz=0.0, acc_bias_mg=(0.0, 0.0, 0.0),
                     acc_scale_err=0.0, acc_cross_axis=0.0)
@@ -465,27 +556,28 @@ class Mpu6050Config:
 
 @dataclass
 class Hmc5883lConfig:
-    """HMC5883L error model (FACTS.md). Fields in uT in the body frame."""
+    """HMC5883L error model (docs/sensors.md). Fields in uT in the body frame."""
 
     gain: int = 1                  # config B: 1090 LSB/gauss
     rate_hz: float = 75.0          # continuous-mode output rate
     clock_err: float = 0.002       # relative error of the chip's own clock
     noise_ut: float = 0.2          # std per axis per sample (about 2 mG)
-    hard_iron_ut: tuple = (0.0, 0.0, 0.0)
+    hard_iron_ut: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     soft_iron: Optional[np.ndarray] = None   # 3x3, applied to the body field; None = I
     scale_err: float = 0.0         # std of per-axis gain error
     cross_axis: float = 0.0        # std of each off-diagonal
-    motor_ut_per_a: tuple = (0.0, 0.0, 0.0)  # interference field per amp of current
-    motor_current_a: Optional[object] = None  # callable t_s -> A, or None
+    motor_ut_per_a: Tuple[float, float, float] = (0.0, 0.0, 0.0)  # interference field per amp
+    motor_current_a: Optional[Callable[[Array], ArrayLike]] = None  # t_s -> A, or None
 
     @classmethod
-    def ideal(cls, **kw):
-        base = dict(clock_err=0.0, noise_ut=0.0)
+    def ideal(cls, **kw: Any) -> Hmc5883lConfig:
+        """No clock error and no noise; the other fields as given."""
+        base: Dict[str, Any] = dict(clock_err=0.0, noise_ut=0.0)
         base.update(kw)
         return cls(**base)
 
 
-def gm_sigma_from_bias_instability(b, corr_s):
+def gm_sigma_from_bias_instability(b: float, corr_s: float) -> float:
     """Standard deviation of a first-order Gauss-Markov process whose Allan
     deviation peaks at 0.664 b, the value the flat floor of a flicker-noise
     bias instability b has (sigma_A = b sqrt(2 ln 2 / pi)). The peak of a
@@ -493,7 +585,7 @@ def gm_sigma_from_bias_instability(b, corr_s):
     return b * math.sqrt(2.0 * math.log(2.0) / math.pi) / _GM_PEAK
 
 
-def _gm_avar_unit(x):
+def _gm_avar_unit(x: Array) -> Array:
     """Allan variance of a unit-variance Gauss-Markov process at tau = x T."""
     return (2.0 / x) * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))
 
@@ -501,7 +593,8 @@ def _gm_avar_unit(x):
 _GM_PEAK = float(np.sqrt(np.max(_gm_avar_unit(np.linspace(0.5, 5.0, 20001)))))
 
 
-def _gauss_markov(rng, n, dt, corr_s, sigma, dims=3):
+def _gauss_markov(rng: np.random.Generator, n: int, dt: float, corr_s: float, sigma: float,
+                  dims: int = 3) -> Array:
     """Exact discretisation of a stationary first-order Gauss-Markov process:
     b[k] = phi b[k-1] + w[k], phi = exp(-dt / T), var(w) = sigma^2 (1 - phi^2).
     Run blockwise with cumulative sums (numpy only) so long records are fast."""
@@ -530,26 +623,26 @@ def _gauss_markov(rng, n, dt, corr_s, sigma, dims=3):
     return out
 
 
-def _misalign(rng, scale_std, cross_std):
+def _misalign(rng: np.random.Generator, scale_std: float, cross_std: float) -> Array:
     m = np.eye(3) + np.diag(rng.standard_normal(3) * scale_std)
     off = rng.standard_normal((3, 3)) * cross_std
     np.fill_diagonal(off, 0.0)
     return m + off
 
 
-def _quantise(x, lo, hi):
+def _quantise(x: Array, lo: int, hi: int) -> NDArray[np.int16]:
     return np.clip(np.rint(x), lo, hi).astype(np.int16)
 
 
 # ---- byte encoders ---------------------------------------------------------
 
-def encode_mpu6050(raw):
+def encode_mpu6050(raw: ArrayLike) -> NDArray[np.uint8]:
     """(N, 7) int16 counts AX AY AZ TEMP GX GY GZ -> (N, 14) uint8 burst."""
     r = np.ascontiguousarray(np.asarray(raw, dtype=np.int16).reshape(-1, 7))
     return r.astype(">i2").view(np.uint8).reshape(-1, 14).copy()
 
 
-def encode_hmc5883l(raw_xyz):
+def encode_hmc5883l(raw_xyz: ArrayLike) -> NDArray[np.uint8]:
     """(N, 3) int16 counts in X, Y, Z -> (N, 6) uint8 in the chip's X, Z, Y."""
     r = np.asarray(raw_xyz, dtype=np.int16).reshape(-1, 3)[:, [0, 2, 1]]
     return np.ascontiguousarray(r).astype(">i2").view(np.uint8).reshape(-1, 6).copy()
@@ -574,11 +667,13 @@ class Recording:
     truth: dict = field(default_factory=dict)  # drawn errors: gyro bias etc.
 
     @property
-    def rate_hz(self):
+    def rate_hz(self) -> float:
         return self.traj.rate_hz
 
 
-def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
+def simulate(traj: Trajectory, imu: Optional[Mpu6050Config] = None,
+             mag: Optional[Hmc5883lConfig] = None, earth: EarthField = SHIJIAZHUANG, seed: int = 0,
+             rng: Optional[np.random.Generator] = None) -> Recording:
     """Run the sensor models over a trajectory.
 
     Returns a :class:`Recording`; ``truth`` holds the per-device errors drawn
@@ -590,7 +685,7 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
     mag = Hmc5883lConfig() if mag is None else mag
     rng = np.random.default_rng(seed) if rng is None else rng
     n, fs, dt = traj.n, traj.rate_hz, traj.dt_s
-    truth = {}
+    truth: Dict[str, Any] = {}
 
     # -- MPU6050 -- one draw order, so a seed means the same device
     g_lsb = MPU6050_GYRO_LSB_PER_DPS[imu.gyro_fs] / DEG     # LSB per rad/s
@@ -621,8 +716,8 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
     period = 1.0 / (mag.rate_hz * (1.0 + mag.clock_err))
     t0 = rng.uniform(0.0, period)  # phase relative to the IMU
     t_end = (n - 1) / fs
-    t_mag = t0 + period * np.arange(int(math.floor((t_end - t0) / period)) + 1) if t0 <= t_end \
-        else np.zeros(0)
+    t_mag: Array = np.asarray(t0 + period * np.arange(int(math.floor((t_end - t0) / period)) + 1)
+                              if t0 <= t_end else np.zeros(0), dtype=np.float64)
     mag_m = _misalign(rng, mag.scale_err, mag.cross_axis)
     if mag.soft_iron is not None:
         mag_m = mag_m @ np.asarray(mag.soft_iron, dtype=np.float64)
@@ -649,6 +744,127 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
                      imu, mag, earth, truth)
 
 
-def replace(cfg, **kw):
+# ---- ideal sensors in SI units ----------------------------------------------
+
+def ideal_sensors(traj: Trajectory, earth: EarthField = SHIJIAZHUANG,
+                  gyr_bias: ArrayLike = (0.0, 0.0, 0.0), mag_extra_earth: Optional[ArrayLike] = None,
+                  mag_extra_body: Optional[ArrayLike] = None, gyr_noise: float = 0.0,
+                  acc_noise: float = 0.0, mag_noise: float = 0.0, seed: int = 0,
+                  rng: Optional[np.random.Generator] = None) -> Tuple[Array, Array, Array]:
+    """What exact sensors read along a trajectory, plus only the errors
+    asked for: (gyr rad/s, acc m/s^2, mag uT), (N, 3) float64 each.
+
+    gyr is the trajectory's body rate plus gyr_bias; acc the specific force
+    R^T (a_lin + g up); mag the earth field in the body frame.
+    mag_extra_earth: (N, 3) or (3,) field added in the earth frame (a magnet
+    fixed in the room); mag_extra_body: (N, 3) or (3,) added in the body
+    frame (a magnet riding along). The noise figures are per-sample standard
+    deviations of white noise, drawn gyr, acc, mag in that order (always,
+    so a seed gives the same noise whichever figures are zero)."""
+    rng = np.random.default_rng(seed) if rng is None else rng
+    n = traj.n
+    gyr = traj.gyr_rad_s + np.asarray(gyr_bias, dtype=np.float64)
+    acc = traj.specific_force_body()
+    fld = np.broadcast_to(earth.vector_ut, (n, 3)).astype(np.float64)
+    if mag_extra_earth is not None:
+        fld = fld + np.asarray(mag_extra_earth, dtype=np.float64)
+    mag = _rotate_inv(traj.quat, fld)
+    if mag_extra_body is not None:
+        mag = mag + np.asarray(mag_extra_body, dtype=np.float64)
+    gyr = gyr + rng.standard_normal((n, 3)) * gyr_noise
+    acc = acc + rng.standard_normal((n, 3)) * acc_noise
+    mag = mag + rng.standard_normal((n, 3)) * mag_noise
+    return gyr, acc, mag
+
+
+def magnet_pass(traj: Trajectory, peak_ut: float, t_mid_s: float, width_s: float,
+                direction: ArrayLike = (1.0, 0.3, 0.5)) -> Array:
+    """Earth-frame field (N, 3) of a magnet the body passes: a fixed
+    direction whose magnitude rises and falls as a Gaussian of the time
+    (peak_ut at t_mid_s, standard deviation width_s). For
+    ``ideal_sensors(..., mag_extra_earth=...)``."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    amp = peak_ut * np.exp(-0.5 * ((traj.t_s - t_mid_s) / width_s) ** 2)
+    return amp[:, None] * d
+
+
+# ---- calibration sets in raw counts -------------------------------------------
+# What a calibration is given: poses at rest, read in counts. The MPU6050
+# accelerometer at +-2 g (16384 LSB/g) with the DLPF at 10 Hz (the usual
+# setting for a calibration at rest): 400 ug/sqrt(Hz) over a 10 Hz
+# single-pole bandwidth (noise bandwidth 10 pi / 2 Hz) is 1.6 mg rms; its
+# zero-g offset up to +-50 mg (x, y) and +-80 mg (z) and sensitivity
+# tolerance +-3 % (docs/sensors.md). The HMC5883L at gain 1 (1090 LSB/G)
+# in the Shijiazhuang field with 2 LSB rms noise and a board's hard and
+# soft iron. The gyro at rest with a zero-rate offset and white noise.
+
+ACC_CAL_LSB_PER_G = 16384.0
+ACC_CAL_NOISE_G = 400e-6 * math.sqrt(10.0 * math.pi / 2.0)
+MAG_CAL_LSB_PER_GAUSS = 1090.0
+MAG_CAL_NOISE_LSB = 2.0
+MAG_CAL_HARD_IRON_LSB = (62.0, -118.0, 35.0)
+
+
+def uniform_directions(n: int, rng: np.random.Generator) -> Array:
+    """n unit vectors uniform on the sphere, (n, 3)."""
+    v = rng.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1)[:, None]
+
+
+def acc_rest_counts(seed: int, n: int = 500,
+                    directions: Optional[ArrayLike] = None) -> Tuple[Array, Array, Array]:
+    """Raw accelerometer counts of n poses at rest: gravity along the unit
+    body directions `directions` (default: n uniform on the sphere), with a
+    zero-g offset and per-axis sensitivity drawn uniformly within the data
+    sheet's limits, white noise, rounded to counts. Returns (raw, o, g):
+    (n, 3) float64 counts and the true parameters of the paper's eq. (3),
+    c = (raw + o) g in units of g."""
+    rng = np.random.default_rng(seed)
+    u = uniform_directions(rng=rng, n=n) if directions is None \
+        else np.asarray(directions, dtype=np.float64)
+    off_g = rng.uniform(-1.0, 1.0, 3) * np.array([0.05, 0.05, 0.08])
+    sens = ACC_CAL_LSB_PER_G * (1.0 + rng.uniform(-0.03, 0.03, 3))  # counts per g
+    raw = np.round((u + rng.normal(size=u.shape) * ACC_CAL_NOISE_G) * sens
+                   + off_g * ACC_CAL_LSB_PER_G)
+    return raw, -off_g * ACC_CAL_LSB_PER_G, 1.0 / sens
+
+
+def soft_iron_matrix(coupling: float, scale: Sequence[float] = (1.02, 0.97, 1.01)) -> Array:
+    """A symmetric soft-iron matrix: per-axis gains `scale` on the
+    diagonal, `coupling` off it."""
+    s = np.diag(np.asarray(scale, dtype=np.float64))
+    s[0, 1] = s[1, 0] = s[0, 2] = s[2, 0] = s[1, 2] = s[2, 1] = coupling
+    return s
+
+
+def mag_rest_counts(quat: ArrayLike, soft_iron: ArrayLike,
+                    hard_iron_lsb: ArrayLike = MAG_CAL_HARD_IRON_LSB,
+                    rng: Optional[np.random.Generator] = None,
+                    earth: EarthField = SHIJIAZHUANG) -> Array:
+    """Raw HMC5883L counts (gain 1) at the attitudes quat (N, 4):
+    S R^T h + hard iron, plus MAG_CAL_NOISE_LSB rms noise when rng is given,
+    rounded; (N, 3) float64."""
+    h_gauss = earth.vector_ut / 100.0
+    body = _rotate_inv(np.asarray(quat, dtype=np.float64), h_gauss) * MAG_CAL_LSB_PER_GAUSS
+    m = body @ np.asarray(soft_iron, dtype=np.float64).T + np.asarray(hard_iron_lsb, np.float64)
+    if rng is not None:
+        m = m + rng.normal(size=m.shape) * MAG_CAL_NOISE_LSB
+    return np.round(m)
+
+
+def gyro_rest_counts(seed: int, n: int = 1000, full_scale_dps: int = 250,
+                     bias_dps: Sequence[float] = (3.1, -12.5, 0.7),
+                     noise_dps: float = 0.05) -> NDArray[np.int16]:
+    """Raw MPU6050 gyro counts (n, 3) at rest: a zero-rate offset bias_dps
+    plus white noise of noise_dps rms, at the full scale +-full_scale_dps
+    (250, 500, 1000 or 2000)."""
+    rng = np.random.default_rng(seed)
+    fs_sel = {250: 0, 500: 1, 1000: 2, 2000: 3}[full_scale_dps]
+    lsb = MPU6050_GYRO_LSB_PER_DPS[fs_sel]
+    return np.round((np.array(bias_dps) + rng.normal(size=(n, 3)) * noise_dps) * lsb).astype(np.int16)
+
+
+def replace(cfg: Any, **kw: Any) -> Any:
     """dataclasses.replace, re-exported for convenience."""
     return dataclasses.replace(cfg, **kw)

@@ -362,3 +362,64 @@ def rsqrtf(const float[::1] x, float[::1] out):
     with nogil:
         for i in range(x.shape[0]):
             out[i] = pf_rsqrtf(x[i])
+
+
+# ---- the attitude kernels both modes use (csrc/pf_attitude.h) -----------------
+
+def att_unit(const float[:, ::1] v, float[:, ::1] out, int8_t[::1] ok_out):
+    """pf_att_unit per row: ok (1 or 0) and the unit vector (0 when not ok)."""
+    cdef Py_ssize_t i
+    cdef pf_vec3_t u
+    with nogil:
+        for i in range(v.shape[0]):
+            u = pf_vec3(0.0, 0.0, 0.0)
+            ok_out[i] = <int8_t>pf_att_unit(_v(v, i), &u)
+            out[i, 0] = u.x
+            out[i, 1] = u.y
+            out[i, 2] = u.z
+
+
+def att_matrix(const float[:, ::1] q, float[:, ::1] out):
+    """pf_att_matrix per row: R(q) row-major, (N, 9)."""
+    cdef Py_ssize_t i
+    cdef pf_mat3_t m
+    with nogil:
+        for i in range(q.shape[0]):
+            m = pf_att_matrix(_q(q, i))
+            out[i, 0] = m.r0.x
+            out[i, 1] = m.r0.y
+            out[i, 2] = m.r0.z
+            out[i, 3] = m.r1.x
+            out[i, 4] = m.r1.y
+            out[i, 5] = m.r1.z
+            out[i, 6] = m.r2.x
+            out[i, 7] = m.r2.y
+            out[i, 8] = m.r2.z
+
+
+def att_to_up(const float[:, ::1] v, float[:, ::1] out):
+    """pf_att_to_up per row (unit vectors in)."""
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(v.shape[0]):
+            _put(out, i, pf_att_to_up(_v(v, i)))
+
+
+def att_heading(const float[:, ::1] h, float[:, ::1] out):
+    """pf_att_heading(hx, hy) per row of h (N, 2)."""
+    cdef Py_ssize_t i
+    with nogil:
+        for i in range(h.shape[0]):
+            _put(out, i, pf_att_heading(h[i, 0], h[i, 1]))
+
+
+def att_set_quat(const float[:, ::1] q, float[:, ::1] out, int8_t[::1] status_out,
+                 uint32_t[::1] flags):
+    """pf_att_set_quat per row; flags (N,) in and out (q_out 0 when refused)."""
+    cdef Py_ssize_t i
+    cdef pf_quat_t r
+    with nogil:
+        for i in range(q.shape[0]):
+            r = pf_quat(0.0, 0.0, 0.0, 0.0)
+            status_out[i] = <int8_t>pf_att_set_quat(_q(q, i), &r, &flags[i])
+            _put(out, i, r)

@@ -1,6 +1,7 @@
 """Accuracy on real recordings: the robust mode over the seven BROAD
-development trials (../shared/data/broad_dev), scored with the benchmark's
-own measure (pyfusion/score.py), plus independent checks of that measure.
+development trials ($PF_BROAD_DIR, by default shared/data/broad_dev beside
+the repository), scored with the benchmark's own measure (bench/broad.py,
+through conftest.broad), plus independent checks of that measure.
 
 The full trials run (about 370k samples, well under a second in C), so no
 decimation is needed. Bounds: the figures measured when the defaults were
@@ -10,17 +11,16 @@ Locally the data may be absent (skip); under CI=true it must be there.
 """
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from conftest import broad
 from pyfusion import _fusion, _fusion_fx
-from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = broad_dir(ROOT)
+broad_errors, error_angles, load_broad = broad().broad_errors, broad().error_angles, broad().load_broad
+DATA = broad().broad_dir()
 
 # The seven recordings the defaults were first chosen on (the data README
 # names them); the others of the directory are not scored here.

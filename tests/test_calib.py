@@ -2,20 +2,18 @@
 the paper's sphere fit eq. (3)-(6), the ellipsoid fit, metrics, bad input,
 streaming vs batch, and the generated C header.
 
-Simulated sensors follow FACTS.md:
+Simulated sensors: the calibration sets of pyfusion.sim (docs/sensors.md):
 * MPU6050 accelerometer at +-2 g (16384 LSB/g): zero-g offset up to +-50 mg
-  (x, y) and +-80 mg (z), sensitivity tolerance +-3 %, noise density
-  400 ug/sqrt(Hz) with the DLPF at 10 Hz (DLPF_CFG 5, the usual setting for a
-  calibration at rest): 400e-6 * sqrt(10 * pi / 2) = 1.6 mg rms; samples
-  rounded to counts.
+  (x, y) and +-80 mg (z), sensitivity tolerance +-3 %, 1.6 mg rms noise (the
+  DLPF at 10 Hz); samples rounded to counts (sim.acc_rest_counts).
 * HMC5883L at 1090 LSB/G, Shijiazhuang field 0.542 G, dip 57.4 deg, 2 LSB rms
   noise; hard iron and gain errors of a typical board (not data-sheet values:
-  the data sheet gives none).
-* MPU6050 gyro: 0.05 deg/s rms noise, zero-rate offset up to +-20 deg/s.
+  the data sheet gives none) (sim.mag_rest_counts).
+* MPU6050 gyro: 0.05 deg/s rms noise, zero-rate offset up to +-20 deg/s
+  (sim.gyro_rest_counts).
 """
 import math
 import os
-import shutil
 import subprocess
 
 import numpy as np
@@ -25,58 +23,21 @@ from scipy.spatial.transform import Rotation
 
 import pyfusion
 from pyfusion import _calib
+from conftest import C_HARNESS, CSRC, csrc_flags, need, recording
+from pyfusion import sim
 from pyfusion.calib import CalibrationError, CalibStatus
-from pyfusion.score import broad_dir
 
-ACC_LSB_PER_G = 16384.0
-ACC_NOISE_G = 400e-6 * math.sqrt(10.0 * math.pi / 2.0)
-MAG_LSB_PER_G = 1090.0
-MAG_FIELD_G = 0.542
-DIP_RAD = math.radians(57.4)
-MAG_NOISE_LSB = 2.0
+ACC_LSB_PER_G = sim.ACC_CAL_LSB_PER_G
+ACC_NOISE_G = sim.ACC_CAL_NOISE_G
+MAG_LSB_PER_G = sim.MAG_CAL_LSB_PER_GAUSS
+MAG_FIELD_G = sim.SHIJIAZHUANG.field_ut / 100.0
+HARD_IRON_LSB = np.array(sim.MAG_CAL_HARD_IRON_LSB)
 SEEDS = range(8)
 
 
-# ---- simulators --------------------------------------------------------------
-
-def directions(rng, n):
-    """n directions uniform on the sphere."""
-    v = rng.normal(size=(n, 3))
-    return v / np.linalg.norm(v, axis=1)[:, None]
-
-
-def sim_acc(seed, n=500, u=None):
-    """Raw accelerometer counts for n poses at rest. Returns (raw, o, g) with
-    the true eq. (3) parameters: c = (raw + o) * g in g."""
-    rng = np.random.default_rng(seed)
-    if u is None:
-        u = directions(rng, n)
-    off_g = rng.uniform(-1.0, 1.0, 3) * np.array([0.05, 0.05, 0.08])
-    sens = ACC_LSB_PER_G * (1.0 + rng.uniform(-0.03, 0.03, 3))  # counts per g
-    raw = np.round((u + rng.normal(size=u.shape) * ACC_NOISE_G) * sens + off_g * ACC_LSB_PER_G)
-    return raw, -off_g * ACC_LSB_PER_G, 1.0 / sens
-
-
-def earth_field():
-    return MAG_FIELD_G * np.array([0.0, math.cos(DIP_RAD), -math.sin(DIP_RAD)])
-
-
-def soft_iron(coupling, scale=(1.02, 0.97, 1.01)):
-    s = np.diag(scale).astype(float)
-    s[0, 1] = s[1, 0] = s[0, 2] = s[2, 0] = s[1, 2] = s[2, 1] = coupling
-    return s
-
-
-HARD_IRON_LSB = np.array([62.0, -118.0, 35.0])
-
-
 def mag_counts(rot, s, noise_rng=None):
-    """Raw HMC5883L counts: S R^T h + hard iron (+ noise), rounded."""
-    body = rot.inv().apply(earth_field()) * MAG_LSB_PER_G
-    m = body @ s.T + HARD_IRON_LSB
-    if noise_rng is not None:
-        m = m + noise_rng.normal(size=m.shape) * MAG_NOISE_LSB
-    return np.round(m)
+    """sim.mag_rest_counts at the attitudes of a scipy Rotation."""
+    return sim.mag_rest_counts(pyfusion.from_scipy(rot.as_quat()), s, rng=noise_rng)
 
 
 def paper_objective_fit(m, field=1.0):
@@ -101,7 +62,7 @@ def test_sphere_recovers_accelerometer_parameters(seed):
     # error < 0.1 % (the issue's acceptance figures). The statistical error
     # at this noise is about 0.03 % (offset) and 0.05 % (gain) at worst over
     # the seeds, so the bounds hold with margin without being loose.
-    raw, o, g = sim_acc(seed)
+    raw, o, g = sim.acc_rest_counts(seed)
     cal = pyfusion.fit_sphere(raw, field=1.0)
     off_err_pct = np.max(np.abs(cal.offset - o) * g) * 100.0
     gain_err_pct = np.max(np.abs(cal.gain / g - 1.0)) * 100.0
@@ -120,7 +81,7 @@ def test_sphere_equals_scipy_on_paper_objective(seed):
     # float64 by scipy. Tolerance: the C fit works in float32 from float32
     # moment sums; condition ~8 times a few ulp of rounding in the sums gives
     # ~3e-7 measured; 3e-6 (about 25 ulp) bounds it.
-    raw, _, _ = sim_acc(seed)
+    raw, _, _ = sim.acc_rest_counts(seed)
     cal = pyfusion.fit_sphere(raw)
     o_ref, g_ref = paper_objective_fit(raw.astype(np.float32))
     np.testing.assert_allclose(cal.gain, g_ref, rtol=3e-6)
@@ -133,7 +94,7 @@ def test_sphere_equals_scipy_on_paper_objective(seed):
 
 def test_sphere_any_unit_and_field():
     # Scaled input (m/s^2) with G = 9.80665 gives the same fit as counts.
-    raw, o, g = sim_acc(11)
+    raw, o, g = sim.acc_rest_counts(11)
     ms2 = raw * (9.80665 / ACC_LSB_PER_G)
     cal = pyfusion.fit_sphere(ms2, field=9.80665)
     c = cal.apply(ms2)
@@ -197,7 +158,7 @@ def test_soft_iron_heading_ellipsoid_vs_sphere():
     # hard iron; 500 noisy calibration samples over random attitudes.
     # FACTS.md: the axis-aligned fit leaves up to ~7 deg, the ellipsoid ~0.3.
     rng = np.random.default_rng(7)
-    s = soft_iron(0.05)
+    s = sim.soft_iron_matrix(0.05)
     m = mag_counts(Rotation.random(500, random_state=rng), s, rng)
     sph = pyfusion.fit_sphere(m, field=1.0)
     ell = pyfusion.fit_ellipsoid(m, field=1.0)
@@ -216,7 +177,7 @@ def test_soft_iron_heading_ellipsoid_vs_sphere():
 def test_ellipsoid_refine_matches_float64_optimum():
     # Independent float64 optimum of the same U over (o, symmetric W) by scipy.
     rng = np.random.default_rng(8)
-    s = soft_iron(0.05)
+    s = sim.soft_iron_matrix(0.05)
     m = mag_counts(Rotation.random(400, random_state=rng), s, rng).astype(np.float32).astype(float)
     ell = pyfusion.fit_ellipsoid(m, field=1.0)
 
@@ -239,7 +200,7 @@ def test_ellipsoid_refine_matches_float64_optimum():
 
 
 def test_ellipsoid_on_sphere_data_is_diagonal():
-    raw, o, g = sim_acc(3)
+    raw, o, g = sim.acc_rest_counts(3)
     ell = pyfusion.fit_ellipsoid(raw)
     sph = pyfusion.fit_sphere(raw)
     off_diag = ell.matrix - np.diag(np.diag(ell.matrix))
@@ -290,7 +251,7 @@ def test_rms_metric_matches_exact_residual():
     # first-order error (~residual^2) plus the float32 floor of U (~0.01 %).
     for noise in (5.0, 50.0, 300.0):
         rng = np.random.default_rng(int(noise))
-        u = directions(rng, 1000)
+        u = sim.uniform_directions(1000, rng)
         raw = np.round(u * ACC_LSB_PER_G + rng.normal(size=u.shape) * noise)
         cal = pyfusion.fit_sphere(raw)
         exact = math.sqrt(np.mean(cal.residual_pct(raw) ** 2))
@@ -322,19 +283,19 @@ def test_planar_samples_refused():
 
 
 def test_too_few_samples_refused():
-    raw, _, _ = sim_acc(1, n=60)
+    raw, _, _ = sim.acc_rest_counts(1, n=60)
     with pytest.raises(CalibrationError) as ei:
         pyfusion.fit_sphere(raw)          # default minimum 100
     assert ei.value.status == CalibStatus.E_CALIB_FEW
     with pytest.raises(CalibrationError) as ei:
-        pyfusion.fit_ellipsoid(sim_acc(1, n=120)[0])   # default minimum 150
+        pyfusion.fit_ellipsoid(sim.acc_rest_counts(1, n=120)[0])   # default minimum 150
     assert ei.value.status == CalibStatus.E_CALIB_FEW
     assert pyfusion.fit_sphere(raw, min_samples=50).quality.n == 60
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e39])
 def test_non_finite_samples_raise_in_python(bad):
-    raw, _, _ = sim_acc(2)
+    raw, _, _ = sim.acc_rest_counts(2)
     raw[17, 1] = bad
     with pytest.raises(ValueError, match="samples: row 17"):
         pyfusion.fit_sphere(raw)
@@ -360,7 +321,7 @@ def test_all_overflow_refused():
 
 
 def test_argument_errors_name_the_argument():
-    raw, _, _ = sim_acc(2)
+    raw, _, _ = sim.acc_rest_counts(2)
     with pytest.raises(ValueError, match="samples"):
         pyfusion.fit_sphere(raw[:, :2])
     with pytest.raises(TypeError, match="samples"):
@@ -377,7 +338,7 @@ def test_field_beyond_float_range_refused():
     # Found by the fuzzer (tests/fuzz): field = FLT_MAX over unit-radius
     # samples gave a "successful" fit with infinite gains; gains below the
     # smallest normal float (subnormal, digits lost) are refused as well.
-    u = directions(np.random.default_rng(0), 300)
+    u = sim.uniform_directions(300, np.random.default_rng(0))
     for field, radius in ((3.4e38, 1.0), (1e-38, 1e3)):
         for fit in (pyfusion.fit_sphere, pyfusion.fit_ellipsoid):
             with pytest.raises(CalibrationError) as ei:
@@ -402,7 +363,7 @@ def test_solve_param_errors_are_statuses_in_c():
 def test_streaming_equals_batch_bitwise():
     # The device adds one sample at a time; pyfusion runs the same C over the
     # array. Same prior -> identical accumulator bytes and parameters.
-    raw, _, _ = sim_acc(4, n=700)
+    raw, _, _ = sim.acc_rest_counts(4, n=700)
     prior = ((0.0, 0.0, 0.0), 0.0)  # the firmware default: origin, first sample
     core = _calib.FitCore(0.0, 0.0, 0.0, 0.0, np.nan)
     for row in raw.astype(np.float32):
@@ -422,7 +383,7 @@ def test_streaming_equals_batch_bitwise():
 def test_moment_sums_match_float64():
     # The 35 float32 sums (two-level, blocks of 64) against float64 sums of
     # the same monomials: error bound (64 + n/64) ulp of the sum of |terms|.
-    raw, _, _ = sim_acc(6, n=5000)
+    raw, _, _ = sim.acc_rest_counts(6, n=5000)
     m = raw.astype(np.float32)
     core = _calib.FitCore(0.0, 0.0, 0.0, 0.0, np.nan)
     st = np.empty(len(m), np.int8)
@@ -442,15 +403,9 @@ def test_accumulator_size_is_fixed():
 
 # ---- gyro bias, eq. (1)-(2) ------------------------------------------------------
 
-def sim_gyro_rest(seed, n=1000, fs_dps=250, bias_dps=(3.1, -12.5, 0.7), noise_dps=0.05):
-    rng = np.random.default_rng(seed)
-    lsb = pyfusion.GYRO_LSB_PER_DPS[fs_dps]
-    return np.round((np.array(bias_dps) + rng.normal(size=(n, 3)) * noise_dps) * lsb).astype(np.int16)
-
-
 @pytest.mark.parametrize("fs", [250, 500, 1000, 2000])
 def test_gyro_bias_is_the_exact_mean(fs):
-    raw = sim_gyro_rest(fs, fs_dps=fs)
+    raw = sim.gyro_rest_counts(fs, full_scale_dps=fs)
     cal = pyfusion.calibrate_gyro(raw, full_scale_dps=fs)
     mean = raw.astype(np.int64).sum(axis=0) / len(raw)   # exact integer sum, eq. (1)
     np.testing.assert_array_equal(cal.bias_lsb, np.float32(np.float32(raw.astype(np.int64).sum(axis=0)) / np.float32(len(raw))))
@@ -466,7 +421,7 @@ def test_gyro_bias_is_the_exact_mean(fs):
 
 
 def test_gyro_refuses_motion():
-    raw = sim_gyro_rest(1)
+    raw = sim.gyro_rest_counts(1)
     # A slow 1 deg/s swing on x during the last half: the spread gives it away.
     t = np.arange(len(raw)) / 200.0
     moving = raw.astype(float)
@@ -475,23 +430,23 @@ def test_gyro_refuses_motion():
         pyfusion.calibrate_gyro(np.round(moving))
     assert ei.value.status == CalibStatus.E_CALIB_MOTION
     # Data-sheet noise (0.05 deg/s) at the finest and the coarsest scale passes.
-    pyfusion.calibrate_gyro(sim_gyro_rest(2, fs_dps=250), full_scale_dps=250)
-    pyfusion.calibrate_gyro(sim_gyro_rest(2, fs_dps=2000), full_scale_dps=2000)
+    pyfusion.calibrate_gyro(sim.gyro_rest_counts(2, full_scale_dps=250), full_scale_dps=250)
+    pyfusion.calibrate_gyro(sim.gyro_rest_counts(2, full_scale_dps=2000), full_scale_dps=2000)
 
 
 def test_gyro_refuses_saturation_and_few():
-    raw = sim_gyro_rest(3)
+    raw = sim.gyro_rest_counts(3)
     raw[10, 2] = 32767
     with pytest.raises(CalibrationError) as ei:
         pyfusion.calibrate_gyro(raw)
     assert ei.value.status == CalibStatus.E_CALIB_MOTION
     with pytest.raises(CalibrationError) as ei:
-        pyfusion.calibrate_gyro(sim_gyro_rest(3, n=150))
+        pyfusion.calibrate_gyro(sim.gyro_rest_counts(3, n=150))
     assert ei.value.status == CalibStatus.E_CALIB_FEW
     with pytest.raises(ValueError, match="raw"):
         pyfusion.calibrate_gyro(np.full((300, 3), 0.5))
     with pytest.raises(ValueError, match="full_scale_dps"):
-        pyfusion.calibrate_gyro(sim_gyro_rest(3), full_scale_dps=300)
+        pyfusion.calibrate_gyro(sim.gyro_rest_counts(3), full_scale_dps=300)
 
 
 def test_gyro_variance_is_exact_at_the_limits():
@@ -511,50 +466,36 @@ def test_gyro_variance_is_exact_at_the_limits():
 
 # ---- C header ---------------------------------------------------------------------
 
-def _cc():
-    return shutil.which("gcc") or shutil.which("cc")
-
-
 def test_c_header_compiles_and_applies_bit_exact(tmp_path):
-    cc = _cc()
-    if cc is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("a host C compiler is required in CI")
-        pytest.skip("no host C compiler")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    raw, _, _ = sim_acc(9)
+    """The header pyfusion writes, compiled with the C module (host gcc, the
+    project's flags) into tests/c/calib_header_probe.c: every calibrated
+    vector bit for bit what the Python objects give."""
+    cc = need("gcc")
+    raw, _, _ = sim.acc_rest_counts(9)
     rng = np.random.default_rng(9)
-    mag = mag_counts(Rotation.random(400, random_state=rng), soft_iron(0.05), rng)
-    gyro = pyfusion.calibrate_gyro(sim_gyro_rest(9))
+    mag = mag_counts(Rotation.random(400, random_state=rng), sim.soft_iron_matrix(0.05), rng)
+    gyro = pyfusion.calibrate_gyro(sim.gyro_rest_counts(9))
     acc = pyfusion.fit_sphere(raw)
     mg = pyfusion.fit_ellipsoid(mag)
     hdr = pyfusion.c_header({"CAL_GYRO": gyro, "CAL_ACC": acc, "CAL_MAG": mg})
     (tmp_path / "cal.h").write_text(hdr)
     probe_a, probe_m = raw[:5].astype(np.float32), mag[:5].astype(np.float32)
-    probe_g = sim_gyro_rest(10)[:5]
-    lines = ['#include <stdio.h>', '#include <string.h>', '#include <stdint.h>', '#include "cal.h"',
-             'static void put(pf_vec3_t v) { uint32_t u[3]; memcpy(&u[0], &v.x, 4); memcpy(&u[1], &v.y, 4);',
-             '  memcpy(&u[2], &v.z, 4); printf("%08x %08x %08x\\n", (unsigned)u[0], (unsigned)u[1], (unsigned)u[2]); }',
-             'int main(void) {']
-    for a, mm, g in zip(probe_a, probe_m, probe_g):
-        lines.append("  put(pf_calib_sphere_apply(&CAL_ACC, pf_vec3(%r, %r, %r)));" % tuple(float(v) for v in a))
-        lines.append("  put(pf_calib_ellipsoid_apply(&CAL_MAG, pf_vec3(%r, %r, %r)));" % tuple(float(v) for v in mm))
-        lines.append("  put(pf_calib_gyro_apply(&CAL_GYRO, %d, %d, %d));" % tuple(int(v) for v in g))
-    lines += ["  return 0;", "}"]
-    (tmp_path / "probe.c").write_text("\n".join(lines) + "\n")
-    flags = open(os.path.join(root, "csrc", "numerics.flags")).read().split()
-    warn = open(os.path.join(root, "csrc", "warnings.flags")).read().split()
+    probe_g = sim.gyro_rest_counts(10)[:5]
+    lines = ["%s %s %d %d %d" % (" ".join("%08x" % u for u in a.view(np.uint32)),
+                                 " ".join("%08x" % u for u in mm.view(np.uint32)), *g)
+             for a, mm, g in zip(probe_a, probe_m, probe_g)]
+    warn = [w for w in csrc_flags("warnings.flags") if w != "-Wconversion"]
     exe = tmp_path / "probe"
-    subprocess.run([cc, *flags, *[w for w in warn if w != "-Wconversion"], "-O2", "-I", str(tmp_path),
-                    "-I", os.path.join(root, "csrc"), str(tmp_path / "probe.c"),
-                    os.path.join(root, "csrc", "pf_calib.c"), os.path.join(root, "csrc", "pf_linalg.c"),
-                    "-o", str(exe), "-lm"], check=True)
-    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    subprocess.run([cc, *csrc_flags("numerics.flags"), *warn, "-O2", "-I", str(tmp_path), "-I", CSRC,
+                    os.path.join(C_HARNESS, "calib_header_probe.c"), os.path.join(CSRC, "pf_calib.c"),
+                    os.path.join(CSRC, "pf_linalg.c"), "-o", str(exe), "-lm"], check=True)
+    out = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True,
+                         check=True).stdout.split("\n")
     want = []
     for a, mm, g in zip(probe_a, probe_m, probe_g):
         for v in (acc.apply(a[None]), mg.apply(mm[None]), gyro.apply(g[None])):
             want.append(" ".join("%08x" % x for x in v.astype(np.float32).view(np.uint32)[0]))
-    assert out[: len(want)] == want
+    assert len(want) == 15 and out[: len(want)] == want
 
 
 # ---- pose sets a user really produces ------------------------------------------
@@ -573,11 +514,8 @@ def test_single_pose_cloud_refused_by_residual():
 
 
 def test_real_single_pose_recording_refused():
-    # BROAD trial 07's rest phases: the IMU lay in one pose (FACTS: real data).
-    path = os.path.join(str(broad_dir()), "07_undisturbed_fast_rotation_B.npz")
-    if not os.path.exists(path):
-        pytest.skip("BROAD development recordings not present")
-    d = np.load(path)
+    # BROAD trial 07's rest phases: the IMU lay in one pose (real data).
+    d = recording("07_undisturbed_fast_rotation_B.npz")
     acc = d["acc"][~d["movement"]]
     with pytest.raises(CalibrationError) as ei:
         pyfusion.fit_sphere(acc, field=9.80665)
@@ -590,10 +528,7 @@ def test_real_calibrated_magnetometer_fits_near_identity():
     # magnetometer is already calibrated (uT), so the fit must accept it and
     # stay near the identity. The indoor field is not homogeneous (README of
     # the data): the residual is ~1.8 % and the gains within ~2.5 % of 1.
-    path = os.path.join(str(broad_dir()), "02_undisturbed_slow_rotation_B.npz")
-    if not os.path.exists(path):
-        pytest.skip("BROAD development recordings not present")
-    mag = np.load(path)["mag"]
+    mag = recording("02_undisturbed_slow_rotation_B.npz")["mag"]
     field = float(np.median(np.linalg.norm(mag, axis=1)))
     cal = pyfusion.fit_ellipsoid(mag, field=field)
     assert cal.quality.rms_pct < 3.0 and cal.quality.coverage > 0.15
@@ -607,7 +542,7 @@ def test_six_position_calibration():
     # ellipsoid (cross terms are unobservable from axis-aligned poses).
     rng = np.random.default_rng(41)
     poses = np.repeat(np.vstack([np.eye(3), -np.eye(3)]), 80, axis=0)
-    raw, o, g = sim_acc(41, u=poses)
+    raw, o, g = sim.acc_rest_counts(41, directions=poses)
     cal = pyfusion.fit_sphere(raw)
     assert np.max(np.abs(cal.offset - o) * g) * 100 < 0.2
     assert np.max(np.abs(cal.gain / g - 1)) * 100 < 0.1
@@ -624,7 +559,7 @@ def test_prior_only_changes_conditioning():
     # (gain 2e-5 vs 1e-7 from the float64 optimum), and at 4x the field the
     # default max_condition 1e4 refuses it: give the previous offset as prior.
     rng = np.random.default_rng(3)
-    m = np.round(directions(rng, 1000) * 590 + rng.normal(size=(1000, 3)) * 2
+    m = np.round(sim.uniform_directions(1000, rng) * 590 + rng.normal(size=(1000, 3)) * 2
                  + np.array([0.6, -0.7, 0.4]) * 590 * 2.0)
     o_ref, g_ref = paper_objective_fit(m.astype(np.float32))
     dev = pyfusion.fit_sphere(m, prior=((0, 0, 0), 0.0))
@@ -663,7 +598,7 @@ def test_noise_free_samples_give_exact_parameters(seed, scale_exp, spread, offse
         a[1, 2] = a[2, 1] = k[2]
     w = a / radius                       # c = W (m + o)
     o = -rng.normal(size=3) / math.sqrt(3) * offset_radii * radius
-    u = directions(rng, 300)
+    u = sim.uniform_directions(300, rng)
     m = (np.linalg.solve(w, u.T).T - o).astype(np.float32)
     if diagonal:
         cal = pyfusion.fit_sphere(m)
@@ -680,7 +615,7 @@ def test_centring_and_scaling_is_what_makes_float32_work():
     # (~1.7e7). The same constrained linear problem as the C solve (trace 1,
     # z^2 eliminated) built in float64 from raw accelerometer counts, against
     # the condition the C module reports after centring and scaling.
-    raw, _, _ = sim_acc(0)
+    raw, _, _ = sim.acc_rest_counts(0)
     x, y, z = raw.T.astype(np.float64)
     f = np.c_[x * x - z * z, y * y - z * z, x, y, z, np.ones_like(x)]
     ev = np.linalg.eigvalsh(f.T @ f)
@@ -694,13 +629,13 @@ def test_affine_form_equals_each_model():
     gives bit for bit what each model's own apply gives: b = -offset makes
     raw - b the same IEEE sum as raw + offset, and the zero entries of M add
     exact zeros."""
-    gyr = sim_gyro_rest(3)
+    gyr = sim.gyro_rest_counts(3)
     gcal = pyfusion.calibrate_gyro(gyr)
     b, m = gcal.affine()
     assert np.array_equal(b, np.asarray(gcal.bias_lsb, np.float32).astype(np.float64))
     assert np.array_equal(m, np.eye(3) * np.float32(gcal.gain_rad_s_lsb))
     assert np.array_equal(gcal.apply_affine(gyr), gcal.apply(gyr))
-    acc = sim_acc(4)[0]
+    acc = sim.acc_rest_counts(4)[0]
     for cal in (pyfusion.fit_sphere(acc), pyfusion.fit_ellipsoid(acc)):
         b, m = cal.affine()
         assert np.array_equal(b, -np.asarray(cal.offset, np.float32).astype(np.float64))

@@ -5,10 +5,8 @@ import subprocess
 import sys
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 import pyfusion
-from test_calib import mag_counts, sim_acc, sim_gyro_rest, soft_iron
+from pyfusion import sim
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -28,11 +26,11 @@ def _run(*args):
 
 
 def _log(n=500):
-    acc, _, _ = sim_acc(31, n=n)
+    acc, _, _ = sim.acc_rest_counts(31, n=n)
     rng = np.random.default_rng(31)
-    mag = mag_counts(Rotation.random(n, random_state=rng), soft_iron(0.05), rng)
+    mag = sim.mag_rest_counts(sim.random_quat(n, rng), sim.soft_iron_matrix(0.05), rng=rng)
     mag[7, 1] = -4096.0
-    gyr = sim_gyro_rest(31, n=n).astype(float)
+    gyr = sim.gyro_rest_counts(31, n=n).astype(float)
     return acc, mag, gyr
 
 

@@ -10,7 +10,6 @@ Device: MPU6050 with the simulator's data-sheet error model (+-500 deg/s,
 accelerometer offsets, noise); HMC5883L with 12/-20/6 uT hard iron and 5 %
 symmetric soft-iron cross-coupling, 0.2 uT noise, its own 75 Hz clock.
 """
-import math
 
 import numpy as np
 import pytest

@@ -3,36 +3,21 @@ for the Cortex-M3, and the Cortex-M3 objects pull in no double precision."""
 import glob
 import os
 import re
-import shutil
 import subprocess
 
 import pytest
+from conftest import C_HARNESS, CSRC, csrc_flags, csrc_sources, need
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CSRC = os.path.join(ROOT, "csrc")
-SOURCES = sorted(glob.glob(os.path.join(CSRC, "*.c")))
-
-
-def flags(name):
-    with open(os.path.join(CSRC, name)) as fh:
-        return fh.read().split()
+SOURCES = csrc_sources()
 
 
-STRICT = flags("numerics.flags") + flags("warnings.flags")
+STRICT = csrc_flags("numerics.flags") + csrc_flags("warnings.flags")
 # Double-precision soft-float helpers and double libm entry points.
 DOUBLE_SYMS = re.compile(
     r"^(__aeabi_d\w+|__aeabi_[fil]2d|__aeabi_ul2d|__(add|sub|mul|div)df3|__extendsfdf2|__truncdfsf2|"
     r"(sin|cos|tan|asin|acos|atan|atan2|sqrt|pow|exp|log|log10|fabs|floor|ceil|fmod|hypot|round)$)"
 )
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (apt package installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
 
 
 def compile_one(cc, src, out, extra):
@@ -73,13 +58,9 @@ def test_cortex_m3_compiles_clean_without_doubles(src, opt, fixed, tmp_path):
 
 def test_headers_compile_as_cplusplus(tmp_path):
     """pf.h has its extern "C" guards: a C++ firmware can include it."""
-    cxx = shutil.which("g++")
-    if cxx is None:
-        pytest.skip("g++ not installed")
-    src = tmp_path / "t.cpp"
-    src.write_text('#include "pf.h"\nint main() { pf_fusion_t f; pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;'
-                   ' return (int)pf_fusion_init(&f, &p); }\n')
-    res = subprocess.run([cxx, "-std=c++11", "-Wall", "-Werror", "-I", CSRC, "-c", str(src), "-o",
+    cxx = need("g++")
+    src = os.path.join(C_HARNESS, "cplusplus.cpp")
+    res = subprocess.run([cxx, "-std=c++11", "-Wall", "-Werror", "-I", CSRC, "-c", src, "-o",
                           str(tmp_path / "t.o")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
 

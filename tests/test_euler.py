@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 import pyfusion
 from pyfusion import _fusion
 import reference as ref
-import trajectory
+from pyfusion import sim
 
 F32_EPS = float(np.finfo(np.float32).eps)
 
@@ -18,7 +18,7 @@ def f32(a):
 
 def test_quat_mul_and_rotate_match_scipy():
     rng = np.random.default_rng(0)
-    a, b = trajectory.random_quat(rng, 2000), trajectory.random_quat(rng, 2000)
+    a, b = sim.random_quat(2000, rng), sim.random_quat(2000, rng)
     out = np.empty((2000, 4), np.float32)
     _fusion.quat_mul(f32(a), f32(b), out)
     # scipy: (Ra * Rb) applies b first, as the Hamilton product a (x) b
@@ -32,7 +32,7 @@ def test_quat_mul_and_rotate_match_scipy():
 
 def test_scipy_order_round_trip():
     rng = np.random.default_rng(1)
-    q = trajectory.random_quat(rng, 10)
+    q = sim.random_quat(10, rng)
     assert np.array_equal(pyfusion.from_scipy(pyfusion.to_scipy(q)), q)
     r = Rotation.from_quat(pyfusion.to_scipy(q))
     assert np.allclose(r.as_matrix(), np.array([ref.rotmat(x) for x in q]))
@@ -55,7 +55,7 @@ def test_euler_matches_scipy():
     yaw amplify by 1 / cos(pitch). Bound 1e-3 deg for |pitch| <= 89.5 deg;
     pitch itself everywhere."""
     rng = np.random.default_rng(2)
-    q = trajectory.random_quat(rng, 200000)
+    q = sim.random_quat(200000, rng)
     q = f32(q).astype(float)
     e = pyfusion.quat_to_euler(q)
     s = scipy_zyx(q)
@@ -98,7 +98,7 @@ def test_printed_roll_formula_is_wrong():
     """eq. (20) as printed, atan2(2 w x + y z, ...), fails against scipy;
     the corrected atan2(2 (w x + y z), ...) passes."""
     rng = np.random.default_rng(4)
-    q = trajectory.random_quat(rng, 1000)
+    q = sim.random_quat(1000, rng)
     s = scipy_zyx(q)
     assert np.degrees(angdiff(ref.euler_printed_roll(q), s[:, 0]).max()) > 10.0
     assert np.degrees(angdiff(ref.euler(q)[:, 0], s[:, 0]).max()) < 1e-9
@@ -128,7 +128,7 @@ def test_atan2_polynomial_error_bound():
 
 def test_heading_is_90_minus_yaw():
     rng = np.random.default_rng(5)
-    q = trajectory.random_quat(rng, 5000)
+    q = sim.random_quat(5000, rng)
     hd = pyfusion.heading(q)
     yaw = scipy_zyx(q)[:, 2]
     assert np.all((hd >= 0) & (hd < 2 * np.pi))

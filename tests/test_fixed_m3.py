@@ -6,27 +6,19 @@ budgets.
 The default firmware image of bench/cortex_m3 is built with PF_FIXED=0 (the
 Makefile's FIXED=0; pf_config.h alone would choose 1 for this core) and
 holds the fixed entry points as well: bench_modules.c calls
-pf_fusion_fx_update / _update_imu and pf_robust_fx_update the way
+pf_paper_fx_update / _update_imu and pf_robust_fx_update the way
 pf_fusion.c dispatches to them with PF_FIXED=1, and pf_euler_fx_from_quat.
 The PF_FIXED=1 image (build/fixed) is tested through the public functions.
-Without the cross compiler or the 'firmware' extra these tests skip, except
-with CI=true, where they fail.
+The images run in the emulator of tests/firmware.py. Without the cross
+compiler or the 'firmware' extra these tests skip, except with CI=true,
+where they fail.
 """
-import fcntl
-import os
-import subprocess
-import sys
-
+import firmware
 import numpy as np
 import pytest
-from conftest import fw_batch, fw_run_batch
 
-from pyfusion import _fusion_fx
+from pyfusion import _fusion, _fusion_fx
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FW = os.path.join(ROOT, "bench", "cortex_m3")
-sys.path.insert(0, FW)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 pytestmark = pytest.mark.firmware
 
 # Median instructions per call over BUDGET_N samples of the benchmark trace
@@ -41,29 +33,50 @@ BUDGETS = {
     "bench_fx_heading": 267,
 }
 
+# What each shim counts: (function counted, init shim or None, its input(d),
+# the per-call input rows(d)); d is firmware.trace_inputs(n). The paper
+# mode's integer step takes the dip from init (the float first sample's).
+FX_INIT = ("bench_fusion_init", lambda d: [d["dt"], 0.01, np.arctan2(*d["sin_cos_i"])])
+ROBUST_INIT = ("bench_robust_init", lambda d: [d["dt"]])
+NINE = lambda d: firmware.rows(d["gyr"], d["acc"], d["mag"])  # noqa: E731
+SIX = lambda d: firmware.rows(d["gyr"], d["acc"])  # noqa: E731
+SHIMS = {
+    "bench_fx_update": ("pf_paper_fx_update", *FX_INIT, NINE),
+    "bench_fx_update_imu": ("pf_paper_fx_update_imu", *FX_INIT, SIX),
+    "bench_fx_euler": ("pf_euler_fx_from_quat", None, None, lambda d: firmware.rows(d["q"])),
+    "bench_fx_heading": ("pf_euler_fx_heading", None, None, lambda d: firmware.rows(d["q"])),
+    "bench_robust_fx_update": ("pf_robust_fx_update", *ROBUST_INIT, NINE),
+    "bench_robust_fx_update_imu": ("pf_robust_fx_update", *ROBUST_INIT, SIX),
+    "bench_robust_update": ("pf_robust_update", *ROBUST_INIT, NINE),
+    "bench_robust_update_imu": ("pf_robust_update", *ROBUST_INIT, SIX),
+    # the float rows, for the comparison; and the public functions (in the
+    # PF_FIXED=1 image they dispatch to the integer steps), paper or robust init
+    "bench_update": ("pf_fusion_update", "bench_fusion_init", lambda d: [d["dt"], 0.01, np.nan], NINE),
+    "bench_update_imu": ("pf_fusion_update_imu", "bench_fusion_init",
+                         lambda d: [d["dt"], 0.01, np.nan], SIX),
+    "bench_euler": ("pf_euler_from_quat", None, None, lambda d: firmware.rows(d["q"])),
+}
 
-# fixtures fw and m3, and need(), are in conftest.py
 
-
-def _trace():
-    """tests/test_firmware.py's long trace (a real recording, or its
-    synthetic stand-in, with injected bad samples and 6-axis rows)."""
-    import test_firmware
-    return test_firmware._long_trace()
+def shim_counts(m, shim, d, init=None):
+    """firmware.count of one SHIMS entry over the inputs d; init: another
+    (init shim, input(d)) pair."""
+    target, init_shim, init_in, rows = SHIMS[shim]
+    if init is not None:
+        init_shim, init_in = init
+    r = firmware.count(m, shim, rows(d), target, init_shim, init_in(d) if init_shim else ())
+    assert r is not None, "%s missing from the image" % shim
+    return r
 
 
 def _host_batch(gyr, acc, mag, use_mag, dt):
-    core = _fusion_fx.FusionCore(float(dt), 0.01, float("nan"), mode=_fusion_fx.MODE_PAPER)
-    n = len(gyr)
-    q = np.zeros((n, 4), np.float32)
-    st = np.zeros(n, np.int8)
-    core.update_batch(gyr, acc, mag, use_mag, q, st)
+    q, st, _, _ = firmware.host_batch(_fusion_fx, gyr, acc, mag, use_mag, dt)
     return q, st
 
 
 def _fw_batch(m, gyr, acc, mag, use_mag, dt):
     """bench_fx_run_batch: the whole trace in one firmware call, no hooks."""
-    return fw_batch(m, gyr, acc, mag, use_mag, dt, entry="bench_fx_run_batch")
+    return firmware.batch(m, gyr, acc, mag, use_mag, dt, entry="bench_fx_run_batch")
 
 
 @pytest.mark.parametrize("opt", ["O2", "Os"])
@@ -73,9 +86,8 @@ def test_fixed_firmware_bit_identical_to_host(fw, opt):
     PF_FIXED=1 host build's, every status equal. Integer code with
     fixed-width types only, and the float parts are exactly rounded
     operations, so the stated bound is 0 ulp."""
-    m3run, m3bench = fw
-    m = m3run.M3(m3bench.elf_path(opt))
-    gyr, acc, mag, use_mag, dt = _trace()
+    m = fw.load(opt)
+    gyr, acc, mag, use_mag, dt = firmware.long_trace()
     q_fw, st_fw = _fw_batch(m, gyr, acc, mag, use_mag, dt)
     q_host, st_host = _host_batch(gyr, acc, mag, use_mag, dt)
     assert len(set(st_host.tolist())) >= 4
@@ -84,7 +96,7 @@ def test_fixed_firmware_bit_identical_to_host(fw, opt):
 
 
 def test_fixed_firmware_euler_bit_identical_to_host(fw, m3):
-    gyr, acc, mag, use_mag, dt = _trace()
+    gyr, acc, mag, use_mag, dt = firmware.long_trace()
     q, _ = _host_batch(gyr, acc, mag, use_mag, dt)
     s = np.float32(np.sqrt(0.5))
     extra = np.array([[s, 0, s, 0], [s, 0, -s, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0],
@@ -102,9 +114,8 @@ def test_fixed_firmware_euler_bit_identical_to_host(fw, m3):
 
 @pytest.fixture(scope="module")
 def counts(fw, m3):
-    m3run, m3bench = fw
-    d = m3bench.make_data(BUDGET_N)
-    return {row.shim: m3bench.run_row(m3, row, d) for row in m3bench.ROWS if row.shim in BUDGETS}
+    d = fw.trace_inputs(BUDGET_N)
+    return {shim: shim_counts(m3, shim, d) for shim in BUDGETS}
 
 
 @pytest.mark.parametrize("shim", sorted(BUDGETS))
@@ -119,12 +130,10 @@ def test_fixed_instruction_budget(counts, shim):
 def test_fixed_is_much_cheaper_than_float(fw, m3, counts):
     """The point of PF_FIXED: at most a quarter of the float path's median
     (9-axis 6,270, 6-axis 5,718, Euler 2,962 at the time of writing)."""
-    m3run, m3bench = fw
-    d = m3bench.make_data(BUDGET_N)
-    rows = {row.shim: row for row in m3bench.ROWS}
+    d = fw.trace_inputs(BUDGET_N)
     for fl, fx in (("bench_update", "bench_fx_update"), ("bench_update_imu", "bench_fx_update_imu"),
                    ("bench_euler", "bench_fx_euler")):
-        r = m3bench.run_row(m3, rows[fl], d)
+        r = shim_counts(m3, fl, d)
         assert np.median(counts[fx].instr) < 0.25 * np.median(r.instr), (fx, fl)
 
 
@@ -136,23 +145,17 @@ def fixed_image(fw):
     build, in build/fixed): here pf_fusion_update / _update_imu and
     pf_euler_from_quat themselves dispatch to the fixed-point code, as a
     firmware built with the option would."""
-    m3run, m3bench = fw
-    with open(os.path.join(FW, "build", ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        subprocess.run(["make", "-s", "-C", FW, "B=build/fixed", "FIXED=1"],
-                       check=True)
-    return os.path.join(FW, "build", "fixed")
+    return fw.build(fixed=True)
 
 
 def test_pf_fixed_image_dispatch_bit_identical_to_host(fw, fixed_image):
     """bench_run_batch (the public pf_fusion_update / _update_imu) and
     bench_euler_batch (pf_euler_from_quat) in the PF_FIXED=1 image: bit for
     bit the host PF_FIXED=1 build."""
-    m3run, m3bench = fw
-    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
-    gyr, acc, mag, use_mag, dt = _trace()
+    m = fw.load("O2", fixed=True)
+    gyr, acc, mag, use_mag, dt = firmware.long_trace()
     n = len(gyr)
-    q_fw, st_fw = fw_batch(m, gyr, acc, mag, use_mag, dt)  # bench_run_batch
+    q_fw, st_fw = fw.batch(m, gyr, acc, mag, use_mag, dt)  # bench_run_batch
     q_host, st_host = _host_batch(gyr, acc, mag, use_mag, dt)
     np.testing.assert_array_equal(st_fw, st_host)
     np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
@@ -169,21 +172,19 @@ def test_pf_fixed_image_dispatch_bit_identical_to_host(fw, fixed_image):
 def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
     """The same budgets for the public functions of the PF_FIXED=1 image
     (pf_fusion_update etc. counted, the dispatch included)."""
-    m3run, m3bench = fw
-    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
-    d = m3bench.make_data(BUDGET_N)
-    rows = {row.shim: row for row in m3bench.ROWS}
+    m = fw.load("O2", fixed=True)
+    d = fw.trace_inputs(BUDGET_N)
     for shim, budget in (("bench_update", BUDGETS["bench_fx_update"]),
                          ("bench_update_imu", BUDGETS["bench_fx_update_imu"]),
                          ("bench_euler", BUDGETS["bench_fx_euler"])):
-        r = m3bench.run_row(m, rows[shim], d)
+        r = shim_counts(m, shim, d)
         assert np.median(r.instr) <= budget, (shim, np.median(r.instr))
 
 
 # ---- the robust mode with integer internals (pf_robust_fx.c) -----------------
 #
 # Initialised as a user would: pf_fusion_init in the emulator with the packed
-# robust parameters (tests/test_robust_m3.py), so the coefficients derived on
+# robust parameters (firmware.robust_init), so the coefficients derived on
 # the chip take part. Two ways into the integer step: in the default image
 # (PF_FIXED=0) bench_robust_fx_run_batch calls pf_robust_fx_update the way
 # pf_fusion.c's PF_FIXED=1 dispatch does; in the PF_FIXED=1 image the public
@@ -218,8 +219,7 @@ def _robust_trace(n=8000, seed=11):
     samples: NaN gyro axis, zero acc, NaN mag axis, zero mag, mag parallel to
     gravity, infinite acc axis (those run the float step from the same state,
     pf_robust_fx.c's envelope)."""
-    import traces
-    gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
+    gyr, acc, mag, use_mag, rate = firmware.traces.trace(n, mag_every=1)
     rng = np.random.default_rng(seed)
     use_mag[rng.random(n) < 0.25] = 0
     mag[3000:3000 + int(3 * rate)] *= np.float32(1.4)
@@ -247,14 +247,7 @@ def _robust_trace(n=8000, seed=11):
 
 def _host_robust(mod, gyr, acc, mag, use_mag, dt):
     """(q, status, flags, final state bytes) of mod.FusionCore in robust mode."""
-    core = mod.FusionCore(float(dt), 0.01, float("nan"), mode=mod.MODE_ROBUST)
-    n = len(gyr)
-    q = np.zeros((n, 4), np.float32)
-    st = np.zeros(n, np.int8)
-    bias = np.zeros((n, 3), np.float32)
-    flags = np.zeros(n, np.uint32)
-    core.update_batch_diag(gyr, acc, mag, use_mag, q, st, bias, flags)
-    return q, st, flags, core.state_bytes()
+    return firmware.host_batch(mod, gyr, acc, mag, use_mag, dt, mode="robust")
 
 
 @pytest.fixture(scope="module")
@@ -266,12 +259,11 @@ def robust_host():
 def _fw_robust_batch(m, entry, gyr, acc, mag, use_mag, dt):
     """pf_fusion_init (robust, in the emulator), then `entry` over the
     trace in one call. Returns (q, status, init state bytes, final state bytes)."""
-    from test_robust_m3 import _fw_init
     m.reset_ram()
-    f = _fw_init(m, np.float32(dt))
+    f = firmware.robust_init(m, np.float32(dt))
     size = _fusion_fx.STATE_SIZE
     init = m.read(f, size, np.uint8).tobytes()
-    q, st = fw_run_batch(m, f, gyr, acc, mag, use_mag, entry)
+    q, st = firmware.run_batch(m, f, gyr, acc, mag, use_mag, entry)
     return q, st, init, m.read(f, size, np.uint8).tobytes()
 
 
@@ -280,7 +272,6 @@ def test_robust_trace_exercises_the_integer_step(robust_host):
     every status path and the supervisor's flags occur, and the PF_FIXED=1
     host build differs from the float build on almost every sample (within
     a few 1e-6; tests/test_fixed.py states the accuracy)."""
-    from pyfusion import _fusion
     trace, (q, st, flags, _) = robust_host
     codes = _fusion_fx.STATUS_CODES
     assert {int(s) for s in st} >= {0, codes["E_GYR"], codes["E_ACC"], codes["E_MAG"]}
@@ -301,8 +292,7 @@ def test_robust_fx_firmware_bit_identical_to_host(fw, robust_host, opt):
     and the whole state after init and at the end, equal the PF_FIXED=1 host
     build in robust mode. Stated bound 0 ulp: fixed-width integer code and
     exactly rounded float operations only."""
-    m3run, m3bench = fw
-    m = m3run.M3(m3bench.elf_path(opt))
+    m = fw.load(opt)
     trace, (q_host, st_host, _, state_host) = robust_host
     q_fw, st_fw, init_fw, state_fw = _fw_robust_batch(m, "bench_robust_fx_run_batch", *trace)
     assert init_fw == _fusion_fx.FusionCore(float(trace[4]), 0.01, float("nan"),
@@ -317,9 +307,8 @@ def test_pf_fixed_image_robust_dispatch_bit_identical_to_host(fw, fixed_image, r
     """PF_FIXED=1 image: the public pf_fusion_update / _update_imu in robust
     mode (bench_run_batch) give the host PF_FIXED=1 build's bits, statuses
     and final state."""
-    m3run, m3bench = fw
-    m = m3run.M3(os.path.join(fixed_image, "stm32f103_%s.elf" % opt))
-    assert int(m.read(m.sym("bench_config_pf_fixed"), 1, np.uint32)[0]) == 1
+    m = fw.load(opt, fixed=True)
+    assert m.pf_fixed() == 1
     trace, (q_host, st_host, _, state_host) = robust_host
     q_fw, st_fw, _, state_fw = _fw_robust_batch(m, "bench_run_batch", *trace)
     np.testing.assert_array_equal(st_fw, st_host)
@@ -327,18 +316,13 @@ def test_pf_fixed_image_robust_dispatch_bit_identical_to_host(fw, fixed_image, r
     assert state_fw == state_host
 
 
-def _robust_counts(m3bench, m, d, shims, public=False):
+def _robust_counts(m, d, shims, public=False):
     """{shim: instructions per call} over the benchmark trace, robust init
     (bench_robust_init: pf_fusion_init with dt). public: the bench_update /
     _update_imu rows (pf_fusion_update counted) with that init."""
-    rows = {row.shim: row for row in m3bench.ROWS}
     out = {}
     for shim in shims:
-        row = rows[shim]
-        if public:
-            row = row._replace(init="bench_robust_init", init_in=lambda d: [d["dt"]])
-        r = m3bench.run_row(m, row, d)
-        assert r is not None, "%s missing from the image" % shim
+        r = shim_counts(m, shim, d, init=ROBUST_INIT if public else None)
         assert np.all(r.status == 0)
         out[shim] = r.instr
     return out
@@ -346,9 +330,8 @@ def _robust_counts(m3bench, m, d, shims, public=False):
 
 @pytest.fixture(scope="module")
 def robust_counts(fw, m3):
-    m3run, m3bench = fw
-    d = m3bench.make_data(BUDGET_N)
-    return _robust_counts(m3bench, m3, d, list(ROBUST_BUDGETS) +
+    d = fw.trace_inputs(BUDGET_N)
+    return _robust_counts(m3, d, list(ROBUST_BUDGETS) +
                           ["bench_robust_update", "bench_robust_update_imu"])
 
 
@@ -374,10 +357,8 @@ def test_robust_fx_is_a_third_of_float(robust_counts):
 def test_pf_fixed_image_robust_public_functions_within_budget(fw, fixed_image):
     """pf_fusion_update / _update_imu of the PF_FIXED=1 image in robust mode,
     the dispatch counted."""
-    m3run, m3bench = fw
-    m = m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf"))
-    counts = _robust_counts(m3bench, m, m3bench.make_data(BUDGET_N), ROBUST_PUBLIC_BUDGETS,
-                            public=True)
+    m = fw.load("O2", fixed=True)
+    counts = _robust_counts(m, fw.trace_inputs(BUDGET_N), ROBUST_PUBLIC_BUDGETS, public=True)
     for shim, (med_budget, max_budget) in ROBUST_PUBLIC_BUDGETS.items():
         assert np.median(counts[shim]) <= min(med_budget, ROBUST_TARGET_MEDIAN), shim
         assert counts[shim][1:].max() <= max_budget, shim
@@ -388,9 +369,8 @@ def test_state_struct_same_in_both_builds(fw, m3, fixed_image):
     keeps its state as float) and on the host and the Cortex-M3:
     pf_fusion_t is the mode word and the union of pf_paper_t and pf_robust_t
     (= its coefficients + state, no padding)."""
-    m3run, m3bench = fw
-    default = m3bench.struct_sizes(m3)
-    fixed = m3bench.struct_sizes(m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf")))
+    default = m3.struct_sizes()
+    fixed = fw.load("O2", fixed=True).struct_sizes()
     assert default == fixed
     assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == 4 + max(
         default["pf_paper_t"], default["pf_robust_t"])

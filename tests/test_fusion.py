@@ -5,7 +5,8 @@ import pytest
 import pyfusion
 from pyfusion import _fusion
 import reference as ref
-import trajectory
+from conftest import motion, to_body
+from pyfusion import sim
 
 F32_EPS = float(np.finfo(np.float32).eps)
 
@@ -84,10 +85,10 @@ def test_accmag_matches_literal_reference():
 def test_accmag_physical_truth():
     """Noise-free sensors in any attitude give that attitude back."""
     rng = np.random.default_rng(3)
-    qt = trajectory.random_quat(rng, 3000)
+    qt = sim.random_quat(3000, rng)
     incl = np.radians(57.4)
-    acc = trajectory.rotate_inv(qt, np.array([0, 0, 9.80665]))
-    mag = trajectory.rotate_inv(qt, 54.2 * np.array([0, np.cos(incl), -np.sin(incl)]))
+    acc = to_body(qt, np.array([0, 0, 9.80665]))
+    mag = to_body(qt, 54.2 * np.array([0, np.cos(incl), -np.sin(incl)]))
     q, st = c_accmag(acc, mag, incl)
     assert np.all(st == 0)
     assert ref.quat_angle(q, qt).max() < 1e-6
@@ -101,8 +102,8 @@ def test_literal_eq14_loses_accuracy_near_180_deg_in_float32():
     # an attitude whose bisector lands opposite the reference bisector after q1:
     # yaw 180 deg about the reference normal (earth x) flips the bisector in-plane
     qt = np.array([[np.cos(np.pi / 2 - 1e-4), np.sin(np.pi / 2 - 1e-4), 0.0, 0.0]])
-    acc = trajectory.rotate_inv(qt, a_c)
-    mag = trajectory.rotate_inv(qt, h_c)
+    acc = to_body(qt, a_c)
+    mag = to_body(qt, h_c)
     q, st = c_accmag(acc, mag, incl)
     assert st[0] == 0
     assert ref.quat_angle(q, qt)[0] < 1e-6
@@ -113,7 +114,7 @@ def test_literal_eq14_loses_accuracy_near_180_deg_in_float32():
 def test_gyro_step_matches_reference():
     rng = np.random.default_rng(4)
     n = 5000
-    q = trajectory.random_quat(rng, n)
+    q = sim.random_quat(n, rng)
     w = rng.normal(scale=3.0, size=(n, 3))
     dt = 0.01
     out = np.empty((n, 4), np.float32)
@@ -139,7 +140,7 @@ def test_gyro_step_radicand_clamped():
 def test_interp_matches_reference_and_hemisphere():
     rng = np.random.default_rng(5)
     n = 3000
-    a = trajectory.random_quat(rng, n)
+    a = sim.random_quat(n, rng)
     b = a + rng.normal(scale=0.05, size=(n, 4))
     b /= np.linalg.norm(b, axis=1, keepdims=True)
     b[::2] *= -1  # other hemisphere, same rotation
@@ -166,7 +167,7 @@ def test_filter_matches_float64_reference():
     Tolerance 2e-5 rad: per-step float32 rounding (~1e-7) contracts under the
     interpolation (alpha > 0), so the difference stays bounded; measured
     about 2e-6."""
-    d = trajectory.make(n=3000, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5)
+    d = motion(n=3000, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5)
     for alpha in (0.02, 0.2):
         q, st = run_c(d, alpha, d["incl"])
         assert np.all(st == 0)
@@ -185,7 +186,7 @@ def test_noise_free_tracks_truth():
     towards the exact acc/mag attitude, so the steady error is at most
     |h|^3 / (3 alpha); on top, float32 rounding (~1e-6 rad). Measured: about
     half the bound."""
-    d = trajectory.make(n=5000, dt=0.005, rate_rad_s=2.0)
+    d = motion(n=5000, dt=0.005, rate_rad_s=2.0)
     alpha = 0.02
     q, st = run_c(d, alpha, d["incl"])
     err = ref.quat_angle(q, d["quat"])
@@ -193,7 +194,7 @@ def test_noise_free_tracks_truth():
     bound = h**3 / 3 / alpha + 2e-6
     assert err.max() < bound, (err.max(), bound)
     # and with slow motion the truncation vanishes: float32 precision
-    d = trajectory.make(n=5000, dt=0.005, rate_rad_s=0.2)
+    d = motion(n=5000, dt=0.005, rate_rad_s=0.2)
     q, st = run_c(d, alpha, d["incl"])
     assert ref.quat_angle(q, d["quat"]).max() < 1e-5  # ~80 float32 eps
 
@@ -201,7 +202,7 @@ def test_noise_free_tracks_truth():
 def test_noise_errors_shrink_with_sensible_alpha():
     """With noisy acc/mag and a good gyro, small alpha beats alpha = 1 (acc/mag
     only), and alpha = 0 drifts with the gyro noise."""
-    d = trajectory.make(n=6000, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.3, mag_noise=3.0, seed=7)
+    d = motion(n=6000, dt=0.005, rate_rad_s=1.0, gyr_noise=0.003, acc_noise=0.3, mag_noise=3.0, seed=7)
     rms = {}
     for alpha in (1.0, 0.1, 0.01):
         q, _ = run_c(d, alpha, d["incl"])
@@ -211,7 +212,7 @@ def test_noise_errors_shrink_with_sensible_alpha():
 
 
 def test_estimated_dip_equals_given():
-    d = trajectory.make(n=500, dt=0.01)
+    d = motion(n=500, dt=0.01)
     f = pyfusion.Fusion(d["dt"], 0.05)
     f.update_batch(d["gyr"], d["acc"], d["mag"])
     assert abs(f.inclination_rad - d["incl"]) < 1e-5
@@ -221,14 +222,14 @@ def test_estimated_dip_equals_given():
 
 
 def test_first_sample_sets_attitude():
-    d = trajectory.make(n=3, dt=0.01, seed=11)
+    d = motion(n=3, dt=0.01, seed=11)
     q, st = run_c(d, 0.001, d["incl"])
     assert ref.quat_angle(q[:1], d["quat"][:1])[0] < 1e-6
 
 
 def test_six_axis_update_keeps_tilt_and_gyro_yaw():
     """acc only: roll/pitch follow the accelerometer, yaw the gyro."""
-    d = trajectory.make(n=4000, dt=0.005, rate_rad_s=1.0, seed=12)
+    d = motion(n=4000, dt=0.005, rate_rad_s=1.0, seed=12)
     f = pyfusion.Fusion(d["dt"], 0.02, d["incl"])
     f.set_quat(d["quat"][0])
     q, st = f.update_batch(d["gyr"], d["acc"])
@@ -243,7 +244,7 @@ def test_six_axis_update_keeps_tilt_and_gyro_yaw():
 
 
 def test_mag_new_mask_runs_six_axis_steps():
-    d = trajectory.make(n=1000, dt=0.005, seed=13)
+    d = motion(n=1000, dt=0.005, seed=13)
     mask = np.zeros(1000, bool)
     mask[::7] = True
     f = pyfusion.Fusion(d["dt"], 0.02, d["incl"])
@@ -258,7 +259,7 @@ def test_mag_new_mask_runs_six_axis_steps():
 
 
 def test_batch_equals_per_sample_bit_exact():
-    d = trajectory.make(n=2000, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=14)
+    d = motion(n=2000, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=14)
     d["acc"][100] = np.nan
     d["mag"][200] = 0.0
     f = pyfusion.Fusion(d["dt"], 0.03)
@@ -271,7 +272,7 @@ def test_batch_equals_per_sample_bit_exact():
 
 
 def test_float32_and_float64_and_layouts_give_same_result():
-    d = trajectory.make(n=500, dt=0.005, seed=15)
+    d = motion(n=500, dt=0.005, seed=15)
     base, _ = run_c(d, 0.02, d["incl"])
     f = pyfusion.Fusion(d["dt"], 0.02, d["incl"])
     gF = np.asfortranarray(d["gyr"])
@@ -289,7 +290,7 @@ def test_state_fits_budget():
 def test_per_sample_fast_path_equals_checked_path():
     """Lists, tuples, float32/float64/int rows (the per-sample fast path) give
     the same bits as the batch path's numpy float32 conversion, in both modes."""
-    d = trajectory.make(n=300, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=21)
+    d = motion(n=300, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=21)
     for mode in ("paper", "robust"):
         qb, sb = pyfusion.Fusion(d["dt"], mode=mode).update_batch(d["gyr"], d["acc"], d["mag"])
         forms = [lambda v: list(v), lambda v: tuple(float(x) for x in v),
@@ -308,7 +309,7 @@ def test_float64_block_path_equals_float32_path(mode):
     """C-contiguous float64 input takes the blocked in-loop conversion (blocks
     of 256 rows); float32 input the plain path: same bits, 9-axis with a
     magnetometer mask and 6-axis, across block boundaries."""
-    d = trajectory.make(n=1037, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=22)
+    d = motion(n=1037, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=22)
     d["acc"][300] = np.nan
     mask = np.random.default_rng(0).random(1037) < 0.4
     for mag, new in ((d["mag"], mask), (d["mag"], None), (None, None)):

@@ -16,10 +16,10 @@ the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 """
 import os
 import re
-import shutil
 import subprocess
 
 import pytest
+from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
@@ -36,14 +36,6 @@ RUNS = int(os.environ.get("PF_FUZZ_RUNS", "12000"))  # per build variant (~35 s 
 SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "0"))
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
 
 
 def build(out, extra=""):

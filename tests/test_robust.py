@@ -12,8 +12,8 @@ the same filter with the mechanism switched off:
   the response does not depend on the sample rate;
 - a new field that persists while the body turns replaces the reference.
 
-Trajectories and sensors: tests/robust_scenarios.py (pyfusion.sim
-trajectories, ideal sensors plus the errors each test adds). Bounds are the
+Trajectories and sensors: pyfusion.sim (trajectories, sim.ideal_sensors:
+exact sensors plus the errors each test adds, as float32). Bounds are the
 measured figures with the margin stated at each assertion.
 """
 import math
@@ -21,13 +21,19 @@ import math
 import numpy as np
 import pytest
 
-import robust_scenarios as rs
+import reference as ref
+from conftest import errors_deg, run_core, sensors32
 from pyfusion import _fusion, sim
 
 FS = 200.0
 DT = 1.0 / FS
 Q0 = sim.quat_from_euler_deg(10.0, -20.0, 30.0)
 NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT per sample
+
+
+def euler_deg(q):
+    """ZYX roll, pitch, yaw in degrees (the float64 reference's)."""
+    return np.degrees(ref.euler(q))
 
 
 def test_state_fits_budget():
@@ -79,10 +85,10 @@ def test_first_sample_sets_attitude():
         q0 = sim.quat_from_euler_deg(*np.random.default_rng(seed).uniform([-60, -60, -180],
                                                                            [60, 60, 180]))
         tr = sim.static(0.1, FS, q0)
-        g, a, m = rs.sensors(tr)
-        q, st, _, _ = rs.run(g[:1], a[:1], m[:1], DT)
+        g, a, m = sensors32(tr)
+        q, st, _, _ = run_core(g[:1], a[:1], m[:1], DT)
         assert st[0] == 0
-        assert rs.errors_deg(q, sim.static(DT, FS, q0))[0, 0] < 0.01
+        assert errors_deg(q, sim.static(DT, FS, q0))[0, 0] < 0.01
 
 
 def test_magnet_pass_turns_yaw_only():
@@ -94,17 +100,17 @@ def test_magnet_pass_turns_yaw_only():
     (measured 0.09, 0.12: noise), yaw within 3.5 deg (measured 2.2: the
     field's ramp-up before it crosses the 12 % threshold)."""
     tr = sim.static(30.0, FS, Q0)
-    ext = rs.magnet_pass(tr, 40.0, 15.0, 1.5)
-    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
-    d_rob = np.abs(rs.euler_deg(rs.run(g, a, m, DT)[0]) - rs.euler_deg(tr.quat)).max(axis=0)
-    q_pap = rs.run(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0]
-    d_pap = np.abs(rs.euler_deg(q_pap) - rs.euler_deg(tr.quat)).max(axis=0)
+    ext = sim.magnet_pass(tr, 40.0, 15.0, 1.5)
+    g, a, m = sensors32(tr, mag_extra_earth=ext, **NOISE)
+    d_rob = np.abs(euler_deg(run_core(g, a, m, DT)[0]) - euler_deg(tr.quat)).max(axis=0)
+    q_pap = run_core(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0]
+    d_pap = np.abs(euler_deg(q_pap) - euler_deg(tr.quat)).max(axis=0)
     assert max(d_pap[0], d_pap[1]) > 2.0
     assert max(d_rob[0], d_rob[1]) < 0.3
     assert d_rob[2] < 3.5
     # Without the detector the same filter follows the magnet in yaw.
-    q_nodet = rs.run(g, a, m, DT, mag_reject=0.0)[0]
-    d_nodet = np.abs(rs.euler_deg(q_nodet) - rs.euler_deg(tr.quat)).max(axis=0)
+    q_nodet = run_core(g, a, m, DT, mag_reject=0.0)[0]
+    d_nodet = np.abs(euler_deg(q_nodet) - euler_deg(tr.quat)).max(axis=0)
     assert d_nodet[2] > 2.0 * d_rob[2]
     assert max(d_nodet[0], d_nodet[1]) < 0.3  # heading still cannot tilt
 
@@ -113,10 +119,10 @@ def test_magnet_pass_while_rotating():
     """Same magnet while the body turns (60 deg/s peak): total error within
     3.5 deg (measured 2.4); paper mode's exceeds 10 (measured 17.5)."""
     tr = sim.rotation(40.0, FS, peak_rate_dps=60.0, q_start=Q0)
-    ext = rs.magnet_pass(tr, 40.0, 20.0, 1.5)
-    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
-    e_rob = rs.errors_deg(rs.run(g, a, m, DT)[0], tr)
-    e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0], tr)
+    ext = sim.magnet_pass(tr, 40.0, 20.0, 1.5)
+    g, a, m = sensors32(tr, mag_extra_earth=ext, **NOISE)
+    e_rob = errors_deg(run_core(g, a, m, DT)[0], tr)
+    e_pap = errors_deg(run_core(g, a, m, DT, mode="paper", alpha=DT / 7.0)[0], tr)
     assert e_rob[:, 0].max() < 3.5
     assert e_rob[:, 2].max() < 0.5
     assert e_pap[:, 0].max() > 10.0
@@ -132,13 +138,13 @@ def test_magnet_detected_whatever_the_magnetometer_phase(every, phase):
     tick-0 sample itself, a magnetometer on even samples was never checked:
     10 deg of yaw, found by tests/test_robust_fixed.py's reference)."""
     tr = sim.static(30.0, FS, Q0)
-    ext = rs.magnet_pass(tr, 40.0, 15.0, 1.5)
-    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
+    ext = sim.magnet_pass(tr, 40.0, 15.0, 1.5)
+    g, a, m = sensors32(tr, mag_extra_earth=ext, **NOISE)
     use = (np.arange(tr.n) % every == phase).astype(np.uint8)
-    q, st, b, fl = rs.run(g, a, m, DT, use_mag=use)
+    q, st, b, fl = run_core(g, a, m, DT, use_mag=use)
     assert np.count_nonzero(fl & _fusion.FLAG_MAG_DIST) > 100
     # (yaw is unknown until the first magnetometer sample, at `phase`)
-    d = np.abs(rs.euler_deg(q) - rs.euler_deg(tr.quat))[phase + 1:].max(axis=0)
+    d = np.abs(euler_deg(q) - euler_deg(tr.quat))[phase + 1:].max(axis=0)
     assert d[2] < 3.5, d
 
 
@@ -152,43 +158,27 @@ def test_heading_time_constant_whatever_the_magnetometer_rate():
     that, a 75 Hz magnetometer made the time constant 19 s. A
     magnetometer that stops (none after 2 s) stops the correction."""
     tr = sim.static(15.0, FS, Q0)
-    g, a, m = rs.sensors(tr)
+    g, a, m = sensors32(tr)
     q0 = sim.quat_from_euler_deg(10.0, -20.0, 40.0)
     n = np.arange(tr.n)
     patterns = {"every": n >= 0, "1/3": n % 3 == 0,
                 "75 Hz": np.floor(n * 75 / FS) != np.floor((n - 1) * 75 / FS), "1/40": n % 40 == 0}
     at7 = {}
     for name, use in patterns.items():
-        e = rs.errors_deg(rs.run(g, a, m, DT, use_mag=use.astype(np.uint8), q0=q0)[0], tr)
+        e = errors_deg(run_core(g, a, m, DT, use_mag=use.astype(np.uint8), q0=q0)[0], tr)
         at7[name] = e[int(7 * FS), 1]
     for name, v in at7.items():
         assert abs(v - 10 * math.exp(-1)) < 0.25, at7
-    e = rs.errors_deg(rs.run(g, a, m, DT, use_mag=(n < 2 * FS).astype(np.uint8), q0=q0)[0], tr)
+    e = errors_deg(run_core(g, a, m, DT, use_mag=(n < 2 * FS).astype(np.uint8), q0=q0)[0], tr)
     assert e[-1, 1] > 6.5 and abs(e[-1, 1] - e[int(3 * FS), 1]) < 0.1
-
-
-def _push_stop(peak_g=5.0, width_s=0.05, glide_s=0.4, n_push=10, period_s=2.0, dur_s=25.0):
-    """5 g half-sine pushes, each stopped by an opposite one glide_s later,
-    along a horizontal earth direction: velocity stays bounded (what a
-    pushed object that stops again does)."""
-    n = int(dur_s * FS)
-    t = np.arange(n) / FS
-    acc = np.zeros(n)
-    for k in range(n_push):
-        for sgn, ts in ((1.0, 2.0 + k * period_s), (-1.0, 2.0 + k * period_s + width_s + glide_s)):
-            ph = t - ts
-            on = (ph >= 0) & (ph < width_s)
-            acc += np.where(on, sgn * peak_g * sim.G_M_S2 * np.sin(math.pi * ph / width_s), 0.0)
-    return sim.Trajectory.from_body_rate(FS, np.zeros((n, 3)), Q0,
-                                         acc[:, None] * np.array([0.6, 0.8, 0.0]))
 
 
 def test_5g_push_stop_inclination_bounded():
     """Ten 5 g pushes (each stopped again): inclination error within 1 deg
     (measured 0.60); the paper mode (alpha = dt / 3 s) reaches 1.5."""
-    tr = _push_stop()
-    g, a, m = rs.sensors(tr, **NOISE)
-    e = rs.errors_deg(rs.run(g, a, m, DT)[0], tr)[:, 2]
+    tr = sim.push_stop(FS, Q0)
+    g, a, m = sensors32(tr, **NOISE)
+    e = errors_deg(run_core(g, a, m, DT)[0], tr)[:, 2]
     assert e.max() < 1.0
 
 
@@ -198,11 +188,11 @@ def test_5g_translation_and_rejection():
     (measured 1.64); suspending the correction while |a| > 2 g brings the
     peak under 0.8 (measured 0.42). Paper mode: 19 deg."""
     tr = sim.translation(20.0, FS, peak_acc_g=5.0, freq_hz=1.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
-    q, _, _, fl = rs.run(g, a, m, DT)
-    e_rej = rs.errors_deg(q, tr)[:, 2].max()
-    e_off = rs.errors_deg(rs.run(g, a, m, DT, acc_reject=0.0)[0], tr)[:, 2].max()
-    e_pap = rs.errors_deg(rs.run(g, a, m, DT, mode="paper", alpha=DT / 3.0)[0], tr)[:, 2].max()
+    g, a, m = sensors32(tr, **NOISE)
+    q, _, _, fl = run_core(g, a, m, DT)
+    e_rej = errors_deg(q, tr)[:, 2].max()
+    e_off = errors_deg(run_core(g, a, m, DT, acc_reject=0.0)[0], tr)[:, 2].max()
+    e_pap = errors_deg(run_core(g, a, m, DT, mode="paper", alpha=DT / 3.0)[0], tr)[:, 2].max()
     assert e_off < 2.0
     assert e_rej < 0.8 and e_rej < 0.7 * e_off
     assert e_pap > 10.0
@@ -217,8 +207,8 @@ def test_acceleration_rejection_is_bounded():
     filter recovers (final inclination error within 5 deg, measured 2.8;
     the paper mode's 0.3, its peak 42 against our 76)."""
     tr = sim.sustained_accel(20.0, FS, acc_g=5.0, hold_s=3.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
-    q, _, _, fl = rs.run(g, a, m, DT, acc_reject_max_s=1.0)
+    g, a, m = sensors32(tr, **NOISE)
+    q, _, _, fl = run_core(g, a, m, DT, acc_reject_max_s=1.0)
     dist = (fl & _fusion.FLAG_ACC_DIST) > 0
     first = int(np.argmax(dist))
     assert dist[first:first + int(FS)].all()  # the first second: all set aside
@@ -226,8 +216,8 @@ def test_acceleration_rejection_is_bounded():
         rejected = dist[first:end].sum()
         assert rejected <= FS + (end - first - rejected) + 1
     assert not dist[int(8 * FS):].any()
-    q, _, _, fl = rs.run(g, a, m, DT)
-    e = rs.errors_deg(q, tr)[:, 2]
+    q, _, _, fl = run_core(g, a, m, DT)
+    e = errors_deg(q, tr)[:, 2]
     assert e[-1] < 5.0
     assert np.isfinite(q).all()
 
@@ -243,17 +233,17 @@ def test_bias_learned_at_rest():
     the last second of 30 s."""
     bias = np.radians([0.5, -0.8, 1.2])
     tr = sim.static(30.0, FS, Q0)
-    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
-    q, _, b, fl = rs.run(g, a, m, DT)
+    g, a, m = sensors32(tr, gyr_bias=bias, **NOISE)
+    q, _, b, fl = run_core(g, a, m, DT)
     k = int(10.0 * FS)
     assert np.degrees(np.abs(b[k:] - bias)).max() < 0.05
     assert np.all(fl[k:] & _fusion.FLAG_REST)
     assert not np.any(fl[: int(1.0 * FS)] & _fusion.FLAG_REST)  # needs rest_min_s first
-    e = rs.errors_deg(q, tr)[:, 0]
+    e = errors_deg(q, tr)[:, 0]
     assert e.max() < 6.5
     assert e[-int(FS):].max() < 0.3
     # Paper mode has no bias estimate: it reports zeros.
-    assert np.all(rs.run(g[:10], a[:10], m[:10], DT, mode="paper")[2] == 0.0)
+    assert np.all(run_core(g[:10], a[:10], m[:10], DT, mode="paper")[2] == 0.0)
 
 
 def test_bias_learned_in_motion():
@@ -264,13 +254,13 @@ def test_bias_learned_in_motion():
     (measured 0.3; without the motion estimate 3.3)."""
     bias = np.radians([0.5, -0.8, 1.2])
     tr = sim.rotation(200.0, FS, peak_rate_dps=40.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
-    q, _, b, fl = rs.run(g, a, m, DT)
+    g, a, m = sensors32(tr, gyr_bias=bias, **NOISE)
+    q, _, b, fl = run_core(g, a, m, DT)
     assert not np.any(fl & _fusion.FLAG_REST)
     err = np.degrees(np.linalg.norm(b - bias, axis=1))
     assert err[-1] < 0.3
-    e_on = rs.errors_deg(q, tr)[int(100 * FS):, 2]
-    e_off = rs.errors_deg(rs.run(g, a, m, DT, tau_bias_motion_s=0.0)[0], tr)[int(100 * FS):, 2]
+    e_on = errors_deg(q, tr)[int(100 * FS):, 2]
+    e_off = errors_deg(run_core(g, a, m, DT, tau_bias_motion_s=0.0)[0], tr)[int(100 * FS):, 2]
     assert np.sqrt(np.mean(e_on ** 2)) < 0.6
     assert np.sqrt(np.mean(e_off ** 2)) > 3.0 * np.sqrt(np.mean(e_on ** 2))
 
@@ -283,10 +273,10 @@ def test_time_constants_in_seconds():
     tilt = sim.quat_from_euler_deg(10.0, 0.0, 0.0)
     for fs in (100.0, 400.0):
         tr = sim.static(8.0, fs, Q0)
-        g, a, m = rs.sensors(tr)
+        g, a, m = sensors32(tr)
         q_wrong = sim.quat_mul(tilt, Q0)
-        q, _, _, _ = rs.run(g, a, m, 1.0 / fs, q0=q_wrong)
-        e = rs.errors_deg(q, tr)[:, 2]
+        q, _, _, _ = run_core(g, a, m, 1.0 / fs, q0=q_wrong)
+        e = errors_deg(q, tr)[:, 2]
         err_at[fs] = np.array([e[int(t * fs) - 1] for t in (1.0, 3.0, 6.0)])
     assert np.abs(err_at[100.0] - err_at[400.0]).max() < 1.0
     assert err_at[400.0][-1] < 3.0
@@ -299,9 +289,9 @@ def test_new_field_is_learned():
     heading correction resumes: the disturbed flag clears within 25 s."""
     tr = sim.rotation(60.0, FS, peak_rate_dps=90.0, q_start=Q0)
     ext = np.zeros((tr.n, 3))
-    ext[int(10 * FS):] = 0.25 * rs.EARTH_UT
-    g, a, m = rs.sensors(tr, mag_extra_earth=ext, **NOISE)
-    _, _, _, fl = rs.run(g, a, m, DT)
+    ext[int(10 * FS):] = 0.25 * sim.SHIJIAZHUANG.vector_ut
+    g, a, m = sensors32(tr, mag_extra_earth=ext, **NOISE)
+    _, _, _, fl = run_core(g, a, m, DT)
     dist = (fl & _fusion.FLAG_MAG_DIST) > 0
     assert not dist[: int(9.5 * FS)].any()
     assert dist[int(10.5 * FS)]
@@ -312,13 +302,13 @@ def test_bad_samples_keep_a_unit_attitude():
     """NaN / Inf / zero samples of every sensor: the statuses say what was
     used and the attitude stays a finite unit quaternion."""
     tr = sim.rotation(5.0, FS, peak_rate_dps=60.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
+    g, a, m = sensors32(tr, **NOISE)
     rng = np.random.default_rng(0)
     idx = rng.choice(np.arange(10, tr.n), 60, replace=False)
     for k, i in enumerate(idx):
         which = (g, a, m)[k % 3]
         which[i] = [(np.nan, 0.0, 0.0), (np.inf, 1.0, 1.0), (0.0, 0.0, 0.0)][(k // 3) % 3]
-    q, st, b, _ = rs.run(g, a, m, DT)
+    q, st, b, _ = run_core(g, a, m, DT)
     assert np.isfinite(q).all() and np.isfinite(b).all()
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     codes = _fusion.STATUS_CODES
@@ -337,10 +327,10 @@ def test_six_axis_update_holds_yaw_from_gyro():
     """update_imu in the robust mode: inclination corrected, yaw from the
     gyro only (a mag sample with a wrong field is ignored)."""
     tr = sim.rotation(20.0, FS, peak_rate_dps=60.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
-    q, st, _, _ = rs.run(g, a, m * 0 + np.float32([30.0, 0.0, 0.0]), DT,
+    g, a, m = sensors32(tr, **NOISE)
+    q, st, _, _ = run_core(g, a, m * 0 + np.float32([30.0, 0.0, 0.0]), DT,
                          use_mag=np.r_[1, np.zeros(tr.n - 1)])
-    e = rs.errors_deg(q, tr)
+    e = errors_deg(q, tr)
     assert (st == 0).all()
     assert e[:, 2].max() < 0.5
     assert e[-1, 1] > 5.0  # the one (wrong) mag sample set the heading, never corrected
@@ -354,11 +344,11 @@ def test_public_api_modes():
     tuning is refused in the paper mode and checked by name and range."""
     import pyfusion
     tr = sim.rotation(3.0, FS, peak_rate_dps=60.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
+    g, a, m = sensors32(tr, **NOISE)
     f = pyfusion.Fusion(DT)
     assert f.mode == "robust" and f.alpha is None
     q_api, st_api = f.update_batch(g, a, m)
-    q_low, st_low, _, _ = rs.run(g, a, m, DT)
+    q_low, st_low, _, _ = run_core(g, a, m, DT)
     np.testing.assert_array_equal(q_api, q_low)
     np.testing.assert_array_equal(st_api, st_low)
     assert f.bias.shape == (3,) and isinstance(f.rest, bool)
@@ -367,11 +357,11 @@ def test_public_api_modes():
     for p in (pyfusion.Fusion(DT, 0.02), pyfusion.Fusion(DT, alpha=0.02, mode="paper")):
         assert p.mode == "paper"
         q_p, _ = p.update_batch(g, a, m)
-        np.testing.assert_array_equal(q_p, rs.run(g, a, m, DT, mode="paper", alpha=0.02)[0])
+        np.testing.assert_array_equal(q_p, run_core(g, a, m, DT, mode="paper", alpha=0.02)[0])
         np.testing.assert_array_equal(p.bias, 0.0)
     # tuning reaches the C filter
     q_t, _ = pyfusion.Fusion(DT, tau_acc_s=1.0, mag_reject=0.0).update_batch(g, a, m)
-    np.testing.assert_array_equal(q_t, rs.run(g, a, m, DT, tau_acc_s=1.0, mag_reject=0.0)[0])
+    np.testing.assert_array_equal(q_t, run_core(g, a, m, DT, tau_acc_s=1.0, mag_reject=0.0)[0])
     with pytest.raises(ValueError, match="tau_acc_s"):
         pyfusion.Fusion(DT, 0.02, tau_acc_s=1.0)
     with pytest.raises(ValueError, match="tau_mag_s"):
@@ -393,7 +383,7 @@ def test_gravity_reference_follows_rest():
     taken in motion (here 1.4 g), rest re-learns it: within 1 % of g^2 after
     20 s at rest (tau_bias_rest 2 s), so the |a| gate works again."""
     tr = sim.static(20.0, FS, Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
+    g, a, m = sensors32(tr, **NOISE)
     a[0] *= np.float32(1.4)
     core = _fusion.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
     n = tr.n

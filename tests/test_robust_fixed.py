@@ -13,9 +13,9 @@ Three checks, as for the paper mode in test_fixed.py:
 - physical truth over 10 minutes at 1 kHz (600,000 updates): the fixed
   build's error may not exceed the float build's by more than a stated
   margin (no drift);
-- the two builds sample by sample on a longer run and on a table of bad
-  inputs: identical statuses and flags, attitudes within a stated bound,
-  finite unit quaternions.
+- the two builds sample by sample on a longer run: identical statuses and
+  flags, attitudes within a stated bound, finite unit quaternions (the
+  table of bad inputs of both builds and modes: tests/test_bad_input.py).
 
 Assumption for the fixed build: it keeps pf_robust_state_t's fields in the
 float path's units (rad/s, sensor units), as the paper mode's fixed path
@@ -29,9 +29,8 @@ import pytest
 
 import reference as ref
 import reference_robust as rr
-import robust_scenarios as rs
+from conftest import errors_deg, motion, sensors32
 from pyfusion import _fusion, _fusion_fx, sim
-from test_fixed import _long_trajectory
 
 DEG = math.pi / 180.0
 PER_UPDATE_RAD = 1e-4 * DEG  # the per-update bound of the fixed-point work: 1e-4 deg
@@ -119,12 +118,12 @@ def scenario(fs, reps=1, seed=0):
             acc_lin[sl, 2] -= np.where(on, 0.6 * sim.G_M_S2 * np.sin(math.pi * tp / 0.1), 0.0)
         elif kind == "magnet":
             sub = sim.Trajectory(fs, tr.quat[sl], tr.gyr_rad_s[sl], acc_lin[sl], tr.quat[i0])
-            ext[sl] = rs.magnet_pass(sub, 30.0, 4.0, 1.0, direction=(1.0, -0.4, 0.6 + 0.1 * j))
+            ext[sl] = sim.magnet_pass(sub, 30.0, 4.0, 1.0, direction=(1.0, -0.4, 0.6 + 0.1 * j))
             k75 = np.floor(np.arange(m) * 75.2 / fs)
             use[sl] = np.r_[1, np.diff(k75) > 0]
         i0 += m
     tr.acc_lin_m_s2 = acc_lin
-    g, a, mg = rs.sensors(tr, gyr_bias=BIAS, mag_extra_earth=ext, seed=seed, **NOISE)
+    g, a, mg = sensors32(tr, gyr_bias=BIAS, mag_extra_earth=ext, seed=seed, **NOISE)
     return tr, g, a, mg, use
 
 
@@ -286,7 +285,8 @@ def test_reference_is_a_whole_filter_that_tracks_truth():
     error is ~1e-5) is lost, so such errors are removed only as far as the
     roundings of the rotating attitude happen to."""
     n = 20_000
-    w, acc, mag, q_true = _long_trajectory(n, 0.001, 1000, 1.0, 21)
+    d = motion(n=n, dt=0.001, rate_rad_s=1.0, seg=1000, seed=21)
+    w, acc, mag, q_true = d["gyr"], d["acc"], d["mag"], d["quat"]
     g, a, m = (f32(x).astype(float) for x in (w, acc, mag))
     core = make_core(_fusion, 0.001)
     assert step(core, g[0], a[0], m[0], True) == 0  # the fast start, from C
@@ -306,10 +306,11 @@ def test_reference_is_a_whole_filter_that_tracks_truth():
 
 @pytest.fixture(scope="module")
 def ten_minutes():
-    """600,000 samples at 1 kHz (test_fixed.py's trajectory: piecewise
-    constant rates of 1 rad/s rms per 1 s segment, exact attitude), as exact
+    """600,000 samples at 1 kHz (conftest.motion, as in test_fixed.py:
+    piecewise constant rates of 1 rad/s rms per 1 s segment, exact attitude), as exact
     float32 sensors, and a second set with noise and a gyro bias."""
-    w, acc, mag, q_true = _long_trajectory(600_000, 0.001, 1000, 1.0, 21)
+    d = motion(n=600_000, dt=0.001, rate_rad_s=1.0, seg=1000, seed=21)
+    w, acc, mag, q_true = d["gyr"], d["acc"], d["mag"], d["quat"]
     rng = np.random.default_rng(22)
     n = len(w)
     exact = (f32(w), f32(acc), f32(mag))
@@ -406,132 +407,8 @@ def test_fixed_agrees_with_float_sample_by_sample(long_run):
     d = ref.quat_angle(qa, qb) / DEG
     assert d.max() < 0.01, d.max()
     assert np.degrees(np.abs(ba - bb)).max() < 1e-3
-    e = rs.errors_deg(qa, tr)[:, 0]
+    e = errors_deg(qa, tr)[:, 0]
     assert e.max() < 10.0 and e[-1] < 5.0, (e.max(), e[-1])
     for q in (qa, qb):
         assert np.all(np.isfinite(q))
         np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
-
-
-NAN, INF = float("nan"), float("inf")
-G1 = [0.01, -0.02, 0.03]
-# (name, gyr, acc, mag); None: the good sample of the warm-up trace. The
-# status each gets is the float64 reference's (pf_robust.c's rules).
-BAD_INPUTS = [
-    ("good", None, None, None),
-    ("gyr nan", [NAN, 0, 0], None, None),
-    ("gyr inf", [0, -INF, 0], None, None),
-    ("gyr zero", [0, 0, 0], None, None),
-    ("gyr huge", [1e30, -1e30, 1e30], None, None),
-    ("gyr max", [3.4e38, 3.4e38, 3.4e38], None, None),
-    ("acc nan", None, [NAN, 0, 9.8], None),
-    ("acc inf", None, [0, INF, 9.8], None),
-    ("acc zero", None, [0, 0, 0], None),
-    ("acc tiny", None, [1e-30, 1e-30, 1e-30], None),
-    ("acc huge", None, [1e30, 1e30, 1e30], None),
-    ("acc huge square finite", None, [1e19, 1e19, 1e19], None),
-    ("acc subnormal", None, [1e-40, 0, 0], None),
-    ("mag nan", None, None, [NAN, 1, 1]),
-    ("mag inf", None, None, [1, 1, -INF]),
-    ("mag zero", None, None, [0, 0, 0]),
-    ("mag minus zero", None, None, [-0.0, 0, -0.0]),
-    ("mag tiny", None, None, [1e-30, 1e-30, 1e-30]),
-    ("mag huge", None, None, [1e30, 1e30, 1e30]),
-    ("mag parallel", None, None, "up"),
-    ("mag antiparallel", None, None, "down"),
-    ("all nan", [NAN] * 3, [NAN] * 3, [NAN] * 3),
-]
-
-
-@pytest.fixture(scope="module")
-def warm():
-    """A 3 s trace (200 Hz, noise, bias, rotating) that both builds run
-    before each bad sample, so they enter it from the same state."""
-    tr = sim.rotation(3.0, 200.0, peak_rate_dps=90.0,
-                      q_start=sim.quat_from_euler_deg(10.0, -20.0, 30.0))
-    g, a, m = rs.sensors(tr, gyr_bias=BIAS, seed=5, **NOISE)
-    return g, a, m
-
-
-@pytest.mark.parametrize("use_mag", [True, False], ids=["9axis", "6axis"])
-@pytest.mark.parametrize("name,gb,ab,mb", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])
-def test_bad_inputs_same_status_in_both_builds(warm, name, gb, ab, mb, use_mag):
-    """Each bad sample, 9-axis and 6-axis, fed to both builds from the same
-    state (the warm-up trace): the statuses are equal and are the
-    reference's; the attitude is finite and unit (|q| within 1e-6), held
-    bit for bit on E_GYR, within 1e-4 deg of the reference's step, and the
-    two builds stay within 1e-4 deg of each other beyond what they differed
-    by before; a good sample afterwards is OK in both."""
-    g, a, m = warm
-    n = len(g)
-    g1, a1, m1 = g[-1].astype(float), a[-1].astype(float), m[-1].astype(float)
-    if gb is not None:
-        g1 = np.array(gb, float)
-    if ab is not None:
-        a1 = np.array(ab, float)
-    if isinstance(mb, str):
-        up = a1 / np.linalg.norm(a1)
-        m1 = 50.0 * up if mb == "up" else -30.0 * up
-    elif mb is not None:
-        m1 = np.array(mb, float)
-    # float32, as the C functions take them (3.4e38 stays finite)
-    g1, a1, m1 = (f32(v).astype(float) for v in (g1, a1, m1))
-    cores, sts, q_before = [], [], []
-    for mod in BUILDS:
-        core = make_core(mod, 0.005)
-        q, st = np.zeros((n - 1, 4), np.float32), np.zeros(n - 1, np.int8)
-        core.update_batch(g[:-1], a[:-1], m[:-1], np.ones(n - 1, np.uint8), q, st)
-        assert np.all(st == 0)
-        before = core.quat()
-        r = rr.robust_step(before, core.robust_state, core.robust_coef, core.flags,
-                           core.half_dt_s, g1, a1, m1, use_mag, slow=mod.ROBUST_SLOW)
-        s = step(core, g1, a1, m1, use_mag)
-        q = np.array(core.quat())
-        assert s == r["status"], (mod.__name__, s, r["status"])
-        assert np.all(np.isfinite(q)) and abs(np.linalg.norm(q) - 1.0) < 1e-6, q
-        if s == rr.E_GYR:
-            assert core.quat() == before
-        assert ref.quat_angle(q, r["q"]) <= PER_UPDATE_RAD
-        cores.append(core)
-        sts.append(s)
-        q_before.append(before)
-    assert sts[0] == sts[1]
-    d0 = ref.quat_angle(q_before[0], q_before[1])
-    assert ref.quat_angle(cores[0].quat(), cores[1].quat()) <= d0 + PER_UPDATE_RAD
-    for core in cores:
-        assert step(core, g[-1], a[-1], m[-1], True) == 0
-        assert np.all(np.isfinite(core.quat()))
-
-
-def test_bad_input_statuses_are_pf_robust_c_rules():
-    """The statuses the table above gets, written out (so a change to the
-    rules shows here, not only as a reference that moved with them): for a
-    9-axis sample, in this order, E_GYR (gyro not finite), E_ACC (not
-    finite, |a|^2 below 1e-30 or overflowing float32), E_MAG (field not
-    finite or all +-0), E_MAG_PARALLEL (the earth-frame horizontal field
-    h2 not finite or below 1e-30, an absolute test: a field overflowing
-    float32 when squared or tiny ends here), else OK -- also for a field
-    exactly along gravity, whose horizontal part is rounding noise
-    (pf_robust.c's regular path has no relative parallel test)."""
-    want = {"good": 0, "gyr nan": -2, "gyr inf": -2, "gyr zero": 0, "gyr huge": 0,
-            "gyr max": 0, "acc nan": -3, "acc inf": -3, "acc zero": -3, "acc tiny": -3,
-            "acc huge": -3, "acc huge square finite": 0, "acc subnormal": -3, "mag nan": -4,
-            "mag inf": -4, "mag zero": -4, "mag minus zero": -4, "mag tiny": -5,
-            "mag huge": -5, "mag parallel": 0, "mag antiparallel": 0, "all nan": -2}
-    assert set(want) == {c[0] for c in BAD_INPUTS}
-    core = make_core(_fusion, 0.005)
-    assert step(core, G1, [0.1, 0.2, 9.8], [0.0, 29.0, -45.0], True) == 0
-    state = (core.quat(), core.robust_state, core.robust_coef, core.flags, core.half_dt_s)
-    for name, gb, ab, mb in BAD_INPUTS:
-        a1 = np.array(ab if ab is not None else [0.1, 0.2, 9.8], float)
-        if isinstance(mb, str):
-            up = a1 / np.linalg.norm(a1)
-            m1 = 50.0 * up if mb == "up" else -30.0 * up
-        else:
-            m1 = np.array(mb if mb is not None else [0.0, 29.0, -45.0], float)
-        g1 = f32(gb if gb is not None else G1).astype(float)
-        r = rr.robust_step(*state, g1, f32(a1).astype(float), f32(m1).astype(float), True)
-        assert r["status"] == want[name], (name, r["status"])
-        c2 = make_core(_fusion, 0.005)
-        assert step(c2, G1, [0.1, 0.2, 9.8], [0.0, 29.0, -45.0], True) == 0
-        assert step(c2, g1, a1, m1, True) == want[name], name

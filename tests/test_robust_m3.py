@@ -1,25 +1,18 @@
 """The robust mode as Cortex-M3 firmware: bit-identical to the host build
 (init included) and within its instruction budget.
 
-Uses the firmware image and the Unicorn runner of bench/cortex_m3 (see
+Uses the firmware image and the emulator of tests/firmware.py (see
 tests/test_firmware.py). pf_fusion_init itself is called in the emulator
 with the robust parameters, so the coefficients derived on the chip are
 compared too. Without the cross compiler or the 'firmware' extra these
 tests skip, except with CI=true, where they fail.
 """
-import os
-import struct
-import sys
-
+import firmware
 import numpy as np
 import pytest
 
-from conftest import fw_run_batch
 from pyfusion import _fusion
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FW = os.path.join(ROOT, "bench", "cortex_m3")
-sys.path.insert(0, FW)
 pytestmark = pytest.mark.firmware
 
 # Median / maximum instructions of one robust 9-axis pf_fusion_update over
@@ -36,30 +29,8 @@ BUDGET_MAX = 8090
 TARGET_MEDIAN = 7000
 
 
-# fixtures fw and m3, and need(), are in conftest.py
-
-
-def _params_bytes(dt):
-    """pf_fusion_params_t with the robust mode and default tuning, packed in
-    header order (dt_s, mode, then the paper's and the robust mode's params:
-    all 4-byte fields, floats but the uint32 mode)."""
-    d = _fusion.DEFAULT_PARAMS
-    out = struct.pack("<fI", dt, _fusion.MODE_ROBUST)
-    out += struct.pack("<ff", 0.01, float("nan"))
-    out += b"".join(struct.pack("<f", v) for v in d["robust"].values())
-    return out
-
-
-def _fw_init(m, dt):
-    f = m.alloc(1024)
-    p = m.alloc(128, _params_bytes(dt))
-    assert m.call("pf_fusion_init", f, p, paint=False).ret == 0
-    return f
-
-
 def _trace(n, seed=5):
-    import traces
-    gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
+    gyr, acc, mag, use_mag, rate = firmware.traces.trace(n, mag_every=1)
     rng = np.random.default_rng(seed)
     use_mag[rng.random(n) < 0.2] = 0
     for k, i in enumerate(rng.choice(np.arange(50, n), 30, replace=False)):
@@ -72,7 +43,7 @@ def test_init_bit_identical(m3):
     host's, bit for bit (init uses IEEE operations only, no libm)."""
     for dt in (1.0 / 285.714, 0.005, 0.001, 0.05):
         m3.reset_ram()
-        f = _fw_init(m3, np.float32(dt))
+        f = firmware.robust_init(m3, np.float32(dt))
         host = _fusion.FusionCore(float(np.float32(dt)), 0.01, float("nan"),
                                   mode=_fusion.MODE_ROBUST)
         sb = host.state_bytes()
@@ -91,8 +62,8 @@ def test_batch_bit_identical(m3):
     host.update_batch(gyr, acc, mag, use_mag, q, st)
 
     m3.reset_ram()
-    f = _fw_init(m3, np.float32(dt))
-    q_fw, st_fw = fw_run_batch(m3, f, gyr, acc, mag, use_mag)
+    f = firmware.robust_init(m3, np.float32(dt))
+    q_fw, st_fw = firmware.run_batch(m3, f, gyr, acc, mag, use_mag)
     np.testing.assert_array_equal(q_fw.view(np.uint32), q.view(np.uint32))
     np.testing.assert_array_equal(st_fw, st)
     sb = host.state_bytes()
@@ -102,10 +73,9 @@ def test_batch_bit_identical(m3):
 
 def test_instruction_budget(m3):
     """Median and maximum instructions of one robust 9-axis update."""
-    import traces
-    gyr, acc, mag, _, rate = traces.trace(BUDGET_N + 1)
+    gyr, acc, mag, _, rate = firmware.traces.trace(BUDGET_N + 1)
     m3.reset_ram()
-    f = _fw_init(m3, np.float32(1.0 / rate))
+    f = firmware.robust_init(m3, np.float32(1.0 / rate))
     inb, outb = m3.alloc(64), m3.alloc(64)
     counts = []
     for i in range(BUDGET_N + 1):

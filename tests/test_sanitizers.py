@@ -1,7 +1,7 @@
 """Every public C function, under AddressSanitizer + UndefinedBehaviorSanitizer,
 gives bit for bit what the Python extension (gcc -O2) gives.
 
-tests/csrc_vectors/vectors.c is built with clang -O1 -fsanitize=address,undefined
+tests/c/vectors.c is built with clang -O1 -fsanitize=address,undefined
 -fno-sanitize-recover=all and the project's numerics flags. This test writes
 the vectors (the edge cases of the Python tests: the bad-input table, NaN/Inf,
 zero and parallel vectors, rails and overflow markers, plus random and
@@ -10,39 +10,24 @@ the line formatted from the extension's result for the same inputs. Any
 sanitizer report aborts the program, which fails the test.
 """
 import os
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
+from conftest import C_HARNESS, CSRC, ROOT, csrc_flags, csrc_sources, need
 
 import importlib
 
 # the extension modules themselves (the package namespace may reuse these names)
 _calib, _fusion, _sensors = (importlib.import_module("pyfusion." + m) for m in ("_calib", "_fusion", "_sensors"))
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CSRC = os.path.join(ROOT, "csrc")
-PROG = os.path.join(ROOT, "tests", "csrc_vectors", "vectors.c")
+PROG = os.path.join(C_HARNESS, "vectors.c")
 
 NAN, INF = float("nan"), float("inf")
 F32 = np.float32
 EDGE = [0.0, -0.0, 1.0, -1.0, 0.5, 2.0, 1e-45, 1e-38, 1.1754944e-38, 1e-30, 1e-20, 1e-7,
         3e19, 1e30, 3.4028235e38, -3.4028235e38, INF, -INF, NAN]
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
-
-
-def flags(name):
-    with open(os.path.join(CSRC, name)) as fh:
-        return fh.read().split()
 
 
 # Build variants: the default float build against pyfusion._fusion, and the
@@ -63,8 +48,8 @@ def program(request, tmp_path_factory):
         pytest.skip(f"{modname} not built")
     out = str(tmp_path_factory.mktemp("vectors") / "vectors")
     cmd = [cc, "-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", *flags("numerics.flags"), *flags("warnings.flags"), *defines,
-           "-I", CSRC, *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
+           "-fno-sanitize-recover=all", *csrc_flags("numerics.flags"), *csrc_flags("warnings.flags"),
+           *defines, "-I", CSRC, *csrc_sources(),
            PROG, "-lm", "-o", out]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -431,16 +416,10 @@ def test_vectors_bit_exact_under_sanitizers(program):
 def test_sanitizer_build_catches_an_overrun(tmp_path):
     """The build really instruments: a batch told it has more rows than it
     was given reads past the heap buffer, and ASan must stop it."""
-    src = tmp_path / "overrun.c"
-    src.write_text('#include <stdlib.h>\n#include "pf.h"\nint main(void){pf_fusion_t f;'
-                   'pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT; float *g = calloc(3, sizeof *g);'
-                   'float a[6] = {0,0,1,0,0,1}; float q[8]; int8_t st[2]; pf_fusion_init(&f, &p);'
-                   'pf_fusion_update_batch(&f, 2u, g, a, NULL, NULL, q, st); free(g); return 0;}\n')
     exe = str(tmp_path / "overrun")
     cmd = [need("clang"), "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-           *flags("numerics.flags"), "-I", CSRC, str(src),
-           *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
-           "-lm", "-o", exe]
+           *csrc_flags("numerics.flags"), "-I", CSRC, os.path.join(C_HARNESS, "overrun.c"),
+           *csrc_sources(), "-lm", "-o", exe]
     subprocess.run(cmd, check=True, capture_output=True)
     res = subprocess.run([exe], capture_output=True, text=True,
                          env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))
@@ -460,7 +439,7 @@ def public_functions():
     return sorted(names)
 
 
-@pytest.mark.parametrize("harness", ["tests/csrc_vectors/vectors.c", "tests/fuzz/fuzz_pf.c"])
+@pytest.mark.parametrize("harness", ["tests/c/vectors.c", "tests/fuzz/fuzz_pf.c"])
 def test_harnesses_cover_every_public_function(harness):
     names = public_functions()
     assert len(names) >= 30

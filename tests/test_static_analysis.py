@@ -18,18 +18,17 @@ and the reason in that file), every warning an error, with the project's
 numerics flags; once for the default build and once for the PF_FIXED=1
 sources with that macro.
 
-Each tool is also shown a file with planted bugs, so a test cannot pass
+Each tool is also shown a file with planted bugs (tests/c/planted_bugs.c), so a test cannot pass
 because the tool checked nothing.
 """
 import glob
 import os
-import shutil
 import subprocess
 
 import pytest
+from conftest import C_HARNESS, CSRC, csrc_flags, need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CSRC = os.path.join(ROOT, "csrc")
 SOURCES = sorted(glob.glob(os.path.join(CSRC, "*.c")))
 
 SUPPRESSIONS = """<?xml version="1.0"?>
@@ -37,38 +36,6 @@ SUPPRESSIONS = """<?xml version="1.0"?>
   <suppress><id>uninitvar</id><fileName>*pf_calib.c</fileName><symbolName>inv_d</symbolName></suppress>
 </suppressions>
 """
-
-PLANTED = r"""
-#include <stdint.h>
-#include <stddef.h>
-float planted_oob(const float *p)
-{
-    float a[3] = { 0.0f, 1.0f, 2.0f };
-    return a[3] + p[0];
-}
-int planted_null(int k)
-{
-    int *p = NULL;
-    if (k > 2) {
-        return *p;
-    }
-    return 0;
-}
-"""
-
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (apt package installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
-
-
-def numerics():
-    with open(os.path.join(CSRC, "numerics.flags")) as fh:
-        return fh.read().split()
 
 
 def cppcheck(paths, platform, tmp_path):
@@ -82,7 +49,7 @@ def cppcheck(paths, platform, tmp_path):
 
 def clang_tidy(paths, defines=()):
     cmd = [need("clang-tidy"), "--quiet", f"--config-file={os.path.join(ROOT, '.clang-tidy')}",
-           *paths, "--", *numerics(), *defines, "-I", CSRC]
+           *paths, "--", *csrc_flags("numerics.flags"), *defines, "-I", CSRC]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
 
 
@@ -113,8 +80,7 @@ def test_clang_tidy_clean(variant):
 
 
 def test_tools_catch_planted_bugs(tmp_path):
-    src = tmp_path / "planted.c"
-    src.write_text(PLANTED)
+    src = os.path.join(C_HARNESS, "planted_bugs.c")
     res = cppcheck([str(src)], "unix32", tmp_path)
     assert res.returncode != 0 and "arrayIndexOutOfBounds" in res.stderr, res.stderr
     res = clang_tidy([str(src)])

@@ -18,25 +18,17 @@ behavioural one (flags always ready, every byte acknowledged): it checks the
 firmware's register sequence and data path, not the bus timing."""
 import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
+from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLE = os.path.join(ROOT, "bench", "stm32_example")
 DOUBLE = re.compile(r"^(__aeabi_d\w+|__aeabi_[fil]2d|__(add|sub|mul|div)df3|__extendsfdf2|"
                     r"__truncdfsf2|(sin|cos|tan|asin|acos|atan|atan2|sqrt|pow|exp|log|fabs)$)")
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
 
 
 def build(out, extra=""):

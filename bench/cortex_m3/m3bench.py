@@ -10,8 +10,6 @@ to the table = one shim in C and one Row below.
 """
 import argparse
 import os
-import re
-import struct
 import subprocess
 import sys
 from collections import namedtuple
@@ -25,6 +23,7 @@ sys.path.insert(0, HERE)
 import m3run  # noqa: E402
 import m3timing  # noqa: E402
 import traces  # noqa: E402
+from m3run import flash_by_module  # noqa: E402
 
 BUILD = os.path.join(HERE, "build")
 CLOCK_HZ = 72e6
@@ -48,7 +47,7 @@ FIELD = [("x-io Fusion 9-axis", 6608), ("x-io Fusion 6-axis", 5348), ("Mahony 9-
 
 
 def elf_path(opt="O2", board="stm32f103"):
-    return os.path.join(BUILD, "%s_%s.elf" % (board, opt))
+    return m3run.image_path(opt, board, BUILD)
 
 
 def build():
@@ -203,81 +202,15 @@ def run_row(m, row, d, count="block", limit=None):
         m.reset_ram()
         ctx = m.alloc(4096)
         m._chain_ctx = ctx
-    inb = m.alloc(256)
-    outb = m.alloc(512)
     if row.init not in (None, "chain"):
+        inb, outb = m.alloc(256), m.alloc(512)
         m.write(inb, row.init_in(d), np.float32)
         m.call(row.init, ctx, inb, outb)
-    instr, cyc, ws, stack, status, outs = [], [], [], 0, [], []
-    profiles = []
-    for x in inputs:
-        m.uc.mem_write(inb, np.ascontiguousarray(x).tobytes())
-        r = m.call(row.shim, ctx, inb, outb, count=count, target=row.target)
-        instr.append(r.instr)
-        cyc.append(r.cycles)
-        ws.append(r.flash_reads * m3timing.FLASH_WS + r.taken * m3timing.FLASH_WS)
-        stack = max(stack, r.stack_bytes)
-        status.append(m3run.s32(r.ret))
-        profiles.append((r.profile, r.calls))
-        outs.append(m.read(outb, 4, np.float32))
-    res = Result(row, np.array(instr), np.array(cyc), np.array(ws), stack, np.array(status),
-                 profiles, None)
-    res = res._replace(calls=np.array(outs))
-    return res
-
-
-def flash_by_module(map_path):
-    """{group: {'text', 'rodata', 'data', 'bss'}} from a GNU ld map file."""
-    text = open(map_path).read()
-    text = text[text.index("Linker script and memory map"):]
-    lines = text.splitlines()
-    out = {}
-    pat = re.compile(r"^\s+(0x[0-9a-f]+)\s+(0x[0-9a-f]+)\s+(\S+)$")
-    name = None
-    for ln in lines:
-        mm = re.match(r"^ (\.[\w.$]+|COMMON)(.*)$", ln)
-        if mm:
-            name = mm.group(1)
-            rest = mm.group(2)
-            if not rest.strip():
-                continue
-            ln = rest
-        pm = pat.match(ln)
-        if not pm or name is None:
-            name = None
-            continue
-        addr, size, obj = int(pm.group(1), 16), int(pm.group(2), 16), pm.group(3)
-        if size == 0 or "*" in obj:
-            continue
-        kind = ("text" if name.startswith(".text") else "rodata" if name.startswith(".rodata")
-                else "data" if name.startswith(".data") else "bss"
-                if name.startswith((".bss", "COMMON")) else "other")
-        base = os.path.basename(obj)
-        if "libgcc" in obj:
-            group = "libgcc (soft float)"
-        elif "libm" in obj:
-            group = "newlib libm"
-        elif "libc" in obj:
-            group = "newlib libc"
-        elif base.startswith("pf_"):
-            group = base[:-2]
-        else:
-            group = "harness (" + base + ")"
-        g = out.setdefault(group, dict(text=0, rodata=0, data=0, bss=0, other=0))
-        g[kind] += size
-        name = None
-    return out
-
-
-def struct_sizes(m):
-    return {k[len("bench_sizeof_"):]: int(m.read(v, 1, np.uint32)[0])
-            for k, v in sorted(m.symbols.items()) if k.startswith("bench_sizeof_")}
-
-
-def pf_fixed(m):
-    """The PF_FIXED the image was compiled with (bench_shims.c), or None."""
-    return int(m.read(m.sym("bench_config_pf_fixed"), 1, np.uint32)[0]) \
-        if m.has("bench_config_pf_fixed") else None
+    rs, outs = m.call_rows(row.shim, ctx, inputs, count=count, target=row.target)
+    return Result(row, np.array([r.instr for r in rs]), np.array([r.cycles for r in rs]),
+                  np.array([(r.flash_reads + r.taken) * m3timing.FLASH_WS for r in rs]),
+                  max(r.stack_bytes for r in rs), np.array([m3run.s32(r.ret) for r in rs]),
+                  [(r.profile, r.calls) for r in rs], outs)
 
 
 def _band(c):
@@ -348,7 +281,7 @@ def render(n, d, images, results):
              "acc/mag fit rows take as many magnetometer samples spread over the whole "
              "recording.\n" % (
                  n, _gcc_version(), n, traces.TRIAL[:-4], traces.START))
-    fixed = pf_fixed(m)
+    fixed = m.pf_fixed()
     if fixed == 0:
         L.append("Images built with `PF_FIXED=0` (the Makefile's default, `FIXED=0`, overriding "
                  "`csrc/pf_config.h`'s fixed-point default for a core without FPU): the rows "
@@ -393,7 +326,7 @@ def render(n, d, images, results):
     # Targets.
     up = results["O2"].get("bench_update")
     eu = results["O2"].get("bench_euler")
-    sizes = struct_sizes(m)
+    sizes = m.struct_sizes()
     flash = flash_by_module(elf_path("O2").replace(".elf", ".map"))
     fus_text = flash.get("pf_fusion", {}).get("text", 0)
     L.append("## Targets\n")

@@ -5,6 +5,11 @@
     r = m.call("bench_update", ctx, buf_in, buf_out, count="block", target="pf_fusion_update")
     r.ret, r.instr, r.cycles, r.stack_bytes, r.profile
 
+The library the benchmark table (m3bench.py) and the firmware tests
+(tests/firmware.py) both use: images (``image_path``, ``M3``), calls one at a
+time or over rows of inputs (``M3.call``, ``M3.call_rows``), what the image
+holds (``M3.struct_sizes``, ``M3.pf_fixed``, ``flash_by_module``).
+
 Counting. Unicorn runs the image's own machine code (QEMU's TCG inside), so
 every result is the firmware's. Two counters:
 
@@ -32,6 +37,8 @@ of the ZET6), so traces of any length can be passed without touching the
 chip's SRAM layout.
 """
 import bisect
+import os
+import re
 import struct
 from collections import Counter, namedtuple
 
@@ -52,8 +59,16 @@ SYST_CVR = 0xE000E018
 STACK_PAINT = 0xA5A5A5A5
 PAINT_WORD = struct.pack("<I", STACK_PAINT)
 
+HERE = os.path.dirname(os.path.abspath(__file__))
+BUILD = os.path.join(HERE, "build")
+
 CallResult = namedtuple("CallResult", "ret instr skipped cycles flash_reads taken stack_bytes "
                         "profile calls")
+
+
+def image_path(opt="O2", board="stm32f103", build_dir=BUILD):
+    """The ELF of the Makefile's image for `board` at -`opt` in build_dir."""
+    return os.path.join(build_dir, "%s_%s.elf" % (board, opt))
 
 
 class _Count:
@@ -397,6 +412,31 @@ class M3:
         return CallResult(ret, st.n, st.skipped, cyc, st.flash_reads, taken, stack,
                           dict(st.prof), dict(st.calls))
 
+    def call_rows(self, fn, ctx, rows, count="block", target=None, n_out=4):
+        """fn(ctx, in, out) once per row of `rows` (each row's bytes are
+        written to `in`, a 256-byte buffer; `out` holds 512 bytes): the
+        CallResults and the first n_out float32 of `out` after each call
+        ((N, n_out) array)."""
+        inb, outb = self.alloc(256), self.alloc(512)
+        res, outs = [], []
+        for x in rows:
+            self.uc.mem_write(inb, np.ascontiguousarray(x).tobytes())
+            res.append(self.call(fn, ctx, inb, outb, count=count, target=target))
+            outs.append(self.read(outb, n_out, np.float32))
+        return res, np.array(outs).reshape(len(res), n_out)
+
+    def struct_sizes(self):
+        """{type: bytes} of the state structs (the image's bench_sizeof_*)."""
+        return {k[len("bench_sizeof_"):]: int(self.read(v, 1, np.uint32)[0])
+                for k, v in sorted(self.symbols.items()) if k.startswith("bench_sizeof_")}
+
+    def pf_fixed(self):
+        """The PF_FIXED the image was compiled with (bench_config_pf_fixed),
+        or None."""
+        if not self.has("bench_config_pf_fixed"):
+            return None
+        return int(self.read(self.sym("bench_config_pf_fixed"), 1, np.uint32)[0])
+
     def run_main(self, count="block", max_instr=50_000_000):
         """Reset and run the image's main: SysTick counts one tick per
         instruction, semihosting output is collected. Returns the lines."""
@@ -427,3 +467,47 @@ def s32(x):
 def f32(x):
     """An r0 return value as the float32 it holds."""
     return np.uint32(x).view(np.float32)
+
+
+def flash_by_module(map_path):
+    """{group: {'text', 'rodata', 'data', 'bss', 'other'}} bytes from a GNU
+    ld map file; groups are the csrc modules (pf_fusion, ...), libgcc,
+    newlib's libm and libc, and the harness objects."""
+    text = open(map_path).read()
+    text = text[text.index("Linker script and memory map"):]
+    out = {}
+    pat = re.compile(r"^\s+(0x[0-9a-f]+)\s+(0x[0-9a-f]+)\s+(\S+)$")
+    name = None
+    for ln in text.splitlines():
+        mm = re.match(r"^ (\.[\w.$]+|COMMON)(.*)$", ln)
+        if mm:
+            name = mm.group(1)
+            rest = mm.group(2)
+            if not rest.strip():
+                continue
+            ln = rest
+        pm = pat.match(ln)
+        if not pm or name is None:
+            name = None
+            continue
+        size, obj = int(pm.group(2), 16), pm.group(3)
+        if size == 0 or "*" in obj:
+            continue
+        kind = ("text" if name.startswith(".text") else "rodata" if name.startswith(".rodata")
+                else "data" if name.startswith(".data") else "bss"
+                if name.startswith((".bss", "COMMON")) else "other")
+        base = os.path.basename(obj)
+        if "libgcc" in obj:
+            group = "libgcc (soft float)"
+        elif "libm" in obj:
+            group = "newlib libm"
+        elif "libc" in obj:
+            group = "newlib libc"
+        elif base.startswith("pf_"):
+            group = base[:-2]
+        else:
+            group = "harness (" + base + ")"
+        g = out.setdefault(group, dict(text=0, rodata=0, data=0, bss=0, other=0))
+        g[kind] += size
+        name = None
+    return out

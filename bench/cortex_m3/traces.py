@@ -1,17 +1,20 @@
 """Input traces for the Cortex-M3 benchmark and the host/firmware tests.
 
 All traces come from a real recording (BROAD trial 07, fast rotations, in
-/work/shared/data/broad_dev, or $PYFUSION_DATA): float32 gyro (rad/s),
-accelerometer (m/s^2) and magnetometer (uT) rows, as the firmware sees them.
+the directory of bench/broad.py: $PF_BROAD_DIR, else shared/data/broad_dev
+beside the repository): float32 gyro (rad/s), accelerometer (m/s^2) and
+magnetometer (uT) rows, as the firmware sees them.
 """
 import os
+import sys
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-DATA_DIRS = [os.environ.get("PYFUSION_DATA", ""), os.path.join(ROOT, "..", "shared", "data", "broad_dev"),
-             "/work/shared/data/broad_dev"]
+sys.path.insert(0, os.path.dirname(HERE))
+
+import broad  # noqa: E402
+
 TRIAL = "07_undisturbed_fast_rotation_B.npz"
 # The motion phase of trial 07 starts at sample 7573; start a little before it
 # so a trace holds rest, the start of motion and fast rotation.
@@ -25,12 +28,11 @@ def recording(name=TRIAL):
     """(gyr, acc, mag, rate_hz) of a BROAD trial as float32 arrays; a
     synthetic stand-in (synthetic()) when the recording is not on this
     machine, so the firmware tests still run on a bare clone."""
-    for d in DATA_DIRS:
-        p = os.path.join(d, name)
-        if d and os.path.exists(p):
-            z = np.load(p)
-            f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
-            return f32(z["gyr"]), f32(z["acc"]), f32(z["mag"]), float(z["rate"])
+    p = broad.broad_dir() / name
+    if p.exists():
+        z = np.load(p)
+        f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+        return f32(z["gyr"]), f32(z["acc"]), f32(z["mag"]), float(z["rate"])
     return synthetic()
 
 

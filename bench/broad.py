@@ -1,7 +1,9 @@
-"""Error measure of the BROAD benchmark (Laidig et al., Data 6(7):72, 2021).
+"""Error measure of the BROAD benchmark (Laidig et al., Data 6(7):72, 2021),
+and the recordings it scores.
 
-One importable place for the scoring used by ``bench/accuracy.py`` and the
-tests, written from ``shared/data/broad_dev/README.md``:
+The one place the scoring lives: ``bench/accuracy.py`` uses it, and the
+tests reach it through ``tests/conftest.py``. The measure, as the data set
+defines it:
 
 For estimate q and reference r (both body to earth, ENU, [w, x, y, z]) the
 error quaternion is e = q (x) conj(r), expressed in the earth frame. Then
@@ -12,11 +14,16 @@ error quaternion is e = q (x) conj(r), expressed in the earth frame. Then
 
 each as an RMSE in degrees over the samples where ``movement`` is True,
 skipping rows where either quaternion has a NaN. Everything is float64.
+
+The recordings are ``*.npz`` files (gyr, acc, mag, quat, movement, rate) in
+the directory ``$PF_BROAD_DIR``; by default ``shared/data/broad_dev`` beside
+the repository, where CI puts the data (a clone does not carry it).
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
-from typing import Dict, Iterator, Tuple
+from typing import Dict, Iterator, Optional, Tuple, Union
 
 import numpy as np
 
@@ -39,7 +46,7 @@ def _qmul_conj(q: np.ndarray, r: np.ndarray) -> np.ndarray:
     )
 
 
-def error_angles(q_est, q_ref) -> np.ndarray:
+def error_angles(q_est: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     """Per-sample (total, heading, inclination) errors in rad, shape (N, 3).
 
     Both inputs are (N, 4) [w, x, y, z]; they need not be exactly unit (each
@@ -61,7 +68,8 @@ def error_angles(q_est, q_ref) -> np.ndarray:
     return np.stack([total, heading, incl], axis=1)
 
 
-def broad_errors(q_est, q_ref, movement=None) -> Dict[str, float]:
+def broad_errors(q_est: np.ndarray, q_ref: np.ndarray,
+                 movement: Optional[np.ndarray] = None) -> Dict[str, float]:
     """RMSE in degrees of the BROAD error measure.
 
     q_est, q_ref: (N, 4) [w, x, y, z] body to earth, ENU. movement: (N,) bool
@@ -81,13 +89,16 @@ def broad_errors(q_est, q_ref, movement=None) -> Dict[str, float]:
     return {"total": float(rms[0]), "heading": float(rms[1]), "inclination": float(rms[2])}
 
 
-def broad_dir(repo_root=None) -> Path:
-    """``<repo>/../shared/data/broad_dev`` (it may not exist)."""
-    root = Path(repo_root) if repo_root is not None else Path(__file__).resolve().parents[1]
-    return root.parent / "shared" / "data" / "broad_dev"
+def broad_dir() -> Path:
+    """The recordings' directory: ``$PF_BROAD_DIR``, else
+    ``<repo>/../shared/data/broad_dev`` (it may not exist)."""
+    env = os.environ.get("PF_BROAD_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad_dev"
 
 
-def load_broad(directory=None) -> Iterator[Tuple[str, Dict[str, np.ndarray]]]:
+def load_broad(directory: Union[str, Path, None] = None) -> Iterator[Tuple[str, Dict[str, np.ndarray]]]:
     """Yields (trial name, arrays) for every ``*.npz`` in the directory, sorted."""
     d = Path(directory) if directory is not None else broad_dir()
     for f in sorted(d.glob("*.npz")):
