@@ -5,7 +5,7 @@
  * The parsers take the bytes exactly as an I2C burst read returns them, so
  * the same code runs on the device and in the Python tests (the simulator
  * emits the same bytes). They touch no bus: reading the bytes is the
- * firmware's job (see bench/stm32_example/).
+ * firmware's job (see examples/stm32f103/).
  *
  * Units: gyro rad/s, accelerometer m/s^2 (standard gravity 9.80665 m/s^2),
  * magnetometer uT (1 gauss = 100 uT), temperature deg C. Axes are the

@@ -5,7 +5,7 @@
  * from the chips: gx,gy,gz at rest; ax,ay,az and mx,my,mz while turning the
  * board through many orientations) to a CSV file, then:
  *
- *     python -m pyfusion calibrate log.csv --header bench/stm32_example/pf_calib_constants.h
+ *     python -m pyfusion calibrate log.csv --header examples/stm32f103/pf_calib_constants.h
  *
  * (see `python -m pyfusion calibrate --help`; pyfusion.calib.c_header() does
  * the same from Python). main.c expects the command's default models, gyro

@@ -1,6 +1,6 @@
 # STM32F103ZET6 example: MPU6050 + HMC5883L -> pyfusion attitude, no vendor HAL.
-#   make -C bench/stm32_example            build/stm32_example.elf, .bin, .map; prints size
-#   make -C bench/stm32_example BUILD=dir  build elsewhere
+#   make -C examples/stm32f103            build/stm32_example.elf, .bin, .map; prints size
+#   make -C examples/stm32f103 BUILD=dir  build elsewhere
 #   make ... EXTRA_CFLAGS=-DPF_FIXED=0     the float filter instead of the
 #                                          fixed-point default of this core
 #                                          (csrc/pf_config.h)
