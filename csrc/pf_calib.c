@@ -19,6 +19,7 @@
  * its gradient and its Gauss-Newton matrix need nothing but the 35 sums.
  */
 #include "pf_calib.h"
+#include "pf_sensors.h"
 
 /* Largest linear system: the ellipsoid's 10 quadric coefficients. */
 #define PF_CAL_N 10
@@ -40,9 +41,9 @@ static const pf_calib_fit_params_t pf_calib_fit_defaults = PF_CALIB_FIT_PARAMS_D
 
 float pf_calib_gyro_gain(uint32_t fs_sel)
 {
-    /* MPU6050 data sheet: 131 / 65.5 / 32.8 / 16.4 LSB per deg/s. */
-    static const float lsb_per_dps[4] = { 131.0f, 65.5f, 32.8f, 16.4f };
-    return (fs_sel < 4u) ? PF_PI_180 / lsb_per_dps[fs_sel] : 0.0f;
+    return (fs_sel < 4u)
+               ? PF_PI_180 / pf_mpu6050_gyro_lsb_per_dps((pf_mpu6050_gyro_fs_t)fs_sel)
+               : 0.0f;
 }
 
 pf_status_t pf_calib_gyro_init(pf_calib_gyro_t *c, const pf_calib_gyro_params_t *params)

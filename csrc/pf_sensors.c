@@ -1,25 +1,16 @@
 /*
- * pf_sensors.c - MPU6050 and HMC5883L register data into SI units.
+ * pf_sensors.c - MPU6050, HMC5883L and QMC5883L register data into SI units.
  *
- * Both chips send big-endian two's-complement int16. The sign is restored
- * with an integer subtraction rather than a cast of an out-of-range value
- * (implementation-defined in C99), so the result is the same on every
- * compiler.
+ * The MPU6050 and HMC5883L send big-endian, the QMC5883L little-endian
+ * two's-complement int16. The sign is restored with an integer subtraction
+ * rather than a cast of an out-of-range value (implementation-defined in
+ * C99), so the result is the same on every compiler.
  */
 #include "pf_sensors.h"
 
 /* Degrees to radians and standard gravity, in float. */
 #define PF_SENSORS_DEG2RAD 0.017453292519943295f
 #define PF_SENSORS_G_M_S2 9.80665f
-
-/* Data sheet sensitivities, LSB per deg/s and LSB per g, indexed by FS_SEL /
- * AFS_SEL. The per-LSB coefficients are single float divisions, so they are
- * correctly rounded and identical on the host and the target. */
-static const float k_gyro_lsb_per_dps[4] = {131.0f, 65.5f, 32.8f, 16.4f};
-static const float k_accel_lsb_per_g[4] = {16384.0f, 8192.0f, 4096.0f, 2048.0f};
-/* HMC5883L LSB per gauss, indexed by config register B bits 7:5. */
-static const float k_mag_lsb_per_gauss[8] = {1370.0f, 1090.0f, 820.0f, 660.0f,
-                                             440.0f,  390.0f,  330.0f, 230.0f};
 
 /* Big-endian two's-complement int16 from two bytes, without an
  * implementation-defined conversion. */
@@ -30,6 +21,13 @@ static int16_t be16(const uint8_t *p)
         u -= 65536;
     }
     return (int16_t)u;
+}
+
+/* Little-endian two's-complement int16. */
+static int16_t le16(const uint8_t *p)
+{
+    const uint8_t b[2] = {p[1], p[0]};
+    return be16(b);
 }
 
 static int is_rail(int16_t v)
@@ -49,8 +47,8 @@ pf_status_t pf_mpu6050_scale_init(pf_mpu6050_scale_t *s, pf_mpu6050_gyro_fs_t gy
         a = 0u;
         st = PF_E_SENSOR_PARAM;
     }
-    s->gyr_rad_s_per_lsb = PF_SENSORS_DEG2RAD / k_gyro_lsb_per_dps[g];
-    s->acc_m_s2_per_lsb = PF_SENSORS_G_M_S2 / k_accel_lsb_per_g[a];
+    s->gyr_rad_s_per_lsb = PF_SENSORS_DEG2RAD / pf_mpu6050_gyro_lsb_per_dps((pf_mpu6050_gyro_fs_t)g);
+    s->acc_m_s2_per_lsb = PF_SENSORS_G_M_S2 / pf_mpu6050_accel_lsb_per_g((pf_mpu6050_accel_fs_t)a);
     return st;
 }
 
@@ -110,7 +108,7 @@ pf_status_t pf_hmc5883l_scale_init(pf_hmc5883l_scale_t *s, pf_hmc5883l_gain_t ga
         g = 1u;
         st = PF_E_SENSOR_PARAM;
     }
-    s->mag_ut_per_lsb = 100.0f / k_mag_lsb_per_gauss[g];
+    s->mag_ut_per_lsb = 100.0f / pf_hmc5883l_lsb_per_gauss((pf_hmc5883l_gain_t)g);
     return st;
 }
 
@@ -148,4 +146,59 @@ pf_status_t pf_hmc5883l_check_id(const uint8_t id[3])
     return (id[0] == (uint8_t)'H' && id[1] == (uint8_t)'4' && id[2] == (uint8_t)'3')
                ? PF_OK
                : PF_E_SENSOR_ID;
+}
+
+pf_status_t pf_qmc5883l_control_1(pf_qmc5883l_rate_t rate, pf_qmc5883l_range_t range,
+                                  pf_qmc5883l_osr_t osr, uint8_t *ctrl1)
+{
+    unsigned r = (unsigned)rate;
+    unsigned g = (unsigned)range;
+    unsigned o = (unsigned)osr;
+    pf_status_t st = PF_OK;
+    PF_ASSERT(ctrl1 != NULL);
+    if (r > 3u || g > 1u || o > 3u) {
+        r = 0u;
+        g = 0u;
+        o = 0u;
+        st = PF_E_SENSOR_PARAM;
+    }
+    /* MODE 01: continuous measurement */
+    *ctrl1 = (uint8_t)((o << 6) | (g << 4) | (r << 2) | 1u);
+    return st;
+}
+
+pf_status_t pf_qmc5883l_scale_init(pf_mag_scale_t *s, pf_qmc5883l_range_t range)
+{
+    unsigned r = (unsigned)range;
+    pf_status_t st = PF_OK;
+    PF_ASSERT(s != NULL);
+    if (r > 1u) {
+        r = 0u;
+        st = PF_E_SENSOR_PARAM;
+    }
+    s->mag_ut_per_lsb = 100.0f / pf_qmc5883l_lsb_per_gauss((pf_qmc5883l_range_t)r);
+    return st;
+}
+
+pf_status_t pf_qmc5883l_parse(const uint8_t buf[6], uint8_t status, const pf_mag_scale_t *s,
+                              pf_mag_sample_t *out)
+{
+    float k;
+    PF_ASSERT(buf != NULL && s != NULL && out != NULL);
+    out->raw[0] = le16(buf + 0);
+    out->raw[1] = le16(buf + 2);
+    out->raw[2] = le16(buf + 4);
+    if ((status & PF_QMC5883L_STATUS_OVL) != 0u || is_rail(out->raw[0]) ||
+        is_rail(out->raw[1]) || is_rail(out->raw[2])) {
+        out->mag_ut = pf_vec3(NAN, NAN, NAN);
+        return PF_E_MAG_OVERFLOW;
+    }
+    k = s->mag_ut_per_lsb;
+    out->mag_ut = pf_vec3((float)out->raw[0] * k, (float)out->raw[1] * k, (float)out->raw[2] * k);
+    return PF_OK;
+}
+
+pf_status_t pf_qmc5883l_check_id(uint8_t chip_id)
+{
+    return chip_id == PF_QMC5883L_CHIP_ID_VALUE ? PF_OK : PF_E_SENSOR_ID;
 }

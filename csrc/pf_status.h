@@ -37,7 +37,8 @@ typedef enum {
     /* ---- sensor parsing ---- */
     PF_E_SENSOR_PARAM = -40,     /* scale_init: full-scale or gain setting out of range */
     PF_E_SENSOR_SATURATED = -41, /* MPU6050: an axis at -32768 or +32767 (sample still converted) */
-    PF_E_MAG_OVERFLOW = -42,     /* HMC5883L: an axis read -4096 (ADC overflow); sample unusable */
+    PF_E_MAG_OVERFLOW = -42,     /* magnetometer ADC overflow (HMC5883L -4096, QMC5883L OVL
+                                    or an axis at a rail); sample unusable */
     PF_E_SENSOR_RANGE = -43,     /* HMC5883L: an axis outside -2048..2047 (bus error); unusable */
     PF_E_SENSOR_ID = -44         /* identification register does not match the chip */
 } pf_status_t;

@@ -35,6 +35,7 @@ import numpy as np
 
 from . import _calib
 from ._validate import as_real
+from .sensors import MPU6050_GYRO_LSB_PER_DPS
 
 __all__ = [
     "CalibStatus",
@@ -50,8 +51,9 @@ __all__ = [
     "GYRO_LSB_PER_DPS",
 ]
 
-# MPU6050 data sheet: FS_SEL 0..3.
-GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
+# MPU6050 data sheet, full scale in deg/s -> LSB per deg/s (FS_SEL 0..3), from
+# the C header's table.
+GYRO_LSB_PER_DPS = dict(zip((250, 500, 1000, 2000), MPU6050_GYRO_LSB_PER_DPS))
 
 
 class CalibStatus(enum.IntEnum):

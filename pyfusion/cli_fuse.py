@@ -30,9 +30,11 @@ import sys
 
 import numpy as np
 
+from .calib import GYRO_LSB_PER_DPS
+
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
-# raw MPU6050 counts at each full scale (LSB per deg/s)
-for _fs, _lsb in ((250, 131.0), (500, 65.5), (1000, 32.8), (2000, 16.4)):
+# raw MPU6050 counts at each full scale (LSB per deg/s, pf_sensors.h)
+for _fs, _lsb in GYRO_LSB_PER_DPS.items():
     GYR_UNITS[f"raw{_fs}"] = math.pi / 180.0 / _lsb
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 

@@ -1,4 +1,4 @@
-"""Raw MPU6050 / HMC5883L register bytes into SI units (``csrc/pf_sensors.c``).
+"""Raw MPU6050 / HMC5883L / QMC5883L register bytes into SI units (``csrc/pf_sensors.c``).
 
 The parsers take the bytes an I2C burst read returns, exactly as the firmware
 sees them, and run the same C code as the device:
@@ -11,6 +11,12 @@ sees them, and run the same C code as the device:
   returned as body X, Y, Z in uT. An axis reading -4096 (ADC overflow) makes
   the whole sample unusable: status ``E_MAG_OVERFLOW`` and NaN field, which
   the filter treats as "no magnetometer this step".
+* QMC5883L (the chip on most GY-271 / GY-273 boards sold today): 6 bytes
+  from register 0x00, X, Y, Z little-endian, with the status register read
+  before them; OVL (or an axis clipped at a rail) is ``E_MAG_OVERFLOW``.
+
+The data sheets' sensitivity and rate tables below are read from the C
+header (``pf_sensors.h``), their only copy.
 
 Mixed rates: the magnetometer runs at its own rate (75 Hz at most); the filter
 runs at the IMU rate and uses a magnetometer sample only on the IMU step where
@@ -29,25 +35,43 @@ __all__ = [
     "MPU6050_ACCEL_LSB_PER_G",
     "HMC5883L_LSB_PER_GAUSS",
     "HMC5883L_RATES_HZ",
+    "QMC5883L_LSB_PER_GAUSS",
+    "QMC5883L_RATES_HZ",
     "MPU6050_REG",
     "HMC5883L_REG",
+    "QMC5883L_REG",
     "Mpu6050Samples",
     "Hmc5883lSamples",
+    "MagSamples",
     "mpu6050_parse",
     "hmc5883l_parse",
+    "qmc5883l_parse",
     "mag_hold",
 ]
 
+
+
+def _datasheet(table):
+    """The C table's float32 values as the shortest decimals that read back
+    to them: the data sheet's numbers (32.8, not 32.79999923706055)."""
+    return tuple(float(np.format_float_positional(np.float32(v), unique=True)) for v in table)
+
+
 #: LSB per deg/s for GYRO_CONFIG FS_SEL 0..3 (+-250/500/1000/2000 deg/s).
-MPU6050_GYRO_LSB_PER_DPS = (131.0, 65.5, 32.8, 16.4)
+MPU6050_GYRO_LSB_PER_DPS = _datasheet(_sensors.MPU6050_GYRO_LSB_PER_DPS)
 #: LSB per g for ACCEL_CONFIG AFS_SEL 0..3 (+-2/4/8/16 g).
-MPU6050_ACCEL_LSB_PER_G = (16384.0, 8192.0, 4096.0, 2048.0)
+MPU6050_ACCEL_LSB_PER_G = _datasheet(_sensors.MPU6050_ACCEL_LSB_PER_G)
 #: LSB per gauss for HMC5883L config register B gain 0..7.
-HMC5883L_LSB_PER_GAUSS = (1370.0, 1090.0, 820.0, 660.0, 440.0, 390.0, 330.0, 230.0)
+HMC5883L_LSB_PER_GAUSS = _datasheet(_sensors.HMC5883L_LSB_PER_GAUSS)
 #: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
-HMC5883L_RATES_HZ = (0.75, 1.5, 3.0, 7.5, 15.0, 30.0, 75.0)
+HMC5883L_RATES_HZ = _datasheet(_sensors.HMC5883L_RATES_HZ)
+#: LSB per gauss for QMC5883L CONTROL_1 RNG 0..1 (+-2 / +-8 gauss).
+QMC5883L_LSB_PER_GAUSS = _datasheet(_sensors.QMC5883L_LSB_PER_GAUSS)
+#: QMC5883L output rates, CONTROL_1 ODR 0..3.
+QMC5883L_RATES_HZ = _datasheet(_sensors.QMC5883L_RATES_HZ)
 MPU6050_REG = dict(_sensors.MPU6050_REG)
 HMC5883L_REG = dict(_sensors.HMC5883L_REG)
+QMC5883L_REG = dict(_sensors.QMC5883L_REG)
 
 
 class SensorStatus(enum.IntEnum):
@@ -56,7 +80,8 @@ class SensorStatus(enum.IntEnum):
     OK                  sample converted, nothing flagged
     E_SENSOR_PARAM      full-scale / gain setting out of range
     E_SENSOR_SATURATED  MPU6050 axis at a rail (-32768/+32767); still converted
-    E_MAG_OVERFLOW      HMC5883L axis read -4096; sample unusable (NaN)
+    E_MAG_OVERFLOW      HMC5883L axis read -4096, or QMC5883L OVL / axis at a
+                        rail; sample unusable (NaN)
     E_SENSOR_RANGE      HMC5883L axis outside -2048..2047 (bus error); NaN
     E_SENSOR_ID         identification register mismatch
     """
@@ -78,10 +103,15 @@ class Mpu6050Samples(NamedTuple):
     status: np.ndarray     #: (N,) int8: 0 or E_SENSOR_SATURATED
 
 
-class Hmc5883lSamples(NamedTuple):
+class MagSamples(NamedTuple):
+    """Parsed magnetometer samples, either chip."""
+
     mag_ut: np.ndarray  #: (N, 3) float32, body X Y Z; NaN where unusable
     raw: np.ndarray     #: (N, 3) int16, X Y Z order
-    status: np.ndarray  #: (N,) int8: 0, E_MAG_OVERFLOW or E_SENSOR_RANGE
+    status: np.ndarray  #: (N,) int8: 0, E_MAG_OVERFLOW or (HMC5883L) E_SENSOR_RANGE
+
+
+Hmc5883lSamples = MagSamples
 
 
 def _as_rows(buf, width, name):
@@ -153,7 +183,41 @@ def hmc5883l_parse(buf, gain=1):
     mag = np.empty((n, 3), np.float32)
     st = np.empty(n, np.int8)
     _sensors.hmc5883l_parse_batch(b, g, raw, mag, st)
-    return Hmc5883lSamples(mag, raw, st)
+    return MagSamples(mag, raw, st)
+
+
+def qmc5883l_parse(buf, status=None, rng=0):
+    """Parse QMC5883L 6-byte data reads (``pf_qmc5883l_parse``).
+
+    Parameters
+    ----------
+    buf : bytes of length 6 N, or array (N, 6) / (6,) of uint8
+        Registers 0x00..0x05: X, Y, Z, each LSB first.
+    status : None, int, or array (N,) of uint8
+        The status register (0x06) read before the data; its OVL bit marks
+        the sample as overflowed. None: no status read (only axes clipped at
+        a rail count as overflow).
+    rng : int
+        CONTROL_1 RNG (0: +-2 gauss, 12000 LSB/gauss; 1: +-8 gauss, 3000).
+    """
+    b = _as_rows(buf, 6, "buf")
+    g = _setting(rng, 2, "rng")
+    n = b.shape[0]
+    if status is None:
+        stat = np.zeros(n, np.uint8)
+    else:
+        stat = np.asarray(status)
+        if stat.ndim == 0:
+            stat = np.full(n, stat)
+        if not np.issubdtype(stat.dtype, np.integer) or stat.shape != (n,) or stat.size and (
+                stat.min() < 0 or stat.max() > 255):
+            raise ValueError(f"status: expected {n} integer register values 0..255")
+        stat = np.ascontiguousarray(stat, dtype=np.uint8)
+    raw = np.empty((n, 3), np.int16)
+    mag = np.empty((n, 3), np.float32)
+    st = np.empty(n, np.int8)
+    _sensors.qmc5883l_parse_batch(b, stat, g, raw, mag, st)
+    return MagSamples(mag, raw, st)
 
 
 def mag_hold(t_imu_s, t_mag_s, mag):

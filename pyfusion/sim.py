@@ -1,4 +1,5 @@
-"""A seeded simulator of the MPU6050 + HMC5883L with exactly known attitude.
+"""A seeded simulator of the MPU6050 + HMC5883L (or QMC5883L) with exactly
+known attitude.
 
 Frames (../shared/paper/NOTES.md): quaternions [w, x, y, z] rotate body
 vectors into the earth frame; earth x = east, y = magnetic north, z = up; an
@@ -17,9 +18,11 @@ deviation peak reads as the configured bias instability, scale and
 cross-axis errors, the gyro's linear-acceleration sensitivity, quantisation
 to LSB, saturation at the int16 rails; for the HMC5883L its own sample clock
 (up to 75 Hz), hard and soft iron, motor interference proportional to a
-current profile, and the -4096 overflow marker. Output is raw counts and the
-register bytes the chips send, so ``pyfusion.sensors`` parses exactly what
-firmware would read.
+current profile, and the -4096 overflow marker; for the QMC5883L its own
+clock (10 to 200 Hz), the same field errors, clipping at the int16 rails
+with the OVL flag, and the status register (DRDY, OVL, DOR) as firmware
+polls it. Output is raw counts and the register bytes the chips send, so
+``pyfusion.sensors`` parses exactly what firmware would read.
 
 Everything random comes from one ``numpy.random.Generator`` seeded by the
 caller: the same seed gives the same bytes.
@@ -38,7 +41,7 @@ from typing import Optional
 import numpy as np
 
 from .sensors import (HMC5883L_LSB_PER_GAUSS, MPU6050_ACCEL_LSB_PER_G,
-                      MPU6050_GYRO_LSB_PER_DPS)
+                      MPU6050_GYRO_LSB_PER_DPS, QMC5883L_LSB_PER_GAUSS, QMC5883L_RATES_HZ)
 
 __all__ = [
     "G_M_S2",
@@ -58,10 +61,12 @@ __all__ = [
     "concat",
     "Mpu6050Config",
     "Hmc5883lConfig",
+    "Qmc5883lConfig",
     "Recording",
     "simulate",
     "encode_mpu6050",
     "encode_hmc5883l",
+    "encode_qmc5883l",
     "gm_sigma_from_bias_instability",
     "quat_mul",
     "quat_exp",
@@ -485,6 +490,39 @@ class Hmc5883lConfig:
         return cls(**base)
 
 
+@dataclass
+class Qmc5883lConfig:
+    """QMC5883L error model. Fields in uT in the body frame; the field
+    errors are those of :class:`Hmc5883lConfig`.
+
+    Data sheet: range +-2 G (12000 LSB/G) or +-8 G (3000 LSB/G), output
+    rates 10 / 50 / 100 / 200 Hz from the chip's own oscillator, rms noise
+    about 2 mG (+-2 G, OSR 512). The data sheet gives no tolerance for the
+    oscillator; clock_err takes the HMC5883L model's 0.2 %.
+    """
+
+    rng: int = 0                   # CONTROL_1 RNG: +-2 G
+    rate: int = 2                  # CONTROL_1 ODR: 100 Hz
+    clock_err: float = 0.002
+    noise_ut: float = 0.2          # std per axis per sample (about 2 mG)
+    hard_iron_ut: tuple = (0.0, 0.0, 0.0)
+    soft_iron: Optional[np.ndarray] = None
+    scale_err: float = 0.0
+    cross_axis: float = 0.0
+    motor_ut_per_a: tuple = (0.0, 0.0, 0.0)
+    motor_current_a: Optional[object] = None
+
+    @property
+    def rate_hz(self):
+        return QMC5883L_RATES_HZ[self.rate]
+
+    @classmethod
+    def ideal(cls, **kw):
+        base = dict(clock_err=0.0, noise_ut=0.0)
+        base.update(kw)
+        return cls(**base)
+
+
 def gm_sigma_from_bias_instability(b, corr_s):
     """Standard deviation of a first-order Gauss-Markov process whose Allan
     deviation peaks at 0.664 b, the value the flat floor of a flicker-noise
@@ -555,6 +593,12 @@ def encode_hmc5883l(raw_xyz):
     return np.ascontiguousarray(r).astype(">i2").view(np.uint8).reshape(-1, 6).copy()
 
 
+def encode_qmc5883l(raw_xyz):
+    """(N, 3) int16 counts in X, Y, Z -> (N, 6) uint8, each axis LSB first."""
+    r = np.ascontiguousarray(np.asarray(raw_xyz, dtype=np.int16).reshape(-1, 3))
+    return r.astype("<i2").view(np.uint8).reshape(-1, 6).copy()
+
+
 # ---- the simulation --------------------------------------------------------
 
 @dataclass
@@ -569,9 +613,17 @@ class Recording:
     t_mag_s: np.ndarray        # (M,) times of the magnetometer samples
     mag_raw: np.ndarray        # (M, 3) int16, X Y Z
     imu: Mpu6050Config
-    mag: Hmc5883lConfig
+    mag: object                # Hmc5883lConfig or Qmc5883lConfig
     earth: EarthField
     truth: dict = field(default_factory=dict)  # drawn errors: gyro bias etc.
+    # (N,) uint8: the status register as polled at each IMU step (HMC5883L:
+    # RDY; QMC5883L: DRDY, OVL, DOR); None for recordings made without it
+    mag_status: Optional[np.ndarray] = None
+
+    @property
+    def mag_chip(self):
+        """"hmc5883l" or "qmc5883l"."""
+        return "qmc5883l" if isinstance(self.mag, Qmc5883lConfig) else "hmc5883l"
 
     @property
     def rate_hz(self):
@@ -617,7 +669,8 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
                  gyro_offset_rad_s=b_on + b_gm + g_sens,
                  acc_bias_m_s2=acc_b, acc_matrix=acc_m)
 
-    # -- HMC5883L on its own clock --
+    # -- the magnetometer on its own clock --
+    qmc = isinstance(mag, Qmc5883lConfig)
     period = 1.0 / (mag.rate_hz * (1.0 + mag.clock_err))
     t0 = rng.uniform(0.0, period)  # phase relative to the IMU
     t_end = (n - 1) / fs
@@ -633,9 +686,16 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
         cur = np.asarray(mag.motor_current_a(t_mag), dtype=np.float64).reshape(-1, 1)
         m = m + cur * np.asarray(mag.motor_ut_per_a, dtype=np.float64)
     m = m + rng.standard_normal(m.shape) * mag.noise_ut
-    counts = np.rint(m / 100.0 * HMC5883L_LSB_PER_GAUSS[mag.gain])
-    over = (counts < -2048) | (counts > 2047)
-    mraw = np.where(over, -4096, counts).astype(np.int16)
+    if qmc:
+        # an axis beyond the int16 range clips at the rail and sets OVL
+        counts = np.rint(m / 100.0 * QMC5883L_LSB_PER_GAUSS[mag.rng])
+        over_row = ((counts < -32768) | (counts > 32767)).any(axis=1)
+        mraw = np.clip(counts, -32768, 32767).astype(np.int16)
+    else:
+        counts = np.rint(m / 100.0 * HMC5883L_LSB_PER_GAUSS[mag.gain])
+        over = (counts < -2048) | (counts > 2047)
+        mraw = np.where(over, -4096, counts).astype(np.int16)
+        over_row = over.any(axis=1)
     truth.update(mag_matrix=mag_m, mag_offset_ut=off)
 
     # polled once per IMU step: the latest sample at or before t[k]
@@ -645,8 +705,20 @@ def simulate(traj, imu=None, mag=None, earth=SHIJIAZHUANG, seed=0, rng=None):
     new = (idx >= 0) & (idx != prev)
     held = np.zeros((n, 3), np.int16)
     held[idx >= 0] = mraw[idx[idx >= 0]]
-    return Recording(traj, encode_mpu6050(raw), raw, encode_hmc5883l(held), new, t_mag, mraw,
-                     imu, mag, earth, truth)
+    status = new.astype(np.uint8)  # RDY / DRDY
+    if qmc:
+        # OVL follows the sample in the registers; DOR when a sample was
+        # overwritten unread since the previous poll
+        have = idx >= 0
+        ovl = np.zeros(n, bool)
+        ovl[have] = over_row[idx[have]]
+        skipped = new & (idx - prev > 1)
+        status = status | (ovl.astype(np.uint8) << 1) | (skipped.astype(np.uint8) << 2)
+        mbytes = encode_qmc5883l(held)
+    else:
+        mbytes = encode_hmc5883l(held)
+    return Recording(traj, encode_mpu6050(raw), raw, mbytes, new, t_mag, mraw,
+                     imu, mag, earth, truth, status)
 
 
 def replace(cfg, **kw):

@@ -13,7 +13,10 @@ cdef extern from "pf_sensors.h" nogil:
         PF_MPU6050_REG_INT_ENABLE
         PF_MPU6050_REG_INT_STATUS
         PF_MPU6050_REG_ACCEL_XOUT_H
+        PF_MPU6050_REG_USER_CTRL
         PF_MPU6050_REG_PWR_MGMT_1
+        PF_MPU6050_USER_CTRL_I2C_MST_EN
+        PF_MPU6050_INT_PIN_CFG_BYPASS_EN
         PF_MPU6050_REG_WHO_AM_I
         PF_MPU6050_WHO_AM_I_VALUE
         PF_MPU6050_BURST_LEN
@@ -34,6 +37,21 @@ cdef extern from "pf_sensors.h" nogil:
         PF_HMC5883L_OVERFLOW
         PF_HMC5883L_RAW_MIN
         PF_HMC5883L_RAW_MAX
+        PF_QMC5883L_I2C_ADDR
+        PF_QMC5883L_REG_DATA_X_LSB
+        PF_QMC5883L_REG_STATUS
+        PF_QMC5883L_REG_TEMP_LSB
+        PF_QMC5883L_REG_CONTROL_1
+        PF_QMC5883L_REG_CONTROL_2
+        PF_QMC5883L_REG_SET_RESET
+        PF_QMC5883L_REG_CHIP_ID
+        PF_QMC5883L_CHIP_ID_VALUE
+        PF_QMC5883L_DATA_LEN
+        PF_QMC5883L_STATUS_DRDY
+        PF_QMC5883L_STATUS_OVL
+        PF_QMC5883L_STATUS_DOR
+        PF_QMC5883L_CONTROL_2_SOFT_RST
+        PF_QMC5883L_SET_RESET_VALUE
 
     ctypedef enum pf_mpu6050_gyro_fs_t:
         PF_MPU6050_GYRO_FS_250
@@ -58,6 +76,8 @@ cdef extern from "pf_sensors.h" nogil:
         float temp_degc
         pf_mpu6050_raw_t raw
         uint32_t saturated
+    float pf_mpu6050_gyro_lsb_per_dps(pf_mpu6050_gyro_fs_t gyro_fs)
+    float pf_mpu6050_accel_lsb_per_g(pf_mpu6050_accel_fs_t accel_fs)
     pf_status_t pf_mpu6050_scale_init(pf_mpu6050_scale_t *s, pf_mpu6050_gyro_fs_t gyro_fs,
                                       pf_mpu6050_accel_fs_t accel_fs)
     void pf_mpu6050_parse_raw(const uint8_t *buf, pf_mpu6050_raw_t *raw)
@@ -82,12 +102,38 @@ cdef extern from "pf_sensors.h" nogil:
         PF_HMC5883L_GAIN_390
         PF_HMC5883L_GAIN_330
         PF_HMC5883L_GAIN_230
-    ctypedef struct pf_hmc5883l_scale_t:
+    ctypedef struct pf_mag_scale_t:
         float mag_ut_per_lsb
-    ctypedef struct pf_hmc5883l_sample_t:
+    ctypedef struct pf_mag_sample_t:
         pf_vec3_t mag_ut
         int16_t raw[3]
+    ctypedef pf_mag_scale_t pf_hmc5883l_scale_t
+    ctypedef pf_mag_sample_t pf_hmc5883l_sample_t
+    float pf_hmc5883l_lsb_per_gauss(pf_hmc5883l_gain_t gain)
+    float pf_hmc5883l_rate_hz(pf_hmc5883l_rate_t rate)
     pf_status_t pf_hmc5883l_scale_init(pf_hmc5883l_scale_t *s, pf_hmc5883l_gain_t gain)
     pf_status_t pf_hmc5883l_parse(const uint8_t *buf, const pf_hmc5883l_scale_t *s,
                                   pf_hmc5883l_sample_t *out)
     pf_status_t pf_hmc5883l_check_id(const uint8_t *id)
+
+    ctypedef enum pf_qmc5883l_range_t:
+        PF_QMC5883L_RANGE_2G
+        PF_QMC5883L_RANGE_8G
+    ctypedef enum pf_qmc5883l_rate_t:
+        PF_QMC5883L_RATE_10HZ
+        PF_QMC5883L_RATE_50HZ
+        PF_QMC5883L_RATE_100HZ
+        PF_QMC5883L_RATE_200HZ
+    ctypedef enum pf_qmc5883l_osr_t:
+        PF_QMC5883L_OSR_512
+        PF_QMC5883L_OSR_256
+        PF_QMC5883L_OSR_128
+        PF_QMC5883L_OSR_64
+    float pf_qmc5883l_lsb_per_gauss(pf_qmc5883l_range_t range)
+    float pf_qmc5883l_rate_hz(pf_qmc5883l_rate_t rate)
+    pf_status_t pf_qmc5883l_control_1(pf_qmc5883l_rate_t rate, pf_qmc5883l_range_t range,
+                                      pf_qmc5883l_osr_t osr, uint8_t *ctrl1)
+    pf_status_t pf_qmc5883l_scale_init(pf_mag_scale_t *s, pf_qmc5883l_range_t range)
+    pf_status_t pf_qmc5883l_parse(const uint8_t *buf, uint8_t status, const pf_mag_scale_t *s,
+                                  pf_mag_sample_t *out)
+    pf_status_t pf_qmc5883l_check_id(uint8_t chip_id)
