@@ -6,6 +6,7 @@
  *   -1 .. -19   fusion (pf_fusion.h)
  *   -20 .. -39  calibration (pf_calib.h)
  *   -40 .. -59  sensor parsing (pf_sensors.h)
+ *   -60 .. -79  serial link and calibration record (pf_link.h)
  */
 #ifndef PF_STATUS_H
 #define PF_STATUS_H
@@ -40,7 +41,11 @@ typedef enum {
     PF_E_MAG_OVERFLOW = -42,     /* magnetometer ADC overflow (HMC5883L -4096, QMC5883L OVL
                                     or an axis at a rail); sample unusable */
     PF_E_SENSOR_RANGE = -43,     /* HMC5883L: an axis outside -2048..2047 (bus error); unusable */
-    PF_E_SENSOR_ID = -44         /* identification register does not match the chip */
+    PF_E_SENSOR_ID = -44,        /* identification register does not match the chip */
+
+    /* ---- serial link ---- */
+    PF_E_LINK_FORMAT = -60, /* calibration record: format or reserved bytes wrong */
+    PF_E_LINK_VALUE = -61   /* calibration record: a value not finite or implausible */
 } pf_status_t;
 
 #endif /* PF_STATUS_H */

@@ -24,6 +24,8 @@ cdef extern from "pf_status.h" nogil:
         PF_E_MAG_OVERFLOW
         PF_E_SENSOR_RANGE
         PF_E_SENSOR_ID
+        PF_E_LINK_FORMAT
+        PF_E_LINK_VALUE
 
 cdef extern from "pf_math.h" nogil:
     ctypedef struct pf_vec3_t:
