@@ -1,27 +1,37 @@
-# STM32F103ZET6 example: MPU6050 + HMC5883L -> pyfusion attitude, no vendor HAL.
-#   make -C examples/stm32f103            build/stm32_example.elf, .bin, .map; prints size
-#   make -C examples/stm32f103 BUILD=dir  build elsewhere
-#   make ... EXTRA_CFLAGS=-DPF_FIXED=0     the float filter instead of the
-#                                          fixed-point default of this core
-#                                          (csrc/pf_config.h)
-# Flash build/stm32_example.bin at 0x08000000 (e.g. st-flash write
-# build/stm32_example.bin 0x08000000, or OpenOCD `program ... verify reset`).
+# STM32F103 example: MPU6050 + HMC5883L / QMC5883L -> pyfusion attitude over
+# USART1, no vendor HAL.
+#   make -C examples/stm32f103               blue pill, STM32F103C8 (64 KB / 20 KB)
+#   make -C examples/stm32f103 PART=cb       STM32F103CB (128 KB / 20 KB)
+#   make -C examples/stm32f103 PART=ze       STM32F103ZE (512 KB / 64 KB)
+#   make ... BUILD=dir                       build elsewhere (default build/PART)
+#   make ... EXTRA_CFLAGS=-DPF_FIXED=0       the float filter instead of the
+#                                            fixed-point default of this core
+#                                            (csrc/pf_config.h)
+# Output: BUILD/stm32_example.elf, .bin (flash it at 0x08000000), .map, and
+# the size printed. The part's last flash page holds the calibration.
 CC       := arm-none-eabi-gcc
 OBJCOPY  := arm-none-eabi-objcopy
 SIZE     := arm-none-eabi-size
 CSRC     := ../../csrc
-BUILD    ?= build
+PART     ?= c8
+BUILD    ?= build/$(PART)
+LDSCRIPT := stm32f103$(PART).ld
+ifeq ($(wildcard $(LDSCRIPT)),)
+$(error PART=$(PART): no $(LDSCRIPT); use c8, cb or ze)
+endif
 NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH     := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-CFLAGS   := $(ARCH) -O2 $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g \
+# -Os: the default image must leave half of a C8's 64 KB to the application
+OPT      ?= -Os
+CFLAGS   := $(ARCH) $(OPT) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g \
             -I. -I$(CSRC) $(EXTRA_CFLAGS)
 LDFLAGS  := $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections \
-            -T stm32f103ze.ld
+            -L. -T $(LDSCRIPT)
 # all of csrc/ (the module's files depend on each other as it grows);
 # --gc-sections keeps only what the application calls
 LIB_SRC  := $(notdir $(sort $(wildcard $(CSRC)/*.c)))
-APP_SRC  := main.c startup.c
+APP_SRC  := main.c startup.c i2c.c uart.c flash.c
 OBJS     := $(addprefix $(BUILD)/,$(LIB_SRC:.c=.o) $(APP_SRC:.c=.o))
 HDRS     := $(wildcard $(CSRC)/*.h) $(wildcard *.h)
 
@@ -35,7 +45,7 @@ $(BUILD)/%.o: %.c $(HDRS) | $(BUILD)
 $(BUILD):
 	mkdir -p $@
 
-$(BUILD)/stm32_example.elf: $(OBJS) stm32f103ze.ld
+$(BUILD)/stm32_example.elf: $(OBJS) $(LDSCRIPT) sections.ld
 	$(CC) $(LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(OBJS) -lm -o $@
 
 $(BUILD)/stm32_example.bin: $(BUILD)/stm32_example.elf
@@ -45,4 +55,4 @@ size: $(BUILD)/stm32_example.elf
 	$(SIZE) $<
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf build

@@ -1,57 +1,72 @@
 /*
  * main.c - a flashable STM32F103 application running the pyfusion attitude
- * solver on an MPU6050 + HMC5883L, register-level (no vendor HAL).
+ * solver on an MPU6050 and an HMC5883L or QMC5883L, register-level (no
+ * vendor HAL), with a serial link to a host (docs/protocol.md).
  *
- * Wiring: both chips on I2C1, PB6 = SCL, PB7 = SDA (4.7 kOhm pull-ups to
- * 3.3 V), MPU6050 AD0 low (address 0x68). An 8 MHz crystal on HSE gives a
- * 72 MHz system clock; without it the example runs from the 8 MHz HSI.
+ * Wiring: the chips on I2C1, PB6 = SCL, PB7 = SDA (4.7 kOhm pull-ups to
+ * 3.3 V), MPU6050 AD0 low (address 0x68); a magnetometer on the MPU6050's
+ * auxiliary bus (GY-86, GY-87) is reached through its bypass. USART1:
+ * PA9 = TX to the adapter's RX, PA10 = RX to its TX, 230400 baud 8N1. An
+ * 8 MHz crystal on HSE gives 72 MHz; without it the example runs from the
+ * 8 MHz HSI.
+ *
+ * Start-up: the MPU6050 is configured and its bypass enabled; then the
+ * HMC5883L (0x1E) or else the QMC5883L (0x0D) is identified and configured
+ * (none: the filter runs on 6 axes). The calibration is the newest valid
+ * record of the last flash page when it was taken with the chips and
+ * ranges found, else the compiled-in one (PF_EXAMPLE_CALIB_HEADER), else
+ * the data-sheet scales.
  *
  * Every 1 / PF_EXAMPLE_RATE_HZ s, TIM2's update interrupt
- *   1. reads the MPU6050's 14-byte burst and parses it (pf_mpu6050_parse),
- *   2. polls the HMC5883L's RDY bit and, when a new sample is there, reads
- *      and parses its 6 data bytes (pf_hmc5883l_parse; -4096 = overflow),
- *   3. applies the calibration of pf_calib_constants.h,
+ *   1. reads the MPU6050's 14-byte burst and parses it,
+ *   2. polls the magnetometer's data-ready bit and, when a new sample is
+ *      there, reads and parses it (an overflowed sample is not used),
+ *   3. applies the calibration, one affine map per sensor
+ *      (pf_calib_affine_apply: c = M (raw - b)),
  *   4. runs one filter step: pf_fusion_update with a new magnetometer
- *      sample, else pf_fusion_update_imu (the magnetometer runs at 75 Hz,
- *      the filter at the IMU rate),
- *   5. publishes the attitude in g_attitude (read it with a debugger, e.g.
- *      `p g_attitude` in gdb, or send it from the main loop as telemetry).
- * The main loop sleeps (WFI) between interrupts.
+ *      sample, else pf_fusion_update_imu,
+ *   5. publishes the attitude in g_attitude (for a debugger) and sends the
+ *      raw counts and / or the attitude over USART1, as selected.
+ * The main loop handles the host's commands (stream selection, device
+ * information, calibration read-back and write) and sleeps (WFI) between
+ * interrupts.
  */
 #include <stdint.h>
 
+#include "flash.h"
+#include "i2c.h"
 #include "pf.h"
 #include "pf_calib.h"
+#include "pf_link.h"
 #include "stm32f103.h"
+#include "uart.h"
 
-#ifndef PF_EXAMPLE_CALIB_HEADER
-#define PF_EXAMPLE_CALIB_HEADER "pf_calib_constants.h"
-#endif
-#include PF_EXAMPLE_CALIB_HEADER
+#define PF_EXAMPLE_FW_MAJOR 1u
+#define PF_EXAMPLE_FW_MINOR 0u
+#define PF_EXAMPLE_FW_PATCH 0u
 
 /* ---- configuration (each overridable with -D) ---------------------------- */
 #ifndef PF_EXAMPLE_RATE_HZ
 #define PF_EXAMPLE_RATE_HZ 200u  /* filter = IMU read rate; 100..1000, divides 1000 */
 #endif
-#ifndef PF_EXAMPLE_ALPHA
-#define PF_EXAMPLE_ALPHA 0.01f   /* eq. (19); time constant ~ dt / alpha = 0.5 s */
+#ifndef PF_EXAMPLE_MODE
+#define PF_EXAMPLE_MODE PF_FUSION_MODE_ROBUST
 #endif
-#ifndef PF_EXAMPLE_INCLINATION_RAD
-#define PF_EXAMPLE_INCLINATION_RAD NAN /* NAN: from the first sample; else your dip */
-#endif
-#define GYRO_FS PF_MPU6050_GYRO_FS_500  /* must match PF_CAL_GYRO's gain */
+#define GYRO_FS PF_MPU6050_GYRO_FS_500  /* a calibration is stored with its ranges */
 #define ACCEL_FS PF_MPU6050_ACCEL_FS_8G
 #define MPU_DLPF_CFG 3u                 /* 44 Hz bandwidth, 1 kHz gyro output rate */
-#define MAG_GAIN PF_HMC5883L_GAIN_1090
-#define MAG_RATE PF_HMC5883L_RATE_75HZ
-#ifndef PF_EXAMPLE_ACC_APPLY
-#define PF_EXAMPLE_ACC_APPLY(v) pf_calib_sphere_apply(&PF_CAL_ACC, (v))
-#endif
-#ifndef PF_EXAMPLE_MAG_APPLY
-#define PF_EXAMPLE_MAG_APPLY(v) pf_calib_ellipsoid_apply(&PF_CAL_MAG, (v))
-#endif
+#define HMC_GAIN PF_HMC5883L_GAIN_1090
+#define HMC_RATE PF_HMC5883L_RATE_75HZ
+#define QMC_RANGE PF_QMC5883L_RANGE_2G
+#define QMC_RATE PF_QMC5883L_RATE_100HZ
+#define QMC_OSR PF_QMC5883L_OSR_512
 
-/* ---- what a debugger or telemetry reads ---------------------------------- */
+/* start-up results (g_attitude.init_status, the info message) */
+#define INIT_OK 0
+#define INIT_NO_IMU (-1)  /* the MPU6050 did not answer */
+#define INIT_NO_MAG (-2)  /* no magnetometer answered: 6-axis filter */
+
+/* ---- what a debugger reads ------------------------------------------------- */
 typedef struct {
     pf_quat_t q;            /* attitude, body to earth (x east, y magnetic north, z up) */
     pf_euler_t euler;       /* ZYX roll, pitch, yaw in rad (eq. (20)) */
@@ -60,18 +75,41 @@ typedef struct {
     uint32_t steps;         /* filter steps run */
     uint32_t mag_steps;     /* steps that used a new magnetometer sample */
     uint32_t saturated;     /* MPU6050 samples with an axis at a rail */
-    uint32_t mag_rejected;  /* HMC5883L samples with -4096 overflow or out of range */
+    uint32_t mag_rejected;  /* magnetometer samples that overflowed or were out of range */
     uint32_t i2c_errors;    /* bus errors (the step is skipped, the bus reset) */
     int32_t last_status;    /* pf_status_t of the last filter step */
-    int32_t init_status;    /* 0, or which chip failed to answer at start-up */
+    int32_t init_status;    /* INIT_* */
+    uint32_t mag_chip;      /* PF_LINK_MAG_* found at start-up */
 } pf_example_attitude_t;
 
 volatile pf_example_attitude_t g_attitude;
 
+/* The calibration page, from the linker script (only the addresses mean
+ * anything). */
+extern const uint8_t _cal_page[], _cal_page_size[];
+
+#ifdef PF_EXAMPLE_CALIB_HEADER
+/* Defines `static const pf_link_cal_t PF_EXAMPLE_CAL` (python -m pyfusion
+ * upload --c-header): used when the page holds no valid calibration. */
+#include PF_EXAMPLE_CALIB_HEADER
+#endif
+
 static pf_fusion_t s_filter;
 static pf_mpu6050_scale_t s_imu_scale;
-static pf_hmc5883l_scale_t s_mag_scale;
-static uint32_t s_pclk1_hz = 8000000u;  /* set by clock_init */
+static pf_mag_scale_t s_mag_scale;
+static uint8_t s_mag_chip = PF_LINK_MAG_NONE;
+static uint8_t s_who_am_i;
+static int8_t s_init_status;
+static pf_link_cal_t s_cal;
+static uint8_t s_cal_source;
+static uint32_t s_cal_seq;
+static volatile uint8_t s_stream = PF_LINK_STREAM_ATTITUDE;
+static uint8_t s_tx_seq;
+static pf_link_rx_t s_rx;
+static uint32_t s_rx_rejected;
+static uint32_t s_t_us;
+static uint32_t s_pclk1_hz = 8000000u; /* set by clock_init */
+static uint32_t s_pclk2_hz = 8000000u;
 static uint32_t s_tim_hz = 8000000u;
 
 /* ---- clocks --------------------------------------------------------------- */
@@ -94,6 +132,7 @@ static void clock_init(void)
     while ((RCC_CFGR & RCC_CFGR_SWS_MASK) != RCC_CFGR_SWS_PLL) {
     }
     s_pclk1_hz = 36000000u;
+    s_pclk2_hz = 72000000u;
     s_tim_hz = 72000000u; /* APB1 prescaler != 1: timer clock is twice PCLK1 */
 }
 
@@ -108,162 +147,24 @@ static void delay_ms(uint32_t ms)
     }
 }
 
-/* ---- I2C1 master, polling (RM0008 26.3.3, AN2824) -------------------------- */
-
-#define I2C_TIMEOUT 20000u
-#define I2C_E_TIMEOUT (-1)
-#define I2C_E_NACK (-2)
-
-static void i2c_init(void)
+static uint32_t irq_save(void)
 {
-    uint32_t mhz = s_pclk1_hz / 1000000u;
-    uint32_t ccr = s_pclk1_hz / (3u * 400000u); /* fast mode, Tlow = 2 Thigh */
-    RCC_APB2ENR |= RCC_APB2ENR_IOPBEN;
-    RCC_APB1ENR |= RCC_APB1ENR_I2C1EN;
-    /* PB6, PB7: alternate-function open-drain, 50 MHz (MODE 11, CNF 11) */
-    GPIOB_CRL = (GPIOB_CRL & ~(0xFFu << 24)) | (0xFFu << 24);
-    RCC_APB1RSTR |= RCC_APB1RSTR_I2C1RST;
-    RCC_APB1RSTR &= ~RCC_APB1RSTR_I2C1RST;
-    I2C1_CR1 = I2C_CR1_SWRST;
-    I2C1_CR1 = 0u;
-    I2C1_CR2 = mhz;
-    I2C1_CCR = I2C_CCR_FS | (ccr < 1u ? 1u : ccr);
-    I2C1_TRISE = mhz * 300u / 1000u + 1u; /* 300 ns maximum rise time */
-    I2C1_CR1 = I2C_CR1_PE | I2C_CR1_ACK;
+    uint32_t primask;
+    __asm__ volatile("mrs %0, primask\n\tcpsid i" : "=r"(primask)::"memory");
+    return primask;
 }
 
-static int wait_sr1(uint32_t flag)
+static void irq_restore(uint32_t primask)
 {
-    uint32_t n = I2C_TIMEOUT;
-    while ((I2C1_SR1 & flag) == 0u) {
-        if ((I2C1_SR1 & I2C_SR1_AF) != 0u) {
-            I2C1_SR1 = ~I2C_SR1_AF;
-            return I2C_E_NACK;
-        }
-        if (--n == 0u) {
-            return I2C_E_TIMEOUT;
-        }
-    }
-    return 0;
-}
-
-static void clear_addr(void)
-{
-    (void)I2C1_SR1;
-    (void)I2C1_SR2;
-}
-
-static int i2c_start(uint8_t addr_rw)
-{
-    int rc;
-    I2C1_CR1 |= I2C_CR1_START;
-    rc = wait_sr1(I2C_SR1_SB);
-    if (rc != 0) {
-        return rc;
-    }
-    I2C1_DR = addr_rw;
-    return wait_sr1(I2C_SR1_ADDR);
-}
-
-static int i2c_fail(int rc)
-{
-    I2C1_CR1 |= I2C_CR1_STOP;
-    i2c_init(); /* reset the peripheral: a stuck flag must not stop every later step */
-    return rc;
-}
-
-static int i2c_write_reg(uint8_t dev, uint8_t reg, uint8_t val)
-{
-    int rc = i2c_start((uint8_t)(dev << 1));
-    if (rc != 0) {
-        return i2c_fail(rc);
-    }
-    clear_addr();
-    I2C1_DR = reg;
-    rc = wait_sr1(I2C_SR1_TXE);
-    if (rc == 0) {
-        I2C1_DR = val;
-        rc = wait_sr1(I2C_SR1_BTF);
-    }
-    if (rc != 0) {
-        return i2c_fail(rc);
-    }
-    I2C1_CR1 |= I2C_CR1_STOP;
-    return 0;
-}
-
-/* Reads n >= 1 bytes from register reg on, with the single-, two- and
- * multi-byte endings the STM32F1 I2C needs to NACK the last byte in time. */
-static int i2c_read(uint8_t dev, uint8_t reg, uint8_t *buf, uint32_t n)
-{
-    uint32_t i = 0u;
-    int rc = i2c_start((uint8_t)(dev << 1));
-    if (rc != 0) {
-        return i2c_fail(rc);
-    }
-    clear_addr();
-    I2C1_DR = reg;
-    rc = wait_sr1(I2C_SR1_BTF);
-    if (rc == 0) {
-        I2C1_CR1 |= I2C_CR1_ACK;
-        rc = i2c_start((uint8_t)((dev << 1) | 1u));
-    }
-    if (rc != 0) {
-        return i2c_fail(rc);
-    }
-    if (n == 1u) {
-        I2C1_CR1 &= ~I2C_CR1_ACK;
-        clear_addr();
-        I2C1_CR1 |= I2C_CR1_STOP;
-        rc = wait_sr1(I2C_SR1_RXNE);
-        if (rc == 0) {
-            buf[0] = (uint8_t)I2C1_DR;
-        }
-    } else if (n == 2u) {
-        I2C1_CR1 |= I2C_CR1_POS;
-        I2C1_CR1 &= ~I2C_CR1_ACK;
-        clear_addr();
-        rc = wait_sr1(I2C_SR1_BTF);
-        I2C1_CR1 |= I2C_CR1_STOP;
-        buf[0] = (uint8_t)I2C1_DR;
-        buf[1] = (uint8_t)I2C1_DR;
-        I2C1_CR1 &= ~I2C_CR1_POS;
-    } else {
-        clear_addr();
-        while (rc == 0 && n - i > 3u) {
-            rc = wait_sr1(I2C_SR1_RXNE);
-            if (rc == 0) {
-                buf[i++] = (uint8_t)I2C1_DR;
-            }
-        }
-        /* three left: N-2 in DR, N-1 in the shift register once BTF is set */
-        if (rc == 0) {
-            rc = wait_sr1(I2C_SR1_BTF);
-        }
-        if (rc == 0) {
-            I2C1_CR1 &= ~I2C_CR1_ACK;
-            buf[i++] = (uint8_t)I2C1_DR;
-            rc = wait_sr1(I2C_SR1_BTF);
-        }
-        if (rc == 0) {
-            I2C1_CR1 |= I2C_CR1_STOP;
-            buf[i++] = (uint8_t)I2C1_DR;
-            rc = wait_sr1(I2C_SR1_RXNE);
-        }
-        if (rc == 0) {
-            buf[i] = (uint8_t)I2C1_DR;
-        }
-    }
-    I2C1_CR1 |= I2C_CR1_ACK;
-    return rc != 0 ? i2c_fail(rc) : 0;
+    __asm__ volatile("msr primask, %0" ::"r"(primask) : "memory");
 }
 
 /* ---- the sensors ------------------------------------------------------- */
 
-static int32_t sensors_init(void)
+static int8_t sensors_init(void)
 {
     uint8_t id[3];
-    uint8_t who = 0u;
+    uint8_t ctrl1 = 0u;
     int rc = 0;
     /* MPU6050: reset, wake on the X gyro's PLL, DLPF, sample rate, ranges */
     rc |= i2c_write_reg(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_PWR_MGMT_1, 0x80u);
@@ -276,72 +177,403 @@ static int32_t sensors_init(void)
     rc |= i2c_write_reg(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_GYRO_CONFIG, (uint8_t)(GYRO_FS << 3));
     rc |= i2c_write_reg(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_ACCEL_CONFIG,
                         (uint8_t)(ACCEL_FS << 3));
-    rc |= i2c_read(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_WHO_AM_I, &who, 1u);
-    if (rc != 0 || pf_mpu6050_check_id(who) != PF_OK) {
+    /* the auxiliary bus onto the main one: its own master off, bypass on */
+    rc |= i2c_write_reg(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_USER_CTRL, 0x00u);
+    rc |= i2c_write_reg(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_INT_PIN_CFG,
+                        PF_MPU6050_INT_PIN_CFG_BYPASS_EN);
+    rc |= i2c_read(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_WHO_AM_I, &s_who_am_i, 1u);
+    if (rc != 0 || pf_mpu6050_check_id(s_who_am_i) != PF_OK) {
+        return INIT_NO_IMU;
+    }
+    /* HMC5883L: identification 'H43'; 1-sample average, 75 Hz, gain, continuous */
+    if (i2c_read(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_ID_A, id, 3u) == 0 &&
+        pf_hmc5883l_check_id(id) == PF_OK) {
+        rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_CONFIG_A,
+                            (uint8_t)(HMC_RATE << 2));
+        rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_CONFIG_B,
+                            (uint8_t)(HMC_GAIN << 5));
+        rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_MODE, 0x00u);
+        (void)pf_hmc5883l_scale_init(&s_mag_scale, HMC_GAIN);
+        s_mag_chip = PF_LINK_MAG_HMC5883L;
+        return rc != 0 ? INIT_NO_MAG : INIT_OK;
+    }
+    /* QMC5883L: chip ID 0xFF; soft reset, SET/RESET period, continuous */
+    if (i2c_read(PF_QMC5883L_I2C_ADDR, PF_QMC5883L_REG_CHIP_ID, id, 1u) == 0 &&
+        pf_qmc5883l_check_id(id[0]) == PF_OK) {
+        rc |= i2c_write_reg(PF_QMC5883L_I2C_ADDR, PF_QMC5883L_REG_CONTROL_2,
+                            PF_QMC5883L_CONTROL_2_SOFT_RST);
+        delay_ms(10u);
+        rc |= i2c_write_reg(PF_QMC5883L_I2C_ADDR, PF_QMC5883L_REG_SET_RESET,
+                            PF_QMC5883L_SET_RESET_VALUE);
+        (void)pf_qmc5883l_control_1(QMC_RATE, QMC_RANGE, QMC_OSR, &ctrl1);
+        rc |= i2c_write_reg(PF_QMC5883L_I2C_ADDR, PF_QMC5883L_REG_CONTROL_1, ctrl1);
+        (void)pf_qmc5883l_scale_init(&s_mag_scale, QMC_RANGE);
+        s_mag_chip = PF_LINK_MAG_QMC5883L;
+        return rc != 0 ? INIT_NO_MAG : INIT_OK;
+    }
+    s_mag_scale.mag_ut_per_lsb = 1.0f;
+    return INIT_NO_MAG;
+}
+
+static uint8_t mag_range(void)
+{
+    return s_mag_chip == PF_LINK_MAG_HMC5883L   ? (uint8_t)HMC_GAIN
+           : s_mag_chip == PF_LINK_MAG_QMC5883L ? (uint8_t)QMC_RANGE
+                                                : 0u;
+}
+
+static uint8_t mag_rate(void)
+{
+    return s_mag_chip == PF_LINK_MAG_HMC5883L   ? (uint8_t)HMC_RATE
+           : s_mag_chip == PF_LINK_MAG_QMC5883L ? (uint8_t)QMC_RATE
+                                                : 0u;
+}
+
+/* ---- calibration ------------------------------------------------------------ */
+
+static void affine_scale(pf_calib_affine_t *a, float k)
+{
+    unsigned i, j;
+    a->b = pf_vec3(0.0f, 0.0f, 0.0f);
+    for (i = 0u; i < 3u; ++i) {
+        for (j = 0u; j < 3u; ++j) {
+            a->m[i][j] = i == j ? k : 0.0f;
+        }
+    }
+}
+
+/* A calibration is used only with the chips and ranges it was taken with. */
+static int cal_matches(const pf_link_cal_t *c)
+{
+    return c->gyro_fs == (uint8_t)GYRO_FS && c->accel_fs == (uint8_t)ACCEL_FS &&
+           c->mag_chip == s_mag_chip && c->mag_range == mag_range();
+}
+
+/* The newest valid record of the page that fits, else the compiled-in
+ * calibration, else the data-sheet scales (rad/s, m/s^2, uT). */
+static void cal_load(void)
+{
+    pf_link_cal_t c;
+    uint32_t seq = 0u;
+    int32_t free_off;
+    int32_t off = pf_link_page_scan(_cal_page, (uint32_t)(uintptr_t)_cal_page_size, &seq,
+                                    &free_off);
+    if (off >= 0 && pf_link_cal_unpack(_cal_page + off + 8, &c) == PF_OK && cal_matches(&c)) {
+        s_cal = c;
+        s_cal_source = PF_LINK_CAL_FLASH;
+        s_cal_seq = seq;
+        return;
+    }
+#ifdef PF_EXAMPLE_CALIB_HEADER
+    if (cal_matches(&PF_EXAMPLE_CAL)) {
+        s_cal = PF_EXAMPLE_CAL;
+        s_cal_source = PF_LINK_CAL_BUILTIN;
+        s_cal_seq = 0u;
+        return;
+    }
+#endif
+    s_cal.gyro_fs = (uint8_t)GYRO_FS;
+    s_cal.accel_fs = (uint8_t)ACCEL_FS;
+    s_cal.mag_chip = s_mag_chip;
+    s_cal.mag_range = mag_range();
+    affine_scale(&s_cal.gyro, s_imu_scale.gyr_rad_s_per_lsb);
+    affine_scale(&s_cal.acc, s_imu_scale.acc_m_s2_per_lsb);
+    affine_scale(&s_cal.mag, s_mag_scale.mag_ut_per_lsb);
+    s_cal_source = PF_LINK_CAL_DEFAULT;
+    s_cal_seq = 0u;
+}
+
+/* Writes a record into the next blank slot of the page (erasing the page
+ * when none is left), then its commit half-word. 0 with *seq_out, or -1
+ * with the page's newest valid record unchanged or (after an erase) none. */
+static int cal_store(const uint8_t record[PF_LINK_CAL_LEN], uint32_t *seq_out)
+{
+    static uint8_t slot[PF_LINK_SLOT_LEN];
+    static const uint8_t commit[2] = {0u, 0u};
+    uint32_t base = (uint32_t)(uintptr_t)_cal_page;
+    uint32_t size = (uint32_t)(uintptr_t)_cal_page_size;
+    uint32_t seq = 0u, seq2 = 0u;
+    int32_t free_off, free2;
+    (void)pf_link_page_scan(_cal_page, size, &seq, &free_off);
+    if (free_off < 0) {
+        if (flash_erase_page(base, size) != 0) {
+            return -1;
+        }
+        free_off = 0;
+    }
+    pf_link_slot_encode(record, seq + 1u, slot);
+    if (flash_program(base + (uint32_t)free_off, slot, PF_LINK_SLOT_COMMIT_OFFSET) != 0 ||
+        flash_program(base + (uint32_t)free_off + PF_LINK_SLOT_COMMIT_OFFSET, commit, 2u) != 0 ||
+        pf_link_page_scan(_cal_page, size, &seq2, &free2) != free_off) {
         return -1;
     }
-    /* HMC5883L: 1-sample average, 75 Hz, normal measurement; gain; continuous */
-    rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_CONFIG_A, (uint8_t)(MAG_RATE << 2));
-    rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_CONFIG_B, (uint8_t)(MAG_GAIN << 5));
-    rc |= i2c_write_reg(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_MODE, 0x00u);
-    rc |= i2c_read(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_ID_A, id, 3u);
-    if (rc != 0 || pf_hmc5883l_check_id(id) != PF_OK) {
-        return -2;
-    }
+    *seq_out = seq2;
     return 0;
 }
 
-/* One filter step; runs in the TIM2 interrupt. */
+/* ---- the filter ----------------------------------------------------------- */
+
+static void filter_init(void)
+{
+    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+    p.dt_s = 1.0f / (float)PF_EXAMPLE_RATE_HZ;
+    p.mode = PF_EXAMPLE_MODE;
+    (void)pf_fusion_init(&s_filter, &p);
+}
+
+/* ---- the link ------------------------------------------------------------- */
+
+/* Sends one frame; callable from the main loop and from the timer interrupt
+ * (the sequence number and the frame go out together). */
+static void link_send(uint8_t type, const uint8_t *payload, uint32_t len)
+{
+    uint8_t frame[PF_LINK_MAX_FRAME];
+    uint32_t primask = irq_save();
+    uint32_t n = pf_link_encode(type, s_tx_seq++, payload, len, frame);
+    (void)uart_send(frame, n);
+    irq_restore(primask);
+}
+
+static void send_ack(uint8_t cmd, uint8_t seq, int8_t result)
+{
+    uint8_t p[PF_LINK_ACK_LEN];
+    p[0] = cmd;
+    p[1] = seq;
+    p[2] = (uint8_t)(result < 0 ? result + 256 : result);
+    link_send(PF_LINK_MSG_ACK, p, sizeof p);
+}
+
+static void send_info(void)
+{
+    pf_link_info_t m;
+    uint8_t p[PF_LINK_INFO_LEN];
+    m.fw_major = PF_EXAMPLE_FW_MAJOR;
+    m.fw_minor = PF_EXAMPLE_FW_MINOR;
+    m.fw_patch = PF_EXAMPLE_FW_PATCH;
+    m.build = (uint8_t)((PF_FIXED ? PF_LINK_BUILD_FIXED : 0u) |
+                        (PF_EXAMPLE_MODE == PF_FUSION_MODE_ROBUST ? PF_LINK_BUILD_ROBUST : 0u));
+    m.who_am_i = s_who_am_i;
+    m.mag_chip = s_mag_chip;
+    m.gyro_fs = (uint8_t)GYRO_FS;
+    m.accel_fs = (uint8_t)ACCEL_FS;
+    m.mag_range = mag_range();
+    m.mag_rate = mag_rate();
+    m.init_status = s_init_status;
+    m.cal_source = s_cal_source;
+    m.stream = s_stream;
+    m.rate_hz = (uint16_t)PF_EXAMPLE_RATE_HZ;
+    m.cal_seq = s_cal_seq;
+    m.rx_frames = s_rx.frames;
+    m.rx_crc_errors = s_rx.crc_errors;
+    m.rx_skipped = s_rx.skipped + s_rx.bad_length + uart_rx_overruns();
+    m.rx_rejected = s_rx_rejected;
+    m.tx_dropped = uart_tx_dropped();
+    m.i2c_errors = g_attitude.i2c_errors;
+    m.mag_rejected = g_attitude.mag_rejected;
+    m.saturated = g_attitude.saturated;
+    link_send(PF_LINK_MSG_INFO, p, pf_link_info_pack(&m, p));
+}
+
+static void send_cal(void)
+{
+    uint8_t p[5u + PF_LINK_CAL_LEN];
+    p[0] = s_cal_source;
+    p[1] = (uint8_t)(s_cal_seq & 0xFFu);
+    p[2] = (uint8_t)((s_cal_seq >> 8) & 0xFFu);
+    p[3] = (uint8_t)((s_cal_seq >> 16) & 0xFFu);
+    p[4] = (uint8_t)(s_cal_seq >> 24);
+    pf_link_cal_pack(&s_cal, p + 5);
+    link_send(PF_LINK_MSG_CAL, p, sizeof p);
+}
+
+/* A calibration write: checked, stored, then used from the next sample on
+ * with a freshly started filter (its state was learnt under the old one). */
+static int8_t cal_write(const pf_link_frame_t *f)
+{
+    pf_link_cal_t c;
+    uint32_t seq = 0u;
+    uint32_t primask;
+    if (f->len != PF_LINK_CAL_LEN) {
+        return PF_LINK_ACK_LENGTH;
+    }
+    if (pf_link_cal_unpack(f->payload, &c) != PF_OK || !cal_matches(&c)) {
+        return PF_LINK_ACK_REFUSED;
+    }
+    if (cal_store(f->payload, &seq) != 0) {
+        return PF_LINK_ACK_FLASH;
+    }
+    primask = irq_save();
+    s_cal = c;
+    s_cal_source = PF_LINK_CAL_FLASH;
+    s_cal_seq = seq;
+    filter_init();
+    irq_restore(primask);
+    return PF_LINK_ACK_OK;
+}
+
+static void handle(const pf_link_frame_t *f)
+{
+    int8_t result = PF_LINK_ACK_OK;
+    switch (f->type) {
+    case PF_LINK_CMD_STREAM:
+        if (f->len != 1u) {
+            result = PF_LINK_ACK_LENGTH;
+        } else {
+            s_stream = f->payload[0] & (PF_LINK_STREAM_RAW | PF_LINK_STREAM_ATTITUDE);
+        }
+        send_ack(f->type, f->seq, result);
+        break;
+    case PF_LINK_CMD_INFO:
+    case PF_LINK_CMD_CAL_READ:
+        if (f->len != 0u) {
+            result = PF_LINK_ACK_LENGTH;
+            send_ack(f->type, f->seq, result);
+        } else if (f->type == PF_LINK_CMD_INFO) {
+            send_info();
+        } else {
+            send_cal();
+        }
+        break;
+    case PF_LINK_CMD_CAL_WRITE:
+        result = cal_write(f);
+        send_ack(f->type, f->seq, result);
+        break;
+    default:
+        result = PF_LINK_ACK_UNKNOWN;
+        send_ack(f->type, f->seq, result);
+        break;
+    }
+    if (result != PF_LINK_ACK_OK) {
+        s_rx_rejected++;
+    }
+}
+
+static void link_service(void)
+{
+    pf_link_frame_t f;
+    uint8_t b;
+    while (uart_recv(&b)) {
+        pf_link_rx_push(&s_rx, b);
+        while (pf_link_rx_next(&s_rx, &f)) {
+            handle(&f);
+        }
+    }
+}
+
+/* ---- the sample step, in the TIM2 interrupt ---------------------------------- */
+
+/* Reads the status register of a magnetometer and, when it shows a new
+ * sample, its six data bytes: 1 new sample in buf, 0 none, -1 bus error. */
+static int mag_poll(uint8_t dev, uint8_t status_reg, uint8_t ready, uint8_t data_reg,
+                    uint8_t buf[6], uint8_t *status)
+{
+    if (i2c_read(dev, status_reg, status, 1u) != 0) {
+        return -1;
+    }
+    if ((*status & ready) == 0u) {
+        return 0;
+    }
+    return i2c_read(dev, data_reg, buf, 6u) != 0 ? -1 : 1;
+}
+
+/* Polls the magnetometer: 1 with a usable new sample in *mag, 0 without
+ * one, -1 on a bus error; *flags gets PF_LINK_RAW_MAG_NEW / _OVERFLOW. */
+static int mag_read(pf_mag_sample_t *mag, uint8_t *flags)
+{
+    uint8_t buf[6];
+    uint8_t stat = 0u;
+    pf_status_t st;
+    int rc;
+    if (s_mag_chip == PF_LINK_MAG_HMC5883L) {
+        rc = mag_poll(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_STATUS, 1u,
+                      PF_HMC5883L_REG_DATA_X_MSB, buf, &stat);
+        if (rc <= 0) {
+            return rc;
+        }
+        st = pf_hmc5883l_parse(buf, &s_mag_scale, mag);
+    } else if (s_mag_chip == PF_LINK_MAG_QMC5883L) {
+        rc = mag_poll(PF_QMC5883L_I2C_ADDR, PF_QMC5883L_REG_STATUS, PF_QMC5883L_STATUS_DRDY,
+                      PF_QMC5883L_REG_DATA_X_LSB, buf, &stat);
+        if (rc <= 0) {
+            return rc;
+        }
+        st = pf_qmc5883l_parse(buf, stat, &s_mag_scale, mag);
+    } else {
+        return 0;
+    }
+    *flags |= PF_LINK_RAW_MAG_NEW;
+    if (st != PF_OK) {
+        *flags |= PF_LINK_RAW_MAG_OVERFLOW;
+        g_attitude.mag_rejected++;
+        return 0;
+    }
+    return 1;
+}
+
 static void step(void)
 {
+    static pf_mag_sample_t mag; /* the last sample, sent until a new one comes */
     uint8_t buf[PF_MPU6050_BURST_LEN];
-    uint8_t mbuf[PF_HMC5883L_DATA_LEN];
-    uint8_t mstat = 0u;
+    uint8_t p[PF_LINK_RAW_LEN];
     pf_mpu6050_sample_t imu;
-    pf_hmc5883l_sample_t mag;
+    pf_link_raw_t raw;
+    pf_link_attitude_t att;
     pf_vec3_t gyr, acc;
     pf_status_t st;
-    int have_mag = 0;
+    uint32_t t_us = s_t_us;
+    unsigned i;
+    int have_mag;
 
+    s_t_us += 1000000u / PF_EXAMPLE_RATE_HZ;
     if (i2c_read(PF_MPU6050_I2C_ADDR, PF_MPU6050_REG_ACCEL_XOUT_H, buf, sizeof buf) != 0) {
         g_attitude.i2c_errors++;
         return;
     }
+    raw.flags = 0u;
     if (pf_mpu6050_parse(buf, &s_imu_scale, &imu) == PF_E_SENSOR_SATURATED) {
         g_attitude.saturated++; /* still converted; the filter copes with one */
+        raw.flags |= PF_LINK_RAW_SATURATED;
     }
-    /* RDY is set when a new sample is in the data registers */
-    if (i2c_read(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_STATUS, &mstat, 1u) != 0) {
+    have_mag = mag_read(&mag, &raw.flags);
+    if (have_mag < 0) {
         g_attitude.i2c_errors++;
-    } else if ((mstat & 1u) != 0u) {
-        if (i2c_read(PF_HMC5883L_I2C_ADDR, PF_HMC5883L_REG_DATA_X_MSB, mbuf, sizeof mbuf) != 0) {
-            g_attitude.i2c_errors++;
-        } else if (pf_hmc5883l_parse(mbuf, &s_mag_scale, &mag) == PF_OK) {
-            have_mag = 1;
-        } else {
-            g_attitude.mag_rejected++; /* -4096: this step runs without it */
-        }
+        have_mag = 0;
     }
-    /* calibration from raw counts, eq. (2) for the gyro */
-    gyr = pf_calib_gyro_apply(&PF_CAL_GYRO, imu.raw.gyr[0], imu.raw.gyr[1], imu.raw.gyr[2]);
-    acc = PF_EXAMPLE_ACC_APPLY(pf_vec3((float)imu.raw.acc[0], (float)imu.raw.acc[1],
-                                       (float)imu.raw.acc[2]));
+    gyr = pf_calib_affine_apply(&s_cal.gyro, pf_vec3((float)imu.raw.gyr[0], (float)imu.raw.gyr[1],
+                                                     (float)imu.raw.gyr[2]));
+    acc = pf_calib_affine_apply(&s_cal.acc, pf_vec3((float)imu.raw.acc[0], (float)imu.raw.acc[1],
+                                                    (float)imu.raw.acc[2]));
     if (have_mag) {
-        pf_vec3_t m = PF_EXAMPLE_MAG_APPLY(pf_vec3((float)mag.raw[0], (float)mag.raw[1],
-                                                   (float)mag.raw[2]));
+        pf_vec3_t m = pf_calib_affine_apply(
+            &s_cal.mag, pf_vec3((float)mag.raw[0], (float)mag.raw[1], (float)mag.raw[2]));
         st = pf_fusion_update(&s_filter, gyr, acc, m);
         g_attitude.mag_steps++;
     } else {
         st = pf_fusion_update_imu(&s_filter, gyr, acc);
     }
-    {
-        pf_quat_t q = pf_fusion_quat(&s_filter);
-        g_attitude.q = q;
-        g_attitude.euler = pf_euler_from_quat(q);
-        g_attitude.heading_rad = pf_euler_heading(q);
-        g_attitude.temp_degc = imu.temp_degc;
-        g_attitude.last_status = (int32_t)st;
-        g_attitude.steps++;
+    att.t_us = t_us;
+    att.q = pf_fusion_quat(&s_filter);
+    att.status = (int8_t)st;
+    att.flags = (uint8_t)(s_filter.flags & 0xFFu);
+    g_attitude.q = att.q;
+    g_attitude.euler = pf_euler_from_quat(att.q);
+    g_attitude.heading_rad = pf_euler_heading(att.q);
+    g_attitude.temp_degc = imu.temp_degc;
+    g_attitude.last_status = (int32_t)st;
+    g_attitude.steps++;
+    if ((s_stream & PF_LINK_STREAM_RAW) != 0u) {
+        raw.t_us = t_us;
+        for (i = 0u; i < 3u; ++i) {
+            raw.acc[i] = imu.raw.acc[i];
+            raw.gyr[i] = imu.raw.gyr[i];
+            raw.mag[i] = mag.raw[i];
+        }
+        raw.temp = imu.raw.temp;
+        link_send(PF_LINK_MSG_RAW, p, pf_link_raw_pack(&raw, p));
+    }
+    if ((s_stream & PF_LINK_STREAM_ATTITUDE) != 0u) {
+        uint8_t a[PF_LINK_ATTITUDE_LEN];
+        link_send(PF_LINK_MSG_ATTITUDE, a, pf_link_attitude_pack(&att, a));
     }
 }
 
@@ -365,19 +597,20 @@ static void timer_init(uint32_t rate_hz)
 
 int main(void)
 {
-    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
-
     clock_init();
-    i2c_init();
-    g_attitude.init_status = sensors_init();
+    i2c_init(s_pclk1_hz);
+    uart_init(s_pclk2_hz);
+    pf_link_rx_init(&s_rx);
     (void)pf_mpu6050_scale_init(&s_imu_scale, GYRO_FS, ACCEL_FS);
-    (void)pf_hmc5883l_scale_init(&s_mag_scale, MAG_GAIN);
-    p.dt_s = 1.0f / (float)PF_EXAMPLE_RATE_HZ;
-    p.alpha = PF_EXAMPLE_ALPHA;
-    p.inclination_rad = PF_EXAMPLE_INCLINATION_RAD;
-    (void)pf_fusion_init(&s_filter, &p);
+    s_init_status = sensors_init();
+    g_attitude.init_status = s_init_status;
+    g_attitude.mag_chip = s_mag_chip;
+    cal_load();
+    filter_init();
+    send_info(); /* announces the board */
     timer_init(PF_EXAMPLE_RATE_HZ);
     for (;;) {
+        link_service();
         __asm__ volatile("wfi");
     }
 }

@@ -1,10 +1,11 @@
 /*
- * startup.c - reset handler and vector table of the STM32F103ZET6 example.
+ * startup.c - reset handler and vector table of the STM32F103 example.
  *
  * The table holds the initial stack pointer, the 15 Cortex-M3 system
  * exceptions and the 60 interrupts of the high-density STM32F103 (RM0008
- * table 63). Only TIM2 is used; everything else goes to Default_Handler,
- * which stops in a loop a debugger can see.
+ * table 63; the medium-density C8 / CB use the first 43 of them, the same
+ * numbers). TIM2 and USART1 are used; everything else goes to
+ * Default_Handler, which stops in a loop a debugger can see.
  */
 #include <stdint.h>
 
@@ -17,6 +18,7 @@ int main(void);
 void Reset_Handler(void);
 void Default_Handler(void);
 void TIM2_IRQHandler(void);
+void USART1_IRQHandler(void);
 void HardFault_Handler(void);
 
 void Default_Handler(void)
@@ -114,7 +116,7 @@ const vector_entry_t g_vectors[16 + N_IRQ] = {
     {.fn = Default_Handler},
     {.fn = Default_Handler},
     {.fn = Default_Handler},
-    {.fn = Default_Handler},
+    {.fn = USART1_IRQHandler}, /* IRQ 37: USART1 */
     {.fn = Default_Handler},
     {.fn = Default_Handler},
     {.fn = Default_Handler},

@@ -26,18 +26,53 @@
 #define RCC_CFGR_PPRE1_DIV2 (4u << 8)
 #define RCC_CFGR_PLLSRC_HSE (1u << 16)
 #define RCC_CFGR_PLLMUL9 (7u << 18)
+#define RCC_APB2ENR_IOPAEN (1u << 2)
 #define RCC_APB2ENR_IOPBEN (1u << 3)
+#define RCC_APB2ENR_USART1EN (1u << 14)
 #define RCC_APB1ENR_TIM2EN (1u << 0)
 #define RCC_APB1ENR_I2C1EN (1u << 21)
 #define RCC_APB1RSTR_I2C1RST (1u << 21)
 
-/* Flash interface: 2 wait states above 48 MHz, prefetch buffer on */
+/* Flash interface (section 3.3.3 and PM0075): 2 wait states above 48 MHz,
+ * prefetch buffer on; the program / erase controller (FPEC) */
 #define FLASH_ACR REG32(0x40022000u)
+#define FLASH_KEYR REG32(0x40022004u)
+#define FLASH_SR REG32(0x4002200Cu)
+#define FLASH_CR REG32(0x40022010u)
+#define FLASH_AR REG32(0x40022014u)
 #define FLASH_ACR_LATENCY_2 2u
 #define FLASH_ACR_PRFTBE (1u << 4)
+#define FLASH_KEY1 0x45670123u
+#define FLASH_KEY2 0xCDEF89ABu
+#define FLASH_SR_BSY (1u << 0)
+#define FLASH_SR_PGERR (1u << 2)
+#define FLASH_SR_WRPRTERR (1u << 4)
+#define FLASH_SR_EOP (1u << 5)
+#define FLASH_CR_PG (1u << 0)
+#define FLASH_CR_PER (1u << 1)
+#define FLASH_CR_STRT (1u << 6)
+#define FLASH_CR_LOCK (1u << 7)
 
-/* GPIOB (section 9.2): CRL configures pins 0..7, four bits each */
+/* GPIO (section 9.2): CRL configures pins 0..7, CRH pins 8..15, four bits
+ * each (MODE 1:0, CNF 3:2); ODR selects pull-up / pull-down of an input */
+#define GPIOA_CRH REG32(0x40010804u)
+#define GPIOA_ODR REG32(0x4001080Cu)
 #define GPIOB_CRL REG32(0x40010C00u)
+
+/* USART1 (section 27.6): PA9 = TX, PA10 = RX, clocked from APB2 */
+#define USART1_BASE 0x40013800u
+#define USART1_SR REG32(USART1_BASE + 0x00u)
+#define USART1_DR REG32(USART1_BASE + 0x04u)
+#define USART1_BRR REG32(USART1_BASE + 0x08u)
+#define USART1_CR1 REG32(USART1_BASE + 0x0Cu)
+#define USART_SR_ORE (1u << 3)
+#define USART_SR_RXNE (1u << 5)
+#define USART_SR_TXE (1u << 7)
+#define USART_CR1_RE (1u << 2)
+#define USART_CR1_TE (1u << 3)
+#define USART_CR1_RXNEIE (1u << 5)
+#define USART_CR1_TXEIE (1u << 7)
+#define USART_CR1_UE (1u << 13)
 
 /* I2C1 (section 26.6) */
 #define I2C1_BASE 0x40005400u
@@ -76,8 +111,10 @@
 #define TIM_SR_UIF (1u << 0)
 #define TIM_EGR_UG (1u << 0)
 
-/* NVIC: TIM2 is interrupt 28 on the STM32F103 */
+/* NVIC: TIM2 is interrupt 28, USART1 interrupt 37 on the STM32F103 */
 #define NVIC_ISER0 REG32(0xE000E100u)
+#define NVIC_ISER1 REG32(0xE000E104u)
 #define TIM2_IRQN 28u
+#define USART1_IRQN 37u
 
 #endif /* STM32F103_H */
