@@ -8,8 +8,9 @@ VENV    := .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.stamp-deps
 # Extras the tests need (scipy/hypothesis for references, unicorn & co for the
-# emulated Cortex-M3); bench adds the peer libraries measured against.
-EXTRAS  ?= test,firmware
+# emulated Cortex-M3, pyserial and matplotlib for the device tools' end-to-end
+# test); bench adds the peer libraries measured against.
+EXTRAS  ?= test,firmware,device,plot
 
 .PHONY: demo test build bench firmware sysdeps deps clean
 
@@ -43,7 +44,7 @@ demo: build
 	$(VPY) -m pyfusion demo
 
 bench: sysdeps
-	$(MAKE) build EXTRAS=test,firmware,bench,plot STAMP=$(VENV)/.stamp-bench
+	$(MAKE) build EXTRAS=test,firmware,device,bench,plot STAMP=$(VENV)/.stamp-bench
 	$(VPY) -m pip install -q --disable-pip-version-check ".[bench]" --no-build-isolation --no-deps >/dev/null 2>&1 || true
 	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
 	$(VPY) bench/host_speed.py

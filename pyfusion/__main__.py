@@ -4,6 +4,9 @@ Commands (each lives in its own module and is imported only when used):
   demo       simulate the paper's experiments and print claim vs measured
   fuse       run the filter over a CSV log
   calibrate  fit accelerometer/magnetometer calibration from a CSV file
+  record     log a board's raw counts over its serial link (pyserial)
+  upload     store a calibration file on a board
+  live       show a board's attitude live (matplotlib)
 """
 import importlib
 import sys
@@ -12,6 +15,9 @@ COMMANDS = {
     "demo": "pyfusion.demo",
     "fuse": "pyfusion.cli_fuse",
     "calibrate": "pyfusion.cli_calibrate",
+    "record": "pyfusion.cli_record",
+    "upload": "pyfusion.cli_upload",
+    "live": "pyfusion.cli_live",
 }
 
 

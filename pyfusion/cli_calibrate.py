@@ -12,8 +12,15 @@ the sensor turned through many orientations (rest between moves helps the
 accelerometer); the gyro group needs the sensor still, so give the gyro
 rows of a still period with --gyro-rows (default: all rows).
 
-Exit status: 0 all fits accepted and the header written; 1 a fit was refused
-(its reason printed; no header written, so no partial calibration reaches
+A device log written by ``python -m pyfusion record`` carries the board's
+chips and ranges: the gyro range comes from it, the still period for the
+gyro bias and the still poses for the accelerometer are found in the data,
+the output is a calibration file (JSON, ``-o``; default FILE stem +
+'_cal.json') for ``fuse --calibration`` and ``upload``, and what the
+recording still lacks (time held still, faces not yet turned up) is said.
+
+Exit status: 0 all fits accepted and the output written; 1 a fit was refused
+(its reason printed; nothing written, so no partial calibration reaches
 firmware); 2 bad usage or unreadable file.
 """
 import argparse
@@ -22,7 +29,7 @@ import sys
 
 import numpy as np
 
-from . import calib
+from . import calfile, calib, devlog, guide
 
 GROUPS = {"gyro": ("gx", "gy", "gz"), "acc": ("ax", "ay", "az"), "mag": ("mx", "my", "mz")}
 
@@ -33,7 +40,10 @@ def _parser():
                                 epilog="CSV columns: gx,gy,gz (raw gyro counts at rest), "
                                        "ax,ay,az, mx,my,mz (any unit); see README 'Calibration'.")
     p.add_argument("csv", help="CSV file with a header row")
-    p.add_argument("--header", help="C header to write (default: FILE stem + '_calib.h')")
+    p.add_argument("--header", help="C header to write (default for a CSV that is not a device "
+                                    "log: FILE stem + '_calib.h')")
+    p.add_argument("-o", "--output", help="calibration file (JSON) to write (default for a "
+                                          "device log: FILE stem + '_cal.json')")
     p.add_argument("--prefix", default="PF_CAL", help="prefix of the C constants (default PF_CAL)")
     p.add_argument("--acc-field", type=float, default=1.0,
                    help="|a| after calibration, output units (default 1.0 = g; 9.80665 for m/s^2)")
@@ -44,8 +54,8 @@ def _parser():
     p.add_argument("--mag-reject", default="-4096",
                    help="magnetometer overflow marker, rows with it on any axis are skipped "
                         "(default -4096, the HMC5883L's; 'none' to keep every row)")
-    p.add_argument("--gyro-fs", type=int, default=250, choices=(250, 500, 1000, 2000),
-                   help="MPU6050 gyro full scale, deg/s (default 250)")
+    p.add_argument("--gyro-fs", type=int, choices=(250, 500, 1000, 2000),
+                   help="MPU6050 gyro full scale, deg/s (default: from a device log, else 250)")
     p.add_argument("--gyro-rows", default=":",
                    help="rows START:STOP (0-based, Python slice) taken at rest for the gyro bias")
     p.add_argument("--gyro-max-std", type=float, default=0.25,
@@ -101,6 +111,26 @@ def _print_field(label, cal):
     print(f"  samples       = {q.n} used, {q.n_rejected} rejected")
 
 
+def _hints(meta, cols, args):
+    """For a device log: group -> (advice line, rows to use or None)."""
+    rate = float(meta["rate_hz"])
+    lsb = float(meta["gyro_lsb_per_dps"])
+    out = {}
+    if all(n in cols for n in GROUPS["gyro"]):
+        gyr = np.stack([cols[n] for n in GROUPS["gyro"]], axis=1)
+        rest = guide.find_rest(gyr, rate, lsb, args.gyro_max_std)
+        out["gyro"] = (guide.rest_advice(rest, rate), rest)
+        still = guide.still_rows(gyr, rate, lsb)
+        if all(n in cols for n in GROUPS["acc"]):
+            acc = np.stack([cols[n] for n in GROUPS["acc"]], axis=1)
+            out["acc"] = (guide.face_advice("acc", guide.missing_faces(acc[still], np.zeros(3))),
+                          still)
+    if all(n in cols for n in GROUPS["mag"]):
+        mag = np.stack([cols[n] for n in GROUPS["mag"]], axis=1)
+        out["mag"] = (guide.face_advice("mag", guide.missing_faces(mag)), None)
+    return out
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
@@ -108,6 +138,23 @@ def main(argv=None):
     except (OSError, ValueError) as exc:
         print(f"calibrate: {exc}", file=sys.stderr)
         return 2
+    try:
+        meta = devlog.read_meta(args.csv)
+    except ValueError as exc:
+        print(f"calibrate: {exc}", file=sys.stderr)
+        return 2
+    if meta is not None:
+        fs = 250 << meta["gyro_fs"]
+        if args.gyro_fs is not None and args.gyro_fs != fs:
+            print(f"calibrate: --gyro-fs {args.gyro_fs} contradicts the log (+-{fs} deg/s)",
+                  file=sys.stderr)
+            return 2
+        args.gyro_fs = fs
+        print(f"device log: firmware {meta['firmware']}, gyro +-{fs} deg/s, "
+              f"accelerometer +-{meta['accel_range_g']} g, magnetometer {meta['mag_chip']}, "
+              f"{meta['rate_hz']} Hz")
+    elif args.gyro_fs is None:
+        args.gyro_fs = 250
     present = {g: c for g, c in GROUPS.items() if all(n in cols for n in c)}
     if not present:
         print("calibrate: no column group gx,gy,gz / ax,ay,az / mx,my,mz in the header",
@@ -116,11 +163,16 @@ def main(argv=None):
     n_rows = len(next(iter(cols.values())))
     print(f"{args.csv}: {n_rows} rows; fitting {', '.join(present)}")
     results, failed = {}, False
+    hints = _hints(meta, cols, args) if meta is not None else {}
     for group, names in present.items():
         data = np.stack([cols[n] for n in names], axis=1)
+        if group in hints:
+            print(hints[group][0])
         try:
             if group == "gyro":
                 lo, hi, _ = _slice(args.gyro_rows, n_rows)
+                if meta is not None and args.gyro_rows == ":" and hints["gyro"][1] is not None:
+                    lo, hi = hints["gyro"][1]
                 cal = calib.calibrate_gyro(data[lo:hi], full_scale_dps=args.gyro_fs,
                                            max_std_dps=args.gyro_max_std)
                 print(f"gyro: bias = [{', '.join('%.3f' % b for b in cal.bias_lsb)}] LSB = "
@@ -135,6 +187,9 @@ def main(argv=None):
                 reject = None
                 if group == "mag" and args.mag_reject.lower() != "none":
                     reject = float(args.mag_reject)
+                if group in hints and hints[group][1] is not None:
+                    data = data[hints[group][1]]
+                data = data[np.isfinite(data).all(axis=1)]  # rows without a sample
                 cal = fit(data, field=field, reject=reject, min_coverage=args.min_coverage)
                 _print_field(group, cal)
             results[f"{args.prefix}_{group.upper()}"] = cal
@@ -145,8 +200,21 @@ def main(argv=None):
             print(f"{group}: bad data - {exc}", file=sys.stderr)
             failed = True
     if failed:
-        print("calibrate: no header written (a fit was refused)")
+        print("calibrate: nothing written (a fit was refused)")
         return 1
+    if meta is not None or args.output:
+        out = args.output or os.path.splitext(args.csv)[0] + "_cal.json"
+        dev = meta or {"mag_chip": "none", "gyro_fs": [250, 500, 1000, 2000].index(args.gyro_fs),
+                       "accel_fs": 0, "mag_range": 0}
+        fits = {g: results.get(f"{args.prefix}_{g.upper()}") for g in GROUPS}
+        cal = calfile.Calibration.from_fits(
+            {k: dev[k] for k in ("mag_chip", "gyro_fs", "accel_fs", "mag_range", "firmware")
+             if k in dev}, fits["gyro"], fits["acc"], fits["mag"],
+            source={"log": os.path.basename(args.csv), "rows": n_rows})
+        cal.save(out)
+        print(f"wrote {out}")
+        if not args.header:
+            return 0
     path = args.header or os.path.splitext(args.csv)[0] + "_calib.h"
     guard = "".join(ch if ch.isalnum() else "_" for ch in os.path.basename(path)).upper()
     if guard[0].isdigit():

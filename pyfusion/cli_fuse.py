@@ -13,7 +13,12 @@ column order is free, other columns are ignored):
   t          time stamp, unit from --time-unit (default s); optional if --rate
 
 The filter runs at a fixed rate: --rate HZ, or the median step of the time
-column. Give calibrated data (see ``python -m pyfusion calibrate``).
+column. Give calibrated data (see ``python -m pyfusion calibrate``), or raw
+counts with --calibration FILE.json: each sensor then goes through the
+calibration file's c = M (raw - b), computed by the board's own C function.
+A device log (``python -m pyfusion record``) brings its rate, its time
+column t_us and its build: the host then runs the pipeline the board runs
+(the fixed-point filter for a PF_FIXED=1 firmware), sample for sample.
 
 Output CSV, one row per input row:
   t_s, qw, qx, qy, qz (body to earth; earth x = east, y = magnetic north,
@@ -30,6 +35,7 @@ import sys
 
 import numpy as np
 
+from . import calfile, devlog
 from .calib import GYRO_LSB_PER_DPS
 
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
@@ -63,6 +69,10 @@ def _parser():
     p.add_argument("--inclination-deg", type=float,
                    help="magnetic dip (default: from the first sample)")
     p.add_argument("--no-mag", action="store_true", help="ignore mx,my,mz (6-axis)")
+    p.add_argument("--calibration", help="calibration file (JSON) for raw-count columns")
+    p.add_argument("--build", choices=("float", "fixed"),
+                   help="the filter's arithmetic (default: a device log's firmware build, "
+                        "else float)")
     return p
 
 
@@ -96,16 +106,29 @@ def _group(cols, names, required):
 
 
 def fuse(cols, rate=None, time_col="t", time_unit="s", gyr_unit="rad/s", alpha=None,
-         inclination_deg=None, use_mag=True, warn=None, mode=None):
+         inclination_deg=None, use_mag=True, warn=None, mode=None, calibration=None,
+         fixed=False):
     """Run the filter over parsed columns; returns (t_s, q, status).
 
     mode None picks "paper" when alpha or inclination_deg is given (they are
-    paper-mode parameters), else "robust" (the package default)."""
+    paper-mode parameters), else "robust" (the package default).
+    calibration: a pyfusion.calfile.Calibration for raw-count columns.
+    fixed: run the fixed-point build (pyfusion.FusionFixed)."""
+    from .fixed import FusionFixed
     from .fusion import Fusion
 
-    gyr = _group(cols, ("gx", "gy", "gz"), True) * GYR_UNITS[gyr_unit]
+    if fixed:
+        Fusion = FusionFixed  # noqa: N806 - the same API, the board's arithmetic
+    gyr = _group(cols, ("gx", "gy", "gz"), True)
     acc = _group(cols, ("ax", "ay", "az"), True)
     mag = _group(cols, ("mx", "my", "mz"), False) if use_mag else None
+    if calibration is not None:
+        gyr = calibration.apply("gyro", gyr).astype(np.float64)
+        acc = calibration.apply("acc", acc).astype(np.float64)
+        if mag is not None:
+            mag = calibration.apply("mag", mag).astype(np.float64)
+    else:
+        gyr = gyr * GYR_UNITS[gyr_unit]
     n = gyr.shape[0]
     if n == 0:
         raise UsageError("input: no data rows")
@@ -159,8 +182,9 @@ def write_csv(fh, t, q, st):
     e = quat_to_euler(q, degrees=True)
     h = heading(q, degrees=True)
     fh.write("t_s,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,heading_deg,status\n")
+    # %.9g: the float32 quaternion reads back exactly
     for i in range(q.shape[0]):
-        fh.write("%.6f,%.8f,%.8f,%.8f,%.8f,%.5f,%.5f,%.5f,%.5f,%d\n"
+        fh.write("%.6f,%.9g,%.9g,%.9g,%.9g,%.5f,%.5f,%.5f,%.5f,%d\n"
                  % (t[i], q[i, 0], q[i, 1], q[i, 2], q[i, 3], e[i, 0], e[i, 1], e[i, 2], h[i],
                     st[i]))
 
@@ -177,9 +201,22 @@ def main(argv=None):
         except OSError as exc:
             raise UsageError(f"{args.csv}: {exc.strerror}") from None
         cols = read_csv(text)
+        meta = devlog.read_meta(text)
+        cal = calfile.load(args.calibration) if args.calibration else None
+        fixed = args.build == "fixed"
+        if meta is not None:
+            if args.build is None:
+                fixed = bool(meta.get("fixed"))
+            if args.rate is None and args.time_col == "t" and "t_us" in cols:
+                args.time_col, args.time_unit = "t_us", "us"
+                args.rate = float(meta["rate_hz"])
+            if cal is not None and any(cal.device[k] != meta[k] for k in
+                                       ("mag_chip", "gyro_fs", "accel_fs", "mag_range")):
+                raise UsageError("--calibration: taken with other chips or ranges than the log")
         t, q, st = fuse(cols, args.rate, args.time_col, args.time_unit, args.gyr_unit, args.alpha,
                         args.inclination_deg, not args.no_mag,
-                        warn=lambda m: print(m, file=sys.stderr), mode=args.mode)
+                        warn=lambda m: print(m, file=sys.stderr), mode=args.mode,
+                        calibration=cal, fixed=fixed)
     except (UsageError, ValueError) as exc:
         print(f"fuse: {exc}", file=sys.stderr)
         return 2

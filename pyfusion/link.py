@@ -375,21 +375,25 @@ class Port:
 
     def request(self, cmd, payload=b"", want=None, timeout_s=2.0, keep=False):
         """Sends a command and waits for the frame of type ``want`` (an ACK of
-        this command when want is None). Frames received meanwhile are kept
-        for the next :meth:`read` when ``keep``."""
+        this command when want is None) and returns it (parsed for an ACK).
+        Frames that arrive after the answer stay for the next :meth:`read`;
+        those that came before it too when ``keep``."""
         seq = self.send(cmd, payload)
         t_end = time.monotonic() + timeout_s
         held = []
         while time.monotonic() < t_end:
-            for f in self.read():
+            frames = self.read()
+            for i, f in enumerate(frames):
+                answer = None
                 if want is None and f.type == MSG_ACK:
                     ack = parse_ack(f.payload)
                     if ack.command == cmd and ack.command_seq == seq:
-                        self._backlog = held if keep else []
-                        return ack
+                        answer = ack
                 elif want is not None and f.type == want:
-                    self._backlog = held if keep else []
-                    return f
+                    answer = f
+                if answer is not None:
+                    self._backlog = (held if keep else []) + frames[i + 1:]
+                    return answer
                 held.append(f)
         self._backlog = held if keep else []
         raise LinkError(f"no answer to command 0x{cmd:02x} within {timeout_s:g} s")
@@ -401,7 +405,8 @@ class Port:
         return parse_cal(self.request(CMD_CAL_READ, want=MSG_CAL, timeout_s=timeout_s).payload)
 
     def set_stream(self, raw=True, attitude=False, timeout_s=2.0):
-        return self.request(CMD_STREAM, stream_command(raw, attitude), timeout_s=timeout_s)
+        return self.request(CMD_STREAM, stream_command(raw, attitude), timeout_s=timeout_s,
+                            keep=True)
 
     def write_cal(self, record, timeout_s=5.0):
         return self.request(CMD_CAL_WRITE, cal_write_command(record), timeout_s=timeout_s)

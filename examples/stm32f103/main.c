@@ -105,7 +105,7 @@ static uint8_t s_cal_source;
 static uint32_t s_cal_seq;
 static volatile uint8_t s_stream = PF_LINK_STREAM_ATTITUDE;
 static uint8_t s_tx_seq;
-static pf_link_rx_t s_rx;
+static pf_link_rx_t s_link_rx;
 static uint32_t s_rx_rejected;
 static uint32_t s_t_us;
 static uint32_t s_pclk1_hz = 8000000u; /* set by clock_init */
@@ -363,9 +363,9 @@ static void send_info(void)
     m.stream = s_stream;
     m.rate_hz = (uint16_t)PF_EXAMPLE_RATE_HZ;
     m.cal_seq = s_cal_seq;
-    m.rx_frames = s_rx.frames;
-    m.rx_crc_errors = s_rx.crc_errors;
-    m.rx_skipped = s_rx.skipped + s_rx.bad_length + uart_rx_overruns();
+    m.rx_frames = s_link_rx.frames;
+    m.rx_crc_errors = s_link_rx.crc_errors;
+    m.rx_skipped = s_link_rx.skipped + s_link_rx.bad_length + uart_rx_overruns();
     m.rx_rejected = s_rx_rejected;
     m.tx_dropped = uart_tx_dropped();
     m.i2c_errors = g_attitude.i2c_errors;
@@ -453,8 +453,8 @@ static void link_service(void)
     pf_link_frame_t f;
     uint8_t b;
     while (uart_recv(&b)) {
-        pf_link_rx_push(&s_rx, b);
-        while (pf_link_rx_next(&s_rx, &f)) {
+        pf_link_rx_push(&s_link_rx, b);
+        while (pf_link_rx_next(&s_link_rx, &f)) {
             handle(&f);
         }
     }
@@ -600,7 +600,7 @@ int main(void)
     clock_init();
     i2c_init(s_pclk1_hz);
     uart_init(s_pclk2_hz);
-    pf_link_rx_init(&s_rx);
+    pf_link_rx_init(&s_link_rx);
     (void)pf_mpu6050_scale_init(&s_imu_scale, GYRO_FS, ACCEL_FS);
     s_init_status = sensors_init();
     g_attitude.init_status = s_init_status;
