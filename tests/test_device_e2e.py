@@ -238,3 +238,197 @@ def _tilt_error_deg(q_est, q_true):
     c = np.clip(np.sum(a * b, axis=1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1),
                 -1.0, 1.0)
     return np.degrees(np.arccos(c))
+
+
+# ---- bad input and power cuts, on the board directly -------------------------------
+
+def _record(chip_code, offset):
+    from pyfusion import link
+    k = float(np.float32(1e-3))
+    eye = tuple(tuple(k if i == j else 0.0 for j in range(3)) for i in range(3))
+    off = tuple(float(np.float32(v)) for v in offset)
+    return link.CalRecord(1, 2, chip_code, 0, (off, eye), (off, eye), (off, eye))
+
+
+class Host:
+    """Commands to a Board and its answers, decoded."""
+
+    def __init__(self, board):
+        from pyfusion import link
+        self.link, self.board = link, board
+        self.dec = link.Decoder()
+        self.seq = 0
+        self.frames = self.dec.feed(board.drain())
+
+    def send_bytes(self, data):
+        new = self.dec.feed(self.board.receive(data))
+        self.frames += new
+        return new
+
+    def cmd(self, t, payload=b""):
+        self.seq = (self.seq + 1) & 0xFF
+        return self.send_bytes(self.link.encode(t, self.seq, payload))
+
+    def ack(self, t, payload=b""):
+        (f,) = [f for f in self.cmd(t, payload) if f.type == self.link.MSG_ACK]
+        return self.link.parse_ack(f.payload)
+
+    def info(self):
+        (f,) = [f for f in self.cmd(self.link.CMD_INFO) if f.type == self.link.MSG_INFO]
+        return self.link.parse_info(f.payload)
+
+    def cal(self):
+        (f,) = [f for f in self.cmd(self.link.CMD_CAL_READ) if f.type == self.link.MSG_CAL]
+        return self.link.parse_cal(f.payload)
+
+
+def test_bad_input_is_counted_and_refused(elf):
+    """GY-87 with a QMC5883L on the auxiliary bus. After a good calibration:
+    garbage bytes, a truncated frame, a wrong CRC, an unknown command, a
+    calibration of the wrong length, of garbage, for another chip and with
+    a NaN. Each is counted and refused, the flash page is not touched, the
+    board keeps the good constants, and its attitude through all of it
+    equals the host pipeline's with those constants, bit for bit."""
+    import random
+
+    from pyfusion import calfile, cli_fuse, link, sim
+    board = sb.Board(elf, "c8", mag="qmc5883l", aux=True)
+    board.boot()
+    h = Host(board)
+    good = _record(2, (30.0, -20.0, 10.0))
+    assert h.ack(link.CMD_CAL_WRITE, good.pack()).ok
+    page = board.cal_page_bytes()
+    assert h.ack(link.CMD_STREAM, link.stream_command(True, True)).ok
+    info0 = h.info()
+    rec = sim.simulate(sim.concat(sim.static(0.5, 200.0), sim.rotation(1.5, 200.0, 60.0)),
+                       mag=sim.Qmc5883lConfig(), seed=21)
+    samples = _samples(rec)
+    rng = random.Random(5)
+    wrong_crc = bytearray(link.encode(link.CMD_INFO, 9))
+    wrong_crc[-1] ^= 0x5A
+    bad_cal = bytearray(good.pack())
+    bad_cal[8:12] = np.float32(np.nan).tobytes()
+    bad_inputs = [
+        ("garbage", bytes(rng.randrange(256) for _ in range(64)), None),
+        ("truncated", link.encode(link.CMD_INFO, 10)[:5], None),
+        ("wrong CRC", bytes(wrong_crc), None),
+        ("unknown command", link.encode(0x99, 11), link.ACK_RESULTS[-2]),
+        ("cal of the wrong length", link.encode(link.CMD_CAL_WRITE, 12, good.pack()[:100]),
+         link.ACK_RESULTS[-1]),
+        ("cal of garbage", link.encode(link.CMD_CAL_WRITE, 13,
+                                       bytes(rng.randrange(256) for _ in range(link.CAL_LEN))),
+         link.ACK_RESULTS[-3]),
+        ("cal for an HMC5883L", link.encode(link.CMD_CAL_WRITE, 14,
+                                            _record(1, (0.0, 0.0, 0.0)).pack()),
+         link.ACK_RESULTS[-3]),
+        ("cal with a NaN", link.encode(link.CMD_CAL_WRITE, 15, bytes(bad_cal)),
+         link.ACK_RESULTS[-3]),
+    ]
+    raws, atts = [], []
+
+    def collect(frames):
+        for f in frames:
+            if f.type == link.MSG_RAW:
+                raws.append(link.parse_raw(f.payload))
+            elif f.type == link.MSG_ATTITUDE:
+                atts.append(link.parse_attitude(f.payload))
+
+    per = len(samples) // (len(bad_inputs) + 1)
+    for k, (what, data, answer) in enumerate(bad_inputs + [("end", b"", None)]):
+        for s in samples[k * per:(k + 1) * per]:
+            collect(h.dec.feed(board.tick(*s)))
+        if not data:
+            continue
+        frames = h.send_bytes(data)
+        acks = [link.parse_ack(f.payload) for f in frames if f.type == link.MSG_ACK]
+        if answer is None:
+            assert not acks, what
+        else:
+            assert len(acks) == 1 and acks[0].reason == answer, (what, acks)
+        # the truncated frame's missing bytes are taken from what follows: a
+        # good command after it is still answered
+        if what == "truncated":
+            assert h.ack(link.CMD_STREAM, link.stream_command(True, True)).ok
+    info1 = h.info()
+    assert info1.rx_crc_errors >= info0.rx_crc_errors + 2     # wrong CRC, truncated
+    assert info1.rx_rejected == info0.rx_rejected + 5
+    assert info1.rx_skipped >= info0.rx_skipped + 60
+    src, seq, now = h.cal()
+    assert (src, seq) == ("flash", 1) and now == good
+    assert board.cal_page_bytes() == page                     # nothing written
+    # it kept running with the good constants: the host's pipeline on the
+    # counts it sent gives its attitude, bit for bit
+    n = len(raws)
+    assert n == len(atts) == per * (len(bad_inputs) + 1) and h.dec.lost == 0
+    cols = {"t_us": np.array([r.t_us for r in raws], float)}
+    for i, c in enumerate("xyz"):
+        cols["g" + c] = np.array([r.gyr[i] for r in raws], float)
+        cols["a" + c] = np.array([r.acc[i] for r in raws], float)
+        cols["m" + c] = np.array([r.mag[i] if r.mag_usable else np.nan for r in raws], float)
+    cal = calfile.Calibration.from_record(good)
+    _, q, st = cli_fuse.fuse(cols, rate=200.0, time_col="t_us", time_unit="us",
+                             calibration=cal, fixed=True)
+    q_board = np.array([a.q for a in atts], np.float32)
+    assert np.array_equal(q.astype(np.float32).view(np.uint32), q_board.view(np.uint32))
+    assert np.array_equal(st, [a.status for a in atts])
+
+
+def test_power_cut_while_storing_never_leaves_bad_constants(elf):
+    """The board holds calibration A; B is written and the power fails after
+    k flash operations, for k from none to all of them (and, with the page
+    full, during its erase). After power returns the board uses A, B, or,
+    when the cut fell between an erase and the commit of the next record,
+    its data-sheet defaults: never anything else."""
+    from pyfusion import _link, link
+    a, b = _record(2, (1.0, 2.0, 3.0)), _record(2, (4.0, 5.0, 6.0))
+
+    def boot(page):
+        board = sb.Board(elf, "c8", mag="qmc5883l", aux=False, cal_page=page)
+        board.boot()
+        return board, Host(board)
+
+    board, h = boot(None)
+    assert h.ack(link.CMD_CAL_WRITE, a.pack()).ok
+    page_a = board.cal_page_bytes()
+    # the page full of A (6 slots of 164 bytes in 1 KB): the next write erases
+    board_f, hf = boot(None)
+    for _ in range(6):
+        assert hf.ack(link.CMD_CAL_WRITE, a.pack()).ok
+    page_full = board_f.cal_page_bytes()
+    _, _, default = boot(None)[1].cal()
+    assert default != a
+
+    def outcome(page):
+        board, h = boot(page)
+        src, seq, rec = h.cal()
+        return src, rec
+
+    for start, label in ((page_a, "one record"), (page_full, "full page")):
+        probe, hp = boot(start)
+        probe.fpec.ops = 0
+        assert hp.ack(link.CMD_CAL_WRITE, b.pack()).ok
+        n_ops = probe.fpec.ops
+        # every half-word of the slot, the commit last, after the erase if any
+        assert n_ops == _link.CONST["SLOT_LEN"] // 2 + (label == "full page")
+        seen = set()
+        for k in sorted({0, 1, 2, n_ops // 2, n_ops - 2, n_ops - 1, n_ops}):
+            board, h = boot(start)
+            board.fpec.ops, board.fpec.cut_after = 0, k
+            try:
+                h.cmd(link.CMD_CAL_WRITE, b.pack())
+                cut = False
+            except sb.PowerCut:
+                cut = True
+            assert cut == (k < n_ops), (label, k)
+            assert not board.fpec.violations
+            src, rec = outcome(board.cal_page_bytes())
+            if not cut:
+                want = {("flash", b)}
+            elif label == "one record":
+                want = {("flash", a)}                    # B not committed: A stays
+            else:
+                want = {("flash", a), ("default", default)}  # erased before B's commit
+            assert (src, rec) in want, (label, k, src)
+            seen.add(src)
+        if label == "full page":
+            assert seen == {"flash", "default"}
