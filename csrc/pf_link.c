@@ -50,18 +50,21 @@ static float getf(const uint8_t *p)
 
 /* ---- frames ----------------------------------------------------------------- */
 
+/* The CRC of each 4-bit value (polynomial 0x1021), for a nibble at a time:
+ * a 32-byte table instead of 512, about a third of the bitwise loop's work. */
+static const uint16_t k_crc_nibble[16] = {
+    0x0000u, 0x1021u, 0x2042u, 0x3063u, 0x4084u, 0x50A5u, 0x60C6u, 0x70E7u,
+    0x8108u, 0x9129u, 0xA14Au, 0xB16Bu, 0xC18Cu, 0xD1ADu, 0xE1CEu, 0xF1EFu};
+
 uint16_t pf_link_crc16(const uint8_t *p, uint32_t n, uint16_t crc)
 {
     uint32_t c = crc;
     uint32_t i;
-    unsigned k;
     PF_ASSERT(p != NULL || n == 0u);
     for (i = 0u; i < n; ++i) {
         c ^= (uint32_t)p[i] << 8;
-        for (k = 0u; k < 8u; ++k) {
-            c = (c & 0x8000u) != 0u ? (c << 1) ^ 0x1021u : c << 1;
-        }
-        c &= 0xFFFFu;
+        c = ((c << 4) & 0xFFFFu) ^ k_crc_nibble[(c >> 12) & 0xFu];
+        c = ((c << 4) & 0xFFFFu) ^ k_crc_nibble[(c >> 12) & 0xFu];
     }
     return (uint16_t)c;
 }
