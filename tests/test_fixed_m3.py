@@ -191,25 +191,22 @@ def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
 
 # Instructions of pf_robust_fx_update (through its shims, -O2) over
 # BUDGET_N samples of the benchmark trace, as bench/results/cortex_m3.md
-# counts them. Measured 1,868 (9-axis) and 1,613 (6-axis) median; the
-# largest after the first sample (the first runs the float start: 4,126 and
-# 1,471) are the slow supervisor's tick samples, 2,323 and 2,034 (its
-# integer halves; 3,147 and 2,440 when it was float). The
-# regression budgets are those plus about 2 %; the issue's target for the
-# 9-axis median is 2,000 (it gave none for the robust 6-axis step). The
-# float robust step measures 6,250 / 5,289 median: the integer step must
-# stay within a third of it (0.30 and 0.31 now).
+# counts them: median budgets and budgets for the largest call after the
+# first (the first runs the float start). The largest are the slow
+# supervisor's tick samples, which run the float supervisor of
+# pf_robust_tick.c (one code for both builds). Budgets are the measured
+# counts plus about 2 %; the target for the 9-axis median is 2,000, and the
+# integer step must stay within a third of the float step's median.
 ROBUST_BUDGETS = {            # shim: (median budget, max-after-the-first budget)
-    "bench_robust_fx_update": (1905, 2370),
-    "bench_robust_fx_update_imu": (1645, 2075),
+    "bench_robust_fx_update": (1905, 3215),
+    "bench_robust_fx_update_imu": (1645, 2490),
 }
 ROBUST_TARGET_MEDIAN = 2000   # the issue's target, fixed robust 9-axis
 # The public functions of the PF_FIXED=1 image in robust mode: the same step
-# plus the dispatch in pf_fusion_update (measured 1,891 / 1,635 median,
-# 2,346 / 2,056 max after the first sample).
+# plus the dispatch in pf_fusion_update.
 ROBUST_PUBLIC_BUDGETS = {
-    "bench_update": (1930, 2395),
-    "bench_update_imu": (1670, 2100),
+    "bench_update": (1930, 3240),
+    "bench_update_imu": (1670, 2510),
 }
 
 
@@ -387,17 +384,18 @@ def test_pf_fixed_image_robust_public_functions_within_budget(fw, fixed_image):
 
 
 def test_state_struct_same_in_both_builds(fw, m3, fixed_image):
-    """pf_fusion_t is one struct for PF_FIXED=0 and =1 (the integer code
-    keeps its state as float): 60 bytes of paper-mode state, the robust
-    coefficients rc (64) and state rs (92), no padding. (The issue's "at
-    most 64 bytes, 96 with the robust mode's state" is met by the paper part
-    alone; bench/results/cortex_m3.md reports it.)"""
+    """The state structs are the same for PF_FIXED=0 and =1 (the integer code
+    keeps its state as float) and on the host and the Cortex-M3:
+    pf_fusion_t is the mode word and the union of pf_paper_t and pf_robust_t
+    (= its coefficients + state, no padding)."""
     m3run, m3bench = fw
     default = m3bench.struct_sizes(m3)
     fixed = m3bench.struct_sizes(m3run.M3(os.path.join(fixed_image, "stm32f103_O2.elf")))
     assert default == fixed
-    assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == (
-        default["pf_fusion_t_paper_part"] + default["pf_robust_coef_t"]
-        + default["pf_robust_state_t"])
+    assert default["pf_fusion_t"] == _fusion_fx.STATE_SIZE == 4 + max(
+        default["pf_paper_t"], default["pf_robust_t"])
+    assert default["pf_fusion_t_paper_only"] == 4 + default["pf_paper_t"] <= 64
+    assert default["pf_robust_t"] == _fusion_fx.ROBUST_SIZE == (
+        default["pf_robust_coef_t"] + default["pf_robust_state_t"])
     assert (default["pf_robust_coef_t"], default["pf_robust_state_t"]) == (
         _fusion_fx.ROBUST_COEF_SIZE, _fusion_fx.ROBUST_STATE_SIZE)

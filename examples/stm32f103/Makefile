@@ -7,6 +7,9 @@
 #   make ... EXTRA_CFLAGS=-DPF_FIXED=0       the float filter instead of the
 #                                            fixed-point default of this core
 #                                            (csrc/pf_config.h)
+#   make ... PAPER=1                         the paper's mode compiled in too
+#                                            (-DPF_EXAMPLE_MODE=PF_FUSION_MODE_PAPER
+#                                            to run it)
 # Output: BUILD/stm32_example.elf, .bin (flash it at 0x08000000), .map, and
 # the size printed. The part's last flash page holds the calibration.
 CC       := arm-none-eabi-gcc
@@ -22,10 +25,12 @@ endif
 NUMERICS := $(shell cat $(CSRC)/numerics.flags)
 WARNINGS := $(shell cat $(CSRC)/warnings.flags)
 ARCH     := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-# -Os: the default image must leave half of a C8's 64 KB to the application
+# -Os and the robust mode only: the default image must leave half of a C8's
+# 64 KB to the application
 OPT      ?= -Os
+PAPER    ?= 0
 CFLAGS   := $(ARCH) $(OPT) $(NUMERICS) $(WARNINGS) -ffunction-sections -fdata-sections -g \
-            -I. -I$(CSRC) $(EXTRA_CFLAGS)
+            -DPF_FUSION_PAPER=$(PAPER) -I. -I$(CSRC) $(EXTRA_CFLAGS)
 LDFLAGS  := $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc-sections \
             -L. -T $(LDSCRIPT)
 # all of csrc/ (the module's files depend on each other as it grows);

@@ -554,7 +554,7 @@ static void step(void)
     att.t_us = t_us;
     att.q = pf_fusion_quat(&s_filter);
     att.status = (int8_t)st;
-    att.flags = (uint8_t)(s_filter.flags & 0xFFu);
+    att.flags = (uint8_t)(pf_fusion_flags(&s_filter) & 0xFFu);
     g_attitude.q = att.q;
     g_attitude.euler = pf_euler_from_quat(att.q);
     g_attitude.heading_rad = pf_euler_heading(att.q);
