@@ -230,3 +230,12 @@ def test_page_scan_write_then_commit():
     off, seq, free = _link.page_scan(bytes(page))
     assert (off, seq, free) == (5 * slot, 6, -1)                 # full: erase before writing
     assert bytes(page[off + 8:off + 8 + link.CAL_LEN]) == recs[5]
+
+
+def test_bandwidth_sums_of_docs_protocol():
+    """The sums docs/protocol.md states for 200 Hz at 230400 baud."""
+    assert link.BAUD == 230400
+    assert link.frame_bytes_per_s(200, raw=True) == 6400
+    assert link.frame_bytes_per_s(200, raw=False, attitude=True) == 5800
+    both = link.frame_bytes_per_s(200, raw=True, attitude=True)
+    assert both == 12200 and both * 10 / link.BAUD < 0.55

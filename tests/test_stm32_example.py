@@ -361,3 +361,23 @@ def test_example_runs_the_pipeline_bit_exactly(request, variant, chip):
         assert "pf_atan2f" in ran[True]
     assert cost[True] <= STEP_BUDGET[variant][0] and cost[False] <= STEP_BUDGET[variant][1]
     assert board.stack_used() <= 0x1000
+
+
+def test_readme_sizes_are_the_builds(images):
+    """README's size table (written by bench/example_size.py from the build)
+    holds what this compiler builds, for each part as shipped; with another
+    compiler version the figures may differ and the check is skipped."""
+    with open(os.path.join(ROOT, "README.md")) as fh:
+        text = fh.read()
+    block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
+    version = subprocess.run([shutil.which("arm-none-eabi-gcc"), "--version"],
+                             capture_output=True, text=True, check=True).stdout.splitlines()[0]
+    if version not in block:
+        pytest.skip(f"README's sizes are for another compiler than {version}")
+    for part, (path, _) in images.items():
+        sec = section_sizes(path)
+        flash = sum(sec[s][0] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
+        ram = sec[".data"][0] + sec[".bss"][0]
+        row = [ln for ln in block.splitlines() if f"(`{part}`) | as shipped" in ln]
+        assert len(row) == 1, part
+        assert f"| {flash:,} B of" in row[0] and f"| {ram:,} B of" in row[0], (part, row[0])
