@@ -236,9 +236,8 @@ def test_aux_magnetometer_needs_the_bypass():
 # Executed instructions of one TIM2 step (Unicorn count, IT-skipped not
 # included), with / without a new magnetometer sample, the raw and the
 # attitude frames sent: I2C register handling, parsing, calibration,
-# filter, Euler angles, heading, two frames with their CRC. Measured
-# (robust mode, -Os): fixed point (the default) 7,779 / 6,625 (QMC5883L),
-# float (-DPF_FIXED=0) 14,254 / 12,608. Budgets: those plus about 10 %.
+# filter, Euler angles, heading, two frames with their CRC. Budgets: the
+# counts measured (printed with pytest -s) plus about 10 %.
 STEP_BUDGET = {"fixed": (8_550, 7_300), "float": (15_700, 13_900)}
 
 
