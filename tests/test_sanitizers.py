@@ -285,6 +285,28 @@ def build_script(_fusion=_fusion):
                 s.add(cmd, st0)
             else:
                 s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(r) for r in raw[i]))
+    qs = rng.integers(0, 256, n)
+    mq = mb.copy()
+    mq[6] = np.frombuffer(np.array([-32768, 5, 0], "<i2").tobytes(), np.uint8)
+    for r in range(3):
+        raw, m_o, st = np.empty((n, 3), np.int16), np.empty((n, 3), np.float32), np.empty(n, np.int8)
+        st0 = _sensors.qmc5883l_parse_batch(mq, qs.astype(np.uint8), r, raw, m_o, st)
+        for i in range(n):
+            cmd = f"qmc {r} {qs[i]} " + " ".join(str(b) for b in mq[i])
+            if st0 != 0:
+                s.add(cmd, st0)
+            else:
+                s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(v) for v in raw[i]))
+    for rate, r, osr in ((2, 0, 0), (3, 1, 3), (4, 0, 0), (0, 2, 0), (0, 0, 4)):
+        st0, c = _sensors.qmc5883l_control_1(rate, r, osr)
+        s.add(f"qmcctl {rate} {r} {osr}", st0, c)
+    for v in (0xFF, 0x00):
+        s.add(f"qmcid {v}", _sensors.qmc5883l_check_id(v))
+    tables = (_sensors.MPU6050_GYRO_LSB_PER_DPS, _sensors.MPU6050_ACCEL_LSB_PER_G,
+              _sensors.HMC5883L_LSB_PER_GAUSS, _sensors.HMC5883L_RATES_HZ,
+              _sensors.QMC5883L_LSB_PER_GAUSS, _sensors.QMC5883L_RATES_HZ)
+    for k in range(9):
+        s.add(f"tables {k}", *(hx(t[k] if k < len(t) else 0.0) for t in tables))
     for v in (0x68, 0x69, 0, 255):
         s.add(f"mpuid {v}", _sensors.mpu6050_check_id(v))
     for ident in (b"H43", b"H44", b"\0\0\0"):

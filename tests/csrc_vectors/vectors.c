@@ -264,6 +264,37 @@ int main(void)
                 pv(out.mag_ut);
                 for (i = 0; i < 3; ++i) printf(" %d", out.raw[i]);
             }
+        } else if (!strcmp(op, "qmc")) {
+            uint8_t b[6];
+            pf_mag_scale_t s;
+            pf_mag_sample_t out;
+            long rng = ri(), status = ri();
+            int i, st;
+            for (i = 0; i < 6; ++i) b[i] = (uint8_t)ri();
+            st = (int)pf_qmc5883l_scale_init(&s, (pf_qmc5883l_range_t)rng);
+            if (st != 0) {
+                printf("%d", st);
+            } else {
+                printf("%d", (int)pf_qmc5883l_parse(b, (uint8_t)status, &s, &out));
+                pv(out.mag_ut);
+                for (i = 0; i < 3; ++i) printf(" %d", out.raw[i]);
+            }
+        } else if (!strcmp(op, "qmcctl")) {
+            uint8_t c = 0u;
+            long rate = ri(), rng = ri();
+            int st = (int)pf_qmc5883l_control_1((pf_qmc5883l_rate_t)rate, (pf_qmc5883l_range_t)rng,
+                                                (pf_qmc5883l_osr_t)ri(), &c);
+            printf("%d %u", st, (unsigned)c);
+        } else if (!strcmp(op, "qmcid")) {
+            printf("%d", (int)pf_qmc5883l_check_id((uint8_t)ri()));
+        } else if (!strcmp(op, "tables")) {
+            long k = ri();
+            pf(pf_mpu6050_gyro_lsb_per_dps((pf_mpu6050_gyro_fs_t)k));
+            pf(pf_mpu6050_accel_lsb_per_g((pf_mpu6050_accel_fs_t)k));
+            pf(pf_hmc5883l_lsb_per_gauss((pf_hmc5883l_gain_t)k));
+            pf(pf_hmc5883l_rate_hz((pf_hmc5883l_rate_t)k));
+            pf(pf_qmc5883l_lsb_per_gauss((pf_qmc5883l_range_t)k));
+            pf(pf_qmc5883l_rate_hz((pf_qmc5883l_rate_t)k));
         } else if (!strcmp(op, "mpuid")) {
             printf("%d", (int)pf_mpu6050_check_id((uint8_t)ri()));
         } else if (!strcmp(op, "hmcid")) {

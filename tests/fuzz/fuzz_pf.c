@@ -506,6 +506,7 @@ static void fuzz_sensors(cursor_t *c)
     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
     pf_mpu6050_scale_t is;
     pf_hmc5883l_scale_t ms;
+    pf_mag_scale_t qs;
     pf_status_t st;
     uint8_t cfg = u8(c), id[3];
     uint32_t steps = 0u;
@@ -526,6 +527,23 @@ static void fuzz_sensors(cursor_t *c)
     st = pf_hmc5883l_check_id(id);
     CHECK(st == PF_OK || st == PF_E_SENSOR_ID, "hmc check_id %d", st);
     CHECK((st == PF_OK) == (id[0] == 'H' && id[1] == '4' && id[2] == '3'), "hmc id mismatch");
+    {
+        uint8_t k = u8(c), ctl = 0u;
+        st = pf_qmc5883l_scale_init(&qs, (pf_qmc5883l_range_t)(k & 3u));
+        CHECK((st == PF_OK) == ((k & 3u) < 2u) && isfinite(qs.mag_ut_per_lsb), "qmc scale_init");
+        st = pf_qmc5883l_control_1((pf_qmc5883l_rate_t)(k & 7u), (pf_qmc5883l_range_t)((k >> 3) & 3u),
+                                   (pf_qmc5883l_osr_t)((k >> 5) & 7u), &ctl);
+        CHECK(st == PF_OK || st == PF_E_SENSOR_PARAM, "qmc control_1 %d", st);
+        CHECK((ctl & 3u) == 1u, "qmc control_1 not continuous");
+        st = pf_qmc5883l_check_id(k);
+        CHECK((st == PF_OK) == (k == 0xFFu), "qmc id");
+        CHECK(pf_mpu6050_gyro_lsb_per_dps((pf_mpu6050_gyro_fs_t)(k & 7u)) >= 0.0f &&
+              pf_mpu6050_accel_lsb_per_g((pf_mpu6050_accel_fs_t)(k & 7u)) >= 0.0f &&
+              pf_hmc5883l_lsb_per_gauss((pf_hmc5883l_gain_t)(k & 15u)) >= 0.0f &&
+              pf_hmc5883l_rate_hz((pf_hmc5883l_rate_t)(k & 15u)) >= 0.0f &&
+              pf_qmc5883l_lsb_per_gauss((pf_qmc5883l_range_t)(k & 3u)) >= 0.0f &&
+              pf_qmc5883l_rate_hz((pf_qmc5883l_rate_t)(k & 7u)) >= 0.0f, "tables");
+    }
 
     p.mode = (cfg & 0x40u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
     st = pf_fusion_init(&f, &p);
@@ -562,6 +580,18 @@ static void fuzz_sensors(cursor_t *c)
             st = pf_fusion_update(&f, s.gyr_rad_s, s.acc_m_s2, hs.mag_ut);
             CHECK(st_update(st), "update status %d", st);
             if (sm != PF_OK) CHECK(st == PF_E_MAG || st == PF_E_ACC, "NaN field gave %d", st);
+        } else if (op & 8u) {
+            uint8_t qst = u8(c);
+            for (k = 0; k < sizeof mbuf; ++k) mbuf[k] = u8(c);
+            sm = pf_qmc5883l_parse(mbuf, qst, &qs, &hs);
+            CHECK(sm == PF_OK || sm == PF_E_MAG_OVERFLOW, "qmc parse %d", sm);
+            CHECK((sm == PF_OK) == finite_v(hs.mag_ut), "qmc NaN iff unusable");
+            CHECK(sm == PF_OK || (qst & PF_QMC5883L_STATUS_OVL) != 0u ||
+                  hs.raw[0] == -32768 || hs.raw[0] == 32767 || hs.raw[1] == -32768 ||
+                  hs.raw[1] == 32767 || hs.raw[2] == -32768 || hs.raw[2] == 32767,
+                  "qmc overflow without cause");
+            st = pf_fusion_update(&f, s.gyr_rad_s, s.acc_m_s2, hs.mag_ut);
+            CHECK(st_update(st), "update status %d", st);
         } else {
             st = pf_fusion_update_imu(&f, s.gyr_rad_s, s.acc_m_s2);
             CHECK(st_imu(st) && st != PF_E_GYR, "update_imu status %d", st);
