@@ -1,6 +1,6 @@
 /*
  * pf_calib.h - sensor calibration estimated on the device, in fixed memory:
- * gyro bias (../shared/paper, eq. (1)-(2)), the paper's per-axis offset and
+ * gyro bias (the paper's eq. (1)-(2)), the paper's per-axis offset and
  * scale fit for an accelerometer or magnetometer (eq. (3)-(6)), and, beyond
  * the paper, a full ellipsoid fit (offset + symmetric 3x3 soft-iron matrix).
  *
@@ -10,7 +10,7 @@
  * not changed by solve, so accumulation may go on).
  *
  * Gyro bias: exact int64 sums of raw int16 counts and of their squares; the
- * mean is the bias (eq. (1) as a mean of N samples, NOTES.md), the spread
+ * mean is the bias (eq. (1) as a mean of N samples, docs/design.md), the spread
  * tells a device at rest from one that moves.
  *
  * Field fits: the residual of the paper's objective, u = |c|^2 - G^2, is a
@@ -18,8 +18,8 @@
  * quartic and every normal matrix, U itself and its exact Gauss-Newton
  * system follow from the 35 sums of the monomials x^i y^j z^k, i+j+k <= 4.
  * The sums are taken about a fixed prior centre and radius (params) so they
- * are O(1) and float32 keeps its digits (FACTS.md: raw counts give a normal
- * matrix near 3e8 in condition; centred and scaled, near 3).
+ * are O(1) and float32 keeps its digits (raw counts would give a normal
+ * matrix whose condition is beyond float32's; docs/sensors.md).
  * Solve: a linear least-squares fit of the quadric with the normalisation
  * trace = 1, then Gauss-Newton steps on the exact objective U of eq. (6).
  *
@@ -34,11 +34,9 @@
  *     if (pf_calib_sphere_solve(&acc, &sp, &cal) == PF_OK) { ... }
  *     then per sample: c = pf_calib_sphere_apply(&cal, m);
  *
- * Memory: pf_calib_gyro_t 72 bytes, pf_calib_fit_t 320 bytes (both on a
- * 32-bit target). Solve uses 2.9 KB of stack (measured, Cortex-M3 -O2) and
- * no other memory. Cortex-M3 cost (exact, -O2, bench/calib_speed.py): add
- * 3,740 instructions per sample (median), sphere solve 0.50 M, ellipsoid
- * solve 0.98 M instructions (about 9 and 17 ms at 72 MHz by the cycle model).
+ * Memory: the accumulators are the structs below; a solve uses only stack
+ * (its size and the Cortex-M3 cost of every call are in
+ * bench/results/cortex_m3.md).
  */
 #ifndef PF_CALIB_H
 #define PF_CALIB_H
@@ -129,10 +127,9 @@ float pf_calib_gyro_gain(uint32_t fs_sel);
 
 /* What the user tunes: the prior that centres and scales the sums. It needs
  * to be right only roughly (within about one field radius); it changes the
- * rounding, not the fit. Measured (tests/test_calib.py): a centre off by one
- * field radius gives condition ~200 instead of ~7, by two radii ~1.6e3 (gain
- * still within 2e-5 of the float64 optimum), by four ~1.7e4, which the
- * default max_condition refuses. */
+ * rounding, not the fit: the further off the centre, the worse the
+ * condition of the solve, and a centre several field radii off is refused by
+ * the default max_condition (tests/test_calib.py). */
 typedef struct {
     pf_vec3_t centre;  /* prior centre, sample units; default 0 (accelerometers and
                           magnetometers without strong hard iron are centred near 0;
@@ -179,7 +176,7 @@ typedef struct {
                                (1 = g or normalised; 9.80665 for m/s^2; 54.2 for uT) */
     uint32_t min_samples;   /* fewest accepted samples; 0 = the model's default
                                (sphere 100, ellipsoid 150: NXP's 7- and 10-parameter
-                               acceptance counts, FACTS.md) */
+                               acceptance counts, docs/sensors.md) */
     float min_coverage;     /* in [0, 1]; default 0.1 (see pf_calib_quality_t): a
                                hemisphere gives 0.25, a 60 deg cap 0.06 */
     float max_condition;    /* largest accepted condition number of the linear solve's
@@ -188,7 +185,7 @@ typedef struct {
     uint32_t iterations;    /* most Gauss-Newton steps on the exact objective U;
                                0 = the linear solution only; default 8 */
     float max_rms_pct;      /* largest accepted rms_pct, > 0; default 5 (NXP's 4-5 %
-                               acceptance, FACTS.md). Coverage is measured about the
+                               acceptance, docs/sensors.md). Coverage is taken about the
                                fitted centre, so a cloud of samples from one pose
                                can fit a tiny sphere whose directions look spread;
                                its residual (tens of percent) gives it away */

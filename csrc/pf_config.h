@@ -31,10 +31,10 @@
 /*
  * PF_RSQRT_INTEGER: 1 computes 1/sqrt(x) with a table-seeded Newton
  * iteration in Q31 fixed point (two steps of 32x32->64 multiplies, within
- * 0.52 ulp of the exact value, about 50 instructions on a Cortex-M3); 0 uses
- * 1.0f / sqrtf(x) (correctly rounded, about 470 instructions on a Cortex-M3
- * without FPU). Both give identical results on every target, since both are
- * built from exactly rounded or integer operations only.
+ * about half an ulp of the exact value, a tenth of the cost of the libm path
+ * on a core without FPU); 0 uses 1.0f / sqrtf(x). Both give identical
+ * results on every target, since both are built from exactly rounded or
+ * integer operations only.
  */
 #ifndef PF_RSQRT_INTEGER
 #define PF_RSQRT_INTEGER 1

@@ -1,6 +1,6 @@
 /*
  * pf_euler.h - ZYX Euler angles and compass heading from a quaternion,
- * eq. (20) with the roll misprint corrected (NOTES.md).
+ * eq. (20) with the roll misprint corrected (docs/design.md).
  *
  * Angles in radians. yaw about earth z (up), counter-clockwise from earth x
  * (east); pitch about y; roll about x; applied in the order z, y, x.
@@ -24,8 +24,8 @@ typedef struct {
 } pf_euler_t;
 
 /* Worst-case error of pf_atan2f against the exact atan2 of its float
- * arguments, in radians (measured over a dense grid in tests): 2e-6 rad,
- * 1.1e-4 deg. */
+ * arguments, in radians (the bound the tests check over a dense grid):
+ * 2e-6 rad, 1.1e-4 deg. */
 #define PF_ATAN2F_MAX_ERR_RAD 2.0e-6f
 
 /* atan2(y, x) in [-pi, pi] from a degree-11 odd minimax polynomial on
@@ -41,7 +41,7 @@ float pf_atan2f(float y, float x);
  *   roll  = atan2(2 (w x + y z), 1 - 2 (x^2 + y^2))
  * Error at most 2e-6 rad per angle from pf_atan2f, plus the float rounding
  * of the matrix terms (about 1.2e-7 absolute), which roll and yaw amplify
- * by 1 / cos(pitch): worst case 1e-3 deg for |pitch| <= 89.5 deg (measured
+ * by 1 / cos(pitch): at most 1e-3 deg for |pitch| <= 89.5 deg (checked
  * against scipy in the tests). At pitch = +-90 deg (gimbal lock) roll and
  * yaw are not separable; the formulas then give a finite split of their
  * sum, and pitch stays accurate to the pole. */

@@ -1,5 +1,5 @@
 /*
- * pf_euler_fx.c - eq. (20) (roll misprint corrected, NOTES.md) and the
+ * pf_euler_fx.c - eq. (20) (roll misprint corrected, docs/design.md) and the
  * compass heading with Q30 / Q29 integer internals behind the float API of
  * pf_euler.h; pf_euler.c calls these when PF_FIXED is 1.
  *
@@ -8,8 +8,8 @@
  * an integer octant reduction, a reciprocal by one UDIV seed and one Newton
  * step, and a degree-15 odd minimax polynomial in Q30; angles are Q29
  * (|angle| <= pi < 4). Worst case against the exact atan2 of the Q30 terms:
- * 3.7e-8 rad from the polynomial plus a few units of Q29/Q30 (5e-8 rad,
- * 2.9e-6 deg; 4.1e-8 measured in tests/test_fixed.py); the float
+ * 3.7e-8 rad from the polynomial plus a few units of Q29/Q30 (at most 5e-8
+ * rad, 2.9e-6 deg, the bound tests/test_fixed.py checks); the float
  * rounding of the input quaternion then adds what it adds to the float path
  * (amplified by 1 / cos(pitch) for roll and yaw).
  */

@@ -186,12 +186,12 @@ PF_INLINE float pf_fx_to_float(int32_t v, int32_t q)
     return pf_bits_float(sign | (((uint32_t)(158 - (int32_t)lz - q) << 23) + m - 0x00800000u));
 }
 
-/* ---- vectors and quaternions in Q30 (shared by pf_fusion_fx.c and
+/* ---- vectors and quaternions in Q30 (shared by pf_paper_fx.c and
  * pf_robust_fx.c) ---- */
 
 /* The few helpers called several times per update are inlined at every call:
- * on the Cortex-M3 a call returning a struct by memory costs 15-20
- * instructions, a fifth of a normalisation. */
+ * on the Cortex-M3 a call returning a struct by memory costs a sizeable
+ * share of a normalisation. */
 #if defined(__GNUC__)
 #define PF_FX_HOT static inline __attribute__((always_inline))
 #else

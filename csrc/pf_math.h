@@ -1,7 +1,7 @@
 /*
  * pf_math.h - small vector and quaternion math, passed by value.
  *
- * Conventions (../shared/paper/NOTES.md): quaternions are [w, x, y, z];
+ * Conventions (docs/design.md): quaternions are [w, x, y, z];
  * q rotates body-frame vectors into the earth frame: v_E = q * v_A * conj(q).
  * Everything is single precision; every literal carries an `f` so nothing is
  * promoted to double (the Cortex-M3 has no FPU, and a double costs several
@@ -55,9 +55,8 @@ PF_INLINE float pf_absf(float f)
 
 /*
  * Float comparisons as integer comparisons. On a core without FPU every
- * float compare is a call into the soft-float library (25-40 instructions on
- * a Cortex-M3); these are 2-4 instructions and give the same answer for the
- * arguments stated.
+ * float compare is a call into the soft-float library; these are a few
+ * integer instructions and give the same answer for the arguments stated.
  */
 
 /* 1 when f < 0 (f not NaN); -0 is not below 0, as with the float compare. */

@@ -119,7 +119,7 @@ pf_quat_t pf_paper_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
     } else if (rad >= 0.0f) {
         r = pf_quat(pf_sqrtf(rad), h.x, h.y, h.z);
     } else {
-        /* Clamped at 0 (NOTES.md): the increment is [0, h / |h|]. h2 may be
+        /* Clamped at 0 (docs/design.md): the increment is [0, h / |h|]. h2 may be
          * Inf for absurd rates; then the axis is taken from the scaled
          * vector so it stays finite. */
         float s;
@@ -127,7 +127,7 @@ pf_quat_t pf_paper_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
             float m;
             if (!pf_vec3_isfinite(h)) {
                 /* h itself overflowed (a finite rate times a huge dt): the
-                 * rate has the same axis and is finite (found by fuzzing). */
+                 * rate has the same axis and is finite. */
                 h = (half_dt_s < 0.0f) ? pf_vec3_scale(gyr_rad_s, -1.0f) : gyr_rad_s;
             }
             m = pf_absf(h.x);

@@ -49,8 +49,8 @@ static float pf_lp_coef(float dt_s, float tau_s)
     }
     if (!(x <= 24.0f)) {
         /* exp(-24) < 2^-25: 1 - exp(-x) rounds to 1. Also x = Inf (a
-         * denormal tau), which the halving below never brings into range
-         * (found by fuzzing: the coefficient came out non-finite). */
+         * denormal tau), which the halving below would never bring into
+         * range (the coefficient would come out non-finite). */
         return 1.0f;
     }
     while (x > 0.125f && k < 64) {
@@ -71,7 +71,7 @@ static uint16_t pf_steps(float t_s, float dt_s)
 {
     float n = t_s / dt_s + 0.5f;
     /* Converting NaN or a negative float to unsigned is undefined: NaN
-     * saturates, a negative count is 0 (found by fuzzing). */
+     * saturates, a negative count is 0. */
     if (!(n < 65535.0f)) {
         return 65535u;
     }
@@ -130,9 +130,9 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
      * k = 4 b / 27 would give a double root at -b/3 = -1/tau_acc (no
      * overshoot); k = 10 b / 27 = 10 / (9 tau_acc) puts a pair at
      * (-0.251 +- 0.429 i) b (damping 0.51) and one at -1.50 b: a faster
-     * loop for the same low-pass. On the development recordings the
-     * inclination RMSE is flat across k = 8 b / 27 .. 12 b / 27 (0.650 ..
-     * 0.662 deg) and worse at 4 b / 27 (0.69). */
+     * loop for the same low-pass; the recordings' inclination error is
+     * flat around it and worse at the critically damped 4 b / 27
+     * (bench/results/accuracy.md). */
     c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 3.0f);
     c->k_acc = 10.0f / (9.0f * p->tau_acc_s);
     c->k_mag = 1.0f / p->tau_mag_s;
@@ -147,8 +147,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
     /* the magnitude's bits: -0 (accepted as >= 0) would otherwise give
-     * 0x80000000 and clip nothing, letting a NaN bias through (found by
-     * fuzzing) */
+     * 0x80000000 and clip nothing, letting a NaN bias through */
     c->bias_clip = pf_float_bits(p->bias_clip_rad_s) & 0x7fffffffu;
     c->n_acc_max = pf_steps(p->acc_reject_max_s, dt);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
@@ -337,7 +336,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     /* The field half is due on tick 0 and runs on the next sample with a
      * usable field (with the magnetometer on every second or eighth
      * sample, or at 75 Hz against 200 Hz, tick 0 could otherwise never
-     * see one: found by tests/test_robust_fixed.py's reference). */
+     * see one). */
     if (s->tick == 0u) {
         s->flags |= PF_ROBUST_MAG_DUE;
     }
@@ -355,9 +354,9 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         /* |a| says the body accelerates: suspend the correction. The
          * low-pass still takes the sample: the earth-frame mean of a
          * bounded-velocity motion's acceleration is zero, and leaving out
-         * only its strong phases would bias that mean (measured: holding
-         * the low-pass instead costs 3 to 10 deg on the fast-translation
-         * recording; normalising each sample to |g|, 12 deg). The counter
+         * only its strong phases would bias that mean (holding the
+         * low-pass instead, or normalising each sample to |g|, costs
+         * several degrees on fast translations). The counter
          * falls by one per accepted sample, so at most n_acc_max more
          * samples than were accepted are ever set aside: a permanent
          * disturbance cannot stop the correction. */
@@ -423,12 +422,10 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         /* A filtered tilt beyond 1/4 rad (a correction rate past k_acc / 4)
          * is no bias, which could tilt by at most bias_clip x tau_acc (5
          * deg/s x 3 s): a sustained acceleration; it is not integrated.
-         * The whole correction is integrated, heading included: feeding
-         * the inclination part alone scored 1.32 instead of 1.36 deg on
-         * the recordings, but its residual is low-passed (seconds old)
-         * while the body turns, so alone it points the estimate the wrong
-         * way under steady rotation (the 1 kHz soak: z bias -0.21 for
-         * +0.2 deg/s, 1.6 deg rms; with the heading part 0.30 deg rms). */
+         * The whole correction is integrated, heading included: the
+         * inclination part alone is low-passed (seconds old) while the
+         * body turns, so under steady rotation it points the bias estimate
+         * the wrong way. */
         uint32_t lim = pf_float_bits(0.25f * c->k_acc);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;

@@ -88,9 +88,9 @@ static float pf_fx_u64_out(uint64_t v, int32_t q)
 /* The low-passes carry PF_FX_LP_FRAC more fraction bits than Qqa in an
  * int64_t through the step (|lp| < 2^45 on entry): a step adds b_lp dx, which at
  * 1 kHz is a thousandth of dx, and rounding it to Qqa would stop each
- * low-pass within 0.5 / b_lp units of its input (2.4e-4 m/s^2, a 0.0014 deg
- * tilt, found by the float64 reference test of tests/test_robust_fixed.py);
- * with the extra bits the dead band is half a unit of Qqa (2.4e-7 m/s^2).
+ * low-pass within 0.5 / b_lp units of its input (at 1 kHz about a
+ * thousandth of a degree of tilt); with the extra bits the dead band is
+ * half a unit of Qqa.
  * The float state keeps what float32 can (as in the float path). */
 #define PF_FX_LP_FRAC 16u
 
