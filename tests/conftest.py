@@ -50,6 +50,8 @@ def need(what: str, found: Any = _WHICH) -> Any:
     """``found`` when it is truthy, by default ``shutil.which(what)`` (the
     path of the command `what`); otherwise skip the test, or fail it under
     CI=true, where nothing the tests need may be missing."""
+    if not isinstance(what, str):
+        raise TypeError("need(what, found): what names the tool or package, found is optional")
     if found is _WHICH:
         found = shutil.which(what)
     if not found:

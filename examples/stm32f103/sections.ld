@@ -1,16 +1,17 @@
-/* STM32F103ZET6: 512 KB flash at 0x08000000, 64 KB SRAM at 0x20000000. */
+/* Sections of the example, shared by the part scripts (stm32f103c8.ld,
+ * stm32f103cb.ld, stm32f103ze.ld), which define the FLASH, CALIB and RAM
+ * regions of their part. */
 ENTRY(Reset_Handler)
-
-MEMORY
-{
-    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 512K
-    RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 64K
-}
 
 /* Stack at the top of SRAM (full descending); the linker checks that static
  * data leaves at least _min_stack bytes for it. */
 _estack = ORIGIN(RAM) + LENGTH(RAM);
 _min_stack = 0x1000;
+
+/* The calibration page: the part's last flash page, outside FLASH so no code
+ * or data can be placed there. */
+_cal_page = ORIGIN(CALIB);
+_cal_page_size = LENGTH(CALIB);
 
 SECTIONS
 {
@@ -48,5 +49,5 @@ SECTIONS
     } > RAM
 
     ASSERT(_ebss + _min_stack <= _estack, "static data leaves too little stack")
-
+    ASSERT(_sidata + (_edata - _sdata) <= ORIGIN(CALIB), "image overlaps the calibration page")
 }
