@@ -69,8 +69,8 @@ def _run(trial, mode, nine_axis=True, alpha=0.01, mod=_fusion):
     return broad_errors(q, qr, mv)
 
 
-def test_robust_mode_on_the_development_recordings(trials):
-    errs = [_run(t, _fusion.MODE_ROBUST) for t in trials]
+def test_robust_mode_on_the_development_recordings(build, trials):
+    errs = [_run(t, _fusion.MODE_ROBUST, mod=build.core) for t in trials]
     mean = {k: float(np.mean([e[k] for e in errs])) for k in MEASURED}
     for k in MEASURED:
         assert mean[k] < MEASURED[k] + MARGIN[k], (k, mean[k])
@@ -84,9 +84,10 @@ def test_robust_mode_on_the_development_recordings(trials):
     assert mean["inclination"] < VQF["inclination"] + MARGIN["inclination"]
 
 
-def test_robust_mode_six_axis_inclination(trials):
+def test_robust_mode_six_axis_inclination(build, trials):
     """6-axis (update_imu only): judged on inclination, as the README says."""
-    incl = np.mean([_run(t, _fusion.MODE_ROBUST, nine_axis=False)["inclination"] for t in trials])
+    incl = np.mean([_run(t, _fusion.MODE_ROBUST, nine_axis=False, mod=build.core)["inclination"]
+                    for t in trials])
     assert incl < MEASURED_6AXIS_INCL + MARGIN["inclination"]
 
 
@@ -178,7 +179,7 @@ def test_score_of_known_errors():
         broad_errors(q, r, np.zeros(n, bool))
 
 
-def test_same_defaults_at_a_lower_rate(trials):
+def test_same_defaults_at_a_lower_rate(build, trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
@@ -189,7 +190,7 @@ def test_same_defaults_at_a_lower_rate(trials):
         n = (len(g) // 2) * 2
         gd = np.ascontiguousarray(g[:n].reshape(-1, 2, 3).mean(axis=1), np.float32)
         ad, md = np.ascontiguousarray(a[1:n:2]), np.ascontiguousarray(m[1:n:2])
-        core = _fusion.FusionCore(2.0 / rate, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+        core = build.core.FusionCore(2.0 / rate, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
         k = len(gd)
         q, st = np.zeros((k, 4), np.float32), np.zeros(k, np.int8)
         core.update_batch(gd, ad, md, np.ones(k, np.uint8), q, st)

@@ -1,34 +1,24 @@
-"""The fixed-point paper mode and Euler conversion (PF_FIXED=1,
-csrc/pf_fusion_fx.c, csrc/pf_euler_fx.c, via pyfusion._fusion_fx) against the
-float64 reference, the float path, scipy and physical truth, and the
-integer primitives of csrc/pf_fx.h at their extremes (the bad-input table
-of both builds: tests/test_bad_input.py)."""
+"""The fixed-point build (PF_FIXED=1: csrc/pf_paper_fx.c, pf_robust_fx.c,
+pf_euler_fx.c, via pyfusion._fusion_fx) against the float build, over long
+runs and at its formats' edges; the integer primitives of csrc/pf_fx.h at
+their extremes; the integer code under UBSan. The properties both builds
+share are tested over both in test_fusion.py, test_euler.py, test_robust.py
+and test_bad_input.py, each with the tolerance its build states."""
 import math
 import os
 import subprocess
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 import pyfusion
-from pyfusion import Status, _fusion, _fusion_fx
-from pyfusion.fixed import FusionFixed, heading_fixed, quat_to_euler_fixed
 import reference as ref
-from conftest import C_HARNESS, CSRC, csrc_flags, csrc_sources, motion, need, to_body
-from pyfusion import sim
+from conftest import C_HARNESS, CSRC, DEG, angdiff, csrc_flags, csrc_sources, f32, motion, need
+from pyfusion import Status, _fusion, _fusion_fx, sim
+from pyfusion.fixed import FusionFixed, heading_fixed, quat_to_euler_fixed
 
 NAN, INF = float("nan"), float("inf")
-DEG = math.pi / 180.0
-PER_UPDATE_RAD = 1e-4 * DEG  # the issue's bound per update: 1e-4 deg
-
-
-def f32(a):
-    return np.ascontiguousarray(a, dtype=np.float32)
-
-
-def angdiff(a, b):
-    return np.abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+PER_UPDATE_RAD = 1e-4 * DEG  # the bound on one update against float64: 1e-4 deg
 
 
 def test_extension_is_the_fixed_build():
@@ -48,55 +38,6 @@ def test_default_extension_stays_float():
     assert not np.array_equal(a.view(np.uint32), b.view(np.uint32))
 
 
-# ---- against the float64 reference -----------------------------------------
-
-def _ref_step9(q_prev, g, a, m, dt, alpha, incl):
-    return ref.interp(ref.gyro_step(q_prev, g, dt), ref.accmag(a, m, incl), alpha)
-
-
-def _ref_step6(q_prev, g, a, dt, alpha):
-    qg = ref.gyro_step(q_prev, g, dt)
-    up = ref.rotate(qg, a / np.linalg.norm(a))
-    u = ref.rotate_onto(up, np.array([0.0, 0.0, 1.0]))
-    return ref.interp(qg, ref.qmul(u, qg), alpha)
-
-
-@pytest.mark.parametrize("alpha", [0.02, 0.2, 0.7])
-def test_9axis_per_update_matches_float64_reference(alpha):
-    """Each fixed-point update against the float64 equations started from
-    the same (float32) state: at most 1e-4 deg (the issue's bound). What is
-    left is the float32 rounding of the stored attitude (~6e-8 rad) and Q30
-    roundings (~1e-9); measured about 1e-7 rad (6e-6 deg)."""
-    d = motion(n=2000, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05,
-                        mag_noise=0.5, seed=3)
-    f = FusionFixed(d["dt"], alpha, d["incl"])
-    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
-    assert np.all(st == 0)
-    g, a, m = (f32(d[k]).astype(float) for k in ("gyr", "acc", "mag"))
-    dt = float(np.float32(np.float32(d["dt"]) * np.float32(0.5))) * 2
-    al = float(np.float32(alpha))
-    err = [ref.quat_angle(q[k], _ref_step9(q[k - 1], g[k], a[k], m[k], dt, al, d["incl"]))
-           for k in range(1, len(q))]
-    assert max(err) < PER_UPDATE_RAD, max(err)
-    # and the whole run stays with the float64 filter (the float path's
-    # tolerance in test_fusion.py, 2e-5 rad; measured ~5e-7)
-    qr = ref.filter_run(g, a, m, dt, al, d["incl"])
-    assert ref.quat_angle(q, qr).max() < 2e-5
-
-
-def test_6axis_per_update_matches_float64_reference():
-    d = motion(n=2000, dt=0.005, rate_rad_s=1.5, gyr_noise=0.01, acc_noise=0.05, seed=4)
-    f = FusionFixed(d["dt"], 0.05, d["incl"])
-    f.set_quat(d["quat"][0])
-    q, st = f.update_batch(d["gyr"], d["acc"])
-    assert np.all(st == 0)
-    g, a = (f32(d[k]).astype(float) for k in ("gyr", "acc"))
-    dt = float(np.float32(np.float32(d["dt"]) * np.float32(0.5))) * 2
-    al = float(np.float32(0.05))
-    err = [ref.quat_angle(q[k], _ref_step6(q[k - 1], g[k], a[k], dt, al)) for k in range(1, len(q))]
-    assert max(err) < PER_UPDATE_RAD, max(err)
-
-
 def test_fixed_agrees_with_float_path():
     """Same trajectory through both builds: within the float path's own
     distance to float64 (2e-5 rad), statuses equal, mag_new mask included."""
@@ -110,27 +51,6 @@ def test_fixed_agrees_with_float_path():
     np.testing.assert_array_equal(sa, sb)
     assert ref.quat_angle(qa, qb).max() < 2e-5
     assert abs(a.inclination_rad - b.inclination_rad) == 0.0  # dip from the float first sample
-
-
-def test_batch_equals_per_sample_bit_exact():
-    d = motion(n=400, dt=0.01, seed=6)
-    f = FusionFixed(d["dt"], 0.05)
-    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
-    g = FusionFixed(d["dt"], 0.05)
-    for i in range(len(q)):
-        assert g.update(d["gyr"][i], d["acc"][i], d["mag"][i]) == st[i]
-        assert np.array_equal(g.quat, q[i])
-
-
-def test_noise_free_tracks_truth():
-    """As test_fusion.py: the steady error is at most |h|^3 / (3 alpha) from
-    eq. (7)'s increment plus float32 rounding."""
-    d = motion(n=5000, dt=0.005, rate_rad_s=2.0)
-    alpha = 0.02
-    f = FusionFixed(d["dt"], alpha, d["incl"])
-    q, st = f.update_batch(d["gyr"], d["acc"], d["mag"])
-    h = np.linalg.norm(d["gyr"], axis=1).max() * d["dt"] / 2
-    assert ref.quat_angle(q, d["quat"]).max() < h**3 / 3 / alpha + 2e-6
 
 
 @pytest.fixture(scope="module")
@@ -167,30 +87,11 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     assert res["fixed", 0.01][1] < 1e-5, res
 
 
-# ---- the gyro step at full scale ---------------------------------------------------
+# ---- the robust gyro step at full scale ---------------------------------------------
 
 G0 = [0.01, -0.02, 0.03]
 A0 = [0.1, 0.2, 9.8]
 M0 = [0.0, 29.0, -45.0]
-
-
-@pytest.mark.parametrize("dt,rate_dps", [(0.005, 2000.0), (0.028, 2000.0), (0.0286, 2000.0),
-                                         (0.1, 2000.0), (1.0, 2000.0), (0.005, 1e6)])
-def test_gyro_full_scale_and_long_period(dt, rate_dps):
-    """2000 deg/s (MPU6050 full scale) on every axis at sample periods up to
-    the integer envelope (|w_i| dt < 1: 28.6 ms) and beyond it (float
-    eq. (7) with its clamp): one update within 1e-4 deg of the float64
-    equations."""
-    w = np.full(3, math.radians(rate_dps))
-    f = FusionFixed(dt, 0.0)
-    q0 = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])
-    f.set_quat(q0)
-    assert f.update(w, A0, M0) == Status.OK
-    hd = float(np.float32(np.float32(dt) * np.float32(0.5)))
-    q0f = f32(q0).astype(float)
-    q0f /= np.linalg.norm(q0f)
-    expect = ref.gyro_step(q0f, f32(w).astype(float), 2 * hd)
-    assert ref.quat_angle(f.quat, expect) < PER_UPDATE_RAD
 
 
 @pytest.mark.parametrize("dt,rate_dps", [(0.001, 2000.0), (0.005, 2000.0), (0.028, 2000.0),
@@ -227,45 +128,6 @@ def test_robust_gyro_full_scale_and_long_period(dt, rate_dps, nine_axis):
 
 # ---- Euler ----------------------------------------------------------------------
 
-def scipy_zyx(q):
-    return Rotation.from_quat(pyfusion.to_scipy(q)).as_euler("ZYX")[:, ::-1]
-
-
-def test_euler_matches_scipy():
-    """Fixed-point eq. (20) vs scipy on 200k random float32 attitudes. The
-    integer part costs at most 5e-8 rad; the float32 input rounding (6e-8
-    per component) reaches roll and yaw amplified by 1 / cos(pitch). Bounds:
-    1e-4 deg for |pitch| <= 85 deg (where 1 / cos < 12), 1e-3 deg for
-    |pitch| <= 89.5 deg, pitch 1e-3 deg everywhere (as the float path's)."""
-    rng = np.random.default_rng(2)
-    q = f32(sim.random_quat(200000, rng)).astype(float)
-    e = quat_to_euler_fixed(q)
-    s = scipy_zyx(q)
-    err = np.degrees(angdiff(e, s))
-    p = np.abs(s[:, 1])
-    assert err[p <= np.radians(85)].max() < 1e-4, err[p <= np.radians(85)].max(0)
-    assert err[p <= np.radians(89.5)].max() < 1e-3
-    assert err[:, 1].max() < 1e-3
-    # at least as accurate as the float path on the same inputs (its
-    # polynomial atan2 alone has 2e-6 rad)
-    ef = np.degrees(angdiff(pyfusion.quat_to_euler(q), s))
-    ok = p <= np.radians(85)
-    assert err[ok].max() <= ef[ok].max()
-
-
-@pytest.mark.parametrize("q", [[math.sqrt(0.5), 0, math.sqrt(0.5), 0], [math.sqrt(0.5), 0, -math.sqrt(0.5), 0],
-                               [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0], [0.5, 0.5, 0.5, 0.5],
-                               [-1, 0, 0, 0]])
-def test_euler_special_attitudes(q):
-    """Pitch +-90 deg, identity, half turns: finite, and the rotation
-    rebuilt from the angles equals q (roll/yaw split freely at the pole)."""
-    e = quat_to_euler_fixed(q)
-    assert np.all(np.isfinite(e))
-    r = Rotation.from_euler("ZYX", e[::-1])
-    assert ref.quat_angle(pyfusion.from_scipy(r.as_quat()), np.array(q, float)) < 1e-6
-    assert np.all(angdiff(e, pyfusion.quat_to_euler(q)) < 2e-5) or abs(abs(e[1]) - np.pi / 2) < 1e-6
-
-
 def test_euler_rejects_non_unit():
     """Not finite, a component >= 2, or |q|^2 > 1.5 (where the Q30 terms
     could overflow): NaN angles. Slightly non-unit input is computed."""
@@ -273,16 +135,6 @@ def test_euler_rejects_non_unit():
     assert np.all(np.isnan(e[:3]))
     assert np.all(np.isfinite(e[3]))
     assert np.isnan(heading_fixed([INF, 0, 0, 0]))
-
-
-def test_heading_is_90_minus_yaw():
-    rng = np.random.default_rng(8)
-    q = f32(sim.random_quat(50000, rng)).astype(float)
-    h = heading_fixed(q)
-    yaw = quat_to_euler_fixed(q)[:, 2]
-    assert np.all((h >= 0) & (h < 2 * np.pi))
-    assert angdiff(h, np.pi / 2 - yaw).max() < 5e-7
-    assert angdiff(h, pyfusion.heading(q)).max() < 2e-5
 
 
 def test_fx_atan2_error_bound():
@@ -476,34 +328,3 @@ def test_robust_fixed_step_at_its_format_edges(tmp_path):
     the float supervisor runs from the integer step at their edges too."""
     out = _run_ub_harness(tmp_path, "robust_fx_edges.c").split()
     assert int(out[3]) > 300000 // 10, out
-
-
-def test_accmag_at_shepperd_extremes():
-    """eq. (9)-(18) in fixed point where its Q28 terms peak: the body triad
-    equal to the canonical one (q_B = identity, Shepperd's t = 4), half turns
-    about each axis (t = 1, the branch changes), tiny rotations around
-    those, and 20k random attitudes; alpha = 1, so each step's attitude is
-    the acc/mag attitude itself. Error against the true attitude below
-    5e-7 rad (float32 sensor rounding, 6e-8 relative, amplified by the
-    triad's conditioning at the 57 deg dip; measured ~1e-7)."""
-    incl = np.radians(57.4)
-    dy, dz = np.cos(incl), 1 - np.sin(incl)
-    phi = np.arctan2(dz, dy)
-    q_ref = np.array([np.cos(phi / 2), np.sin(phi / 2), 0, 0])
-    rng = np.random.default_rng(15)
-    base = [np.array([1.0, 0, 0, 0]), np.array([0.0, 1, 0, 0]), np.array([0.0, 0, 1, 0]),
-            np.array([0.0, 0, 0, 1])]
-    qs = []
-    for b in base:
-        for eps in (0.0, 1e-7, 1e-4, 1e-2):
-            for _ in range(3):
-                qs.append(ref.qmul(q_ref, ref.qmul(b, sim.quat_exp(rng.normal(size=3) * eps))))
-    qs = np.vstack([np.array(qs), sim.random_quat(20000, rng)])
-    qs /= np.linalg.norm(qs, axis=1, keepdims=True)
-    acc = to_body(qs, np.array([0.0, 0.0, 9.80665]))
-    mag = to_body(qs, 54.2 * np.array([0.0, np.cos(incl), -np.sin(incl)]))
-    f = FusionFixed(0.01, 1.0, incl)
-    q, st = f.update_batch(np.zeros((len(qs), 3)), acc, mag)
-    assert np.all(st == 0)
-    err = ref.quat_angle(q, qs)
-    assert err.max() < 5e-7, err.max()

@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import pyfusion
+from conftest import BUILDS
 from pyfusion import Fusion, Status
 from pyfusion.calib import CalibStatus
 from pyfusion.sensors import SensorStatus
@@ -113,13 +114,15 @@ def unit_finite_rows(q):
 STATUS = {int(s) for s in Status}
 
 
-def make_fusion(robust, dt_s=0.005, alpha=0.02):
-    """The filter in the paper mode, or the robust one when the public
-    constructor offers it (``mode=``)."""
-    import inspect
-    if robust and "mode" in inspect.signature(Fusion.__init__).parameters:
-        return Fusion(dt_s, mode="robust")
-    return Fusion(dt_s, alpha)
+# Each example draws the build too (float or PF_FIXED=1): both are covered
+# for the same number of examples.
+BUILD = st.sampled_from(sorted(BUILDS))
+
+
+def make_fusion(build, robust, dt_s=0.005, alpha=0.02):
+    """The build's filter in the paper mode, or the robust one."""
+    Fusion = BUILDS[build].Fusion
+    return Fusion(dt_s, mode="robust") if robust else Fusion(dt_s, alpha)
 
 
 _ROBUST = tuple(importlib.import_module("pyfusion._fusion").ROBUST_PARAMS)
@@ -131,12 +134,12 @@ _ROBUST = tuple(importlib.import_module("pyfusion._fusion").ROBUST_PARAMS)
                               st.one_of(FLOATS, st.integers(-2, 2), st.booleans(), st.none()),
                               max_size=4),
        gyr=st.one_of(st.just(np.zeros((20, 3))), st.integers(0, 30).flatmap(
-           lambda n: arrays(shape=(n, 3), dtype=np.float64))))
-def test_robust_tuning(dt, tuning, gyr):
+           lambda n: arrays(shape=(n, 3), dtype=np.float64))), build=BUILD)
+def test_robust_tuning(dt, tuning, gyr, build):
     """Robust-mode tuning: a clear error, or a filter whose attitude stays a
     finite unit quaternion (the C fuzzer found infinite gains from denormal
     time constants before they were guarded)."""
-    ok, f = call(Fusion, dt, mode="robust", **tuning)
+    ok, f = call(BUILDS[build].Fusion, dt, mode="robust", **tuning)
     if not ok:
         return
     n = n_rows(gyr)
@@ -151,9 +154,9 @@ def test_robust_tuning(dt, tuning, gyr):
 
 @SETTINGS
 @given(gyr=rows_like(3), acc=rows_like(3), mag=st.one_of(st.none(), rows_like(3)),
-       mag_new=st.one_of(st.none(), arrays()), robust=st.booleans())
-def test_update_batch(gyr, acc, mag, mag_new, robust):
-    f = make_fusion(robust)
+       mag_new=st.one_of(st.none(), arrays()), robust=st.booleans(), build=BUILD)
+def test_update_batch(gyr, acc, mag, mag_new, robust, build):
+    f = make_fusion(build, robust)
     ok, res = call(f.update_batch, gyr, acc, mag, mag_new=mag_new)
     if ok:
         q, status = res
@@ -170,9 +173,10 @@ def test_update_batch(gyr, acc, mag, mag_new, robust):
 @SETTINGS
 @given(g=st.one_of(arrays(), st.lists(FLOATS, max_size=4), FLOATS, st.none(), st.text(max_size=3)),
        a=st.one_of(arrays(shape=(3,)), st.lists(FLOATS, min_size=3, max_size=3), arrays()),
-       m=st.one_of(st.none(), arrays(shape=(3,)), st.lists(FLOATS, min_size=3, max_size=3), arrays()))
-def test_update(g, a, m):
-    f = Fusion(0.01, 0.05)
+       m=st.one_of(st.none(), arrays(shape=(3,)), st.lists(FLOATS, min_size=3, max_size=3), arrays()),
+       build=BUILD)
+def test_update(g, a, m, build):
+    f = BUILDS[build].Fusion(0.01, 0.05)
     ok, st_ = call(f.update, g, a, m)
     if ok:
         assert isinstance(st_, Status)
@@ -184,9 +188,9 @@ def test_update(g, a, m):
 @SETTINGS
 @given(dt=st.one_of(FLOATS, st.integers(-3, 3), st.none(), st.booleans(), st.text(max_size=2)),
        alpha=st.one_of(FLOATS, st.booleans()),
-       incl=st.one_of(st.none(), FLOATS))
-def test_fusion_constructor(dt, alpha, incl):
-    ok, f = call(Fusion, dt, alpha, incl)
+       incl=st.one_of(st.none(), FLOATS), build=BUILD)
+def test_fusion_constructor(dt, alpha, incl, build):
+    ok, f = call(BUILDS[build].Fusion, dt, alpha, incl)
     if ok:
         assert math.isfinite(f.dt_s) and f.dt_s > 0 and 0.0 <= f.alpha <= 1.0
         ok2, _ = call(f.update_batch, np.ones((5, 3)) * 1e3, np.ones((5, 3)), np.ones((5, 3)) * [1, -1, 2])
@@ -195,9 +199,9 @@ def test_fusion_constructor(dt, alpha, incl):
 
 
 @SETTINGS
-@given(q=st.one_of(arrays(), st.lists(FLOATS, max_size=5)))
-def test_set_quat(q):
-    f = Fusion(0.005)
+@given(q=st.one_of(arrays(), st.lists(FLOATS, max_size=5)), build=BUILD)
+def test_set_quat(q, build):
+    f = BUILDS[build].Fusion(0.005)
     ok, _ = call(f.set_quat, q)
     assert unit_finite_rows(f.quat.reshape(1, 4))
     if ok:
@@ -207,10 +211,10 @@ def test_set_quat(q):
 # ---- Euler and heading -------------------------------------------------------
 
 @SETTINGS
-@given(q=rows_like(4), degrees=st.booleans())
-def test_quat_to_euler_and_heading(q, degrees):
-    ok, e = call(pyfusion.quat_to_euler, q, degrees=degrees)
-    ok_h, h = call(pyfusion.heading, q, degrees=degrees)
+@given(q=rows_like(4), degrees=st.booleans(), build=BUILD)
+def test_quat_to_euler_and_heading(q, degrees, build):
+    ok, e = call(BUILDS[build].euler, q, degrees=degrees)
+    ok_h, h = call(BUILDS[build].heading, q, degrees=degrees)
     assert ok == ok_h
     if not ok:
         return

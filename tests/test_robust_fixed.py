@@ -29,19 +29,12 @@ import pytest
 
 import reference as ref
 import reference_robust as rr
-from conftest import errors_deg, motion, sensors32
+from conftest import BUILDS, DEG, errors_deg, f32, motion, run_core, sensors32
 from pyfusion import _fusion, _fusion_fx, sim
 
-DEG = math.pi / 180.0
 PER_UPDATE_RAD = 1e-4 * DEG  # the per-update bound of the fixed-point work: 1e-4 deg
-BUILDS = [_fusion, _fusion_fx]
-BUILD_IDS = ["float", "fixed"]
 BIAS = np.radians([0.5, -0.8, 1.2])  # rad/s, a turn-on gyro bias well inside bias_clip
 NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT per sample
-
-
-def f32(a):
-    return np.ascontiguousarray(a, dtype=np.float32)
 
 
 def make_core(mod, dt, **tuning):
@@ -53,17 +46,6 @@ def make_core(mod, dt, **tuning):
 def step(core, g, a, m, use_mag):
     g, a, m = (tuple(float(x) for x in v) for v in (g, a, m))
     return core.update(*g, *a, *m) if use_mag else core.update_imu(*g, *a)
-
-
-def run_batch(mod, dt, g, a, m, use, **tuning):
-    """update_batch_diag: q (N, 4), status, bias (N, 3), flags after each sample."""
-    core = make_core(mod, dt, **tuning)
-    n = len(g)
-    q, st = np.zeros((n, 4), np.float32), np.zeros(n, np.int8)
-    b, fl = np.zeros((n, 3), np.float32), np.zeros(n, np.uint32)
-    core.update_batch_diag(f32(g), f32(a), f32(m), np.ascontiguousarray(use, np.uint8),
-                           q, st, b, fl)
-    return q.astype(float), st, b.astype(float), fl
 
 
 # ---- the scenario ----------------------------------------------------------------
@@ -243,9 +225,8 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
 # That is the float32 rounding of the stored attitude (6e-8 rad per
 # component; the integer step rounds once, the float one after each
 # operation), 1/20 to 1/35 of the bound.
-@pytest.mark.parametrize("mod", BUILDS, ids=BUILD_IDS)
 @pytest.mark.parametrize("case", ["default_200hz", "edges_100hz"])
-def test_every_update_matches_float64_reference(mod, case):
+def test_every_update_matches_float64_reference(build, case):
     """Every update of a 25 s scenario (5000 samples at 200 Hz, or 2500 at
     100 Hz with tuning that reaches the other branches: the |a| gate at 30 %,
     so the drops fall below its lower edge, with a 0.02 s budget that the
@@ -263,7 +244,7 @@ def test_every_update_matches_float64_reference(mod, case):
                                  tau_bias_rest_s=0.0, tau_bias_motion_s=5.0,
                                  bias_clip_rad_s=0.05 * DEG, rest_min_s=0.5)
     tr, g, a, m, use = scenario(fs, seed=1)
-    err, err_chain, edge, seen = compare_per_update(mod, 1.0 / fs, g, a, m, use, **tuning)
+    err, err_chain, edge, seen = compare_per_update(build.core, 1.0 / fs, g, a, m, use, **tuning)
     assert err <= PER_UPDATE_RAD and err_chain <= PER_UPDATE_RAD
     assert edge <= len(g) // 1000, edge
     assert seen["fast"] == 1 and seen["imu"] > 0.1 * len(g) and seen["ticks"] > len(g) / 5
@@ -355,9 +336,9 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     bias (measured 1e-3) and 1e-3 deg/s of each other (measured 8e-5)."""
     exact, noisy, bias, q_true = ten_minutes
     e = {}
-    for mod, name in zip(BUILDS, BUILD_IDS):
+    for name, bld in BUILDS.items():
         for which, (g, a, m) in (("exact", exact), ("noisy", noisy)):
-            q, st, b = _run_long(mod, g, a, m)
+            q, st, b = _run_long(bld.core, g, a, m)
             assert np.all(st == 0)
             assert np.all(np.isfinite(q))
             e[name, which] = (ref.quat_angle(q[::100], q_true[::100]) / DEG, np.degrees(b))
@@ -399,8 +380,8 @@ def test_fixed_agrees_with_float_sample_by_sample(long_run):
     ends within 5 deg (measured 5.8 and 2.3, both builds: the magnet passes
     and the time the bias takes to be learned)."""
     fs, tr, g, a, m, use = long_run
-    qa, sa, ba, fa = run_batch(_fusion, 1.0 / fs, g, a, m, use)
-    qb, sb, bb, fb = run_batch(_fusion_fx, 1.0 / fs, g, a, m, use)
+    qa, sa, ba, fa = run_core(g, a, m, 1.0 / fs, use_mag=use, core=_fusion)
+    qb, sb, bb, fb = run_core(g, a, m, 1.0 / fs, use_mag=use, core=_fusion_fx)
     np.testing.assert_array_equal(sa, sb)
     np.testing.assert_array_equal(fa, fb)
     assert set(np.unique(sa)) >= {0, -2, -3, -4}
