@@ -164,6 +164,39 @@ def build_script(_fusion=_fusion):
     for ai, oi, si in zip(acc, out, st):
         s.add(f"tilt {hxs(ai)}", int(si), hxs(oi))
 
+    # the attitude kernels of pf_attitude.h (the same vectors, and unit ones)
+    ok = np.empty(acc.shape[0], np.int8)
+    u = np.empty_like(acc)
+    _fusion.att_unit(acc, u, ok)
+    for ai, ui, ki in zip(acc, u, ok):
+        s.add(f"aunit {hxs(ai)}", int(ki), hxs(ui))
+    ups = np.concatenate([u[ok == 1], [[0, 0, -1], [0, 1e-7, -1], [1, 0, 0], [0, 0, 1]]]).astype(np.float32)
+    ups = rows(ups, 3)
+    out = np.empty((ups.shape[0], 4), np.float32)
+    _fusion.att_to_up(ups, out)
+    for ui, oi in zip(ups, out):
+        s.add(f"aup {hxs(ui)}", "q " + hxs(oi))
+    hxy = rows(np.concatenate([rng.standard_normal((60, 2)) * 30, [[0, -1], [1e-8, -1], [0, 1], [1, 0],
+                                                                  [0, 0], [NAN, 1], [INF, 1]]]), 2)
+    out = np.empty((hxy.shape[0], 4), np.float32)
+    _fusion.att_heading(hxy, out)
+    for hi, oi in zip(hxy, out):
+        s.add(f"ahead {hxs(hi)}", "q " + hxs(oi))
+    qa = rows(np.concatenate([quats(rng, 40), rng.standard_normal((10, 4)) * 1e3,
+                              [[0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [3e38, 3e38, 0, 0],
+                               [INF, 0, 0, 0], [1e-15, 0, 0, 0]]]), 4)
+    mat = np.empty((qa.shape[0], 9), np.float32)
+    _fusion.att_matrix(qa, mat)
+    for qi, mi in zip(qa, mat):
+        s.add(f"amat {hxs(qi)}", "m " + hxs(mi))
+    flags = np.array([0, 4, 7, 8] * (qa.shape[0] // 4 + 1), np.uint32)[:qa.shape[0]]
+    f0 = flags.copy()
+    out = np.empty((qa.shape[0], 4), np.float32)
+    st = np.empty(qa.shape[0], np.int8)
+    _fusion.att_set_quat(qa, out, st, flags)
+    for qi, fi, oi, si, fo in zip(qa, f0, out, st, flags):
+        s.add(f"aset {hxs(qi)} {int(fi)}", int(si), hxs(oi), int(fo))
+
     # eq. (19)
     q1, q2 = quats(rng, 50), quats(rng, 50)
     q2[:5] = -q1[:5]
@@ -448,12 +481,16 @@ def test_sanitizer_build_catches_an_overrun(tmp_path):
     assert res.returncode != 0 and "heap-buffer-overflow" in res.stderr
 
 
+PUBLIC_HEADERS = ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h", "pf_paper.h",
+                  "pf_robust.h", "pf_attitude.h")
+
+
 def public_functions():
     """Every function the public headers declare (prototypes and inline
     accessors), by name: the API both harnesses must cover."""
     import re
     names = set()
-    for h in ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h"):
+    for h in PUBLIC_HEADERS:
         with open(os.path.join(CSRC, h)) as fh:
             text = fh.read()
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)

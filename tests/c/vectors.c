@@ -44,7 +44,19 @@
  *                                -> bx by bz m00 .. m22
  *   aapply BX BY BZ M00 .. M22 X Y Z -> x y z
  *   mpuraw B0..B13               -> ax ay az temp gx gy gz (counts)
+ *   aunit X Y Z                  -> ok ux uy uz          (pf_att_unit; u 0 when not ok)
+ *   amat W X Y Z                 -> r00 r01 .. r22       (pf_att_matrix)
+ *   aup X Y Z                    -> w x y z              (pf_att_to_up)
+ *   ahead HX HY                  -> w x y z              (pf_att_heading)
+ *   aset W X Y Z FLAGS           -> status w x y z flags (pf_att_set_quat; q 0 when refused)
  *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
+ *
+ * The filter commands (finit, fupd, fimu, fset, fbatch) also run the mode
+ * the filter is in through that mode's own API (pf_paper_* / pf_robust_*,
+ * the integer steps in a PF_FIXED=1 build, as pf_fusion.c dispatches) on
+ * a filter of its own: every status and the whole mode struct must be the
+ * same bits as the dispatch's, else the line ends in " DIRECT" and no
+ * longer matches the expected one.
  *
  * Test code: stdio and double are fine here.
  */
@@ -54,7 +66,10 @@
 #include <string.h>
 
 #include "pf.h"
+#include "pf_attitude.h"
 #include "pf_calib.h"
+#include "pf_paper.h"
+#include "pf_robust.h"
 
 static char *tok(void)
 {
@@ -118,6 +133,57 @@ static void pquality(const pf_calib_quality_t *q)
     pf(q->condition);
     pf(q->rms_linear_pct);
     printf(" %u %u %u", (unsigned)q->n, (unsigned)q->n_rejected, (unsigned)q->iterations);
+}
+
+/* ---- the mode's own API beside the dispatch ---------------------------- */
+
+static uint32_t direct_mode = 99u; /* the mode of `paper` / `robust`; 99: none */
+static pf_paper_t paper;
+static pf_robust_t robust;
+
+static void direct_init(const pf_fusion_params_t *p, pf_status_t want)
+{
+    pf_status_t st = want;
+    direct_mode = 99u;
+    if (p->mode == PF_FUSION_MODE_PAPER) {
+        st = pf_paper_init(&paper, p->dt_s, &p->paper);
+        direct_mode = p->mode;
+    } else if (p->mode == PF_FUSION_MODE_ROBUST) {
+        st = pf_robust_init(&robust, p->dt_s, &p->robust);
+        direct_mode = p->mode;
+    }
+    if (st != want) printf(" DIRECT");
+}
+
+static pf_status_t direct_step(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_mag)
+{
+    if (direct_mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update(&robust, g, a, m, use_mag);
+#else
+        return pf_robust_update(&robust, g, a, m, use_mag);
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag) return pf_paper_fx_update_imu(&paper, g, a);
+    if (paper.state.flags & PF_ATT_REF) return pf_paper_fx_update(&paper, g, a, m);
+    return pf_paper_update(&paper, g, a, m);
+#else
+    return use_mag ? pf_paper_update(&paper, g, a, m) : pf_paper_update_imu(&paper, g, a);
+#endif
+}
+
+/* The mode struct of the dispatch's filter equals the direct one, byte for
+ * byte (both are static, so their padding starts equal). */
+static void direct_check(const pf_fusion_t *f, pf_status_t want, pf_status_t got)
+{
+    int same = want == got && f->mode == direct_mode;
+    if (same && direct_mode == PF_FUSION_MODE_PAPER) {
+        same = !memcmp(&f->m.paper, &paper, sizeof paper);
+    } else if (same && direct_mode == PF_FUSION_MODE_ROBUST) {
+        same = !memcmp(&f->m.robust, &robust, sizeof robust);
+    }
+    if (!same && direct_mode != 99u) printf(" DIRECT");
 }
 
 static pf_calib_solve_params_t rsp(void)
@@ -191,19 +257,33 @@ int main(void)
             p.paper.alpha = rf();
             p.paper.inclination_rad = rf();
             p.mode = (uint32_t)ri();
-            printf("%d", (int)pf_fusion_init(&filt, &p));
-            pq(pf_fusion_quat(&filt));
+            {
+                pf_status_t st = pf_fusion_init(&filt, &p);
+                printf("%d", (int)st);
+                pq(pf_fusion_quat(&filt));
+                direct_init(&p, st);
+                direct_check(&filt, st, st);
+            }
         } else if (!strcmp(op, "fupd")) {
             pf_vec3_t g = rv(), a = rv(), m = rv();
-            printf("%d", (int)pf_fusion_update(&filt, g, a, m));
+            pf_status_t st = pf_fusion_update(&filt, g, a, m);
+            printf("%d", (int)st);
             pq(pf_fusion_quat(&filt));
+            direct_check(&filt, st, direct_step(g, a, m, 1));
         } else if (!strcmp(op, "fimu")) {
             pf_vec3_t g = rv(), a = rv();
-            printf("%d", (int)pf_fusion_update_imu(&filt, g, a));
+            pf_status_t st = pf_fusion_update_imu(&filt, g, a);
+            printf("%d", (int)st);
             pq(pf_fusion_quat(&filt));
+            direct_check(&filt, st, direct_step(g, a, a, 0));
         } else if (!strcmp(op, "fset")) {
-            printf("%d", (int)pf_fusion_set_quat(&filt, rq()));
+            pf_quat_t q = rq();
+            pf_status_t st = pf_fusion_set_quat(&filt, q);
+            printf("%d", (int)st);
             pq(pf_fusion_quat(&filt));
+            direct_check(&filt, st, direct_mode == PF_FUSION_MODE_ROBUST
+                                        ? pf_robust_set_quat(&robust, q)
+                                        : pf_paper_set_quat(&paper, q));
         } else if (!strcmp(op, "fbatch")) {
             /* heap buffers of exactly n rows, so ASan sees any overrun */
             uint32_t n = (uint32_t)ri(), i, k;
@@ -223,11 +303,34 @@ int main(void)
             }
             pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
                                    use_mag == 2 ? nw : NULL, q, st);
+#if !PF_FIXED
+            if (direct_mode == PF_FUSION_MODE_PAPER) {
+                /* the paper mode's own batch, into the same buffers' copy */
+                float *q2 = malloc(4u * n * sizeof *q2 + 1u);
+                int8_t *st2 = malloc(n + 1u);
+                if (!q2 || !st2) return 2;
+                pf_paper_update_batch(&paper, n, g, a, use_mag ? m : NULL,
+                                      use_mag == 2 ? nw : NULL, q2, st2);
+                if (memcmp(q, q2, 16u * n) || memcmp(st, st2, n)) direct_mode = 98u;
+                free(q2); free(st2);
+            } else
+#endif
+            if (direct_mode != 99u) {
+                for (i = 0u; i < n; ++i) {
+                    int um = use_mag && (use_mag != 2 || nw[i]);
+                    pf_vec3_t gi = pf_vec3(g[3u * i], g[3u * i + 1u], g[3u * i + 2u]);
+                    pf_vec3_t ai = pf_vec3(a[3u * i], a[3u * i + 1u], a[3u * i + 2u]);
+                    pf_vec3_t mi = um ? pf_vec3(m[3u * i], m[3u * i + 1u], m[3u * i + 2u]) : ai;
+                    if ((int8_t)direct_step(gi, ai, mi, um) != st[i]) direct_mode = 98u;
+                }
+            }
             for (i = 0u; i < n; ++i) {
                 printf("%d", (int)st[i]);
                 for (k = 0u; k < 4u; ++k) pf(q[4u * i + k]);
+                if (i + 1u == n) direct_check(&filt, 0, direct_mode == 98u ? 1 : 0);
                 if (i + 1u < n) printf("\n");
             }
+            if (direct_mode == 98u) direct_mode = 99u;
             free(g); free(a); free(m); free(q); free(nw); free(st);
         } else if (!strcmp(op, "mpu")) {
             uint8_t b[14];
@@ -438,6 +541,29 @@ int main(void)
                 for (j = 0; j < 3; ++j) a.m[i][j] = rf();
             }
             pv(pf_calib_affine_apply(&a, rv()));
+        } else if (!strcmp(op, "aunit")) {
+            pf_vec3_t u = pf_vec3(0.0f, 0.0f, 0.0f);
+            printf("%d", pf_att_unit(rv(), &u));
+            pv(u);
+        } else if (!strcmp(op, "amat")) {
+            pf_mat3_t mm = pf_att_matrix(rq());
+            printf("m");
+            pv(mm.r0);
+            pv(mm.r1);
+            pv(mm.r2);
+        } else if (!strcmp(op, "aup")) {
+            printf("q");
+            pq(pf_att_to_up(rv()));
+        } else if (!strcmp(op, "ahead")) {
+            float hx = rf();
+            printf("q");
+            pq(pf_att_heading(hx, rf()));
+        } else if (!strcmp(op, "aset")) {
+            pf_quat_t q = rq(), out = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
+            uint32_t flags = (uint32_t)ri();
+            printf("%d", (int)pf_att_set_quat(q, &out, &flags));
+            pq(out);
+            printf(" %u", (unsigned)flags);
         } else if (!strcmp(op, "mpuraw")) {
             uint8_t b[14];
             pf_mpu6050_raw_t raw;

@@ -20,6 +20,16 @@
  *     1) after init and after every update, whatever the inputs; an E_GYR
  *     step leaves it bit-identical ("attitude held");
  *   - pf_fusion_update_batch gives, bit for bit, the per-sample result;
+ *   - the mode's own API (pf_paper_* / pf_robust_*, the integer steps in a
+ *     PF_FIXED=1 build, as pf_fusion.c dispatches) on a filter of its own
+ *     gives the dispatch's statuses and mode struct, bit for bit, after init,
+ *     every update, set_quat, and over a batch (pf_paper_update_batch);
+ *   - the attitude kernels (pf_attitude.h): pf_att_unit accepts exactly the
+ *     finite vectors with 1e-30 <= |v|^2 < Inf and returns a unit vector,
+ *     pf_att_matrix of a unit q is orthonormal, pf_att_to_up turns a unit v
+ *     onto +z, pf_att_heading turns the horizontal field onto +y,
+ *     pf_att_set_quat accepts exactly the finite q with 1e-30 <= |q|^2 < Inf
+ *     (a unit q and the TILT / HEADING flags) and else writes nothing;
  *   - a calibration solve that returns PF_OK gives finite parameters and
  *     quality figures (and a positive definite / positive gain result);
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
@@ -37,7 +47,10 @@
 #include <string.h>
 
 #include "pf.h"
+#include "pf_attitude.h"
 #include "pf_calib.h"
+#include "pf_paper.h"
+#include "pf_robust.h"
 
 /* PF_FUZZ_CANARY: every invariant check fails. Built only by the test that
  * proves the checks run on the corpus (tests/test_fuzz.py). */
@@ -178,6 +191,7 @@ static int st_imu(pf_status_t s)
 
 typedef struct {
     pf_fusion_t start;            /* state before the recorded rows */
+    pf_paper_t start_paper;       /* the direct paper filter then */
     uint32_t n;
     float gyr[3u * BATCH_MAX], acc[3u * BATCH_MAX], mag[3u * BATCH_MAX];
     uint8_t mag_new[BATCH_MAX];
@@ -220,12 +234,25 @@ static void batch_flush(batch_t *b, const pf_fusion_t *now)
               "batch row %u: quaternion differs from the per-sample path", i);
     }
     CHECK(same_q(pf_fusion_quat(&f), pf_fusion_quat(now)) && pf_fusion_flags(&f) == pf_fusion_flags(now), "batch end state differs");
+#if !PF_FIXED
+    if (b->start.mode == PF_FUSION_MODE_PAPER) {
+        /* the paper mode's own batch from the direct filter's saved state */
+        pf_paper_t pp = b->start_paper;
+        pf_paper_update_batch(&pp, b->n, b->gyr, b->acc, b->no_mag ? 0 : b->mag,
+                              (b->no_mag || b->all_mag) ? 0 : b->mag_new, q, st);
+        CHECK(memcmp(q, b->q, 16u * b->n) == 0 && memcmp(st, b->st, b->n) == 0 &&
+              memcmp(&pp, &now->m.paper, sizeof pp) == 0, "pf_paper_update_batch differs");
+    }
+#endif
     b->n = 0u;
 }
 
 static void batch_start(batch_t *b, const pf_fusion_t *f)
 {
     memcpy(&b->start, f, sizeof *f);
+    if (f->mode == PF_FUSION_MODE_PAPER) {
+        memcpy(&b->start_paper, &f->m.paper, sizeof b->start_paper);
+    }
     b->n = 0u;
     b->all_mag = 1;
     b->no_mag = 1;
@@ -250,6 +277,59 @@ static void batch_record(batch_t *b, pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, p
         batch_flush(b, f);
         batch_start(b, f);
     }
+}
+
+/* The filter through its mode's own API, beside pf_fusion.c's dispatch. */
+typedef struct {
+    uint32_t mode; /* the mode, or 99: pf_fusion_init refused the mode (defaults) */
+    pf_paper_t paper;
+    pf_robust_t robust;
+} direct_t;
+
+static pf_status_t direct_init(direct_t *d, const pf_fusion_params_t *p)
+{
+    d->mode = 99u;
+    if (p->mode == PF_FUSION_MODE_PAPER) {
+        d->mode = p->mode;
+        return pf_paper_init(&d->paper, p->dt_s, &p->paper);
+    }
+    if (p->mode == PF_FUSION_MODE_ROBUST) {
+        d->mode = p->mode;
+        return pf_robust_init(&d->robust, p->dt_s, &p->robust);
+    }
+    return PF_E_PARAM;
+}
+
+static pf_status_t direct_update(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_mag)
+{
+    if (d->mode == 99u) {
+        return PF_OK; /* not compared */
+    }
+    if (d->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update(&d->robust, g, a, m, use_mag);
+#else
+        return pf_robust_update(&d->robust, g, a, m, use_mag);
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag) return pf_paper_fx_update_imu(&d->paper, g, a);
+    if (d->paper.state.flags & PF_ATT_REF) return pf_paper_fx_update(&d->paper, g, a, m);
+    return pf_paper_update(&d->paper, g, a, m);
+#else
+    return use_mag ? pf_paper_update(&d->paper, g, a, m) : pf_paper_update_imu(&d->paper, g, a);
+#endif
+}
+
+static void direct_check(const direct_t *d, const pf_fusion_t *f, pf_status_t want,
+                         pf_status_t got, const char *what)
+{
+    if (d->mode == 99u) return;
+    CHECK(want == got, "%s: the mode's API gave status %d, the dispatch %d", what, got, want);
+    CHECK(f->mode == d->mode && (d->mode == PF_FUSION_MODE_PAPER
+                                     ? memcmp(&f->m.paper, &d->paper, sizeof d->paper) == 0
+                                     : memcmp(&f->m.robust, &d->robust, sizeof d->robust) == 0),
+          "%s: the mode's API and the dispatch hold different states", what);
 }
 
 static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
@@ -313,6 +393,7 @@ static void fuzz_fusion(cursor_t *c)
 {
     static pf_fusion_t f;   /* static: the harness's state, not the library's */
     static batch_t b;
+    static direct_t d;
     pf_fusion_params_t p;
     pf_status_t st;
     pf_quat_t pose = pf_quat_identity();
@@ -322,9 +403,12 @@ static void fuzz_fusion(cursor_t *c)
     uint32_t steps = 0u;
 
     fuzz_params(c, &p);
+    memset(&f, 0, sizeof f);
+    memset(&d, 0, sizeof d);
     st = pf_fusion_init(&f, &p);
     CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
     check_unit(pf_fusion_quat(&f), "after init");
+    direct_check(&d, &f, st, direct_init(&d, &p), "init");
     {
         float hdt = (f.mode == PF_FUSION_MODE_ROBUST) ? f.m.robust.coef.half_dt_s
                                                       : f.m.paper.coef.half_dt_s;
@@ -351,6 +435,11 @@ static void fuzz_fusion(cursor_t *c)
             batch_flush(&b, &f);
             st = pf_fusion_set_quat(&f, qs);
             CHECK(st == PF_OK || st == PF_E_PARAM, "set_quat status %d", st);
+            if (d.mode != 99u) {
+                direct_check(&d, &f, st, d.mode == PF_FUSION_MODE_ROBUST
+                                             ? pf_robust_set_quat(&d.robust, qs)
+                                             : pf_paper_set_quat(&d.paper, qs), "set_quat");
+            }
             if (st != PF_OK) CHECK(same_q(q0, pf_fusion_quat(&f)), "set_quat refused but changed q");
             check_unit(pf_fusion_quat(&f), "after set_quat");
             batch_start(&b, &f);
@@ -371,10 +460,84 @@ static void fuzz_fusion(cursor_t *c)
             if (st == PF_E_GYR) CHECK(same_q(q0, pf_fusion_quat(&f)), "E_GYR but the attitude moved");
             if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
             CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
+            direct_check(&d, &f, st, direct_update(&d, g, a, use_mag ? m : a, use_mag), "update");
             batch_record(&b, &f, g, a, m, use_mag, st);
         }
     }
     batch_flush(&b, &f);
+}
+
+/* ---- target 5: the attitude kernels of pf_attitude.h -------------------- */
+
+/* |v|^2 computed as the kernels do (float), and whether it is usable. */
+static int usable_n2(float n2)
+{
+    return n2 >= 1.0e-30f && isfinite(n2);
+}
+
+static void fuzz_attitude(cursor_t *c)
+{
+    pf_vec3_t v = vec3(c), u = pf_vec3(7.0f, 7.0f, 7.0f);
+    float w = f32(c), x = f32(c), y = f32(c);
+    pf_quat_t q = pf_quat(w, x, y, f32(c)), out = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), r;
+    float hx = f32(c), hy = f32(c);
+    uint32_t flags = (uint32_t)u8(c), f0 = flags;
+    int ok = pf_att_unit(v, &u);
+    pf_status_t st;
+    /* pf_att_unit: accepted exactly when finite with 1e-30 <= |v|^2 < Inf */
+    CHECK(ok == (finite_v(v) && usable_n2(pf_vec3_dot(v, v))), "att_unit(%a %a %a) = %d",
+          (double)v.x, (double)v.y, (double)v.z, ok);
+    if (ok) {
+        double n = sqrt((double)u.x * u.x + (double)u.y * u.y + (double)u.z * u.z);
+        CHECK(finite_v(u) && fabs(n - 1.0) < 1.0e-5, "att_unit not unit");
+        /* pf_att_to_up turns it onto +z (or, pointing down, half a turn about x) */
+        r = pf_att_to_up(u);
+        check_unit(r, "att_to_up");
+        {
+            pf_vec3_t z = pf_quat_rotate(r, u);
+            CHECK(fabs((double)z.z - 1.0) < 1.0e-5 || u.z < -0.999f, "att_to_up misses +z");
+        }
+    } else {
+        CHECK(u.x == 7.0f && u.y == 7.0f && u.z == 7.0f, "att_unit refused but wrote u");
+    }
+    /* pf_att_matrix: orthonormal for a unit q */
+    if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1.0e-6) {
+        pf_mat3_t m = pf_att_matrix(q);
+        const pf_vec3_t *row[3];
+        int i, j;
+        row[0] = &m.r0;
+        row[1] = &m.r1;
+        row[2] = &m.r2;
+        for (i = 0; i < 3; ++i) {
+            for (j = 0; j < 3; ++j) {
+                double dot = (double)row[i]->x * row[j]->x + (double)row[i]->y * row[j]->y +
+                             (double)row[i]->z * row[j]->z;
+                CHECK(fabs(dot - (i == j ? 1.0 : 0.0)) < 1.0e-5, "att_matrix not orthonormal");
+            }
+        }
+    }
+    /* pf_att_heading: the horizontal field turned onto +y */
+    if (isfinite(hx) && isfinite(hy) && usable_n2(hx * hx + hy * hy) &&
+        fabs(hx) < 1.0e18f && fabs(hy) < 1.0e18f) {
+        pf_quat_t h = pf_att_heading(hx, hy);
+        double n = sqrt((double)hx * hx + (double)hy * hy);
+        check_unit(h, "att_heading");
+        if (hy / n > -0.999) {
+            pf_vec3_t t = pf_quat_rotate(h, pf_vec3(hx, hy, 0.0f));
+            CHECK(fabs((double)t.x) < 1.0e-5 * n && fabs((double)t.y - n) < 1.0e-5 * n,
+                  "att_heading(%a, %a) misses +y", (double)hx, (double)hy);
+        }
+    }
+    /* pf_att_set_quat */
+    st = pf_att_set_quat(q, &out, &flags);
+    if (finite_q(q) && usable_n2(pf_quat_dot(q, q))) {
+        CHECK(st == PF_OK, "att_set_quat refused a usable q");
+        check_unit(out, "att_set_quat");
+        CHECK(flags == (f0 | PF_ATT_TILT | PF_ATT_HEADING), "att_set_quat flags");
+    } else {
+        CHECK(st == PF_E_PARAM && flags == f0 && out.w == 7.0f && out.x == 7.0f,
+              "att_set_quat took an unusable q");
+    }
 }
 
 /* ---- target 1: the equations one by one --------------------------------- */
@@ -835,12 +998,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     c.p = data;
     c.n = size;
     c.i = 0u;
-    switch (u8(&c) % 5u) {
+    switch (u8(&c) % 6u) {
     case 0: fuzz_fusion(&c); break;
     case 1: fuzz_equations(&c); break;
     case 2: fuzz_sensors(&c); break;
     case 3: fuzz_calib_gyro(&c); break;
-    default: fuzz_calib_fit(&c); break;
+    case 4: fuzz_calib_fit(&c); break;
+    default:
+        while (more(&c)) fuzz_attitude(&c);
+        break;
     }
     return 0;
 }

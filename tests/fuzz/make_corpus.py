@@ -4,7 +4,7 @@
 
 The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
 picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
-4 field fits), then a program. Seeds named ``seed-*`` are generated here;
+4 field fits, 5 attitude kernels), then a program. Seeds named ``seed-*`` are generated here;
 reproducers of fixed findings are committed as ``finding-*`` and kept.
 """
 import os
@@ -162,6 +162,18 @@ def seeds():
     s["eq-atan2-rsqrt"] = bytes([1, 6]) + e("0") + e("-0") + bytes([6]) + e("-0") + e("-1") + \
         bytes([6]) + e("1e-45") + e("FLT_MAX") + bytes([6]) + e("inf") + e("inf") + bytes([6]) + \
         e("1") + e("FLT_MIN") + bytes([6]) + raw(1.0) + raw(3.9999998)
+    # ---- attitude kernels: v (3), q (4), hx hy, flags byte, repeated
+    s["att-unit-edges"] = bytes([5]) + b"".join(
+        vec(*v) + vec(1, 0, 0, 0) + e("0") + e("1") + bytes([0])
+        for v in ((0, 0, 1), (0, 0, -1), (e("1e-20"), 0, 0), (e("1e19"), 0, 0), (e("nan"), 0, 0),
+                  (e("1e-45"), e("1e-45"), 0), (e("FLT_MAX"), 0, 0), (0.25, -0.5, e("1e-20"))))
+    s["att-quat-heading"] = bytes([5]) + b"".join(
+        vec(0, 0, 1) + vec(*q) + h + bytes([f])
+        for q, h, f in (((0, 0, 0, 0), e("0") + e("0"), 4), ((e("nan"), 0, 0, 0), e("1") + e("-1"), 7),
+                        ((raw(1e-15), 0, 0, 0), raw(1e-15) + e("0"), 0),
+                        ((e("1e19"), e("1e19"), 0, 0), e("FLT_MAX") + e("1"), 1),
+                        ((0.5, 0.5, 0.5, 0.5), e("-1") + e("0"), 8),
+                        ((1, 0, 0, 0), e("0") + e("-1"), 3)))
     # ---- sensors: (cfg, gain, who_am_i, id[3]) then bursts
     mpu_rest = struct.pack(">7h", 0, 0, 16384, 0, 0, 0, 0)
     mpu_rail = struct.pack(">7h", -32768, 32767, 32767, 32767, -32768, 32767, 0)
