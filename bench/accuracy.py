@@ -383,7 +383,8 @@ def write_md(path, trials, rows, counts, notes, sims=None):
                   "| mode | median | mean | max |", "|---|---|---|---|"]
         for k, (med, mean, mx) in counts.items():
             lines.append("| %s | %d | %d | %d |" % (k, med, mean, mx))
-        lines += ["", "VQF in single precision: 60,747 (FACTS.md). The robust mode's maximum is "
+        lines += ["", "VQF in single precision: 60,747 (same toolchain and emulator). The robust "
+                  "mode's maximum is "
                   "the supervisor's tick (every 8th sample)."]
     if sims:
         lines += ["", "## Simulated scenarios (known truth)", "",

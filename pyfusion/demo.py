@@ -10,7 +10,7 @@ accelerometer and magnetometer) -> the C filter at the IMU rate, using a
 magnetometer sample only on the step where it is new.
 
 The table compares each claim of the paper (section 4-5) with the figure
-measured here. "Each 5s" is read as 1,000 samples at 200 Hz (NOTES.md).
+measured here. "Each 5s" is read as 1,000 samples at 200 Hz (docs/design.md).
 Figures like the paper's Fig. 1 and Fig. 2 are written as PNG to ``--out``
 (default ``demo_out/``) when matplotlib is installed (``pip install
 .[plot]``).
@@ -153,7 +153,7 @@ def _simulate(quick, seed):
     imu, mag = _device(seed)
     # a motor next to the magnetometer: MOTOR_A for MOTOR_ON_S during the
     # "motor" experiment, each amp adding a field along body x, so that full
-    # current is MOTOR_FRACTION of the earth field (FACTS.md: 5 % to 60 %)
+    # current is MOTOR_FRACTION of the earth field (docs/sensors.md: 5 % to 60 %)
     t_on = spans["motor"].start / RATE_HZ + 1.0
     mag.motor_current_a = lambda t: np.where((t >= t_on) & (t < t_on + MOTOR_ON_S), MOTOR_A, 0.0)
     mag.motor_ut_per_a = (MOTOR_FRACTION * sim.SHIJIAZHUANG.field_ut / MOTOR_A, 0.0, 0.0)

@@ -207,27 +207,55 @@ def trace_inputs(n):
                 q_gyr=q_gyr, sin_cos_i=[-k, np.sqrt(1 - k * k)])
 
 
+def spoil(gyr, acc, mag, use_mag, rng, kinds, n_bad=60, start=100, mark_mag=False):
+    """Injects n_bad bad samples at random rows from `start` on, cycling
+    through `kinds`: "gyr nan" (one axis), "gyr fast" (40 rad/s), "acc zero",
+    "acc inf" (one axis), "mag nan" (one axis), "mag inf" (y), "mag zero",
+    "mag parallel" (3 acc). mark_mag: the magnetometer rows are 9-axis steps."""
+    n = len(gyr)
+    for k, i in enumerate(rng.choice(np.arange(start, n), n_bad, replace=False)):
+        kind = kinds[k % len(kinds)]
+        if kind == "gyr nan":
+            gyr[i, k % 3] = np.nan
+        elif kind == "gyr fast":
+            gyr[i] = 40.0
+        elif kind == "acc zero":
+            acc[i] = 0
+        elif kind == "acc inf":
+            acc[i, k % 3] = np.inf
+        elif kind == "mag nan":
+            mag[i, k % 3] = np.nan
+        elif kind == "mag inf":
+            mag[i, 1] = np.inf
+        elif kind == "mag zero":
+            mag[i] = 0
+        elif kind == "mag parallel":
+            mag[i] = acc[i] * 3
+        else:
+            raise ValueError(kind)
+        if mark_mag and kind.startswith("mag"):
+            use_mag[i] = 1
+
+
 def long_trace(n=12000):
     """n samples of the benchmark trace with a quarter of 6-axis rows (the
     magnetometer slower than the IMU) and 60 injected bad samples of every
-    kind (NaN gyro axis, zero acc, infinite mag axis, mag parallel to
-    gravity, zero mag, a 40 rad/s gyro), so every status path and both
-    update functions run: (gyr, acc, mag, use_mag, dt float32)."""
+    kind, so every status path and both update functions run:
+    (gyr, acc, mag, use_mag, dt float32)."""
     gyr, acc, mag, use_mag, rate = traces.trace(n, mag_every=1)
     rng = np.random.default_rng(3)
     use_mag[rng.random(n) < 0.25] = 0
-    for k, i in enumerate(rng.choice(np.arange(100, n), 60, replace=False)):
-        kind = k % 6
-        if kind == 0:
-            gyr[i, k % 3] = np.nan
-        elif kind == 1:
-            acc[i] = 0
-        elif kind == 2:
-            mag[i, 1] = np.inf
-        elif kind == 3:
-            mag[i] = acc[i] * 3
-        elif kind == 4:
-            mag[i] = 0
-        else:
-            gyr[i] = 40.0
+    spoil(gyr, acc, mag, use_mag, rng, ("gyr nan", "acc zero", "mag inf", "mag parallel",
+                                        "mag zero", "gyr fast"))
     return gyr, acc, mag, use_mag, np.float32(1.0 / rate)
+
+
+def euler_batch(m, q, entry="bench_euler_batch"):
+    """The Euler batch shim `entry` over the attitudes q (N, 4) in one call:
+    (N, 3) float32 roll, pitch, yaw."""
+    q = np.ascontiguousarray(q, np.float32)
+    m.reset_ram()
+    qa = m.alloc_array(q, np.float32)
+    out = m.alloc(12 * len(q))
+    m.call(entry, qa, out, len(q), paint=False)
+    return m.read(out, 3 * len(q), np.float32).reshape(-1, 3)

@@ -1,5 +1,5 @@
 """Independent float64 reference of the paper's equations, written directly
-from the printed text (with the corrections of NOTES.md), in plain numpy.
+from the printed text (with the corrections of docs/design.md), in plain numpy.
 
 Nothing here is shared with the C module: eq. (13)-(14) are taken literally
 with trigonometry, the two rotations of eq. (15)-(18) are composed as
@@ -46,7 +46,7 @@ def rotate(q, v):
 
 
 def gyro_step(q, w, dt):
-    """eq. (7)-(8), radicand clamped at 0 (NOTES.md)."""
+    """eq. (7)-(8), radicand clamped at 0 (docs/design.md)."""
     h = np.asarray(w, float) * dt / 2.0
     rad = 1.0 - h @ h
     if rad >= 0:
@@ -92,7 +92,7 @@ def accmag(acc, mag, incl):
 
 
 def interp(q_gyr, q_am, alpha):
-    """eq. (19) with hemisphere alignment (NOTES.md)."""
+    """eq. (19) with hemisphere alignment (docs/design.md)."""
     q_am = np.asarray(q_am, float)
     if np.dot(q_gyr, q_am) < 0:
         q_am = -q_am

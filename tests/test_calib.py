@@ -156,7 +156,7 @@ def heading_errors_deg(cal, s):
 def test_soft_iron_heading_ellipsoid_vs_sphere():
     # 5 % cross-coupling (all three off-diagonals 0.05) plus +-3 % gains and
     # hard iron; 500 noisy calibration samples over random attitudes.
-    # FACTS.md: the axis-aligned fit leaves up to ~7 deg, the ellipsoid ~0.3.
+    # The axis-aligned fit leaves up to ~7 deg, the ellipsoid ~0.3 (docs/sensors.md).
     rng = np.random.default_rng(7)
     s = sim.soft_iron_matrix(0.05)
     m = mag_counts(Rotation.random(500, random_state=rng), s, rng)
@@ -335,9 +335,9 @@ def test_argument_errors_name_the_argument():
 
 
 def test_field_beyond_float_range_refused():
-    # Found by the fuzzer (tests/fuzz): field = FLT_MAX over unit-radius
-    # samples gave a "successful" fit with infinite gains; gains below the
-    # smallest normal float (subnormal, digits lost) are refused as well.
+    # field = FLT_MAX over unit-radius samples would give infinite gains, a
+    # tiny field over large samples subnormal ones (digits lost): both are
+    # refused, not returned as a "successful" fit.
     u = sim.uniform_directions(300, np.random.default_rng(0))
     for field, radius in ((3.4e38, 1.0), (1e-38, 1e3)):
         for fit in (pyfusion.fit_sphere, pyfusion.fit_ellipsoid):
@@ -611,7 +611,7 @@ def test_noise_free_samples_give_exact_parameters(seed, scale_exp, spread, offse
 
 
 def test_centring_and_scaling_is_what_makes_float32_work():
-    # FACTS.md: in raw counts the normal matrix is far beyond float32's 1/eps
+    # In raw counts the normal matrix is far beyond float32's 1/eps
     # (~1.7e7). The same constrained linear problem as the C solve (trace 1,
     # z^2 eliminated) built in float64 from raw accelerometer counts, against
     # the condition the C module reports after centring and scaling.

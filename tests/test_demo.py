@@ -49,7 +49,7 @@ def row(result, claim):
 def test_static_drift_and_precision(result):
     st = result.experiments["static"]
     roll = euler_deg(st.q_fused)[:, 0]
-    assert len(roll) == 1000  # 1,000 samples at 200 Hz (NOTES.md reading of "each 5s")
+    assert len(roll) == 1000  # 1,000 samples at 200 Hz (docs/design.md's reading of "each 5s")
     assert row(result, "static drift").value == pytest.approx(np.ptp(roll), abs=2e-3)
     lg = result.experiments["static_long"]
     e = euler_deg(lg.q_fused)

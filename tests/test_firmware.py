@@ -224,11 +224,7 @@ def test_firmware_euler_bit_identical_to_host(fw, m3):
     q = np.ascontiguousarray(np.vstack([q, extra]))
     host = np.zeros((len(q), 3), np.float32)
     _fusion.euler_from_quat(q, host)
-    m3.reset_ram()
-    qa = m3.alloc_array(q, np.float32)
-    out = m3.alloc(12 * len(q))
-    m3.call("bench_euler_batch", qa, out, len(q), paint=False)
-    fwv = m3.read(out, 3 * len(q), np.float32).reshape(-1, 3)
+    fwv = firmware.euler_batch(m3, q)
     ulp = np.abs(fwv.view(np.int32).astype(np.int64) - host.view(np.int32).astype(np.int64))
     assert ulp.max() == 0
 

@@ -104,11 +104,7 @@ def test_fixed_firmware_euler_bit_identical_to_host(fw, m3):
     q = np.ascontiguousarray(np.vstack([q, extra]))
     host = np.zeros((len(q), 3), np.float32)
     _fusion_fx.euler_from_quat(q, host)
-    m3.reset_ram()
-    qa = m3.alloc_array(q, np.float32)
-    out = m3.alloc(12 * len(q))
-    m3.call("bench_fx_euler_batch", qa, out, len(q), paint=False)
-    fwv = m3.read(out, 3 * len(q), np.float32).reshape(-1, 3)
+    fwv = firmware.euler_batch(m3, q, "bench_fx_euler_batch")
     np.testing.assert_array_equal(fwv.view(np.uint32), host.view(np.uint32))
 
 
@@ -129,7 +125,7 @@ def test_fixed_instruction_budget(counts, shim):
 
 def test_fixed_is_much_cheaper_than_float(fw, m3, counts):
     """The point of PF_FIXED: at most a quarter of the float path's median
-    (9-axis 6,270, 6-axis 5,718, Euler 2,962 at the time of writing)."""
+    (bench/results/cortex_m3.md has the figures)."""
     d = fw.trace_inputs(BUDGET_N)
     for fl, fx in (("bench_update", "bench_fx_update"), ("bench_update_imu", "bench_fx_update_imu"),
                    ("bench_euler", "bench_fx_euler")):
@@ -161,11 +157,7 @@ def test_pf_fixed_image_dispatch_bit_identical_to_host(fw, fixed_image):
     np.testing.assert_array_equal(q_fw.view(np.uint32), q_host.view(np.uint32))
     host = np.zeros((n, 3), np.float32)
     _fusion_fx.euler_from_quat(q_host, host)
-    m.reset_ram()
-    qa = m.alloc_array(q_host, np.float32)
-    out = m.alloc(12 * n)
-    m.call("bench_euler_batch", qa, out, n, paint=False)
-    np.testing.assert_array_equal(m.read(out, 3 * n, np.float32).reshape(-1, 3).view(np.uint32),
+    np.testing.assert_array_equal(firmware.euler_batch(m, q_host).view(np.uint32),
                                   host.view(np.uint32))
 
 
@@ -225,23 +217,8 @@ def _robust_trace(n=8000, seed=11):
     mag[3000:3000 + int(3 * rate)] *= np.float32(1.4)
     for s in (1500, 2500, 4500):
         acc[s:s + 30] *= np.float32(2.2)
-    for k, i in enumerate(rng.choice(np.arange(100, n), 60, replace=False)):
-        kind = k % 6
-        if kind == 0:
-            gyr[i, k % 3] = np.nan
-        elif kind == 1:
-            acc[i] = 0
-        elif kind == 2:
-            mag[i, k % 3] = np.nan
-            use_mag[i] = 1
-        elif kind == 3:
-            mag[i] = 0
-            use_mag[i] = 1
-        elif kind == 4:
-            mag[i] = acc[i] * 3
-            use_mag[i] = 1
-        else:
-            acc[i, k % 3] = np.inf
+    firmware.spoil(gyr, acc, mag, use_mag, rng, ("gyr nan", "acc zero", "mag nan", "mag zero",
+                                                 "mag parallel", "acc inf"), mark_mag=True)
     return gyr, acc, mag, use_mag, np.float32(1.0 / rate)
 
 

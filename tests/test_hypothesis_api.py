@@ -137,8 +137,8 @@ _ROBUST = tuple(importlib.import_module("pyfusion._fusion").ROBUST_PARAMS)
            lambda n: arrays(shape=(n, 3), dtype=np.float64))), build=BUILD)
 def test_robust_tuning(dt, tuning, gyr, build):
     """Robust-mode tuning: a clear error, or a filter whose attitude stays a
-    finite unit quaternion (the C fuzzer found infinite gains from denormal
-    time constants before they were guarded)."""
+    finite unit quaternion (denormal time constants would give infinite
+    gains: init must refuse or guard them)."""
     ok, f = call(BUILDS[build].Fusion, dt, mode="robust", **tuning)
     if not ok:
         return

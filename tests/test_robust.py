@@ -142,9 +142,9 @@ def test_magnet_detected_whatever_the_magnetometer_phase(build, every, phase):
     `every` (6-axis steps between), at each phase against the supervisor's
     8-sample tick. The field supervisor is due on tick 0 and runs on the
     next sample with a field, so the disturbance is flagged at every phase
-    and yaw stays within the bound (before, with the supervisor only on the
-    tick-0 sample itself, a magnetometer on even samples was never checked:
-    10 deg of yaw, found by tests/test_robust_fixed.py's reference)."""
+    and yaw stays within the bound (a supervisor that ran on the tick-0
+    sample only would never check a magnetometer on even samples: 10 deg of
+    yaw)."""
     tr = sim.static(30.0, FS, Q0)
     ext = sim.magnet_pass(tr, 40.0, 15.0, 1.5)
     g, a, m = sensors32(tr, mag_extra_earth=ext, **NOISE)

@@ -1,8 +1,6 @@
 """The robust mode in both builds: ``pyfusion._fusion`` (float32,
 csrc/pf_robust.c) and ``pyfusion._fusion_fx`` (PF_FIXED=1: the Q30 / Q24
-integer step of csrc/pf_robust_fx.c, the float code outside its envelope;
-every test here also holds for a fixed build that still runs the float code,
-as it did before pf_robust_fx.c).
+integer step of csrc/pf_robust_fx.c, the float code outside its envelope).
 
 Three checks, as for the paper mode in test_fixed.py:
 - every update of each build against the float64 reference of
@@ -324,9 +322,8 @@ def test_no_drift_over_ten_minutes_at_1khz(ten_minutes):
     (PF_FX_LP_FRAC in csrc/pf_robust_fx.c). Without those bits a low-pass
     whose increment b_lp dx is rounded to Q21 stops moving while |dx| <
     2^-21 / (2 b_lp) = 2.4e-4 m/s^2 (b_lp = 1e-3 at 1 kHz and tau_acc 3 s),
-    a 1.4e-3 deg tilt per stage; this test found that (fixed max 3.4e-3,
-    final 2.8e-3 deg then). Measured now: fixed max 7.2e-4, final 2.3e-4
-    deg, below the float build's 2.2e-3 / 1.0e-3.
+    a 1.4e-3 deg tilt per stage, which M catches. Measured: fixed max
+    7.2e-4, final 2.3e-4 deg, below the float build's 2.2e-3 / 1.0e-3.
 
     With noise (0.002 rad/s, 0.02 m/s^2, 0.2 uT: it dithers both dead bands
     away) and a 0.3 deg/s gyro bias learned in motion: both builds see the

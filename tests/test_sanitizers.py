@@ -293,28 +293,28 @@ def build_script(_fusion=_fusion):
     for i, v in enumerate([(-4096, 0, 0), (0, -4096, 5), (2047, -2048, 0), (2048, 0, 0), (0, 0, -2049),
                            (-32768, 32767, 0)]):
         mb[i] = np.frombuffer(np.array(v, ">i2").tobytes(), np.uint8)
-    for gain in range(9):
-        n = mb.shape[0]
-        raw, m_o, st = np.empty((n, 3), np.int16), np.empty((n, 3), np.float32), np.empty(n, np.int8)
-        st0 = _sensors.hmc5883l_parse_batch(mb, gain, raw, m_o, st)
-        for i in range(n):
-            cmd = f"hmc {gain} " + " ".join(str(b) for b in mb[i])
-            if st0 != 0:
-                s.add(cmd, st0)
-            else:
-                s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(r) for r in raw[i]))
+    n = mb.shape[0]
     qs = rng.integers(0, 256, n)
     mq = mb.copy()
     mq[6] = np.frombuffer(np.array([-32768, 5, 0], "<i2").tobytes(), np.uint8)
-    for r in range(3):
+
+    def mag_lines(prefixes, parse, buf):
+        """One command per read: the parser's init status, or each sample's
+        status, field and raw counts."""
         raw, m_o, st = np.empty((n, 3), np.int16), np.empty((n, 3), np.float32), np.empty(n, np.int8)
-        st0 = _sensors.qmc5883l_parse_batch(mq, qs.astype(np.uint8), r, raw, m_o, st)
+        st0 = parse(raw, m_o, st)
         for i in range(n):
-            cmd = f"qmc {r} {qs[i]} " + " ".join(str(b) for b in mq[i])
+            cmd = prefixes[i] + " ".join(str(b) for b in buf[i])
             if st0 != 0:
                 s.add(cmd, st0)
             else:
                 s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(v) for v in raw[i]))
+
+    for gain in range(9):
+        mag_lines([f"hmc {gain} "] * n, lambda *o: _sensors.hmc5883l_parse_batch(mb, gain, *o), mb)
+    for r in range(3):
+        mag_lines([f"qmc {r} {q} " for q in qs],
+                  lambda *o: _sensors.qmc5883l_parse_batch(mq, qs.astype(np.uint8), r, *o), mq)
     for rate, r, osr in ((2, 0, 0), (3, 1, 3), (4, 0, 0), (0, 2, 0), (0, 0, 4)):
         st0, c = _sensors.qmc5883l_control_1(rate, r, osr)
         s.add(f"qmcctl {rate} {r} {osr}", st0, c)

@@ -186,3 +186,93 @@ def test_sphere_poses_cover_the_sphere():
     g = Rotation.random(500, random_state=1).apply([0, 0, 1])
     assert np.max(np.degrees(np.arccos(np.clip(g @ up.T, -1, 1)).min(axis=1))) < 35.0
     assert np.abs(np.linalg.norm(tr.quat, axis=1) - 1).max() < 1e-12
+
+
+# ---- the generators for tests and benchmarks -------------------------------------
+
+def test_random_rotation_is_exact_and_seeded():
+    """Each sample's attitude is the previous one times exp(gyr dt): the rate
+    the gyro reads is the rate that turned the body. Constant over segments,
+    at rest on sample 0, rms rate as asked, the same for the same seed."""
+    tr = sim.random_rotation(30_000, 500.0, rms_rate_rad_s=1.5, seg=100, seed=4)
+    q, w = tr.quat, tr.gyr_rad_s
+    step = sim.quat_mul(q[:-1], sim.quat_exp(w[1:] * tr.dt_s))
+    assert np.abs(np.abs(np.sum(step * q[1:], axis=1)) - 1).max() < 1e-12
+    assert np.array_equal(w[0], np.zeros(3)) and np.abs(q[0] - tr.q_start).max() < 1e-15
+    assert np.abs(np.linalg.norm(q, axis=1) - 1).max() < 1e-12
+    seg = w[1:-99].reshape(-1, 100, 3)  # samples 1..100, 101..200, ... (the last one short)
+    assert np.all(seg == seg[:, :1])
+    rms = np.sqrt(np.mean(np.sum(seg[:, 0] ** 2, axis=1)))
+    assert abs(rms / 1.5 - 1) < 0.15  # 299 segments: a few % of statistical spread
+    again = sim.random_rotation(30_000, 500.0, rms_rate_rad_s=1.5, seg=100, seed=4)
+    assert np.array_equal(again.quat, q)
+    assert not np.array_equal(sim.random_rotation(100, 500.0, seed=5).quat, q[:100])
+
+
+def test_ideal_sensors_read_the_truth():
+    """Exact sensors: the accelerometer and the magnetometer rotated back to
+    the earth frame give g up and the field; the gyro reads the body rate
+    plus the bias asked for; an earth-frame field adds in the earth frame, a
+    body-frame one in the body frame; the noise has the asked deviation."""
+    tr = sim.concat(sim.static(1.0, 100.0), sim.rotation(10.0, 100.0, peak_rate_dps=200.0),
+                    sim.translation(3.0, 100.0, peak_acc_g=2.0))
+    ext = np.tile([3.0, -2.0, 1.0], (tr.n, 1))
+    g, a, m = sim.ideal_sensors(tr, gyr_bias=(0.1, -0.2, 0.3), mag_extra_earth=ext,
+                                mag_extra_body=(0.5, 0.0, 0.0))
+    assert np.abs(g - tr.gyr_rad_s - [0.1, -0.2, 0.3]).max() < 1e-15
+    up = sim.quat_rotate(tr.quat, a)
+    assert np.abs(up - tr.acc_lin_m_s2 - [0.0, 0.0, sim.G_M_S2]).max() < 1e-12
+    h = sim.quat_rotate(tr.quat, m - [0.5, 0.0, 0.0])
+    assert np.abs(h - sim.SHIJIAZHUANG.vector_ut - ext).max() < 1e-11
+    n0 = sim.ideal_sensors(tr, seed=3)
+    n1 = sim.ideal_sensors(tr, gyr_noise=0.01, acc_noise=0.1, mag_noise=0.5, seed=3)
+    for x0, x1, sd in zip(n0, n1, (0.01, 0.1, 0.5)):
+        assert abs(np.std(x1 - x0) / sd - 1) < 0.03  # 4200 samples x 3 axes
+
+
+def test_magnet_pass_and_push_stop():
+    """A magnet's field peaks at t_mid along its direction and falls as a
+    Gaussian of the time; a push-stop leaves the body at rest again after
+    each push (its linear acceleration integrates to zero velocity) with
+    the attitude unchanged."""
+    tr = sim.static(10.0, 200.0)
+    f = sim.magnet_pass(tr, 40.0, 5.0, 0.5, direction=(0.0, 3.0, 4.0))
+    assert np.allclose(f[1000], [0.0, 24.0, 32.0]) and np.argmax(np.linalg.norm(f, axis=1)) == 1000
+    assert math.isclose(np.linalg.norm(f[1100]), 40.0 * math.exp(-0.5), rel_tol=1e-12)
+    q0 = sim.quat_from_euler_deg(10, 20, 30)
+    ps = sim.push_stop(200.0, q0, n_push=3, duration_s=10.0)
+    v = np.cumsum(ps.acc_lin_m_s2, axis=0) / 200.0
+    assert np.abs(v[-1]).max() < 1e-9 and np.abs(v).max() > 0.5
+    assert np.abs(np.linalg.norm(ps.acc_lin_m_s2, axis=1)).max() <= 5.0 * sim.G_M_S2 + 1e-9
+    assert np.abs(ps.acc_lin_m_s2[:, 2]).max() == 0.0  # horizontal by default
+    assert np.array_equal(ps.quat, np.tile(ps.q_start, (ps.n, 1))) and np.allclose(ps.q_start, q0, atol=1e-15)
+
+
+def test_calibration_sets():
+    """The accelerometer counts, corrected with the true eq. (3) parameters,
+    have unit length up to the noise (1.6 mg rms), the drawn errors within
+    the data sheet's limits; the magnetometer counts are the soft- and
+    hard-iron map of the earth field to a count; the gyro counts average to
+    the bias."""
+    raw, o, g = sim.acc_rest_counts(3, n=4000)
+    r = np.linalg.norm((raw + o) * g, axis=1)
+    assert abs(np.std(r) / sim.ACC_CAL_NOISE_G - 1) < 0.1
+    assert abs(np.mean(r) - 1) < 1e-4
+    assert np.all(np.abs(o / sim.ACC_CAL_LSB_PER_G) <= [0.05, 0.05, 0.08])
+    assert np.all(np.abs(1 / (g * sim.ACC_CAL_LSB_PER_G) - 1) <= 0.03)
+    poses = np.repeat(np.eye(3), 10, axis=0)
+    assert np.allclose(sim.acc_rest_counts(3, directions=poses)[0].shape, (30, 3))
+    s = sim.soft_iron_matrix(0.05)
+    assert np.array_equal(s, s.T) and np.allclose(np.diag(s), [1.02, 0.97, 1.01])
+    q = sim.random_quat(500, np.random.default_rng(1))
+    m = sim.mag_rest_counts(q, s)
+    body = np.linalg.solve(s, (m - sim.MAG_CAL_HARD_IRON_LSB).T).T
+    h = sim.quat_rotate(q, body) / sim.MAG_CAL_LSB_PER_GAUSS * 100.0
+    assert np.abs(h - sim.SHIJIAZHUANG.vector_ut).max() < 0.1  # half a count, through S^-1
+    noisy = sim.mag_rest_counts(q, s, rng=np.random.default_rng(2))
+    assert abs(np.std(noisy - m) / sim.MAG_CAL_NOISE_LSB - 1) < 0.1
+    for fs, sel in ((250, 0), (2000, 3)):
+        gr = sim.gyro_rest_counts(5, n=20000, full_scale_dps=fs)
+        lsb = sensors.MPU6050_GYRO_LSB_PER_DPS[sel]
+        assert gr.dtype == np.int16
+        assert np.abs(gr.mean(axis=0) / lsb - [3.1, -12.5, 0.7]).max() < 0.005

@@ -28,8 +28,8 @@ from m3run import flash_by_module  # noqa: E402
 BUILD = os.path.join(HERE, "build")
 CLOCK_HZ = 72e6
 
-# Targets of issue 3 (instructions, median over the trace) and the field
-# (FACTS.md, same toolchain and emulator).
+# Targets of issue 3 (instructions, median over the trace) and the field:
+# the peers' own code measured with the same toolchain and emulator.
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
@@ -398,7 +398,7 @@ def render(n, d, images, results):
                      "tick samples); the first sample, which runs the float start: %d.\n" % (
                          what[0].upper() + what[1:], np.median(r.instr), r.instr[1:].max(),
                          r.instr[0]))
-    L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
+    L.append("Field (the peers' code, same toolchain and emulator): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
     # Profiles of the median updates.
     for shim, what in (("bench_update", "a 9-axis update"), ("bench_update_imu", "a 6-axis update"),

@@ -18,7 +18,7 @@ every result is the firmware's. Two counters:
   every instruction of an IT block, so instructions whose IT condition fails
   are counted too (they occupy the pipeline on the core).
 * "exact": a per-instruction hook. Unicorn does not call it for instructions
-  inside an IT block whose condition failed (FACTS.md), so every IT
+  inside an IT block whose condition failed, so every IT
   instruction is decoded when it runs and the instructions of its block that
   were not reported are counted as skipped.
 

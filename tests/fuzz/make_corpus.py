@@ -237,12 +237,12 @@ def findings():
         "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
         # robust: denormal time constants give infinite gains, then a NaN attitude
         "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
-        # paper: a denormal / tiny alpha scaled the first q_am to zero, NaN after
-        # normalising (found by tests/test_hypothesis_api.py)
+        # paper: a denormal / tiny alpha, which must not scale the first q_am to
+        # zero (NaN after normalising)
         "alpha-tiny": fusion(4, e("1e-30"), ok + hold(3)),
         "alpha-denormal": fusion(6, e("1") + e("1e-45"), full(vec(7.9, 7.9, 7.9), A0, M0) + ok),
-        # robust: bias_clip -0 clipped nothing and a denormal tau_bias_rest gave a
-        # non-finite coefficient: NaN bias (found by a 40-minute run)
+        # robust: bias_clip -0 (must clip) and a denormal tau_bias_rest (must not
+        # give a non-finite coefficient, a NaN bias)
         "robust-bias-clip-negzero": bytes.fromhex(
             "00211fff14141414141414141414141401" "0060f00000535f0500140360016" "0fe6001600203600160fe600160"
             "0203600160fe602160026004607f6000602" "92e60b800" "00562cf8f0ba8005018f03600160fe1c0160026004607f6000"
