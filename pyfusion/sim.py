@@ -54,6 +54,7 @@ __all__ = [
     "sustained_accel",
     "vibration",
     "sphere_poses",
+    "handheld_poses",
     "slew",
     "concat",
     "Mpu6050Config",
@@ -368,6 +369,113 @@ def sphere_poses(rate_hz, n_poses=26, hold_s=1.0, move_s=1.0, q_start=None):
         rates.append(np.zeros((n_hold, 3)))
         q = quat_mul(q, quat_exp(rv))
     return Trajectory.from_body_rate(rate_hz, np.concatenate(rates), q0)
+
+
+def handheld_poses(rate_hz, n_poses=14, hold_s=(3.0, 5.0), move_s=(1.5, 3.0), lead_s=4.0,
+                   wobble_deg=25.0, lever_m=0.08, lift_m=0.1, tremor_dps=0.0, axes=None,
+                   seed=0, q_start=None):
+    """A calibration session moved by hand: n_poses static poses (the device
+    set down, held still hold_s seconds, a uniform draw in the (lo, hi) range),
+    joined by hand motions of move_s seconds. Returns ``(trajectory,
+    pose_slices)``: the slices index the samples of each hold (the lead rest
+    is pose 0).
+
+    Poses point the body up axis at directions spread over the sphere (a
+    randomly turned Fibonacci lattice, visited in random order), each with a
+    random yaw. A motion follows the rotation from one pose to the next with
+    a minimum-jerk profile plus an excursion of up to wobble_deg about a
+    random axis that returns to zero, so rate peaks, axes and paths vary as a
+    hand's do. The sensor sits lever_m from the wrist about which it turns and
+    is lifted lift_m during each motion: the accelerometer sees the linear
+    acceleration of both; at the poses it is exactly zero.
+
+    ``tremor_dps`` > 0 holds the poses in a hand instead: a rotation tremor
+    of that rms rate (8-11 Hz components) during every hold. ``axes``: None
+    for poses over the sphere, or a body axis (3,) about which every pose is
+    a turn from the first (a degenerate session: rotations about one axis).
+    Everything random comes from ``seed``.
+    """
+    rng = np.random.default_rng(seed)
+    q0 = np.array([1.0, 0.0, 0.0, 0.0]) if q_start is None else _unit(q_start)
+    if axes is None:
+        k = np.arange(n_poses) + 0.5
+        z = 1.0 - 2.0 * k / n_poses
+        phi = math.pi * (1.0 + math.sqrt(5.0)) * k
+        up = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+        turn = quat_exp(rng.standard_normal(3) * 2.0)
+        up = quat_rotate(np.broadcast_to(turn, (n_poses, 4)), up)[rng.permutation(n_poses)]
+        targets = []
+        for u in up:
+            tilt = _from_to(u, np.array([0.0, 0.0, 1.0]))
+            yaw = quat_exp(np.array([0.0, 0.0, rng.uniform(-math.pi, math.pi)]))
+            targets.append(quat_mul(yaw, tilt))
+        targets[0] = q0
+    else:
+        ax = np.asarray(axes, dtype=np.float64)
+        ax = ax / np.linalg.norm(ax)
+        ang = np.cumsum(np.concatenate([[0.0], rng.uniform(60.0, 150.0, n_poses - 1)
+                                        * rng.choice([-1.0, 1.0], n_poses - 1)])) * DEG
+        targets = [quat_mul(q0, quat_exp(ax * a)) for a in ang]
+    dt = 1.0 / rate_hz
+    quats, lin, slices = [], [], []
+    n_done = 0
+
+    def hold(q, dur):
+        n = _n(dur, rate_hz)
+        qs = np.broadcast_to(q, (n, 4)).copy()
+        if tremor_dps > 0.0:
+            t = np.arange(n) * dt
+            win = np.sin(math.pi * np.clip(t / dur, 0.0, 1.0)) ** 2
+            ang = np.zeros((n, 3))
+            for f in (8.0, 9.5, 11.0):
+                a = rng.standard_normal(3)
+                ang += np.sin(2 * math.pi * f * t[:, None] + rng.uniform(0, 2 * math.pi, 3)) \
+                    * a / (2 * math.pi * f)
+            ang *= win[:, None]
+            rms = np.sqrt(np.mean(np.sum(np.diff(ang, axis=0) ** 2, axis=1) / 3.0)) * rate_hz
+            ang *= (tremor_dps * DEG) / max(rms, 1e-12)
+            qs = quat_mul(qs, quat_exp(ang))
+        return qs
+
+    def span(rng_range):
+        lo, hi = (rng_range, rng_range) if np.isscalar(rng_range) else rng_range
+        return float(rng.uniform(lo, hi))
+
+    for i, q in enumerate(targets):
+        if i > 0:  # the motion from targets[i - 1] to q
+            qa = targets[i - 1]
+            rv = quat_log(quat_mul(quat_conj(qa), q))
+            dur = span(move_s)
+            n = _n(dur, rate_hz)
+            tau = (np.arange(n) + 1.0) / n
+            s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+            w = rng.standard_normal(3)
+            w *= rng.uniform(0.3, 1.0) * wobble_deg * DEG / np.linalg.norm(w)
+            bump = np.sin(math.pi * tau) ** 2
+            qm = quat_mul(quat_mul(np.broadcast_to(qa, (n, 4)), quat_exp(s[:, None] * rv)),
+                          quat_exp(bump[:, None] * w))
+            quats.append(qm)
+            # position of the sensor: lever arm turned with the body, plus a lift
+            lever = rng.standard_normal(3)
+            lever *= lever_m / np.linalg.norm(lever)
+            pos = quat_rotate(qm, lever) + (lift_m * bump)[:, None] * np.array([0.0, 0.0, 1.0])
+            pos0 = quat_rotate(qa, lever)
+            pos_ext = np.concatenate([[pos0, pos0], pos, [pos[-1], pos[-1]]])
+            acc = (pos_ext[2:] - 2.0 * pos_ext[1:-1] + pos_ext[:-2]) * rate_hz ** 2
+            lin.append(acc[1:-1] if acc.shape[0] == n + 2 else acc[:n])
+            n_done += n
+        dur = lead_s if i == 0 else span(hold_s)
+        qs = hold(q, dur)
+        slices.append(slice(n_done, n_done + qs.shape[0]))
+        quats.append(qs)
+        lin.append(np.zeros((qs.shape[0], 3)))
+        n_done += qs.shape[0]
+    quat = np.concatenate(quats)
+    prev = np.concatenate([[q0], quat[:-1]])
+    rates = quat_log(quat_mul(quat_conj(prev), quat)) * rate_hz
+    rates[np.all(quat == prev, axis=1)] = 0.0  # holds: exactly at rest (no product rounding)
+    traj = Trajectory.from_body_rate(rate_hz, rates, q0, np.concatenate(lin))
+    return traj, slices
 
 
 def slew(rate_hz, q_from, q_to, move_s=1.0):

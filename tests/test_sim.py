@@ -186,3 +186,30 @@ def test_sphere_poses_cover_the_sphere():
     g = Rotation.random(500, random_state=1).apply([0, 0, 1])
     assert np.max(np.degrees(np.arccos(np.clip(g @ up.T, -1, 1)).min(axis=1))) < 35.0
     assert np.abs(np.linalg.norm(tr.quat, axis=1) - 1).max() < 1e-12
+
+
+def test_handheld_poses_hold_still_and_move_by_hand():
+    """The hand-held calibration session: every hold is exactly static (zero
+    rate, zero linear acceleration) at a pose of its own, the motions between
+    them rotate at hand-like rates and accelerate the sensor, and the poses'
+    up directions spread over the sphere."""
+    tr, poses = sim.handheld_poses(200.0, n_poses=14, seed=3)
+    assert len(poses) == 14
+    ups = []
+    for p in poses:
+        assert np.all(tr.gyr_rad_s[p.start + 1:p.stop] == 0.0)
+        assert np.all(tr.acc_lin_m_s2[p] == 0.0)
+        assert np.ptp(tr.quat[p], axis=0).max() == 0.0
+        ups.append(sim.quat_rotate(sim.quat_conj(tr.quat[p.start]), [0.0, 0.0, 1.0]))
+    holds = [(p.stop - p.start) / 200.0 for p in poses[1:]]
+    assert min(holds) >= 3.0 - 0.005 and max(holds) <= 5.0 + 0.005
+    for a, b in zip(poses[:-1], poses[1:]):
+        w = np.degrees(np.linalg.norm(tr.gyr_rad_s[a.stop:b.start], axis=1))
+        assert 20.0 < w.max() < 600.0
+        assert np.linalg.norm(tr.acc_lin_m_s2[a.stop:b.start], axis=1).max() > 0.1
+    # up directions: the covariance has no small axis (not a plane or a cap)
+    ev = np.linalg.eigvalsh(np.cov(np.array(ups).T, bias=True))
+    assert ev.min() > 0.15
+    # the degenerate variant turns about one body axis only
+    tr1, _ = sim.handheld_poses(200.0, n_poses=6, axes=(1.0, 0.0, 0.0), wobble_deg=0.0, seed=1)
+    assert np.abs(tr1.gyr_rad_s[:, 1:]).max() < 1e-9
