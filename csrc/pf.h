@@ -12,5 +12,6 @@
 #include "pf_euler.h"
 #include "pf_sensors.h"
 #include "pf_calib.h"
+#include "pf_calib_imu.h"
 
 #endif /* PF_H */

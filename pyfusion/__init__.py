@@ -10,11 +10,13 @@ Calibration (``pyfusion.calib``)::
 
     cal = pyfusion.fit_ellipsoid(mag_raw, field=1.0, reject=-4096)
     mag = cal.apply(mag_raw); header = cal.to_c_header("PF_CAL_MAG")
+    imu = pyfusion.calibrate_imu(gyro_raw, acc_raw, dt_s, mag_raw=mag_raw)  # gyro 3x3, acc
 """
 # Plain submodule imports: aliasing them as _calib / _sensors would rebind
 # pyfusion._calib / pyfusion._sensors, the names of the C extensions.
-from . import calib, sensors
+from . import calib, calib_imu, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
+from .calib_imu import *  # noqa: F401,F403  (calibrate_imu: gyro 3x3, accelerometer model)
 from .fusion import Fusion, Status
 from .fixed import FusionFixed  # both modes built with PF_FIXED=1 (pyfusion.fixed)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
@@ -31,5 +33,6 @@ __all__ = [
     "from_scipy",
     "ATAN2_MAX_ERR_RAD",
     *calib.__all__,
+    *calib_imu.__all__,
     *sensors.__all__,
 ]

@@ -67,6 +67,8 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE     the best quadric is not an ellipsoid
     E_CALIB_COVERAGE  the samples' directions cover too little of the sphere
     E_CALIB_RESIDUAL  the residual rms is above the accepted limit
+    E_CALIB_AXES      IMU calibration: the rotations turn about too few axes
+    E_CALIB_SATURATED IMU calibration: a gyro axis saturated during a motion
     """
 
     OK = _calib.STATUS_CODES["OK"]
@@ -80,6 +82,8 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE = _calib.STATUS_CODES["E_CALIB_SHAPE"]
     E_CALIB_COVERAGE = _calib.STATUS_CODES["E_CALIB_COVERAGE"]
     E_CALIB_RESIDUAL = _calib.STATUS_CODES["E_CALIB_RESIDUAL"]
+    E_CALIB_AXES = _calib.STATUS_CODES["E_CALIB_AXES"]
+    E_CALIB_SATURATED = _calib.STATUS_CODES["E_CALIB_SATURATED"]
 
 
 class CalibrationError(ValueError):

@@ -7,6 +7,15 @@ as a time stamp are ignored, lines starting with # are comments):
   ax,ay,az   accelerometer, raw counts or any unit       -> sphere fit (paper, eq. (3)-(6))
   mx,my,mz   magnetometer, raw counts or any unit        -> ellipsoid fit (or --mag-model sphere)
 
+When the gyro and accelerometer columns hold raw counts and the log holds
+rotations between static poses (a hand-held session: the sensor set down in
+12 or more orientations, turned by hand between them), the gyro's full 3x3
+and the accelerometer's 9-parameter model are fitted instead
+(``pyfusion.calibrate_imu``; needs the sample rate: --rate-hz or a time
+column t / t_s in seconds), with the magnetometer's field direction as a
+second reference, and the header carries PF_CAL_GYRO, PF_CAL_ACC and
+PF_CAL_MAG as pf_calib_affine_t. --imu off keeps the bias and field fits.
+
 Each group present is fitted. The accelerometer and magnetometer fits need
 the sensor turned through many orientations (rest between moves helps the
 accelerometer); the gyro group needs the sensor still, so give the gyro
@@ -22,7 +31,7 @@ import sys
 
 import numpy as np
 
-from . import calib
+from . import calib, calib_imu
 
 GROUPS = {"gyro": ("gx", "gy", "gz"), "acc": ("ax", "ay", "az"), "mag": ("mx", "my", "mz")}
 
@@ -52,6 +61,13 @@ def _parser():
                    help="rest threshold, deg/s standard deviation per axis (default 0.25)")
     p.add_argument("--min-coverage", type=float, default=0.1,
                    help="least accepted coverage of directions, 0..1 (default 0.1)")
+    p.add_argument("--imu", choices=("auto", "on", "off"), default="auto",
+                   help="gyro 3x3 + accelerometer model from static poses and rotations: "
+                        "auto (when the log holds them), on (required), off")
+    p.add_argument("--rate-hz", type=float, default=None,
+                   help="IMU sample rate for --imu (default: from a t or t_s column)")
+    p.add_argument("--acc-fs", type=int, default=2, choices=(2, 4, 8, 16),
+                   help="MPU6050 accelerometer full scale, g (default 2; --imu only)")
     return p
 
 
@@ -101,6 +117,89 @@ def _print_field(label, cal):
     print(f"  samples       = {q.n} used, {q.n_rejected} rejected")
 
 
+def _counts(cols, names):
+    """The columns as int16 counts, or None when they are not raw counts."""
+    data = np.stack([cols[n] for n in names], axis=1)
+    if not np.isfinite(data).all() or (data != np.round(data)).any() or \
+            data.min() < -32768 or data.max() > 32767:
+        return None
+    return data.astype(np.int16)
+
+
+def _imu(args, cols, present):
+    """The IMU calibration of the log: an ImuCalibration, None when the log
+    does not hold one (auto), the CalibrationError of a refusal, or False
+    after a usage error (printed)."""
+    if args.imu == "off" or not ("gyro" in present and "acc" in present):
+        if args.imu == "on":
+            print("calibrate: --imu on needs gx,gy,gz and ax,ay,az columns", file=sys.stderr)
+            return False
+        return None
+    dt = None
+    if args.rate_hz is not None:
+        dt = 1.0 / args.rate_hz if args.rate_hz > 0 else None
+    else:
+        t = cols.get("t", cols.get("t_s"))
+        if t is not None and len(t) > 1:
+            dt = float(np.median(np.diff(t)))
+    gyr, acc = _counts(cols, GROUPS["gyro"]), _counts(cols, GROUPS["acc"])
+    why = None
+    if dt is None or not 0.0 < dt <= 0.1:
+        why = "the sample rate is unknown (--rate-hz, or a t / t_s column in seconds)"
+    elif gyr is None or acc is None:
+        why = "the gyro and accelerometer columns are not raw int16 counts"
+    if why is not None:
+        if args.imu == "on":
+            print(f"calibrate: --imu on: {why}", file=sys.stderr)
+            return False
+        print(f"imu: not fitted: {why}")
+        return None
+    kw = {}
+    if "mag" in present:
+        m = _counts(cols, GROUPS["mag"])
+        if m is not None:
+            kw["mag_raw"] = m
+            if "mag_new" in cols:
+                kw["mag_new"] = cols["mag_new"] != 0
+            if args.mag_reject.lower() == "none":
+                kw["mag_reject"] = None
+            else:
+                kw["mag_reject"] = int(float(args.mag_reject))
+    try:
+        cal = calib_imu.calibrate_imu(gyr, acc, dt, gyro_fs_dps=args.gyro_fs,
+                                      accel_fs_g=args.acc_fs, acc_field=args.acc_field, **kw)
+    except calib.CalibrationError as exc:
+        q = getattr(exc, "quality", None)
+        # fewer than two holds (poses kept or not): no session of poses at all
+        if args.imu == "auto" and q is not None and q.n_poses + q.n_unsteady < 2:
+            print("imu: the log holds no rotations between static poses; bias and field fits")
+            return None
+        return exc
+    _print_imu(cal, dt)
+    return cal
+
+
+def _print_imu(cal, dt):
+    q = cal.quality
+    print(f"imu: gyro 3x3 and accelerometer model from {q.n_poses} static poses and "
+          f"{q.n_motions} rotations ({1.0 / dt:g} Hz)")
+    for label, part in (("gyro", cal.gyro), ("acc", cal.acc), ("mag", cal.mag)):
+        if part is None:
+            continue
+        b, m = part.affine()
+        print(f"  {label:4s} b    = [{', '.join('%.6g' % v for v in b)}]   (c = M (raw - b), "
+              f"{part.unit})")
+        for i, row in enumerate(m):
+            print(f"       {'M' if i == 0 else ' '}    {'=' if i == 0 else ' '} "
+                  f"[{', '.join('%+.6g' % v for v in row)}]")
+    print(f"  gravity residual = {q.rms_deg:.3f} deg rms (data-sheet gain {q.rms_before_deg:.3f}); "
+          f"field {q.mag_rms_deg:.3f} deg rms")
+    print(f"  axis coverage    = {q.axis_coverage:.3f}, pose coverage {q.pose_coverage:.3f}, "
+          f"condition {q.condition:.3g}, accelerometer rms {q.acc_rms_pct:.3f} %")
+    for n in cal.notes:
+        print(f"  note: {n}")
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
@@ -116,6 +215,16 @@ def main(argv=None):
     n_rows = len(next(iter(cols.values())))
     print(f"{args.csv}: {n_rows} rows; fitting {', '.join(present)}")
     results, failed = {}, False
+    imu = _imu(args, cols, present)
+    if imu is False:
+        return 2
+    if isinstance(imu, calib.CalibrationError):
+        print(f"imu: REFUSED - {imu}")
+        failed = True
+        present = {}
+    elif imu is not None:
+        results[args.prefix] = imu
+        present = {}
     for group, names in present.items():
         data = np.stack([cols[n] for n in names], axis=1)
         try:
