@@ -385,7 +385,74 @@ def build_script(_fusion=_fusion):
                       q["n"], q["n_rejected"], q["iterations"])
             else:
                 s.add(f"cellip {args}", st)
+    imu_script(s)
     return s
+
+
+IMU_RATE = 50.0
+
+
+def imu_script(s):
+    """The IMU calibration over short simulated sessions at 50 Hz: a good one
+    (solved with and without the magnetometer), turns about one axis, too few
+    poses, a gyro saturating in a motion, poses held in a hand, and bad
+    parameters; every add, pose, motion and solve against the extension."""
+    from pyfusion import _calib_imu, calib, sensors, sim
+    kw = dict(hold_s=(0.8, 1.2), move_s=(0.8, 1.2), lead_s=1.0)
+    cases = [(dict(n_poses=13, seed=1), {}), (dict(n_poses=12, axes=(1.0, 0, 0), wobble_deg=0.0, seed=2), {}),
+             (dict(n_poses=5, seed=3), {}), (dict(n_poses=12, move_s=(0.3, 0.4), seed=4), dict(gyro_fs=0)),
+             (dict(n_poses=12, tremor_dps=1.5, seed=5), {})]
+    for sess, imu_kw in cases:
+        opts = dict(kw)
+        opts.update(sess)
+        tr, _ = sim.handheld_poses(IMU_RATE, **opts)
+        rec = sim.simulate(tr, sim.Mpu6050Config(**dict(dict(gyro_fs=1, accel_fs=2), **imu_kw)),
+                           sim.Hmc5883lConfig(rate_hz=30.0), seed=opts["seed"])
+        mraw = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain).raw.astype(np.int16)
+        g = np.ascontiguousarray(rec.imu_raw[:, 4:7])
+        a = np.ascontiguousarray(rec.imu_raw[:, 0:3])
+        new = np.ascontiguousarray(rec.mag_new, np.uint8)
+        pars = (1.0 / IMU_RATE, rec.imu.gyro_fs, 2, 0.5, 0.05, 0.06, 0.3, -4096)
+        core = _calib_imu.ImuCore(*pars)
+        s.add("iinit %s %d %d %s %d" % (hx(pars[0]), pars[1], pars[2], hxs(pars[3:7]), pars[7]),
+              core.init_status)
+        st = np.empty(len(g), np.int8)
+        core.add_batch(g, a, mraw, new, st)
+        for k in range(len(g)):
+            s.add("iadd %s %d" % (" ".join("%d" % v for v in np.r_[g[k], a[k], mraw[k]]), new[k]),
+                  int(st[k]))
+        poses, motions = core.poses(), core.motions()
+        for i, p in enumerate(poses + [None]):
+            if p is None:
+                s.add(f"ipose {i}", 0)
+            else:
+                s.add(f"ipose {i}", 1, hxs(p["acc"]), hxs(p["mag"]), hx(p["gyro_std"]), p["n"],
+                      p["n_mag"])
+        for k, m in enumerate(motions + [None]):
+            if m is None:
+                s.add(f"imotion {k}", 0)
+            else:
+                s.add(f"imotion {k}", 1, hxs(m["q"]), hx(m["j_scale"]), " ".join(map(str, m["j"])),
+                      m["saturated"])
+        keep = rec.mag_new & ~(mraw == -4096).any(axis=1)
+        try:
+            mb, mm = calib.fit_ellipsoid(mraw[keep].astype(np.float64), field=1.0).affine()
+        except calib.CalibrationError:
+            mb, mm = np.zeros(3), np.eye(3)
+        for use in (1, 0):
+            for sp in [(1.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5), (9.80665, 3, 0.25, 0.0, 1e6, 5, 0.5, 5.0),
+                       (0.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5)]:
+                args = "%d %s %s %s %d %s %s %d %s %s" % (
+                    use, hxs(mb), hxs(np.ravel(mm)), hx(sp[0]), sp[1], hxs(sp[2:5]), "", sp[5],
+                    hx(sp[6]), hx(sp[7]))
+                stt, res, q = core.solve([float(v) for v in mb] if use else None,
+                                         [[float(v) for v in r] for r in mm] if use else None, *sp)
+                out = []
+                if stt == 0:
+                    for part in ("gyro", "acc", "mag")[:3 if use else 2]:
+                        out += [hxs(res[part]["b"]), hxs(np.ravel(res[part]["m"]))]
+                s.add(f"isolve {args}", stt, *out, hx(q["rms_deg"]), hx(q["axis_coverage"]),
+                      hx(q["condition"]), q["n_poses"], q["n_unsteady"], q["n_split"], q["iterations"])
 
 
 def extension_is_current():
@@ -424,7 +491,8 @@ def test_vectors_bit_exact_under_sanitizers(program):
     assert not bad, f"{len(bad)} of {len(got)} lines differ; first: expected {bad[0][1]!r}, got {bad[0][2]!r}"
     # the vectors reach every status of every function family
     statuses = {int(line.split()[0]) for line in got if line and line.split()[0].lstrip("-").isdigit()}
-    for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -40, -41, -42, -43, -44):
+    for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -30, -31, -40, -41, -42,
+                 -43, -44):
         assert code in statuses, code
 
 
@@ -452,7 +520,7 @@ def public_functions():
     accessors), by name: the API both harnesses must cover."""
     import re
     names = set()
-    for h in ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h"):
+    for h in ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h", "pf_calib_imu.h"):
         with open(os.path.join(CSRC, h)) as fh:
             text = fh.read()
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)

@@ -138,12 +138,17 @@ int main(void)
     static pf_fusion_t filt;
     static pf_calib_gyro_t cg;
     static pf_calib_fit_t cf;
+    static pf_calib_imu_t ci;
     pf_fusion_params_t fp0 = PF_FUSION_PARAMS_DEFAULT;
     pf_calib_gyro_params_t gp0 = PF_CALIB_GYRO_PARAMS_DEFAULT;
     pf_calib_fit_params_t cp0 = PF_CALIB_FIT_PARAMS_DEFAULT;
     (void)pf_fusion_init(&filt, &fp0);
     (void)pf_calib_gyro_init(&cg, &gp0);
     (void)pf_calib_fit_init(&cf, &cp0);
+    {
+        pf_calib_imu_params_t ip0 = PF_CALIB_IMU_PARAMS_DEFAULT;
+        (void)pf_calib_imu_init(&ci, &ip0);
+    }
 
     while (fgets(line, sizeof line, stdin)) {
         char *op = strtok(line, " \t\r\n");
@@ -355,6 +360,85 @@ int main(void)
                 for (j = 0; j < 3; ++j) c.w[i][j] = rf();
             }
             pv(pf_calib_ellipsoid_apply(&c, rv()));
+        } else if (!strcmp(op, "iinit")) {
+            pf_calib_imu_params_t p = PF_CALIB_IMU_PARAMS_DEFAULT;
+            p.dt_s = rf();
+            p.gyro_fs_sel = (uint32_t)ri();
+            p.accel_fs_sel = (uint32_t)ri();
+            p.still_dps = rf();
+            p.still_g = rf();
+            p.settle_s = rf();
+            p.min_pose_s = rf();
+            p.mag_reject = (int32_t)ri();
+            printf("%d", (int)pf_calib_imu_init(&ci, &p));
+        } else if (!strcmp(op, "iadd")) {
+            int16_t v[9];
+            int i, has;
+            for (i = 0; i < 9; ++i) v[i] = (int16_t)ri();
+            has = (int)ri();
+            printf("%d", (int)pf_calib_imu_add(&ci, &v[0], &v[3], has ? &v[6] : NULL));
+        } else if (!strcmp(op, "ipose")) {
+            pf_calib_imu_pose_t ps;
+            int i;
+            if (pf_calib_imu_pose(&ci, (uint32_t)ri(), &ps)) {
+                printf("1");
+                for (i = 0; i < 3; ++i) pf(ps.acc[i]);
+                for (i = 0; i < 3; ++i) pf(ps.mag[i]);
+                pf(ps.gyro_std);
+                printf(" %u %u", (unsigned)ps.n, (unsigned)ps.n_mag);
+            } else {
+                printf("0");
+            }
+        } else if (!strcmp(op, "imotion")) {
+            pf_calib_imu_motion_t mo;
+            int i;
+            if (pf_calib_imu_motion(&ci, (uint32_t)ri(), &mo)) {
+                printf("1");
+                for (i = 0; i < 4; ++i) pf(mo.q[i]);
+                pf(mo.j_scale);
+                for (i = 0; i < 27; ++i) printf(" %d", (int)mo.j[i]);
+                printf(" %u", (unsigned)mo.saturated);
+            } else {
+                printf("0");
+            }
+        } else if (!strcmp(op, "isolve")) {
+            pf_calib_imu_solve_params_t sp = PF_CALIB_IMU_SOLVE_PARAMS_DEFAULT;
+            pf_calib_affine_t mag;
+            pf_calib_imu_result_t r;
+            pf_status_t st;
+            int i, j, use = (int)ri();
+            mag.b = rv();
+            for (i = 0; i < 3; ++i) {
+                for (j = 0; j < 3; ++j) mag.m[i][j] = rf();
+            }
+            sp.acc_field = rf();
+            sp.min_poses = (uint32_t)ri();
+            sp.max_std_dps = rf();
+            sp.min_axis_coverage = rf();
+            sp.max_condition = rf();
+            sp.iterations = (uint32_t)ri();
+            sp.mag_weight = rf();
+            sp.max_rms_deg = rf();
+            st = pf_calib_imu_solve(&ci, use ? &mag : NULL, &sp, &r);
+            printf("%d", (int)st);
+            if (st == PF_OK) {
+                const pf_calib_affine_t *aa[3];
+                int k, na = use ? 3 : 2;
+                aa[0] = &r.gyro;
+                aa[1] = &r.acc;
+                aa[2] = &r.mag;
+                for (k = 0; k < na; ++k) {
+                    pv(aa[k]->b);
+                    for (i = 0; i < 3; ++i) {
+                        for (j = 0; j < 3; ++j) pf(aa[k]->m[i][j]);
+                    }
+                }
+            }
+            pf(r.quality.rms_deg);
+            pf(r.quality.axis_coverage);
+            pf(r.quality.condition);
+            printf(" %u %u %u %u", (unsigned)r.quality.n_poses, (unsigned)r.quality.n_unsteady,
+                   (unsigned)r.quality.n_split, (unsigned)r.quality.iterations);
         } else if (!strcmp(op, "fbias")) {
             pv(pf_fusion_bias(&filt));
         } else if (!strcmp(op, "fflags")) {

@@ -38,6 +38,7 @@
 
 #include "pf.h"
 #include "pf_calib.h"
+#include "pf_calib_imu.h"
 
 /* PF_FUZZ_CANARY: every invariant check fails. Built only by the test that
  * proves the checks run on the corpus (tests/test_fuzz.py). */
@@ -795,6 +796,119 @@ static void fuzz_calib_fit(cursor_t *c)
     }
 }
 
+/* ---- target 5: IMU calibration (first byte >= 250) ------------------------- */
+
+static void fuzz_calib_imu(cursor_t *c)
+{
+    static pf_calib_imu_t ci;
+    pf_calib_imu_params_t p = PF_CALIB_IMU_PARAMS_DEFAULT;
+    pf_calib_imu_solve_params_t sp = PF_CALIB_IMU_SOLVE_PARAMS_DEFAULT;
+    pf_calib_affine_t mag = { { 0.0f, 0.0f, 0.0f },
+                              { { 1.0f, 0.0f, 0.0f }, { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f } } };
+    int16_t g[3] = { 40, -12, 7 }, a[3] = { 0, 0, 16384 }, m[3] = { 200, 0, -300 };
+    uint8_t sel = u8(c);
+    uint32_t total = 0u, rng = 777u, i;
+    pf_status_t st;
+    if (sel & 1u) p.dt_s = f32(c);
+    if (sel & 2u) p.gyro_fs_sel = u8(c) % 5u;
+    if (sel & 4u) p.accel_fs_sel = u8(c) % 5u;
+    if (sel & 8u) p.still_dps = f32(c);
+    if (sel & 16u) p.still_g = f32(c);
+    if (sel & 32u) p.settle_s = f32(c);
+    if (sel & 64u) p.min_pose_s = f32(c);
+    if (sel & 128u) p.mag_reject = (int32_t)(int16_t)u16(c);
+    st = pf_calib_imu_init(&ci, &p);
+    CHECK(st == PF_OK || st == PF_E_CALIB_PARAM, "imu init %d", st);
+
+    while (more(c)) {
+        uint8_t op = u8(c);
+        uint32_t k, reps = 1u;
+        int16_t rate[3] = { 0, 0, 0 };
+        switch (op & 7u) {
+        case 0: for (i = 0; i < 3u; ++i) g[i] = (int16_t)u16(c); break;  /* raw gyro */
+        case 1: for (i = 0; i < 3u; ++i) a[i] = (int16_t)u16(c); break;  /* raw accelerometer */
+        case 2: for (i = 0; i < 3u; ++i) m[i] = (int16_t)u16(c); break;  /* raw magnetometer */
+        case 3: reps = 1u + 4u * u8(c); break;                            /* rest, with noise */
+        case 4:                                                           /* a turn */
+            for (i = 0; i < 3u; ++i) rate[i] = (int16_t)(int8_t)u8(c);
+            reps = 1u + u8(c);
+            break;
+        case 5: {                                                         /* solve parameters */
+            uint8_t ss = u8(c);
+            if (ss & 1u) sp.acc_field = f32(c);
+            if (ss & 2u) sp.min_poses = u8(c);
+            if (ss & 4u) sp.max_std_dps = f32(c);
+            if (ss & 8u) sp.min_axis_coverage = f32(c);
+            if (ss & 16u) sp.max_condition = f32(c);
+            if (ss & 32u) sp.iterations = u8(c);
+            if (ss & 64u) sp.mag_weight = f32(c);
+            if (ss & 128u) sp.max_rms_deg = f32(c);
+            reps = 0u;
+            break;
+        }
+        case 6: mag.b = vec3(c); mag.m[0][0] = f32(c); reps = 0u; break;  /* mag calibration */
+        default: g[u8(c) % 3u] = (u8(c) & 1u) ? 32767 : -32768; break;    /* a rail */
+        }
+        for (k = 0u; k < reps && total < 60000u; ++k, ++total) {
+            int16_t gs[3], as[3];
+            for (i = 0; i < 3u; ++i) { /* an LCG's noise of a few counts */
+                int32_t v;
+                rng = rng * 1664525u + 1013904223u;
+                v = (int32_t)g[i] + (int32_t)rate[i] * 64 + (int32_t)((rng >> 28) & 7u) - 3;
+                gs[i] = (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+                v = (int32_t)a[i] + (int32_t)((rng >> 20) & 15u) - 7;
+                as[i] = (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+            }
+            if (rate[0] | rate[1] | rate[2]) { /* the turn moves gravity a little */
+                a[0] = (int16_t)(a[0] + rate[1] / 4);
+                a[1] = (int16_t)(a[1] - rate[0] / 4);
+            }
+            st = pf_calib_imu_add(&ci, gs, as, (op & 8u) ? m : NULL);
+            CHECK(st == PF_OK || st == PF_E_CALIB_OVERFLOW || st == PF_E_CALIB_FULL,
+                  "imu add %d", st);
+            CHECK(ci.n_pose <= PF_CALIB_IMU_MAX_POSES && ci.ring_n <= PF_CALIB_IMU_LAG,
+                  "imu state: %u poses, ring %u", ci.n_pose, (unsigned)ci.ring_n);
+        }
+        if (op & 0x40u) { /* the poses and motions as the solve sees them */
+            pf_calib_imu_pose_t ps;
+            pf_calib_imu_motion_t mo;
+            uint32_t np = 0u, nm = 0u;
+            while (pf_calib_imu_pose(&ci, np, &ps)) {
+                CHECK(isfinite(ps.acc[0]) && isfinite(ps.acc[1]) && isfinite(ps.acc[2]) &&
+                      isfinite(ps.gyro_std) && ps.n >= 1u, "imu pose %u", np);
+                ++np;
+            }
+            while (pf_calib_imu_motion(&ci, nm, &mo)) {
+                CHECK(isfinite(mo.q[0]) && isfinite(mo.j_scale), "imu motion %u", nm);
+                ++nm;
+            }
+            CHECK(np <= PF_CALIB_IMU_MAX_POSES && nm + 1u <= (np ? np : 1u), "imu counts %u %u",
+                  np, nm);
+        }
+        if (op & 0x80u) {
+            pf_calib_imu_result_t r;
+            memset(&r, 0x5a, sizeof r);
+            st = pf_calib_imu_solve(&ci, (op & 0x40u) ? &mag : NULL, &sp, &r);
+            CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
+                  st == PF_E_CALIB_MOTION || st == PF_E_CALIB_SATURATED ||
+                  st == PF_E_CALIB_AXES || st == PF_E_CALIB_SINGULAR ||
+                  st == PF_E_CALIB_RESIDUAL, "imu solve %d", st);
+            if (st == PF_OK) {
+                int u, v;
+                CHECK(finite_v(r.gyro.b) && finite_v(r.acc.b), "imu: offsets not finite");
+                for (u = 0; u < 3; ++u) {
+                    for (v = 0; v < 3; ++v) {
+                        CHECK(isfinite(r.gyro.m[u][v]) && isfinite(r.acc.m[u][v]),
+                              "imu: matrices not finite");
+                    }
+                }
+                CHECK(isfinite(r.quality.rms_deg) && isfinite(r.quality.condition) &&
+                      r.quality.n_poses >= 3u, "imu: quality");
+            }
+        }
+    }
+}
+
 /* ---- entry ---------------------------------------------------------------- */
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -802,10 +916,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     cursor_t c;
+    uint8_t t;
     c.p = data;
     c.n = size;
     c.i = 0u;
-    switch (u8(&c) % 5u) {
+    t = u8(&c);
+    if (t >= 250u) { /* above the corpus's selectors, which stay as they were */
+        fuzz_calib_imu(&c);
+        return 0;
+    }
+    switch (t % 5u) {
     case 0: fuzz_fusion(&c); break;
     case 1: fuzz_equations(&c); break;
     case 2: fuzz_sensors(&c); break;
