@@ -6,8 +6,10 @@ session: a rest period and a sequence of poses covering the sphere for
 calibration, then the paper's experiments. Every sample goes the way it goes
 on the device: register bytes -> ``pf_sensors`` parsers -> calibration
 (``pyfusion.calib``: gyro bias of eq. (1)-(2), ellipsoid fits of the
-accelerometer and magnetometer) -> the C filter at the IMU rate, using a
-magnetometer sample only on the step where it is new.
+accelerometer and magnetometer; beyond the paper, the gyro's 3x3 from a
+separate hand-held session of the same device, ``pyfusion.calibrate_imu``) ->
+the C filter at the IMU rate, using a magnetometer sample only on the step
+where it is new.
 
 The table compares each claim of the paper (section 4-5) with the figure
 measured here. "Each 5s" is read as 1,000 samples at 200 Hz (NOTES.md).
@@ -36,6 +38,12 @@ STEP_LEAD_S = 3.0
 SETTLE_S = 7.0
 MOTOR_A, MOTOR_ON_S, MOTOR_FRACTION = 10.0, 2.0, 0.3
 DEG = 180.0 / math.pi
+# The hand-held IMU calibration session, recorded separately from the main
+# session with the same device (its drawn matrices are the simulator's first
+# draws, so the same seed gives the same chip): about 2 minutes with 14 poses
+# (the quick demo 12 poses in about 45 s).
+IMU_SESSION = {"full": dict(n_poses=14, hold_s=(4.0, 6.0), move_s=(2.0, 3.5), seed=7),
+               "quick": dict(n_poses=12, hold_s=(1.5, 2.5), move_s=(1.2, 2.0), seed=7)}
 
 
 @dataclass
@@ -168,7 +176,7 @@ def _parse(rec):
     return imu, mag
 
 
-def _calibrate(rec, spans, imu, mag, notes, quick):
+def _calibrate(rec, spans, imu, mag, notes, quick, seed=0):
     """Calibration from the session's first segments. Returns functions mapping
     parsed data to what the filter gets, and a dict describing the fits."""
     gyr_raw = imu.raw[:, 4:7]
@@ -194,6 +202,13 @@ def _calibrate(rec, spans, imu, mag, notes, quick):
     sel &= rec.mag_new
     mcal = calib.fit_ellipsoid(mag_raw[sel], field=1.0, reject=-4096)
     info.update(gyro=gcal, acc=acal, mag=mcal)
+    gyro_f = gcal.apply
+    icl = _calibrate_imu(rec, quick, seed, fs_dps, notes, info)
+    if icl is not None:
+        # the 3x3 from the hand-held session, the bias measured at rest now
+        icl = icl.with_gyro_bias(gcal.bias_lsb)
+        info["imu"] = icl
+        gyro_f = icl.gyro.apply
     true_bias = rec.truth["gyro_offset_rad_s"][rest].mean(axis=0)
     notes.append(
         "calibration (pyfusion.calib): gyro bias from %d samples at rest (error vs truth %.3f "
@@ -202,7 +217,72 @@ def _calibrate(rec, spans, imu, mag, notes, quick):
         % (gcal.n, float(np.max(np.abs(gcal.bias_rad_s - true_bias))) * DEG,
            acal.quality.rms_pct, mcal.quality.rms_pct, mcal.quality.n,
            n_poses(quick)))
-    return gcal.apply, acal.apply, mcal.apply, info
+    return gyro_f, acal.apply, mcal.apply, info
+
+
+def _calibrate_imu(rec, quick, seed, fs_dps, notes, info):
+    """The gyro's 3x3 from a hand-held session of the same device (None when
+    refused or unavailable), and a note of what it recovered against the
+    simulator's truth. The session's own magnetometer samples give the field
+    reference (its ellipsoid fit, as on the device)."""
+    try:
+        calib_imu = importlib.import_module("pyfusion.calib_imu")
+    except ImportError:
+        return None
+    hand, _ = sim.handheld_poses(RATE_HZ, **IMU_SESSION["quick" if quick else "full"])
+    _, mag_cfg = _device(seed)
+    srec = sim.simulate(hand, rec.imu, mag_cfg, rec.earth, seed=seed)
+    if not np.array_equal(srec.truth["gyro_matrix"], rec.truth["gyro_matrix"]):
+        raise AssertionError("the calibration session must simulate the same device")
+    info["imu_recording"] = srec
+    simu, smag = _parse(srec)
+    afs = (2, 4, 8, 16)[rec.imu.accel_fs]
+    try:
+        icl = calib_imu.calibrate_imu(simu.raw[:, 4:7], simu.raw[:, 0:3], 1.0 / RATE_HZ,
+                                      mag_raw=smag.raw, mag_new=srec.mag_new,
+                                      gyro_fs_dps=fs_dps, accel_fs_g=afs)
+    except ValueError as exc:  # CalibrationError included
+        notes.append(f"IMU calibration refused ({exc}); the gyro gets the data-sheet gain")
+        return None
+    sl = slice(0, srec.traj.n)
+    g_lsb = sensors.MPU6050_GYRO_LSB_PER_DPS[rec.imu.gyro_fs] * DEG  # counts per rad/s
+    a_lsb = sensors.MPU6050_ACCEL_LSB_PER_G[rec.imu.accel_fs]
+    k = math.radians(1.0) / sensors.MPU6050_GYRO_LSB_PER_DPS[rec.imu.gyro_fs]
+    after = imu_errors(icl.gyro.affine()[1], icl.acc.affine()[1], rec.truth, g_lsb, a_lsb)
+    before = imu_errors(np.eye(3) * k, icl.acc.affine()[1], rec.truth, g_lsb, a_lsb)
+    q = icl.quality
+    notes.append(
+        "IMU calibration (pyfusion.calibrate_imu, beyond the paper) from a hand-held session of "
+        "%d poses over %.0f s: gyro scale error %.3f %% (data-sheet gain %.2f %%), misalignment "
+        "%.3f deg (%.2f deg); accelerometer misalignment %.3f deg, scale %.3f %%, vs the "
+        "simulator's truth (largest axis); gravity residual %.3f deg rms (%.2f before); the "
+        "filter gets the 3x3 with the bias measured at rest"
+        % (q.n_poses, (sl.stop - sl.start) / RATE_HZ, after["gyro_scale_pct"],
+           before["gyro_scale_pct"], after["gyro_mis_deg"], before["gyro_mis_deg"],
+           after["acc_mis_deg"], after["acc_scale_pct"], q.rms_deg, q.rms_before_deg))
+    return icl
+
+
+def imu_errors(gyro_m, acc_m, truth, gyro_lsb_rad_s, acc_lsb_g):
+    """A calibration against the simulator's drawn matrices, in the frame the
+    accelerometer's calibration defines: D_a = acc_m A (calibrated g per true
+    g) = Q S with Q a rotation (the frame, free) and S symmetric (scale on the
+    diagonal, axis misalignment off it); D_g = Q^T gyro_m G - I (the gyro's
+    scale and misalignment in that frame). Largest absolute entries, in
+    percent and degrees."""
+    a = np.asarray(truth["acc_matrix"]) * acc_lsb_g
+    g = np.asarray(truth["gyro_matrix"]) * gyro_lsb_rad_s
+    u, _, vt = np.linalg.svd(np.asarray(acc_m) @ a)
+    q = u @ vt
+    s = q.T @ np.asarray(acc_m) @ a
+    dg = q.T @ np.asarray(gyro_m) @ g
+
+    def off(x):
+        return float(np.max(np.abs(x - np.diag(np.diag(x)))))
+    return dict(gyro_scale_pct=100.0 * float(np.max(np.abs(np.diag(dg) - 1.0))),
+                gyro_mis_deg=off(dg) * DEG,
+                acc_scale_pct=100.0 * float(np.max(np.abs(np.diag(s) - 1.0))),
+                acc_mis_deg=off(s) * DEG)
 
 
 def _run_filter(gyr, acc, mag, use_mag, inclination_rad, mode="paper"):
@@ -350,7 +430,7 @@ def run(quick=False, seed=0, mode="paper"):
     notes = []
     rec, spans = _simulate(quick, seed)
     imu, mag = _parse(rec)
-    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick)
+    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick, seed)
     gyr = gyr_f(imu.raw[:, 4:7])
     acc = acc_f(imu.raw[:, 0:3].astype(np.float64))
     mag_ok = mag.status == 0

@@ -121,6 +121,10 @@ def test_pipeline_from_the_register_bytes(result):
     mag = mag_xzy[:, [0, 2, 1]]
     g, a, m = cal["gyro"], cal["acc"], cal["mag"]
     gyr = (imu[:, 4:7] - g.bias_lsb) * g.gain_rad_s_lsb
+    if "imu" in cal:  # the gyro's 3x3 from the hand-held session, the bias at rest
+        b, mg3 = cal["imu"].gyro.affine()
+        np.testing.assert_array_equal(b, np.float32(g.bias_lsb))
+        gyr = (imu[:, 4:7] - b) @ mg3.T
     acc = (imu[:, 0:3] + a.offset) @ np.asarray(a.matrix).T
     mg = (mag + m.offset) @ np.asarray(m.matrix).T
     use = rec.mag_new[sl] & ~np.any(mag == -4096, axis=1)
@@ -134,6 +138,22 @@ def test_pipeline_from_the_register_bytes(result):
     # the filter is contracting, so outputs agree to well below 1e-3 deg
     assert err_deg(q, result.experiments["static"].q_fused).max() < 1e-3
     assert np.all(st == 0)
+
+
+def test_demo_calibrates_the_gyro(result):
+    """The gyro's 3x3 comes from a hand-held session of the same simulated
+    device (the same drawn matrices) and is close to the truth; the note says
+    what was recovered."""
+    cal = result.calibration
+    srec = cal["imu_recording"]
+    np.testing.assert_array_equal(srec.truth["gyro_matrix"], result.recording.truth["gyro_matrix"])
+    icl = cal["imu"]
+    assert icl.quality.n_poses >= 12
+    g_lsb = 65.5 * 180.0 / math.pi
+    err = demo.imu_errors(icl.gyro.affine()[1], icl.acc.affine()[1], srec.truth, g_lsb, 4096.0)
+    assert err["gyro_scale_pct"] < 0.2 and err["gyro_mis_deg"] < 0.1 and err["acc_mis_deg"] < 0.05
+    (note,) = [n for n in result.notes if n.startswith("IMU calibration")]
+    assert "gyro scale error %.3f %%" % err["gyro_scale_pct"] in note
 
 
 def test_main_prints_the_table(result, capsys, tmp_path):
