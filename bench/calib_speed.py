@@ -1,6 +1,7 @@
 """Host time of the calibration fits (csrc/pf_calib.c through pyfusion.calib) on
 10,000-sample inputs, next to a float64 scipy least_squares fit of the same
-paper objective and numpy's linear ellipsoid fit, and, when the cross compiler
+paper objective and numpy's linear ellipsoid fit, the IMU calibration
+(pyfusion.calibrate_imu) over a 2-minute session, and, when the cross compiler
 and unicorn are installed, Cortex-M3 instruction counts of the per-sample
 accumulate and of each solve. A benchmark, not a test: it prints figures and
 asserts nothing.
@@ -94,6 +95,78 @@ def host(n, repeat):
     t = best_of(lambda: pyfusion.calibrate_gyro(raw), repeat)
     rows.append(("pyfusion.calibrate_gyro (C, exact integer sums)", t))
     return rows
+
+
+def imu_session(rate_hz, **kw):
+    """A simulated hand-held IMU calibration session (raw int16 gyro, acc, mag,
+    mag_new) and the magnetometer's affine calibration."""
+    from pyfusion import sensors, sim
+    opts = dict(n_poses=14, hold_s=(4.0, 6.0), move_s=(2.0, 3.5), seed=5)
+    opts.update(kw)
+    tr, _ = sim.handheld_poses(rate_hz, **opts)
+    rec = sim.simulate(tr, sim.Mpu6050Config(gyro_fs=1, accel_fs=2), sim.Hmc5883lConfig(), seed=5)
+    mraw = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain).raw.astype(np.int16)
+    keep = rec.mag_new & ~(mraw == -4096).any(axis=1)
+    mag = pyfusion.fit_ellipsoid(mraw[keep].astype(np.float64), field=1.0)
+    return rec, mraw, mag
+
+
+def host_imu(repeat):
+    """pyfusion.calibrate_imu on a 2-minute, 200 Hz session."""
+    rec, mraw, mag = imu_session(200.0)
+    n = rec.imu_raw.shape[0]
+
+    def run():
+        return pyfusion.calibrate_imu(rec.imu_raw[:, 4:7], rec.imu_raw[:, 0:3], 0.005,
+                                      mag_raw=mraw, mag_new=rec.mag_new, mag_calibration=mag,
+                                      gyro_fs_dps=500, accel_fs_g=8)
+    return n, best_of(run, repeat)
+
+
+def m3_imu_exact():
+    """Exact Cortex-M3 counts of pf_calib_imu_add over a whole session at 100 Hz
+    with as many poses as the state keeps, and of the solve."""
+    elf = os.path.join(HERE, "cortex_m3", "build", "stm32f103_O2.elf")
+    if not os.path.exists(elf):
+        return None, f"harness image {elf} not built (make -C bench/cortex_m3)"
+    sys.path.insert(0, os.path.join(HERE, "cortex_m3"))
+    import m3run
+    from pyfusion import _calib_imu
+    dev = m3run.M3(elf)
+    if not dev.has("pf_calib_imu_solve"):
+        return None, "harness image has no pf_calib_imu functions"
+    rec, mraw, mag = imu_session(100.0, n_poses=_calib_imu.MAX_POSES, hold_s=(1.0, 1.5),
+                                 move_s=(1.0, 1.6), lead_s=1.5)
+    ctx = dev.alloc(_calib_imu.STATE_SIZE)
+    dev.call("pf_calib_imu_init", ctx,
+             dev.alloc(32, struct.pack("<fIIffffi", 0.01, 1, 2, 0.5, 0.05, 0.1, 0.5, -4096)))
+    g, a, m = dev.alloc(8), dev.alloc(8), dev.alloc(8)
+    add = []
+    for i in range(rec.imu_raw.shape[0]):
+        dev.write(g, rec.imu_raw[i, 4:7], "<i2")
+        dev.write(a, rec.imu_raw[i, 0:3], "<i2")
+        if rec.mag_new[i]:
+            dev.write(m, mraw[i], "<i2")
+        add.append(dev.call("pf_calib_imu_add", ctx, g, a, m if rec.mag_new[i] else 0,
+                            count="exact"))
+    b, mm = mag.affine()
+    sp = dev.alloc(32, struct.pack("<fIfffIff", 1.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5))
+    rs = dev.call("pf_calib_imu_solve", ctx, dev.alloc(48, struct.pack("<12f", *b, *mm.ravel())),
+                  sp, dev.alloc(256), count="exact")
+    instr = np.array([r.instr for r in add])
+    moving = np.linalg.norm(rec.traj.gyr_rad_s, axis=1) > 0.0
+    lag = _calib_imu.LAG
+    mv = np.zeros(len(instr), bool)
+    mv[lag:] = moving[:-lag]
+    typ = lambda rs_: float(np.median([r.cycles[1] for r in rs_]))  # noqa: E731
+    rows = [(f"pf_calib_imu_add, median of {len(add)} samples", int(np.median(instr)), typ(add),
+             max(r.stack_bytes for r in add)),
+            ("  of which: a sample at rest (median)", int(np.median(instr[~mv][lag:])), 0.0, 0),
+            ("  of which: a sample in motion (median)", int(np.median(instr[mv])), 0.0, 0),
+            ("pf_calib_imu_add, max (a pose closes)", int(instr.max()), 0.0, 0),
+            (f"pf_calib_imu_solve, {_calib_imu.MAX_POSES} poses (status {m3run.s32(rs.ret)})",
+             rs.instr, rs.cycles[1], rs.stack_bytes)]
+    return rows, "ok"
 
 
 def m3_exact(n_add=500):
@@ -197,7 +270,19 @@ def main(argv=None):
     print("| fit | time (ms) | per sample (ns) |\n|---|---|---|")
     for name, t in host(args.n, args.repeat):
         print(f"| {name} | {t * 1e3:.3f} | {t / args.n * 1e9:.0f} |")
+    n, t = host_imu(args.repeat)
+    print(f"| pyfusion.calibrate_imu, a 2-minute hand-held session ({n} samples at 200 Hz, "
+          f"accumulate + solve) | {t * 1e3:.3f} | {t / n * 1e9:.0f} |")
     if not args.no_m3:
+        rows, why = m3_imu_exact()
+        if rows is not None:
+            print("\nCortex-M3 IMU calibration (bench/cortex_m3 STM32F103 image, -O2; exact "
+                  "instruction counts; cycles from the TRM model, typical, 0 wait states)\n"
+                  "| function | instructions | cycles (model) | stack B |\n|---|---|---|---|")
+            for name, k, cyc, stack in rows:
+                print(f"| {name} | {k} | {cyc:.0f} | {stack} |")
+        else:
+            print(f"\nCortex-M3 IMU calibration: {why}")
         rows, why = m3_exact()
         if rows is not None:
             print("\nCortex-M3 (bench/cortex_m3 STM32F103 image, -O2, soft float; exact instruction counts; "

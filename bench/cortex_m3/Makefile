@@ -30,7 +30,7 @@ LDFLAGS  = $(ARCH) --specs=nano.specs --specs=nosys.specs -nostartfiles -Wl,--gc
 MODULE_SRC := $(sort $(wildcard $(CSRC)/*.c))
 HARNESS_SRC := startup.c bench_shims.c bench_modules.c bench_main.c vectors.c
 # Shims for the optional modules are compiled when the module exists.
-HAVE    := $(foreach m,calib sensors robust paper_fx,$(if $(wildcard $(CSRC)/pf_$(m).c),-DPF_BENCH_HAVE_$(shell echo $(m) | tr a-z A-Z)))
+HAVE    := $(foreach m,calib calib_imu sensors robust paper_fx,$(if $(wildcard $(CSRC)/pf_$(m).c),-DPF_BENCH_HAVE_$(shell echo $(m) | tr a-z A-Z)))
 OPTS    := O2 Os
 BOARDS  := stm32f103 qemu_an385
 LD_stm32f103  := stm32f103ze.ld

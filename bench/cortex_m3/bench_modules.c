@@ -118,6 +118,46 @@ int32_t bench_calib_ellipsoid_solve(void *ctx, const float *in, float *out)
 }
 #endif
 
+#ifdef PF_BENCH_HAVE_CALIB_IMU
+#include "pf_calib_imu.h"
+
+const uint32_t bench_sizeof_pf_calib_imu_t = (uint32_t)sizeof(pf_calib_imu_t);
+
+/* ctx = pf_calib_imu_t; in = dt_s, gyro FS_SEL, accel AFS_SEL (as floats);
+ * the other parameters their defaults. */
+int32_t bench_calib_imu_init(void *ctx, const float *in, float *out)
+{
+    pf_calib_imu_params_t p = PF_CALIB_IMU_PARAMS_DEFAULT;
+    (void)out;
+    p.dt_s = in[0];
+    p.gyro_fs_sel = (uint32_t)in[1];
+    p.accel_fs_sel = (uint32_t)in[2];
+    return (int32_t)pf_calib_imu_init((pf_calib_imu_t *)ctx, &p);
+}
+
+/* ctx = pf_calib_imu_t; in = int16 gyr[3], acc[3], mag[3], then int16 1 when
+ * the magnetometer sample is new. */
+int32_t bench_calib_imu_add(void *ctx, const float *in, float *out)
+{
+    int16_t s[10];
+    (void)out;
+    memcpy(s, in, sizeof s);
+    return (int32_t)pf_calib_imu_add((pf_calib_imu_t *)ctx, &s[0], &s[3], s[9] ? &s[6] : 0);
+}
+
+/* ctx = pf_calib_imu_t; in = the magnetometer's pf_calib_affine_t (12
+ * floats), then 1 to use it; out = pf_calib_imu_result_t. Default solve
+ * parameters. */
+int32_t bench_calib_imu_solve(void *ctx, const float *in, float *out)
+{
+    pf_calib_imu_solve_params_t sp = PF_CALIB_IMU_SOLVE_PARAMS_DEFAULT;
+    pf_calib_affine_t mag;
+    memcpy(&mag, in, sizeof mag);
+    return (int32_t)pf_calib_imu_solve((const pf_calib_imu_t *)ctx, in[12] != 0.0f ? &mag : 0,
+                                       &sp, (pf_calib_imu_result_t *)(void *)out);
+}
+#endif
+
 #ifdef PF_BENCH_HAVE_ROBUST
 #include "pf_robust.h"
 

@@ -114,7 +114,32 @@ def make_data(n):
     _, _, mag_all, _ = traces.recording()
     step = max(1, (len(mag_all) - traces.START) // n)
     d["mag_cal"] = np.ascontiguousarray(mag_all[traces.START::step][:n])
+    d.update(imu_cal_data())
     return d
+
+
+# The IMU calibration rows: a simulated hand-held session (pyfusion.sim), as
+# many poses as the state keeps, at 100 Hz with short holds and motions so
+# every add of the session runs in the emulator (the cost of an add does not
+# depend on the session's length; the solve's grows with the poses).
+IMU_CAL_RATE_HZ = 100.0
+IMU_CAL_SESSION = dict(hold_s=(1.0, 1.5), move_s=(1.0, 1.6), lead_s=1.5, seed=5)
+
+
+def imu_cal_data():
+    from pyfusion import _calib_imu, calib, sensors, sim
+    tr, _ = sim.handheld_poses(IMU_CAL_RATE_HZ, n_poses=_calib_imu.MAX_POSES, **IMU_CAL_SESSION)
+    rec = sim.simulate(tr, sim.Mpu6050Config(gyro_fs=1, accel_fs=2), sim.Hmc5883lConfig(), seed=5)
+    mraw = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain).raw
+    rows = np.hstack([rec.imu_raw[:, 4:7], rec.imu_raw[:, 0:3], mraw.astype(np.int16),
+                      rec.mag_new[:, None].astype(np.int16)])
+    keep = rec.mag_new & ~(mraw == -4096).any(axis=1)
+    b, m = calib.fit_ellipsoid(mraw[keep].astype(np.float64), field=1.0).affine()
+    return dict(imu_rows=np.ascontiguousarray(rows.astype("<i2")).view(np.uint8).reshape(len(rows), 20),
+                imu_mag=_f32(np.r_[b, m.ravel(), 1.0].reshape(1, -1)),
+                imu_dt=np.float32(1.0 / IMU_CAL_RATE_HZ), imu_n=len(rows),
+                imu_moving_mask=np.linalg.norm(tr.gyr_rad_s, axis=1) > 0.0,
+                imu_moving=float(np.mean(np.linalg.norm(tr.gyr_rad_s, axis=1) > 0.0)))
 
 
 # ---- rows ------------------------------------------------------------------
@@ -183,6 +208,12 @@ ROWS = [
         "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
     Row("ellipsoid solve", "calib", "bench_calib_ellipsoid_solve", "pf_calib_ellipsoid_solve",
         "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
+    Row("IMU calibration: add sample (hand-held session)", "calib_imu", "bench_calib_imu_add",
+        "pf_calib_imu_add", "bench_calib_imu_init", lambda d: [d["imu_dt"], 1.0, 2.0],
+        lambda d: d["imu_rows"], "state"),
+    Row("IMU calibration: solve (gyro 3x3, accelerometer, field)", "calib_imu",
+        "bench_calib_imu_solve", "pf_calib_imu_solve", "chain", None, lambda d: d["imu_mag"],
+        "state"),
 ]
 
 Result = namedtuple("Result", "row instr cycles ws stack status profile calls")
@@ -465,6 +496,39 @@ def render(n, d, images, results):
                      "tick samples); the first sample, which runs the float start: %d.\n" % (
                          what[0].upper() + what[1:], np.median(r.instr), r.instr[1:].max(),
                          r.instr[0]))
+    add, slv = results["O2"].get("bench_calib_imu_add"), results["O2"].get("bench_calib_imu_solve")
+    if add is not None and slv is not None:
+        L.append("## IMU calibration (pf_calib_imu)\n")
+        L.append("Session: a simulated hand-held session (`pyfusion.sim.handheld_poses`) of %d "
+                 "samples at %.0f Hz, %d poses (the most the state keeps), %.0f %% of the samples "
+                 "in motion. The state, `pf_calib_imu_t`, is %d bytes (target 2,048): %d poses of "
+                 "%d bytes and %d motions of %d bytes (the motion's sensitivity J as int16), the "
+                 "%d-sample lag ring, the open pose's exact sums and the open motion's float "
+                 "integration. Session length limit: %d poses (later ones are ignored: add "
+                 "returns `PF_E_CALIB_FULL`), each pose at most 65,535 samples (5.5 min at 200 Hz), "
+                 "a motion any number of samples; nothing else grows with time.\n" % (
+                     d["imu_n"], IMU_CAL_RATE_HZ, _imu_const("MAX_POSES"), 100 * d["imu_moving"],
+                     sizes.get("pf_calib_imu_t", 0), _imu_const("MAX_POSES"),
+                     _imu_const("POSE_SIZE"), _imu_const("MAX_POSES") - 1,
+                     _imu_const("MOTION_SIZE"), _imu_const("LAG"), _imu_const("MAX_POSES")))
+        L.append("| IMU calibration | figure |")
+        L.append("|---|---:|")
+        lag = _imu_const("LAG")
+        mv = np.zeros(len(add.instr), bool)
+        mv[lag:] = d["imu_moving_mask"][:-lag]  # processing lags the newest sample
+        L.append("| add, instructions per sample, median over the session | %d |" % np.median(add.instr))
+        L.append("| add, median of the samples at rest (after the lag) | %d |"
+                 % np.median(add.instr[~mv][lag:]))
+        L.append("| add, median of the samples in motion | %d |" % np.median(add.instr[mv]))
+        L.append("| add, instructions, max (a pose closes: its motion's bias correction and J "
+                 "quantised) | %d |" % add.instr.max())
+        L.append("| add, stack bytes | %d |" % add.stack)
+        L.append("| solve, instructions (status %d) | %d |" % (slv.status[0], slv.instr[0]))
+        L.append("| solve, stack bytes | %d |" % slv.stack)
+        L.append("| solve, ms at 72 MHz (cycle model estimate, 2 WS) | %.0f |" % (
+            (np.asarray(slv.cycles)[0, 1] + slv.ws[0]) / CLOCK_HZ * 1e3))
+        L.append("| state `pf_calib_imu_t`, bytes | %d |" % sizes.get("pf_calib_imu_t", 0))
+        L.append("")
     L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
     # Profiles of the median updates.
@@ -513,6 +577,11 @@ def render(n, d, images, results):
              "filter, each equation and Euler over the %d-sample flash vector and reports by "
              "semihosting) peaks at %d B of stack.\n" % (traces.VEC_N, m.main_stack_bytes))
     return "\n".join(L) + "\n"
+
+
+def _imu_const(name):
+    from pyfusion import _calib_imu
+    return int(getattr(_calib_imu, name))
 
 
 def _gcc_version():
