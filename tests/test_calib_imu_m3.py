@@ -22,9 +22,8 @@ from pyfusion import _calib_imu, sensors, sim
 pytestmark = pytest.mark.firmware
 
 RATE = 100.0
-# Budgets (exact -O2 instructions; measured 9,560 median over the session, at
-# most about 22,200 when a pose closes; the solve of 15 poses 9.0 M, 3.7 KB
-# of stack).
+# Budgets (exact -O2 instructions): the figures of bench/results/cortex_m3.md
+# with about 15 % of margin.
 ADD_MOTION_MAX = 11_000      # a motion sample: integration, J, ramp sums
 ADD_MAX = 26_000             # a pose closing: its motion's correction, J quantised
 SOLVE_MAX = 11_000_000
