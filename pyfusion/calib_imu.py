@@ -41,10 +41,13 @@ __all__ = [
     "ImuCalibration",
     "calibrate_imu",
     "IMU_MAX_POSES",
+    "IMU_MIN_POSES",
 ]
 
 #: Most poses the device's state keeps (PF_CALIB_IMU_MAX_POSES); later poses are ignored.
 IMU_MAX_POSES = _calib_imu.MAX_POSES
+#: Fewest poses calibrate_imu accepts by default (min_poses).
+IMU_MIN_POSES = 12
 ACCEL_FS_G = (2, 4, 8, 16)
 
 
@@ -60,6 +63,7 @@ class AffineCalibration(calib._Calibration):
     m: np.ndarray
     sensor: str
     unit: str
+    field: float = 1.0  # |c| the fit normalised to (the accelerometer's acc_field)
 
     def affine(self):
         """``(b, M)`` as float64 copies of the float32 values."""
@@ -271,7 +275,8 @@ def _refusal(status, q, p):
 
 def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_calibration=None,
                   gyro_fs_dps=250, accel_fs_g=2, acc_field=1.0, mag_reject=-4096,
-                  still_dps=0.5, still_g=0.05, settle_s=0.1, min_pose_s=0.5, min_poses=12,
+                  still_dps=0.5, still_g=0.05, settle_s=0.1, min_pose_s=0.5,
+                  min_poses=IMU_MIN_POSES,
                   max_std_dps=0.25, min_axis_coverage=0.1, max_condition=1e4, iterations=20,
                   mag_weight=1.0, max_rms_deg=0.5):
     """Gyro 3x3 + bias and accelerometer 9-parameter calibration from a
@@ -379,7 +384,7 @@ def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_ca
     gyro = AffineCalibration(np.array(res["gyro"]["b"]), np.array(res["gyro"]["m"]), "gyro",
                              f"rad/s, MPU6050 +-{gyro_fs_dps} deg/s")
     acc = AffineCalibration(np.array(res["acc"]["b"]), np.array(res["acc"]["m"]), "acc",
-                            f"{acc_unit}, MPU6050 +-{accel_fs_g} g")
+                            f"{acc_unit}, MPU6050 +-{accel_fs_g} g", float(acc_field))
     mag = None
     if "mag" in res:
         mag = AffineCalibration(np.array(res["mag"]["b"]), np.array(res["mag"]["m"]), "mag",

@@ -3,9 +3,10 @@ import numpy as np
 from .calib import _Calibration
 from typing import Optional
 
-__all__ = ['AffineCalibration', 'ImuQuality', 'ImuCalibration', 'calibrate_imu', 'IMU_MAX_POSES']
+__all__ = ['AffineCalibration', 'ImuQuality', 'ImuCalibration', 'calibrate_imu', 'IMU_MAX_POSES', 'IMU_MIN_POSES']
 
 IMU_MAX_POSES: int
+IMU_MIN_POSES: int
 ACCEL_FS_G: tuple
 
 @dataclasses.dataclass(frozen=True)
@@ -14,6 +15,7 @@ class AffineCalibration(_Calibration):
     m: np.ndarray
     sensor: str
     unit: str
+    field: float = ...
     def affine(self): ...
     def apply(self, raw): ...
 

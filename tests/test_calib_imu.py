@@ -391,6 +391,40 @@ def test_command_line_fits_a_hand_held_log(tmp_path):
     assert "pf_calib_affine_t PF_CAL_GYRO" in hdr and "PF_CAL_MAG" in hdr
     rec2, _, mraw2 = session(8, n_poses=13, hold_s=(2.0, 3.0), move_s=(1.5, 2.5), tremor_dps=0.8)
     write(tmp_path / "held.csv", rec2, mraw2)
-    r = run(str(tmp_path / "held.csv"), "--gyro-fs", "500", "--acc-fs", "8")
+    # --imu on: the refusal is the IMU fit's own (auto would fall back to the bias
+    # and field fits for a log with fewer than 12 poses kept, and refuse those)
+    r = run(str(tmp_path / "held.csv"), "--gyro-fs", "500", "--acc-fs", "8", "--imu", "on")
     assert r.returncode == 1 and "imu: REFUSED - E_CALIB_MOTION" in r.stdout
     assert not (tmp_path / "held_calib.h").exists()
+
+
+def test_command_line_device_log_writes_the_affine_maps(tmp_path):
+    """A device log (``python -m pyfusion record``'s format: ranges and rate in
+    its description line, empty magnetometer cells on rows without a new
+    sample) of a hand-held session: the calibration file carries the IMU fit's
+    three affine maps, bit for bit what calibrate_imu returns."""
+    import sys
+    from pyfusion import calfile, devlog
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    rec, _, mraw = session(9, n_poses=13, hold_s=(2.0, 3.0), move_s=(1.5, 2.5))
+    meta = {"format": "pyfusion-log", "version": 1, "firmware": "test", "rate_hz": FS,
+            "gyro_fs": 1, "accel_fs": 2, "mag_chip": "hmc5883l", "mag_range": 1,
+            "gyro_range_dps": 500, "accel_range_g": 8, "gyro_lsb_per_dps": 65.5,
+            "cal_source": "none"}
+    path = tmp_path / "dev.csv"
+    with open(path, "w") as fh:
+        fh.write(devlog.header(meta))
+        for k, r in enumerate(rec.imu_raw):
+            m = ",".join("%d" % v for v in mraw[k]) if rec.mag_new[k] else ",,"
+            fh.write("%d,%d,%d,%d,%d,%d,%d,%d,%s,%d,0,0\n" % (
+                k * 5000, r[0], r[1], r[2], r[3], r[4], r[5], r[6], m, int(rec.mag_new[k])))
+    r = subprocess.run([sys.executable, "-m", "pyfusion", "calibrate", str(path), "-o",
+                        str(tmp_path / "cal.json")], cwd=root, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "imu: gyro 3x3 and accelerometer model from 13 static poses" in r.stdout
+    got = calfile.load(str(tmp_path / "cal.json"))
+    cal = calibrate(rec, mraw)
+    for name, part in (("gyro", cal.gyro), ("acc", cal.acc), ("mag", cal.mag)):
+        b, m = part.affine()
+        assert np.array_equal(np.float32(got.sensors[name]["b"]), np.float32(b))
+        assert np.array_equal(np.float32(got.sensors[name]["M"]), np.float32(m))
