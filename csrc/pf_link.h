@@ -73,7 +73,7 @@ extern "C" {
 
 /* pf_link_info_t.cal_source and the read-back's source byte. */
 #define PF_LINK_CAL_DEFAULT 0u  /* data-sheet scales, no offsets */
-#define PF_LINK_CAL_FLASH 1u    /* the record in the calibration page */
+#define PF_LINK_CAL_FLASH 1u    /* the record stored in flash */
 #define PF_LINK_CAL_BUILTIN 2u  /* constants compiled into the image */
 
 /* Results of PF_LINK_MSG_ACK. */
@@ -206,16 +206,16 @@ void pf_link_cal_pack(const pf_link_cal_t *c, uint8_t out[PF_LINK_CAL_LEN]);
  * above 1e6 or all of a matrix zero). */
 pf_status_t pf_link_cal_unpack(const uint8_t in[PF_LINK_CAL_LEN], pf_link_cal_t *c);
 
-/* ---- the calibration page -------------------------------------------------- */
+/* ---- the calibration pages -------------------------------------------------- */
 
-/* A page holds slots written one after another; the newest committed slot
- * with a good CRC is the calibration. A slot: magic "PFC1", sequence number
- * (u32), the record, CRC-16 of those, then a commit half-word that stays
- * 0xFFFF (erased) until everything before it has been written and read back,
- * and is then programmed to 0x0000. A power cut before the commit leaves a
- * slot that is skipped, never half a record in use; the page is erased only
- * when no blank slot is left (and a cut then leaves the compiled-in
- * defaults, not bad constants). */
+/* A flash page holds slots written one after another; the newest committed
+ * slot with a good CRC is the calibration. A slot: magic "PFC1", sequence
+ * number (u32), the record, CRC-16 of those, then a commit half-word that
+ * stays 0xFFFF (erased) until everything before it has been written and read
+ * back, and is then programmed to 0x0000. A power cut before the commit
+ * leaves a slot that is skipped, never half a record in use. A device keeps
+ * two such pages and erases only the one without the newest record
+ * (docs/protocol.md), so a cut during an erase loses nothing in use. */
 #define PF_LINK_SLOT_LEN 164u
 #define PF_LINK_SLOT_COMMIT_OFFSET 162u
 #define PF_LINK_SLOT_MAGIC 0x31434650u /* "PFC1" little-endian */

@@ -16,7 +16,7 @@ the same C function (``pf_calib_affine_apply``). The device block names
 the chips and range settings the counts were taken with; a board refuses a
 calibration for other settings. A sensor that was not fitted carries the
 data-sheet scale (model "datasheet"), which is also what a board with a
-blank calibration page uses.
+blank calibration area uses.
 """
 import dataclasses
 import json

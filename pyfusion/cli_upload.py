@@ -3,7 +3,7 @@
 The calibration file (``python -m pyfusion calibrate``) is checked against
 what the board reports (magnetometer chip and range settings: a
 calibration taken with other settings is refused here, and by the board),
-sent, stored by the board in its last flash page (write, read back, then
+sent, stored by the board in its calibration flash pages (write, read back, then
 commit), and read back over the link to confirm the board now uses exactly
 these constants. The board restarts its filter with them.
 
@@ -53,7 +53,7 @@ def upload(port, cal, log=print):
     source, seq, record = port.read_cal()
     if source != "flash" or record.pack() != cal.to_record().pack():
         raise link.LinkError(f"the board reads back other constants (source {source})")
-    log(f"stored as record {seq} in the calibration page and read back: identical")
+    log(f"stored as record {seq} in the board's flash and read back: identical")
     return seq
 
 

@@ -272,9 +272,9 @@ class Fpec:
         for address, size, old, value in pend:
             ok = (not self.locked and self.cr & 1 and size == 2 and address % 2 == 0
                   and (old == b"\xff\xff" or value == 0))
-            page = self.board.cal_page
-            if ok and not page <= address < page + self.board.page:
-                self.violations.append(("program outside the calibration page", hex(address)))
+            area = self.board.cal_page
+            if ok and not area <= address < area + self.board.cal_size:
+                self.violations.append(("program outside the calibration area", hex(address)))
             if ok:
                 try:
                     self._count()
@@ -312,8 +312,8 @@ class Fpec:
 
     def _erase(self, uc):
         page = self.ar - self.ar % self.board.page
-        if page != self.board.cal_page:
-            self.violations.append(("erase outside the calibration page", hex(page)))
+        if not self.board.cal_page <= page < self.board.cal_page + self.board.cal_size:
+            self.violations.append(("erase outside the calibration area", hex(page)))
             return
         self.ops += 1
         if self.cut_after is not None and self.ops > self.cut_after:
@@ -341,8 +341,8 @@ class Board:
     ``part`` "c8" / "cb" / "ze"; ``mag`` None, "hmc5883l" or "qmc5883l";
     ``aux``: the magnetometer sits on the MPU6050's auxiliary bus (GY-86,
     GY-87) rather than on the main bus (GY-521 + GY-271 / GY-273);
-    ``cal_page``: bytes the calibration page holds at power-on (default
-    erased).
+    ``cal_page``: bytes the calibration area (the part's last two flash
+    pages) holds at power-on, the rest erased (default: all erased).
     """
 
     def __init__(self, elf, part="c8", mag="hmc5883l", aux=True, cal_page=None):
@@ -354,7 +354,8 @@ class Board:
         syms = symbols(elf)
         self.syms = {k: v[0] for k, v in syms.items()}
         self.page = self.spec["page"]
-        self.cal_page = FLASH0 + self.spec["flash"] - self.page
+        self.cal_size = 2 * self.page
+        self.cal_page = FLASH0 + self.spec["flash"] - self.cal_size
         uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS)
         uc.mem_map(FLASH0, self.spec["flash"])
         uc.mem_map(RAM0, self.spec["ram"])       # exactly the part's SRAM: beyond it faults
@@ -364,9 +365,11 @@ class Board:
         subprocess.run([tool("arm-none-eabi-objcopy"), "-O", "binary", elf, binp], check=True)
         with open(binp, "rb") as fh:
             image = fh.read()
-        assert len(image) <= self.cal_page - FLASH0, "image reaches the calibration page"
+        assert len(image) <= self.cal_page - FLASH0, "image reaches the calibration area"
         uc.mem_write(FLASH0, image)
-        uc.mem_write(self.cal_page, b"\xff" * self.page if cal_page is None else bytes(cal_page))
+        area = b"" if cal_page is None else bytes(cal_page)
+        assert len(area) <= self.cal_size
+        uc.mem_write(self.cal_page, area + b"\xff" * (self.cal_size - len(area)))
         self.mpu = Mpu6050()
         self.mag = {None: None, "hmc5883l": Hmc5883l, "qmc5883l": Qmc5883l}[mag]
         self.mag = self.mag() if self.mag else None
@@ -494,7 +497,8 @@ class Board:
                           init_status=int(init), mag_chip=int(chip))
 
     def cal_page_bytes(self):
-        return bytes(self.uc.mem_read(self.cal_page, self.page))
+        """The calibration area: both pages."""
+        return bytes(self.uc.mem_read(self.cal_page, self.cal_size))
 
     def stack_used(self):
         """Bytes of stack ever written since boot (the painted area's low end)."""

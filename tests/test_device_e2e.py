@@ -12,7 +12,7 @@ path a USB serial adapter takes:
    MPU6050's auxiliary bus (GY-86) and for the QMC5883L on the main bus
    (GY-521 + GY-271).
 
-Then bad input on the link, and power cuts while the calibration page is
+Then bad input on the link, and power cuts while the calibration area is
 written: counted, refused, and the board keeps its last good constants.
 """
 import os
@@ -374,13 +374,19 @@ def test_bad_input_is_counted_and_refused(elf):
 
 
 def test_power_cut_while_storing_never_leaves_bad_constants(elf):
-    """The board holds calibration A; B is written and the power fails after
-    k flash operations, for k from none to all of them (and, with the page
-    full, during its erase). After power returns the board uses A, B, or,
-    when the cut fell between an erase and the commit of the next record,
-    its data-sheet defaults: never anything else."""
+    """The calibration area is two flash pages of 6 slots; a write goes into
+    the page with the newest record, or into the other one (erased first if
+    full), so an erase never touches the newest record. Nineteen records
+    are written one after another, which fills both pages and erases each
+    once; the power fails after k flash operations, for k from none to all
+    of them (the erase included). After power
+    returns the board uses the record before that write or the new one:
+    never its defaults, never anything else. The cuts are swept over the
+    first write, a plain one, the first into the second page and the two
+    that erase a page (the others run uncut, to fill the pages)."""
     from pyfusion import _link, link
-    a, b = _record(2, (1.0, 2.0, 3.0)), _record(2, (4.0, 5.0, 6.0))
+    recs = [_record(2, (1.0 + i, 2.0, 3.0)) for i in range(19)]
+    swept = {0, 1, 6, 12, 18}
 
     def boot(page):
         board = sb.Board(elf, "c8", mag="qmc5883l", aux=False, cal_page=page)
@@ -388,47 +394,38 @@ def test_power_cut_while_storing_never_leaves_bad_constants(elf):
         return board, Host(board)
 
     board, h = boot(None)
-    assert h.ack(link.CMD_CAL_WRITE, a.pack()).ok
-    page_a = board.cal_page_bytes()
-    # the page full of A (6 slots of 164 bytes in 1 KB): the next write erases
-    board_f, hf = boot(None)
-    for _ in range(6):
-        assert hf.ack(link.CMD_CAL_WRITE, a.pack()).ok
-    page_full = board_f.cal_page_bytes()
-    _, _, default = boot(None)[1].cal()
-    assert default != a
-
-    def outcome(page):
-        board, h = boot(page)
-        src, seq, rec = h.cal()
-        return src, rec
-
-    for start, label in ((page_a, "one record"), (page_full, "full page")):
-        probe, hp = boot(start)
+    _, _, default = h.cal()
+    area = board.cal_page_bytes()
+    erases = 0
+    for i, rec in enumerate(recs):
+        probe, hp = boot(area)
         probe.fpec.ops = 0
-        assert hp.ack(link.CMD_CAL_WRITE, b.pack()).ok
-        n_ops = probe.fpec.ops
+        assert hp.ack(link.CMD_CAL_WRITE, rec.pack()).ok
+        n_ops, erased = probe.fpec.ops, len(probe.fpec.erased)
         # every half-word of the slot, the commit last, after the erase if any
-        assert n_ops == _link.CONST["SLOT_LEN"] // 2 + (label == "full page")
-        seen = set()
-        for k in sorted({0, 1, 2, n_ops // 2, n_ops - 2, n_ops - 1, n_ops}):
-            board, h = boot(start)
+        assert n_ops == _link.CONST["SLOT_LEN"] // 2 + erased
+        erases += erased
+        if i not in swept:
+            area = probe.cal_page_bytes()
+            continue
+        assert erased == (i in (12, 18)), i
+        for k in sorted({0, 1, n_ops // 2, n_ops - 1, n_ops}):
+            board, h = boot(area)
             board.fpec.ops, board.fpec.cut_after = 0, k
             try:
-                h.cmd(link.CMD_CAL_WRITE, b.pack())
+                h.cmd(link.CMD_CAL_WRITE, rec.pack())
                 cut = False
             except sb.PowerCut:
                 cut = True
-            assert cut == (k < n_ops), (label, k)
+            assert cut == (k < n_ops), (i, k)
             assert not board.fpec.violations
-            src, rec = outcome(board.cal_page_bytes())
+            src, _, got = boot(board.cal_page_bytes())[1].cal()
             if not cut:
-                want = {("flash", b)}
-            elif label == "one record":
-                want = {("flash", a)}                    # B not committed: A stays
+                want = {("flash", rec)}
+            elif i == 0:
+                want = {("default", default)}                   # nothing stored before
             else:
-                want = {("flash", a), ("default", default)}  # erased before B's commit
-            assert (src, rec) in want, (label, k, src)
-            seen.add(src)
-        if label == "full page":
-            assert seen == {"flash", "default"}
+                want = {("flash", recs[i - 1]), ("flash", rec)}  # the old one, or the new
+            assert (src, got) in want, (i, k, src)
+        area = probe.cal_page_bytes()
+    assert erases == 2  # both pages were erased, each under the cuts

@@ -122,7 +122,7 @@ def test_memory_map_matches_the_part(images, part):
     assert vec[16 + 37] == addr["USART1_IRQHandler"] | 1       # USART1 = IRQ 37
     default = addr["Default_Handler"] | 1
     assert all(v == default for i, v in enumerate(vec[16:]) if i not in (28, 37))
-    cal_page = sb.FLASH0 + spec["flash"] - spec["page"]
+    cal_page = sb.FLASH0 + spec["flash"] - 2 * spec["page"]     # the last two pages
     assert addr["_cal_page"] == cal_page and addr["_cal_page_size"] == spec["page"]
     sec = section_sizes(path)
     flash_end = max(a + n for s, (n, a) in sec.items() if s in (".isr_vector", ".text",

@@ -11,7 +11,7 @@
 #                                            (-DPF_EXAMPLE_MODE=PF_FUSION_MODE_PAPER
 #                                            to run it)
 # Output: BUILD/stm32_example.elf, .bin (flash it at 0x08000000), .map, and
-# the size printed. The part's last flash page holds the calibration.
+# the size printed. The part's last two flash pages hold the calibration.
 CC       := arm-none-eabi-gcc
 OBJCOPY  := arm-none-eabi-objcopy
 SIZE     := arm-none-eabi-size

@@ -13,7 +13,7 @@
  * Start-up: the MPU6050 is configured and its bypass enabled; then the
  * HMC5883L (0x1E) or else the QMC5883L (0x0D) is identified and configured
  * (none: the filter runs on 6 axes). The calibration is the newest valid
- * record of the last flash page when it was taken with the chips and
+ * record of the last two flash pages when it was taken with the chips and
  * ranges found, else the compiled-in one (PF_EXAMPLE_CALIB_HEADER), else
  * the data-sheet scales.
  *
@@ -84,8 +84,8 @@ typedef struct {
 
 volatile pf_example_attitude_t g_attitude;
 
-/* The calibration page, from the linker script (only the addresses mean
- * anything). */
+/* The calibration area (two pages), from the linker script (only the
+ * addresses mean anything). */
 extern const uint8_t _cal_page[], _cal_page_size[];
 
 #ifdef PF_EXAMPLE_CALIB_HEADER
@@ -249,16 +249,55 @@ static int cal_matches(const pf_link_cal_t *c)
            c->mag_chip == s_mag_chip && c->mag_range == mag_range();
 }
 
-/* The newest valid record of the page that fits, else the compiled-in
- * calibration, else the data-sheet scales (rad/s, m/s^2, uT). */
+/* The calibration area is two flash pages. A record goes into the next blank
+ * slot of the page that holds the newest record; when that page is full it
+ * goes into the other page, which is erased first if it must be. So an erase
+ * never touches the page with the newest record: a power cut at any moment
+ * leaves the old record or the new one in use. */
+#define CAL_PAGES 2u
+
+static uint32_t cal_page_size(void)
+{
+    return (uint32_t)(uintptr_t)_cal_page_size;
+}
+
+static const uint8_t *cal_page_at(uint32_t k)
+{
+    return _cal_page + k * cal_page_size();
+}
+
+/* The newest valid committed slot of both pages: its offset (or -1 when
+ * there is none), its page in *page (0 when none), its sequence number in
+ * *seq (0 when none), and each page's first blank slot in free_off (-1: the
+ * page must be erased before the next write). */
+static int32_t cal_scan(uint32_t *page, uint32_t *seq, int32_t free_off[CAL_PAGES])
+{
+    int32_t best = -1;
+    uint32_t k;
+    *page = 0u;
+    *seq = 0u;
+    for (k = 0u; k < CAL_PAGES; ++k) {
+        uint32_t s = 0u;
+        int32_t off = pf_link_page_scan(cal_page_at(k), cal_page_size(), &s, &free_off[k]);
+        if (off >= 0 && (best < 0 || s > *seq)) {
+            best = off;
+            *page = k;
+            *seq = s;
+        }
+    }
+    return best;
+}
+
+/* The newest valid record of the calibration area when it fits, else the
+ * compiled-in calibration, else the data-sheet scales (rad/s, m/s^2, uT). */
 static void cal_load(void)
 {
     pf_link_cal_t c;
-    uint32_t seq = 0u;
-    int32_t free_off;
-    int32_t off = pf_link_page_scan(_cal_page, (uint32_t)(uintptr_t)_cal_page_size, &seq,
-                                    &free_off);
-    if (off >= 0 && pf_link_cal_unpack(_cal_page + off + 8, &c) == PF_OK && cal_matches(&c)) {
+    uint32_t seq = 0u, page = 0u;
+    int32_t free_off[CAL_PAGES];
+    int32_t off = cal_scan(&page, &seq, free_off);
+    if (off >= 0 && pf_link_cal_unpack(cal_page_at(page) + off + 8, &c) == PF_OK &&
+        cal_matches(&c)) {
         s_cal = c;
         s_cal_source = PF_LINK_CAL_FLASH;
         s_cal_seq = seq;
@@ -283,28 +322,33 @@ static void cal_load(void)
     s_cal_seq = 0u;
 }
 
-/* Writes a record into the next blank slot of the page (erasing the page
- * when none is left), then its commit half-word. 0 with *seq_out, or -1
- * with the page's newest valid record unchanged or (after an erase) none. */
+/* Writes a record into the next blank slot (see above), then its commit
+ * half-word, and reads the area back. 0 with *seq_out, or -1 with the
+ * newest valid record unchanged. */
 static int cal_store(const uint8_t record[PF_LINK_CAL_LEN], uint32_t *seq_out)
 {
     static uint8_t slot[PF_LINK_SLOT_LEN];
     static const uint8_t commit[2] = {0u, 0u};
-    uint32_t base = (uint32_t)(uintptr_t)_cal_page;
-    uint32_t size = (uint32_t)(uintptr_t)_cal_page_size;
-    uint32_t seq = 0u, seq2 = 0u;
-    int32_t free_off, free2;
-    (void)pf_link_page_scan(_cal_page, size, &seq, &free_off);
-    if (free_off < 0) {
-        if (flash_erase_page(base, size) != 0) {
-            return -1;
+    uint32_t page = 0u, seq = 0u, page2 = 0u, seq2 = 0u, base;
+    int32_t free_off[CAL_PAGES], free2[CAL_PAGES], off;
+    (void)cal_scan(&page, &seq, free_off);
+    if (free_off[page] < 0) {
+        page ^= 1u; /* the page without the newest record */
+        if (free_off[page] < 0) {
+            if (flash_erase_page((uint32_t)(uintptr_t)cal_page_at(page), cal_page_size()) != 0) {
+                return -1;
+            }
+            free_off[page] = 0;
         }
-        free_off = 0;
     }
+    base = (uint32_t)(uintptr_t)cal_page_at(page) + (uint32_t)free_off[page];
     pf_link_slot_encode(record, seq + 1u, slot);
-    if (flash_program(base + (uint32_t)free_off, slot, PF_LINK_SLOT_COMMIT_OFFSET) != 0 ||
-        flash_program(base + (uint32_t)free_off + PF_LINK_SLOT_COMMIT_OFFSET, commit, 2u) != 0 ||
-        pf_link_page_scan(_cal_page, size, &seq2, &free2) != free_off) {
+    if (flash_program(base, slot, PF_LINK_SLOT_COMMIT_OFFSET) != 0 ||
+        flash_program(base + PF_LINK_SLOT_COMMIT_OFFSET, commit, 2u) != 0) {
+        return -1;
+    }
+    off = cal_scan(&page2, &seq2, free2);
+    if (off != free_off[page] || page2 != page || seq2 != seq + 1u) {
         return -1;
     }
     *seq_out = seq2;

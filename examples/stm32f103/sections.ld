@@ -8,10 +8,11 @@ ENTRY(Reset_Handler)
 _estack = ORIGIN(RAM) + LENGTH(RAM);
 _min_stack = 0x1000;
 
-/* The calibration page: the part's last flash page, outside FLASH so no code
- * or data can be placed there. */
+/* The calibration area: the part's last two flash pages, outside FLASH so no
+ * code or data can be placed there; _cal_page is the first of them, each
+ * _cal_page_size bytes. */
 _cal_page = ORIGIN(CALIB);
-_cal_page_size = LENGTH(CALIB);
+_cal_page_size = LENGTH(CALIB) / 2;
 
 SECTIONS
 {
@@ -49,5 +50,5 @@ SECTIONS
     } > RAM
 
     ASSERT(_ebss + _min_stack <= _estack, "static data leaves too little stack")
-    ASSERT(_sidata + (_edata - _sdata) <= ORIGIN(CALIB), "image overlaps the calibration page")
+    ASSERT(_sidata + (_edata - _sdata) <= ORIGIN(CALIB), "image overlaps the calibration area")
 }

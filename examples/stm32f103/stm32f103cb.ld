@@ -1,8 +1,8 @@
 /* STM32F103CB: 128 KB flash in 1 KB pages, 20 KB SRAM. */
 MEMORY
 {
-    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 127K
-    CALIB (r)   : ORIGIN = 0x0801FC00, LENGTH = 1K
+    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 126K
+    CALIB (r)   : ORIGIN = 0x0801F800, LENGTH = 2K
     RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 20K
 }
 INCLUDE sections.ld

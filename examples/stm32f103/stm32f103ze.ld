@@ -1,8 +1,8 @@
 /* STM32F103ZE: 512 KB flash in 2 KB pages, 64 KB SRAM. */
 MEMORY
 {
-    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 510K
-    CALIB (r)   : ORIGIN = 0x0807F800, LENGTH = 2K
+    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 508K
+    CALIB (r)   : ORIGIN = 0x0807F000, LENGTH = 4K
     RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 64K
 }
 INCLUDE sections.ld
