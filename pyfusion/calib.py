@@ -73,6 +73,8 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE     the best quadric is not an ellipsoid
     E_CALIB_COVERAGE  the samples' directions cover too little of the sphere
     E_CALIB_RESIDUAL  the residual rms is above the accepted limit
+    E_CALIB_AXES      IMU calibration: the rotations turn about too few axes
+    E_CALIB_SATURATED IMU calibration: a gyro axis saturated during a motion
     """
 
     OK = _calib.STATUS_CODES["OK"]
@@ -86,13 +88,17 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE = _calib.STATUS_CODES["E_CALIB_SHAPE"]
     E_CALIB_COVERAGE = _calib.STATUS_CODES["E_CALIB_COVERAGE"]
     E_CALIB_RESIDUAL = _calib.STATUS_CODES["E_CALIB_RESIDUAL"]
+    E_CALIB_AXES = _calib.STATUS_CODES["E_CALIB_AXES"]
+    E_CALIB_SATURATED = _calib.STATUS_CODES["E_CALIB_SATURATED"]
 
 
 class CalibrationError(ValueError):
-    """A fit the C module refused; ``.status`` is the ``CalibStatus``."""
+    """A fit the C module refused; ``.status`` is the ``CalibStatus``;
+    ``.quality``, when set, what the solve saw before it refused."""
 
     def __init__(self, status: int, message: str) -> None:
         self.status = CalibStatus(status)
+        self.quality: Any = None
         super().__init__(f"{self.status.name}: {message}")
 
 
@@ -350,13 +356,16 @@ def _as_rows(value: Any, name: str) -> NDArray[np.float32]:
     return out
 
 
-def _as_int16_rows(value: Any, name: str) -> NDArray[np.int16]:
+def _as_int16_rows(value: Any, name: str, n: Optional[int] = None) -> NDArray[np.int16]:
+    """Raw sensor counts (N, 3) as C-contiguous int16 (N == n when given)."""
     arr = _as_array(value, name)
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name}: expected {n} rows (one per IMU sample), got {arr.shape[0]}")
     if np.issubdtype(arr.dtype, np.floating):
         if not np.isfinite(arr).all() or (arr != np.round(arr)).any():
-            raise ValueError(f"{name}: raw gyro counts must be integers")
+            raise ValueError(f"{name}: raw counts must be integers")
     if arr.size and (arr.min() < -32768 or arr.max() > 32767):
-        raise ValueError(f"{name}: raw gyro counts must lie in the int16 range -32768..32767")
+        raise ValueError(f"{name}: raw counts must lie in the int16 range -32768..32767")
     return np.ascontiguousarray(arr, dtype=np.int16)
 
 
