@@ -50,8 +50,8 @@ static float pf_lp_coef(float dt_s, float tau_s)
     }
     if (!(x <= 24.0f)) {
         /* exp(-24) < 2^-25: 1 - exp(-x) rounds to 1. Also x = Inf (a
-         * denormal tau), which the halving below never brings into range
-         * (found by fuzzing: the coefficient came out non-finite). */
+         * denormal tau), which the halving below would never bring into
+         * range (the coefficient would come out non-finite). */
         return 1.0f;
     }
     while (x > 0.125f && k < 64) {
@@ -72,7 +72,7 @@ static uint16_t pf_steps(float t_s, float dt_s)
 {
     float n = t_s / dt_s + 0.5f;
     /* Converting NaN or a negative float to unsigned is undefined: NaN
-     * saturates, a negative count is 0 (found by fuzzing). */
+     * saturates, a negative count is 0. */
     if (!(n < 65535.0f)) {
         return 65535u;
     }
@@ -158,8 +158,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
     /* the magnitude's bits: -0 (accepted as >= 0) would otherwise give
-     * 0x80000000 and clip nothing, letting a NaN bias through (found by
-     * fuzzing) */
+     * 0x80000000 and clip nothing, letting a NaN bias through */
     c->bias_clip = pf_float_bits(p->bias_clip_rad_s) & 0x7fffffffu;
     /* Within 3 % of full scale: the MPU6050's sensitivity tolerance, so a
      * rail reading still counts after a gain calibration within it. */
@@ -269,8 +268,8 @@ static pf_status_t pf_robust_first(pf_robust_t *f, pf_vec3_t acc, float n2a, pf_
 
 /* The gyro increment's h cut to unit length (a quarter turn per step) when
  * |w| dt > 2: bad data, a wild sample period, or gains from extreme time
- * constants. Found by fuzzing: a 1e30 rad/s sample made q overflow and
- * normalise to zero; an infinite gain made it NaN. Infinite components keep
+ * constants: otherwise a 1e30 rad/s sample would make q overflow and
+ * normalise to zero, an infinite gain would make it NaN. Infinite components keep
  * their sign, NaN ones are dropped, so the result is finite. */
 static pf_vec3_t pf_clamp_unit(pf_vec3_t h)
 {
@@ -456,7 +455,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     /* The field half is due on tick 0 and runs on the next sample with a
      * usable field (with the magnetometer on every second or eighth
      * sample, or at 75 Hz against 200 Hz, tick 0 could otherwise never
-     * see one: found by tests/test_robust_fixed.py's reference). */
+     * see one). */
     if (s->tick == 0u) {
         s->flags |= PF_ROBUST_MAG_DUE;
     }

@@ -20,11 +20,15 @@ cdef extern from "pf_status.h" nogil:
         PF_E_CALIB_SHAPE
         PF_E_CALIB_COVERAGE
         PF_E_CALIB_RESIDUAL
+        PF_E_CALIB_AXES
+        PF_E_CALIB_SATURATED
         PF_E_SENSOR_PARAM
         PF_E_SENSOR_SATURATED
         PF_E_MAG_OVERFLOW
         PF_E_SENSOR_RANGE
         PF_E_SENSOR_ID
+        PF_E_LINK_FORMAT
+        PF_E_LINK_VALUE
 
 cdef extern from "pf_math.h" nogil:
     ctypedef struct pf_vec3_t:

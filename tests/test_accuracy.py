@@ -1,7 +1,8 @@
 """Accuracy on real recordings: the robust mode over the fifteen BROAD
-development trials (../shared/data/broad_dev), scored with the benchmark's
-own measure (pyfusion/score.py) on the first seven, the added eight and all
-fifteen, plus independent checks of that measure.
+development trials ($PF_BROAD_DIR, by default shared/data/broad_dev beside
+the repository), scored with the benchmark's own measure (bench/broad.py,
+through conftest.broad) on the first seven, the added eight and all
+fifteen, over both builds, plus independent checks of that measure.
 
 The full trials run (about 800k samples, about a second in C), so no
 decimation is needed. Bounds: the figures measured when the defaults were
@@ -11,17 +12,16 @@ Locally the data may be absent (skip); under CI=true it must be there.
 """
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from conftest import broad
 from pyfusion import _fusion, _fusion_fx
-from pyfusion.score import broad_dir, broad_errors, error_angles, load_broad
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = broad_dir(ROOT)
+broad_errors, error_angles, load_broad = broad().broad_errors, broad().error_angles, broad().load_broad
+DATA = broad().broad_dir()
 
 # The seven recordings the defaults were first chosen on, and the eight
 # added later (the data README names both): each set is held to its own
@@ -90,10 +90,22 @@ def _set_means(trials, errs, ids, keys=("total", "heading", "inclination")):
     return {k: float(np.mean([e[k] for e in sel])) for k in keys}
 
 
+_ERRS = {}
+
+
+def _robust_errors(trials, mod, nine_axis):
+    """Each trial's errors with the robust defaults, run once per build and
+    sensor set for the three sets' tests."""
+    key = (mod.__name__, nine_axis)
+    if key not in _ERRS:
+        _ERRS[key] = [_run(t, _fusion.MODE_ROBUST, nine_axis, mod=mod) for t in trials]
+    return _ERRS[key]
+
+
 @pytest.mark.parametrize("which", ["first", "added", "all"])
-def test_robust_mode_on_the_development_recordings(trials, which):
+def test_robust_mode_on_the_development_recordings(build, trials, which):
     """Each set's mean within its measured figure plus the margin."""
-    errs = [_run(t, _fusion.MODE_ROBUST) for t in trials]
+    errs = _robust_errors(trials, build.core, True)
     mean = _set_means(trials, errs, SETS[which])
     for k in mean:
         assert mean[k] < MEASURED[which][k] + MARGIN[k], (which, k, mean[k])
@@ -109,9 +121,9 @@ def test_robust_mode_on_the_development_recordings(trials, which):
 
 
 @pytest.mark.parametrize("which", ["first", "added", "all"])
-def test_robust_mode_six_axis_inclination(trials, which):
+def test_robust_mode_six_axis_inclination(build, trials, which):
     """6-axis (update_imu only): judged on inclination, as the README says."""
-    errs = [_run(t, _fusion.MODE_ROBUST, nine_axis=False) for t in trials]
+    errs = _robust_errors(trials, build.core, False)
     incl = _set_means(trials, errs, SETS[which], ("inclination",))["inclination"]
     assert incl < MEASURED[which]["incl6"] + MARGIN["incl6"], (which, incl)
     assert incl < VQF[which]["inclination"]  # VQF's 6-axis inclination is its 9-axis one
@@ -208,7 +220,7 @@ def test_score_of_known_errors():
         broad_errors(q, r, np.zeros(n, bool))
 
 
-def test_same_defaults_at_a_lower_rate(trials):
+def test_same_defaults_at_a_lower_rate(build, trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
@@ -222,7 +234,7 @@ def test_same_defaults_at_a_lower_rate(trials):
         n = (len(g) // 2) * 2
         gd = np.ascontiguousarray(g[:n].reshape(-1, 2, 3).mean(axis=1), np.float32)
         ad, md = np.ascontiguousarray(a[1:n:2]), np.ascontiguousarray(m[1:n:2])
-        core = _fusion.FusionCore(2.0 / rate, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+        core = build.core.FusionCore(2.0 / rate, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
         k = len(gd)
         q, st = np.zeros((k, 4), np.float32), np.zeros(k, np.int8)
         core.update_batch(gd, ad, md, np.ones(k, np.uint8), q, st)

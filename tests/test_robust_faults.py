@@ -2,23 +2,21 @@
 the fixed-point build (issue 17's fault list), and the per-sample outputs
 of update_batch (flags, bias estimate, earth-frame linear acceleration).
 
-Truth comes from pyfusion.sim trajectories (tests/robust_scenarios.py
-builds the sensors); each test states the physical bound it checks and
-the figure measured."""
+Truth comes from pyfusion.sim trajectories (conftest.sensors32 reads
+their exact sensors plus the errors each test adds); each test states the
+physical bound it checks and the figure measured."""
 import warnings
 
 import numpy as np
 import pytest
 
-import robust_scenarios as rs
-from pyfusion import Fusion, Status, _fusion, _fusion_fx, sim
+from conftest import errors_deg, sensors32
+from pyfusion import Fusion, Status, _fusion, sim
 
 FS = 200.0
 DT = 1.0 / FS
 Q0 = sim.quat_from_euler_deg(10.0, -20.0, 30.0)
 NOISE = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)
-BUILDS = [_fusion, _fusion_fx]
-IDS = ["float", "fixed"]
 
 
 def _run(mod, g, a, m, dt=DT, mode=_fusion.MODE_ROBUST, **tuning):
@@ -33,8 +31,7 @@ def _run(mod, g, a, m, dt=DT, mode=_fusion.MODE_ROBUST, **tuning):
     return q.astype(np.float64), st, fl, b.astype(np.float64), la.astype(np.float64)
 
 
-@pytest.mark.parametrize("mod", BUILDS, ids=IDS)
-def test_gyro_at_its_rail_is_flagged_and_teaches_no_bias(mod):
+def test_gyro_at_its_rail_is_flagged_and_teaches_no_bias(build):
     """At rest for 60 s with a 0.5 deg/s bias (learned in the first 10 s),
     then the z axis reads its rail (2000 deg/s, the default full scale) for
     5 s:
@@ -44,10 +41,10 @@ def test_gyro_at_its_rail_is_flagged_and_teaches_no_bias(mod):
     correction to integrate: the bias would jump to its 5 deg/s clip)."""
     tr = sim.static(60.0, FS, Q0)
     bias = np.radians([0.5, -0.3, 0.2])
-    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
+    g, a, m = sensors32(tr, gyr_bias=bias, **NOISE)
     k0, k1 = int(10 * FS), int(15 * FS)
     g[k0:k1, 2] = np.float32(np.radians(2000.0))
-    q, st, fl, b, _ = _run(mod, g, a, m)
+    q, st, fl, b, _ = _run(build.core, g, a, m)
     sat = (fl & _fusion.FLAG_GYR_SAT) != 0
     assert sat[k0:k1].all() and not sat[:k0].any() and not sat[k1:].any()
     assert not (fl[k0:k1] & _fusion.FLAG_REST).any()
@@ -74,8 +71,7 @@ def test_gyro_range_is_a_parameter():
         Fusion(DT, gyr_range_rad_s=0.0)
 
 
-@pytest.mark.parametrize("mod", BUILDS, ids=IDS)
-def test_stuck_magnetometer_is_a_magnetic_fault(mod):
+def test_stuck_magnetometer_is_a_magnetic_fault(build):
     """Turning at up to 40 deg/s for 120 s, the magnetometer repeats its
     sample of t = 20 s from then on. Within 2.5 s of turning (PF_MAG_STUCK_S
     2 s plus a tick) the field counts as disturbed (FLAG_MAG_DIST) and stays
@@ -85,18 +81,17 @@ def test_stuck_magnetometer_is_a_magnetic_fault(mod):
     following a field that turns with the body would drag the heading
     along with every turn."""
     tr = sim.rotation(120.0, FS, peak_rate_dps=40.0, q_start=Q0)
-    g, a, m = rs.sensors(tr, **NOISE)
+    g, a, m = sensors32(tr, **NOISE)
     k = int(20 * FS)
     m[k:] = m[k]
-    q, st, fl, b, _ = _run(mod, g, a, m)
+    q, st, fl, b, _ = _run(build.core, g, a, m)
     dist = (fl & _fusion.FLAG_MAG_DIST) != 0
     assert dist[k + int(2.5 * FS):].all()
-    e = rs.errors_deg(q, tr)
+    e = errors_deg(q, tr)
     assert e[:, 1].max() < 10.0, e[:, 1].max()
 
 
-@pytest.mark.parametrize("mod", BUILDS, ids=IDS)
-def test_accelerometer_dropout_keeps_the_heading_on_the_magnetometer(mod):
+def test_accelerometer_dropout_keeps_the_heading_on_the_magnetometer(build):
     """Level, turning about the vertical from the start for 300 s (up to 40
     deg/s) with a 0.5 deg/s gyro bias about body z (vertical, so it only
     turns the heading) that there was no rest to learn; after 5 s the
@@ -113,19 +108,18 @@ def test_accelerometer_dropout_keeps_the_heading_on_the_magnetometer(mod):
     rates[:, 2] = np.radians(40.0) * np.sin(2 * np.pi * 0.05 * t)
     tr = sim.Trajectory.from_body_rate(FS, rates, sim.quat_from_euler_deg(0.0, 0.0, 30.0))
     bias = np.radians([0.0, 0.0, 0.5])
-    g, a, m = rs.sensors(tr, gyr_bias=bias, **NOISE)
+    g, a, m = sensors32(tr, gyr_bias=bias, **NOISE)
     k = int(5 * FS)
     a[k:] = np.nan
-    q, st, fl, b, _ = _run(mod, g, a, m)
+    q, st, fl, b, _ = _run(build.core, g, a, m)
     assert np.all(st[k:] == Status.E_ACC)
     np.testing.assert_array_equal(b[k:], np.broadcast_to(b[k], b[k:].shape))
-    e = rs.errors_deg(q, tr)
+    e = errors_deg(q, tr)
     assert e[-int(10 * FS):, 1].max() < 5.0, e[-int(10 * FS):, 1].max()
     assert not (fl[k:] & _fusion.FLAG_REST).any()
 
 
-@pytest.mark.parametrize("mod", BUILDS, ids=IDS)
-def test_too_slow_a_rate_turns_bias_learning_off(mod):
+def test_too_slow_a_rate_turns_bias_learning_off(build):
     """dt = 1 s: the supervisor's 8 s tick cannot resolve the 1.5 s rest
     test nor follow the 2 s rest low-pass. Init says so (E_SLOW) and
     learns no bias (it stays exactly zero through 200 s of a biased gyro at
@@ -133,10 +127,10 @@ def test_too_slow_a_rate_turns_bias_learning_off(mod):
     0.2 s (a 1.6 s tick, still above 0.75 s) the same; at 0.05 s init is
     OK. Fusion warns and runs."""
     for dt, status in ((1.0, Status.E_SLOW), (0.2, Status.E_SLOW), (0.05, Status.OK)):
-        core = mod.FusionCore(dt, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+        core = build.core.FusionCore(dt, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
         assert core.init_status == status
         assert bool(core.flags & _fusion.FLAG_NO_BIAS) is (status == Status.E_SLOW)
-    core = mod.FusionCore(1.0, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+    core = build.core.FusionCore(1.0, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
     n = 200
     g = np.tile(np.float32(np.radians([1.0, -1.0, 0.5])), (n, 1))
     a = np.tile(np.float32([0.0, 0.0, 9.81]), (n, 1))
@@ -154,21 +148,20 @@ def test_too_slow_a_rate_turns_bias_learning_off(mod):
 
 # ---- per-sample outputs ----------------------------------------------------
 
-@pytest.mark.parametrize("mod", BUILDS, ids=IDS)
-def test_batch_details_are_the_per_sample_state(mod):
+def test_batch_details_are_the_per_sample_state(build):
     """update_batch_ex's attitude and statuses are update_batch's bit for
     bit, and its flags and bias are the state after each sample
     (update_batch_diag, which reads them one call at a time)."""
     tr = sim.concat(sim.static(3.0, FS, Q0), sim.rotation(10.0, FS, peak_rate_dps=60.0))
-    g, a, m = rs.sensors(tr, gyr_bias=np.radians([0.3, 0.2, -0.1]), **NOISE)
-    q, st, fl, b, _ = _run(mod, g, a, m)
-    core = mod.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+    g, a, m = sensors32(tr, gyr_bias=np.radians([0.3, 0.2, -0.1]), **NOISE)
+    q, st, fl, b, _ = _run(build.core, g, a, m)
+    core = build.core.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
     n = len(g)
     q2, st2 = np.zeros((n, 4), np.float32), np.zeros(n, np.int8)
     core.update_batch(g, a, m, np.ones(n, np.uint8), q2, st2)
     np.testing.assert_array_equal(q, q2)
     np.testing.assert_array_equal(st, st2)
-    core = mod.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
+    core = build.core.FusionCore(DT, 0.01, float("nan"), mode=_fusion.MODE_ROBUST)
     q3, st3 = np.zeros((n, 4), np.float32), np.zeros(n, np.int8)
     b3, fl3 = np.zeros((n, 3), np.float32), np.zeros(n, np.uint32)
     core.update_batch_diag(g, a, m, np.ones(n, np.uint8), q3, st3, b3, fl3)
@@ -185,7 +178,7 @@ def test_linear_acceleration_in_the_earth_frame():
     gives NaN (it keeps no |g| reference)."""
     tr = sim.concat(sim.static(5.0, FS, Q0),
                     sim.translation(20.0, FS, 0.5, 0.5, direction=(1.0, 0.0, 0.0)))
-    g, a, m = rs.sensors(tr, **NOISE)
+    g, a, m = sensors32(tr, **NOISE)
     f = Fusion(DT)
     q, st, d = f.update_batch(g, a, m, details=True)
     k = int(5 * FS)

@@ -1,7 +1,7 @@
 """Every public C function, under AddressSanitizer + UndefinedBehaviorSanitizer,
 gives bit for bit what the Python extension (gcc -O2) gives.
 
-tests/csrc_vectors/vectors.c is built with clang -O1 -fsanitize=address,undefined
+tests/c/vectors.c is built with clang -O1 -fsanitize=address,undefined
 -fno-sanitize-recover=all and the project's numerics flags. This test writes
 the vectors (the edge cases of the Python tests: the bad-input table, NaN/Inf,
 zero and parallel vectors, rails and overflow markers, plus random and
@@ -10,39 +10,24 @@ the line formatted from the extension's result for the same inputs. Any
 sanitizer report aborts the program, which fails the test.
 """
 import os
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
+from conftest import C_HARNESS, CSRC, ROOT, csrc_flags, csrc_sources, need
 
 import importlib
 
 # the extension modules themselves (the package namespace may reuse these names)
 _calib, _fusion, _sensors = (importlib.import_module("pyfusion." + m) for m in ("_calib", "_fusion", "_sensors"))
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CSRC = os.path.join(ROOT, "csrc")
-PROG = os.path.join(ROOT, "tests", "csrc_vectors", "vectors.c")
+PROG = os.path.join(C_HARNESS, "vectors.c")
 
 NAN, INF = float("nan"), float("inf")
 F32 = np.float32
 EDGE = [0.0, -0.0, 1.0, -1.0, 0.5, 2.0, 1e-45, 1e-38, 1.1754944e-38, 1e-30, 1e-20, 1e-7,
         3e19, 1e30, 3.4028235e38, -3.4028235e38, INF, -INF, NAN]
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
-
-
-def flags(name):
-    with open(os.path.join(CSRC, name)) as fh:
-        return fh.read().split()
 
 
 # Build variants: the default float build against pyfusion._fusion, and the
@@ -63,8 +48,8 @@ def program(request, tmp_path_factory):
         pytest.skip(f"{modname} not built")
     out = str(tmp_path_factory.mktemp("vectors") / "vectors")
     cmd = [cc, "-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", *flags("numerics.flags"), *flags("warnings.flags"), *defines,
-           "-I", CSRC, *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
+           "-fno-sanitize-recover=all", *csrc_flags("numerics.flags"), *csrc_flags("warnings.flags"),
+           *defines, "-I", CSRC, *csrc_sources(),
            PROG, "-lm", "-o", out]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
@@ -179,6 +164,39 @@ def build_script(_fusion=_fusion):
     for ai, oi, si in zip(acc, out, st):
         s.add(f"tilt {hxs(ai)}", int(si), hxs(oi))
 
+    # the attitude kernels of pf_attitude.h (the same vectors, and unit ones)
+    ok = np.empty(acc.shape[0], np.int8)
+    u = np.empty_like(acc)
+    _fusion.att_unit(acc, u, ok)
+    for ai, ui, ki in zip(acc, u, ok):
+        s.add(f"aunit {hxs(ai)}", int(ki), hxs(ui))
+    ups = np.concatenate([u[ok == 1], [[0, 0, -1], [0, 1e-7, -1], [1, 0, 0], [0, 0, 1]]]).astype(np.float32)
+    ups = rows(ups, 3)
+    out = np.empty((ups.shape[0], 4), np.float32)
+    _fusion.att_to_up(ups, out)
+    for ui, oi in zip(ups, out):
+        s.add(f"aup {hxs(ui)}", "q " + hxs(oi))
+    hxy = rows(np.concatenate([rng.standard_normal((60, 2)) * 30, [[0, -1], [1e-8, -1], [0, 1], [1, 0],
+                                                                  [0, 0], [NAN, 1], [INF, 1]]]), 2)
+    out = np.empty((hxy.shape[0], 4), np.float32)
+    _fusion.att_heading(hxy, out)
+    for hi, oi in zip(hxy, out):
+        s.add(f"ahead {hxs(hi)}", "q " + hxs(oi))
+    qa = rows(np.concatenate([quats(rng, 40), rng.standard_normal((10, 4)) * 1e3,
+                              [[0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [3e38, 3e38, 0, 0],
+                               [INF, 0, 0, 0], [1e-15, 0, 0, 0]]]), 4)
+    mat = np.empty((qa.shape[0], 9), np.float32)
+    _fusion.att_matrix(qa, mat)
+    for qi, mi in zip(qa, mat):
+        s.add(f"amat {hxs(qi)}", "m " + hxs(mi))
+    flags = np.array([0, 4, 7, 8] * (qa.shape[0] // 4 + 1), np.uint32)[:qa.shape[0]]
+    f0 = flags.copy()
+    out = np.empty((qa.shape[0], 4), np.float32)
+    st = np.empty(qa.shape[0], np.int8)
+    _fusion.att_set_quat(qa, out, st, flags)
+    for qi, fi, oi, si, fo in zip(qa, f0, out, st, flags):
+        s.add(f"aset {hxs(qi)} {int(fi)}", int(si), hxs(oi), int(fo))
+
     # eq. (19)
     q1, q2 = quats(rng, 50), quats(rng, 50)
     q2[:5] = -q1[:5]
@@ -289,16 +307,38 @@ def build_script(_fusion=_fusion):
     for i, v in enumerate([(-4096, 0, 0), (0, -4096, 5), (2047, -2048, 0), (2048, 0, 0), (0, 0, -2049),
                            (-32768, 32767, 0)]):
         mb[i] = np.frombuffer(np.array(v, ">i2").tobytes(), np.uint8)
-    for gain in range(9):
-        n = mb.shape[0]
+    n = mb.shape[0]
+    qs = rng.integers(0, 256, n)
+    mq = mb.copy()
+    mq[6] = np.frombuffer(np.array([-32768, 5, 0], "<i2").tobytes(), np.uint8)
+
+    def mag_lines(prefixes, parse, buf):
+        """One command per read: the parser's init status, or each sample's
+        status, field and raw counts."""
         raw, m_o, st = np.empty((n, 3), np.int16), np.empty((n, 3), np.float32), np.empty(n, np.int8)
-        st0 = _sensors.hmc5883l_parse_batch(mb, gain, raw, m_o, st)
+        st0 = parse(raw, m_o, st)
         for i in range(n):
-            cmd = f"hmc {gain} " + " ".join(str(b) for b in mb[i])
+            cmd = prefixes[i] + " ".join(str(b) for b in buf[i])
             if st0 != 0:
                 s.add(cmd, st0)
             else:
-                s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(r) for r in raw[i]))
+                s.add(cmd, int(st[i]), hxs(m_o[i]), " ".join(str(v) for v in raw[i]))
+
+    for gain in range(9):
+        mag_lines([f"hmc {gain} "] * n, lambda *o: _sensors.hmc5883l_parse_batch(mb, gain, *o), mb)
+    for r in range(3):
+        mag_lines([f"qmc {r} {q} " for q in qs],
+                  lambda *o: _sensors.qmc5883l_parse_batch(mq, qs.astype(np.uint8), r, *o), mq)
+    for rate, r, osr in ((2, 0, 0), (3, 1, 3), (4, 0, 0), (0, 2, 0), (0, 0, 4)):
+        st0, c = _sensors.qmc5883l_control_1(rate, r, osr)
+        s.add(f"qmcctl {rate} {r} {osr}", st0, c)
+    for v in (0xFF, 0x00):
+        s.add(f"qmcid {v}", _sensors.qmc5883l_check_id(v))
+    tables = (_sensors.MPU6050_GYRO_LSB_PER_DPS, _sensors.MPU6050_ACCEL_LSB_PER_G,
+              _sensors.HMC5883L_LSB_PER_GAUSS, _sensors.HMC5883L_RATES_HZ,
+              _sensors.QMC5883L_LSB_PER_GAUSS, _sensors.QMC5883L_RATES_HZ)
+    for k in range(9):
+        s.add(f"tables {k}", *(hx(t[k] if k < len(t) else 0.0) for t in tables))
     for v in (0x68, 0x69, 0, 255):
         s.add(f"mpuid {v}", _sensors.mpu6050_check_id(v))
     for ident in (b"H43", b"H44", b"\0\0\0"):
@@ -399,7 +439,74 @@ def build_script(_fusion=_fusion):
                       q["n"], q["n_rejected"], q["iterations"])
             else:
                 s.add(f"cellip {args}", st)
+    imu_script(s)
     return s
+
+
+IMU_RATE = 50.0
+
+
+def imu_script(s):
+    """The IMU calibration over short simulated sessions at 50 Hz: a good one
+    (solved with and without the magnetometer), turns about one axis, too few
+    poses, a gyro saturating in a motion, poses held in a hand, and bad
+    parameters; every add, pose, motion and solve against the extension."""
+    from pyfusion import _calib_imu, calib, sensors, sim
+    kw = dict(hold_s=(0.8, 1.2), move_s=(0.8, 1.2), lead_s=1.0)
+    cases = [(dict(n_poses=13, seed=1), {}), (dict(n_poses=12, axes=(1.0, 0, 0), wobble_deg=0.0, seed=2), {}),
+             (dict(n_poses=5, seed=3), {}), (dict(n_poses=12, move_s=(0.3, 0.4), seed=4), dict(gyro_fs=0)),
+             (dict(n_poses=12, tremor_dps=1.5, seed=5), {})]
+    for sess, imu_kw in cases:
+        opts = dict(kw)
+        opts.update(sess)
+        tr, _ = sim.handheld_poses(IMU_RATE, **opts)
+        rec = sim.simulate(tr, sim.Mpu6050Config(**dict(dict(gyro_fs=1, accel_fs=2), **imu_kw)),
+                           sim.Hmc5883lConfig(rate_hz=30.0), seed=opts["seed"])
+        mraw = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain).raw.astype(np.int16)
+        g = np.ascontiguousarray(rec.imu_raw[:, 4:7])
+        a = np.ascontiguousarray(rec.imu_raw[:, 0:3])
+        new = np.ascontiguousarray(rec.mag_new, np.uint8)
+        pars = (1.0 / IMU_RATE, rec.imu.gyro_fs, 2, 0.5, 0.05, 0.06, 0.3, -4096)
+        core = _calib_imu.ImuCore(*pars)
+        s.add("iinit %s %d %d %s %d" % (hx(pars[0]), pars[1], pars[2], hxs(pars[3:7]), pars[7]),
+              core.init_status)
+        st = np.empty(len(g), np.int8)
+        core.add_batch(g, a, mraw, new, st)
+        for k in range(len(g)):
+            s.add("iadd %s %d" % (" ".join("%d" % v for v in np.r_[g[k], a[k], mraw[k]]), new[k]),
+                  int(st[k]))
+        poses, motions = core.poses(), core.motions()
+        for i, p in enumerate(poses + [None]):
+            if p is None:
+                s.add(f"ipose {i}", 0)
+            else:
+                s.add(f"ipose {i}", 1, hxs(p["acc"]), hxs(p["mag"]), hx(p["gyro_std"]), p["n"],
+                      p["n_mag"])
+        for k, m in enumerate(motions + [None]):
+            if m is None:
+                s.add(f"imotion {k}", 0)
+            else:
+                s.add(f"imotion {k}", 1, hxs(m["q"]), hx(m["j_scale"]), " ".join(map(str, m["j"])),
+                      m["saturated"])
+        keep = rec.mag_new & ~(mraw == -4096).any(axis=1)
+        try:
+            mb, mm = calib.fit_ellipsoid(mraw[keep].astype(np.float64), field=1.0).affine()
+        except calib.CalibrationError:
+            mb, mm = np.zeros(3), np.eye(3)
+        for use in (1, 0):
+            for sp in [(1.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5), (9.80665, 3, 0.25, 0.0, 1e6, 5, 0.5, 5.0),
+                       (0.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5)]:
+                args = "%d %s %s %s %d %s %s %d %s %s" % (
+                    use, hxs(mb), hxs(np.ravel(mm)), hx(sp[0]), sp[1], hxs(sp[2:5]), "", sp[5],
+                    hx(sp[6]), hx(sp[7]))
+                stt, res, q = core.solve([float(v) for v in mb] if use else None,
+                                         [[float(v) for v in r] for r in mm] if use else None, *sp)
+                out = []
+                if stt == 0:
+                    for part in ("gyro", "acc", "mag")[:3 if use else 2]:
+                        out += [hxs(res[part]["b"]), hxs(np.ravel(res[part]["m"]))]
+                s.add(f"isolve {args}", stt, *out, hx(q["rms_deg"]), hx(q["axis_coverage"]),
+                      hx(q["condition"]), q["n_poses"], q["n_unsteady"], q["n_split"], q["iterations"])
 
 
 def extension_is_current():
@@ -438,27 +545,26 @@ def test_vectors_bit_exact_under_sanitizers(program):
     assert not bad, f"{len(bad)} of {len(got)} lines differ; first: expected {bad[0][1]!r}, got {bad[0][2]!r}"
     # the vectors reach every status of every function family
     statuses = {int(line.split()[0]) for line in got if line and line.split()[0].lstrip("-").isdigit()}
-    for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -40, -41, -42, -43, -44):
+    for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -30, -31, -40, -41, -42,
+                 -43, -44):
         assert code in statuses, code
 
 
 def test_sanitizer_build_catches_an_overrun(tmp_path):
     """The build really instruments: a batch told it has more rows than it
     was given reads past the heap buffer, and ASan must stop it."""
-    src = tmp_path / "overrun.c"
-    src.write_text('#include <stdlib.h>\n#include "pf.h"\nint main(void){pf_fusion_t f;'
-                   'pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT; float *g = calloc(3, sizeof *g);'
-                   'float a[6] = {0,0,1,0,0,1}; float q[8]; int8_t st[2]; pf_fusion_init(&f, &p);'
-                   'pf_fusion_update_batch(&f, 2u, g, a, NULL, NULL, q, st); free(g); return 0;}\n')
     exe = str(tmp_path / "overrun")
     cmd = [need("clang"), "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-           *flags("numerics.flags"), "-I", CSRC, str(src),
-           *sorted(os.path.join(CSRC, f) for f in os.listdir(CSRC) if f.endswith(".c")),
-           "-lm", "-o", exe]
+           *csrc_flags("numerics.flags"), "-I", CSRC, os.path.join(C_HARNESS, "overrun.c"),
+           *csrc_sources(), "-lm", "-o", exe]
     subprocess.run(cmd, check=True, capture_output=True)
     res = subprocess.run([exe], capture_output=True, text=True,
                          env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))
     assert res.returncode != 0 and "heap-buffer-overflow" in res.stderr
+
+
+PUBLIC_HEADERS = ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h", "pf_calib_imu.h",
+                  "pf_paper.h", "pf_robust.h", "pf_attitude.h")
 
 
 def public_functions():
@@ -466,7 +572,7 @@ def public_functions():
     accessors), by name: the API both harnesses must cover."""
     import re
     names = set()
-    for h in ("pf_fusion.h", "pf_euler.h", "pf_sensors.h", "pf_calib.h"):
+    for h in PUBLIC_HEADERS:
         with open(os.path.join(CSRC, h)) as fh:
             text = fh.read()
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
@@ -474,7 +580,7 @@ def public_functions():
     return sorted(names)
 
 
-@pytest.mark.parametrize("harness", ["tests/csrc_vectors/vectors.c", "tests/fuzz/fuzz_pf.c"])
+@pytest.mark.parametrize("harness", ["tests/c/vectors.c", "tests/fuzz/fuzz_pf.c"])
 def test_harnesses_cover_every_public_function(harness):
     names = public_functions()
     assert len(names) >= 30

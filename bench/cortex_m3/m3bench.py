@@ -10,8 +10,6 @@ to the table = one shim in C and one Row below.
 """
 import argparse
 import os
-import re
-import struct
 import subprocess
 import sys
 from collections import namedtuple
@@ -25,12 +23,13 @@ sys.path.insert(0, HERE)
 import m3run  # noqa: E402
 import m3timing  # noqa: E402
 import traces  # noqa: E402
+from m3run import flash_by_module  # noqa: E402
 
 BUILD = os.path.join(HERE, "build")
 CLOCK_HZ = 72e6
 
-# Targets of issue 3 (instructions, median over the trace) and the field
-# (FACTS.md, same toolchain and emulator).
+# Targets of issue 3 (instructions, median over the trace) and the field:
+# the peers' own code measured with the same toolchain and emulator.
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
@@ -48,7 +47,7 @@ FIELD = [("x-io Fusion 9-axis", 6608), ("x-io Fusion 6-axis", 5348), ("Mahony 9-
 
 
 def elf_path(opt="O2", board="stm32f103"):
-    return os.path.join(BUILD, "%s_%s.elf" % (board, opt))
+    return m3run.image_path(opt, board, BUILD)
 
 
 def build():
@@ -114,7 +113,32 @@ def make_data(n):
     _, _, mag_all, _ = traces.recording()
     step = max(1, (len(mag_all) - traces.START) // n)
     d["mag_cal"] = np.ascontiguousarray(mag_all[traces.START::step][:n])
+    d.update(imu_cal_data())
     return d
+
+
+# The IMU calibration rows: a simulated hand-held session (pyfusion.sim), as
+# many poses as the state keeps, at 100 Hz with short holds and motions so
+# every add of the session runs in the emulator (the cost of an add does not
+# depend on the session's length; the solve's grows with the poses).
+IMU_CAL_RATE_HZ = 100.0
+IMU_CAL_SESSION = dict(hold_s=(1.0, 1.5), move_s=(1.0, 1.6), lead_s=1.5, seed=5)
+
+
+def imu_cal_data():
+    from pyfusion import _calib_imu, calib, sensors, sim
+    tr, _ = sim.handheld_poses(IMU_CAL_RATE_HZ, n_poses=_calib_imu.MAX_POSES, **IMU_CAL_SESSION)
+    rec = sim.simulate(tr, sim.Mpu6050Config(gyro_fs=1, accel_fs=2), sim.Hmc5883lConfig(), seed=5)
+    mraw = sensors.hmc5883l_parse(rec.mag_bytes, rec.mag.gain).raw
+    rows = np.hstack([rec.imu_raw[:, 4:7], rec.imu_raw[:, 0:3], mraw.astype(np.int16),
+                      rec.mag_new[:, None].astype(np.int16)])
+    keep = rec.mag_new & ~(mraw == -4096).any(axis=1)
+    b, m = calib.fit_ellipsoid(mraw[keep].astype(np.float64), field=1.0).affine()
+    return dict(imu_rows=np.ascontiguousarray(rows.astype("<i2")).view(np.uint8).reshape(len(rows), 20),
+                imu_mag=_f32(np.r_[b, m.ravel(), 1.0].reshape(1, -1)),
+                imu_dt=np.float32(1.0 / IMU_CAL_RATE_HZ), imu_n=len(rows),
+                imu_moving_mask=np.linalg.norm(tr.gyr_rad_s, axis=1) > 0.0,
+                imu_moving=float(np.mean(np.linalg.norm(tr.gyr_rad_s, axis=1) > 0.0)))
 
 
 # ---- rows ------------------------------------------------------------------
@@ -183,6 +207,12 @@ ROWS = [
         "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
     Row("ellipsoid solve", "calib", "bench_calib_ellipsoid_solve", "pf_calib_ellipsoid_solve",
         "chain", None, lambda d: _f32(np.full(1, 50.0)), "state"),
+    Row("IMU calibration: add sample (hand-held session)", "calib_imu", "bench_calib_imu_add",
+        "pf_calib_imu_add", "bench_calib_imu_init", lambda d: [d["imu_dt"], 1.0, 2.0],
+        lambda d: d["imu_rows"], "state"),
+    Row("IMU calibration: solve (gyro 3x3, accelerometer, field)", "calib_imu",
+        "bench_calib_imu_solve", "pf_calib_imu_solve", "chain", None, lambda d: d["imu_mag"],
+        "state"),
 ]
 
 Result = namedtuple("Result", "row instr cycles ws stack status profile calls")
@@ -203,81 +233,15 @@ def run_row(m, row, d, count="block", limit=None):
         m.reset_ram()
         ctx = m.alloc(4096)
         m._chain_ctx = ctx
-    inb = m.alloc(256)
-    outb = m.alloc(512)
     if row.init not in (None, "chain"):
+        inb, outb = m.alloc(256), m.alloc(512)
         m.write(inb, row.init_in(d), np.float32)
         m.call(row.init, ctx, inb, outb)
-    instr, cyc, ws, stack, status, outs = [], [], [], 0, [], []
-    profiles = []
-    for x in inputs:
-        m.uc.mem_write(inb, np.ascontiguousarray(x).tobytes())
-        r = m.call(row.shim, ctx, inb, outb, count=count, target=row.target)
-        instr.append(r.instr)
-        cyc.append(r.cycles)
-        ws.append(r.flash_reads * m3timing.FLASH_WS + r.taken * m3timing.FLASH_WS)
-        stack = max(stack, r.stack_bytes)
-        status.append(m3run.s32(r.ret))
-        profiles.append((r.profile, r.calls))
-        outs.append(m.read(outb, 4, np.float32))
-    res = Result(row, np.array(instr), np.array(cyc), np.array(ws), stack, np.array(status),
-                 profiles, None)
-    res = res._replace(calls=np.array(outs))
-    return res
-
-
-def flash_by_module(map_path):
-    """{group: {'text', 'rodata', 'data', 'bss'}} from a GNU ld map file."""
-    text = open(map_path).read()
-    text = text[text.index("Linker script and memory map"):]
-    lines = text.splitlines()
-    out = {}
-    pat = re.compile(r"^\s+(0x[0-9a-f]+)\s+(0x[0-9a-f]+)\s+(\S+)$")
-    name = None
-    for ln in lines:
-        mm = re.match(r"^ (\.[\w.$]+|COMMON)(.*)$", ln)
-        if mm:
-            name = mm.group(1)
-            rest = mm.group(2)
-            if not rest.strip():
-                continue
-            ln = rest
-        pm = pat.match(ln)
-        if not pm or name is None:
-            name = None
-            continue
-        addr, size, obj = int(pm.group(1), 16), int(pm.group(2), 16), pm.group(3)
-        if size == 0 or "*" in obj:
-            continue
-        kind = ("text" if name.startswith(".text") else "rodata" if name.startswith(".rodata")
-                else "data" if name.startswith(".data") else "bss"
-                if name.startswith((".bss", "COMMON")) else "other")
-        base = os.path.basename(obj)
-        if "libgcc" in obj:
-            group = "libgcc (soft float)"
-        elif "libm" in obj:
-            group = "newlib libm"
-        elif "libc" in obj:
-            group = "newlib libc"
-        elif base.startswith("pf_"):
-            group = base[:-2]
-        else:
-            group = "harness (" + base + ")"
-        g = out.setdefault(group, dict(text=0, rodata=0, data=0, bss=0, other=0))
-        g[kind] += size
-        name = None
-    return out
-
-
-def struct_sizes(m):
-    return {k[len("bench_sizeof_"):]: int(m.read(v, 1, np.uint32)[0])
-            for k, v in sorted(m.symbols.items()) if k.startswith("bench_sizeof_")}
-
-
-def pf_fixed(m):
-    """The PF_FIXED the image was compiled with (bench_shims.c), or None."""
-    return int(m.read(m.sym("bench_config_pf_fixed"), 1, np.uint32)[0]) \
-        if m.has("bench_config_pf_fixed") else None
+    rs, outs = m.call_rows(row.shim, ctx, inputs, count=count, target=row.target)
+    return Result(row, np.array([r.instr for r in rs]), np.array([r.cycles for r in rs]),
+                  np.array([(r.flash_reads + r.taken) * m3timing.FLASH_WS for r in rs]),
+                  max(r.stack_bytes for r in rs), np.array([m3run.s32(r.ret) for r in rs]),
+                  [(r.profile, r.calls) for r in rs], outs)
 
 
 def _band(c):
@@ -348,7 +312,7 @@ def render(n, d, images, results):
              "acc/mag fit rows take as many magnetometer samples spread over the whole "
              "recording.\n" % (
                  n, _gcc_version(), n, traces.TRIAL[:-4], traces.START))
-    fixed = pf_fixed(m)
+    fixed = m.pf_fixed()
     if fixed == 0:
         L.append("Images built with `PF_FIXED=0` (the Makefile's default, `FIXED=0`, overriding "
                  "`csrc/pf_config.h`'s fixed-point default for a core without FPU): the rows "
@@ -393,7 +357,7 @@ def render(n, d, images, results):
     # Targets.
     up = results["O2"].get("bench_update")
     eu = results["O2"].get("bench_euler")
-    sizes = struct_sizes(m)
+    sizes = m.struct_sizes()
     flash = flash_by_module(elf_path("O2").replace(".elf", ".map"))
     fus_text = flash.get("pf_fusion", {}).get("text", 0)
     L.append("## Targets\n")
@@ -465,7 +429,40 @@ def render(n, d, images, results):
                      "tick samples); the first sample, which runs the float start: %d.\n" % (
                          what[0].upper() + what[1:], np.median(r.instr), r.instr[1:].max(),
                          r.instr[0]))
-    L.append("Field, same toolchain and emulator (FACTS.md): " + "; ".join(
+    add, slv = results["O2"].get("bench_calib_imu_add"), results["O2"].get("bench_calib_imu_solve")
+    if add is not None and slv is not None:
+        L.append("## IMU calibration (pf_calib_imu)\n")
+        L.append("Session: a simulated hand-held session (`pyfusion.sim.handheld_poses`) of %d "
+                 "samples at %.0f Hz, %d poses (the most the state keeps), %.0f %% of the samples "
+                 "in motion. The state, `pf_calib_imu_t`, is %d bytes (target 2,048): %d poses of "
+                 "%d bytes and %d motions of %d bytes (the motion's sensitivity J as int16), the "
+                 "%d-sample lag ring, the open pose's exact sums and the open motion's float "
+                 "integration. Session length limit: %d poses (later ones are ignored: add "
+                 "returns `PF_E_CALIB_FULL`), each pose at most 65,535 samples (5.5 min at 200 Hz), "
+                 "a motion any number of samples; nothing else grows with time.\n" % (
+                     d["imu_n"], IMU_CAL_RATE_HZ, _imu_const("MAX_POSES"), 100 * d["imu_moving"],
+                     sizes.get("pf_calib_imu_t", 0), _imu_const("MAX_POSES"),
+                     _imu_const("POSE_SIZE"), _imu_const("MAX_POSES") - 1,
+                     _imu_const("MOTION_SIZE"), _imu_const("LAG"), _imu_const("MAX_POSES")))
+        L.append("| IMU calibration | figure |")
+        L.append("|---|---:|")
+        lag = _imu_const("LAG")
+        mv = np.zeros(len(add.instr), bool)
+        mv[lag:] = d["imu_moving_mask"][:-lag]  # processing lags the newest sample
+        L.append("| add, instructions per sample, median over the session | %d |" % np.median(add.instr))
+        L.append("| add, median of the samples at rest (after the lag) | %d |"
+                 % np.median(add.instr[~mv][lag:]))
+        L.append("| add, median of the samples in motion | %d |" % np.median(add.instr[mv]))
+        L.append("| add, instructions, max (a pose closes: its motion's bias correction and J "
+                 "quantised) | %d |" % add.instr.max())
+        L.append("| add, stack bytes | %d |" % add.stack)
+        L.append("| solve, instructions (status %d) | %d |" % (slv.status[0], slv.instr[0]))
+        L.append("| solve, stack bytes | %d |" % slv.stack)
+        L.append("| solve, ms at 72 MHz (cycle model estimate, 2 WS) | %.0f |" % (
+            (np.asarray(slv.cycles)[0, 1] + slv.ws[0]) / CLOCK_HZ * 1e3))
+        L.append("| state `pf_calib_imu_t`, bytes | %d |" % sizes.get("pf_calib_imu_t", 0))
+        L.append("")
+    L.append("Field (the peers' code, same toolchain and emulator): " + "; ".join(
         "%s %s" % (k, format(v, ",")) for k, v in FIELD) + ".\n")
     # Profiles of the median updates.
     for shim, what in (("bench_update", "a 9-axis update"), ("bench_update_imu", "a 6-axis update"),
@@ -513,6 +510,11 @@ def render(n, d, images, results):
              "filter, each equation and Euler over the %d-sample flash vector and reports by "
              "semihosting) peaks at %d B of stack.\n" % (traces.VEC_N, m.main_stack_bytes))
     return "\n".join(L) + "\n"
+
+
+def _imu_const(name):
+    from pyfusion import _calib_imu
+    return int(getattr(_calib_imu, name))
 
 
 def _gcc_version():

@@ -20,6 +20,16 @@
  *     1) after init and after every update, whatever the inputs; an E_GYR
  *     step leaves it bit-identical ("attitude held");
  *   - pf_fusion_update_batch gives, bit for bit, the per-sample result;
+ *   - the mode's own API (pf_paper_* / pf_robust_*, the integer steps in a
+ *     PF_FIXED=1 build, as pf_fusion.c dispatches) on a filter of its own
+ *     gives the dispatch's statuses and mode struct, bit for bit, after init,
+ *     every update, set_quat, and over a batch (pf_paper_update_batch);
+ *   - the attitude kernels (pf_attitude.h): pf_att_unit accepts exactly the
+ *     finite vectors with 1e-30 <= |v|^2 < Inf and returns a unit vector,
+ *     pf_att_matrix of a unit q is orthonormal, pf_att_to_up turns a unit v
+ *     onto +z, pf_att_heading turns the horizontal field onto +y,
+ *     pf_att_set_quat accepts exactly the finite q with 1e-30 <= |q|^2 < Inf
+ *     (a unit q and the TILT / HEADING flags) and else writes nothing;
  *   - a calibration solve that returns PF_OK gives finite parameters and
  *     quality figures (and a positive definite / positive gain result);
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
@@ -37,7 +47,11 @@
 #include <string.h>
 
 #include "pf.h"
+#include "pf_attitude.h"
 #include "pf_calib.h"
+#include "pf_calib_imu.h"
+#include "pf_paper.h"
+#include "pf_robust.h"
 
 /* PF_FUZZ_CANARY: every invariant check fails. Built only by the test that
  * proves the checks run on the corpus (tests/test_fuzz.py). */
@@ -178,6 +192,7 @@ static int st_imu(pf_status_t s)
 
 typedef struct {
     pf_fusion_t start;            /* state before the recorded rows */
+    pf_paper_t start_paper;       /* the direct paper filter then */
     uint32_t n;
     float gyr[3u * BATCH_MAX], acc[3u * BATCH_MAX], mag[3u * BATCH_MAX];
     uint8_t mag_new[BATCH_MAX];
@@ -240,12 +255,25 @@ static void batch_flush(batch_t *b, const pf_fusion_t *now)
               (memcmp(&lo[3u * k], &lin, sizeof lin) == 0 || (lin.x != lin.x && lo[3u * k] != lo[3u * k])),
               "batch_ex outputs are not the state after the last row");
     }
+#if !PF_FIXED
+    if (b->start.mode == PF_FUSION_MODE_PAPER) {
+        /* the paper mode's own batch from the direct filter's saved state */
+        pf_paper_t pp = b->start_paper;
+        pf_paper_update_batch(&pp, b->n, b->gyr, b->acc, b->no_mag ? 0 : b->mag,
+                              (b->no_mag || b->all_mag) ? 0 : b->mag_new, q, st);
+        CHECK(memcmp(q, b->q, 16u * b->n) == 0 && memcmp(st, b->st, b->n) == 0 &&
+              memcmp(&pp, &now->m.paper, sizeof pp) == 0, "pf_paper_update_batch differs");
+    }
+#endif
     b->n = 0u;
 }
 
 static void batch_start(batch_t *b, const pf_fusion_t *f)
 {
     memcpy(&b->start, f, sizeof *f);
+    if (f->mode == PF_FUSION_MODE_PAPER) {
+        memcpy(&b->start_paper, &f->m.paper, sizeof b->start_paper);
+    }
     b->n = 0u;
     b->all_mag = 1;
     b->no_mag = 1;
@@ -270,6 +298,59 @@ static void batch_record(batch_t *b, pf_fusion_t *f, pf_vec3_t g, pf_vec3_t a, p
         batch_flush(b, f);
         batch_start(b, f);
     }
+}
+
+/* The filter through its mode's own API, beside pf_fusion.c's dispatch. */
+typedef struct {
+    uint32_t mode; /* the mode, or 99: pf_fusion_init refused the mode (defaults) */
+    pf_paper_t paper;
+    pf_robust_t robust;
+} direct_t;
+
+static pf_status_t direct_init(direct_t *d, const pf_fusion_params_t *p)
+{
+    d->mode = 99u;
+    if (p->mode == PF_FUSION_MODE_PAPER) {
+        d->mode = p->mode;
+        return pf_paper_init(&d->paper, p->dt_s, &p->paper);
+    }
+    if (p->mode == PF_FUSION_MODE_ROBUST) {
+        d->mode = p->mode;
+        return pf_robust_init(&d->robust, p->dt_s, &p->robust);
+    }
+    return PF_E_PARAM;
+}
+
+static pf_status_t direct_update(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_mag)
+{
+    if (d->mode == 99u) {
+        return PF_OK; /* not compared */
+    }
+    if (d->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update(&d->robust, g, a, m, use_mag);
+#else
+        return pf_robust_update(&d->robust, g, a, m, use_mag);
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag) return pf_paper_fx_update_imu(&d->paper, g, a);
+    if (d->paper.state.flags & PF_ATT_REF) return pf_paper_fx_update(&d->paper, g, a, m);
+    return pf_paper_update(&d->paper, g, a, m);
+#else
+    return use_mag ? pf_paper_update(&d->paper, g, a, m) : pf_paper_update_imu(&d->paper, g, a);
+#endif
+}
+
+static void direct_check(const direct_t *d, const pf_fusion_t *f, pf_status_t want,
+                         pf_status_t got, const char *what)
+{
+    if (d->mode == 99u) return;
+    CHECK(want == got, "%s: the mode's API gave status %d, the dispatch %d", what, got, want);
+    CHECK(f->mode == d->mode && (d->mode == PF_FUSION_MODE_PAPER
+                                     ? memcmp(&f->m.paper, &d->paper, sizeof d->paper) == 0
+                                     : memcmp(&f->m.robust, &d->robust, sizeof d->robust) == 0),
+          "%s: the mode's API and the dispatch hold different states", what);
 }
 
 static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
@@ -333,6 +414,7 @@ static void fuzz_fusion(cursor_t *c)
 {
     static pf_fusion_t f;   /* static: the harness's state, not the library's */
     static batch_t b;
+    static direct_t d;
     pf_fusion_params_t p;
     pf_status_t st;
     pf_quat_t pose = pf_quat_identity();
@@ -342,12 +424,15 @@ static void fuzz_fusion(cursor_t *c)
     uint32_t steps = 0u;
 
     fuzz_params(c, &p);
+    memset(&f, 0, sizeof f);
+    memset(&d, 0, sizeof d);
     st = pf_fusion_init(&f, &p);
     CHECK(st == PF_OK || st == PF_E_PARAM ||
           (st == PF_E_SLOW && p.mode == PF_FUSION_MODE_ROBUST &&
            (pf_fusion_flags(&f) & PF_FUSION_FLAG_NO_BIAS)),
           "init status %d", st);
     check_unit(pf_fusion_quat(&f), "after init");
+    direct_check(&d, &f, st, direct_init(&d, &p), "init");
     {
         float hdt = (f.mode == PF_FUSION_MODE_ROBUST) ? f.m.robust.coef.half_dt_s
                                                       : f.m.paper.coef.half_dt_s;
@@ -374,6 +459,11 @@ static void fuzz_fusion(cursor_t *c)
             batch_flush(&b, &f);
             st = pf_fusion_set_quat(&f, qs);
             CHECK(st == PF_OK || st == PF_E_PARAM, "set_quat status %d", st);
+            if (d.mode != 99u) {
+                direct_check(&d, &f, st, d.mode == PF_FUSION_MODE_ROBUST
+                                             ? pf_robust_set_quat(&d.robust, qs)
+                                             : pf_paper_set_quat(&d.paper, qs), "set_quat");
+            }
             if (st != PF_OK) CHECK(same_q(q0, pf_fusion_quat(&f)), "set_quat refused but changed q");
             check_unit(pf_fusion_quat(&f), "after set_quat");
             batch_start(&b, &f);
@@ -394,10 +484,84 @@ static void fuzz_fusion(cursor_t *c)
             if (st == PF_E_GYR) CHECK(same_q(q0, pf_fusion_quat(&f)), "E_GYR but the attitude moved");
             if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
             CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
+            direct_check(&d, &f, st, direct_update(&d, g, a, use_mag ? m : a, use_mag), "update");
             batch_record(&b, &f, g, a, m, use_mag, st);
         }
     }
     batch_flush(&b, &f);
+}
+
+/* ---- target 5: the attitude kernels of pf_attitude.h -------------------- */
+
+/* |v|^2 computed as the kernels do (float), and whether it is usable. */
+static int usable_n2(float n2)
+{
+    return n2 >= 1.0e-30f && isfinite(n2);
+}
+
+static void fuzz_attitude(cursor_t *c)
+{
+    pf_vec3_t v = vec3(c), u = pf_vec3(7.0f, 7.0f, 7.0f);
+    float w = f32(c), x = f32(c), y = f32(c);
+    pf_quat_t q = pf_quat(w, x, y, f32(c)), out = pf_quat(7.0f, 7.0f, 7.0f, 7.0f), r;
+    float hx = f32(c), hy = f32(c);
+    uint32_t flags = (uint32_t)u8(c), f0 = flags;
+    int ok = pf_att_unit(v, &u);
+    pf_status_t st;
+    /* pf_att_unit: accepted exactly when finite with 1e-30 <= |v|^2 < Inf */
+    CHECK(ok == (finite_v(v) && usable_n2(pf_vec3_dot(v, v))), "att_unit(%a %a %a) = %d",
+          (double)v.x, (double)v.y, (double)v.z, ok);
+    if (ok) {
+        double n = sqrt((double)u.x * u.x + (double)u.y * u.y + (double)u.z * u.z);
+        CHECK(finite_v(u) && fabs(n - 1.0) < 1.0e-5, "att_unit not unit");
+        /* pf_att_to_up turns it onto +z (or, pointing down, half a turn about x) */
+        r = pf_att_to_up(u);
+        check_unit(r, "att_to_up");
+        {
+            pf_vec3_t z = pf_quat_rotate(r, u);
+            CHECK(fabs((double)z.z - 1.0) < 1.0e-5 || u.z < -0.999f, "att_to_up misses +z");
+        }
+    } else {
+        CHECK(u.x == 7.0f && u.y == 7.0f && u.z == 7.0f, "att_unit refused but wrote u");
+    }
+    /* pf_att_matrix: orthonormal for a unit q */
+    if (finite_q(q) && fabs(norm_q(q) - 1.0) < 1.0e-6) {
+        pf_mat3_t m = pf_att_matrix(q);
+        const pf_vec3_t *row[3];
+        int i, j;
+        row[0] = &m.r0;
+        row[1] = &m.r1;
+        row[2] = &m.r2;
+        for (i = 0; i < 3; ++i) {
+            for (j = 0; j < 3; ++j) {
+                double dot = (double)row[i]->x * row[j]->x + (double)row[i]->y * row[j]->y +
+                             (double)row[i]->z * row[j]->z;
+                CHECK(fabs(dot - (i == j ? 1.0 : 0.0)) < 1.0e-5, "att_matrix not orthonormal");
+            }
+        }
+    }
+    /* pf_att_heading: the horizontal field turned onto +y */
+    if (isfinite(hx) && isfinite(hy) && usable_n2(hx * hx + hy * hy) &&
+        fabs(hx) < 1.0e18f && fabs(hy) < 1.0e18f) {
+        pf_quat_t h = pf_att_heading(hx, hy);
+        double n = sqrt((double)hx * hx + (double)hy * hy);
+        check_unit(h, "att_heading");
+        if (hy / n > -0.999) {
+            pf_vec3_t t = pf_quat_rotate(h, pf_vec3(hx, hy, 0.0f));
+            CHECK(fabs((double)t.x) < 1.0e-5 * n && fabs((double)t.y - n) < 1.0e-5 * n,
+                  "att_heading(%a, %a) misses +y", (double)hx, (double)hy);
+        }
+    }
+    /* pf_att_set_quat */
+    st = pf_att_set_quat(q, &out, &flags);
+    if (finite_q(q) && usable_n2(pf_quat_dot(q, q))) {
+        CHECK(st == PF_OK, "att_set_quat refused a usable q");
+        check_unit(out, "att_set_quat");
+        CHECK(flags == (f0 | PF_ATT_TILT | PF_ATT_HEADING), "att_set_quat flags");
+    } else {
+        CHECK(st == PF_E_PARAM && flags == f0 && out.w == 7.0f && out.x == 7.0f,
+              "att_set_quat took an unusable q");
+    }
 }
 
 /* ---- target 1: the equations one by one --------------------------------- */
@@ -529,6 +693,7 @@ static void fuzz_sensors(cursor_t *c)
     pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
     pf_mpu6050_scale_t is;
     pf_hmc5883l_scale_t ms;
+    pf_mag_scale_t qs;
     pf_status_t st;
     uint8_t cfg = u8(c), id[3];
     uint32_t steps = 0u;
@@ -549,6 +714,23 @@ static void fuzz_sensors(cursor_t *c)
     st = pf_hmc5883l_check_id(id);
     CHECK(st == PF_OK || st == PF_E_SENSOR_ID, "hmc check_id %d", st);
     CHECK((st == PF_OK) == (id[0] == 'H' && id[1] == '4' && id[2] == '3'), "hmc id mismatch");
+    {
+        uint8_t k = u8(c), ctl = 0u;
+        st = pf_qmc5883l_scale_init(&qs, (pf_qmc5883l_range_t)(k & 3u));
+        CHECK((st == PF_OK) == ((k & 3u) < 2u) && isfinite(qs.mag_ut_per_lsb), "qmc scale_init");
+        st = pf_qmc5883l_control_1((pf_qmc5883l_rate_t)(k & 7u), (pf_qmc5883l_range_t)((k >> 3) & 3u),
+                                   (pf_qmc5883l_osr_t)((k >> 5) & 7u), &ctl);
+        CHECK(st == PF_OK || st == PF_E_SENSOR_PARAM, "qmc control_1 %d", st);
+        CHECK((ctl & 3u) == 1u, "qmc control_1 not continuous");
+        st = pf_qmc5883l_check_id(k);
+        CHECK((st == PF_OK) == (k == 0xFFu), "qmc id");
+        CHECK(pf_mpu6050_gyro_lsb_per_dps((pf_mpu6050_gyro_fs_t)(k & 7u)) >= 0.0f &&
+              pf_mpu6050_accel_lsb_per_g((pf_mpu6050_accel_fs_t)(k & 7u)) >= 0.0f &&
+              pf_hmc5883l_lsb_per_gauss((pf_hmc5883l_gain_t)(k & 15u)) >= 0.0f &&
+              pf_hmc5883l_rate_hz((pf_hmc5883l_rate_t)(k & 15u)) >= 0.0f &&
+              pf_qmc5883l_lsb_per_gauss((pf_qmc5883l_range_t)(k & 3u)) >= 0.0f &&
+              pf_qmc5883l_rate_hz((pf_qmc5883l_rate_t)(k & 7u)) >= 0.0f, "tables");
+    }
 
     p.mode = (cfg & 0x40u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
     st = pf_fusion_init(&f, &p);
@@ -585,6 +767,18 @@ static void fuzz_sensors(cursor_t *c)
             st = pf_fusion_update(&f, s.gyr_rad_s, s.acc_m_s2, hs.mag_ut);
             CHECK(st_update(st), "update status %d", st);
             if (sm != PF_OK) CHECK(st == PF_E_MAG || st == PF_E_ACC, "NaN field gave %d", st);
+        } else if (op & 8u) {
+            uint8_t qst = u8(c);
+            for (k = 0; k < sizeof mbuf; ++k) mbuf[k] = u8(c);
+            sm = pf_qmc5883l_parse(mbuf, qst, &qs, &hs);
+            CHECK(sm == PF_OK || sm == PF_E_MAG_OVERFLOW, "qmc parse %d", sm);
+            CHECK((sm == PF_OK) == finite_v(hs.mag_ut), "qmc NaN iff unusable");
+            CHECK(sm == PF_OK || (qst & PF_QMC5883L_STATUS_OVL) != 0u ||
+                  hs.raw[0] == -32768 || hs.raw[0] == 32767 || hs.raw[1] == -32768 ||
+                  hs.raw[1] == 32767 || hs.raw[2] == -32768 || hs.raw[2] == 32767,
+                  "qmc overflow without cause");
+            st = pf_fusion_update(&f, s.gyr_rad_s, s.acc_m_s2, hs.mag_ut);
+            CHECK(st_update(st), "update status %d", st);
         } else {
             st = pf_fusion_update_imu(&f, s.gyr_rad_s, s.acc_m_s2);
             CHECK(st_imu(st) && st != PF_E_GYR, "update_imu status %d", st);
@@ -818,6 +1012,119 @@ static void fuzz_calib_fit(cursor_t *c)
     }
 }
 
+/* ---- target 5: IMU calibration (first byte >= 250) ------------------------- */
+
+static void fuzz_calib_imu(cursor_t *c)
+{
+    static pf_calib_imu_t ci;
+    pf_calib_imu_params_t p = PF_CALIB_IMU_PARAMS_DEFAULT;
+    pf_calib_imu_solve_params_t sp = PF_CALIB_IMU_SOLVE_PARAMS_DEFAULT;
+    pf_calib_affine_t mag = { { 0.0f, 0.0f, 0.0f },
+                              { { 1.0f, 0.0f, 0.0f }, { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f } } };
+    int16_t g[3] = { 40, -12, 7 }, a[3] = { 0, 0, 16384 }, m[3] = { 200, 0, -300 };
+    uint8_t sel = u8(c);
+    uint32_t total = 0u, rng = 777u, i;
+    pf_status_t st;
+    if (sel & 1u) p.dt_s = f32(c);
+    if (sel & 2u) p.gyro_fs_sel = u8(c) % 5u;
+    if (sel & 4u) p.accel_fs_sel = u8(c) % 5u;
+    if (sel & 8u) p.still_dps = f32(c);
+    if (sel & 16u) p.still_g = f32(c);
+    if (sel & 32u) p.settle_s = f32(c);
+    if (sel & 64u) p.min_pose_s = f32(c);
+    if (sel & 128u) p.mag_reject = (int32_t)(int16_t)u16(c);
+    st = pf_calib_imu_init(&ci, &p);
+    CHECK(st == PF_OK || st == PF_E_CALIB_PARAM, "imu init %d", st);
+
+    while (more(c)) {
+        uint8_t op = u8(c);
+        uint32_t k, reps = 1u;
+        int16_t rate[3] = { 0, 0, 0 };
+        switch (op & 7u) {
+        case 0: for (i = 0; i < 3u; ++i) g[i] = (int16_t)u16(c); break;  /* raw gyro */
+        case 1: for (i = 0; i < 3u; ++i) a[i] = (int16_t)u16(c); break;  /* raw accelerometer */
+        case 2: for (i = 0; i < 3u; ++i) m[i] = (int16_t)u16(c); break;  /* raw magnetometer */
+        case 3: reps = 1u + 4u * u8(c); break;                            /* rest, with noise */
+        case 4:                                                           /* a turn */
+            for (i = 0; i < 3u; ++i) rate[i] = (int16_t)(int8_t)u8(c);
+            reps = 1u + u8(c);
+            break;
+        case 5: {                                                         /* solve parameters */
+            uint8_t ss = u8(c);
+            if (ss & 1u) sp.acc_field = f32(c);
+            if (ss & 2u) sp.min_poses = u8(c);
+            if (ss & 4u) sp.max_std_dps = f32(c);
+            if (ss & 8u) sp.min_axis_coverage = f32(c);
+            if (ss & 16u) sp.max_condition = f32(c);
+            if (ss & 32u) sp.iterations = u8(c);
+            if (ss & 64u) sp.mag_weight = f32(c);
+            if (ss & 128u) sp.max_rms_deg = f32(c);
+            reps = 0u;
+            break;
+        }
+        case 6: mag.b = vec3(c); mag.m[0][0] = f32(c); reps = 0u; break;  /* mag calibration */
+        default: g[u8(c) % 3u] = (u8(c) & 1u) ? 32767 : -32768; break;    /* a rail */
+        }
+        for (k = 0u; k < reps && total < 60000u; ++k, ++total) {
+            int16_t gs[3], as[3];
+            for (i = 0; i < 3u; ++i) { /* an LCG's noise of a few counts */
+                int32_t v;
+                rng = rng * 1664525u + 1013904223u;
+                v = (int32_t)g[i] + (int32_t)rate[i] * 64 + (int32_t)((rng >> 28) & 7u) - 3;
+                gs[i] = (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+                v = (int32_t)a[i] + (int32_t)((rng >> 20) & 15u) - 7;
+                as[i] = (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+            }
+            if (rate[0] | rate[1] | rate[2]) { /* the turn moves gravity a little */
+                a[0] = (int16_t)(a[0] + rate[1] / 4);
+                a[1] = (int16_t)(a[1] - rate[0] / 4);
+            }
+            st = pf_calib_imu_add(&ci, gs, as, (op & 8u) ? m : NULL);
+            CHECK(st == PF_OK || st == PF_E_CALIB_OVERFLOW || st == PF_E_CALIB_FULL,
+                  "imu add %d", st);
+            CHECK(ci.n_pose <= PF_CALIB_IMU_MAX_POSES && ci.ring_n <= PF_CALIB_IMU_LAG,
+                  "imu state: %u poses, ring %u", ci.n_pose, (unsigned)ci.ring_n);
+        }
+        if (op & 0x40u) { /* the poses and motions as the solve sees them */
+            pf_calib_imu_pose_t ps;
+            pf_calib_imu_motion_t mo;
+            uint32_t np = 0u, nm = 0u;
+            while (pf_calib_imu_pose(&ci, np, &ps)) {
+                CHECK(isfinite(ps.acc[0]) && isfinite(ps.acc[1]) && isfinite(ps.acc[2]) &&
+                      isfinite(ps.gyro_std) && ps.n >= 1u, "imu pose %u", np);
+                ++np;
+            }
+            while (pf_calib_imu_motion(&ci, nm, &mo)) {
+                CHECK(isfinite(mo.q[0]) && isfinite(mo.j_scale), "imu motion %u", nm);
+                ++nm;
+            }
+            CHECK(np <= PF_CALIB_IMU_MAX_POSES && nm + 1u <= (np ? np : 1u), "imu counts %u %u",
+                  np, nm);
+        }
+        if (op & 0x80u) {
+            pf_calib_imu_result_t r;
+            memset(&r, 0x5a, sizeof r);
+            st = pf_calib_imu_solve(&ci, (op & 0x40u) ? &mag : NULL, &sp, &r);
+            CHECK(st == PF_OK || st == PF_E_CALIB_PARAM || st == PF_E_CALIB_FEW ||
+                  st == PF_E_CALIB_MOTION || st == PF_E_CALIB_SATURATED ||
+                  st == PF_E_CALIB_AXES || st == PF_E_CALIB_SINGULAR ||
+                  st == PF_E_CALIB_RESIDUAL, "imu solve %d", st);
+            if (st == PF_OK) {
+                int u, v;
+                CHECK(finite_v(r.gyro.b) && finite_v(r.acc.b), "imu: offsets not finite");
+                for (u = 0; u < 3; ++u) {
+                    for (v = 0; v < 3; ++v) {
+                        CHECK(isfinite(r.gyro.m[u][v]) && isfinite(r.acc.m[u][v]),
+                              "imu: matrices not finite");
+                    }
+                }
+                CHECK(isfinite(r.quality.rms_deg) && isfinite(r.quality.condition) &&
+                      r.quality.n_poses >= 3u, "imu: quality");
+            }
+        }
+    }
+}
+
 /* ---- entry ---------------------------------------------------------------- */
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -825,15 +1132,24 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     cursor_t c;
+    uint8_t t;
     c.p = data;
     c.n = size;
     c.i = 0u;
-    switch (u8(&c) % 5u) {
+    t = u8(&c);
+    if (t >= 250u) { /* above the corpus's selectors, which stay as they were */
+        fuzz_calib_imu(&c);
+        return 0;
+    }
+    switch (t % 6u) {
     case 0: fuzz_fusion(&c); break;
     case 1: fuzz_equations(&c); break;
     case 2: fuzz_sensors(&c); break;
     case 3: fuzz_calib_gyro(&c); break;
-    default: fuzz_calib_fit(&c); break;
+    case 4: fuzz_calib_fit(&c); break;
+    default:
+        while (more(&c)) fuzz_attitude(&c);
+        break;
     }
     return 0;
 }
