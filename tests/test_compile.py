@@ -166,3 +166,17 @@ def test_only_the_api_includes_the_api_header():
     for h in INTERNAL_HEADERS & set(inc):
         with open(os.path.join(CSRC, h)) as fh:
             assert "internal" in fh.read(40 * 80), h
+
+
+def test_readme_layout_names_every_c_file():
+    """The README's layout row for csrc/ names every file of the folder
+    (a brace group {h,c} counts for both), and no file that is gone."""
+    with open(os.path.join(os.path.dirname(CSRC), "README.md")) as fh:
+        row = next(line for line in fh if line.startswith("| `csrc/` |"))
+    named = set()
+    for stem, exts in re.findall(r"`(pf\w*)\.(\{[a-z,]+\}|[a-z]+)`", row):
+        for ext in exts.strip("{}").split(","):
+            named.add(f"{stem}.{ext}")
+    present = {f for f in os.listdir(CSRC) if re.fullmatch(r"pf\w*\.[ch]", f)}
+    assert present - named == set(), f"not in the README's layout: {sorted(present - named)}"
+    assert named - present == set(), f"in the README's layout but not in csrc/: {sorted(named - present)}"
