@@ -139,6 +139,10 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 1.41421356f);
     c->k_acc = 1.41421356f / p->tau_acc_s;
     c->k_mag = 1.0f / p->tau_mag_s;
+    {
+        float r = PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD * c->k_acc);
+        c->boost_w2 = r * r;
+    }
     c->k_ref = pf_lp_coef(tick, PF_MAG_REF_TAU_S);
     /* The rest estimate averages its samples with the gain 1 / n (n
      * samples so far), which falls to k_rest: then it follows a drift with
@@ -157,6 +161,11 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->mag_th = p->mag_reject;
     c->rest_gyr2 = p->rest_gyr_rad_s * p->rest_gyr_rad_s;
     c->rest_acc = p->rest_acc;
+    /* |a|^2 within (1 + rest_acc)^2 of g^2, compared as float bits (their
+     * distance for that ratio at a mantissa of 1; within a factor 2 of it
+     * at any other) */
+    c->rest_a2_bits = pf_float_bits((1.0f + p->rest_acc) * (1.0f + p->rest_acc)) -
+                      pf_float_bits(1.0f);
     /* the magnitude's bits: -0 (accepted as >= 0) would otherwise give
      * 0x80000000 and clip nothing, letting a NaN bias through */
     c->bias_clip = pf_float_bits(p->bias_clip_rad_s) & 0x7fffffffu;
@@ -199,6 +208,11 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->lpy = 0.0f;
     s->g2 = 0.0f;
     s->k_acc_g = 0.0f;
+    s->k_acc_w = c->k_acc;
+    s->b_w = c->b_lp;
+    s->beta = 1.0f;
+    s->acc_dev = 1.0f;
+    s->acc_noise = 0.0f;
     s->h_ref = 0.0f;
     s->v_ref = 0.0f;
     s->h_new = 0.0f;
@@ -211,6 +225,8 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->mag_delay = 0.0f;
     s->delay_pow = 0.0f;
     s->rest_n = 0.0f;
+    s->head_n = 3.4e38f; /* no fast start yet: the full time constant */
+    s->k_head = c->k_mag;
     s->n_mag_ok = 0u;
     s->n_mag_new = 0u;
     s->n_mag_rej = 0u;
@@ -253,6 +269,7 @@ static pf_status_t pf_robust_first(pf_robust_t *f, pf_vec3_t acc, float n2a, pf_
     if (!(s->flags & PF_ATT_HEADING)) {
         s->q = pf_quat_mul(pf_att_heading(mE.x, mE.y), s->q);
         s->flags |= PF_ATT_HEADING;
+        s->head_n = 0.0f;
     }
     if (!(s->flags & PF_ATT_REF)) {
         /* h and v do not change with a rotation about z. */
@@ -469,16 +486,20 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     if (pf_robust_acc_dist(c, n2a, s->g2)) {
         s->flags |= PF_ROBUST_ACC_DIST;
     }
-    /* While the gyro reports no rotation (at the last bias tick), and at
-     * rest, the loop runs PF_STILL_RATE times slower (b and k both): the
-     * attitude has not changed, so what the accelerometer disagrees with
-     * is acceleration or noise; the bias is known from the rest, so the
-     * gyro holds. */
-    bl = c->b_lp;
+    /* While the gyro reports no rotation (at the last bias tick) the loop
+     * runs PF_STILL_RATE times slower (b and k both): the attitude has not
+     * changed, so what the accelerometer disagrees with is acceleration or
+     * noise. At rest, on a sample whose |a| is still the rest's, only k:
+     * the loop critically damped (pf_robust.h); a sample that leaves the
+     * rest's band (a push, a tap) is taken at the still rate at once, not
+     * from the next bias tick on. */
+    bl = s->b_w;
     kg = s->k_acc_g;
     if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
-        bl *= PF_STILL_RATE;
         kg *= PF_STILL_RATE;
+        if (!((s->flags & PF_ROBUST_REST) && pf_robust_near_g(c, n2a, s->g2))) {
+            bl *= PF_STILL_RATE;
+        }
     }
     dx = ax - s->lpx;
     dy = ay - s->lpy;
@@ -488,8 +509,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * (lp x z) / g = [lpy, -lpx, 0] / g, as pf_att_to_up's axis, each
      * component bounded by k_acc (a tilt of 90 deg), so that no
      * acceleration, however large, turns the estimate faster. */
-    cE = pf_vec3(pf_clip_abs(kg * s->lpy, pf_float_bits(c->k_acc)),
-                 pf_clip_abs(-kg * s->lpx, pf_float_bits(c->k_acc)), 0.0f);
+    cE = pf_vec3(pf_clip_abs(kg * s->lpy, pf_float_bits(s->k_acc_w)),
+                 pf_clip_abs(-kg * s->lpx, pf_float_bits(s->k_acc_w)), 0.0f);
 
     /* ---- heading ---- */
     if (mag_ok) {
@@ -524,7 +545,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
          * carry each such error into roll and pitch once the body turns.
          * The component about earth z is learned at rest, and in motion
          * whenever the body turns that axis horizontal. */
-        uint32_t lim = pf_float_bits(0.25f * c->k_acc);
+        uint32_t lim = pf_float_bits(0.25f * s->k_acc_w);
         int small = (pf_float_bits(cE.x) & 0x7fffffffu) < lim &&
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
         pf_robust_bias_tick(f, w, acc, &R, small ? cE.x : 0.0f, small ? cE.y : 0.0f);

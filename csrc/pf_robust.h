@@ -13,14 +13,22 @@
  *     sqrt(2) / tau_acc and damping 1/2. Every sample enters the low-pass:
  *     the earth-frame mean of a bounded-velocity motion's acceleration is
  *     zero, and leaving out its strong phases would bias that mean. While
- *     the gyro reports no rotation (below rest_gyr_rad_s), and at rest, the
- *     loop runs four times slower: the attitude cannot have changed, so the
- *     accelerometer's disagreement is acceleration or noise;
+ *     the gyro reports no rotation (below rest_gyr_rad_s) the loop runs four
+ *     times slower: the attitude cannot have changed, so the
+ *     accelerometer's disagreement is acceleration or noise; at rest (no
+ *     acceleration) only its gain is four times lower, which leaves it
+ *     critically damped: quiet, without the slow ringing of a lightly
+ *     damped loop. While the body turns and |a| stays as close to |g| as at
+ *     rest (no linear acceleration), both loops run faster with the rate,
+ *     up to eight times: the gyro's scale and cross-axis errors grow with
+ *     it (pf_robust_tick.h);
  *   - heading: the horizontal part of the earth-frame field is fed back as a
  *     rate about earth z only (gain 1 / tau_mag), so a magnetic error can
  *     never tilt roll or pitch; the 6-axis steps between magnetometer
  *     samples keep the last such rate for up to 0.2 s, so tau_mag holds
- *     whatever the magnetometer's rate. The field sample is rotated forward
+ *     whatever the magnetometer's rate. Just after the fast start the gain
+ *     is 1 / t (t the time since), down to 1 / tau_mag: the start's heading
+ *     is a single field sample. The field sample is rotated forward
  *     by the gyro over its age (mag_delay, learned while the body turns: a
  *     magnetometer sample is older than the IMU sample it comes with);
  *   - the field's horizontal and vertical components are tracked against a
@@ -29,14 +37,17 @@
  *     deviate, and a new field that persists while the body turns becomes
  *     the reference;
  *   - the gyro model is learned: the bias at rest (from the gyro itself,
- *     averaged over the rest) and in motion (from the inclination
- *     correction, against the attitude low-passed at the loop's own rate),
+ *     averaged over the rest) and in motion
+ *     (from the inclination correction, against the attitude low-passed at
+ *     the loop's own rate; not while the gyro reports no rotation, when the
+ *     correction answers acceleration),
  *     and the gyro's scale error (one gain for its three axes) from the
  *     inclination correction while the body turns about a horizontal
  *     axis. The magnetometer never moves them; nothing is learned from a
  *     gyro-only step or while a gyro axis is at its rail;
- *   - when a rest begins, an accelerometer more than 1 deg off the estimate
- *     sets the tilt outright (a disturbance longer than the loop could
+ *   - when a rest begins, the accelerometer's mean over the rest test's
+ *     window (a single sample is a third of a degree noisy), if more than 1
+ *     deg off the estimate, sets the tilt outright (a disturbance longer than the loop could
  *     ride out, such as a sustained acceleration, is then gone at once).
  * Both corrections are converted to a body-frame rate and added to the next
  * gyro sample, so each update costs one quaternion product, one rotation
@@ -130,6 +141,9 @@ typedef struct {
     float k_ref;          /* field reference tracking, per tick */
     float k_rest;         /* smallest rest bias averaging gain, per tick */
     float k_bias;         /* bias learning in motion, per tick (s) */
+    float boost_w2;       /* (PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD k_acc))^2: the rate's
+                             square times it is the loops' speed-up squared less 1,
+                             s^2/rad^2 */
     float acc_hi;         /* (1 + acc_reject)^2: |a|^2 above acc_hi g^2 is ACC_DIST */
     float acc_lo;         /* (1 - acc_reject)^2: |a|^2 below acc_lo g^2 is ACC_DIST */
     float mag_th;         /* mag_reject */
@@ -138,6 +152,8 @@ typedef struct {
     uint32_t bias_clip;   /* bit pattern of bias_clip_rad_s (compared as an integer) */
     uint32_t gyr_sat;     /* bit pattern of 0.97 gyr_range_rad_s: |rate| bits at or above
                              it are at the rail (an integer compare) */
+    uint32_t rest_a2_bits; /* |a|^2 and g^2 whose bit patterns are closer than this are
+                              at rest's |a| (pf_robust_near_g) */
     uint16_t n_mag_max;   /* mag_reject_max_s in ticks */
     uint16_t n_mag_new;   /* mag_new_s in ticks */
     uint16_t n_mag_ok;    /* ticks of undisturbed field before it is trusted again */
@@ -150,12 +166,18 @@ typedef struct {
     pf_quat_t q;        /* attitude, body to earth, unit */
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
-    pf_vec3_t acc_tick; /* accelerometer sample of the last bias tick (rest test) */
+    pf_vec3_t acc_tick; /* accelerometer: the last bias tick's sample, at rest-like ticks
+                           their mean (the rest test and the rest start's tilt) */
     pf_quat_t q_lp;     /* attitude low-passed per tick at half the loop gain, not
                            normalised: R(q_lp) is the bias regressor in motion */
     float lpx, lpy;     /* earth-frame horizontal acceleration, low-passed */
     float g2;           /* reference |a|^2 */
-    float k_acc_g;      /* k_acc / |g| */
+    float k_acc_g;      /* k_acc_w / |g| */
+    float k_acc_w;      /* inclination feedback gain in use: k_acc times beta, 1/s */
+    float b_w;          /* low-pass rate in use: b_lp times beta, per sample */
+    float beta;         /* the loops' speed-up for the gyro's rate (1 at rest) */
+    float acc_dev;      /* | |a|^2 / g^2 - 1 | low-passed over ticks: linear acceleration */
+    float acc_noise;    /* the same at rest: the accelerometer's own noise */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
@@ -167,6 +189,10 @@ typedef struct {
     float mag_delay;    /* age of a magnetometer sample against the gyro's, s */
     float delay_pow;    /* mean square of the delay's regressor: its normaliser */
     float rest_n;       /* rest bias averaging: ticks averaged, forgotten in motion */
+    float head_n;       /* field ticks since the fast start set the heading (saturating
+                           once 1 / t is below k_mag) */
+    float k_head;       /* heading gain before the supervisor's cut: max(k_mag, 1 / t),
+                           t the time since the fast start, 1/s */
     uint32_t flags;     /* PF_ATT_* and PF_ROBUST_* */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */

@@ -242,8 +242,8 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
           pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
-          pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
-          pf_fx_in(c->b_lp, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(s->k_acc_w, 24, 30, &kacc) &&
+          pf_fx_in(s->b_w, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
           (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
                         pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
@@ -321,8 +321,17 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     ax = pf_fx_row_dot(r0, a);
     ay = pf_fx_row_dot(r1, a);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    if (pf_robust_acc_dist(c, pf_fx_u64_out(n2, 2 * qa), s->g2)) {
-        s->flags |= PF_ROBUST_ACC_DIST;
+    {
+        float n2a = pf_fx_u64_out(n2, 2 * qa);
+        if (pf_robust_acc_dist(c, n2a, s->g2)) {
+            s->flags |= PF_ROBUST_ACC_DIST;
+        }
+        /* at rest with |a| in the rest's band (pf_robust.c): b at its full
+         * rate, from its conversion at two fraction bits fewer (b to
+         * 2^-28) */
+        if ((s->flags & PF_ROBUST_REST) && pf_robust_near_g(c, n2a, s->g2)) {
+            bl = (int32_t)((uint32_t)bl << 2);
+        }
     }
     dx = ax - pf_fx_lp_q(lpx);
     dy = ay - pf_fx_lp_q(lpy);

@@ -8,12 +8,18 @@
  */
 #include "pf_robust_tick.h"
 
+/* The tick length in s. */
+static float pf_tick_s(const pf_robust_coef_t *c)
+{
+    return 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
+}
+
 /* The accelerometer's reference magnitude |g|^2 and what derives from it:
  * the inclination gain per unit of acceleration. */
 void pf_robust_gref_set(pf_robust_t *f, float g2)
 {
     f->state.g2 = g2;
-    f->state.k_acc_g = f->coef.k_acc * pf_rsqrtf(g2);
+    f->state.k_acc_g = f->state.k_acc_w * pf_rsqrtf(g2);
 }
 
 /* The end of a field-supervisor tick: with dist (a disturbance not resolved
@@ -48,6 +54,25 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
     pf_robust_state_t *s = &f->state;
     int dist;
 
+    /* The fast start's heading is one field sample (as old as the
+     * magnetometer's period, which while turning is a heading error):
+     * until tau_mag has passed, the correction averages the samples since
+     * (gain 1 / t, t the time since the start), then runs at k_mag; and
+     * at least at k_mag times the loops' speed-up for the rate. */
+    {
+        float T = pf_tick_s(c), kh = c->k_mag;
+        if (s->head_n * T * c->k_mag < 1.0f) {
+            s->head_n += 1.0f;
+            kh = 1.0f / (s->head_n * T);
+            if (!(kh > c->k_mag)) {
+                kh = c->k_mag;
+            }
+        }
+        if (kh < c->k_mag * s->beta) {
+            kh = c->k_mag * s->beta;
+        }
+        s->k_head = kh;
+    }
     s->flags &= ~(uint32_t)PF_ROBUST_MAG_DIST;
     if (c->mag_th <= 0.0f) {
         /* rejection disabled */
@@ -135,12 +160,6 @@ void pf_robust_mag_stuck(pf_robust_t *f, pf_vec3_t mag, float w2)
     }
 }
 
-/* The tick length in s. */
-static float pf_tick_s(const pf_robust_coef_t *c)
-{
-    return 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
-}
-
 void pf_robust_delay_tick(pf_robust_t *f, float mx, float my, float ux, float uy)
 {
     const pf_robust_coef_t *c = &f->coef;
@@ -214,8 +233,12 @@ static void pf_robust_motion_tick(pf_robust_t *f, pf_vec3_t w, const pf_mat3_t *
     s->sr_x += kl * (ux - s->sr_x);
     s->sr_y += kl * (uy - s->sr_y);
     s->sr_pow += ks * (s->sr_x * s->sr_x + s->sr_y * s->sr_y - s->sr_pow);
-    if (c->k_bias <= 0.0f) {
-        return; /* learning in motion off */
+    if (c->k_bias <= 0.0f || (s->flags & PF_ROBUST_STILL)) {
+        /* learning in motion off; and while the gyro reports no rotation
+         * the attitude has not changed, so the correction answers
+         * acceleration (vibration, shocks, a push), not a gyro error (a
+         * pause of the body is learned from at rest) */
+        return;
     }
     /* The first two rows of R(l), scaled by |l|^2: d = R(l)_h^T cE_h. */
     ww = l.w * l.w;
@@ -232,24 +255,48 @@ static void pf_robust_motion_tick(pf_robust_t *f, pf_vec3_t w, const pf_mat3_t *
     s->scale = pf_clip_abs(s->scale, pf_float_bits(PF_SCALE_MAX));
 }
 
+/* The loops' speed-up for the rate (pf_robust_tick.h, PF_GYR_SCALE_TOL),
+ * from the tick's mean rate squared w2: beta, and the gain and low-pass
+ * rate the steps use. Returns the tick sample's | |a|^2 / g^2 - 1 | (twice
+ * the relative deviation of |a| from |g|). */
+static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
+{
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
+    float x = w2 * c->boost_w2, beta = 1.0f;
+    float dv = pf_absf(pf_vec3_dot(acc, acc) / s->g2 - 1.0f);
+    s->acc_dev += (pf_tick_s(c) / PF_ACC_DEV_TAU_S) * (dv - s->acc_dev);
+    if (s->acc_dev < PF_ACC_DEV_NOISE * s->acc_noise && x >= 0.0f) {
+        beta = (x < PF_BOOST_MAX * PF_BOOST_MAX - 1.0f) ? pf_sqrtf(1.0f + x) : PF_BOOST_MAX;
+    }
+    s->beta = beta;
+    s->k_acc_w = c->k_acc * beta;
+    s->b_w = c->b_lp * beta;
+    if (!(s->b_w < 1.0f)) {
+        s->b_w = 1.0f;
+    }
+    pf_robust_gref_set(f, s->g2);
+    return dv;
+}
+
 void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_mat3_t *R,
                          float cex, float cey)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
-    /* The accelerometer steady: changed by less than rest_acc |g| since
-     * the last tick (against the last tick, not against the inclination
-     * loop's low-pass, which may still hold a disturbance), and reading
-     * about |g| (|a|^2 within a factor 2 of g^2, on the floats' bits: a
-     * sustained acceleration is no rest; loose, so that a wrong |g| can
-     * be re-learned). */
+    /* The accelerometer steady: within rest_acc |g| of its mean over the
+     * rest-like ticks so far (against the ticks, not against the
+     * inclination loop's low-pass, which may still hold a disturbance),
+     * and reading about |g| (|a|^2 within a factor 2 of g^2, on the
+     * floats' bits: a sustained acceleration is no rest; loose, so that a
+     * wrong |g| can be re-learned). */
     pf_vec3_t da = pf_vec3_sub(acc, s->acc_tick);
     float dev2 = pf_vec3_dot(da, da);
     uint32_t a2 = pf_float_bits(pf_vec3_dot(acc, acc)), g2 = pf_float_bits(s->g2);
     int about_g = a2 >= g2 - 0x00800000u && a2 <= g2 + 0x00800000u;
-    float w2 = pf_vec3_dot(w, w);
     int was_rest = (s->flags & PF_ROBUST_REST) != 0u;
-    s->acc_tick = acc;
+    float w2 = pf_vec3_dot(w, w);
+    float dv = pf_robust_boost(f, acc, w2);
     s->flags &= ~(uint32_t)PF_ROBUST_STILL;
     if (w2 < c->rest_gyr2) {
         s->flags |= PF_ROBUST_STILL;
@@ -260,14 +307,23 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
          * about the gyro */
         s->flags &= ~(uint32_t)(PF_ROBUST_SAT_SEEN | PF_ROBUST_REST);
         s->n_rest = 0u;
+        s->acc_tick = acc;
         return;
     }
     if (w2 < c->rest_gyr2 && dev2 < c->rest_acc * c->rest_acc * s->g2 && about_g) {
         if (s->n_rest < c->n_rest) {
             s->n_rest++;
         }
+        /* the mean of the rest-like ticks' samples (the first the last
+         * motion tick's), then a low-pass over rest_min_s: what the rest
+         * start's tilt is set from, a single sample being as noisy as
+         * the accelerometer (a third of a degree per axis for an MPU6050
+         * at 200 Hz) */
+        s->acc_tick = pf_vec3_add(s->acc_tick,
+                                  pf_vec3_scale(da, 1.0f / (float)(s->n_rest + 1u)));
     } else {
         s->n_rest = 0u;
+        s->acc_tick = acc;
     }
     if (s->n_rest >= c->n_rest) {
         /* At rest the gyro reads its bias and |a| is |g| (temperature, a
@@ -275,8 +331,14 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
          * 1 / n, n the ticks averaged so far (forgotten in motion), down to
          * k_rest, which then follows a drift. */
         s->flags |= PF_ROBUST_REST;
+        /* the accelerometer's own |a| deviation, which the speed-up's
+         * test compares with */
+        s->acc_noise += (pf_tick_s(c) / PF_ACC_DEV_TAU_S) * (dv - s->acc_noise);
         if (!was_rest) {
-            pf_robust_snap(f, acc, R);
+            pf_robust_snap(f, s->acc_tick, R);
+            if (s->rest_n > (float)c->n_rest) {
+                s->rest_n = (float)c->n_rest;
+            }
         }
         if (c->k_rest > 0.0f) {
             float k;

@@ -37,11 +37,30 @@ extern "C" {
 /* What the rest bias average has seen is forgotten in motion with this
  * time constant (a bias drifts with temperature). */
 #define PF_REST_FORGET_S 100.0f
-/* When a rest begins, an accelerometer more than 1 deg off the estimate
- * (sin^2 of 1 deg) sets the tilt. */
+/* When a rest begins, an accelerometer (its mean over the rest-like ticks)
+ * more than 1 deg off the estimate (sin^2 of 1 deg) sets the tilt. */
 #define PF_SNAP_SIN2 3.0459e-4f
+/* The loops' speed-up while the body turns and the accelerometer reads
+ * gravity alone. The gyro's sensitivity and cross-axis errors (MPU6050
+ * data sheet: up to 3 % and 2 %) make a rate error of PF_GYR_SCALE_TOL
+ * times the rate, which the inclination loop holds at that error over its
+ * gain: the gain is raised to sqrt(k_acc^2 + (PF_GYR_SCALE_TOL |w| /
+ * PF_BOOST_TILT_RAD)^2), so that it keeps that tilt within
+ * PF_BOOST_TILT_RAD (1 deg), at most PF_BOOST_MAX times (tau_acc / 8: at
+ * the default 0.4 s, about the paper's own time constant at 200 Hz); the
+ * heading loop is sped up by the same factor. Only while |a| has stayed as
+ * close to |g| as at rest (its deviation, low-passed over PF_ACC_DEV_TAU_S,
+ * within PF_ACC_DEV_NOISE times the one measured at rest): with linear
+ * acceleration, as when a body is moved by hand, the accelerometer is no
+ * better a reference for being sampled faster. */
+#define PF_GYR_SCALE_TOL 0.03f
+#define PF_BOOST_TILT_RAD 0.0174533f
+#define PF_BOOST_MAX 8.0f
+#define PF_ACC_DEV_TAU_S 0.5f
+#define PF_ACC_DEV_NOISE 2.0f
 
-/* The heading gain in use: k_mag, half of it (PF_ROBUST_HEAD_HALF) or 0
+/* The heading gain in use: k_head (k_mag, higher just after a fast start
+ * and while turning fast), half of it (PF_ROBUST_HEAD_HALF) or 0
  * (PF_ROBUST_HEAD_OFF), as the field supervisor decided. */
 PF_INLINE float pf_robust_k_head(const pf_robust_t *f)
 {
@@ -49,7 +68,7 @@ PF_INLINE float pf_robust_k_head(const pf_robust_t *f)
     if (fl & PF_ROBUST_HEAD_OFF) {
         return 0.0f;
     }
-    return (fl & PF_ROBUST_HEAD_HALF) ? 0.5f * f->coef.k_mag : f->coef.k_mag;
+    return (fl & PF_ROBUST_HEAD_HALF) ? 0.5f * f->state.k_head : f->state.k_head;
 }
 
 /* 1 when |a|^2 = n2a is outside [acc_lo, acc_hi] g^2 (PF_ROBUST_ACC_DIST).
@@ -65,6 +84,14 @@ PF_INLINE int pf_robust_acc_dist(const pf_robust_coef_t *c, float n2a, float g2)
         return 0;
     }
     return n2a > c->acc_hi * g2 || n2a < c->acc_lo * g2;
+}
+
+/* 1 when |a|^2 = n2a (positive, finite) is within (1 + rest_acc)^2 of the
+ * reference g2, compared on the floats' bit patterns (pf_robust.c). */
+PF_INLINE int pf_robust_near_g(const pf_robust_coef_t *c, float n2a, float g2)
+{
+    uint32_t a = pf_float_bits(n2a), g = pf_float_bits(g2);
+    return ((a > g) ? a - g : g - a) < c->rest_a2_bits;
 }
 
 /* The magnetic disturbance state machine (one tick) on the horizontal field

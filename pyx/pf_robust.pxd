@@ -37,6 +37,7 @@ cdef extern from "pf_robust.h" nogil:
         float k_ref
         float k_rest
         float k_bias
+        float boost_w2
         float acc_hi
         float acc_lo
         float mag_th
@@ -44,6 +45,7 @@ cdef extern from "pf_robust.h" nogil:
         float rest_acc
         uint32_t bias_clip
         uint32_t gyr_sat
+        uint32_t rest_a2_bits
         uint16_t n_mag_max
         uint16_t n_mag_new
         uint16_t n_mag_ok
@@ -59,6 +61,11 @@ cdef extern from "pf_robust.h" nogil:
         float lpy
         float g2
         float k_acc_g
+        float k_acc_w
+        float b_w
+        float beta
+        float acc_dev
+        float acc_noise
         float h_ref
         float v_ref
         float h_new
@@ -71,6 +78,8 @@ cdef extern from "pf_robust.h" nogil:
         float mag_delay
         float delay_pow
         float rest_n
+        float head_n
+        float k_head
         uint32_t flags
         uint16_t n_mag_ok
         uint16_t n_mag_new

@@ -17,12 +17,13 @@ attitude held; accelerometer not finite, zero, or its square overflowing
 float32: gyro-only step, with the heading still corrected by a valid field;
 field not finite or zero: E_MAG; no horizontal field: E_MAG_PARALLEL), the
 gyro rail flag, the gyro model (bias, scale), the increment clamp, the
-inclination loop (its low-pass, the slower rate while still or at rest,
-the |a| flag), the heading correction with the field's age rotated out, and
-the slow supervisor (the field tick on tick 0: disturbance state machine,
-stuck sensor, the field's age; the bias tick on tick PF_ROBUST_SLOW / 2:
-rest test, rest averages, the tilt set at a rest's start, the gyro model in
-motion). Not covered: the fast start (pf_robust_first; ``robust_step``
+inclination loop (its low-pass, the slower rate while still, the lower gain
+at rest, the |a| flag), the heading correction with the field's age rotated
+out, the loops' speed-up for the rate, and the slow supervisor (the field
+tick on tick 0: the heading gain after a fast start, disturbance state
+machine, stuck sensor, the field's age; the bias tick on tick
+PF_ROBUST_SLOW / 2: the speed-up, rest test, rest averages, the tilt set at
+a rest's start from the accelerometer's mean, the gyro model in motion). Not covered: the fast start (pf_robust_first; ``robust_step``
 raises ``FastStart``).
 
 Decisions the C code takes on float32 values (threshold comparisons) are
@@ -70,6 +71,9 @@ DELAY_TAU_S = 200.0                         # PF_DELAY_TAU_S
 DELAY_MAX_S = float(np.float32(0.05))       # PF_DELAY_MAX_S
 REST_FORGET_S = 100.0                       # PF_REST_FORGET_S
 SNAP_SIN2 = float(np.float32(3.0459e-4))    # PF_SNAP_SIN2, sin^2(1 deg)
+BOOST_MAX = 8.0                             # PF_BOOST_MAX
+ACC_DEV_TAU_S = 0.5                         # PF_ACC_DEV_TAU_S
+ACC_DEV_NOISE = 2.0                         # PF_ACC_DEV_NOISE
 
 
 class FastStart(Exception):
@@ -171,16 +175,27 @@ def _tick_s(c):
 
 
 def gref_set(s, c, g2):
-    """pf_robust_gref_set: |g|^2 and the gain per unit of acceleration."""
+    """pf_robust_gref_set: |g|^2 and the gain in use per unit of
+    acceleration."""
     s["g2"] = g2
-    s["k_acc_g"] = c["k_acc"] / math.sqrt(g2)
+    s["k_acc_g"] = s["k_acc_w"] / math.sqrt(g2)
 
 
-def k_head(c, flags):
+def _f32_bits(x):
+    return int(np.array([x], np.float32).view(np.uint32)[0])
+
+
+def near_g(c, n2a, g2):
+    """pf_robust_near_g: |a|^2 and g^2 as float32 bit patterns closer than
+    rest_a2_bits."""
+    return abs(_f32_bits(n2a) - _f32_bits(g2)) < c["rest_a2_bits"]
+
+
+def k_head(s, flags):
     """pf_robust_k_head: the heading gain the supervisor decided."""
     if flags & FLAG_HEAD_OFF:
         return 0.0
-    return 0.5 * c["k_mag"] if flags & FLAG_HEAD_HALF else c["k_mag"]
+    return 0.5 * s["k_head"] if flags & FLAG_HEAD_HALF else s["k_head"]
 
 
 def head_gain(s, c, flags, dist):
@@ -199,7 +214,14 @@ def head_gain(s, c, flags, dist):
 
 
 def mag_tick(s, c, flags, h, v, w2, mg):
-    """pf_robust_mag_tick: the magnetic disturbance state machine."""
+    """pf_robust_mag_tick: the heading gain after a fast start and for the
+    rate, then the magnetic disturbance state machine."""
+    t = _tick_s(c)
+    kh = c["k_mag"]
+    if s["head_n"] * t * c["k_mag"] < 1.0:
+        s["head_n"] += 1.0
+        kh = max(1.0 / (s["head_n"] * t), c["k_mag"])
+    s["k_head"] = max(kh, c["k_mag"] * s["beta"])
     flags &= ~FLAG_MAG_DIST
     if c["mag_th"] <= 0.0:
         return flags & ~(FLAG_HEAD_OFF | FLAG_HEAD_HALF)
@@ -295,7 +317,7 @@ def heading(s, c, flags, r0, r1, r2, m, w, mg):
         flags = mag_stuck(s, c, flags, m, w2, mg)
         u = _cross(m, w)
         delay_tick(s, c, flags, mx, my, _dot(r0, u), _dot(r1, u))
-    rate = k_head(c, flags) * e
+    rate = k_head(s, flags) * e
     s["head_rate"] = rate
     s["n_head_hold"] = c["n_head_hold"]
     return rate, flags, False, slow_mag
@@ -335,8 +357,8 @@ def motion_tick(s, c, q, w, r0, r1, cex, cey):
     s["sr_x"] += kl * (ux - s["sr_x"])
     s["sr_y"] += kl * (uy - s["sr_y"])
     s["sr_pow"] += ks * (s["sr_x"] ** 2 + s["sr_y"] ** 2 - s["sr_pow"])
-    if c["k_bias"] <= 0.0:
-        return
+    if c["k_bias"] <= 0.0 or s["flags_still"]:
+        return  # also while the gyro reports no rotation
     lw, lx, ly, lz = ql
     ww, xx, yy, zz = lw * lw, lx * lx, ly * ly, lz * lz
     d = [(ww + xx - yy - zz) * cex + 2 * (lx * ly + lw * lz) * cey,
@@ -347,29 +369,55 @@ def motion_tick(s, c, q, w, r0, r1, cex, cey):
     s["scale"] = _clip(s["scale"], SCALE_MAX)
 
 
+def boost(s, c, acc, w2, mg):
+    """pf_robust_boost: the loops' speed-up for the tick's mean rate (w2
+    its square), while |a| stays as close to |g| as at rest; returns the
+    tick sample's | |a|^2 / g^2 - 1 |."""
+    t = _tick_s(c)
+    x = w2 * c["boost_w2"]
+    dv = abs(_dot(acc, acc) / s["g2"] - 1.0)
+    s["acc_dev"] += (t / ACC_DEV_TAU_S) * (dv - s["acc_dev"])
+    beta = 1.0
+    if mg.lt(s["acc_dev"], ACC_DEV_NOISE * s["acc_noise"]) and x >= 0.0:
+        beta = math.sqrt(1.0 + x) if mg.lt(x, BOOST_MAX * BOOST_MAX - 1.0) else BOOST_MAX
+    s["beta"] = beta
+    s["k_acc_w"] = c["k_acc"] * beta
+    s["b_w"] = min(c["b_lp"] * beta, 1.0)
+    gref_set(s, c, s["g2"])
+    return dv
+
+
 def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
-    """pf_robust_bias_tick: rest and the gyro model; returns (flags, q)."""
+    """pf_robust_bias_tick: the speed-up, rest and the gyro model; returns
+    (flags, q)."""
     da = [acc[i] - s["acc_tick"][i] for i in range(3)]
-    dev2, w2 = _dot(da, da), _dot(w, w)
+    dev2 = _dot(da, da)
     was_rest = bool(flags & FLAG_REST)
-    s["acc_tick"] = list(acc)
+    w2 = _dot(w, w)
+    dv = boost(s, c, acc, w2, mg)
     flags &= ~FLAG_STILL
     if mg.lt(w2, c["rest_gyr2"]):
         flags |= FLAG_STILL
     if flags & FLAG_SAT_SEEN:
         s["n_rest"] = 0
+        s["acc_tick"] = list(acc)
         return flags & ~(FLAG_SAT_SEEN | FLAG_REST), q
     a2 = _dot(acc, acc)
     about_g = not mg.lt(a2, 0.5 * s["g2"]) and not mg.gt(a2, 2.0 * s["g2"])
     if mg.lt(w2, c["rest_gyr2"]) and mg.lt(dev2, c["rest_acc"] ** 2 * s["g2"]) and about_g:
         if s["n_rest"] < c["n_rest"]:
             s["n_rest"] += 1
+        # the mean of the rest-like ticks' samples
+        s["acc_tick"] = [s["acc_tick"][i] + da[i] / (s["n_rest"] + 1) for i in range(3)]
     else:
         s["n_rest"] = 0
+        s["acc_tick"] = list(acc)
     if s["n_rest"] >= c["n_rest"]:
         flags |= FLAG_REST
+        s["acc_noise"] += (_tick_s(c) / ACC_DEV_TAU_S) * (dv - s["acc_noise"])
         if not was_rest:
-            q = snap(s, q, acc, rows, mg)
+            q = snap(s, q, s["acc_tick"], rows, mg)
+            s["rest_n"] = min(s["rest_n"], float(c["n_rest"]))
         if c["k_rest"] > 0.0:
             if s["rest_n"] * c["k_rest"] < 1.0:
                 s["rest_n"] += 1.0
@@ -380,7 +428,9 @@ def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
         flags &= ~FLAG_REST
         s["rest_n"] -= s["rest_n"] * (_tick_s(c) / REST_FORGET_S)
         if not flags & FLAG_NO_BIAS:
+            s["flags_still"] = bool(flags & FLAG_STILL)
             motion_tick(s, c, q, w, rows[0], rows[1], cex, cey)
+            del s["flags_still"]
     lim = f32_bits_to_float(c["bias_clip"])
     s["bias"] = [_clip(x, lim) for x in s["bias"]]
     return flags, q
@@ -483,12 +533,16 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     flags &= ~FLAG_ACC_DIST
     if mg.gt(n2a, c["acc_hi"] * s["g2"]) or mg.lt(n2a, c["acc_lo"] * s["g2"]):
         flags |= FLAG_ACC_DIST
-    bl, kg = c["b_lp"], s["k_acc_g"]
+    # still: the loop slower (b and k); at rest, on a sample with the
+    # rest's |a|, k only (critically damped)
+    bl, kg = s["b_w"], s["k_acc_g"]
     if flags & (FLAG_STILL | FLAG_REST):
-        bl, kg = bl * STILL_RATE, kg * STILL_RATE
+        kg *= STILL_RATE
+        if not (flags & FLAG_REST and near_g(c, n2a, s["g2"])):
+            bl *= STILL_RATE
     s["lpx"] += bl * (ax - s["lpx"])
     s["lpy"] += bl * (ay - s["lpy"])
-    ce = [_clip(kg * s["lpy"], c["k_acc"]), _clip(-kg * s["lpx"], c["k_acc"]), 0.0]
+    ce = [_clip(kg * s["lpy"], s["k_acc_w"]), _clip(-kg * s["lpx"], s["k_acc_w"]), 0.0]
 
     # heading: the horizontal field turned towards +y, about earth z only
     if mag_ok:
@@ -507,7 +561,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     # R^T cE: the correction rate in the body frame, for the next step
     s["corr"] = [r0[i] * ce[0] + r1[i] * ce[1] + r2[i] * ce[2] for i in range(3)]
     if slow_bias:
-        lim = 0.25 * c["k_acc"]
+        lim = 0.25 * s["k_acc_w"]
         small = mg.lt(abs(ce[0]), lim) and mg.lt(abs(ce[1]), lim)
         flags, q = bias_tick(s, c, flags, q, w, a, (r0, r1, r2),
                              ce[0] if small else 0.0, ce[1] if small else 0.0, mg)

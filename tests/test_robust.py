@@ -47,12 +47,13 @@ def euler_deg(q):
 def test_state_fits_budget(build):
     """The robust mode's whole filter (coefficients derived once by init, and
     the state the updates change: attitude, flags, gyro model, low-passes,
-    field reference, counters) fits 216 bytes, so that pf_fusion_t with both
-    modes (the mode word and the union) fits 220; a firmware with only the
-    paper mode compiled in holds at most 64 (the mode word and pf_paper_t)."""
+    the loops' gains in use, field reference, counters) fits 252 bytes, so
+    that pf_fusion_t with both modes (the mode word and the union) fits 256;
+    a firmware with only the paper mode compiled in holds at most 64 (the
+    mode word and pf_paper_t)."""
     assert build.core.ROBUST_SIZE == build.core.ROBUST_COEF_SIZE + build.core.ROBUST_STATE_SIZE
-    assert build.core.ROBUST_SIZE <= 216 and build.core.STATE_SIZE <= 220
-    assert build.core.ROBUST_COEF_SIZE <= 68 and build.core.ROBUST_STATE_SIZE <= 148
+    assert build.core.ROBUST_SIZE <= 252 and build.core.STATE_SIZE <= 256
+    assert build.core.ROBUST_COEF_SIZE <= 76 and build.core.ROBUST_STATE_SIZE <= 176
     assert 4 + build.core.PAPER_SIZE <= 64
 
 

@@ -120,13 +120,21 @@ def scenario(fs, reps=1, seed=0):
 # corr off by 1e-6 rad/s moves the next attitude by 1e-6 x dt / 2 = 2.5e-9
 # rad; a low-pass off by 1e-5 m/s^2 on every step would add up over its
 # 1 / b_lp (200 at 200 Hz) steps of memory to 2e-3 m/s^2, a 0.01 deg tilt.
+# Just after the fast start the heading gain is 1 / t (up to one over the
+# supervisor's tick, 25/s at 200 Hz), which turns the float32 rounding of
+# the heading innovation (1e-7) into 2.5e-6 rad/s of head_rate and corr:
+# their bound is 5e-6 rad/s, which still moves the next attitude by 1.3e-8
+# rad at most.
 STATE_TOL = {
-    "bias": (1e-6, 0.0), "corr": (1e-6, 0.0), "lpx": (1e-5, 0.0), "lpy": (1e-5, 0.0),
+    "bias": (1e-6, 0.0), "corr": (5e-6, 0.0), "lpx": (1e-5, 0.0), "lpy": (1e-5, 0.0),
     "g2": (0.0, 1e-5), "k_acc_g": (0.0, 1e-5),
     "h_ref": (0.0, 1e-5), "v_ref": (0.0, 1e-5), "h_new": (0.0, 1e-5), "v_new": (0.0, 1e-5),
-    "head_rate": (1e-6, 0.0), "acc_tick": (0.0, 1e-5), "q_lp": (1e-6, 0.0),
+    "head_rate": (5e-6, 0.0), "acc_tick": (0.0, 1e-5), "q_lp": (1e-6, 0.0),
     "scale": (1e-7, 0.0), "sr_x": (1e-6, 0.0), "sr_y": (1e-6, 0.0), "sr_pow": (1e-6, 1e-5),
     "mag_delay": (1e-7, 0.0), "delay_pow": (1e-6, 1e-5), "rest_n": (0.0, 1e-5),
+    "head_n": (0.0, 1e-6), "k_head": (0.0, 1e-5), "beta": (0.0, 1e-5),
+    "k_acc_w": (0.0, 1e-5), "b_w": (0.0, 1e-5), "acc_dev": (1e-6, 1e-5),
+    "acc_noise": (1e-6, 1e-5),
 }
 COUNTERS = ("n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "n_mag_stuck", "tick")
 # A decision within this relative distance of its threshold may legitimately
@@ -164,7 +172,7 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
     err = err_chain = 0.0
     edge = 0
     seen = dict(acc_dist=0, mag_dist=0, rest=0, k_head0=0, clip=0, ticks=0, imu=0, fast=0,
-                still=0)
+                still=0, boost=0)
     prev = None  # the reference's previous output, for the chained attitude
     for i in range(len(g)):
         q0, s0, fl0 = core.quat(), core.robust_state, core.flags
@@ -208,6 +216,7 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
         seen["rest"] += bool(fl & rr.FLAG_REST)
         seen["still"] += bool(fl & rr.FLAG_STILL)
         seen["k_head0"] += bool(fl & rr.FLAG_HEAD_OFF)
+        seen["boost"] += r["rs"]["beta"] > 1.0
         lim = rr.f32_bits_to_float(rc["bias_clip"])
         seen["clip"] += r["slow_bias"] and max(abs(x) for x in r["rs"]["bias"]) == lim
         seen["ticks"] += r["slow_mag"] + r["slow_bias"]
@@ -248,7 +257,8 @@ def test_every_update_matches_float64_reference(build, case):
     assert seen["fast"] == 1 and seen["imu"] > 0.1 * len(g) and seen["ticks"] > len(g) / 5
     assert seen["acc_dist"] > 0 and seen["rest"] > 0 and seen["still"] > 0
     if case == "default_200hz":
-        assert seen["mag_dist"] > 0 and seen["k_head0"] > 0
+        # the speed-up for the rate runs in the pure rotation after the rest
+        assert seen["mag_dist"] > 0 and seen["k_head0"] > 0 and seen["boost"] > len(g) // 20
     else:
         assert seen["mag_dist"] == 0 and seen["clip"] > 0
 
