@@ -90,16 +90,16 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 #endif
 }
 
-static pf_vec3_t pf_row3(const float *p, uint32_t i)
+static pf_vec3_t pf_row3(const float *p, size_t i)
 {
     return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
 }
 
-void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out)
 {
-    uint32_t k;
+    size_t k;
     PF_ASSERT(f != 0);
 #if PF_FUSION_PAPER && !PF_FIXED
     if (f->mode == PF_FUSION_MODE_PAPER) {

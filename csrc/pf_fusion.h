@@ -27,6 +27,7 @@
 #ifndef PF_FUSION_H
 #define PF_FUSION_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "pf_config.h"
@@ -131,8 +132,10 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
  * be NULL (6-axis steps throughout); mag_new, when not NULL, holds n flags:
  * 0 runs a 6-axis step for that row (no new magnetometer sample). The
  * result is bit-identical to calling pf_fusion_update / _update_imu per
- * sample. */
-void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+ * sample. n and the row offsets are size_t: every row of arrays of any size
+ * the host can address is processed (q_out's 16 n bytes fit the address
+ * space, so no offset 4 k wraps, on a 32-bit target as on a 64-bit one). */
+void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out);
 

@@ -416,18 +416,18 @@ pf_status_t pf_paper_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, p
  * statuses are 320 bytes of stack. */
 #define PF_BATCH_BLOCK 16u
 
-static pf_vec3_t pf_row3(const float *p, uint32_t i)
+static pf_vec3_t pf_row3(const float *p, size_t i)
 {
     return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
 }
 
-void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                            const float *mag, const uint8_t *mag_new, float *q_out,
                            int8_t *status_out)
 {
     pf_quat_t q_am[PF_BATCH_BLOCK];
     pf_status_t st_am[PF_BATCH_BLOCK];
-    uint32_t i0, i, m;
+    size_t i0, i, m;
     PF_ASSERT(f != 0);
     for (i0 = 0u; i0 < n; i0 += PF_BATCH_BLOCK) {
         int pre = (mag != 0) && (f->state.flags & PF_ATT_REF) != 0u;
@@ -443,7 +443,7 @@ void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, co
             }
         }
         for (i = 0u; i < m; ++i) {
-            uint32_t k = i0 + i;
+            size_t k = i0 + i;
             pf_status_t st;
             pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
             if (mag == 0 || (mag_new != 0 && !mag_new[k])) {

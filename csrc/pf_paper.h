@@ -17,6 +17,7 @@
 #ifndef PF_PAPER_H
 #define PF_PAPER_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "pf_attitude.h"
@@ -90,7 +91,7 @@ pf_status_t pf_paper_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t ac
  * acc/mag attitudes of 16 samples are computed ahead (they do not depend on
  * the state), which a pipelined host core overlaps; bit-identical to the
  * per-sample calls. */
-void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                            const float *mag, const uint8_t *mag_new, float *q_out,
                            int8_t *status_out);
 

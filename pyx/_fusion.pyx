@@ -112,7 +112,7 @@ cdef class FusionCore:
     def update_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                      const float[:, ::1] mag, const uint8_t[::1] use_mag,
                      float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef size_t n = <size_t>gyr.shape[0]
         if n == 0:
             return
         with nogil:
@@ -133,8 +133,8 @@ cdef class FusionCore:
         cdef float a[768]
         cdef float m[768]
         cdef float q[1024]
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
-        cdef uint32_t i0 = 0, bs, k, j
+        cdef size_t n = <size_t>gyr.shape[0]
+        cdef size_t i0 = 0, bs, k, j
         cdef bint have_mag = mag is not None
         if n == 0:
             return
@@ -162,7 +162,7 @@ cdef class FusionCore:
 
     def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                          float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef size_t n = <size_t>gyr.shape[0]
         if n == 0:
             return
         with nogil:

@@ -28,7 +28,7 @@ cdef extern from "pf_fusion.h" nogil:
     pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
-    void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+    void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
                                 const float *acc, const float *mag, const uint8_t *mag_new,
                                 float *q_out, int8_t *status_out)
     pf_quat_t pf_fusion_quat(const pf_fusion_t *f)

@@ -27,7 +27,7 @@ cdef extern from "pf_paper.h" nogil:
     pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *p)
     pf_status_t pf_paper_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag)
     pf_status_t pf_paper_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
-    void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s,
+    void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s,
                                const float *acc, const float *mag, const uint8_t *mag_new,
                                float *q_out, int8_t *status_out)
     pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
