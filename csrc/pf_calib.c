@@ -100,15 +100,19 @@ pf_status_t pf_calib_gyro_add(pf_calib_gyro_t *c, int16_t gx, int16_t gy, int16_
 pf_status_t pf_calib_gyro_solve(const pf_calib_gyro_t *c, pf_calib_gyro_result_t *out)
 {
     float bias[3], sd[3];
-    float nf;
+    float nf, zro_lsb;
     uint32_t k;
-    int moving = c->n_saturated != 0u;
+    int moving = c->n_saturated != 0u, constant = 0, off_zero = 0;
     PF_ASSERT(c != 0 && out != 0);
 
     if (c->n < c->min_samples) {
-        return PF_E_CALIB_FEW;
+        /* Every sample at a rail: the output is pinned there. */
+        return (c->n == 0u && c->n_saturated >= c->min_samples) ? PF_E_CALIB_STUCK
+                                                                 : PF_E_CALIB_FEW;
     }
     nf = (float)c->n;
+    /* The zero-rate bound in counts: gain_rad_s_lsb is (pi / 180) / (LSB per deg/s). */
+    zro_lsb = PF_CALIB_GYRO_MAX_ZRO_DPS * PF_PI_180 / c->gain_rad_s_lsb;
     for (k = 0; k < 3u; ++k) {
         /* n sum(x^2) - (sum x)^2 = n^2 var, exact: n <= 2^16 keeps both
          * products below 2^62, and the difference is >= 0 (Cauchy-Schwarz). */
@@ -117,12 +121,28 @@ pf_status_t pf_calib_gyro_solve(const pf_calib_gyro_t *c, pf_calib_gyro_result_t
         float var = (float)num / (nf * nf);
         bias[k] = (float)c->sum[k] / nf; /* eq. (1), mean of the N samples */
         sd[k] = pf_sqrtf(var);
+        if (num == 0u) {
+            /* One count throughout: the data sheet's rate noise (0.005 deg/s
+             * per sqrt(Hz), above 0.2 counts rms at every range and filter
+             * setting) makes that a stuck output, not a quiet one. */
+            constant = 1;
+        }
         if (var > c->max_var_lsb2) {
             moving = 1;
         }
+        if (pf_absf(bias[k]) > zro_lsb) {
+            off_zero = 1;
+        }
+    }
+    if (constant) {
+        return PF_E_CALIB_STUCK;
     }
     if (moving) {
         return PF_E_CALIB_MOTION;
+    }
+    if (off_zero) {
+        /* The spread of rest around a mean no resting sensor reads. */
+        return PF_E_CALIB_STUCK;
     }
     out->bias_lsb = pf_vec3(bias[0], bias[1], bias[2]);
     out->std_lsb = pf_vec3(sd[0], sd[1], sd[2]);

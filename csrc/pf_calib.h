@@ -104,9 +104,18 @@ pf_status_t pf_calib_gyro_init(pf_calib_gyro_t *c, const pf_calib_gyro_params_t 
  * PF_E_CALIB_FULL (PF_CALIB_GYRO_MAX_SAMPLES reached; not accumulated). */
 pf_status_t pf_calib_gyro_add(pf_calib_gyro_t *c, int16_t gx, int16_t gy, int16_t gz);
 
+/* Largest zero-rate output of a resting MPU6050, deg/s: the data sheet's
+ * +-20 deg/s at 25 C plus +-20 deg/s over -40..85 C. */
+#define PF_CALIB_GYRO_MAX_ZRO_DPS 40.0f
+
 /* eq. (1): the mean as bias. Writes *out only on success. Returns PF_OK,
- * PF_E_CALIB_FEW (fewer than min_samples) or PF_E_CALIB_MOTION (an axis's
- * standard deviation above max_std_dps, or any saturated sample seen). */
+ * PF_E_CALIB_FEW (fewer than min_samples),
+ * PF_E_CALIB_STUCK (a stuck or railed sensor: an axis read the same count in
+ * every sample, which the rate noise of a working MPU6050 rules out, or
+ * every sample was at the rail, or the spread is that of rest but a mean
+ * lies beyond PF_CALIB_GYRO_MAX_ZRO_DPS, which no resting sensor reads), or
+ * PF_E_CALIB_MOTION (an axis's standard deviation above max_std_dps, or any
+ * saturated sample seen). */
 pf_status_t pf_calib_gyro_solve(const pf_calib_gyro_t *c, pf_calib_gyro_result_t *out);
 
 /* eq. (2): (raw - A) * gain, rad/s. */

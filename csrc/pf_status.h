@@ -33,6 +33,8 @@ typedef enum {
     PF_E_CALIB_SHAPE = -27,    /* solve: the best quadric is not an ellipsoid */
     PF_E_CALIB_COVERAGE = -28, /* solve: directions cover too little of the sphere */
     PF_E_CALIB_RESIDUAL = -29, /* solve: residual rms above the accepted limit */
+    PF_E_CALIB_STUCK = -30,    /* gyro solve: an axis reads one value throughout, or a mean
+                                  beyond any zero-rate offset: a stuck or railed sensor */
 
     /* ---- sensor parsing ---- */
     PF_E_SENSOR_PARAM = -40,     /* scale_init: full-scale or gain setting out of range */

@@ -67,6 +67,8 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE     the best quadric is not an ellipsoid
     E_CALIB_COVERAGE  the samples' directions cover too little of the sphere
     E_CALIB_RESIDUAL  the residual rms is above the accepted limit
+    E_CALIB_STUCK     the gyro is stuck or at its rail (an axis reads one value
+                      throughout, or a mean beyond any zero-rate offset)
     """
 
     OK = _calib.STATUS_CODES["OK"]
@@ -80,6 +82,7 @@ class CalibStatus(enum.IntEnum):
     E_CALIB_SHAPE = _calib.STATUS_CODES["E_CALIB_SHAPE"]
     E_CALIB_COVERAGE = _calib.STATUS_CODES["E_CALIB_COVERAGE"]
     E_CALIB_RESIDUAL = _calib.STATUS_CODES["E_CALIB_RESIDUAL"]
+    E_CALIB_STUCK = _calib.STATUS_CODES["E_CALIB_STUCK"]
 
 
 class CalibrationError(ValueError):
@@ -93,6 +96,10 @@ class CalibrationError(ValueError):
 _WHY = {
     CalibStatus.E_CALIB_FEW: "too few usable samples",
     CalibStatus.E_CALIB_MOTION: "the gyro samples show motion (or saturation); keep the sensor still",
+    CalibStatus.E_CALIB_STUCK: ("the gyro is stuck or at its rail: an axis reads the same count in every "
+                                "sample (a working MPU6050 shows rate noise), or the samples rest around "
+                                "a mean beyond the 40 deg/s zero-rate offset of the data sheet; the "
+                                "sensor, its supply or its bus is faulty"),
     CalibStatus.E_CALIB_SINGULAR: "the samples do not determine the fit (identical, on a plane, or too ill-conditioned)",
     CalibStatus.E_CALIB_SHAPE: "the samples do not lie on an ellipsoid",
     CalibStatus.E_CALIB_COVERAGE: "the samples cover too little of the sphere of directions; rotate the sensor through more orientations",
@@ -369,8 +376,12 @@ def calibrate_gyro(raw, full_scale_dps=250, max_std_dps=0.25, min_samples=200):
         (default 0.25 = 5 x the data sheet's 0.05 deg/s rms noise).
     min_samples : fewest samples accepted (default 200).
 
-    Raises ``CalibrationError`` (E_CALIB_MOTION, E_CALIB_FEW) when the bias
-    cannot be trusted; saturated samples (+-32767/-32768) count as motion.
+    Raises ``CalibrationError`` (E_CALIB_MOTION, E_CALIB_FEW, E_CALIB_STUCK)
+    when the bias cannot be trusted; saturated samples (+-32767/-32768) count
+    as motion. E_CALIB_STUCK is a faulty sensor, not a bias: an axis that
+    reads one count throughout (the data sheet's rate noise rules that out at
+    every range), every sample at the rail, or a resting spread around a mean
+    beyond the data sheet's largest zero-rate offset (40 deg/s).
     """
     r = _as_int16_rows(raw, "raw")
     if full_scale_dps not in GYRO_LSB_PER_DPS:

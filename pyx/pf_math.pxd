@@ -19,6 +19,7 @@ cdef extern from "pf_status.h" nogil:
         PF_E_CALIB_SHAPE
         PF_E_CALIB_COVERAGE
         PF_E_CALIB_RESIDUAL
+        PF_E_CALIB_STUCK
         PF_E_SENSOR_PARAM
         PF_E_SENSOR_SATURATED
         PF_E_MAG_OVERFLOW

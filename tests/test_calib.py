@@ -500,12 +500,12 @@ def test_gyro_variance_is_exact_at_the_limits():
     core = _calib.GyroCore(0, 1e6, 2)
     for k in range(65536):
         v = -32767 if k % 2 else 32766
-        assert core.add(v, 0, 1) == 0
+        assert core.add(v, k % 2, 1 - k % 2) == 0
     assert core.add(0, 0, 0) == _calib.STATUS_CODES["E_CALIB_FULL"]
     st, res = core.solve()
     assert st == 0
     assert res["std_lsb"][0] == pytest.approx(32766.5, rel=1e-6)
-    assert res["std_lsb"][1] == 0.0 and res["std_lsb"][2] == 0.0
+    assert res["std_lsb"][1] == 0.5 and res["std_lsb"][2] == 0.5
     assert res["bias_lsb"][0] == -0.5
 
 

@@ -241,7 +241,7 @@ def test_refused_solve_writes_nothing(device):
     device.write(p, struct.pack("<IfI", 0, 0.25, 200))
     device.call("pf_calib_gyro_init", g, p)
     for k in range(300):
-        device.call("pf_calib_gyro_add", g, 131 * (k % 2) * 5, 0, 0)  # 2.5 deg/s std: moving
+        device.call("pf_calib_gyro_add", g, 131 * (k % 2) * 5, k % 3, k % 5)  # 2.5 deg/s std: moving
     device.write(out, pattern)
     assert device.call("pf_calib_gyro_solve", g, out)[0] == _calib.STATUS_CODES["E_CALIB_MOTION"]
     assert device.read(out, 128) == pattern

@@ -613,7 +613,8 @@ static void fuzz_calib_gyro(cursor_t *c)
         if (op & 8u) {
             memset(&r, 0x5a, sizeof r);
             st = pf_calib_gyro_solve(&cg, &r);
-            CHECK(st == PF_OK || st == PF_E_CALIB_FEW || st == PF_E_CALIB_MOTION,
+            CHECK(st == PF_OK || st == PF_E_CALIB_FEW || st == PF_E_CALIB_MOTION ||
+                      st == PF_E_CALIB_STUCK,
                   "gyro solve %d", st);
             if (st == PF_OK) {
                 pf_vec3_t v;
