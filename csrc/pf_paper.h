@@ -98,8 +98,8 @@ void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s, cons
 /* pf_paper_update and pf_paper_update_imu with Q30 integer internals
  * (pf_paper_fx.c): same contract, statuses and state. The 9-axis step
  * needs the reference field (PF_ATT_REF): before it is known, call the
- * float step (pf_fusion.c does). Gyro samples outside the integer envelope
- * run the float gyro step. */
+ * float step (pf_fusion.c does). A sample outside the integer envelope
+ * (pf_paper_fx.c) runs the float step from the same state. */
 pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag);
 pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
 

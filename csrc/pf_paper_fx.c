@@ -3,8 +3,8 @@
  * behind the float API (PF_FIXED, pf_config.h). pf_fusion.c sends every
  * paper-mode 6-axis step here, and every 9-axis step once the reference
  * field is known; the 9-axis samples before (which take the dip from the
- * data), init, set_quat and out-of-envelope gyro samples run the float code
- * of pf_paper.c. Same state, same statuses for the same inputs, same
+ * data), init, set_quat and samples outside the envelope below run the
+ * float code of pf_paper.c. Same state, same statuses for the same inputs, same
  * equations; only the arithmetic differs: one conversion of the float inputs
  * and state in, Q30 integers with 32x32->64 multiplies (one SMULL / SMLAL
  * each on the Cortex-M3) through the step, and one rounding to float out.
@@ -23,11 +23,14 @@
  *   eq. (19) sum           |(1 - alpha) q_gyr +- alpha q_am| <= 1, Q60 < 2^61
  * Every Q60 sum is at most four products of Q30 numbers below 2 (< 2^63).
  *
- * Envelope: the gyro increment is integer (pf_fx_half, shared with the
- * robust step) when every rate is below 64 rad/s, |w_i| dt / 2 < 0.5 and
- * dt / 2 is in [2^-15, 2^17) s; otherwise (bad data, a huge or tiny dt,
- * the |w| dt > 2 clamp of docs/design.md) the float pf_paper_gyro_step
- * runs for that sample and the rest of the step stays in integers.
+ * Envelope: a sample runs in integers when every rate is finite and below
+ * 64 rad/s, |w_i| dt / 2 < 0.5, dt / 2 is in [2^-15, 2^17) s (the gyro
+ * increment of pf_fx_half, shared with the robust step) and the largest
+ * component of acc (and of mag, 9-axis) is in [2^-40, 2^60) of its unit.
+ * Anything else (bad data, a huge or tiny dt, the |w| dt > 2 clamp of
+ * docs/design.md) runs pf_paper_update / pf_paper_update_imu for that
+ * sample from the same state: the float build's attitude and status, bit
+ * for bit.
  *
  * Accuracy: Q30 roundings are ~1e-9 each; the attitude is stored back as
  * float after each step (the public state), so the per-step error is that
@@ -46,17 +49,17 @@
 /* 1 + v.z below 1e-6 (pf_att_to_up) in Q30. */
 #define PF_FX_DOWN_Q30 1074
 
-/* |v|^2 limits of pf_att_unit (pf_attitude.h): 1e-30f <= |v|^2 < Inf. t below is
- * the top of |v|^2 in Q30 after scaling the largest component into
- * [2^29, 2^30), |v|^2 = t 2^(2E - 28) with E the largest exponent:
- * t >= float(1e-30f) 2^128 for E = -50, 2^130 for E = -51 (exact). */
-#define PF_FX_TINY_T50 340282368u
-#define PF_FX_TINY_T51 1361129472u
+/* The acc / mag envelope: the largest component's biased exponent in
+ * [127 - 40, 127 + 60), |v| in [2^-40, 2^61). pf_att_unit (pf_attitude.h)
+ * accepts every such vector (1e-30 <= |v|^2 < Inf needs |v| in [1e-15,
+ * 1.8e19)), so the float step decides whatever lies outside. */
+#define PF_FX_UNIT_EMIN (127u - 40u)
+#define PF_FX_UNIT_EMAX (127u + 60u)
 
 /* One float component as its significand times 2^(e_max - e) in the scale
  * where the largest component lies in [2^29, 2^30): sig 2^6 >> (e_max - e),
- * truncated; 0 for a zero or subnormal component (then below 2^-126, while a
- * usable vector has a component above 2^-52). */
+ * truncated; 0 for a zero or subnormal component (then below 2^-126, while
+ * the largest is at least 2^-40). */
 static int32_t pf_fx_comp(uint32_t u, uint32_t emax)
 {
     uint32_t e = (u >> 23) & 0xffu, d = emax - e, v;
@@ -68,41 +71,33 @@ static int32_t pf_fx_comp(uint32_t u, uint32_t emax)
 }
 
 /*
- * pf_att_unit in Q30: the unit vector of v, or 0 when v is not
- * finite or |v|^2 lies outside [1e-30, float max] (the float path's test,
- * here decided on the sum of squares of the float components computed
- * exactly instead of rounded: the two can differ only for |v| within float
- * rounding, 1e-7 relative, of 1e-15 or 1.8e19). The components are scaled by
- * the largest exponent (block floating point), so any finite vector in
- * range has its largest component in [2^29, 2^30) and |v|^2 < 3 2^60.
+ * pf_att_unit in Q30: the unit vector of v and 1 when v lies in the
+ * envelope above (finite, largest component in [2^-40, 2^60)); else 0, and
+ * the caller runs the float step, which decides the status. The components
+ * are scaled by the largest exponent (block floating point), so the largest
+ * lies in [2^29, 2^30) and |v|^2 < 3 2^60.
  */
 static int pf_fx_unit(pf_vec3_t v, pf_fxv_t *u)
 {
     uint32_t bx = pf_float_bits(v.x), by = pf_float_bits(v.y), bz = pf_float_bits(v.z);
     uint32_t ex = (bx >> 23) & 0xffu, ey = (by >> 23) & 0xffu, ez = (bz >> 23) & 0xffu;
-    uint32_t emax = ex, t;
-    uint64_t s;
+    uint32_t emax = ex;
     pf_fxv_t w;
     if (ey > emax) emax = ey;
     if (ez > emax) emax = ez;
-    /* NaN / Inf; |v| < 2^-51 (|v|^2 < 3 2^-102 < 1e-30); |v| >= 2^64. */
-    if (emax == 0xffu || emax < 127u - 51u || emax >= 127u + 64u) {
-        return 0;
+    if (emax < PF_FX_UNIT_EMIN || emax >= PF_FX_UNIT_EMAX) {
+        return 0; /* zero, tiny, huge, NaN or Inf */
     }
     w = pf_fxv(pf_fx_comp(bx, emax), pf_fx_comp(by, emax), pf_fx_comp(bz, emax));
-    s = pf_fxv_norm2(w);
-    t = (uint32_t)(s >> 30); /* [2^28, 3 2^30) */
-    if ((emax == 127u - 51u && t < PF_FX_TINY_T51) || (emax == 127u - 50u && t < PF_FX_TINY_T50) ||
-        (emax == 127u + 63u && t >= 0x40000000u - 32u)) {
-        /* E = 63: |v|^2 = t 2^98 rounds to Inf from (2^128 - 2^103) on. */
-        return 0;
-    }
-    *u = pf_fxv_normalize(w, s);
+    *u = pf_fxv_normalize(w, pf_fxv_norm2(w));
     return 1;
 }
 
-/* eq. (7)-(8): q (x) [sqrt(1 - |h|^2), h] in Q30 from the float state. */
-static pf_fxq_t pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr)
+/* eq. (7)-(8): q (x) [sqrt(1 - |h|^2), h] in Q30 from the float state, in
+ * *q_gyr, and 1 when the sample lies in the envelope (rates below 64 rad/s,
+ * |w_i| dt / 2 < 0.5, dt / 2 in [2^-15, 2^17) s); else 0 (a non-finite rate
+ * among them), and the caller runs the float step. */
+static int pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr, pf_fxq_t *q_gyr)
 {
     uint32_t sh, h2, rw;
     int32_t md, hx = 0, hy = 0, hz = 0;
@@ -110,8 +105,7 @@ static pf_fxq_t pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr)
     if (!(pf_fx_half_dt(f->coef.half_dt_s, &md, &sh) && pf_fx_rate_in(gyr, &g) &&
           pf_fx_half(g.x, md, sh, &hx) && pf_fx_half(g.y, md, sh, &hy) &&
           pf_fx_half(g.z, md, sh, &hz))) {
-        /* Out of the envelope: the float eq. (7) with its clamp. */
-        return pf_fxq_from_float(pf_paper_gyro_step(f->state.q, gyr, f->coef.half_dt_s));
+        return 0;
     }
     /* |h|^2 < 0.75 */
     h2 = (uint32_t)pf_fx_q30(pf_fx_mul(hx, hx) + pf_fx_mul(hy, hy) + pf_fx_mul(hz, hz));
@@ -124,7 +118,8 @@ static pf_fxq_t pf_fx_gyro(const pf_paper_t *f, pf_vec3_t gyr)
     } else {
         rw = pf_fx_isqrt64((uint64_t)((uint32_t)PF_FX_ONE - h2) << 30); /* [0.5, 1) */
     }
-    return pf_fxq_mul(pf_fxq_from_float(f->state.q), pf_fxq((int32_t)rw, hx, hy, hz));
+    *q_gyr = pf_fxq_mul(pf_fxq_from_float(f->state.q), pf_fxq((int32_t)rw, hx, hy, hz));
+    return 1;
 }
 
 /* Shepperd's method on the rows r0, r1, r2 (Q30) of the rotation matrix,
@@ -173,26 +168,20 @@ static pf_fxq_t pf_fx_quat_from_rows(pf_fxv_t r0, pf_fxv_t r1, pf_fxv_t r2, uint
     return q;
 }
 
-/* eq. (9)-(18) as pf_accmag_scaled of pf_paper.c: q_am unnormalised in
- * Q28 in *q_out and y = 1 / sqrt(t) (Q31) in *y_out, so that q_out_i y is
+/* eq. (9)-(18) as pf_accmag_scaled of pf_paper.c on the unit a and h (Q30):
+ * PF_OK or PF_E_MAG_PARALLEL; q_am unnormalised in Q28 in *q_out and y = 1 / sqrt(t) (Q31) in *y_out, so that q_out_i y is
  * the unit q_am in Q60 (q_out = 2 sqrt(t) q_am, the q_ref factor being unit).
  * The cross and q_ref products truncate instead of rounding (a bias of half
  * a unit of Q30, 5e-10 rad, on a target that eq. (19) only approaches). */
-static pf_status_t pf_fx_accmag(pf_vec3_t acc, pf_vec3_t mag, const pf_paper_ref_t *ref,
+static pf_status_t pf_fx_accmag(pf_fxv_t a, pf_fxv_t h, const pf_paper_ref_t *ref,
                                 pf_fxq_t *q_out, int32_t *y_out)
 {
-    pf_fxv_t a, h, n, d, e;
+    pf_fxv_t n, d, e;
     pf_fxq_t qb;
     uint64_t n2;
     int64_t k;
     int32_t qw, qx;
     uint32_t t;
-    if (!pf_fx_unit(acc, &a)) {
-        return PF_E_ACC;
-    }
-    if (!pf_fx_unit(mag, &h)) {
-        return PF_E_MAG;
-    }
     n = pf_fxv_cross(a, h); /* eq. (9) */
     n2 = pf_fxv_norm2(n);
     if (n2 < PF_FX_PARALLEL_Q60) {
@@ -275,58 +264,44 @@ static pf_fxq_t pf_fx_tilt_target(pf_fxq_t q, pf_fxv_t a)
                   pf_fx_q30(pf_fx_mul(u.w, q.z) + pf_fx_mul(u.x, q.y) - pf_fx_mul(u.y, q.x)));
 }
 
-/* pf_paper_step_imu of pf_paper.c. */
-static pf_status_t pf_fx_step_imu(pf_paper_t *f, pf_fxq_t q_gyr, pf_vec3_t acc)
+/* pf_paper_step_imu of pf_paper.c on the unit a (Q30), the tilt known. */
+static void pf_fx_step_imu(pf_paper_t *f, pf_fxq_t q_gyr, pf_fxv_t a)
 {
-    pf_fxv_t a;
-    int32_t al;
-    if (!pf_fx_unit(acc, &a)) {
-        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
-        return PF_E_ACC;
-    }
-    if (!(f->state.flags & PF_ATT_TILT)) {
-        f->state.q = pf_fxq_to_float(pf_fx_to_up(a));
-        f->state.flags |= PF_ATT_TILT;
-        return PF_OK;
-    }
-    al = pf_fx_from_float(f->coef.alpha, 30);
+    int32_t al = pf_fx_from_float(f->coef.alpha, 30);
     f->state.q = pf_fxq_to_float(pf_fx_blend(q_gyr, pf_fx_tilt_target(q_gyr, a), PF_FX_ONE - al, al));
-    return PF_OK;
 }
 
+/* The samples that set the attitude (no tilt yet; 9-axis: no heading yet)
+ * and those outside the envelope (pf_fx_gyro, pf_fx_unit) run the float
+ * step from the same state: nothing is written before that is known, so
+ * such a sample gives exactly the float build's attitude and status. */
 pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
 {
+    pf_fxq_t q_gyr;
+    pf_fxv_t a;
     PF_ASSERT(f != 0);
-    if (!pf_vec3_isfinite(gyr_rad_s)) {
-        return PF_E_GYR;
+    if (!(f->state.flags & PF_ATT_TILT) || !pf_fx_gyro(f, gyr_rad_s, &q_gyr) ||
+        !pf_fx_unit(acc, &a)) {
+        return pf_paper_update_imu(f, gyr_rad_s, acc);
     }
-    return pf_fx_step_imu(f, pf_fx_gyro(f, gyr_rad_s), acc);
+    pf_fx_step_imu(f, q_gyr, a);
+    return PF_OK;
 }
 
 pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag)
 {
     pf_fxq_t q_gyr, q_am;
-    pf_status_t st;
+    pf_fxv_t a, h;
     int32_t y, al;
     PF_ASSERT(f != 0 && (f->state.flags & PF_ATT_REF));
-    if (!pf_vec3_isfinite(gyr_rad_s)) {
-        return PF_E_GYR;
+    if (!(f->state.flags & PF_ATT_HEADING) || !pf_fx_gyro(f, gyr_rad_s, &q_gyr) ||
+        !pf_fx_unit(acc, &a) || !pf_fx_unit(mag, &h)) {
+        return pf_paper_update(f, gyr_rad_s, acc, mag);
     }
-    q_gyr = pf_fx_gyro(f, gyr_rad_s);                /* eq. (7)-(8) */
-    st = pf_fx_accmag(acc, mag, &f->state.ref, &q_am, &y); /* eq. (9)-(18) */
-    if (st == PF_E_ACC) {
-        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_gyr));
-        return st;
-    }
-    if (st != PF_OK) {
-        (void)pf_fx_step_imu(f, q_gyr, acc);
-        return st;
-    }
-    if (!(f->state.flags & PF_ATT_HEADING)) {
-        f->state.q = pf_fxq_to_float(pf_fxq_normalize(q_am));
-        f->state.flags |= PF_ATT_TILT | PF_ATT_HEADING;
-        return PF_OK;
+    if (pf_fx_accmag(a, h, &f->state.ref, &q_am, &y) != PF_OK) { /* eq. (9)-(18) */
+        pf_fx_step_imu(f, q_gyr, a);
+        return PF_E_MAG_PARALLEL;
     }
     /* eq. (19): alpha / sqrt(t) <= 1 in Q31 (alpha in Q30 times y in Q31),
      * times q_am in Q28: alpha q_am in Q60. */

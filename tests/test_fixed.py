@@ -216,7 +216,9 @@ def test_bad_input_table_fixed(name, g, a, m, status, kind):
         r.update(g, tbi.A0, tbi.M0)
         assert np.allclose(q, r.quat, atol=1e-7)
     elif kind == "imu":
-        r = fresh_fixed()
+        # a field outside the integer envelope (non-finite, zero) runs the
+        # float step; a parallel one the integer 6-axis step
+        r = fresh_fixed() if status == Status.E_MAG_PARALLEL else tbi.fresh()
         assert r.update(g, a) == Status.OK
         assert np.array_equal(q, r.quat)
     fl = tbi.fresh()
