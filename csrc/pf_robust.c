@@ -84,9 +84,12 @@ static int pf_is_zero(float x)
     return (pf_float_bits(x) & 0x7fffffffu) == 0u;
 }
 
+/* The correction time constants: finite, and at least 1e-30 s, so that
+ * their gains (k_acc = 10 / (9 tau_acc), k_mag = 1 / tau_mag) are finite: an
+ * infinite gain times a zero error is NaN in the correction. */
 static int pf_ok_tau(float t)
 {
-    return pf_isfinite(t) && t > 0.0f;
+    return pf_isfinite(t) && t >= 1.0e-30f;
 }
 
 static int pf_ok_nonneg(float t)

@@ -143,9 +143,9 @@ typedef struct {
 } pf_robust_t;
 
 /* Checks dt_s (finite, > 0) and p, initialises f: identity attitude, nothing
- * seen yet. Returns PF_OK or PF_E_PARAM (dt_s not finite or <= 0, a time
- * constant not finite and > 0 where required, a threshold negative or not
- * finite); on error f is initialised with PF_ROBUST_PARAMS_DEFAULT (and dt
+ * seen yet. Returns PF_OK or PF_E_PARAM (dt_s not finite or <= 0,
+ * tau_acc_s or tau_mag_s not finite or below 1e-30 s, another time constant
+ * or a threshold negative or not finite); on error f is initialised with PF_ROBUST_PARAMS_DEFAULT (and dt
  * 5 ms when dt_s is the bad one), never garbage. */
 pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p);
 

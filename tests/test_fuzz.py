@@ -3,7 +3,10 @@
 The harness (tests/fuzz/fuzz_pf.c) turns bytes into configurations, SI
 samples, register bursts and calibration streams, and aborts on any
 sanitizer report or broken invariant (documented statuses only, finite unit
-attitude, batch == per-sample, finite parameters from a successful solve).
+attitude, batch == per-sample, finite parameters from a successful solve,
+the robust state finite and consistent with its counters within their
+limits, the float and fixed steps within their tolerance of each other
+from the same state, counters driven past the edges of their ranges).
 
 Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
 reproducers of fixed findings) replays clean; a canary build whose checks
@@ -78,13 +81,14 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0 mod 5)
+    # the seeds cover every target (byte 0: 0..4, else its value mod 7)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
-        targets.add(b[0] % 5 if b else 0)
-    assert targets == {0, 1, 2, 3, 4}
+        t = b[0] if b else 0
+        targets.add(t if t < 5 else t % 7)
+    assert targets == {0, 1, 2, 3, 4, 5, 6}
 
 
 def test_corpus_replays_clean(fuzzer):

@@ -25,7 +25,27 @@
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
  *     exactly when the status says the sample is unusable;
  *   - Euler angles and heading of a finite unit quaternion are finite and
- *     in their documented ranges.
+ *     in their documented ranges;
+ *   - the robust mode's state after every step (check_robust): every float
+ *     finite, the bias within its clip, the heading gain in [0, k_mag], the
+ *     |a| gate ordered, the counters within their limits (coefficients) and
+ *     each changed only as the code may change it in one step (no wrap),
+ *     the tick modulo PF_ROBUST_SLOW, only known flags and consistent ones
+ *     (a heading needs a tilt; a field reference a heading);
+ *   - target 5, float against fixed: pf_robust_update / pf_paper_update
+ *     against their integer entry points (pf_robust_fx_update,
+ *     pf_paper_fx_update / _imu, dispatched as pf_fusion.c does with
+ *     PF_FIXED=1) from the same state on plausible inputs: the same status
+ *     and flags, attitudes within 2e-4 deg (each is within 1e-4 deg of the
+ *     float64 reference, tests/test_fixed.py, tests/test_robust_fixed.py);
+ *   - target 6, past the counters' range: a started robust filter whose
+ *     counters (and their limits) are set to the edges of their ranges,
+ *     then thousands of steps at rest, in motion, with a disturbed field
+ *     and set-aside accelerations, checked as above every step.
+ *
+ * Build options (pf_config.h): the harness builds with each (the option
+ * matrix, tests/test_options.py): the modes compiled out are not asked
+ * for, and the rsqrt bound is the one of the rsqrt path built.
  *
  * The harness is test code: it may use double and stdio; csrc/ may not.
  */
@@ -38,6 +58,15 @@
 
 #include "pf.h"
 #include "pf_calib.h"
+#include "pf_paper.h"
+#include "pf_robust.h"
+
+/* pf_rsqrtf's documented bound, relative, in units of FLT_EPSILON (pf_math.h). */
+#if PF_RSQRT_INTEGER
+#define PF_FUZZ_RSQRT_TOL 0.52
+#else
+#define PF_FUZZ_RSQRT_TOL 0.75
+#endif
 
 /* PF_FUZZ_CANARY: every invariant check fails. Built only by the test that
  * proves the checks run on the corpus (tests/test_fuzz.py). */
@@ -172,6 +201,117 @@ static int st_imu(pf_status_t s)
     return s == PF_OK || s == PF_E_GYR || s == PF_E_ACC;
 }
 
+/* ---- the state invariants ---------------------------------------------------- */
+
+static float half_dt(const pf_fusion_t *f)
+{
+#if PF_FUSION_ROBUST
+    if (f->mode == PF_FUSION_MODE_ROBUST) return f->m.robust.coef.half_dt_s;
+#endif
+#if PF_FUSION_PAPER
+    return f->m.paper.coef.half_dt_s;
+#else
+    return f->m.robust.coef.half_dt_s;
+#endif
+}
+
+#if PF_FUSION_ROBUST
+/* How one step may change a counter: `ok` lists the allowed values. */
+static int one_of(uint32_t v, uint32_t a, uint32_t b, uint32_t c, uint32_t d)
+{
+    return v == a || v == b || v == c || v == d;
+}
+
+/* The robust state: finite, consistent, counters within their limits; with
+ * prev (the state before one update), each counter moved as one step may
+ * move it: saturating counts by one up, a reset, a set to the limit. */
+static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const char *what)
+{
+    const pf_robust_coef_t *c = &r->coef;
+    const pf_robust_state_t *s = &r->state;
+    /* what the steps integrate: always finite */
+    const float fl[] = { s->bias.x, s->bias.y, s->bias.z, s->corr.x, s->corr.y, s->corr.z,
+                         s->lp1x, s->lp1y, s->lp2x, s->lp2y, s->g2, s->h_ref, s->v_ref,
+                         s->h_new, s->v_new, s->n2a_tick, s->head_rate };
+    /* gains and the |a| gate: >= 0, and +Inf only as the overflow of an
+     * extreme parameter (a time constant below 1e-38 s, acc_reject beyond
+     * 1e19), which the steps take as an unlimited gain (the increment's
+     * clamp) or no gate; never NaN */
+    const float gain[] = { s->k_acc_g, s->acc_hi, s->acc_lo, s->k_head };
+    const uint32_t known = PF_ATT_TILT | PF_ATT_HEADING | PF_ATT_REF | PF_ROBUST_REST |
+                           PF_ROBUST_ACC_DIST | PF_ROBUST_MAG_DIST | PF_ROBUST_GREF |
+                           PF_ROBUST_MAG_DUE;
+    float clip;
+    size_t k;
+    memcpy(&clip, &c->bias_clip, sizeof clip);
+    for (k = 0; k < sizeof fl / sizeof fl[0]; ++k) {
+        CHECK(isfinite(fl[k]), "%s: robust state field %u not finite (%a)", what, (unsigned)k,
+              (double)fl[k]);
+    }
+    for (k = 0; k < sizeof gain / sizeof gain[0]; ++k) {
+        CHECK(gain[k] >= 0.0f, "%s: robust gain / gate %u is %a", what, (unsigned)k,
+              (double)gain[k]);
+    }
+    CHECK(fabsf(s->bias.x) <= clip && fabsf(s->bias.y) <= clip && fabsf(s->bias.z) <= clip,
+          "%s: bias beyond its clip %g", what, (double)clip);
+    CHECK(s->g2 >= 0.0f && s->acc_lo <= s->acc_hi && s->acc_lo >= 0.0f,
+          "%s: |a| gate g2 %g lo %g hi %g", what, (double)s->g2, (double)s->acc_lo,
+          (double)s->acc_hi);
+    CHECK(s->k_head >= 0.0f && s->k_head <= c->k_mag, "%s: k_head %g (k_mag %g)", what,
+          (double)s->k_head, (double)c->k_mag);
+    CHECK((s->flags & ~known) == 0u, "%s: unknown flags %#x", what, (unsigned)s->flags);
+    CHECK(!(s->flags & PF_ATT_HEADING) || (s->flags & PF_ATT_TILT), "%s: heading without tilt",
+          what);
+    CHECK(!(s->flags & PF_ATT_REF) || (s->flags & PF_ATT_HEADING),
+          "%s: field reference without heading", what);
+    CHECK(s->tick < PF_ROBUST_SLOW, "%s: tick %u", what, (unsigned)s->tick);
+    CHECK(s->n_acc_rej <= c->n_acc_max && s->n_mag_ok <= c->n_mag_ok &&
+              s->n_mag_new <= c->n_mag_new && s->n_mag_rej <= c->n_mag_max &&
+              s->n_rest <= c->n_rest && s->n_head_hold <= c->n_head_hold,
+          "%s: a counter beyond its limit: acc_rej %u/%u mag_ok %u/%u mag_new %u/%u mag_rej "
+          "%u/%u rest %u/%u head_hold %u/%u",
+          what, s->n_acc_rej, c->n_acc_max, s->n_mag_ok, c->n_mag_ok, s->n_mag_new, c->n_mag_new,
+          s->n_mag_rej, c->n_mag_max, s->n_rest, c->n_rest, s->n_head_hold, c->n_head_hold);
+    if (prev != 0) {
+        const pf_robust_state_t *p = &prev->state;
+        uint32_t rej2 = (p->n_mag_rej > 2u) ? p->n_mag_rej - 2u : 0u;
+        CHECK(s->tick == p->tick || s->tick == ((p->tick + 1u) & (PF_ROBUST_SLOW - 1u)),
+              "%s: tick %u -> %u", what, p->tick, s->tick);
+        CHECK(one_of(s->n_acc_rej, p->n_acc_rej, p->n_acc_rej + 1u,
+                     p->n_acc_rej ? p->n_acc_rej - 1u : 0u, 0u),
+              "%s: n_acc_rej %u -> %u", what, p->n_acc_rej, s->n_acc_rej);
+        CHECK(one_of(s->n_mag_ok, p->n_mag_ok, p->n_mag_ok + 1u, 0u, c->n_mag_ok),
+              "%s: n_mag_ok %u -> %u", what, p->n_mag_ok, s->n_mag_ok);
+        CHECK(one_of(s->n_mag_new, p->n_mag_new, p->n_mag_new + 1u, 0u, 0u),
+              "%s: n_mag_new %u -> %u", what, p->n_mag_new, s->n_mag_new);
+        CHECK(one_of(s->n_mag_rej, p->n_mag_rej, p->n_mag_rej + 1u, rej2, 0u),
+              "%s: n_mag_rej %u -> %u", what, p->n_mag_rej, s->n_mag_rej);
+        CHECK(one_of(s->n_rest, p->n_rest, p->n_rest + 1u, 0u, 0u), "%s: n_rest %u -> %u", what,
+              p->n_rest, s->n_rest);
+        CHECK(one_of(s->n_head_hold, p->n_head_hold, p->n_head_hold ? p->n_head_hold - 1u : 0u,
+                     c->n_head_hold, 0u),
+              "%s: n_head_hold %u -> %u", what, p->n_head_hold, s->n_head_hold);
+    }
+}
+#endif
+
+/* The mode's state after init, an update or set_quat (prev: the filter
+ * before one update, or NULL). */
+static void check_state(const pf_fusion_t *f, const pf_fusion_t *prev, const char *what)
+{
+    uint32_t fl = pf_fusion_flags(f);
+#if PF_FUSION_ROBUST
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+        check_robust(&f->m.robust, prev ? &prev->m.robust : 0, what);
+        return;
+    }
+#endif
+    (void)prev;
+    CHECK((fl & ~(uint32_t)(PF_ATT_TILT | PF_ATT_HEADING | PF_ATT_REF)) == 0u &&
+              (!(fl & PF_ATT_HEADING) || (fl & PF_ATT_TILT)),
+          "%s: paper flags %#x", what, (unsigned)fl);
+}
+
 /* ---- target 0: the filter --------------------------------------------------- */
 
 #define BATCH_MAX 64u
@@ -257,11 +397,17 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
     pf_fusion_params_t d = PF_FUSION_PARAMS_DEFAULT;
     uint8_t sel = u8(c);
     *p = d;
-    p->mode = (sel & 1u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
+    p->mode = (sel & 1u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER; /* either may be left out */
     if (sel & 2u) p->dt_s = f32(c);
+#if PF_FUSION_PAPER
     if (sel & 4u) p->paper.alpha = f32(c);
     if (sel & 8u) p->paper.inclination_rad = f32(c);
+#else
+    if (sel & 4u) (void)f32(c);
+    if (sel & 8u) (void)f32(c);
+#endif
     if (sel & 16u) p->mode = u8(c); /* unknown modes too */
+#if PF_FUSION_ROBUST
     if (sel & 32u) {
         /* robust fields: a mask of which of the 13 to replace */
         uint16_t m = u16(c);
@@ -284,6 +430,7 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
             if (m & (1u << k)) *fields[k] = f32(c);
         }
     }
+#endif
 }
 
 /* A plausible sample: a pose given by a quaternion from the cursor (or the
@@ -326,12 +473,13 @@ static void fuzz_fusion(cursor_t *c)
     CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
     check_unit(pf_fusion_quat(&f), "after init");
     {
-        float hdt = (f.mode == PF_FUSION_MODE_ROBUST) ? f.m.robust.coef.half_dt_s
-                                                      : f.m.paper.coef.half_dt_s;
-        CHECK(f.mode == PF_FUSION_MODE_ROBUST || f.mode == PF_FUSION_MODE_PAPER, "init: mode %u",
-              (unsigned)f.mode);
+        float hdt = half_dt(&f);
+        CHECK((PF_FUSION_ROBUST && f.mode == PF_FUSION_MODE_ROBUST) ||
+                  (PF_FUSION_PAPER && f.mode == PF_FUSION_MODE_PAPER),
+              "init: mode %u", (unsigned)f.mode);
         CHECK(isfinite(hdt) && hdt >= 0.0f, "init: half_dt_s %g", (double)hdt);
     }
+    check_state(&f, 0, "after init");
     batch_start(&b, &f);
 
     while (more(c) && steps < 20000u) {
@@ -353,6 +501,7 @@ static void fuzz_fusion(cursor_t *c)
             CHECK(st == PF_OK || st == PF_E_PARAM, "set_quat status %d", st);
             if (st != PF_OK) CHECK(same_q(q0, pf_fusion_quat(&f)), "set_quat refused but changed q");
             check_unit(pf_fusion_quat(&f), "after set_quat");
+            check_state(&f, 0, "after set_quat");
             batch_start(&b, &f);
             continue;
         }
@@ -360,6 +509,7 @@ static void fuzz_fusion(cursor_t *c)
         }
         for (r = 0u; r < reps && steps < 20000u; ++r, ++steps) {
             pf_quat_t q0 = pf_fusion_quat(&f);
+            pf_fusion_t prev = f;
             if (use_mag) {
                 st = pf_fusion_update(&f, g, a, m);
                 CHECK(st_update(st), "update status %d", st);
@@ -368,6 +518,7 @@ static void fuzz_fusion(cursor_t *c)
                 CHECK(st_imu(st), "update_imu status %d", st);
             }
             check_unit(pf_fusion_quat(&f), use_mag ? "after update" : "after update_imu");
+            check_state(&f, &prev, use_mag ? "after update" : "after update_imu");
             if (st == PF_E_GYR) CHECK(same_q(q0, pf_fusion_quat(&f)), "E_GYR but the attitude moved");
             if (!finite_v(g)) CHECK(st == PF_E_GYR, "non-finite gyro gave status %d", st);
             CHECK(finite_v(pf_fusion_bias(&f)), "bias not finite");
@@ -489,8 +640,8 @@ static void fuzz_equations(cursor_t *c)
             }
             if (isfinite(x) && x >= FLT_MIN) {
                 double ex = 1.0 / sqrt((double)x);
-                CHECK(fabs((double)s - ex) <= 0.52 * ex * FLT_EPSILON, "rsqrtf(%a) = %a", (double)x,
-                      (double)s);
+                CHECK(fabs((double)s - ex) <= PF_FUZZ_RSQRT_TOL * ex * FLT_EPSILON, "rsqrtf(%a) = %a",
+                      (double)x, (double)s);
             }
             break;
         }
@@ -545,7 +696,9 @@ static void fuzz_sensors(cursor_t *c)
               pf_qmc5883l_rate_hz((pf_qmc5883l_rate_t)(k & 7u)) >= 0.0f, "tables");
     }
 
+#if PF_FUSION_PAPER && PF_FUSION_ROBUST
     p.mode = (cfg & 0x40u) ? PF_FUSION_MODE_ROBUST : PF_FUSION_MODE_PAPER;
+#endif
     st = pf_fusion_init(&f, &p);
     CHECK(st == PF_OK, "default init %d", st);
 
@@ -597,6 +750,7 @@ static void fuzz_sensors(cursor_t *c)
             CHECK(st_imu(st) && st != PF_E_GYR, "update_imu status %d", st);
         }
         check_unit(pf_fusion_quat(&f), "sensor path");
+        check_state(&f, 0, "sensor path");
         if (op & 4u) {
             pf_euler_t e = pf_euler_from_quat(pf_fusion_quat(&f));
             CHECK(isfinite(e.roll_rad) && isfinite(e.pitch_rad) && isfinite(e.yaw_rad) &&
@@ -826,6 +980,273 @@ static void fuzz_calib_fit(cursor_t *c)
     }
 }
 
+/* ---- target 5: the float build against the fixed build -------------------- */
+
+/* A plausible sample period: 50 Hz to 2 kHz, and the odd ones in between. */
+static float plausible_dt(cursor_t *c)
+{
+    static const float dts[] = { 0.005f, 0.01f, 0.02f, 0.001f, 0.0005f, 0.0025f, 0.0035f,
+                                 1.0f / 285.714286f };
+    return dts[u8(c) % (sizeof dts / sizeof dts[0])];
+}
+
+/* q_a and q_b within tol_deg of each other as rotations (q and -q alike):
+ * the angle 4 atan2(|a - b|, |a + b|) of unit quaternions (b's sign
+ * matched to a's), well conditioned at small angles, unlike acos(a . b). */
+static int close_q(pf_quat_t a, pf_quat_t b, double tol_deg)
+{
+    double s = ((double)a.w * b.w + (double)a.x * b.x + (double)a.y * b.y + (double)a.z * b.z) < 0.0
+                   ? -1.0 : 1.0;
+    double dw = a.w - s * b.w, dx = a.x - s * b.x, dy = a.y - s * b.y, dz = a.z - s * b.z;
+    double pw = a.w + s * b.w, px = a.x + s * b.x, py = a.y + s * b.y, pz = a.z + s * b.z;
+    double ang = 4.0 * atan2(sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                             sqrt(pw * pw + px * px + py * py + pz * pz));
+    return ang * (180.0 / 3.14159265358979323846) <= tol_deg;
+}
+
+/* Each build is within 1e-4 deg of the float64 reference per update where
+ * the step is well conditioned (tests/test_fixed.py, test_robust_fixed.py).
+ * The paper mode's corrections are ill-conditioned at two geometries, in
+ * both builds alike: the 6-axis step when the measured gravity points
+ * nearly down in the predicted attitude (the tilt correction's axis is
+ * then the direction of a tiny horizontal part), and the 9-axis one when
+ * acc and mag are nearly parallel (the plane normal of eq. (9)); rounding
+ * is amplified by 1 / sin of the angle from the singular direction, so the
+ * bound is scaled by sin(10 deg) / sin(angle) below 10 deg. And eq. (19)'s
+ * hemisphere choice between q_gyr and q_am 180 deg apart (dot product
+ * within 1e-3 of 0) may go either way in either build. */
+#define PF_FUZZ_DIFF_DEG 2.0e-4
+#define PF_FUZZ_SIN10 0.17364817766693033
+
+static double sin_angle(double ax, double ay, double az, double bx, double by, double bz)
+{
+    double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
+    double n = sqrt((ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz));
+    return (n > 0.0) ? sqrt(cx * cx + cy * cy + cz * cz) / n : 0.0;
+}
+
+static double cond(double s)
+{
+    return (s < PF_FUZZ_SIN10) ? PF_FUZZ_SIN10 / (s > 1e-12 ? s : 1e-12) : 1.0;
+}
+
+#if PF_FUSION_ROBUST
+static void diff_robust(cursor_t *c)
+{
+    static pf_robust_t fl, fx;
+    pf_robust_params_t p = PF_ROBUST_PARAMS_DEFAULT;
+    pf_quat_t pose = pf_quat_identity();
+    pf_vec3_t g, a, m;
+    uint32_t steps = 0u;
+    uint8_t sel = u8(c);
+    float dt = plausible_dt(c);
+    if (sel & 1u) p.acc_reject = 0.1f + (float)(u8(c) % 50u) * 0.02f;
+    if (sel & 2u) p.mag_reject = (float)(u8(c) % 30u) * 0.01f;
+    if (sel & 4u) p.tau_acc_s = 0.5f + (float)(u8(c) % 20u) * 0.5f;
+    if (sel & 8u) p.rest_min_s = (float)(u8(c) % 8u) * 0.25f;
+    if (sel & 16u) p.tau_bias_motion_s = 1.0f + (float)(u8(c) % 60u);
+    CHECK(pf_robust_init(&fl, dt, &p) == PF_OK, "diff: robust init");
+    while (more(c) && steps++ < 4000u) {
+        uint8_t op = u8(c);
+        int use_mag = (op & 1u) == 0u;
+        uint32_t reps = 1u + (op >> 4), r;
+        pf_status_t sa, sb;
+        plausible(c, &pose, &g, &a, &m);
+        if (op & 2u) g = pf_vec3_add(g, pf_vec3_scale(pf_vec3((float)(int8_t)u8(c),
+                                                             (float)(int8_t)u8(c),
+                                                             (float)(int8_t)u8(c)), 0.02f));
+        for (r = 0u; r < reps; ++r) {
+            uint32_t same = ~0u;
+            /* |a|^2 against the gate: the integer step has it exactly, the
+             * float one rounded, so within float rounding of either edge the
+             * two may set the sample aside differently */
+            double n2 = (double)a.x * a.x + (double)a.y * a.y + (double)a.z * a.z;
+            if (fabs(n2 - fl.state.acc_hi) <= 1e-6 * fl.state.acc_hi ||
+                fabs(n2 - fl.state.acc_lo) <= 1e-6 * fl.state.acc_lo) {
+                same &= ~(uint32_t)PF_ROBUST_ACC_DIST;
+            }
+            fx = fl; /* the same state before each step */
+            sa = pf_robust_update(&fl, g, a, m, use_mag);
+            sb = pf_robust_fx_update(&fx, g, a, m, use_mag);
+            CHECK(sa == sb, "diff robust: status float %d, fixed %d", sa, sb);
+            CHECK(((fl.state.flags ^ fx.state.flags) & same) == 0u,
+                  "diff robust: flags float %#x, fixed %#x", (unsigned)fl.state.flags,
+                  (unsigned)fx.state.flags);
+            CHECK(close_q(fl.state.q, fx.state.q, PF_FUZZ_DIFF_DEG),
+                  "diff robust: attitudes apart: [%a %a %a %a] [%a %a %a %a]",
+                  (double)fl.state.q.w, (double)fl.state.q.x, (double)fl.state.q.y,
+                  (double)fl.state.q.z, (double)fx.state.q.w, (double)fx.state.q.x,
+                  (double)fx.state.q.y, (double)fx.state.q.z);
+            check_robust(&fx, 0, "diff robust, fixed");
+        }
+    }
+}
+#endif
+
+#if PF_FUSION_PAPER
+static void diff_paper(cursor_t *c)
+{
+    static pf_paper_t fl, fx;
+    pf_paper_params_t p = PF_PAPER_PARAMS_DEFAULT;
+    pf_quat_t pose = pf_quat_identity(), q0;
+    double tol;
+    pf_vec3_t g, a, m;
+    uint32_t steps = 0u;
+    uint8_t sel = u8(c);
+    float dt = plausible_dt(c);
+    p.alpha = (float)(1u + u8(c) % 100u) * 0.005f;
+    if (sel & 1u) p.inclination_rad = 1.0017f;
+    CHECK(pf_paper_init(&fl, dt, &p) == PF_OK, "diff: paper init");
+    while (more(c) && steps++ < 4000u) {
+        uint8_t op = u8(c);
+        int use_mag = (op & 1u) == 0u;
+        pf_status_t sa, sb;
+        plausible(c, &pose, &g, &a, &m);
+        if (op & 2u) g = pf_vec3_add(g, pf_vec3_scale(pf_vec3((float)(int8_t)u8(c),
+                                                             (float)(int8_t)u8(c),
+                                                             (float)(int8_t)u8(c)), 0.02f));
+        fx = fl;
+        q0 = fl.state.q;
+        tol = PF_FUZZ_DIFF_DEG;
+        if (finite_v(g) && finite_v(a) && pf_vec3_dot(a, a) > 1e-20f &&
+            pf_vec3_dot(a, a) < 1e30f) {
+            /* the conditioning of this step (see PF_FUZZ_DIFF_DEG) */
+            pf_quat_t qg = pf_paper_gyro_step(q0, g, fl.coef.half_dt_s), qam;
+            pf_vec3_t v = pf_quat_rotate(qg, pf_vec3_scale(a, pf_rsqrtf(pf_vec3_dot(a, a))));
+            double sd = (v.z < 0.0f) ? sin_angle(v.x, v.y, v.z, 0.0, 0.0, -1.0) : 1.0;
+            tol *= cond(sd);
+            if (use_mag && finite_v(m) && (fl.state.flags & PF_ATT_HEADING)) {
+                tol *= cond(sin_angle(a.x, a.y, a.z, m.x, m.y, m.z));
+                if (pf_paper_accmag(a, m, &fl.state.ref, &qam) == PF_OK &&
+                    fabs((double)pf_quat_dot(qg, qam)) < 1e-3) {
+                    tol = 360.0; /* either hemisphere */
+                }
+            }
+            if (fabs((double)pf_quat_dot(qg, pf_quat_mul(pf_att_to_up(v), qg))) < 1e-3) {
+                tol = 360.0;
+            }
+        }
+        if (use_mag) {
+            sa = pf_paper_update(&fl, g, a, m);
+            /* pf_fusion.c with PF_FIXED=1: the integer step once the field is known */
+            sb = (fx.state.flags & PF_ATT_REF) ? pf_paper_fx_update(&fx, g, a, m)
+                                               : pf_paper_update(&fx, g, a, m);
+        } else {
+            sa = pf_paper_update_imu(&fl, g, a);
+            sb = pf_paper_fx_update_imu(&fx, g, a);
+        }
+        CHECK(sa == sb, "diff paper: status float %d, fixed %d", sa, sb);
+        CHECK(fl.state.flags == fx.state.flags, "diff paper: flags");
+        CHECK(close_q(fl.state.q, fx.state.q, tol),
+              "diff paper (%s, step %u, status %d, alpha %g, dt %g): [%a %a %a %a] [%a %a %a %a]; "
+              "gyr %a %a %a acc %a %a %a mag %a %a %a; before [%a %a %a %a]",
+              use_mag ? "9-axis" : "6-axis", (unsigned)steps, sa, (double)p.alpha, (double)dt,
+              (double)fl.state.q.w, (double)fl.state.q.x, (double)fl.state.q.y,
+              (double)fl.state.q.z, (double)fx.state.q.w, (double)fx.state.q.x,
+              (double)fx.state.q.y, (double)fx.state.q.z, (double)g.x, (double)g.y, (double)g.z,
+              (double)a.x, (double)a.y, (double)a.z, (double)m.x, (double)m.y, (double)m.z,
+              (double)q0.w, (double)q0.x, (double)q0.y, (double)q0.z);
+        check_unit(fx.state.q, "diff paper, fixed");
+    }
+}
+#endif
+
+static void fuzz_differential(cursor_t *c)
+{
+    uint8_t which = u8(c);
+#if PF_FUSION_ROBUST
+    if ((which & 1u) || !PF_FUSION_PAPER) {
+        diff_robust(c);
+        return;
+    }
+#endif
+#if PF_FUSION_PAPER
+    diff_paper(c);
+#endif
+    (void)which;
+}
+
+/* ---- target 6: the robust counters at the edges of their ranges ---------- */
+
+#if PF_FUSION_ROBUST
+/* A counter value near an edge: 0, 1, the limit - 1, the limit (or a raw
+ * value below it). */
+static uint16_t edge16(cursor_t *c, uint16_t limit)
+{
+    uint8_t t = u8(c);
+    switch (t & 3u) {
+    case 0: return 0u;
+    case 1: return (uint16_t)(limit ? 1u : 0u);
+    case 2: return (uint16_t)(limit ? limit - 1u : 0u);
+    default: return limit;
+    }
+}
+
+/* A limit (coefficient) near the edges of uint16_t, or the one init gave. */
+static uint16_t edge_limit(cursor_t *c, uint16_t given)
+{
+    static const uint16_t lim[] = { 0u, 1u, 2u, 65533u, 65534u, 65535u };
+    uint8_t t = u8(c);
+    return (t < 128u) ? given : lim[t % (sizeof lim / sizeof lim[0])];
+}
+
+static void fuzz_counters(cursor_t *c)
+{
+    static pf_fusion_t f;
+    pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
+    pf_robust_coef_t *k;
+    pf_robust_state_t *s;
+    pf_quat_t pose = pf_quat_identity();
+    pf_vec3_t g, a, m;
+    uint32_t steps = 0u;
+    p.mode = PF_FUSION_MODE_ROBUST;
+    p.dt_s = plausible_dt(c);
+    CHECK(pf_fusion_init(&f, &p) == PF_OK, "counters: init");
+    /* started: the first sample sets attitude, |g| and the field; two ticks
+     * of it settle the supervisor's own references (|a| at the last tick) */
+    plausible(c, &pose, &g, &a, &m);
+    for (steps = 0u; steps < 2u * PF_ROBUST_SLOW + 1u; ++steps) {
+        (void)pf_fusion_update(&f, g, a, m);
+    }
+    steps = 0u;
+    k = &f.m.robust.coef;
+    s = &f.m.robust.state;
+    k->n_acc_max = edge_limit(c, k->n_acc_max);
+    k->n_mag_max = edge_limit(c, k->n_mag_max);
+    k->n_mag_new = edge_limit(c, k->n_mag_new);
+    k->n_mag_ok = edge_limit(c, k->n_mag_ok);
+    k->n_rest = edge_limit(c, k->n_rest);
+    if (u8(c) & 1u) k->n_head_hold = 255u;
+    s->n_acc_rej = edge16(c, k->n_acc_max);
+    s->n_mag_ok = edge16(c, k->n_mag_ok);
+    s->n_mag_new = edge16(c, k->n_mag_new);
+    s->n_mag_rej = edge16(c, k->n_mag_max);
+    s->n_rest = edge16(c, k->n_rest);
+    s->n_head_hold = (uint8_t)(u8(c) % (k->n_head_hold + 1u));
+    s->tick = (uint8_t)(u8(c) & (PF_ROBUST_SLOW - 1u));
+    check_state(&f, 0, "counters at the edges");
+    while (more(c) && steps < 20000u) {
+        uint8_t op = u8(c);
+        uint32_t reps = 1u + (uint32_t)u8(c) * 8u, r; /* up to 2041 samples, 255 ticks */
+        int use_mag = (op & 1u) == 0u;
+        plausible(c, &pose, &g, &a, &m);
+        if (op & 2u) {
+            /* turning (the candidate field counts only while turning) */
+            g = pf_vec3(0.5f, -0.3f, 0.4f);
+        }
+        if (op & 4u) a = pf_vec3_scale(a, 2.5f); /* set aside by the |a| gate */
+        if (op & 8u) m = pf_vec3_add(m, pf_vec3(25.0f, -10.0f, 5.0f)); /* a magnet */
+        for (r = 0u; r < reps && steps < 20000u; ++r, ++steps) {
+            pf_fusion_t prev = f;
+            pf_status_t st = use_mag ? pf_fusion_update(&f, g, a, m) : pf_fusion_update_imu(&f, g, a);
+            CHECK(st_update(st), "counters: status %d", st);
+            check_unit(pf_fusion_quat(&f), "counters");
+            check_state(&f, &prev, "counters");
+        }
+    }
+}
+#endif
+
 /* ---- entry ---------------------------------------------------------------- */
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -836,12 +1257,25 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     c.p = data;
     c.n = size;
     c.i = 0u;
-    switch (u8(&c) % 5u) {
-    case 0: fuzz_fusion(&c); break;
-    case 1: fuzz_equations(&c); break;
-    case 2: fuzz_sensors(&c); break;
-    case 3: fuzz_calib_gyro(&c); break;
-    default: fuzz_calib_fit(&c); break;
+    {
+        /* byte 0: targets 0..4 as they always were, 5 and 6 for the rest
+         * of the values modulo 7 */
+        uint8_t t = u8(&c);
+        switch (t < 5u ? t : t % 7u) {
+        case 0: fuzz_fusion(&c); break;
+        case 1: fuzz_equations(&c); break;
+        case 2: fuzz_sensors(&c); break;
+        case 3: fuzz_calib_gyro(&c); break;
+        case 4: fuzz_calib_fit(&c); break;
+        case 5: fuzz_differential(&c); break;
+        default:
+#if PF_FUSION_ROBUST
+            fuzz_counters(&c);
+#else
+            fuzz_fusion(&c);
+#endif
+            break;
+        }
     }
     return 0;
 }

@@ -4,7 +4,8 @@
 
 The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
 picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
-4 field fits), then a program. Seeds named ``seed-*`` are generated here;
+4 field fits, 5 float against fixed, 6 the robust counters at their
+edges), then a program. Seeds named ``seed-*`` are generated here;
 reproducers of fixed findings are committed as ``finding-*`` and kept.
 """
 import os
@@ -209,6 +210,43 @@ def seeds():
     s["fit-huge-values"] = bytes([4, 0]) + (bytes([0]) + vec(e("1e30"), e("-FLT_MAX"), e("1e19"))) * 3 + \
         bytes([0]) + vec(e("FLT_MAX"), 0, 0) + bytes([1, 255, 0x80]) + vec(0, 0, 0)
     s["fit-radius-tiny"] = bytes([4, 2]) + e("1e-45") + bytes([1, 255, 0x81, 0])
+    # target 5: float against fixed from the same state, plausible inputs
+    # (op: bit 0 a 6-axis step, bit 1 a gyro perturbation, high nibble repeats
+    # in the robust mode; then a plausible() sample)
+    pose = bytes([1, 10, 20, 30, 40])
+    s["diff-robust"] = bytes([5, 1, 0, 0]) + (
+        bytes([0x30]) + pose + bytes([5, 253, 2]) + bytes([0x31, 0, 5, 5, 5]) +
+        bytes([0x12, 2, 9, 9, 9]) + small(0.5) + small(-0.5) + small(1.0) + bytes([40, 30, 20]) +
+        bytes([0xF0, 8, 1, 2, 3, 60]) + bytes([0x20, 4, 0, 0, 0]) + vec(2.0, -1.0, 0.5)) * 6
+    s["diff-robust-tuned"] = bytes([5, 1, 31, 10, 12, 8, 3, 20, 2]) + (
+        bytes([0x50]) + pose + bytes([1, 1, 1]) + bytes([0x51, 0, 100, 0, 0]) +
+        bytes([0x70, 1, 127, 0, 0, 0, 0, 0, 0]) + bytes([0x70, 1, 0, 127, 0, 0, 0, 0, 0])) * 8
+    s["diff-paper"] = bytes([5, 0, 0, 0, 3]) + (
+        bytes([0x00]) + pose + bytes([5, 253, 2]) + bytes([0x01, 0, 5, 5, 5]) +
+        bytes([0x02, 2, 9, 9, 9]) + small(0.5) + small(-0.5) + small(1.0) + bytes([40, 30, 20])) * 20
+    # a pose turned upside down under a filter that has not followed: the
+    # 6-axis step's ill-conditioned geometry
+    s["diff-paper-upside-down"] = bytes([5, 0, 1, 0, 97]) + (
+        bytes([0x00]) + pose + bytes([0, 0, 0]) + bytes([0x01, 1, 0, 127, 0, 1, 0, 0, 0]) +
+        bytes([0x01, 0, 0, 0, 0]) * 5 + bytes([0x00, 1, 0, 126, 3, 1, 0, 0, 0])) * 10
+    # target 6: counters and their limits at the edges of uint16_t, then long
+    # runs (op: bit 0 6-axis, bit 1 turning, bit 2 |a| set aside, bit 3 a
+    # magnet; a repeat byte of up to 2041 samples; a plausible() sample)
+    still = bytes([0, 0, 0, 0])
+    rest, turning, aside, magnet = (bytes([op, 255]) + still for op in (0x00, 0x02, 0x04, 0x08))
+    mixed = bytes([0x0A, 255]) + still + bytes([0x01, 255]) + still + bytes([0x09, 40]) + still
+    for name, limits, states, prog in (
+            # limits 65535 and counters at 65534, each driven past it first
+            ("max-rest", [131] * 5, [2] * 5, rest + turning + aside + magnet + mixed),
+            ("max-aside", [131] * 5, [2] * 5, aside + rest + magnet + mixed),
+            ("max-magnet", [131] * 5, [2] * 5, magnet + turning + rest + mixed),
+            ("max-turning", [131] * 5, [2] * 5, turning + magnet + mixed),
+            # limits 65534 with counters at them; init's limits; limits 0
+            ("near-max", [130] * 5, [3] * 5, rest + aside + magnet + turning + mixed),
+            ("given", [0] * 5, [3] * 5, rest + aside + magnet + turning + mixed),
+            ("zero", [132] * 5, [0] * 5, rest + aside + magnet + turning + mixed)):
+        s["counters-" + name] = (bytes([6, 0]) + still + bytes(limits) + bytes([1]) + bytes(states) +
+                                 bytes([255, 3]) + prog)
     return s
 
 
