@@ -13,7 +13,8 @@
  * PF_ASSERT(cond): checks programmer errors (NULL pointers). Runtime input
  * errors are never asserted; they are returned as negative pf_status codes.
  * Default: no-op, so firmware carries no assert strings. Define it as
- * assert(cond) or as a call into your fault handler while developing.
+ * assert(cond) (with <assert.h> included first, e.g. -include assert.h) or
+ * as a call into your fault handler while developing.
  */
 #ifndef PF_ASSERT
 #define PF_ASSERT(cond) ((void)0)
@@ -22,7 +23,10 @@
 /*
  * PF_INLINE: how pure math helpers are declared. They are small and called
  * in the per-sample path; `static inline` lets each translation unit inline
- * them without needing a separate object.
+ * them without needing a separate object. Another compiler's spelling of a
+ * static inline function (`static __inline`, `static __inline__`, or with a
+ * force-inline attribute) works the same; plain `static` would warn about
+ * every helper a file does not use.
  */
 #ifndef PF_INLINE
 #define PF_INLINE static inline
@@ -31,10 +35,14 @@
 /*
  * PF_RSQRT_INTEGER: 1 computes 1/sqrt(x) with a table-seeded Newton
  * iteration in Q31 fixed point (two steps of 32x32->64 multiplies, within
- * about half an ulp of the exact value, a tenth of the cost of the libm path
- * on a core without FPU); 0 uses 1.0f / sqrtf(x). Both give identical
- * results on every target, since both are built from exactly rounded or
- * integer operations only.
+ * 0.52 FLT_EPSILON of the exact value, relative: a tenth of the cost of the
+ * libm path on a core without FPU); 0 uses 1.0f / sqrtf(x), two correctly
+ * rounded operations and so not correctly rounded itself (within 0.75
+ * FLT_EPSILON, relative: 1.5 ulp; two instructions on an FPU). Each setting
+ * gives the same results on every target, since each is built from exactly
+ * rounded or integer operations only; the two settings differ from each
+ * other in the last bits. Both bounds are checked over every significand
+ * (tests/test_fixed.py, tests/test_options.py).
  */
 #ifndef PF_RSQRT_INTEGER
 #define PF_RSQRT_INTEGER 1
@@ -92,6 +100,9 @@
  */
 #ifndef PF_ROBUST_SLOW
 #define PF_ROBUST_SLOW 8u
+#endif
+#if PF_ROBUST_SLOW < 1 || PF_ROBUST_SLOW > 64 || (PF_ROBUST_SLOW & (PF_ROBUST_SLOW - 1)) != 0
+#error "pf_config.h: PF_ROBUST_SLOW must be a power of two from 1 to 64"
 #endif
 
 #endif /* PF_CONFIG_H */

@@ -55,6 +55,7 @@
 
 #include "pf.h"
 #include "pf_calib.h"
+#include "pf_paper.h" /* its equations, in every build (pf.h has it with the paper mode) */
 
 static char *tok(void)
 {
@@ -188,8 +189,13 @@ int main(void)
         } else if (!strcmp(op, "finit")) {
             pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
             p.dt_s = rf();
+#if PF_FUSION_PAPER
             p.paper.alpha = rf();
             p.paper.inclination_rad = rf();
+#else
+            (void)rf();
+            (void)rf();
+#endif
             p.mode = (uint32_t)ri();
             printf("%d", (int)pf_fusion_init(&filt, &p));
             pq(pf_fusion_quat(&filt));

@@ -1016,6 +1016,8 @@ static int close_q(pf_quat_t a, pf_quat_t b, double tol_deg)
  * hemisphere choice between q_gyr and q_am 180 deg apart (dot product
  * within 1e-3 of 0) may go either way in either build. */
 #define PF_FUZZ_DIFF_DEG 2.0e-4
+
+#if PF_FUSION_PAPER
 #define PF_FUZZ_SIN10 0.17364817766693033
 
 static double sin_angle(double ax, double ay, double az, double bx, double by, double bz)
@@ -1029,6 +1031,7 @@ static double cond(double s)
 {
     return (s < PF_FUZZ_SIN10) ? PF_FUZZ_SIN10 / (s > 1e-12 ? s : 1e-12) : 1.0;
 }
+#endif
 
 #if PF_FUSION_ROBUST
 static void diff_robust(cursor_t *c)
