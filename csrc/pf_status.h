@@ -34,7 +34,9 @@ typedef enum {
     PF_E_CALIB_SHAPE = -27,    /* solve: the best quadric is not an ellipsoid */
     PF_E_CALIB_COVERAGE = -28, /* solve: directions cover too little of the sphere */
     PF_E_CALIB_RESIDUAL = -29, /* solve: residual rms above the accepted limit */
-    PF_E_CALIB_STUCK = -30,    /* gyro solve: an axis reads one value throughout, or a mean
+    PF_E_CALIB_AXES = -30,     /* IMU solve: rotations about too few axes (degenerate) */
+    PF_E_CALIB_SATURATED = -31, /* IMU solve: a gyro axis saturated during a motion */
+    PF_E_CALIB_STUCK = -32,    /* gyro solve: an axis reads one value throughout, or a mean
                                   beyond any zero-rate offset: a stuck or railed sensor */
 
     /* ---- sensor parsing ---- */

@@ -81,14 +81,15 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0: 0..4, else its value mod 7)
+    # the seeds cover every target (byte 0: 0..4, 250 and up the IMU
+    # calibration, else its value mod 7)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
         t = b[0] if b else 0
-        targets.add(t if t < 5 else t % 7)
-    assert targets == {0, 1, 2, 3, 4, 5, 6}
+        targets.add(7 if t >= 250 else t if t < 5 else t % 7)
+    assert targets == {0, 1, 2, 3, 4, 5, 6, 7}
 
 
 def test_corpus_replays_clean(fuzzer):

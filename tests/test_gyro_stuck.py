@@ -40,7 +40,7 @@ def refused(raw, **kw):
 
 
 def test_status_code():
-    assert CalibStatus.E_CALIB_STUCK == _calib.STATUS_CODES["E_CALIB_STUCK"] == -30
+    assert CalibStatus.E_CALIB_STUCK == _calib.STATUS_CODES["E_CALIB_STUCK"] == -32
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
