@@ -1,12 +1,17 @@
-"""Soak benchmark: hours of simulated flight at 1 kHz through the batch path.
+"""Soak benchmark: hours of simulated flight at 1 kHz through the batch path,
+in both builds (Fusion and FusionFixed), with sensor faults.
 
-    .venv/bin/python bench/soak.py --hours 24            # 86.4 million samples
-    .venv/bin/python bench/soak.py --hours 1 --mode robust
+    .venv/bin/python bench/soak.py --hours 24            # 86.4 million samples per run
+    .venv/bin/python bench/soak.py --hours 1 --mode robust --build fixed
+    .venv/bin/python bench/soak.py --hours 1 --no-faults
 
 Checks, over every sample: no non-finite attitude, the quaternion norm stays
 within 1e-5 of 1 (the renormalisation works: no drift however long the run),
 only documented statuses, and the attitude error against the truth stays
-bounded. Prints the figures (and --json writes them).
+bounded; with faults, the error during each fault stays below its limit
+and is back within the fault-free error after a recovery time (FAULTS,
+LIMITS). Prints the figures (and --json writes them); exit status 1 if a
+check fails.
 
 The flight: the pyfusion simulator integrates its trajectory with a Python
 loop per sample (about 10 us each), too slow for 86.4 M samples, so this uses
@@ -25,6 +30,15 @@ bounded), which the accelerometer sees and the paper's method partly
 follows. The field is
 Shijiazhuang's (54.2 uT, dip 57.4 deg). Each chunk's noise is seeded by its
 index, so a run is reproducible and chunks are independent.
+
+Faults (--faults, the default of the command line): from the second minute
+on, one fault per FAULT_PERIOD_S, in turn (FAULTS): accelerometer and
+magnetometer dropouts (NaN rows, as a failed read gives), NaN bursts on the
+gyro and on every sensor, a magnetometer, a gyro and an accelerometer stuck
+at the value they read when the fault began, the gyro pinned at a rail of
+0.5 rad/s while the body turns faster, and the accelerometer clipped at +-2 g
+(the MPU6050's smallest range) through a dash. The flight and the faults
+are a function of time only, so chunks are independent.
 """
 import argparse
 import json
@@ -119,51 +133,187 @@ def chunk(k0, n, rate_hz, seed, clean=False):
     return q, gyr, acc, mag
 
 
+# (name, duration s): one at a time, FAULT_PERIOD_S apart, from FAULT_START_S on
+FAULTS = [
+    ("acc dropout", 2.0),
+    ("mag dropout", 10.0),
+    ("gyro NaN burst", 0.1),
+    ("stuck mag", 10.0),
+    ("stuck gyro", 1.0),
+    ("NaN burst, all sensors", 0.05),
+    ("stuck acc", 2.0),
+    ("gyro at a 0.5 rad/s rail", 3.0),
+    ("acc clipped at 2 g", 0.0),  # through the dash that follows the fault's start
+]
+FAULT_PERIOD_S = 150.0
+FAULT_START_S = 90.0
+GYRO_RAIL = 0.5  # rad/s
+
+
+def fault_at(t):
+    """(index into FAULTS, start time s) of the fault window holding each
+    time t, or index -1: an array of indices and one of starts."""
+    rel = t - FAULT_START_S
+    slot = np.floor(rel / FAULT_PERIOD_S)
+    start = FAULT_START_S + slot * FAULT_PERIOD_S
+    kind = (slot % len(FAULTS)).astype(int)
+    on = (rel >= 0) & (t - start < _durations(start, kind))
+    return np.where(on, kind, -1), start
+
+
+def _durations(start, k):
+    """The fault of slot k starting at `start`: its length in s (the
+    clipped accelerometer's lasts to the end of the next dash: dashes start
+    2.5 s into every 5 s and last 0.4 s)."""
+    dur = np.array([d for _, d in FAULTS])[k]
+    clip = np.array([name == "acc clipped at 2 g" for name, _ in FAULTS])[k]
+    dash_end = (np.floor((start - 2.5) / 5.0) + 1.0) * 5.0 + 2.9
+    return np.where(clip, dash_end - start, dur)
+
+
+def apply_faults(t, rate_hz, seed, gyr, acc, mag):
+    """The fault schedule on one chunk's samples (times t), in place. A
+    stuck sensor holds a reading of the instant its fault began, generated
+    on its own (chunk of one sample), so the schedule does not depend on
+    how the run is cut into chunks. Returns the fault index per sample
+    (-1: none)."""
+    kind, start = fault_at(t)
+    names = [name for name, _ in FAULTS]
+    for k in np.unique(kind[kind >= 0]):
+        sel = kind == k
+        name = names[k]
+        if name in ("acc dropout",):
+            acc[sel] = np.nan
+        elif name == "mag dropout":
+            mag[sel] = np.nan
+        elif name == "gyro NaN burst":
+            gyr[sel] = np.nan
+        elif name == "NaN burst, all sensors":
+            gyr[sel] = acc[sel] = mag[sel] = np.nan
+        elif name.startswith("stuck"):
+            for t0 in np.unique(start[sel]):
+                k0 = int(round(t0 * rate_hz))
+                _, g0, a0, m0 = chunk(k0, 1, rate_hz, seed)
+                rows = sel & (start == t0)
+                if name == "stuck mag":
+                    mag[rows] = m0[0]
+                elif name == "stuck gyro":
+                    gyr[rows] = g0[0]
+                else:
+                    acc[rows] = a0[0]
+        elif name.startswith("gyro at"):
+            gyr[sel] = np.clip(gyr[sel], -GYRO_RAIL, GYRO_RAIL)
+        else:
+            acc[sel] = np.clip(acc[sel], -2.0 * G, 2.0 * G)
+    return kind
+
+
 def angle_deg(qa, qb):
     d = np.abs(np.sum(qa * qb, axis=1) / (np.linalg.norm(qa, axis=1) * np.linalg.norm(qb, axis=1)))
     return 2.0 * np.degrees(np.arccos(np.minimum(d, 1.0)))
 
 
+# After a fault ends, the time the error is given to come back within the
+# fault-free error (RECOVER_MARGIN above the fault-free maximum): the paper
+# mode's correction time constant is 0.5 s; the robust mode corrects the
+# heading with tau_mag_s = 7 s, and after a disturbance it first needs
+# mag_ok ticks of a steady field (pf_robust.c) and then the heading loop.
+# After a fault ends, the time the error is given to come back within
+# RECOVER_MARGIN_DEG of the fault-free maximum (the same flight's without
+# the faults): the paper mode corrects with
+# a 0.5 s time constant; the robust mode corrects the heading with
+# tau_mag_s = 7 s, and a large attitude error makes its bias integrator
+# learn a wrong bias, which decays with tau_bias_motion_s = 30 s: three of
+# those.
+RECOVERY_S = {"paper": 5.0, "robust": 90.0}
+RECOVER_MARGIN_DEG = 0.5
+# During a fault and 1 s after it, the error may exceed the fault-free
+# maximum by at most how far the body turned during the fault plus
+# BOUND_MARGIN_DEG: a filter that holds its attitude through a dropout or a
+# NaN burst, or that sets a stuck or railed sensor aside, does no worse. The
+# paper's method has no fault handling: it follows a stuck magnetometer,
+# accelerometer or gyro wherever they lead (up to 180 deg), so those three
+# are checked for recovery only.
+BOUND_MARGIN_DEG = 2.0
+UNBOUNDED = {"paper": {"stuck mag", "stuck acc", "stuck gyro"}, "robust": set()}
+
+
+def _runner(mode, build, dt, alpha):
+    """A filter of the mode and build, as a function (gyr, acc, mag) ->
+    (q (n, 4) float64, status (n,)) over consecutive chunks."""
+    mod = importlib.import_module("pyfusion._fusion_fx" if build == "fixed" else "pyfusion._fusion")
+    if mode == "paper" and build == "float":
+        return pyfusion.Fusion(dt, alpha, inclination_rad=DIP).update_batch
+    core = mod.FusionCore(dt, alpha, DIP, mode=mod.MODE_ROBUST if mode == "robust" else mod.MODE_PAPER)
+
+    def run(g, a, m):
+        n = g.shape[0]
+        qo, so = np.empty((n, 4), np.float32), np.empty(n, np.int8)
+        core.update_batch(np.ascontiguousarray(g, np.float32), np.ascontiguousarray(a, np.float32),
+                          np.ascontiguousarray(m, np.float32), np.ones(n, np.uint8), qo, so)
+        return qo.astype(np.float64), so
+    return run
+
+
 def soak(samples, rate_hz=1000.0, chunk_n=1_000_000, mode="paper", alpha=None, seed=2026,
-         progress=None):
+         progress=None, build="float", faults=False):
+    """The run's figures. With faults, a second filter flies the same flight
+    without them: its maximum error (after the first minute) is the
+    fault-free maximum the checks compare with."""
     dt = 1.0 / rate_hz
     alpha = 0.5 * dt / 0.5 if alpha is None else alpha  # correction time constant 0.5 s
-    if mode == "paper":
-        f = pyfusion.Fusion(dt, alpha, inclination_rad=DIP)
-        run = f.update_batch
-    else:
-        core = _fusion.FusionCore(dt, alpha, DIP, mode=_fusion.MODE_ROBUST)
-
-        def run(g, a, m):
-            n = g.shape[0]
-            qo, so = np.empty((n, 4), np.float32), np.empty(n, np.int8)
-            core.update_batch(np.ascontiguousarray(g, np.float32), np.ascontiguousarray(a, np.float32),
-                              np.ascontiguousarray(m, np.float32), np.ones(n, np.uint8), qo, so)
-            return qo.astype(np.float64), so
+    run = _runner(mode, build, dt, alpha)
+    run_clean = _runner(mode, build, dt, alpha) if faults else None
     stats = dict(samples=0, nonfinite=0, max_norm_dev=0.0, max_err_deg=0.0, sum_err2=0.0, n_err=0,
-                 max_err_after_1h_deg=0.0, statuses={}, worst_chunk_err_deg=[])
+                 max_err_after_1h_deg=0.0, statuses={}, worst_chunk_err_deg=[],
+                 mode=mode, build=build, faults={}, fault_free_max_err_deg=0.0)
     settle = int(60 * rate_hz)  # the first minute: initial convergence (robust: tau_mag 10 s)
+    recover = RECOVERY_S[mode]
+    # per fault occurrence (start time): max error during it and during the
+    # recovery window, and the max error once recovered (the rest of its slot)
+    occ = {}
     t0 = time.perf_counter()
     k0 = 0
     while k0 < samples:
         n = min(chunk_n, samples - k0)
         q_true, g, a, m = chunk(k0, n, rate_hz, seed)
+        t = (k0 + np.arange(n)) * dt
+        lo = max(0, settle - k0)
+        if faults:
+            qc, _ = run_clean(g, a, m)
+            ec = angle_deg(qc[lo:], q_true[lo:])
+            if ec.size:
+                stats["fault_free_max_err_deg"] = max(stats["fault_free_max_err_deg"],
+                                                      float(np.nanmax(ec)))
+            apply_faults(t, rate_hz, seed, g, a, m)
         q, st = run(g, a, m)
         fin = np.all(np.isfinite(q), axis=1)
         stats["nonfinite"] += int((~fin).sum())
         nd = np.abs(np.linalg.norm(q[fin], axis=1) - 1.0)
         stats["max_norm_dev"] = max(stats["max_norm_dev"], float(nd.max()) if nd.size else 0.0)
-        err = angle_deg(q[fin], q_true[fin])
-        lo = max(0, settle - k0)
-        e = err[lo:]
+        err = np.full(n, np.nan)
+        err[fin] = angle_deg(q[fin], q_true[fin])
+        if faults:
+            _fault_windows(occ, t, err, q_true, recover)
+            # fault-free figures: outside the fault and its recovery window
+            clear = _clear(t, recover)
+            err_clear = np.where(clear, err, np.nan)
+        else:
+            err_clear = err
+        e = err_clear[lo:]
+        e = e[np.isfinite(e)]
         if e.size:
             stats["max_err_deg"] = max(stats["max_err_deg"], float(e.max()))
             stats["sum_err2"] += float(np.sum(e * e))
             stats["n_err"] += int(e.size)
             if k0 + n > 3600 * rate_hz:
-                stats["max_err_after_1h_deg"] = max(stats["max_err_after_1h_deg"],
-                                                    float(err[max(0, int(3600 * rate_hz) - k0):].max()))
-        stats["worst_chunk_err_deg"].append(round(float(err.max()), 4))
+                late = err_clear[max(0, int(3600 * rate_hz) - k0):]
+                late = late[np.isfinite(late)]
+                if late.size:
+                    stats["max_err_after_1h_deg"] = max(stats["max_err_after_1h_deg"],
+                                                        float(late.max()))
+        stats["worst_chunk_err_deg"].append(round(float(np.nanmax(err_clear)), 4)
+                                            if np.isfinite(err_clear).any() else 0.0)
         for s_, c in zip(*np.unique(st, return_counts=True)):
             stats["statuses"][int(s_)] = stats["statuses"].get(int(s_), 0) + int(c)
         k0 += n
@@ -174,11 +324,91 @@ def soak(samples, rate_hz=1000.0, chunk_n=1_000_000, mode="paper", alpha=None, s
                      f"  max |q|-1 {stats['max_norm_dev']:.2e}  {el:.0f} s")
     stats["rms_err_deg"] = math.sqrt(stats["sum_err2"] / max(1, stats["n_err"]))
     stats["elapsed_s"] = time.perf_counter() - t0
-    stats["mode"], stats["alpha"], stats["rate_hz"] = mode, alpha, rate_hz
+    stats["alpha"], stats["rate_hz"] = alpha, rate_hz
+    if faults:
+        stats["faults"] = _fault_summary(occ)
     final = q[-1] if q.shape[0] else np.array([1.0, 0, 0, 0])
     stats["final_norm_dev"] = float(abs(np.linalg.norm(final) - 1.0))
     del stats["sum_err2"], stats["n_err"]
     return stats
+
+
+def _clear(t, recover):
+    """Times outside every fault and its recovery window."""
+    rel = t - FAULT_START_S
+    slot_start = FAULT_START_S + np.floor(rel / FAULT_PERIOD_S) * FAULT_PERIOD_S
+    k = (np.floor(rel / FAULT_PERIOD_S) % len(FAULTS)).astype(int)
+    return (rel < 0) | (t >= slot_start + _durations(slot_start, k) + recover)
+
+
+def _fault_windows(occ, t, err, q_true, recover):
+    """Fold one chunk into the per-occurrence records: the max error during
+    the fault and 1 s after it, the body's largest turn during the fault
+    from its attitude at the fault's start, the max error once the recovery
+    time is over (to the end of the slot)."""
+    rel = t - FAULT_START_S
+    ok = rel >= 0
+    if not ok.any():
+        return
+    slot = np.floor(rel / FAULT_PERIOD_S)
+    start = FAULT_START_S + slot * FAULT_PERIOD_S
+    k = (slot % len(FAULTS)).astype(int)
+    end = start + _durations(start, k)
+    for s0 in np.unique(start[ok]):
+        sel = ok & (start == s0)
+        kk = int(k[sel][0])
+        e0 = float(end[sel][0])
+        rec = occ.setdefault(float(s0), dict(kind=kk, during=0.0, rot=0.0, after=0.0, nonfinite=0))
+        during = sel & (t <= e0 + 1.0)
+        after = sel & (t >= e0 + recover)
+        turn = sel & (t <= e0)
+        if turn.any():
+            q0 = truth(np.array([s0]))
+            rot = angle_deg(q_true[turn], np.repeat(q0, int(turn.sum()), axis=0))
+            rec["rot"] = max(rec["rot"], float(rot.max()))
+        for name, m in (("during", during), ("after", after)):
+            v = err[m]
+            rec["nonfinite"] += int(np.isnan(v).sum())
+            v = v[np.isfinite(v)]
+            if v.size:
+                rec[name] = max(rec[name], float(v.max()))
+
+
+def _fault_summary(occ):
+    """Per fault kind: occurrences, the worst error during a fault, the
+    worst excess over the body's turn, and the worst once recovered."""
+    out = {}
+    for rec in occ.values():
+        name = FAULTS[rec["kind"]][0]
+        d = out.setdefault(name, dict(n=0, max_during_deg=0.0, max_during_less_turn_deg=-1e9,
+                                      max_after_deg=0.0))
+        d["n"] += 1
+        d["max_during_deg"] = round(max(d["max_during_deg"], rec["during"]), 4)
+        d["max_during_less_turn_deg"] = round(max(d["max_during_less_turn_deg"],
+                                                  rec["during"] - rec["rot"]), 4)
+        d["max_after_deg"] = round(max(d["max_after_deg"], rec["after"]), 4)
+    return out
+
+
+def check(stats):
+    """The soak's pass criteria: a list of failures (empty: pass)."""
+    bad = []
+    if stats["nonfinite"]:
+        bad.append(f"{stats['nonfinite']} non-finite attitudes")
+    if stats["max_norm_dev"] > 1e-5:
+        bad.append(f"| |q| - 1 | up to {stats['max_norm_dev']:.2e}")
+    if not set(stats["statuses"]) <= {0, -1, -2, -3, -4, -5}:
+        bad.append(f"statuses {sorted(stats['statuses'])}")
+    base = stats.get("fault_free_max_err_deg", stats["max_err_deg"])
+    for name, d in stats.get("faults", {}).items():
+        if name not in UNBOUNDED[stats["mode"]] and \
+                d["max_during_less_turn_deg"] > base + BOUND_MARGIN_DEG:
+            bad.append(f"{name}: {d['max_during_less_turn_deg']:.2f} deg beyond the body's turn "
+                       f"during the fault (fault-free max {base:.2f} + {BOUND_MARGIN_DEG})")
+        if d["max_after_deg"] > base + RECOVER_MARGIN_DEG:
+            bad.append(f"{name}: {d['max_after_deg']:.2f} deg after recovery "
+                       f"(fault-free max {base:.2f} + {RECOVER_MARGIN_DEG})")
+    return bad
 
 
 def main(argv=None):
@@ -186,22 +416,32 @@ def main(argv=None):
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--chunk", type=int, default=1_000_000)
-    ap.add_argument("--mode", choices=["paper", "robust"], default="paper")
+    ap.add_argument("--mode", choices=["paper", "robust", "both"], default="both")
+    ap.add_argument("--build", choices=["float", "fixed", "both"], default="both")
+    ap.add_argument("--no-faults", dest="faults", action="store_false",
+                    help="the flight without the fault schedule")
     ap.add_argument("--alpha", type=float, default=None, help="default: time constant 0.5 s")
     ap.add_argument("--json", help="write the figures here")
     args = ap.parse_args(argv)
     n = int(round(args.hours * 3600 * args.rate))
-    stats = soak(n, args.rate, args.chunk, args.mode, args.alpha, progress=lambda s: print(s, flush=True))
-    worst = stats.pop("worst_chunk_err_deg")
-    print(json.dumps(stats, indent=1))
-    ok = stats["nonfinite"] == 0 and stats["max_norm_dev"] <= 1e-5
-    print(f"per-chunk max error: first {worst[:3]} last {worst[-3:]}")
-    print("PASS" if ok else "FAIL")
+    runs = []
+    for mode in (["paper", "robust"] if args.mode == "both" else [args.mode]):
+        for build in (["float", "fixed"] if args.build == "both" else [args.build]):
+            print(f"--- {mode} mode, {build} build, faults {'on' if args.faults else 'off'}")
+            stats = soak(n, args.rate, args.chunk, mode, args.alpha, build=build,
+                         faults=args.faults, progress=lambda s: print(s, flush=True))
+            worst = stats.pop("worst_chunk_err_deg")
+            print(json.dumps(stats, indent=1))
+            print(f"per-chunk max error: first {worst[:3]} last {worst[-3:]}")
+            bad = check(stats)
+            print("PASS" if not bad else "FAIL: " + "; ".join(bad))
+            stats["worst_chunk_err_deg"] = worst
+            stats["failures"] = bad
+            runs.append(stats)
     if args.json:
-        stats["worst_chunk_err_deg"] = worst
         with open(args.json, "w") as fh:
-            json.dump(stats, fh, indent=1)
-    return 0 if ok else 1
+            json.dump(runs, fh, indent=1)
+    return 0 if all(not r["failures"] for r in runs) else 1
 
 
 if __name__ == "__main__":
