@@ -22,6 +22,37 @@
 
 static const pf_paper_params_t pf_paper_defaults = PF_PAPER_PARAMS_DEFAULT;
 
+/* sin and cos of x, |x| <= pi/4, from their Taylor series to x^11 and x^12
+ * (the first terms dropped are below 7e-12), by Horner's rule. */
+static void pf_sincos_small(float x, float *s, float *c)
+{
+    float x2 = x * x;
+    *s = x * (1.0f - x2 * (1.6666667e-1f - x2 * (8.3333333e-3f - x2 * (1.9841270e-4f -
+             x2 * (2.7557319e-6f - x2 * 2.5052108e-8f)))));
+    *c = 1.0f - x2 * (0.5f - x2 * (4.1666668e-2f - x2 * (1.3888889e-3f - x2 * (2.4801587e-5f -
+             x2 * (2.7557319e-7f - x2 * 2.0876757e-9f)))));
+}
+
+/* sin and cos of a dip x in [-pi/2, pi/2] from IEEE + - * / only, not
+ * libm's sinf / cosf, whose last bit differs between C libraries: the
+ * reference field, and so every output of a filter given its inclination,
+ * is then the same on the host and on the firmware (tests/test_cores.py).
+ * Beyond pi/4 from the complement y = pi/2 - |x|, taken as
+ * (float(pi/2) - |x|) + (pi/2 - float(pi/2)): the first difference is
+ * exact (Sterbenz), so a dip near 90 deg keeps its small cosine to a few
+ * units in its last place (tests/test_fusion_dip.py). */
+static void pf_sincos_dip(float x, float *s, float *c)
+{
+    float ax = pf_absf(x), sy, cy;
+    if (ax <= 0.78539819f) {
+        pf_sincos_small(x, s, c);
+        return;
+    }
+    pf_sincos_small((1.5707964f - ax) + -4.3711390e-8f, &sy, &cy);
+    *s = pf_lt0(x) ? -cy : cy;
+    *c = sy;
+}
+
 pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *params)
 {
     const pf_paper_params_t *p = params;
@@ -55,8 +86,8 @@ pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *pa
     s->ref = pf_paper_ref_from_dip(0.0f, 1.0f);
     if (pf_isfinite(p->inclination_rad)) {
         /* Trigonometry once at init, never per sample. */
-        float si = sinf(p->inclination_rad);
-        float ci = cosf(p->inclination_rad);
+        float si, ci;
+        pf_sincos_dip(p->inclination_rad, &si, &ci);
         if (ci > 1.0e-3f) {
             s->ref = pf_paper_ref_from_dip(si, ci);
             s->flags = PF_ATT_REF;

@@ -4,8 +4,10 @@
  * (tests/test_sanitizers.py builds it, writes the vectors, runs it and
  * compares its output bit for bit with the Python extension's).
  *
- * Input on stdin, one command per line; floats are the hexadecimal bit
- * patterns of float32 values, integers decimal. Output: one line per
+ * Input on stdin (built with -DPF_VECTORS_INPUT="path": from that file, as
+ * tests/test_cores.py runs it on emulated Cortex-M cores), one command per
+ * line; floats are the hexadecimal bit patterns of float32 values, integers
+ * decimal. Output: one line per
  * command, statuses and integers decimal, floats as 8 hex digits.
  *
  *   rsqrt X                      -> r
@@ -133,9 +135,15 @@ static pf_calib_solve_params_t rsp(void)
     return sp;
 }
 
+/* The longest command line read (fbatch rows and the calibration commands
+ * are a few hundred characters); a small RAM part builds it smaller. */
+#ifndef PF_VECTORS_LINE
+#define PF_VECTORS_LINE 4096
+#endif
+
 int main(void)
 {
-    static char line[4096];
+    static char line[PF_VECTORS_LINE];
     static pf_fusion_t filt;
     static pf_calib_gyro_t cg;
     static pf_calib_fit_t cf;
@@ -151,6 +159,10 @@ int main(void)
         (void)pf_calib_imu_init(&ci, &ip0);
     }
 
+#ifdef PF_VECTORS_INPUT
+    /* an emulated core reads the commands from a host file (semihosting) */
+    if (freopen(PF_VECTORS_INPUT, "r", stdin) == NULL) return 4;
+#endif
     while (fgets(line, sizeof line, stdin)) {
         char *op = strtok(line, " \t\r\n");
         if (op == NULL) continue;
