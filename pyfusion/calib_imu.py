@@ -25,13 +25,16 @@ Example::
     print(cal.quality.rms_deg, cal.quality.axis_coverage)
     open("imu_cal.h", "w").write(cal.to_c_header("PF_CAL"))   # PF_CAL_GYRO, PF_CAL_ACC, ...
 """
+from __future__ import annotations
+
 import dataclasses
 import math
-from typing import Optional
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from . import _calib, _calib_imu, calib
+from . import _calib_imu, calib
 from ._validate import as_real
 from .calib import CalibrationError, CalibStatus
 
@@ -45,10 +48,10 @@ __all__ = [
 ]
 
 #: Most poses the device's state keeps (PF_CALIB_IMU_MAX_POSES); later poses are ignored.
-IMU_MAX_POSES = _calib_imu.MAX_POSES
+IMU_MAX_POSES: int = _calib_imu.MAX_POSES
 #: Fewest poses calibrate_imu accepts by default (min_poses).
-IMU_MIN_POSES = 12
-ACCEL_FS_G = (2, 4, 8, 16)
+IMU_MIN_POSES: int = 12
+ACCEL_FS_G: Tuple[int, ...] = (2, 4, 8, 16)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,15 +68,18 @@ class AffineCalibration(calib._Calibration):
     unit: str
     field: float = 1.0  # |c| the fit normalised to (the accelerometer's acc_field)
 
-    def affine(self):
+    def affine(self) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(b, M)`` as float64 copies of the float32 values."""
         return (np.array(self.b, dtype=np.float64), np.array(self.m, dtype=np.float64))
 
-    def apply(self, raw):
+    def apply(self, raw: ArrayLike) -> NDArray[np.float64]:
         """Raw samples (N, 3) -> calibrated (N, 3) by ``pf_calib_affine_apply``."""
         return self.apply_affine(raw)
 
-    def _c_decl(self, name):
+    def _affine_args(self) -> Tuple[str, List[float], Any]:
+        raise TypeError("AffineCalibration stores its affine form itself")
+
+    def _c_decl(self, name: str) -> List[str]:
         rows = ", ".join(calib._vec_c(r) for r in self.m)
         return [
             f"/* {self.sensor}: c = M (raw - b), {self.unit}. */",
@@ -137,9 +143,10 @@ class ImuCalibration:
     gyro_fs_dps: int
     accel_fs_g: int
     acc_field: float
-    notes: tuple = ()
+    notes: Tuple[str, ...] = ()
 
-    def apply(self, gyro_raw, acc_raw, mag_raw=None):
+    def apply(self, gyro_raw: ArrayLike, acc_raw: ArrayLike,
+              mag_raw: Optional[ArrayLike] = None) -> Tuple[NDArray[np.float64], ...]:
         """Raw counts -> (gyro rad/s, accelerometer in acc_field units), each
         (N, 3), plus the magnetometer when ``mag_raw`` is given (and a
         magnetometer calibration is part of this one)."""
@@ -150,7 +157,7 @@ class ImuCalibration:
             raise ValueError("mag_raw: this calibration has no magnetometer part")
         return out + (self.mag.apply(mag_raw),)
 
-    def affine(self):
+    def affine(self) -> Dict[str, Tuple[NDArray[np.float64], NDArray[np.float64]]]:
         """``{"gyro": (b, M), "acc": (b, M)[, "mag": (b, M)]}``: what the
         device's calibration file stores per sensor."""
         out = {"gyro": self.gyro.affine(), "acc": self.acc.affine()}
@@ -158,7 +165,7 @@ class ImuCalibration:
             out["mag"] = self.mag.affine()
         return out
 
-    def with_gyro_bias(self, bias_lsb):
+    def with_gyro_bias(self, bias_lsb: ArrayLike) -> ImuCalibration:
         """The same calibration with the gyro offset replaced, e.g. by a bias
         measured at rest at start-up (``calibrate_gyro(...).bias_lsb``): the
         3x3 is a property of the chip, the bias drifts with time and
@@ -169,12 +176,12 @@ class ImuCalibration:
         g = dataclasses.replace(self.gyro, b=b.astype(np.float32).astype(np.float64))
         return dataclasses.replace(self, gyro=g)
 
-    def to_c_header(self, name="PF_CAL", guard=None):
+    def to_c_header(self, name: str = "PF_CAL", guard: Optional[str] = None) -> str:
         """A C header with ``static const pf_calib_affine_t`` constants
         ``<name>_GYRO``, ``<name>_ACC`` (and ``<name>_MAG``)."""
-        return calib.c_header({name: self}, guard or (calib._check_name(name) + "_H"))
+        return calib.c_header({name: self}, guard or (calib._check_name(name) + "_H"))  # type: ignore[dict-item]
 
-    def _c_decl(self, name):
+    def _c_decl(self, name: str) -> List[str]:
         q = self.quality
         lines = [
             f"/* IMU calibration from {q.n_poses} poses and {q.n_motions} motions: gravity "
@@ -192,33 +199,13 @@ class ImuCalibration:
 
 # ---- arguments -----------------------------------------------------------------
 
-def _int16_rows(value, name, n=None):
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:
-        raise TypeError(f"{name}: cannot be converted to an array ({exc})") from None
-    if arr.dtype == object or arr.dtype == np.bool_ or not (
-            np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise TypeError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name}: expected shape (N, 3), got {arr.shape}")
-    if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name}: expected {n} rows (one per IMU sample), got {arr.shape[0]}")
-    if np.issubdtype(arr.dtype, np.floating):
-        if not np.isfinite(arr).all() or (arr != np.round(arr)).any():
-            raise ValueError(f"{name}: raw counts must be integers")
-    if arr.size and (arr.min() < -32768 or arr.max() > 32767):
-        raise ValueError(f"{name}: raw counts must lie in the int16 range -32768..32767")
-    return np.ascontiguousarray(arr, dtype=np.int16)
-
-
-def _choice(value, name, options):
+def _choice(value: Any, name: str, options: Sequence[Any]) -> int:
     if isinstance(value, (bool, np.bool_)) or value not in options:
         raise ValueError(f"{name}: must be one of {', '.join(str(o) for o in options)}, got {value!r}")
     return options.index(value)
 
 
-def _mag_affine(mag_calibration):
+def _mag_affine(mag_calibration: Any) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
     if isinstance(mag_calibration, calib._Calibration):
         b, m = mag_calibration.affine()
     else:
@@ -240,7 +227,7 @@ _WHY = {
 }
 
 
-def _refusal(status, q, p):
+def _refusal(status: int, q: ImuQuality, p: Dict[str, Any]) -> str:
     s = CalibStatus(status)
     if s == CalibStatus.E_CALIB_FEW:
         return (f"too few static poses: {q.n_poses}, at least {p['min_poses']} needed; hold the "
@@ -273,12 +260,15 @@ def _refusal(status, q, p):
     return _WHY.get(s, s.name)
 
 
-def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_calibration=None,
-                  gyro_fs_dps=250, accel_fs_g=2, acc_field=1.0, mag_reject=-4096,
-                  still_dps=0.5, still_g=0.05, settle_s=0.1, min_pose_s=0.5,
-                  min_poses=IMU_MIN_POSES,
-                  max_std_dps=0.25, min_axis_coverage=0.1, max_condition=1e4, iterations=20,
-                  mag_weight=1.0, max_rms_deg=0.5):
+def calibrate_imu(gyro_raw: ArrayLike, acc_raw: ArrayLike, dt_s: float, *,
+                  mag_raw: Optional[ArrayLike] = None, mag_new: Optional[ArrayLike] = None,
+                  mag_calibration: Any = None, gyro_fs_dps: int = 250, accel_fs_g: int = 2,
+                  acc_field: float = 1.0, mag_reject: Optional[int] = -4096,
+                  still_dps: float = 0.5, still_g: float = 0.05, settle_s: float = 0.1,
+                  min_pose_s: float = 0.5, min_poses: int = IMU_MIN_POSES,
+                  max_std_dps: float = 0.25, min_axis_coverage: float = 0.1,
+                  max_condition: float = 1e4, iterations: int = 20, mag_weight: float = 1.0,
+                  max_rms_deg: float = 0.5) -> ImuCalibration:
     """Gyro 3x3 + bias and accelerometer 9-parameter calibration from a
     session of static poses joined by rotations; returns ``ImuCalibration``.
 
@@ -308,9 +298,9 @@ def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_ca
     axes (E_CALIB_AXES), and a singular or inconsistent fit (E_CALIB_SINGULAR,
     E_CALIB_RESIDUAL); ValueError / TypeError for malformed arguments.
     """
-    g = _int16_rows(gyro_raw, "gyro_raw")
+    g = calib._as_int16_rows(gyro_raw, "gyro_raw")
     n = g.shape[0]
-    a = _int16_rows(acc_raw, "acc_raw", n)
+    a = calib._as_int16_rows(acc_raw, "acc_raw", n)
     dt = as_real(dt_s, "dt_s")
     if not (math.isfinite(dt) and 0.0 < dt <= 0.1):
         raise ValueError(f"dt_s: must lie in (0, 0.1], got {dt_s}")
@@ -324,7 +314,7 @@ def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_ca
         rej = int(mag_reject)
     notes = []
     if mag_raw is not None:
-        m = _int16_rows(mag_raw, "mag_raw", n)
+        m = calib._as_int16_rows(mag_raw, "mag_raw", n)
         if mag_new is None:
             new = np.ones(n, np.uint8)
         else:
@@ -376,7 +366,7 @@ def calibrate_imu(gyro_raw, acc_raw, dt_s, *, mag_raw=None, mag_new=None, mag_ca
         calib._as_pos(acc_field, "acc_field"), mn, calib._as_pos(max_std_dps, "max_std_dps"),
         cov, cond, it, wm, calib._as_pos(max_rms_deg, "max_rms_deg"))
     q = ImuQuality(**qd)
-    if status != 0:
+    if status != 0 or res is None:
         err = CalibrationError(status, _refusal(status, q, params))
         err.quality = q  # what the solve saw before it refused
         raise err

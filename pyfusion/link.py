@@ -13,12 +13,14 @@ discarded bytes and lost sequence numbers; :class:`Port` talks to a board
 over pyserial (``pip install pyfusion-ahrs[device]``), any pyserial URL
 (a device path, ``loop://``, ``socket://host:port``).
 """
+from __future__ import annotations
+
 import binascii
 import dataclasses
 import math
 import struct
 import time
-from typing import NamedTuple
+from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
@@ -69,12 +71,12 @@ class LinkError(RuntimeError):
     """The board did not answer as the protocol says."""
 
 
-def crc16(data, crc=0xFFFF):
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
     """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection)."""
     return binascii.crc_hqx(bytes(data), crc)
 
 
-def encode(msg_type, seq, payload=b""):
+def encode(msg_type: int, seq: int, payload: bytes = b"") -> bytes:
     """One frame."""
     payload = bytes(payload)
     if len(payload) > MAX_PAYLOAD:
@@ -99,15 +101,15 @@ class Decoder:
     on the way).
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._buf = bytearray()
         self.frames = self.crc_errors = self.bad_length = self.skipped = self.lost = 0
-        self._last_seq = None
+        self._last_seq: Optional[int] = None
 
-    def feed(self, data):
+    def feed(self, data: bytes) -> List[Frame]:
         """Adds bytes; returns the complete good frames among them, in order."""
         self._buf += data
-        out = []
+        out: List[Frame] = []
         buf = self._buf
         while True:
             i = buf.find(SYNC)
@@ -143,7 +145,8 @@ class Decoder:
             out.append(f)
         return out
 
-    def counters(self):
+    def counters(self) -> Dict[str, int]:
+        """The counters by name."""
         return {"frames": self.frames, "crc_errors": self.crc_errors,
                 "bad_length": self.bad_length, "skipped": self.skipped, "lost": self.lost}
 
@@ -159,11 +162,11 @@ class Raw(NamedTuple):
     flags: int      # RAW_MAG_NEW | RAW_MAG_OVERFLOW | RAW_SATURATED
 
     @property
-    def mag_new(self):
+    def mag_new(self) -> bool:
         return bool(self.flags & RAW_MAG_NEW)
 
     @property
-    def mag_usable(self):
+    def mag_usable(self) -> bool:
         return (self.flags & (RAW_MAG_NEW | RAW_MAG_OVERFLOW)) == RAW_MAG_NEW
 
 
@@ -200,10 +203,10 @@ class DeviceInfo:
     mag_rejected: int
     saturated: int
 
-    def ranges(self):
+    def ranges(self) -> Dict[str, float]:
         """The sensor settings in physical units (data-sheet tables)."""
         from . import sensors
-        out = {"gyro_range_dps": 250 << self.gyro_fs, "accel_range_g": 2 << self.accel_fs,
+        out: Dict[str, float] = {"gyro_range_dps": 250 << self.gyro_fs, "accel_range_g": 2 << self.accel_fs,
                "gyro_lsb_per_dps": sensors.MPU6050_GYRO_LSB_PER_DPS[self.gyro_fs],
                "accel_lsb_per_g": sensors.MPU6050_ACCEL_LSB_PER_G[self.accel_fs]}
         if self.mag_chip == "hmc5883l":
@@ -221,32 +224,32 @@ class Ack(NamedTuple):
     result: int
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return self.result == 0
 
     @property
-    def reason(self):
+    def reason(self) -> str:
         return ACK_RESULTS.get(self.result, f"result {self.result}")
 
 
-def _check_len(payload, n, what):
+def _check_len(payload: bytes, n: int, what: str) -> None:
     if len(payload) != n:
         raise ValueError(f"{what}: payload of {len(payload)} bytes, expected {n}")
 
 
-def parse_raw(payload):
+def parse_raw(payload: bytes) -> Raw:
     _check_len(payload, _RAW.size, "raw")
     v = _RAW.unpack(payload)
     return Raw(v[0], v[1:4], v[4], v[5:8], v[8:11], v[11])
 
 
-def parse_attitude(payload):
+def parse_attitude(payload: bytes) -> Attitude:
     _check_len(payload, _ATT.size, "attitude")
     v = _ATT.unpack(payload)
     return Attitude(v[0], v[1:5], v[5], v[6])
 
 
-def parse_info(payload):
+def parse_info(payload: bytes) -> DeviceInfo:
     _check_len(payload, _INFO.size, "info")
     v = _INFO.unpack(payload)
     return DeviceInfo(
@@ -260,7 +263,7 @@ def parse_info(payload):
         saturated=v[23])
 
 
-def parse_ack(payload):
+def parse_ack(payload: bytes) -> Ack:
     _check_len(payload, _ACK.size, "ack")
     return Ack(*_ACK.unpack(payload))
 
@@ -278,7 +281,7 @@ class CalRecord:
     acc: tuple
     mag: tuple
 
-    def pack(self):
+    def pack(self) -> bytes:
         out = struct.pack("<8B", CAL_FORMAT, self.gyro_fs, self.accel_fs, self.mag_chip,
                           self.mag_range, 0, 0, 0)
         for b, m in (self.gyro, self.acc, self.mag):
@@ -288,7 +291,7 @@ class CalRecord:
         return out
 
     @classmethod
-    def unpack(cls, record):
+    def unpack(cls, record: bytes) -> CalRecord:
         """Reads a record; ValueError when its format byte, reserved bytes or
         values are wrong (the checks the board makes before storing one)."""
         _check_len(record, CAL_LEN, "calibration")
@@ -306,22 +309,22 @@ class CalRecord:
         return cls(head[1], head[2], head[3], head[4], *pairs)
 
 
-def parse_cal(payload):
+def parse_cal(payload: bytes) -> Tuple[str, int, CalRecord]:
     """(source name, record sequence, CalRecord) of a calibration read-back."""
     _check_len(payload, 5 + CAL_LEN, "calibration read-back")
     src, seq = struct.unpack_from("<BI", payload)
     return CAL_SOURCES.get(src, str(src)), seq, CalRecord.unpack(payload[5:])
 
 
-def stream_command(raw=True, attitude=False):
+def stream_command(raw: bool = True, attitude: bool = False) -> bytes:
     return bytes(((STREAM_RAW if raw else 0) | (STREAM_ATTITUDE if attitude else 0),))
 
 
-def cal_write_command(record):
+def cal_write_command(record: Union[CalRecord, bytes]) -> bytes:
     return record.pack() if isinstance(record, CalRecord) else bytes(record)
 
 
-def frame_bytes_per_s(rate_hz, raw=True, attitude=False):
+def frame_bytes_per_s(rate_hz: float, raw: bool = True, attitude: bool = False) -> float:
     """Bytes per second of the sample stream (frame overhead included)."""
     per = (OVERHEAD + _RAW.size if raw else 0) + (OVERHEAD + _ATT.size if attitude else 0)
     return per * rate_hz
@@ -336,7 +339,8 @@ class Port:
     ``COM3``, ``loop://``, ``socket://localhost:7000``.
     """
 
-    def __init__(self, url, baud=BAUD, timeout_s=0.05, serial_port=None):
+    def __init__(self, url: str, baud: int = BAUD, timeout_s: float = 0.05,
+                 serial_port: Any = None) -> None:
         if serial_port is None:
             try:
                 import serial
@@ -346,18 +350,18 @@ class Port:
         self.ser = serial_port
         self.decoder = Decoder()
         self._seq = 0
-        self._backlog = []
+        self._backlog: List[Frame] = []
 
-    def close(self):
+    def close(self) -> None:
         self.ser.close()
 
-    def __enter__(self):
+    def __enter__(self) -> Port:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any) -> None:
         self.close()
 
-    def send(self, cmd, payload=b""):
+    def send(self, cmd: int, payload: bytes = b"") -> int:
         """Sends a command; returns its sequence number."""
         seq = self._seq
         self._seq = (self._seq + 1) & 0xFF
@@ -365,7 +369,7 @@ class Port:
         self.ser.flush()
         return seq
 
-    def read(self):
+    def read(self) -> List[Frame]:
         """Frames received since the last call (may be empty)."""
         out, self._backlog = self._backlog, []
         data = self.ser.read(max(1, getattr(self.ser, "in_waiting", 0) or 1))
@@ -373,18 +377,19 @@ class Port:
             out += self.decoder.feed(data)
         return out
 
-    def request(self, cmd, payload=b"", want=None, timeout_s=2.0, keep=False):
+    def request(self, cmd: int, payload: bytes = b"", want: Optional[int] = None,
+                timeout_s: float = 2.0, keep: bool = False) -> Any:
         """Sends a command and waits for the frame of type ``want`` (an ACK of
         this command when want is None) and returns it (parsed for an ACK).
         Frames that arrive after the answer stay for the next :meth:`read`;
         those that came before it too when ``keep``."""
         seq = self.send(cmd, payload)
         t_end = time.monotonic() + timeout_s
-        held = []
+        held: List[Frame] = []
         while time.monotonic() < t_end:
             frames = self.read()
             for i, f in enumerate(frames):
-                answer = None
+                answer: Any = None
                 if want is None and f.type == MSG_ACK:
                     ack = parse_ack(f.payload)
                     if ack.command == cmd and ack.command_seq == seq:
@@ -398,15 +403,15 @@ class Port:
         self._backlog = held if keep else []
         raise LinkError(f"no answer to command 0x{cmd:02x} within {timeout_s:g} s")
 
-    def info(self, timeout_s=2.0):
+    def info(self, timeout_s: float = 2.0) -> DeviceInfo:
         return parse_info(self.request(CMD_INFO, want=MSG_INFO, timeout_s=timeout_s).payload)
 
-    def read_cal(self, timeout_s=2.0):
+    def read_cal(self, timeout_s: float = 2.0) -> Tuple[str, int, CalRecord]:
         return parse_cal(self.request(CMD_CAL_READ, want=MSG_CAL, timeout_s=timeout_s).payload)
 
-    def set_stream(self, raw=True, attitude=False, timeout_s=2.0):
+    def set_stream(self, raw: bool = True, attitude: bool = False, timeout_s: float = 2.0) -> Ack:
         return self.request(CMD_STREAM, stream_command(raw, attitude), timeout_s=timeout_s,
                             keep=True)
 
-    def write_cal(self, record, timeout_s=5.0):
+    def write_cal(self, record: Union[CalRecord, bytes], timeout_s: float = 5.0) -> Ack:
         return self.request(CMD_CAL_WRITE, cal_write_command(record), timeout_s=timeout_s)

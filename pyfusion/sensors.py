@@ -22,10 +22,13 @@ Mixed rates: the magnetometer runs at its own rate (75 Hz at most); the filter
 runs at the IMU rate and uses a magnetometer sample only on the IMU step where
 it is new. :func:`mag_hold` builds that per-step mask from time stamps.
 """
+from __future__ import annotations
+
 import enum
-from typing import NamedTuple
+from typing import Any, Dict, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _sensors
 
@@ -50,28 +53,27 @@ __all__ = [
 ]
 
 
-
-def _datasheet(table):
+def _datasheet(table: Any) -> Tuple[float, ...]:
     """The C table's float32 values as the shortest decimals that read back
     to them: the data sheet's numbers (32.8, not 32.79999923706055)."""
     return tuple(float(np.format_float_positional(np.float32(v), unique=True)) for v in table)
 
 
 #: LSB per deg/s for GYRO_CONFIG FS_SEL 0..3 (+-250/500/1000/2000 deg/s).
-MPU6050_GYRO_LSB_PER_DPS = _datasheet(_sensors.MPU6050_GYRO_LSB_PER_DPS)
+MPU6050_GYRO_LSB_PER_DPS: Tuple[float, ...] = _datasheet(_sensors.MPU6050_GYRO_LSB_PER_DPS)
 #: LSB per g for ACCEL_CONFIG AFS_SEL 0..3 (+-2/4/8/16 g).
-MPU6050_ACCEL_LSB_PER_G = _datasheet(_sensors.MPU6050_ACCEL_LSB_PER_G)
+MPU6050_ACCEL_LSB_PER_G: Tuple[float, ...] = _datasheet(_sensors.MPU6050_ACCEL_LSB_PER_G)
 #: LSB per gauss for HMC5883L config register B gain 0..7.
-HMC5883L_LSB_PER_GAUSS = _datasheet(_sensors.HMC5883L_LSB_PER_GAUSS)
+HMC5883L_LSB_PER_GAUSS: Tuple[float, ...] = _datasheet(_sensors.HMC5883L_LSB_PER_GAUSS)
 #: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
-HMC5883L_RATES_HZ = _datasheet(_sensors.HMC5883L_RATES_HZ)
+HMC5883L_RATES_HZ: Tuple[float, ...] = _datasheet(_sensors.HMC5883L_RATES_HZ)
 #: LSB per gauss for QMC5883L CONTROL_1 RNG 0..1 (+-2 / +-8 gauss).
-QMC5883L_LSB_PER_GAUSS = _datasheet(_sensors.QMC5883L_LSB_PER_GAUSS)
+QMC5883L_LSB_PER_GAUSS: Tuple[float, ...] = _datasheet(_sensors.QMC5883L_LSB_PER_GAUSS)
 #: QMC5883L output rates, CONTROL_1 ODR 0..3.
-QMC5883L_RATES_HZ = _datasheet(_sensors.QMC5883L_RATES_HZ)
-MPU6050_REG = dict(_sensors.MPU6050_REG)
-HMC5883L_REG = dict(_sensors.HMC5883L_REG)
-QMC5883L_REG = dict(_sensors.QMC5883L_REG)
+QMC5883L_RATES_HZ: Tuple[float, ...] = _datasheet(_sensors.QMC5883L_RATES_HZ)
+MPU6050_REG: Dict[str, int] = dict(_sensors.MPU6050_REG)
+HMC5883L_REG: Dict[str, int] = dict(_sensors.HMC5883L_REG)
+QMC5883L_REG: Dict[str, int] = dict(_sensors.QMC5883L_REG)
 
 
 class SensorStatus(enum.IntEnum):
@@ -114,7 +116,10 @@ class MagSamples(NamedTuple):
 Hmc5883lSamples = MagSamples
 
 
-def _as_rows(buf, width, name):
+Bytes = Union[bytes, bytearray, memoryview, ArrayLike]
+
+
+def _as_rows(buf: Any, width: int, name: str) -> NDArray[np.uint8]:
     if isinstance(buf, (bytes, bytearray, memoryview)):
         arr = np.frombuffer(bytes(buf), dtype=np.uint8)
         if arr.size % width:
@@ -134,13 +139,13 @@ def _as_rows(buf, width, name):
     return np.ascontiguousarray(arr)
 
 
-def _setting(value, n, name):
+def _setting(value: Any, n: int, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < n:
         raise ValueError(f"{name}: must be an integer register value 0..{n - 1}, got {value!r}")
     return int(value)
 
 
-def mpu6050_parse(buf, gyro_fs=0, accel_fs=0):
+def mpu6050_parse(buf: Bytes, gyro_fs: int = 0, accel_fs: int = 0) -> Mpu6050Samples:
     """Parse MPU6050 14-byte bursts (``pf_mpu6050_parse``).
 
     Parameters
@@ -165,7 +170,7 @@ def mpu6050_parse(buf, gyro_fs=0, accel_fs=0):
     return Mpu6050Samples(acc, gyr, temp, raw, sat, st)
 
 
-def hmc5883l_parse(buf, gain=1):
+def hmc5883l_parse(buf: Bytes, gain: int = 1) -> MagSamples:
     """Parse HMC5883L 6-byte data reads (``pf_hmc5883l_parse``).
 
     Parameters
@@ -186,7 +191,8 @@ def hmc5883l_parse(buf, gain=1):
     return MagSamples(mag, raw, st)
 
 
-def qmc5883l_parse(buf, status=None, rng=0):
+def qmc5883l_parse(buf: Bytes, status: Optional[ArrayLike] = None,
+                   rng: int = 0) -> MagSamples:
     """Parse QMC5883L 6-byte data reads (``pf_qmc5883l_parse``).
 
     Parameters
@@ -220,7 +226,8 @@ def qmc5883l_parse(buf, status=None, rng=0):
     return MagSamples(mag, raw, st)
 
 
-def mag_hold(t_imu_s, t_mag_s, mag):
+def mag_hold(t_imu_s: ArrayLike, t_mag_s: ArrayLike,
+             mag: ArrayLike) -> Tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Put magnetometer samples onto the IMU time grid.
 
     For IMU step k the magnetometer sample is new when one was taken in

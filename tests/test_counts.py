@@ -42,6 +42,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import BUILDS
 
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux") or sys.maxsize < 2**40 or not hasattr(os, "memfd_create"),
@@ -165,11 +166,7 @@ class BigArray:
 
 
 def _module(build):
-    import importlib
-    try:
-        return importlib.import_module("pyfusion._fusion_fx" if build == "fixed" else "pyfusion._fusion")
-    except ImportError:
-        pytest.skip(f"pyfusion {build} extension not built")
+    return BUILDS[build].core
 
 
 @functools.lru_cache(maxsize=None)

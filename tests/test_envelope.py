@@ -18,14 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from pyfusion import _fusion
-
-try:
-    from pyfusion import _fusion_fx
-except ImportError:  # pragma: no cover - the fixed extension is always built
-    _fusion_fx = None
-
-pytestmark = pytest.mark.skipif(_fusion_fx is None, reason="fixed-point extension not built")
+from pyfusion import _fusion, _fusion_fx
 
 NAN, INF = float("nan"), float("inf")
 PAPER, ROBUST = _fusion.MODE_PAPER, _fusion.MODE_ROBUST

@@ -19,10 +19,10 @@ the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 """
 import os
 import re
-import shutil
 import subprocess
 
 import pytest
+from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
@@ -39,14 +39,6 @@ RUNS = int(os.environ.get("PF_FUZZ_RUNS", "12000"))  # per build variant (~35 s 
 SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "0"))
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
 
 
 def build(out, extra=""):
@@ -81,15 +73,15 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0: 0..4, 250 and up the IMU
-    # calibration, else its value mod 7)
+    # the seeds cover every target (byte 0: 250 and up the IMU calibration,
+    # 8, else its value mod 8)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
         t = b[0] if b else 0
-        targets.add(7 if t >= 250 else t if t < 5 else t % 7)
-    assert targets == {0, 1, 2, 3, 4, 5, 6, 7}
+        targets.add(8 if t >= 250 else t % 8)
+    assert targets == {0, 1, 2, 3, 4, 5, 6, 7, 8}
 
 
 def test_corpus_replays_clean(fuzzer):

@@ -8,7 +8,7 @@ For each variant:
 - the fuzz harness (tests/fuzz/fuzz_pf.c) built with the variant under
   AddressSanitizer + UndefinedBehaviorSanitizer replays the seed corpus
   with every invariant checked (the rsqrt bound is the variant's own);
-- the C test vectors (tests/csrc_vectors/vectors.c, sanitizers on) give
+- the C test vectors (tests/c/vectors.c, sanitizers on) give
   bit for bit what the Python extension of the same configuration gives:
   the project's extensions for the options that change no arithmetic
   (PF_ASSERT, PF_INLINE, a mode left out: its commands are left out of the
@@ -18,8 +18,8 @@ For each variant:
   documented tolerance: every paper-mode update within 1e-4 deg of the
   float64 equations (and a run within 2e-5 rad of the float64 filter),
   every robust-mode update against tests/reference_robust.py stepped from
-  the C state with the variant's PF_ROBUST_SLOW (tests/test_robust_fixed.py's
-  compare_per_update); PF_RSQRT_INTEGER=0's 1 / sqrtf over every float
+  the C state with the variant's PF_ROBUST_SLOW (tests/robust_check.py's
+  compare_per_update, as tests/test_robust_fixed.py runs it); PF_RSQRT_INTEGER=0's 1 / sqrtf over every float
   significand of both exponent parities within its stated 0.75 FLT_EPSILON.
 And the values pf_config.h refuses (no mode at all, PF_ROBUST_SLOW not a
 power of two from 1 to 64) stop the build with its #error; PF_ASSERT
@@ -31,25 +31,22 @@ checked the same way by tests/test_fuzz.py and tests/test_sanitizers.py.
 import glob
 import importlib.machinery
 import importlib.util
-import math
 import os
-import shutil
 import subprocess
 import sysconfig
 
 import numpy as np
 import pytest
 
+import c_vectors
 import reference as ref
-import trajectory
+import robust_check
+from conftest import C_HARNESS, CSRC, DEG, ROOT, csrc_flags, csrc_sources, f32, motion, need
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CSRC = os.path.join(ROOT, "csrc")
-SOURCES = sorted(glob.glob(os.path.join(CSRC, "*.c")))
+SOURCES = csrc_sources()
 FUZZ = os.path.join(ROOT, "tests", "fuzz", "fuzz_pf.c")
-VECTORS = os.path.join(ROOT, "tests", "csrc_vectors", "vectors.c")
+VECTORS = os.path.join(C_HARNESS, "vectors.c")
 CORPUS = os.path.join(ROOT, "tests", "fuzz", "corpus")
-DEG = math.pi / 180.0
 
 ASSERT = ["-include", "assert.h", "-DPF_ASSERT(cond)=assert(cond)"]
 FIXED = ["-DPF_FIXED=1"]
@@ -79,20 +76,6 @@ INVALID = {
 MODES = {"paper": 0, "robust": 1}
 
 
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
-
-
-def flags(name):
-    with open(os.path.join(CSRC, name)) as fh:
-        return fh.read().split()
-
-
 def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, **kw)
 
@@ -101,7 +84,7 @@ def compile_only(cc, arch, defines, out):
     """Every csrc/*.c to an object (-O2), with the warnings as errors.
     Returns (returncode, compiler output)."""
     os.makedirs(out, exist_ok=True)
-    res = run([cc, *arch, "-O2", *flags("numerics.flags"), *flags("warnings.flags"), *defines,
+    res = run([cc, *arch, "-O2", *csrc_flags("numerics.flags"), *csrc_flags("warnings.flags"), *defines,
                "-I", CSRC, "-c", *SOURCES], cwd=out)
     return res.returncode, (res.stdout + res.stderr).strip()
 
@@ -118,7 +101,7 @@ class Variant:
         self.defines, self.compare, self.left_out = VARIANTS[name]
         self.fixed = "-DPF_FIXED=1" in self.defines
         self.out = out
-        self.module = self.calib = None
+        self.module = self.calib = self.calib_imu = None
 
     def sanitizer_builds(self):
         """csrc/ once with ASan + UBSan (and libFuzzer's coverage), then the
@@ -129,37 +112,39 @@ class Variant:
         obj = os.path.join(self.out, "san")
         os.makedirs(obj, exist_ok=True)
         res = run([clang, *SAN, "-fsanitize=address,undefined,fuzzer-no-link",
-                   *flags("numerics.flags"), *flags("warnings.flags"), *self.defines, "-I", CSRC,
+                   *csrc_flags("numerics.flags"), *csrc_flags("warnings.flags"), *self.defines, "-I", CSRC,
                    "-c", *SOURCES], cwd=obj)
         assert res.returncode == 0 and not res.stderr.strip(), res.stderr
         objs = sorted(glob.glob(os.path.join(obj, "*.o")))
         self.fuzz = os.path.join(self.out, "fuzz_pf")
-        res = run([clang, *SAN, "-fsanitize=fuzzer,address,undefined", *flags("numerics.flags"),
+        res = run([clang, *SAN, "-fsanitize=fuzzer,address,undefined", *csrc_flags("numerics.flags"),
                    "-Wall", "-Wextra", "-Werror", *self.defines, "-I", CSRC, *objs, FUZZ, "-lm",
                    "-o", self.fuzz])
         if res.returncode and "libclang_rt.fuzzer" in res.stderr and os.environ.get("CI") != "true":
             pytest.skip("clang's libFuzzer runtime not installed")
         assert res.returncode == 0, res.stderr
         self.vectors = os.path.join(self.out, "vectors")
-        res = run([clang, *SAN, "-fsanitize=address,undefined", *flags("numerics.flags"),
-                   *flags("warnings.flags"), *self.defines, "-I", CSRC, *objs, VECTORS, "-lm",
+        res = run([clang, *SAN, "-fsanitize=address,undefined", *csrc_flags("numerics.flags"),
+                   *csrc_flags("warnings.flags"), *self.defines, "-I", CSRC, *objs, VECTORS, "-lm",
                    "-o", self.vectors])
         assert res.returncode == 0, res.stderr
 
     def extension(self):
-        """The Python extensions (fusion, calibration) of this build: the
+        """The Python extensions (fusion, calibration, IMU calibration) of this build: the
         project's, or built here with the variant's defines."""
         if self.module is not None:
-            return self.module, self.calib
+            return self.module, self.calib, self.calib_imu
         if self.compare == "own":
             stem = "_fusion_fx" if self.fixed else "_fusion"
             self.module = build_extension(self.defines, stem, self.out)
             self.calib = build_extension(self.defines, "_calib", self.out)
+            self.calib_imu = build_extension(self.defines, "_calib_imu", self.out)
         else:
             self.module = importlib.import_module(
                 "pyfusion._fusion_fx" if self.compare == "fixed" else "pyfusion._fusion")
             self.calib = importlib.import_module("pyfusion._calib")
-        return self.module, self.calib
+            self.calib_imu = importlib.import_module("pyfusion._calib_imu")
+        return self.module, self.calib, self.calib_imu
 
 
 _EXTENSIONS = {}
@@ -192,7 +177,7 @@ def _build_extension(defines, stem, out):
     os.makedirs(out, exist_ok=True)
     import numpy
     so = os.path.join(out, stem + sysconfig.get_config_var("EXT_SUFFIX"))
-    numerics = ["-std=gnu99" if f == "-std=c99" else f for f in flags("numerics.flags")]
+    numerics = ["-std=gnu99" if f == "-std=c99" else f for f in csrc_flags("numerics.flags")]
     inc = ["-I", sysconfig.get_paths()["include"], "-I", numpy.get_include(), "-I", CSRC,
            "-I", os.path.join(ROOT, "pyx")]
     cc = need("gcc")
@@ -239,7 +224,7 @@ def test_builds_warning_free(name, tmp_path):
 
 @pytest.mark.parametrize("name", sorted(INVALID))
 def test_invalid_options_are_refused(name, tmp_path):
-    res = run([need("gcc"), *flags("numerics.flags"), *INVALID[name], "-I", CSRC, "-c",
+    res = run([need("gcc"), *csrc_flags("numerics.flags"), *INVALID[name], "-I", CSRC, "-c",
                os.path.join(CSRC, "pf_fusion.c"), "-o", str(tmp_path / "x.o")])
     assert res.returncode != 0 and "pf_config.h:" in res.stderr and "#error" in res.stderr, res.stderr
 
@@ -261,7 +246,7 @@ def test_assert_fires_on_a_null_filter(tmp_path):
     src.write_text('#include "pf.h"\nint main(void) { return (int)pf_fusion_update_imu(0, '
                    'pf_vec3(0.0f, 0.0f, 0.0f), pf_vec3(0.0f, 0.0f, 1.0f)); }\n')
     exe = str(tmp_path / "null")
-    res = run([need("gcc"), *flags("numerics.flags"), *ASSERT, "-I", CSRC, str(src), *SOURCES,
+    res = run([need("gcc"), *csrc_flags("numerics.flags"), *ASSERT, "-I", CSRC, str(src), *SOURCES,
                "-lm", "-o", exe])
     assert res.returncode == 0, res.stderr
     res = run([exe])
@@ -273,18 +258,13 @@ def test_assert_fires_on_a_null_filter(tmp_path):
 _SCRIPTS = {}
 
 
-def script_for(mod, calib):
-    """tests/test_sanitizers.py's script, expectations from the fusion
-    extension `mod` and the calibration extension `calib`."""
-    key = (id(mod), id(calib))
+def script_for(mod, calib, calib_imu):
+    """The vectors' script (tests/c_vectors.py), expectations from the
+    fusion extension `mod` and the calibration extensions `calib`,
+    `calib_imu`."""
+    key = (id(mod), id(calib), id(calib_imu))
     if key not in _SCRIPTS:
-        import test_sanitizers
-        saved = test_sanitizers._calib
-        test_sanitizers._calib = calib
-        try:
-            s = test_sanitizers.build_script(mod)
-        finally:
-            test_sanitizers._calib = saved
+        s = c_vectors.build_script(mod, calib, calib_imu)
         _SCRIPTS[key] = (list(s.lines), list(s.expect))
     return _SCRIPTS[key]
 
@@ -355,17 +335,13 @@ def _ref_step6(q_prev, g, a, dt, alpha):
     return ref.interp(qg, ref.qmul(u, qg), alpha)
 
 
-def f32(a):
-    return np.ascontiguousarray(a, dtype=np.float32)
-
-
 def test_paper_mode_matches_float64_reference(own):
     """Every 9-axis and 6-axis update within 1e-4 deg of the float64
     equations from the same state; the 9-axis run within 2e-5 rad of the
     float64 filter (tests/test_fixed.py's and test_fusion.py's bounds)."""
     v, mod = own
-    d = trajectory.make(n=1500, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05,
-                        mag_noise=0.5, seed=3)
+    d = motion(n=1500, dt=0.01, rate_rad_s=2.0, gyr_noise=0.01, acc_noise=0.05, mag_noise=0.5,
+               seed=3)
     g, a, m = (f32(d[k]) for k in ("gyr", "acc", "mag"))
     for alpha in (0.02, 0.3):
         core = mod.FusionCore(d["dt"], alpha, d["incl"], mode=mod.MODE_PAPER)
@@ -389,15 +365,14 @@ def test_paper_mode_matches_float64_reference(own):
 
 
 def test_robust_mode_matches_float64_reference(own):
-    """Every robust update of tests/test_robust_fixed.py's 25 s scenario
+    """Every robust update of the 25 s scenario of tests/robust_check.py
     against tests/reference_robust.py with the variant's PF_ROBUST_SLOW:
     attitude within 1e-4 deg, statuses, flags, counters and the state
-    within that file's STATE_TOL."""
-    import test_robust_fixed as trf
+    within STATE_TOL."""
     v, mod = own
-    tr, g, a, m, use = trf.scenario(100.0, seed=1)
-    err, err_chain, edge, seen = trf.compare_per_update(mod, 0.01, g, a, m, use)
-    assert err <= trf.PER_UPDATE_RAD and err_chain <= trf.PER_UPDATE_RAD, v.name
+    tr, g, a, m, use = robust_check.scenario(100.0, seed=1)
+    err, err_chain, edge, seen = robust_check.compare_per_update(mod, 0.01, g, a, m, use)
+    assert err <= robust_check.PER_UPDATE_RAD and err_chain <= robust_check.PER_UPDATE_RAD, v.name
     assert edge <= len(g) // 1000 and seen["ticks"] > 0
 
 

@@ -1,5 +1,5 @@
 /*
- * startup.c - reset for the C vectors (tests/csrc_vectors/vectors.c) on
+ * startup.c - reset for the C vectors (tests/c/vectors.c) on
  * QEMU's Cortex-M boards (tests/test_cores.py): a vector table with the
  * initial stack pointer and the reset handler, .data copied, .bss zeroed,
  * the FPU enabled where the build uses it, newlib's semihosting I/O set up

@@ -4,8 +4,9 @@
 
 The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
 picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
-4 field fits, 5 float against fixed, 6 the robust counters at their
-edges), then a program. Seeds named ``seed-*`` are generated here;
+4 field fits, 5 attitude kernels, 6 float against fixed, 7 the robust
+counters at their edges; modulo 8; 250 and up the IMU calibration), then a
+program. Seeds named ``seed-*`` are generated here;
 reproducers of fixed findings are committed as ``finding-*`` and kept.
 """
 import os
@@ -163,6 +164,18 @@ def seeds():
     s["eq-atan2-rsqrt"] = bytes([1, 6]) + e("0") + e("-0") + bytes([6]) + e("-0") + e("-1") + \
         bytes([6]) + e("1e-45") + e("FLT_MAX") + bytes([6]) + e("inf") + e("inf") + bytes([6]) + \
         e("1") + e("FLT_MIN") + bytes([6]) + raw(1.0) + raw(3.9999998)
+    # ---- attitude kernels: v (3), q (4), hx hy, flags byte, repeated
+    s["att-unit-edges"] = bytes([5]) + b"".join(
+        vec(*v) + vec(1, 0, 0, 0) + e("0") + e("1") + bytes([0])
+        for v in ((0, 0, 1), (0, 0, -1), (e("1e-20"), 0, 0), (e("1e19"), 0, 0), (e("nan"), 0, 0),
+                  (e("1e-45"), e("1e-45"), 0), (e("FLT_MAX"), 0, 0), (0.25, -0.5, e("1e-20"))))
+    s["att-quat-heading"] = bytes([5]) + b"".join(
+        vec(0, 0, 1) + vec(*q) + h + bytes([f])
+        for q, h, f in (((0, 0, 0, 0), e("0") + e("0"), 4), ((e("nan"), 0, 0, 0), e("1") + e("-1"), 7),
+                        ((raw(1e-15), 0, 0, 0), raw(1e-15) + e("0"), 0),
+                        ((e("1e19"), e("1e19"), 0, 0), e("FLT_MAX") + e("1"), 1),
+                        ((0.5, 0.5, 0.5, 0.5), e("-1") + e("0"), 8),
+                        ((1, 0, 0, 0), e("0") + e("-1"), 3)))
     # ---- sensors: (cfg, gain, who_am_i, id[3]) then bursts
     mpu_rest = struct.pack(">7h", 0, 0, 16384, 0, 0, 0, 0)
     mpu_rail = struct.pack(">7h", -32768, 32767, 32767, 32767, -32768, 32767, 0)
@@ -210,26 +223,26 @@ def seeds():
     s["fit-huge-values"] = bytes([4, 0]) + (bytes([0]) + vec(e("1e30"), e("-FLT_MAX"), e("1e19"))) * 3 + \
         bytes([0]) + vec(e("FLT_MAX"), 0, 0) + bytes([1, 255, 0x80]) + vec(0, 0, 0)
     s["fit-radius-tiny"] = bytes([4, 2]) + e("1e-45") + bytes([1, 255, 0x81, 0])
-    # target 5: float against fixed from the same state, plausible inputs
+    # target 6: float against fixed from the same state, plausible inputs
     # (op: bit 0 a 6-axis step, bit 1 a gyro perturbation, high nibble repeats
     # in the robust mode; then a plausible() sample)
     pose = bytes([1, 10, 20, 30, 40])
-    s["diff-robust"] = bytes([5, 1, 0, 0]) + (
+    s["diff-robust"] = bytes([6, 1, 0, 0]) + (
         bytes([0x30]) + pose + bytes([5, 253, 2]) + bytes([0x31, 0, 5, 5, 5]) +
         bytes([0x12, 2, 9, 9, 9]) + small(0.5) + small(-0.5) + small(1.0) + bytes([40, 30, 20]) +
         bytes([0xF0, 8, 1, 2, 3, 60]) + bytes([0x20, 4, 0, 0, 0]) + vec(2.0, -1.0, 0.5)) * 6
-    s["diff-robust-tuned"] = bytes([5, 1, 31, 10, 12, 8, 3, 20, 2]) + (
+    s["diff-robust-tuned"] = bytes([6, 1, 31, 10, 12, 8, 3, 20, 2]) + (
         bytes([0x50]) + pose + bytes([1, 1, 1]) + bytes([0x51, 0, 100, 0, 0]) +
         bytes([0x70, 1, 127, 0, 0, 0, 0, 0, 0]) + bytes([0x70, 1, 0, 127, 0, 0, 0, 0, 0])) * 8
-    s["diff-paper"] = bytes([5, 0, 0, 0, 3]) + (
+    s["diff-paper"] = bytes([6, 0, 0, 0, 3]) + (
         bytes([0x00]) + pose + bytes([5, 253, 2]) + bytes([0x01, 0, 5, 5, 5]) +
         bytes([0x02, 2, 9, 9, 9]) + small(0.5) + small(-0.5) + small(1.0) + bytes([40, 30, 20])) * 20
     # a pose turned upside down under a filter that has not followed: the
     # 6-axis step's ill-conditioned geometry
-    s["diff-paper-upside-down"] = bytes([5, 0, 1, 0, 97]) + (
+    s["diff-paper-upside-down"] = bytes([6, 0, 1, 0, 97]) + (
         bytes([0x00]) + pose + bytes([0, 0, 0]) + bytes([0x01, 1, 0, 127, 0, 1, 0, 0, 0]) +
         bytes([0x01, 0, 0, 0, 0]) * 5 + bytes([0x00, 1, 0, 126, 3, 1, 0, 0, 0])) * 10
-    # target 6: counters and their limits at the edges of uint16_t, then long
+    # target 7: counters and their limits at the edges of uint16_t, then long
     # runs (op: bit 0 6-axis, bit 1 turning, bit 2 |a| set aside, bit 3 a
     # magnet; a repeat byte of up to 2041 samples; a plausible() sample)
     still = bytes([0, 0, 0, 0])
@@ -245,7 +258,7 @@ def seeds():
             ("near-max", [130] * 5, [3] * 5, rest + aside + magnet + turning + mixed),
             ("given", [0] * 5, [3] * 5, rest + aside + magnet + turning + mixed),
             ("zero", [132] * 5, [0] * 5, rest + aside + magnet + turning + mixed)):
-        s["counters-" + name] = (bytes([6, 0]) + still + bytes(limits) + bytes([1]) + bytes(states) +
+        s["counters-" + name] = (bytes([7, 0]) + still + bytes(limits) + bytes([1]) + bytes(states) +
                                  bytes([255, 3]) + prog)
     return s
 
@@ -263,12 +276,12 @@ def findings():
         "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
         # robust: denormal time constants give infinite gains, then a NaN attitude
         "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
-        # paper: a denormal / tiny alpha scaled the first q_am to zero, NaN after
-        # normalising (found by tests/test_hypothesis_api.py)
+        # paper: a denormal / tiny alpha, which must not scale the first q_am to
+        # zero (NaN after normalising)
         "alpha-tiny": fusion(4, e("1e-30"), ok + hold(3)),
         "alpha-denormal": fusion(6, e("1") + e("1e-45"), full(vec(7.9, 7.9, 7.9), A0, M0) + ok),
-        # robust: bias_clip -0 clipped nothing and a denormal tau_bias_rest gave a
-        # non-finite coefficient: NaN bias (found by a 40-minute run)
+        # robust: bias_clip -0 (must clip) and a denormal tau_bias_rest (must not
+        # give a non-finite coefficient, a NaN bias)
         "robust-bias-clip-negzero": bytes.fromhex(
             "00211fff14141414141414141414141401" "0060f00000535f0500140360016" "0fe6001600203600160fe600160"
             "0203600160fe602160026004607f6000602" "92e60b800" "00562cf8f0ba8005018f03600160fe1c0160026004607f6000"
