@@ -9,6 +9,8 @@
  * through the series of the exponential map (terms to theta^4, error below
  * theta^6 / 46080, 1e-9 at 0.1 rad, each result renormalised).
  */
+#include <stddef.h>
+
 #include "pf_calib_imu.h"
 
 #include "pf_linalg.h"
@@ -198,7 +200,8 @@ static void pf_imu_motion_close(const pf_calib_imu_t *c, const float b_new[3],
 {
     float corr[3], db[3], jmax = 0.0f, k, inv;
     pf_quat_t q;
-    uint32_t r, i;
+    size_t r; /* a row: 3 r indexes an array, in size_t so nothing widens */
+    uint32_t i;
     k = (c->mn != 0u) ? c->gain_rad_s_lsb / ((float)c->mn * c->dt_s) : 0.0f;
     for (i = 0; i < 3u; ++i) {
         db[i] = (b_new[i] - c->mb[i]) * k;

@@ -6,6 +6,8 @@
  * does not depend on the target's byte order or struct padding; floats go
  * through their bit patterns (IEEE-754 binary32 on every target we build).
  */
+#include <stddef.h>
+
 #include "pf_link.h"
 
 /* ---- byte order ------------------------------------------------------------ */
@@ -180,7 +182,7 @@ int pf_link_rx_next(pf_link_rx_t *rx, pf_link_frame_t *f)
 
 uint32_t pf_link_raw_pack(const pf_link_raw_t *m, uint8_t out[PF_LINK_RAW_LEN])
 {
-    unsigned i;
+    size_t i;
     PF_ASSERT(m != NULL && out != NULL);
     put32(out, m->t_us);
     for (i = 0u; i < 3u; ++i) {
@@ -211,7 +213,7 @@ uint32_t pf_link_info_pack(const pf_link_info_t *m, uint8_t out[PF_LINK_INFO_LEN
     const uint32_t counters[9] = {m->cal_seq,     m->rx_frames,  m->rx_crc_errors,
                                   m->rx_skipped,  m->rx_rejected, m->tx_dropped,
                                   m->i2c_errors,  m->mag_rejected, m->saturated};
-    unsigned i;
+    size_t i;
     PF_ASSERT(m != NULL && out != NULL);
     out[0] = PF_LINK_PROTOCOL_VERSION;
     out[1] = m->fw_major;
@@ -238,7 +240,7 @@ uint32_t pf_link_info_pack(const pf_link_info_t *m, uint8_t out[PF_LINK_INFO_LEN
 
 static void put_affine(uint8_t *p, const pf_calib_affine_t *a)
 {
-    unsigned i, j;
+    size_t i, j;
     putf(p, a->b.x);
     putf(p + 4, a->b.y);
     putf(p + 8, a->b.z);
@@ -252,7 +254,7 @@ static void put_affine(uint8_t *p, const pf_calib_affine_t *a)
 /* Reads an affine map; 0 when a value is not finite or implausible. */
 static int get_affine(const uint8_t *p, pf_calib_affine_t *a)
 {
-    unsigned i, j;
+    size_t i, j;
     int ok = 1;
     int nonzero = 0;
     a->b = pf_vec3(getf(p), getf(p + 4), getf(p + 8));

@@ -196,7 +196,10 @@ def _check(case, mode, nine_axis, want, kind, warm):
             _step(z, g, A0, M0, nine_axis)
             assert np.allclose(q, z.quat(), atol=1e-7), b.name
         elif nine_axis and kind == "imu":
-            z = _paper(b.core)
+            # the fixed build runs a field outside its integer envelope (not
+            # finite, zero, tiny or huge components: E_MAG) through the float
+            # step, an (anti)parallel one through its integer 6-axis step
+            z = _paper((BUILDS["float"] if st == E_MAG else b).core)
             assert _step(z, g, a, m, False) == OK
             assert np.array_equal(q, z.quat()), b.name
     (_, c_fl, _, q_fl, _), (_, c_fx, _, q_fx, _) = runs

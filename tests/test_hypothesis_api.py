@@ -10,12 +10,20 @@ Documented results checked on success: shapes and dtypes as the docstrings
 say, statuses from the documented enums, a finite unit attitude from the
 filter, finite calibration parameters.
 
+Both builds alike: on the same rows Fusion and FusionFixed take or refuse
+the same inputs and give the same statuses (pyfusion.fixed: "the float
+build's statuses for every input"), in both modes. Threads: the batch loops
+run without the GIL; filters in several threads at once (both builds, both
+modes) give bit for bit what the same calls give one after another, so
+nothing in the C module is shared between filters.
+
 Example counts are modest for CI (PF_HYPOTHESIS_EXAMPLES, default 200 per
 test; deadline off, since the shared CI machine's timing is not behaviour).
 """
 import importlib
 import math
 import os
+import threading
 import warnings
 
 import numpy as np
@@ -168,6 +176,73 @@ def test_update_batch(gyr, acc, mag, mag_new, robust, build):
     # the filter is usable afterwards whatever happened
     assert f.update([0.0, 0.0, 0.0], [0.0, 0.0, 9.8], [0.0, 20.0, -30.0]) in Status
     assert unit_finite_rows(f.quat.reshape(1, 4))
+
+
+@SETTINGS
+@given(gyr=rows_like(3), acc=rows_like(3), mag=st.one_of(st.none(), rows_like(3)),
+       mag_new=st.one_of(st.none(), arrays()), robust=st.booleans())
+def test_builds_validate_alike(gyr, acc, mag, mag_new, robust):
+    """The same arrays: both builds refuse them, or both give a result with
+    the same statuses."""
+    (ok_f, res_f), (ok_x, res_x) = (call(make_fusion(b, robust).update_batch, gyr, acc, mag,
+                                         mag_new=mag_new) for b in ("float", "fixed"))
+    assert ok_f == ok_x
+    if ok_f:
+        assert np.array_equal(res_f[1], res_x[1])
+
+
+@st.composite
+def plausible_or_not(draw):
+    """Rows around a resting sensor with some values replaced by edge
+    values (NaN, Inf, huge, subnormal, zero)."""
+    n = draw(st.integers(1, 60))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    g = rng.normal(0, 0.3, (n, 3))
+    a = rng.normal(0, 0.5, (n, 3)) + [0.0, 0.0, 9.8]
+    m = rng.normal(0, 2.0, (n, 3)) + [0.0, 25.0, -40.0]
+    for arr in (g, a, m):
+        k = draw(st.integers(0, n))
+        idx = rng.integers(0, n, k)
+        arr[idx, rng.integers(0, 3, k)] = [draw(FLOATS) for _ in range(k)]
+    with np.errstate(over="ignore", invalid="ignore"):
+        return tuple(x.astype(np.float32) for x in (g, a, m))
+
+
+@SETTINGS
+@given(rows=plausible_or_not(), robust=st.booleans(), six=st.booleans())
+def test_builds_give_the_same_statuses(rows, robust, six):
+    g, a, m = rows
+    res = {b: make_fusion(b, robust).update_batch(g, a, None if six else m) for b in BUILDS}
+    assert np.array_equal(res["float"][1], res["fixed"][1])
+    assert unit_finite_rows(res["fixed"][0])
+
+
+@SETTINGS
+@given(rows=plausible_or_not(), threads=st.integers(2, 6))
+def test_filters_in_threads_match_one_after_another(rows, threads):
+    g, a, m = rows
+    reps = 50  # long enough batches that the threads overlap inside the C loop
+    g, a, m = (np.ascontiguousarray(np.tile(x, (reps, 1))) for x in (g, a, m))
+    kinds = [(b, r) for b in sorted(BUILDS) for r in (False, True)]
+    jobs = [kinds[k % len(kinds)] for k in range(threads)]
+    alone = {kind: make_fusion(*kind).update_batch(g, a, m) for kind in set(jobs)}
+    out = [None] * threads
+    barrier = threading.Barrier(threads)
+
+    def work(k):
+        f = make_fusion(*jobs[k])
+        barrier.wait()
+        out[k] = f.update_batch(g, a, m)
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(threads)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    for k, kind in enumerate(jobs):
+        q, s = out[k]
+        assert np.array_equal(s, alone[kind][1])
+        assert np.array_equal(q.view(np.uint64), alone[kind][0].view(np.uint64))
 
 
 @SETTINGS

@@ -4,8 +4,10 @@
  * (tests/test_sanitizers.py builds it, writes the vectors, runs it and
  * compares its output bit for bit with the Python extension's).
  *
- * Input on stdin, one command per line; floats are the hexadecimal bit
- * patterns of float32 values, integers decimal. Output: one line per
+ * Input on stdin (built with -DPF_VECTORS_INPUT="path": from that file, as
+ * tests/test_cores.py runs it on emulated Cortex-M cores), one command per
+ * line; floats are the hexadecimal bit patterns of float32 values, integers
+ * decimal. Output: one line per
  * command, statuses and integers decimal, floats as 8 hex digits.
  *
  *   rsqrt X                      -> r
@@ -68,6 +70,8 @@
 #include "pf.h"
 #include "pf_attitude.h"
 #include "pf_calib.h"
+/* both modes' own APIs, in every build (pf.h has those of the modes
+ * compiled into pf_fusion) */
 #include "pf_paper.h"
 #include "pf_robust.h"
 
@@ -145,13 +149,18 @@ static void direct_init(const pf_fusion_params_t *p, pf_status_t want)
 {
     pf_status_t st = want;
     direct_mode = 99u;
+#if PF_FUSION_PAPER
     if (p->mode == PF_FUSION_MODE_PAPER) {
         st = pf_paper_init(&paper, p->dt_s, &p->paper);
         direct_mode = p->mode;
-    } else if (p->mode == PF_FUSION_MODE_ROBUST) {
+    }
+#endif
+#if PF_FUSION_ROBUST
+    if (p->mode == PF_FUSION_MODE_ROBUST) {
         st = pf_robust_init(&robust, p->dt_s, &p->robust);
         direct_mode = p->mode;
     }
+#endif
     if (st != want) printf(" DIRECT");
 }
 
@@ -178,11 +187,16 @@ static pf_status_t direct_step(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_ma
 static void direct_check(const pf_fusion_t *f, pf_status_t want, pf_status_t got)
 {
     int same = want == got && f->mode == direct_mode;
+#if PF_FUSION_PAPER
     if (same && direct_mode == PF_FUSION_MODE_PAPER) {
         same = !memcmp(&f->m.paper, &paper, sizeof paper);
-    } else if (same && direct_mode == PF_FUSION_MODE_ROBUST) {
+    }
+#endif
+#if PF_FUSION_ROBUST
+    if (same && direct_mode == PF_FUSION_MODE_ROBUST) {
         same = !memcmp(&f->m.robust, &robust, sizeof robust);
     }
+#endif
     if (!same && direct_mode != 99u) printf(" DIRECT");
 }
 
@@ -198,9 +212,15 @@ static pf_calib_solve_params_t rsp(void)
     return sp;
 }
 
+/* The longest command line read (fbatch rows and the calibration commands
+ * are a few hundred characters); a small RAM part builds it smaller. */
+#ifndef PF_VECTORS_LINE
+#define PF_VECTORS_LINE 4096
+#endif
+
 int main(void)
 {
-    static char line[4096];
+    static char line[PF_VECTORS_LINE];
     static pf_fusion_t filt;
     static pf_calib_gyro_t cg;
     static pf_calib_fit_t cf;
@@ -216,6 +236,10 @@ int main(void)
         (void)pf_calib_imu_init(&ci, &ip0);
     }
 
+#ifdef PF_VECTORS_INPUT
+    /* an emulated core reads the commands from a host file (semihosting) */
+    if (freopen(PF_VECTORS_INPUT, "r", stdin) == NULL) return 4;
+#endif
     while (fgets(line, sizeof line, stdin)) {
         char *op = strtok(line, " \t\r\n");
         if (op == NULL) continue;
@@ -259,8 +283,13 @@ int main(void)
         } else if (!strcmp(op, "finit")) {
             pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
             p.dt_s = rf();
+#if PF_FUSION_PAPER
             p.paper.alpha = rf();
             p.paper.inclination_rad = rf();
+#else
+            (void)rf();
+            (void)rf();
+#endif
             p.mode = (uint32_t)ri();
             {
                 pf_status_t st = pf_fusion_init(&filt, &p);
