@@ -39,6 +39,7 @@ import os
 import signal
 import sys
 import time
+import traceback
 
 import numpy as np
 import pytest
@@ -130,8 +131,21 @@ class BigArray:
         self.tail0 = (rows - window) * row // PAGE * PAGE  # first byte of the last rows' pages
         self.head = self._window(0, head, pat)
         self.tail = self._window(self.tail0, self.size - self.tail0, pat)
+        self.middle, self.head_size = middle, head
         self.row_bytes = row
         self.rows, self.cols, self.dtype = rows, cols, dtype
+
+    def populate(self):
+        """Map the repeated middle again with its page tables built
+        (MAP_POPULATE), then the windows over it: in the process that
+        writes the batch, so that only it holds the resident pages."""
+        period = self.middle.bytes.size
+        for off in range(0, self.size, period):
+            _mmap(self.base + off, min(period, self.size - off), _PROT_RW,
+                  _MAP_SHARED | _MAP_FIXED | _MAP_POPULATE, self.middle.fd)
+        for off, size, fd in ((0, self.head_size, self.head),
+                              (self.tail0, self.size - self.tail0, self.tail)):
+            _mmap(self.base + off, size, _PROT_RW, _MAP_SHARED | _MAP_FIXED, fd.fd)
 
     def _window(self, off, size, pat):
         """A memfd of its own at byte off, holding what the middle would."""
@@ -206,6 +220,11 @@ class Batch:
     """The arrays of one 2^32 + 3 row batch for `entry` (update_batch,
     update_imu_batch or update_batch_f64)."""
 
+    def populate(self):
+        """Build the outputs' page tables (see BigArray.populate)."""
+        self.q.populate()
+        self.s.populate()
+
     def __init__(self, entry, populate=False):
         self.entry = entry
         f64 = entry == "update_batch_f64"
@@ -275,12 +294,36 @@ if os.environ.get("PF_COUNTS_FULL") == "1":
 @pytest.mark.parametrize("entry,mode,build", FULL)
 def test_batch_runs_every_row(entry, mode, build):
     mod = _module(build)
-    b = Batch(entry, populate=True)
+    b = Batch(entry)
     try:
-        core = _core(mod, MODES[mode])
-        t = time.perf_counter()
-        b.run(core)
-        secs = time.perf_counter() - t
+        # The batch runs in a child process: its pages (tens of GiB of
+        # repeated mappings) count towards the resident set of the process
+        # that touches them, and a child forked later (the fuzzers' RSS
+        # limit) would inherit that peak. The outputs are shared mappings,
+        # so the parent checks them; the final attitude comes through a pipe.
+        rfd, wfd = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            try:
+                os.close(rfd)
+                b.populate()
+                core = _core(mod, MODES[mode])
+                t = time.perf_counter()
+                b.run(core)
+                secs = time.perf_counter() - t
+                os.write(wfd, np.asarray(core.quat(), np.float32).tobytes() +
+                         np.float64(secs).tobytes())
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                os._exit(0)
+        os.close(wfd)
+        with os.fdopen(rfd, "rb") as fh:
+            out = fh.read()
+        os.waitpid(pid, 0)
+        assert len(out) == 24, "the child process running the batch failed"
+        q_last = np.frombuffer(out[:16], np.float32)
+        secs = float(np.frombuffer(out[16:], np.float64)[0])
         q_ref, s_ref = b.expected(mod, MODES[mode])
         qh, sh = b.head()
         qt, st = b.tail()
@@ -294,7 +337,7 @@ def test_batch_runs_every_row(entry, mode, build):
         assert (b.smid.bytes.view(np.int8) == E_GYR).all()
         qm = b.qmid.bytes.view(b.ft).reshape(-1, 4)
         assert _same(qm, np.broadcast_to(held, qm.shape).astype(np.float32))
-        assert _same(core.quat(), q_ref[-1])
+        assert _same(q_last, q_ref[-1])
         print(f"\n{entry} {mode} {build}: {N} rows in {secs:.1f} s")
     finally:
         b.close()
