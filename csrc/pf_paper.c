@@ -40,7 +40,8 @@ static void pf_sincos_small(float x, float *s, float *c)
  * Beyond pi/4 from the complement y = pi/2 - |x|, taken as
  * (float(pi/2) - |x|) + (pi/2 - float(pi/2)): the first difference is
  * exact (Sterbenz), so a dip near 90 deg keeps its small cosine to a few
- * units in its last place (tests/test_fusion_dip.py). */
+ * units in its last place. Both within 2 ulp of the correctly rounded
+ * values (tests/test_fusion.py). */
 static void pf_sincos_dip(float x, float *s, float *c)
 {
     float ax = pf_absf(x), sy, cy;

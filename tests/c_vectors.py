@@ -191,6 +191,25 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
                               (0.005, 0.01, NAN, 7)]:
         core = _fusion.FusionCore(dt, al, inc, mode=mode)
         s.add(f"finit {hx(dt)} {hx(al)} {hx(inc)} {mode}", core.init_status, hxs(core.quat()))
+    # the paper mode's reference field from the dip (pf_paper_init's sin / cos
+    # of the inclination, no libm): every decade of small dips, steps across
+    # the whole range, both sides of pi/4 and of the cos I > 1e-3 limit, and
+    # the dips next to +-pi/2; each one then runs an update
+    f32s = np.float32
+    dips = [0.0, -0.0, 1e-45, 1e-30, 1e-10, 1e-5, 1e-3, 0.1, -0.2, 1.0017, -1.0017]
+    dips += list(np.linspace(-1.5697, 1.5697, 41))
+    for x in (0.7853982, 1.5697963, 1.5697964, 1.5697965, 1.5707962, 1.5707963):
+        x = f32s(x)
+        dips += [float(np.nextafter(x, f32s(0))), float(x), float(np.nextafter(x, f32s(2)))]
+    dips += [-d for d in dips[-18:]]
+    for inc in dips:
+        core = _fusion.FusionCore(0.005, 0.02, inc, mode=_fusion.MODE_PAPER)
+        s.add(f"finit {hx(0.005)} {hx(0.02)} {hx(inc)} {_fusion.MODE_PAPER}", core.init_status,
+              hxs(core.quat()))
+        s.add("fref", hxs(core.ref))
+        g0 = [0.01, -0.02, 0.03]
+        st = core.update(*rows(g0, 3)[0], *rows(a0, 3)[0], *rows(m0, 3)[0])
+        s.add(f"fupd {hxs(g0)} {hxs(a0)} {hxs(m0)}", st, hxs(core.quat()))
     bad = [([NAN, 0, 0], a0, m0), ([0, -INF, 0], a0, m0), ([1e30, 1e30, 1e30], a0, m0),
            ([0.01, 0, 0], [NAN, 0, 9.8], m0), ([0.01, 0, 0], [0, 0, 0], m0),
            ([0.01, 0, 0], [3e19, 3e19, 3e19], m0), ([0.01, 0, 0], a0, [NAN, 1, 1]),

@@ -325,6 +325,45 @@ def test_estimated_dip_equals_given(build):
     assert ref.quat_angle(q1, q2).max() < 1e-5
 
 
+def _within_ulps(x, k):
+    """x (float32) and the floats up to k steps either side of it."""
+    out, lo, hi = [x], x, x
+    for _ in range(k):
+        lo, hi = np.nextafter(lo, np.float32(-2.0)), np.nextafter(hi, np.float32(2.0))
+        out += [lo, hi]
+    return out
+
+
+def test_dip_sin_cos_from_basic_operations(build):
+    """pf_paper_init takes the sine and cosine of the inclination from IEEE
+    + - * / alone (pf_sincos_dip, not libm, whose last bit differs between
+    C libraries: the reference field is then the same bits on the host and
+    on every core, tests/test_cores.py). Over 4001 dips across +-89.94 deg
+    (the cos I > 1e-3 limit), pi/4 and next to them, the reference triad is
+    pf_paper_ref_from_dip of a sine and a cosine each within 2 ulp of the
+    correctly rounded float32 values (float64 numpy, rounded; an emulation
+    of the series over 8.8 M dips gives at most 1.9 ulp, about the Horner
+    rounding of the Taylor polynomials)."""
+    core = build.core
+    edges = [np.float32(0.7853982), np.float32(1.5697963)]
+    dips = list(np.linspace(-1.5697, 1.5697, 4001).astype(np.float32))
+    for e in edges:
+        dips += [v for x in (e, -e) for v in _within_ulps(x, 2)]
+    far = 0
+    for x in dips:
+        f = core.FusionCore(0.005, 0.02, float(x), mode=core.MODE_PAPER)
+        s, c = np.float32(math.sin(float(x))), np.float32(math.cos(float(x)))
+        if f.init_status != 0:  # beyond the limit: refused (the field would be vertical)
+            assert f.init_status == Status.E_PARAM and c < 1.0001e-3, (float(x), f.init_status)
+            continue
+        got = tuple(f.ref)
+        cands = [(float(a), float(b)) for a in _within_ulps(s, 2) for b in _within_ulps(c, 2)]
+        match = [ab for ab in cands if tuple(core.ref_from_dip(*ab)) == got]
+        assert match, (float(x), got)
+        far += match[0] != cands[0]
+    assert far < len(dips) // 2  # most dips get the correctly rounded pair
+
+
 def test_first_sample_sets_attitude(build):
     d = motion(n=3, dt=0.01, seed=11)
     q, st = run_c(build, d, 0.001, d["incl"])

@@ -282,7 +282,7 @@ def without_mode(lines, expect, mode):
         op = line.split(" ", 1)[0]
         if op == "finit":
             skip = int(line.split()[-1]) == MODES[mode]
-        filt = op in ("finit", "fupd", "fimu", "fset", "fbias", "fflags", "fbatch")
+        filt = op in ("finit", "fupd", "fimu", "fset", "fref", "fbias", "fflags", "fbatch")
         if op == "fbatch":
             n = int(line.split()[1])
             block_l, block_e = lines[i:i + 1 + n], expect[j:j + n]

@@ -22,6 +22,8 @@
  *   fupd GX GY GZ AX AY AZ MX MY MZ -> status w x y z
  *   fimu GX GY GZ AX AY AZ       -> status w x y z
  *   fset W X Y Z                 -> status w x y z
+ *   fref                         -> dy dz ey ez          (the paper mode's reference triad;
+ *                                                         "-" in the robust mode)
  *   fbatch N USE_MAG  then N lines of 9 floats and a flag -> per row: status w x y z
  *   mpu GFS AFS B0..B13          -> status ax ay az gx gy gz temp raw0..raw6 sat
  *   hmc GAIN B0..B5              -> status mx my mz raw0 raw1 raw2
@@ -602,6 +604,19 @@ int main(void)
             pf(r.quality.condition);
             printf(" %u %u %u %u", (unsigned)r.quality.n_poses, (unsigned)r.quality.n_unsteady,
                    (unsigned)r.quality.n_split, (unsigned)r.quality.iterations);
+        } else if (!strcmp(op, "fref")) {
+#if PF_FUSION_PAPER
+            if (filt.mode == PF_FUSION_MODE_PAPER) {
+                pf_paper_ref_t r = filt.m.paper.state.ref;
+                pf(r.dy);
+                pf(r.dz);
+                pf(r.ey);
+                pf(r.ez);
+            } else
+#endif
+            {
+                printf("-");
+            }
         } else if (!strcmp(op, "fbias")) {
             pv(pf_fusion_bias(&filt));
         } else if (!strcmp(op, "fflags")) {
