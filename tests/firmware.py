@@ -10,6 +10,8 @@ QEMU (m3qemu.py). Input traces come from bench/cortex_m3/traces.py.
     require()                 skip (fail under CI=true) without the toolchain
     build(fixed=False)        make the images (PF_FIXED=1: build/fixed)
     load(opt, board, fixed)   an image in the emulator (an m3run.M3)
+    build_cores, load_core    the -O2 image compiled for the Cortex-M0 / M4F
+                              (make cores: build/m0, build/m4f) on that core
     traces, m3qemu            the input traces and the QEMU runner
     paper_init / robust_init  pf_fusion_init in the emulator, a state address
     run_batch / batch         a whole trace through a batch shim in one call
@@ -61,6 +63,21 @@ def build(fixed=False):
         fcntl.flock(lock, fcntl.LOCK_EX)
         subprocess.run(["make", "-s", "-C", FW, *extra], check=True)
     return FIXED_BUILD if fixed else BUILD
+
+
+def build_cores():
+    """make -C bench/cortex_m3 cores (under the same lock as build)."""
+    os.makedirs(BUILD, exist_ok=True)
+    with open(os.path.join(BUILD, ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["make", "-s", "-C", FW, "cores"], check=True)
+
+
+def load_core(sub, cpu):
+    """build/<sub>/stm32f103_O2.elf (sub "m0" or "m4f") on Unicorn's model
+    of `cpu` ("cortex-m0", "cortex-m4")."""
+    import m3run
+    return m3run.M3(m3run.image_path("O2", "stm32f103", os.path.join(BUILD, sub)), cpu=cpu)
 
 
 def elf_path(opt="O2", board="stm32f103", fixed=False):

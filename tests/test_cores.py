@@ -26,6 +26,12 @@ a NaN, but not necessarily the same one (IEEE 754 leaves the sign and
 payload of an invalid operation's NaN open: x86 SSE gives 0xffc00000, the
 ARM FPU and libgcc's soft float 0x7fc00000).
 
+The benchmark's images on other cores (bench/cortex_m3's `make cores`,
+the M0 and M4F columns of bench/results/cortex_m3.md): the 9-axis update
+shims, run by Unicorn on its Cortex-M0 and Cortex-M4 models, give the host
+build's attitude after every sample, bit for bit, and both instruction
+counters agree.
+
 That the cores are what they are named: the M0 image contains no
 instruction the microbit's ARMv6-M core lacks (a udiv built for the M3
 faults there, built for the M0 it runs), and the M4F / M7 images run their
@@ -35,6 +41,7 @@ import os
 import re
 import subprocess
 
+import numpy as np
 import pytest
 
 import c_vectors
@@ -186,3 +193,34 @@ def test_the_float_path_runs_on_the_fpu(name, tmp_path):
     dis = _run(["arm-none-eabi-objdump", "-dr", obj]).stdout
     assert len(re.findall(r"\bvmul\.f32\b", dis)) > 20 and len(re.findall(r"\bvadd\.f32\b", dis)) > 10
     assert "__aeabi_f" not in dis
+
+
+# shim, counted target, init shim, host build and mode (tests/firmware.py's inits)
+NINE_AXIS = [("bench_update", "pf_fusion_update", "bench_fusion_init", "float", "paper"),
+             ("bench_robust_update", "pf_robust_update", "bench_robust_init", "float", "robust"),
+             ("bench_fx_update", "pf_paper_fx_update", "bench_fusion_init", "fixed", "paper"),
+             ("bench_robust_fx_update", "pf_robust_fx_update", "bench_robust_init", "fixed", "robust")]
+
+
+@pytest.mark.parametrize("sub,cpu", [("m0", "cortex-m0"), ("m4f", "cortex-m4")])
+def test_bench_nine_axis_rows_on_other_cores(fw, sub, cpu):
+    fw.build_cores()
+    m = fw.load_core(sub, cpu)
+    d = fw.trace_inputs(40)
+    incl = float(np.arctan2(*d["sin_cos_i"]))
+    for shim, target, init, build, mode in NINE_AXIS:
+        fx = shim.startswith("bench_fx")
+        init_in = [d["dt"]] if mode == "robust" else [d["dt"], 0.01, incl if fx else np.nan]
+        rows = fw.rows(d["gyr"], d["acc"], d["mag"])
+        c = fw.count(m, shim, rows, target=target, init=init, init_in=init_in)
+        e = fw.count(m, shim, rows, target=target, init=init, init_in=init_in, mode="exact",
+                     limit=8)  # per-instruction hooks: slow, a few calls suffice
+        core = BUILDS[build].core
+        h = core.FusionCore(float(d["dt"]), 0.01, incl if fx else float("nan"),
+                            mode=core.MODE_ROBUST if mode == "robust" else core.MODE_PAPER)
+        q = np.zeros((d["n"], 4), np.float32)
+        st = np.zeros(d["n"], np.int8)
+        h.update_batch(d["gyr"], d["acc"], d["mag"], np.ones(d["n"], np.uint8), q, st)
+        assert np.array_equal(c.out.view(np.uint32), q.view(np.uint32)), (sub, shim)
+        assert np.array_equal(c.status, st), (sub, shim)
+        assert np.array_equal(c.instr[:8], e.instr) and c.instr.min() > 100, (sub, shim)

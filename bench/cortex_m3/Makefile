@@ -7,6 +7,11 @@
 #                                      in EXTRA_CFLAGS) in its own directory;
 #                                      m3bench.py --build-dir build/fixed
 #                                      tabulates it
+#   make -C bench/cortex_m3 cores      the -O2 STM32F103 image compiled for
+#                                      other cores (ARCH): the Cortex-M0 in
+#                                      build/m0, the Cortex-M4F (FPU, hard
+#                                      float ABI) in build/m4f, for
+#                                      m3bench.py's M0 and M4F columns
 # The default image is the float build (FIXED=0, overriding pf_config.h's
 # choice of fixed point for a core without FPU): its float rows measure the
 # float code, and the fixed-point rows call the integer entry points
@@ -40,8 +45,15 @@ B := build
 objs = $(addprefix $(B)/$(1)/,$(notdir $(MODULE_SRC:.c=.o)) $(HARNESS_SRC:.c=.o))
 ELFS := $(foreach o,$(OPTS),$(foreach b,$(BOARDS),$(B)/$(b)_$(o).elf))
 
-.PHONY: all clean
+.PHONY: all clean cores
 all: $(ELFS)
+
+# Other cores: the same sources and flags with another ARCH (and FIXED as
+# given), each in its own directory under $(B).
+ARCH_m0  := -mcpu=cortex-m0 -mthumb -mfloat-abi=soft
+ARCH_m4f := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+cores:
+	@$(foreach c,m0 m4f,$(MAKE) -s B=$(B)/$(c) ARCH="$(ARCH_$(c))" $(B)/$(c)/stm32f103_O2.elf &&) true
 
 # The objects depend on $(B)/inputs, the compiler flags and a digest of every
 # source, rewritten only when one of them changes: `make FIXED=1` (or other

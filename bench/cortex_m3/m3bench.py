@@ -50,8 +50,22 @@ def elf_path(opt="O2", board="stm32f103"):
     return m3run.image_path(opt, board, BUILD)
 
 
+# Other cores (make -C bench/cortex_m3 cores): label, build subdirectory,
+# Unicorn CPU model, the PF_FIXED csrc/pf_config.h picks for the core, flags.
+CORES = (("Cortex-M0", "m0", "cortex-m0", 1, "`-mcpu=cortex-m0 -mthumb`, soft float"),
+         ("Cortex-M4F", "m4f", "cortex-m4", 0,
+          "`-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard`"))
+# The 9-axis rows tabulated for them: shim, the PF_FIXED whose dispatch runs it.
+NINE_AXIS = (("bench_update", 0), ("bench_robust_update", 0), ("bench_fx_update", 1),
+             ("bench_robust_fx_update", 1))
+
+
 def build():
-    subprocess.run(["make", "-s", "-C", HERE], check=True)
+    subprocess.run(["make", "-s", "-C", HERE, "all", "cores"], check=True)
+
+
+def core_path(sub):
+    return m3run.image_path("O2", "stm32f103", os.path.join(BUILD, sub))
 
 
 def use_build_dir(path):
@@ -291,6 +305,11 @@ def main(argv=None):
             if r is not None:
                 rows[row.shim] = r
         results[opt] = rows
+    for label, sub, cpu, _, _ in CORES:
+        if os.path.exists(core_path(sub)):
+            m = m3run.M3(core_path(sub), cpu=cpu)
+            byshim = {row.shim: row for row in ROWS}
+            results[label] = {shim: run_row(m, byshim[shim], d) for shim, _ in NINE_AXIS}
     md = render(a.n, d, images, results)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     with open(a.out, "w") as fh:
@@ -354,6 +373,7 @@ def render(n, d, images, results):
             np.median(typ), np.median(typ) / CLOCK_HZ * 1e6, r.stack,
             "%d" % np.median(ros.instr) if ros is not None else "-"))
     L.append("")
+    L += render_cores(results)
     # Targets.
     up = results["O2"].get("bench_update")
     eu = results["O2"].get("bench_euler")
@@ -510,6 +530,41 @@ def render(n, d, images, results):
              "filter, each equation and Euler over the %d-sample flash vector and reports by "
              "semihosting) peaks at %d B of stack.\n" % (traces.VEC_N, m.main_stack_bytes))
     return "\n".join(L) + "\n"
+
+
+def render_cores(results):
+    """The 9-axis rows on the other cores, beside the M3's."""
+    have = [c for c in CORES if c[0] in results]
+    L = ["## 9-axis updates on the Cortex-M0 and Cortex-M4F (instructions)\n"]
+    if not have:
+        return L + ["Not measured: no images in `%s/m0`, `m4f` (`make -C bench/cortex_m3 "
+                    "cores`).\n" % os.path.relpath(BUILD, ROOT)]
+    L.append("The same sources, harness and flags compiled for other cores (`make -C "
+             "bench/cortex_m3 cores`, -O2, `PF_FIXED=0` as above, so the rows call the same "
+             "functions): %s. Unicorn runs them on its %s models over the same trace, counting "
+             "as for the M3; every attitude equals the host build's bit for bit "
+             "(tests/test_cores.py). **Instruction counts only**: the cycle model is the M3's, "
+             "and no cycle figures are given for these cores. In bold, the path "
+             "`csrc/pf_config.h` picks on each core by default: the integer one where there is "
+             "no FPU (M0, M3), the float one with an FPU (M4F).\n" % (
+                 "; ".join("%s: %s" % (c[0], c[4]) for c in have),
+                 " and ".join(c[2].replace("cortex-m", "Cortex-M") for c in have)))
+    cols = [("Cortex-M3", 1, "O2")] + [(c[0], c[3], c[0]) for c in have]
+    L.append("| 9-axis update | " + " | ".join("%s median [min-max]" % c[0] for c in cols) + " |")
+    L.append("|---|" + "---:|" * len(cols))
+    label = {row.shim: row.label for row in ROWS}
+    for shim, fixed in NINE_AXIS:
+        cells = []
+        for _, core_fixed, key in cols:
+            r = results.get(key, {}).get(shim)
+            if r is None:
+                cells.append("-")
+                continue
+            v = "%d [%d-%d]" % (np.median(r.instr), r.instr.min(), r.instr.max())
+            cells.append("**%s**" % v if fixed == core_fixed else v)
+        L.append("| %s | %s |" % (label[shim], " | ".join(cells)))
+    L.append("")
+    return L
 
 
 def _imu_const(name):

@@ -96,11 +96,20 @@ class _Count:
         self.last16 = False
 
 
-class M3:
-    """One firmware image loaded into an emulated Cortex-M3."""
+# Unicorn's CPU models for M3(cpu=...): another core runs an image compiled
+# for it (bench/cortex_m3's `make cores`); the cycle model is the M3's only.
+CPUS = {"cortex-m0": A.UC_CPU_ARM_CORTEX_M0, "cortex-m3": A.UC_CPU_ARM_CORTEX_M3,
+        "cortex-m4": A.UC_CPU_ARM_CORTEX_M4, "cortex-m7": A.UC_CPU_ARM_CORTEX_M7}
 
-    def __init__(self, elf_path):
+
+class M3:
+    """One firmware image loaded into an emulated Cortex-M3 (or, with cpu,
+    another Cortex-M core: its instruction counts are as exact; its cycles
+    are the M3 model's, meaningless there)."""
+
+    def __init__(self, elf_path, cpu="cortex-m3"):
         self.path = elf_path
+        self.cpu = cpu
         with open(elf_path, "rb") as fh:
             elf = ELFFile(fh)
             self.symbols = {}
@@ -124,7 +133,7 @@ class M3:
         self._func_name = [n for _, n in funcs]
         self.flash_base = min(p for p, _, d, _ in segs if d) & ~0xFFFFF
         self.uc = uc = Uc(UC_ARCH_ARM, UC_MODE_THUMB | UC_MODE_MCLASS)
-        uc.ctl_set_cpu_model(A.UC_CPU_ARM_CORTEX_M3)
+        uc.ctl_set_cpu_model(CPUS[cpu])
         uc.mem_map(self.flash_base, FLASH_SIZE)
         uc.mem_map(RAM_BASE, RAM_SIZE)
         uc.mem_map(XRAM_BASE, XRAM_SIZE)
@@ -357,7 +366,10 @@ class M3:
             hooks.append(uc.hook_add(UC_HOOK_BLOCK, self._hook_block))
         elif count == "exact":
             hooks.append(uc.hook_add(UC_HOOK_CODE, self._hook_code))
-        if count:
+        if count and self.cpu == "cortex-m3":
+            # flash reads, for the M3 model's wait states (and only there:
+            # with a memory hook, Unicorn 2.1 skips some VFP loads, a vpop
+            # among them, on the M4)
             hooks.append(uc.hook_add(UC_HOOK_MEM_READ, self._hook_flash_read, None,
                                      self.flash_base, self.flash_base + FLASH_SIZE - 1))
         try:
@@ -377,7 +389,8 @@ class M3:
     def call(self, fn, *args, count=None, target=None, paint=True):
         """Call function fn (name or address) with up to 4 register
         arguments: ints and pointers as they are, Python or numpy floats as
-        float32 bits (the soft-float ABI passes floats in core registers).
+        float32 bits (the soft-float ABI passes floats in core registers; an
+        image with the hard-float ABI takes pointers only here).
         Returns a CallResult (counts None when count is None); ret is r0 as
         unsigned (s32() and f32() reinterpret it). target: the function whose
         instructions are counted (default fn)."""
