@@ -213,11 +213,6 @@ def angle_deg(qa, qb):
     return 2.0 * np.degrees(np.arccos(np.minimum(d, 1.0)))
 
 
-# After a fault ends, the time the error is given to come back within the
-# fault-free error (RECOVER_MARGIN above the fault-free maximum): the paper
-# mode's correction time constant is 0.5 s; the robust mode corrects the
-# heading with tau_mag_s = 7 s, and after a disturbance it first needs
-# mag_ok ticks of a steady field (pf_robust.c) and then the heading loop.
 # After a fault ends, the time the error is given to come back within
 # RECOVER_MARGIN_DEG of the fault-free maximum (the same flight's without
 # the faults): the paper mode corrects with

@@ -155,6 +155,19 @@ def test_vectors_bit_exact_on_the_core(core):
     assert {"fupd", "fimu", "fbatch", "fref", "csphere", "cellip", "isolve"} <= ops
 
 
+@pytest.mark.parametrize("arch,fixed", [
+    (["-mcpu=cortex-m0", "-mthumb"], 1), (["-mcpu=cortex-m0plus", "-mthumb"], 1),
+    (["-mcpu=cortex-m3", "-mthumb"], 1), (["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft"], 1),
+    (["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"], 0),
+    (["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=softfp"], 0),
+    (["-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"], 0)],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else str(v))
+def test_pf_config_picks_the_path(arch, fixed):
+    """PF_FIXED's default: the integer path on an ARM core without FPU
+    (Cortex-M0/M0+/M3, a soft-float M4), the float path with one."""
+    assert default_pf_fixed(need("arm-none-eabi-gcc"), arch) == fixed
+
+
 def test_nan_matching_is_no_wider_than_nan():
     assert same_line("0 7fc00000 3f800000", "0 ffc00000 3f800000")
     assert same_line("ffc00001", "7f800001")  # signalling and quiet NaNs are NaNs
