@@ -36,9 +36,11 @@ import ctypes
 import functools
 import mmap
 import os
+import pickle
 import signal
 import sys
 import time
+import traceback
 
 import numpy as np
 import pytest
@@ -272,8 +274,44 @@ if os.environ.get("PF_COUNTS_FULL") == "1":
     FULL = [(e, mo, b) for e in ENTRIES for mo in MODES for b in ("float", "fixed")]
 
 
+def _in_child(fn):
+    """fn() in a forked child; its return value (picklable), or its failure
+    raised here. A whole batch touches tens of GB of (shared, repeated)
+    pages: run in this process, they would raise its resident-set
+    high-water mark for good, and every program it starts later inherits
+    that mark (Linux carries ru_maxrss across fork and exec): libFuzzer's
+    -rss_limit_mb then stops the fuzz tests at once."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        try:
+            try:
+                out = ("ok", fn())
+            except BaseException:  # reported to the parent
+                out = ("failed", traceback.format_exc())
+            with os.fdopen(w, "wb") as fh:
+                fh.write(pickle.dumps(out))
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as fh:
+        data = fh.read()
+    os.waitpid(pid, 0)
+    assert data, "the child died before reporting"
+    kind, value = pickle.loads(data)
+    if kind != "ok":
+        raise AssertionError(value)
+    return value
+
+
 @pytest.mark.parametrize("entry,mode,build", FULL)
 def test_batch_runs_every_row(entry, mode, build):
+    secs = _in_child(functools.partial(_batch_runs_every_row, entry, mode, build))
+    print(f"\n{entry} {mode} {build}: {N} rows in {secs:.1f} s")
+
+
+def _batch_runs_every_row(entry, mode, build):
     mod = _module(build)
     b = Batch(entry, populate=True)
     try:
@@ -295,7 +333,7 @@ def test_batch_runs_every_row(entry, mode, build):
         qm = b.qmid.bytes.view(b.ft).reshape(-1, 4)
         assert _same(qm, np.broadcast_to(held, qm.shape).astype(np.float32))
         assert _same(core.quat(), q_ref[-1])
-        print(f"\n{entry} {mode} {build}: {N} rows in {secs:.1f} s")
+        return secs
     finally:
         b.close()
 
