@@ -27,6 +27,7 @@
 #ifndef PF_FUSION_H
 #define PF_FUSION_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "pf_config.h"
@@ -140,8 +141,10 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
  * be NULL (6-axis steps throughout); mag_new, when not NULL, holds n flags:
  * 0 runs a 6-axis step for that row (no new magnetometer sample). The
  * result is bit-identical to calling pf_fusion_update / _update_imu per
- * sample. */
-void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+ * sample. n and the row offsets are size_t: every row of arrays of any size
+ * the host can address is processed (q_out's 16 n bytes fit the address
+ * space, so no offset 4 k wraps, on a 32-bit target as on a 64-bit one). */
+void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out);
 
@@ -149,8 +152,9 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
  * optional (NULL: not written): flags_out n words (PF_FUSION_FLAG_*: REST,
  * ACC_DIST, MAG_DIST, GYR_SAT), bias_out n x 3 (pf_fusion_bias after the
  * step), lin_acc_out n x 3 (pf_fusion_lin_acc of the row's accelerometer
- * sample after the step). Bit-identical to the per-sample calls. */
-void pf_fusion_update_batch_ex(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+ * sample after the step). Bit-identical to the per-sample calls; n and the
+ * offsets size_t, as pf_fusion_update_batch's. */
+void pf_fusion_update_batch_ex(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
                                const float *acc, const float *mag, const uint8_t *mag_new,
                                float *q_out, int8_t *status_out, uint32_t *flags_out,
                                float *bias_out, float *lin_acc_out);

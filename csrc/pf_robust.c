@@ -85,9 +85,12 @@ static int pf_is_zero(float x)
     return (pf_float_bits(x) & 0x7fffffffu) == 0u;
 }
 
+/* The correction time constants: finite, and at least 1e-30 s, so that
+ * their gains (k_acc = sqrt(2) / tau_acc, k_mag = 1 / tau_mag) are finite: an
+ * infinite gain times a zero error is NaN in the correction. */
 static int pf_ok_tau(float t)
 {
-    return pf_isfinite(t) && t > 0.0f;
+    return pf_isfinite(t) && t >= 1.0e-30f;
 }
 
 static int pf_ok_nonneg(float t)
@@ -379,6 +382,16 @@ static float pf_robust_heading(pf_robust_t *f, const pf_mat3_t *R, pf_vec3_t mag
     return 0.0f;
 }
 
+/* The gyro scale error's part about earth z, scale (R.r2 . w), given back
+ * to the next step (see below); 0 when it is not a float (a rate beyond
+ * the float range is no rate the scale applies to), so the correction
+ * stays finite. */
+static float pf_robust_scale_z(const pf_robust_state_t *s, const pf_mat3_t *R, pf_vec3_t w)
+{
+    float z = s->scale * pf_vec3_dot(R->r2, w);
+    return pf_isfinite(z) ? z : 0.0f;
+}
+
 pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag)
 {
@@ -454,7 +467,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
         float cz;
         s->flags &= ~(uint32_t)PF_ROBUST_REST;
         R = pf_att_matrix(q);
-        cz = s->scale * pf_vec3_dot(R.r2, w); /* the scale's part about earth z, as below */
+        cz = pf_robust_scale_z(s, &R, w); /* the scale's part about earth z, as below */
         if (mag_ok && (s->flags & PF_ATT_HEADING)) {
             pf_status_t sm = st; /* the status stays PF_E_ACC */
             if (s->tick == 0u) {
@@ -528,7 +541,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * about earth z is given back to the next step (one sample late, a
      * rate error of scale times the rate's change over a sample), so that
      * the accelerometer does not move the heading. */
-    cE.z += s->scale * pf_vec3_dot(R.r2, w);
+    cE.z += pf_robust_scale_z(s, &R, w);
     /* Correction rate into the body frame for the next step: R^T cE. */
     d = pf_vec3_add(pf_vec3_add(pf_vec3_scale(R.r0, cE.x), pf_vec3_scale(R.r1, cE.y)),
                     pf_vec3_scale(R.r2, cE.z));

@@ -212,13 +212,14 @@ typedef struct {
 } pf_robust_t;
 
 /* Checks dt_s (finite, > 0) and p, initialises f: identity attitude, nothing
- * seen yet. Returns PF_OK, PF_E_PARAM (dt_s not finite or <= 0, a time
- * constant not finite and > 0 where required, a threshold negative or not
- * finite); on error f is initialised with PF_ROBUST_PARAMS_DEFAULT (and dt
- * 5 ms when dt_s is the bad one), never garbage) or PF_E_SLOW: dt is too
- * long for the bias learning's time scales (the supervisor's tick longer
- * than half of rest_min_s or of tau_bias_rest_s), so f is initialised with
- * bias learning turned off (PF_ROBUST_NO_BIAS) and runs otherwise as
+ * seen yet. Returns PF_OK, PF_E_PARAM (dt_s not finite or <= 0, tau_acc_s,
+ * tau_mag_s or gyr_range_rad_s not finite or below 1e-30, another time
+ * constant or a threshold negative or not finite); on error f is
+ * initialised with PF_ROBUST_PARAMS_DEFAULT (and dt 5 ms when dt_s is the
+ * bad one), never garbage) or PF_E_SLOW: dt is too long for the bias
+ * learning's time scales (the supervisor's tick longer than half of
+ * rest_min_s or of tau_bias_rest_s), so f is initialised with bias
+ * learning turned off (PF_ROBUST_NO_BIAS) and runs otherwise as
  * configured. */
 pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p);
 

@@ -14,6 +14,14 @@ static float pf_tick_s(const pf_robust_coef_t *c)
     return 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
 }
 
+/* The per-tick gain of the |a| deviation's low-passes (PF_ACC_DEV_TAU_S),
+ * at most 1 (a tick longer than the time constant: the last value). */
+static float pf_dev_gain(const pf_robust_coef_t *c)
+{
+    float k = pf_tick_s(c) / PF_ACC_DEV_TAU_S;
+    return (k < 1.0f) ? k : 1.0f;
+}
+
 /* The accelerometer's reference magnitude |g|^2 and what derives from it:
  * the inclination gain per unit of acceleration. */
 void pf_robust_gref_set(pf_robust_t *f, float g2)
@@ -64,8 +72,8 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
         if (s->head_n * T * c->k_mag < 1.0f) {
             s->head_n += 1.0f;
             kh = 1.0f / (s->head_n * T);
-            if (!(kh > c->k_mag)) {
-                kh = c->k_mag;
+            if (!(kh > c->k_mag) || !pf_isfinite(kh)) {
+                kh = c->k_mag; /* also a tick too short to be a float (dt denormal) */
             }
         }
         if (kh < c->k_mag * s->beta) {
@@ -175,7 +183,11 @@ void pf_robust_delay_tick(pf_robust_t *f, float mx, float my, float ux, float uy
      * normalised gradient step on t^2, with phi's mean square (plus 1
      * rad^2/s^2, so a field that hardly turns teaches little). */
     phi = (my * ux - mx * uy) / h2;
+    if (!pf_isfinite(phi * phi)) {
+        return; /* a rate beyond any the age could be learned from */
+    }
     k = pf_tick_s(c) / PF_DELAY_TAU_S;
+    k = (k < 1.0f) ? k : 1.0f;
     s->delay_pow += k * (phi * phi - s->delay_pow);
     s->mag_delay -= k * (mx * pf_rsqrtf(h2)) * phi / (s->delay_pow + 1.0f);
     if (!(s->mag_delay >= 0.0f)) {
@@ -223,6 +235,14 @@ static void pf_robust_motion_tick(pf_robust_t *f, pf_vec3_t w, const pf_mat3_t *
     float ux = pf_vec3_dot(R->r0, w), uy = pf_vec3_dot(R->r1, w);
     float ww, xx, yy, zz;
     pf_vec3_t d;
+    /* per-tick gains of at most 1 (a tick as long as the time constant:
+     * the last value), and nothing learned from a rate whose square is
+     * beyond the float range */
+    kl = (kl < 1.0f) ? kl : 1.0f;
+    ks = (ks < 1.0f) ? ks : 1.0f;
+    if (!pf_isfinite(ux * ux + uy * uy)) {
+        return;
+    }
     if (pf_quat_dot(q, s->q_lp) < 0.0f) {
         q = pf_quat(-q.w, -q.x, -q.y, -q.z); /* q and -q: the same attitude */
     }
@@ -265,7 +285,10 @@ static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
     pf_robust_state_t *s = &f->state;
     float x = w2 * c->boost_w2, beta = 1.0f;
     float dv = pf_absf(pf_vec3_dot(acc, acc) / s->g2 - 1.0f);
-    s->acc_dev += (pf_tick_s(c) / PF_ACC_DEV_TAU_S) * (dv - s->acc_dev);
+    if (!(dv <= 1.0e30f)) {
+        dv = 1.0e30f; /* |a|^2 or 1 / g^2 beyond the float range, and NaN: no gravity alone */
+    }
+    s->acc_dev += pf_dev_gain(c) * (dv - s->acc_dev);
     if (s->acc_dev < PF_ACC_DEV_NOISE * s->acc_noise && x >= 0.0f) {
         beta = (x < PF_BOOST_MAX * PF_BOOST_MAX - 1.0f) ? pf_sqrtf(1.0f + x) : PF_BOOST_MAX;
     }
@@ -333,7 +356,7 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
         s->flags |= PF_ROBUST_REST;
         /* the accelerometer's own |a| deviation, which the speed-up's
          * test compares with */
-        s->acc_noise += (pf_tick_s(c) / PF_ACC_DEV_TAU_S) * (dv - s->acc_noise);
+        s->acc_noise += pf_dev_gain(c) * (dv - s->acc_noise);
         if (!was_rest) {
             pf_robust_snap(f, s->acc_tick, R);
             if (s->rest_n > (float)c->n_rest) {

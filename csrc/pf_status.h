@@ -40,6 +40,8 @@ typedef enum {
     PF_E_CALIB_RESIDUAL = -29, /* solve: residual rms above the accepted limit */
     PF_E_CALIB_AXES = -30,     /* IMU solve: rotations about too few axes (degenerate) */
     PF_E_CALIB_SATURATED = -31, /* IMU solve: a gyro axis saturated during a motion */
+    PF_E_CALIB_STUCK = -32,    /* gyro solve: an axis reads one value throughout, or a mean
+                                  beyond any zero-rate offset: a stuck or railed sensor */
 
     /* ---- sensor parsing ---- */
     PF_E_SENSOR_PARAM = -40,     /* scale_init: full-scale or gain setting out of range */

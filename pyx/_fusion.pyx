@@ -115,7 +115,7 @@ cdef class FusionCore:
     def update_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                      const float[:, ::1] mag, const uint8_t[::1] use_mag,
                      float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef size_t n = <size_t>gyr.shape[0]
         if n == 0:
             return
         with nogil:
@@ -128,10 +128,18 @@ cdef class FusionCore:
                         float[:, ::1] bias_out, float[:, ::1] lin_acc_out):
         """update_batch with the per-sample flags, bias estimate and
         earth-frame linear acceleration (pf_fusion_update_batch_ex); mag and
-        use_mag may be None (6-axis steps throughout)."""
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        use_mag may be None (6-axis steps throughout). Every array must have
+        gyr's row count (ValueError otherwise: the C loop reads and writes n
+        rows of each)."""
+        cdef size_t n = <size_t>gyr.shape[0]
         cdef const float *m = NULL
         cdef const uint8_t *u = NULL
+        if (acc.shape[0] != gyr.shape[0] or q_out.shape[0] != gyr.shape[0]
+                or status_out.shape[0] != gyr.shape[0] or flags_out.shape[0] != gyr.shape[0]
+                or bias_out.shape[0] != gyr.shape[0] or lin_acc_out.shape[0] != gyr.shape[0]
+                or (mag is not None and (mag.shape[0] != gyr.shape[0]
+                                         or use_mag.shape[0] != gyr.shape[0]))):
+            raise ValueError("update_batch_ex: every array needs gyr's row count")
         if n == 0:
             return
         if mag is not None:
@@ -156,8 +164,8 @@ cdef class FusionCore:
         cdef float a[768]
         cdef float m[768]
         cdef float q[1024]
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
-        cdef uint32_t i0 = 0, bs, k, j
+        cdef size_t n = <size_t>gyr.shape[0]
+        cdef size_t i0 = 0, bs, k, j
         cdef bint have_mag = mag is not None
         if n == 0:
             return
@@ -185,7 +193,7 @@ cdef class FusionCore:
 
     def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                          float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef size_t n = <size_t>gyr.shape[0]
         if n == 0:
             return
         with nogil:

@@ -22,6 +22,7 @@ cdef extern from "pf_status.h" nogil:
         PF_E_CALIB_RESIDUAL
         PF_E_CALIB_AXES
         PF_E_CALIB_SATURATED
+        PF_E_CALIB_STUCK
         PF_E_SENSOR_PARAM
         PF_E_SENSOR_SATURATED
         PF_E_MAG_OVERFLOW

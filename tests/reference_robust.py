@@ -220,7 +220,8 @@ def mag_tick(s, c, flags, h, v, w2, mg):
     kh = c["k_mag"]
     if s["head_n"] * t * c["k_mag"] < 1.0:
         s["head_n"] += 1.0
-        kh = max(1.0 / (s["head_n"] * t), c["k_mag"])
+        kh = 1.0 / (s["head_n"] * t) if s["head_n"] * t > 0.0 else math.inf
+        kh = c["k_mag"] if not (kh > c["k_mag"]) or _overflows_f32(kh) else kh
     s["k_head"] = max(kh, c["k_mag"] * s["beta"])
     flags &= ~FLAG_MAG_DIST
     if c["mag_th"] <= 0.0:
@@ -286,7 +287,9 @@ def delay_tick(s, c, flags, mx, my, ux, uy):
     if flags & (FLAG_HEAD_OFF | FLAG_NO_BIAS) or not my > 0.0 or not h2 >= F32_1E_30:
         return
     phi = (my * ux - mx * uy) / h2
-    k = _tick_s(c) / DELAY_TAU_S
+    if _overflows_f32(phi * phi) or phi != phi:
+        return
+    k = min(_tick_s(c) / DELAY_TAU_S, 1.0)
     s["delay_pow"] += k * (phi * phi - s["delay_pow"])
     s["mag_delay"] -= k * (mx / math.sqrt(h2)) * phi / (s["delay_pow"] + 1.0)
     s["mag_delay"] = min(max(s["mag_delay"], 0.0), DELAY_MAX_S)
@@ -347,7 +350,9 @@ def snap(s, q, acc, rows, mg):
 def motion_tick(s, c, q, w, r0, r1, cex, cey):
     """pf_robust_motion_tick: the bias against R(q_lp) and the scale."""
     t = _tick_s(c)
-    kl, ks = 0.5 * c["k_acc"] * t, t / SCALE_TAU_S
+    kl, ks = min(0.5 * c["k_acc"] * t, 1.0), min(t / SCALE_TAU_S, 1.0)
+    if _overflows_f32(_dot(r0, w) ** 2 + _dot(r1, w) ** 2):
+        return
     ql = s["q_lp"]
     if sum(a * b for a, b in zip(q, ql)) < 0.0:
         q = [-x for x in q]
@@ -375,8 +380,11 @@ def boost(s, c, acc, w2, mg):
     tick sample's | |a|^2 / g^2 - 1 |."""
     t = _tick_s(c)
     x = w2 * c["boost_w2"]
-    dv = abs(_dot(acc, acc) / s["g2"] - 1.0)
-    s["acc_dev"] += (t / ACC_DEV_TAU_S) * (dv - s["acc_dev"])
+    a2 = _dot(acc, acc)
+    dv = abs(a2 / s["g2"] - 1.0) if not _overflows_f32(a2) else math.inf
+    if not dv <= 1.0e30 or _overflows_f32(dv):
+        dv = 1.0e30
+    s["acc_dev"] += min(t / ACC_DEV_TAU_S, 1.0) * (dv - s["acc_dev"])
     beta = 1.0
     if mg.lt(s["acc_dev"], ACC_DEV_NOISE * s["acc_noise"]) and x >= 0.0:
         beta = math.sqrt(1.0 + x) if mg.lt(x, BOOST_MAX * BOOST_MAX - 1.0) else BOOST_MAX
@@ -414,7 +422,7 @@ def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
         s["acc_tick"] = list(acc)
     if s["n_rest"] >= c["n_rest"]:
         flags |= FLAG_REST
-        s["acc_noise"] += (_tick_s(c) / ACC_DEV_TAU_S) * (dv - s["acc_noise"])
+        s["acc_noise"] += min(_tick_s(c) / ACC_DEV_TAU_S, 1.0) * (dv - s["acc_noise"])
         if not was_rest:
             q = snap(s, q, s["acc_tick"], rows, mg)
             s["rest_n"] = min(s["rest_n"], float(c["n_rest"]))
@@ -434,6 +442,13 @@ def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
     lim = f32_bits_to_float(c["bias_clip"])
     s["bias"] = [_clip(x, lim) for x in s["bias"]]
     return flags, q
+
+
+def _scale_z(s, r2, w):
+    """The scale's part about earth z; 0 when float32 would not hold it."""
+    d = _dot(r2, w)
+    z = s["scale"] * d
+    return 0.0 if _overflows_f32(d) or _overflows_f32(z) or z != z else z
 
 
 def _vec(d):
@@ -510,7 +525,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         # corrects the heading through the tilt the gyro carries
         flags &= ~FLAG_REST
         r0, r1, r2 = rotation_rows(q)
-        cz = s["scale"] * _dot(r2, w)
+        cz = _scale_z(s, r2, w)
         slow_mag = False
         if mag_ok and (flags & FLAG_HEADING):
             if s["tick"] == 0:
@@ -556,7 +571,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         s["n_head_hold"] -= 1
         ce[2] = s["head_rate"]
     # the scale's part about earth z given back
-    ce[2] += s["scale"] * _dot(r2, w)
+    ce[2] += _scale_z(s, r2, w)
 
     # R^T cE: the correction rate in the body frame, for the next step
     s["corr"] = [r0[i] * ce[0] + r1[i] * ce[1] + r2[i] * ce[2] for i in range(3)]

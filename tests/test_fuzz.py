@@ -3,7 +3,10 @@
 The harness (tests/fuzz/fuzz_pf.c) turns bytes into configurations, SI
 samples, register bursts and calibration streams, and aborts on any
 sanitizer report or broken invariant (documented statuses only, finite unit
-attitude, batch == per-sample, finite parameters from a successful solve).
+attitude, batch == per-sample, finite parameters from a successful solve,
+the robust state finite and consistent with its counters within their
+limits, the float and fixed steps within their tolerance of each other
+from the same state, counters driven past the edges of their ranges).
 
 Here: the committed seed corpus (tests/fuzz/corpus, edge cases and the
 reproducers of fixed findings) replays clean; a canary build whose checks
@@ -70,17 +73,20 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0 mod 5)
+    # the seeds cover every target (byte 0: 250 and up the IMU calibration,
+    # 8, else its value mod 8)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
-        targets.add(b[0] % 5 if b else 0)
-    assert targets == {0, 1, 2, 3, 4}
+        t = b[0] if b else 0
+        targets.add(8 if t >= 250 else t % 8)
+    assert targets == {0, 1, 2, 3, 4, 5, 6, 7, 8}
 
 
-def test_corpus_replays_clean(fuzzer):
-    res = run(fuzzer, "-runs=0", CORPUS, timeout=300)
+def test_corpus_replays_clean(fuzzer, tmp_path):
+    # a failing input is written to tmp_path, not to the working directory
+    res = run(fuzzer, "-runs=0", f"-artifact_prefix={tmp_path}/", CORPUS, timeout=300)
     assert res.returncode == 0, res.stderr[-4000:]
     m = re.search(r"INITED cov: (\d+) ft: (\d+)", res.stderr)
     assert m, res.stderr[-2000:]
