@@ -90,9 +90,59 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 #endif
 }
 
+/* The per-sample-period steps: use_mag = 0 is the 6-axis step. */
+static pf_status_t pf_fusion_step_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                     pf_vec3_t mag, int use_mag, float dt_s)
+{
+    PF_ASSERT(f != 0);
+#if PF_FUSION_ROBUST
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update_dt(&f->m.robust, gyr_rad_s, acc, mag, use_mag, dt_s);
+#else
+        return pf_robust_update_dt(&f->m.robust, gyr_rad_s, acc, mag, use_mag, dt_s);
+#endif
+    }
+#endif
+#if PF_FUSION_PAPER
+#if PF_FIXED
+    if (!use_mag || (f->m.paper.state.flags & PF_ATT_REF)) {
+        return pf_paper_fx_update_dt(&f->m.paper, gyr_rad_s, acc, mag, use_mag, dt_s);
+    }
+#endif
+    return pf_paper_update_dt(&f->m.paper, gyr_rad_s, acc, mag, use_mag, dt_s);
+#else
+    return PF_E_PARAM; /* not reached */
+#endif
+}
+
+pf_status_t pf_fusion_update_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                                float dt_s)
+{
+    return pf_fusion_step_dt(f, gyr_rad_s, acc, mag, 1, dt_s);
+}
+
+pf_status_t pf_fusion_update_imu_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                    float dt_s)
+{
+    return pf_fusion_step_dt(f, gyr_rad_s, acc, acc, 0, dt_s);
+}
+
 static pf_vec3_t pf_row3(const float *p, uint32_t i)
 {
     return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
+}
+
+/* Row k's attitude and status into the batch outputs. */
+static void pf_put_row(const pf_fusion_t *f, uint32_t k, pf_status_t st, float *q_out,
+                       int8_t *status_out)
+{
+    pf_quat_t q = pf_fusion_quat(f);
+    status_out[k] = (int8_t)st;
+    q_out[4u * k] = q.w;
+    q_out[4u * k + 1u] = q.x;
+    q_out[4u * k + 2u] = q.y;
+    q_out[4u * k + 3u] = q.z;
 }
 
 void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
@@ -109,19 +159,28 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
 #endif
     for (k = 0u; k < n; ++k) {
         pf_status_t st;
-        pf_quat_t q;
         pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
         if (mag == 0 || (mag_new != 0 && !mag_new[k])) {
             st = pf_fusion_update_imu(f, g, a);
         } else {
             st = pf_fusion_update(f, g, a, pf_row3(mag, k));
         }
-        q = pf_fusion_quat(f);
-        status_out[k] = (int8_t)st;
-        q_out[4u * k] = q.w;
-        q_out[4u * k + 1u] = q.x;
-        q_out[4u * k + 2u] = q.y;
-        q_out[4u * k + 3u] = q.z;
+        pf_put_row(f, k, st, q_out, status_out);
+    }
+}
+
+void pf_fusion_update_batch_dt(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               const float *dt_s, float *q_out, int8_t *status_out)
+{
+    uint32_t k;
+    PF_ASSERT(f != 0 && dt_s != 0);
+    for (k = 0u; k < n; ++k) {
+        pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
+        int use_mag = mag != 0 && (mag_new == 0 || mag_new[k]);
+        pf_status_t st = pf_fusion_step_dt(f, g, a, use_mag ? pf_row3(mag, k) : a, use_mag,
+                                           dt_s[k]);
+        pf_put_row(f, k, st, q_out, status_out);
     }
 }
 

@@ -126,6 +126,20 @@ pf_status_t pf_fusion_update(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
  * PF_E_ACC (gyro-only step). */
 pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
 
+/* pf_fusion_update and pf_fusion_update_imu for a sample whose period is
+ * dt_s instead of the init's, for logs with jitter or gaps (as imufusion
+ * takes a period per sample). The gyro integration uses dt_s in both modes;
+ * the paper mode's alpha stays a per-sample weight, the robust mode's
+ * corrections are rates and its supervisor counts samples at the init's dt
+ * (pf_robust_update_dt): give init the nominal period. Statuses as
+ * pf_fusion_update / pf_fusion_update_imu, or PF_E_PARAM for dt_s not
+ * finite or <= 0 (nothing changed). The init's dt gives the same bits as
+ * pf_fusion_update / pf_fusion_update_imu. */
+pf_status_t pf_fusion_update_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                                float dt_s);
+pf_status_t pf_fusion_update_imu_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                    float dt_s);
+
 /* n steps over row-major arrays: gyr_rad_s, acc and mag are n x 3 floats,
  * q_out n x 4 ([w, x, y, z] after each step), status_out n statuses. mag may
  * be NULL (6-axis steps throughout); mag_new, when not NULL, holds n flags:
@@ -135,6 +149,14 @@ pf_status_t pf_fusion_update_imu(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t 
 void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out);
+
+/* pf_fusion_update_batch with a period per row: dt_s holds n periods in s
+ * (pf_fusion_update_dt; a row with dt_s not finite or <= 0 gets PF_E_PARAM
+ * and changes nothing). Bit-identical to the per-sample calls, and to
+ * pf_fusion_update_batch when every dt_s is the init's. */
+void pf_fusion_update_batch_dt(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               const float *dt_s, float *q_out, int8_t *status_out);
 
 /* The current attitude, body to earth, [w, x, y, z]. */
 PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)

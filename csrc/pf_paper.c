@@ -409,6 +409,24 @@ pf_status_t pf_paper_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, p
     return pf_paper_step9(f, gyr_rad_s, acc, mag, 0, PF_OK, pf_quat_identity());
 }
 
+pf_status_t pf_paper_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                               int use_mag, float dt_s)
+{
+    /* The step reads dt / 2 from the coefficients: they hold this sample's
+     * for the call (0.5 dt_s, as init computes it) and the init's after. */
+    pf_paper_coef_t c;
+    pf_status_t st;
+    PF_ASSERT(f != 0);
+    if (!pf_isfinite(dt_s) || !(dt_s > 0.0f)) {
+        return PF_E_PARAM;
+    }
+    c = f->coef;
+    f->coef.half_dt_s = 0.5f * dt_s;
+    st = use_mag ? pf_paper_update(f, gyr_rad_s, acc, mag) : pf_paper_update_imu(f, gyr_rad_s, acc);
+    f->coef = c;
+    return st;
+}
+
 /* Samples per block of the batch path: the acc/mag attitudes of a block do
  * not depend on the filter state, so they are computed first, back to back,
  * where a superscalar host core overlaps them; only the short gyro +

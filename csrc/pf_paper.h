@@ -94,6 +94,15 @@ void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, co
                            const float *mag, const uint8_t *mag_new, float *q_out,
                            int8_t *status_out);
 
+/* One step (use_mag = 0: as pf_paper_update_imu, mag ignored) whose sample
+ * period is dt_s instead of the init's, for logs with jitter or gaps: the
+ * gyro increment of eq. (7) uses dt_s; alpha stays the per-sample weight of
+ * eq. (19), as the paper defines it. Statuses as pf_paper_update /
+ * pf_paper_update_imu, or PF_E_PARAM for dt_s not finite or <= 0 (nothing
+ * changed). The init's dt gives the bits of pf_paper_update. */
+pf_status_t pf_paper_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
+                               int use_mag, float dt_s);
+
 /* pf_paper_update and pf_paper_update_imu with Q30 integer internals
  * (pf_paper_fx.c): same contract, statuses and state. The 9-axis step
  * needs the reference field (PF_ATT_REF): before it is known, call the
@@ -101,6 +110,12 @@ void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, co
  * run the float gyro step. */
 pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag);
 pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
+
+/* pf_paper_update_dt with the integer steps (use_mag = 1 needs PF_ATT_REF,
+ * as pf_paper_fx_update); a dt_s whose dt / 2 is outside the integer
+ * envelope runs the float gyro step for that sample. */
+pf_status_t pf_paper_fx_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                  pf_vec3_t mag, int use_mag, float dt_s);
 
 /* Sets the attitude (normalised) and marks it initialised; PF_E_PARAM for a
  * zero or non-finite q (ignored). */

@@ -335,3 +335,22 @@ pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc
                                        pf_fx_shr(pf_fx_mul(al, y), 30u)));
     return PF_OK;
 }
+
+pf_status_t pf_paper_fx_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                  pf_vec3_t mag, int use_mag, float dt_s)
+{
+    /* As pf_paper_update_dt: this sample's dt / 2 in the coefficients for
+     * the call; pf_fx_gyro checks it against the envelope. */
+    pf_paper_coef_t c;
+    pf_status_t st;
+    PF_ASSERT(f != 0);
+    if (!pf_isfinite(dt_s) || !(dt_s > 0.0f)) {
+        return PF_E_PARAM;
+    }
+    c = f->coef;
+    f->coef.half_dt_s = 0.5f * dt_s;
+    st = use_mag ? pf_paper_fx_update(f, gyr_rad_s, acc, mag)
+                 : pf_paper_fx_update_imu(f, gyr_rad_s, acc);
+    f->coef = c;
+    return st;
+}

@@ -438,6 +438,37 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     return st;
 }
 
+pf_status_t pf_robust_coef_dt(pf_robust_coef_t *c, float dt_s)
+{
+    float half, b;
+    PF_ASSERT(c != 0);
+    if (!pf_isfinite(dt_s) || !(dt_s > 0.0f)) {
+        return PF_E_PARAM;
+    }
+    /* 0.5 dt_s as init computes it, so the init's dt gives the same
+     * half_dt_s, the ratio exactly 1 and b_lp unchanged. The ratio of two
+     * positive floats is positive, or Inf (clamped to 1 below) or 0. */
+    half = 0.5f * dt_s;
+    b = c->b_lp * (half / c->half_dt_s);
+    c->b_lp = (b < 1.0f) ? b : 1.0f;
+    c->half_dt_s = half;
+    return PF_OK;
+}
+
+pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag, int use_mag, float dt_s)
+{
+    /* The step reads the coefficients: they hold this sample's for the
+     * call and the init's after. */
+    pf_robust_coef_t c = f->coef;
+    pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
+    if (st == PF_OK) {
+        st = pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    f->coef = c;
+    return st;
+}
+
 pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
 {
     PF_ASSERT(f != 0);

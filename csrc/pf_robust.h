@@ -157,11 +157,37 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
 pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag);
 
+/* pf_robust_update for a sample whose period is dt_s instead of the init's
+ * (logs with jitter or gaps): the gyro increment uses dt_s / 2 and the
+ * earth-frame low-pass its coefficient for dt_s (pf_robust_coef_dt); the
+ * correction gains are rates (1/s), so the corrections follow dt_s too.
+ * The slow supervisor's coefficients and the counters stay those of the
+ * init's dt: they count samples, so bias learning, rest detection, the
+ * rejection budgets and the field reference run on the mean period (give
+ * init the log's nominal one). Statuses as pf_robust_update, or PF_E_PARAM
+ * for dt_s not finite or <= 0 (nothing changed). The init's dt gives the
+ * bits of pf_robust_update. */
+pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag, int use_mag, float dt_s);
+
+/* Sets the per-sample coefficients of *c for a step of dt_s: half_dt_s =
+ * dt_s / 2 and b_lp, the low-pass coefficient 1 - exp(-dt / tau), scaled by
+ * the ratio of the periods (its first-order term: a relative error of about
+ * (ratio - 1) dt / (2 tau) with tau = tau_acc_s / 3, 0.25 % for a doubled
+ * 5 ms step at the default tau_acc_s), at most 1. The init's dt leaves both bit for bit. Returns
+ * PF_OK, or PF_E_PARAM for dt_s not finite or <= 0 (*c unchanged). */
+pf_status_t pf_robust_coef_dt(pf_robust_coef_t *c, float dt_s);
+
 /* pf_robust_update with Q30 / Q24 integer internals (pf_robust_fx.c): same
  * contract, statuses and state. Samples outside its integer envelope (first
  * samples, bad data, extreme parameters) run pf_robust_update itself. */
 pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag);
+
+/* pf_robust_update_dt with the integer step: a dt_s outside its envelope
+ * (dt / 2 in [2^-15, 2^17] s) runs the float step for that sample. */
+pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                   pf_vec3_t mag, int use_mag, float dt_s);
 
 /* Sets the attitude (normalised) and marks it initialised; PF_E_PARAM for a
  * zero or non-finite q (ignored). */

@@ -354,3 +354,17 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     }
     return PF_OK;
 }
+
+pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                   pf_vec3_t mag, int use_mag, float dt_s)
+{
+    /* As pf_robust_update_dt; the step's envelope test sees this sample's
+     * dt / 2 and b_lp, and its float fallback uses them too. */
+    pf_robust_coef_t c = f->coef;
+    pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
+    if (st == PF_OK) {
+        st = pf_robust_fx_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    f->coef = c;
+    return st;
+}

@@ -8,7 +8,12 @@ API in ``pyfusion.fusion`` and ``pyfusion.euler`` does that and is what users
 call. Every loop runs with the GIL released.
 """
 from libc.stdint cimport uint32_t, int8_t, uint8_t
+from libc.string cimport memcpy
+from cpython.pythread cimport (PyThread_type_lock, PyThread_allocate_lock, PyThread_free_lock,
+                               PyThread_acquire_lock, PyThread_release_lock, WAIT_LOCK,
+                               NOWAIT_LOCK)
 import copy
+import zlib
 
 from pf_math cimport *
 from pf_attitude cimport *
@@ -35,8 +40,10 @@ MODE_ROBUST = PF_FUSION_MODE_ROBUST
 
 cdef extern from "pf_config.h":
     int PF_ROBUST_SLOW
+    int PF_FIXED
 
 ROBUST_SLOW = PF_ROBUST_SLOW
+FIXED_BUILD = PF_FIXED
 
 
 cdef extern from *:
@@ -80,14 +87,25 @@ cdef inline void _put(float[:, ::1] out, Py_ssize_t i, pf_quat_t q) noexcept nog
 
 
 cdef class FusionCore:
-    """pf_fusion_t held by value."""
+    """pf_fusion_t held by value, with a lock of its own.
+
+    Every method that reads or changes the C state holds the lock, so
+    concurrent calls on one object run one after another (the batch loops
+    run without the GIL, which alone would let two threads interleave on the
+    same struct); separate objects still run in parallel. A call waiting for
+    the lock releases the GIL while it waits."""
     cdef pf_fusion_t f
+    cdef pf_fusion_params_t p
+    cdef PyThread_type_lock lock
     cdef public int init_status
+    cdef object args
 
     def __cinit__(self, float dt_s, float alpha, float inclination_rad, mode=None, **robust):
         """mode: MODE_PAPER / MODE_ROBUST (None: PF_FUSION_PARAMS_DEFAULT's);
         robust: any of ROBUST_PARAMS (others keep their defaults)."""
-        cdef pf_fusion_params_t p
+        self.lock = PyThread_allocate_lock()
+        if self.lock == NULL:
+            raise MemoryError("FusionCore: no lock")
         d = copy.deepcopy(DEFAULT_PARAMS)
         for k in robust:
             if k not in ROBUST_PARAMS:
@@ -98,33 +116,146 @@ cdef class FusionCore:
         d["paper"]["inclination_rad"] = inclination_rad
         if mode is not None:
             d["mode"] = mode
-        p = d
-        self.init_status = pf_fusion_init(&self.f, &p)
+        self.p = d
+        self.args = (dt_s, alpha, inclination_rad, mode, dict(robust))
+        self.init_status = pf_fusion_init(&self.f, &self.p)
+
+    def __dealloc__(self):
+        if self.lock != NULL:
+            PyThread_free_lock(self.lock)
+
+    cdef inline void _lock(self):
+        # Uncontended: one non-blocking attempt, GIL held. Contended: wait
+        # without the GIL (the holder may be a nogil batch in another thread).
+        if not PyThread_acquire_lock(self.lock, NOWAIT_LOCK):
+            with nogil:
+                PyThread_acquire_lock(self.lock, WAIT_LOCK)
+
+    cdef inline void _unlock(self) noexcept nogil:
+        PyThread_release_lock(self.lock)
+
+    # ---- copies and pickling ----------------------------------------------
+
+    def reinit(self):
+        """Back to the state pf_fusion_init gives, with the same parameters."""
+        self._lock()
+        self.init_status = pf_fusion_init(&self.f, &self.p)
+        self._unlock()
+
+    def _used_size(self):
+        return (<size_t>(<char *>&self.f.m - <char *>&self.f)
+                + (sizeof(pf_robust_t) if self.f.mode == PF_FUSION_MODE_ROBUST
+                   else sizeof(pf_paper_t)))
+
+    def state_bytes(self):
+        """The bytes of pf_fusion_t that the selected mode uses: the mode
+        word and that mode's filter struct (coefficients and state)."""
+        self._lock()
+        try:
+            return bytes((<unsigned char *>&self.f)[:self._used_size()])
+        finally:
+            self._unlock()
+
+    def set_state_bytes(self, const unsigned char[::1] b):
+        """Writes back what state_bytes returned (same mode, same build
+        layout; check STATE_LAYOUT before calling with stored bytes)."""
+        cdef size_t n = self._used_size()
+        cdef uint32_t mode
+        if <size_t>b.shape[0] != n:
+            raise ValueError(f"state: {b.shape[0]} bytes, this mode's state has {n}")
+        memcpy(&mode, &b[0], sizeof(uint32_t))
+        if mode != self.f.mode:
+            raise ValueError(f"state: mode word {mode}, this filter's mode is {self.f.mode}")
+        self._lock()
+        memcpy(<void *>&self.f, &b[0], n)
+        self._unlock()
+
+    def copy(self):
+        """An independent core with the same parameters and state."""
+        dt, al, inc, mode, robust = self.args
+        c = type(self)(dt, al, inc, mode, **robust)
+        c.set_state_bytes(self.state_bytes())
+        return c
+
+    def __copy__(self):
+        return self.copy()
+
+    def __deepcopy__(self, memo):
+        return self.copy()
+
+    def __reduce__(self):
+        return (_core_from_state, (type(self), self.args, STATE_FORMAT, STATE_LAYOUT,
+                                   self.state_bytes()))
+
+    # ---- updates ----------------------------------------------------------
 
     def update(self, float gx, float gy, float gz, float ax, float ay, float az,
                float mx, float my, float mz):
-        return pf_fusion_update(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az),
-                                pf_vec3(mx, my, mz))
+        cdef pf_status_t st
+        self._lock()
+        st = pf_fusion_update(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az),
+                              pf_vec3(mx, my, mz))
+        self._unlock()
+        return st
 
     def update_imu(self, float gx, float gy, float gz, float ax, float ay, float az):
-        return pf_fusion_update_imu(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az))
+        cdef pf_status_t st
+        self._lock()
+        st = pf_fusion_update_imu(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az))
+        self._unlock()
+        return st
+
+    def update_dt(self, float gx, float gy, float gz, float ax, float ay, float az,
+                  float mx, float my, float mz, float dt_s):
+        cdef pf_status_t st
+        self._lock()
+        st = pf_fusion_update_dt(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az),
+                                 pf_vec3(mx, my, mz), dt_s)
+        self._unlock()
+        return st
+
+    def update_imu_dt(self, float gx, float gy, float gz, float ax, float ay, float az,
+                      float dt_s):
+        cdef pf_status_t st
+        self._lock()
+        st = pf_fusion_update_imu_dt(&self.f, pf_vec3(gx, gy, gz), pf_vec3(ax, ay, az), dt_s)
+        self._unlock()
+        return st
 
     def update_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                      const float[:, ::1] mag, const uint8_t[::1] use_mag,
-                     float[:, ::1] q_out, int8_t[::1] status_out):
+                     float[:, ::1] q_out, int8_t[::1] status_out, const float[::1] dt_s=None):
+        """pf_fusion_update_batch (dt_s None) or pf_fusion_update_batch_dt;
+        mag and use_mag may be None (6-axis steps throughout)."""
         cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef const float *m = NULL
+        cdef const uint8_t *u = NULL
+        cdef const float *d = NULL
         if n == 0:
             return
+        if mag is not None:
+            m = &mag[0, 0]
+            if use_mag is not None:
+                u = &use_mag[0]
+        if dt_s is not None:
+            d = &dt_s[0]
         with nogil:
-            pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], &mag[0, 0],
-                                   &use_mag[0], &q_out[0, 0], &status_out[0])
+            PyThread_acquire_lock(self.lock, WAIT_LOCK)
+            if d == NULL:
+                pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, &q_out[0, 0],
+                                       &status_out[0])
+            else:
+                pf_fusion_update_batch_dt(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, d,
+                                          &q_out[0, 0], &status_out[0])
+            PyThread_release_lock(self.lock)
 
     def update_batch_f64(self, const double[:, ::1] gyr, const double[:, ::1] acc,
                          const double[:, ::1] mag, const uint8_t[::1] use_mag,
-                         double[:, ::1] q_out, int8_t[::1] status_out):
-        """update_batch for float64 arrays (mag and use_mag may be None):
-        rows are rounded to float32 in blocks of 256 on the stack, the C
-        batch runs on each block, and the quaternions are written out as
+                         double[:, ::1] q_out, int8_t[::1] status_out,
+                         const double[::1] dt_s=None):
+        """update_batch for float64 arrays (mag, use_mag and dt_s may be
+        None): rows are rounded to float32 in blocks of 256 on the stack, the
+        C batch runs on each block, and the quaternions are written out as
         float64 directly, so no full-size temporaries are made. The C cast
         rounds to nearest exactly as numpy's float32 conversion does, and
         the C batch gives per-sample results whatever the blocking, so the
@@ -132,13 +263,18 @@ cdef class FusionCore:
         cdef float g[768]
         cdef float a[768]
         cdef float m[768]
+        cdef float d[256]
         cdef float q[1024]
         cdef uint32_t n = <uint32_t>gyr.shape[0]
         cdef uint32_t i0 = 0, bs, k, j
         cdef bint have_mag = mag is not None
+        cdef bint have_dt = dt_s is not None
+        cdef const uint8_t *u
+        cdef const float *mp = m if have_mag else NULL
         if n == 0:
             return
         with nogil:
+            PyThread_acquire_lock(self.lock, WAIT_LOCK)
             while i0 < n:
                 bs = n - i0
                 if bs > 256:
@@ -147,27 +283,27 @@ cdef class FusionCore:
                     for j in range(3):
                         g[3 * k + j] = <float>gyr[i0 + k, j]
                         a[3 * k + j] = <float>acc[i0 + k, j]
+                u = NULL
                 if have_mag:
                     for k in range(bs):
                         for j in range(3):
                             m[3 * k + j] = <float>mag[i0 + k, j]
-                    pf_fusion_update_batch(&self.f, bs, g, a, m, &use_mag[i0], q,
-                                           &status_out[i0])
+                    u = &use_mag[i0]
+                if have_dt:
+                    for k in range(bs):
+                        d[k] = <float>dt_s[i0 + k]
+                    pf_fusion_update_batch_dt(&self.f, bs, g, a, mp, u, d, q, &status_out[i0])
                 else:
-                    pf_fusion_update_batch(&self.f, bs, g, a, NULL, NULL, q, &status_out[i0])
+                    pf_fusion_update_batch(&self.f, bs, g, a, mp, u, q, &status_out[i0])
                 for k in range(bs):
                     for j in range(4):
                         q_out[i0 + k, j] = q[4 * k + j]
                 i0 += bs
+            PyThread_release_lock(self.lock)
 
     def update_imu_batch(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                          float[:, ::1] q_out, int8_t[::1] status_out):
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
-        if n == 0:
-            return
-        with nogil:
-            pf_fusion_update_batch(&self.f, n, &gyr[0, 0], &acc[0, 0], NULL, NULL,
-                                   &q_out[0, 0], &status_out[0])
+        self.update_batch(gyr, acc, None, None, q_out, status_out)
 
     def update_batch_diag(self, const float[:, ::1] gyr, const float[:, ::1] acc,
                           const float[:, ::1] mag, const uint8_t[::1] use_mag,
@@ -179,6 +315,7 @@ cdef class FusionCore:
         cdef pf_status_t st
         cdef pf_vec3_t b
         with nogil:
+            PyThread_acquire_lock(self.lock, WAIT_LOCK)
             for i in range(n):
                 if use_mag[i]:
                     st = pf_fusion_update(&self.f, _v(gyr, i), _v(acc, i), _v(mag, i))
@@ -191,9 +328,15 @@ cdef class FusionCore:
                 bias_out[i, 1] = b.y
                 bias_out[i, 2] = b.z
                 flags_out[i] = pf_fusion_flags(&self.f)
+            PyThread_release_lock(self.lock)
+
+    # ---- state --------------------------------------------------------------
 
     def quat(self):
-        cdef pf_quat_t q = pf_fusion_quat(&self.f)
+        cdef pf_quat_t q
+        self._lock()
+        q = pf_fusion_quat(&self.f)
+        self._unlock()
         return (q.w, q.x, q.y, q.z)
 
     @property
@@ -203,50 +346,95 @@ cdef class FusionCore:
     @property
     def bias(self):
         """Gyro bias estimate (rad/s, body frame); zeros in the paper mode."""
-        cdef pf_vec3_t b = pf_fusion_bias(&self.f)
+        cdef pf_vec3_t b
+        self._lock()
+        b = pf_fusion_bias(&self.f)
+        self._unlock()
         return (b.x, b.y, b.z)
 
     @property
+    def flags(self):
+        cdef uint32_t fl
+        self._lock()
+        fl = pf_fusion_flags(&self.f)
+        self._unlock()
+        return fl
+
+    @property
     def rest(self):
-        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_REST)
+        return bool(self.flags & PF_FUSION_FLAG_REST)
 
     @property
     def acc_disturbed(self):
-        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_ACC_DIST)
+        return bool(self.flags & PF_FUSION_FLAG_ACC_DIST)
 
     @property
     def mag_disturbed(self):
-        return bool(pf_fusion_flags(&self.f) & PF_FUSION_FLAG_MAG_DIST)
+        return bool(self.flags & PF_FUSION_FLAG_MAG_DIST)
 
     def _robust(self):
         if self.f.mode != PF_FUSION_MODE_ROBUST:
             raise AttributeError("not the robust mode")
 
+    def _paper(self):
+        if self.f.mode != PF_FUSION_MODE_PAPER:
+            raise AttributeError("not the paper mode")
+
     @property
     def robust_coef(self):
         """pf_robust_coef_t as a dict (robust mode only)."""
         self._robust()
-        return self.f.m.robust.coef
+        self._lock()
+        try:
+            return self.f.m.robust.coef
+        finally:
+            self._unlock()
 
     @property
     def robust_state(self):
         """pf_robust_state_t as a dict (robust mode only)."""
         self._robust()
-        return self.f.m.robust.state
-
-    def set_quat(self, float w, float x, float y, float z):
-        return pf_fusion_set_quat(&self.f, pf_quat(w, x, y, z))
+        self._lock()
+        try:
+            return self.f.m.robust.state
+        finally:
+            self._unlock()
 
     @property
-    def flags(self):
-        return pf_fusion_flags(&self.f)
+    def paper_coef(self):
+        """pf_paper_coef_t as a dict (paper mode only)."""
+        self._paper()
+        self._lock()
+        try:
+            return self.f.m.paper.coef
+        finally:
+            self._unlock()
+
+    @property
+    def paper_state(self):
+        """pf_paper_state_t as a dict (paper mode only)."""
+        self._paper()
+        self._lock()
+        try:
+            return self.f.m.paper.state
+        finally:
+            self._unlock()
+
+    def set_quat(self, float w, float x, float y, float z):
+        cdef pf_status_t st
+        self._lock()
+        st = pf_fusion_set_quat(&self.f, pf_quat(w, x, y, z))
+        self._unlock()
+        return st
 
     @property
     def ref(self):
         """The paper mode's reference triad (dy, dz, ey, ez)."""
-        cdef pf_paper_ref_t r = self.f.m.paper.state.ref
-        if self.f.mode != PF_FUSION_MODE_PAPER:
-            raise AttributeError("not the paper mode")
+        cdef pf_paper_ref_t r
+        self._paper()
+        self._lock()
+        r = self.f.m.paper.state.ref
+        self._unlock()
         return (r.dy, r.dz, r.ey, r.ez)
 
     @property
@@ -257,16 +445,46 @@ cdef class FusionCore:
 
     @property
     def alpha(self):
-        if self.f.mode != PF_FUSION_MODE_PAPER:
-            raise AttributeError("not the paper mode")
+        self._paper()
         return self.f.m.paper.coef.alpha
 
-    def state_bytes(self):
-        """The bytes of pf_fusion_t that the selected mode uses: the mode
-        word and that mode's filter struct."""
-        cdef size_t n = <size_t>(<char *>&self.f.m - <char *>&self.f)
-        n += sizeof(pf_robust_t) if self.f.mode == PF_FUSION_MODE_ROBUST else sizeof(pf_paper_t)
-        return bytes((<unsigned char *>&self.f)[:n])
+
+def _core_from_state(cls, args, fmt, layout, state):
+    """Unpickles a FusionCore (its __reduce__)."""
+    check_state(fmt, layout)
+    dt, al, inc, mode, robust = args
+    c = cls(dt, al, inc, mode, **robust)
+    c.set_state_bytes(state)
+    return c
+
+
+def _layout_names():
+    """Field names, in order, of each mode's coefficients and state, with the
+    struct sizes and the build: what a stored state's bytes depend on."""
+    r = FusionCore(0.005, 0.01, float("nan"), mode=MODE_ROBUST)
+    p = FusionCore(0.005, 0.01, float("nan"), mode=MODE_PAPER)
+    return repr((STATE_SIZE, PAPER_SIZE, ROBUST_SIZE, ROBUST_SLOW, FIXED_BUILD,
+                 list(r.robust_coef), list(r.robust_state), list(p.paper_coef),
+                 list(p.paper_state)))
+
+
+# The version of the stored-state format (what __reduce__ writes), and a
+# checksum of the layout it was written with: a state is only restored into
+# a build whose structs are the same, field for field.
+STATE_FORMAT = 1
+STATE_LAYOUT = zlib.crc32(_layout_names().encode())
+
+
+def check_state(fmt, layout):
+    """Raises ValueError unless a stored state (format fmt, layout checksum)
+    can be restored into this build."""
+    if fmt != STATE_FORMAT:
+        raise ValueError(f"stored filter state: format {fmt!r}, this pyfusion reads "
+                         f"format {STATE_FORMAT}")
+    if layout != STATE_LAYOUT:
+        raise ValueError(f"stored filter state: written by a build whose state layout "
+                         f"(checksum {layout!r}) differs from this one's ({STATE_LAYOUT}); "
+                         "rebuild the filter from its parameters instead")
 
 
 # ---- the equations one by one, over arrays ---------------------------------

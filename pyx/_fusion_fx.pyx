@@ -25,10 +25,7 @@ cdef extern from "pf_fx.h" nogil:
     float pf_fx_to_float(int32_t v, int32_t q)
     int32_t pf_fx_shr(int64_t v, uint32_t s)
 
-cdef extern from "pf_config.h":
-    int PF_FIXED
-
-FIXED = PF_FIXED
+FIXED = PF_FIXED  # declared in _fusion.pyx
 
 
 def fx_rsqrt_m(uint32_t m):

@@ -31,6 +31,13 @@ cdef extern from "pf_fusion.h" nogil:
     void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
                                 const float *acc, const float *mag, const uint8_t *mag_new,
                                 float *q_out, int8_t *status_out)
+    pf_status_t pf_fusion_update_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                    pf_vec3_t mag, float dt_s)
+    pf_status_t pf_fusion_update_imu_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                        float dt_s)
+    void pf_fusion_update_batch_dt(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+                                   const float *acc, const float *mag, const uint8_t *mag_new,
+                                   const float *dt_s, float *q_out, int8_t *status_out)
     pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
     uint32_t pf_fusion_flags(const pf_fusion_t *f)
     pf_vec3_t pf_fusion_bias(const pf_fusion_t *f)

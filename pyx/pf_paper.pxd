@@ -32,7 +32,11 @@ cdef extern from "pf_paper.h" nogil:
                                float *q_out, int8_t *status_out)
     pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                    pf_vec3_t mag)
+    pf_status_t pf_paper_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                   pf_vec3_t mag, int use_mag, float dt_s)
     pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc)
+    pf_status_t pf_paper_fx_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                      pf_vec3_t mag, int use_mag, float dt_s)
     pf_status_t pf_paper_set_quat(pf_paper_t *f, pf_quat_t q)
     pf_quat_t pf_paper_gyro_step(pf_quat_t q, pf_vec3_t gyr_rad_s, float half_dt_s)
     pf_paper_ref_t pf_paper_ref_from_dip(float sin_i, float cos_i)

@@ -75,6 +75,11 @@ cdef extern from "pf_robust.h" nogil:
     pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p)
     pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                  pf_vec3_t mag, int use_mag)
+    pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                    pf_vec3_t mag, int use_mag, float dt_s)
+    pf_status_t pf_robust_coef_dt(pf_robust_coef_t *c, float dt_s)
     pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                     pf_vec3_t mag, int use_mag)
+    pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                       pf_vec3_t mag, int use_mag, float dt_s)
     pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)

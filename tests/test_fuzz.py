@@ -78,13 +78,13 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0 mod 5)
+    # the seeds cover every target (byte 0 mod 6)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
-        targets.add(b[0] % 5 if b else 0)
-    assert targets == {0, 1, 2, 3, 4}
+        targets.add(b[0] % 6 if b else 0)
+    assert targets == {0, 1, 2, 3, 4, 5}
 
 
 def test_corpus_replays_clean(fuzzer):

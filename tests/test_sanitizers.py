@@ -9,6 +9,7 @@ simulated samples), runs the program, and compares each output line with
 the line formatted from the extension's result for the same inputs. Any
 sanitizer report aborts the program, which fails the test.
 """
+import math
 import os
 import shutil
 import subprocess
@@ -247,6 +248,26 @@ def build_script(_fusion=_fusion):
                 s.lines.append(f"fbatch 100 {use}")
                 s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]}" for i in range(100))
                 s.expect.extend(f"{so[i]} {hxs(qo[i])}" for i in range(100))
+                # the same rows with a period each: jitter, and refused periods
+                d_b = rows(0.005 * (1.0 + 0.4 * np.sin(np.arange(100.0))), 1)[:, 0].copy()
+                d_b[[5, 6, 7, 8, 9]] = [0.0, -0.005, NAN, INF, 1e-45]
+                core.update_batch(g_b, a_b, None if use == 0 else m_b,
+                                  None if use == 0 else (new if use == 2 else np.ones(100, np.uint8)),
+                                  qo, so, d_b)
+                s.lines.append(f"fbatchdt 100 {use}")
+                s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]} {hx(d_b[i])}"
+                               for i in range(100))
+                s.expect.extend(f"{so[i]} {hxs(qo[i])}" for i in range(100))
+            # per-sample periods, one step at a time
+            for k in range(300, 360):
+                gk, ak, mk = imu.gyr_rad_s[k], imu.acc_m_s2[k], mg[k]
+                d = float(rows([0.005 * (1 + 0.3 * math.sin(k)), 0, 0], 3)[0, 0]) if k % 13 else 0.0
+                if rec.mag_new[k]:
+                    st = core.update_dt(*gk, *ak, *mk, d)
+                    s.add(f"fupddt {hxs(gk)} {hxs(ak)} {hxs(mk)} {hx(d)}", st, hxs(core.quat()))
+                else:
+                    st = core.update_imu_dt(*gk, *ak, d)
+                    s.add(f"fimudt {hxs(gk)} {hxs(ak)} {hx(d)}", st, hxs(core.quat()))
 
     # sensors: random bursts, rails, overflow and range markers, every setting
     bursts = rng.integers(0, 256, (60, 14), dtype=np.uint8)

@@ -201,18 +201,31 @@ int main(void)
             pf_vec3_t g = rv(), a = rv();
             printf("%d", (int)pf_fusion_update_imu(&filt, g, a));
             pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fupddt")) {
+            pf_vec3_t g = rv(), a = rv(), m = rv();
+            float d = rf();
+            printf("%d", (int)pf_fusion_update_dt(&filt, g, a, m, d));
+            pq(pf_fusion_quat(&filt));
+        } else if (!strcmp(op, "fimudt")) {
+            pf_vec3_t g = rv(), a = rv();
+            float d = rf();
+            printf("%d", (int)pf_fusion_update_imu_dt(&filt, g, a, d));
+            pq(pf_fusion_quat(&filt));
         } else if (!strcmp(op, "fset")) {
             printf("%d", (int)pf_fusion_set_quat(&filt, rq()));
             pq(pf_fusion_quat(&filt));
-        } else if (!strcmp(op, "fbatch")) {
-            /* heap buffers of exactly n rows, so ASan sees any overrun */
+        } else if (!strcmp(op, "fbatch") || !strcmp(op, "fbatchdt")) {
+            /* heap buffers of exactly n rows, so ASan sees any overrun;
+             * fbatchdt rows end with their period */
+            int with_dt = !strcmp(op, "fbatchdt");
             uint32_t n = (uint32_t)ri(), i, k;
             int use_mag = (int)ri();
             float *g = malloc(3u * n * sizeof *g + 1u), *a = malloc(3u * n * sizeof *a + 1u);
             float *m = malloc(3u * n * sizeof *m + 1u), *q = malloc(4u * n * sizeof *q + 1u);
             uint8_t *nw = malloc(n + 1u);
             int8_t *st = malloc(n + 1u);
-            if (!g || !a || !m || !q || !nw || !st) return 2;
+            float *dts = malloc(n * sizeof *dts + 1u);
+            if (!g || !a || !m || !q || !nw || !st || !dts) return 2;
             for (i = 0u; i < n; ++i) {
                 if (!fgets(line, sizeof line, stdin)) return 3;
                 (void)strtok(line, " \t\r\n"); /* "row" */
@@ -220,15 +233,21 @@ int main(void)
                 for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
                 for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
                 nw[i] = (uint8_t)ri();
+                if (with_dt) dts[i] = rf();
             }
-            pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
-                                   use_mag == 2 ? nw : NULL, q, st);
+            if (with_dt) {
+                pf_fusion_update_batch_dt(&filt, n, g, a, use_mag ? m : NULL,
+                                          use_mag == 2 ? nw : NULL, dts, q, st);
+            } else {
+                pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
+                                       use_mag == 2 ? nw : NULL, q, st);
+            }
             for (i = 0u; i < n; ++i) {
                 printf("%d", (int)st[i]);
                 for (k = 0u; k < 4u; ++k) pf(q[4u * i + k]);
                 if (i + 1u < n) printf("\n");
             }
-            free(g); free(a); free(m); free(q); free(nw); free(st);
+            free(g); free(a); free(m); free(q); free(nw); free(st); free(dts);
         } else if (!strcmp(op, "mpu")) {
             uint8_t b[14];
             pf_mpu6050_scale_t s;

@@ -20,6 +20,9 @@
  *     1) after init and after every update, whatever the inputs; an E_GYR
  *     step leaves it bit-identical ("attitude held");
  *   - pf_fusion_update_batch gives, bit for bit, the per-sample result;
+ *   - with a period per sample (target 5), a period not finite or <= 0 is
+ *     refused (PF_E_PARAM, state untouched) and pf_fusion_update_batch_dt
+ *     gives the bits of pf_fusion_update_dt;
  *   - a calibration solve that returns PF_OK gives finite parameters and
  *     quality figures (and a positive definite / positive gain result);
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
@@ -375,6 +378,64 @@ static void fuzz_fusion(cursor_t *c)
         }
     }
     batch_flush(&b, &f);
+}
+
+/* ---- target 5: the filter with a period per sample ---------------------------- */
+
+/* pf_fusion_update_dt / _imu_dt with fuzzed periods (0, negative, NaN, Inf,
+ * denormal, huge and plausible ones): a period not finite or <= 0 gives
+ * PF_E_PARAM and leaves the state bit-identical; any other gives a status
+ * of pf_fusion_update / _imu and a unit attitude; each row, replayed from the
+ * state before it through pf_fusion_update_batch_dt, gives the same bits. */
+static void fuzz_fusion_dt(cursor_t *c)
+{
+    static pf_fusion_t f, before;
+    pf_fusion_params_t p;
+    pf_status_t st;
+    pf_quat_t pose = pf_quat_identity();
+    pf_vec3_t g = pf_vec3(0.0f, 0.0f, 0.0f), a = pf_vec3(0.0f, 0.0f, 9.80665f),
+              m = pf_vec3(0.0f, 29.2f, -45.6f);
+    uint32_t steps = 0u;
+    float dt = 0.005f;
+
+    fuzz_params(c, &p);
+    st = pf_fusion_init(&f, &p);
+    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    while (more(c) && steps < 20000u) {
+        uint8_t op = u8(c);
+        int use_mag = (op & 8u) != 0u, ok_dt;
+        float q[4], fa[3], fg[3], fm[3];
+        int8_t st_b;
+        uint8_t nw = 1u;
+        switch (op & 7u) {
+        case 0: g = vec3(c); break;
+        case 1: a = vec3(c); break;
+        case 2: m = vec3(c); break;
+        case 3: dt = f32(c); break;                          /* any bits */
+        case 4: dt = 0.005f * (1.0f + (float)(int8_t)u8(c) / 128.0f); break; /* jitter */
+        default: plausible(c, &pose, &g, &a, &m); break;
+        }
+        ok_dt = isfinite(dt) && dt > 0.0f;
+        memcpy(&before, &f, sizeof f);
+        st = use_mag ? pf_fusion_update_dt(&f, g, a, m, dt) : pf_fusion_update_imu_dt(&f, g, a, dt);
+        if (!ok_dt) {
+            CHECK(st == PF_E_PARAM, "period %a: status %d", (double)dt, st);
+            CHECK(memcmp(&before, &f, sizeof f) == 0, "period %a refused but the state changed",
+                  (double)dt);
+        } else {
+            CHECK(use_mag ? st_update(st) : st_imu(st), "update_dt status %d", st);
+            check_unit(pf_fusion_quat(&f), "after update_dt");
+        }
+        put3(fg, g);
+        put3(fa, a);
+        put3(fm, m);
+        pf_fusion_update_batch_dt(&before, 1u, fg, fa, use_mag ? fm : 0, use_mag ? &nw : 0, &dt,
+                                  q, &st_b);
+        CHECK(st_b == (int8_t)st && memcmp(&before, &f, sizeof f) == 0 &&
+              same_q(pf_quat(q[0], q[1], q[2], q[3]), pf_fusion_quat(&f)),
+              "update_batch_dt differs from update_dt (period %a)", (double)dt);
+        ++steps;
+    }
 }
 
 /* ---- target 1: the equations one by one --------------------------------- */
@@ -805,12 +866,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     c.p = data;
     c.n = size;
     c.i = 0u;
-    switch (u8(&c) % 5u) {
+    switch (u8(&c) % 6u) {
     case 0: fuzz_fusion(&c); break;
     case 1: fuzz_equations(&c); break;
     case 2: fuzz_sensors(&c); break;
     case 3: fuzz_calib_gyro(&c); break;
-    default: fuzz_calib_fit(&c); break;
+    case 4: fuzz_calib_fit(&c); break;
+    default: fuzz_fusion_dt(&c); break;
     }
     return 0;
 }

@@ -4,7 +4,7 @@
 
 The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
 picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
-4 field fits), then a program. Seeds named ``seed-*`` are generated here;
+4 field fits, 5 the filter with a period per sample), then a program. Seeds named ``seed-*`` are generated here;
 reproducers of fixed findings are committed as ``finding-*`` and kept.
 """
 import os
@@ -209,6 +209,18 @@ def seeds():
     s["fit-huge-values"] = bytes([4, 0]) + (bytes([0]) + vec(e("1e30"), e("-FLT_MAX"), e("1e19"))) * 3 + \
         bytes([0]) + vec(e("FLT_MAX"), 0, 0) + bytes([1, 255, 0x80]) + vec(0, 0, 0)
     s["fit-radius-tiny"] = bytes([4, 2]) + e("1e-45") + bytes([1, 255, 0x81, 0])
+    # ---- a period per sample (target 5): op & 7: 0/1/2 g/a/m, 3 any period, 4 jittered
+    # 5 ms, else a plausible pose; op & 8 a 9-axis step
+    pose = bytes([13, 1, 10, 20, 30, 40, 1, 2, 3])
+    jitter = b"".join(bytes([12, k & 255]) + pose for k in (0, 40, -40, 120, -100, 7))
+    bad = b"".join(bytes([11]) + e(v) + pose for v in ("0", "-0", "-1", "nan", "inf", "-inf",
+                                                       "1e-45", "1e-38", "FLT_MAX", "1e-5", "1e3",
+                                                       "0.005"))
+    for sel, name in ((0, "paper"), (1, "robust")):
+        s[f"dt-jitter-{name}"] = bytes([5, sel]) + pose + jitter * 20
+        s[f"dt-bad-{name}"] = bytes([5, sel]) + pose * 4 + bad + jitter
+        s[f"dt-imu-{name}"] = bytes([5, sel]) + bytes([5, 1, 0, 0, 0, 100]) + \
+            b"".join(bytes([4, k & 255, 5, 0]) for k in range(-120, 120, 9))
     return s
 
 
