@@ -11,20 +11,37 @@ Calibration (``pyfusion.calib``)::
     cal = pyfusion.fit_ellipsoid(mag_raw, field=1.0, reject=-4096)
     mag = cal.apply(mag_raw); header = cal.to_c_header("PF_CAL_MAG")
 """
+import os as _os
+
+__version__ = "0.1.0"
+
+try:
+    from . import _fusion  # noqa: F401  (the C extension: built, or installed)
+except ImportError as _exc:  # pragma: no cover - exercised by tests/test_packaging.py
+    _here = _os.path.dirname(_os.path.abspath(__file__))
+    _tree = _os.path.exists(_os.path.join(_os.path.dirname(_here), "csrc", "pf_fusion.c"))
+    raise ImportError(
+        f"pyfusion: the C extensions are not built in {_here}"
+        + (" (a source tree: Python imports it, not the installed package, when run from the "
+           "clone's root; run 'make build' here, or run from another directory)" if _tree
+           else "")
+        + f": {_exc}") from None
+
 # Plain submodule imports: aliasing them as _calib / _sensors would rebind
 # pyfusion._calib / pyfusion._sensors, the names of the C extensions.
 from . import calib, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
+from ._validate import PlausibilityError, PlausibilityWarning
 from .fusion import Fusion, Status
 from .fixed import FusionFixed  # both modes built with PF_FIXED=1 (pyfusion.fixed)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
 from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
 
-__version__ = "0.1.0"
-
 __all__ = [
     "Fusion",
     "Status",
+    "PlausibilityWarning",
+    "PlausibilityError",
     "quat_to_euler",
     "heading",
     "to_scipy",

@@ -1,6 +1,8 @@
-"""The type stubs shipped with the package (pyfusion/*.pyi, py.typed) match
-the runtime: every public name is declared, every declared function and
-method has the runtime's parameter names, and mypy accepts typical use."""
+"""The package's types (py.typed): the modules annotated inline have every
+public function and method annotated; the stubs shipped for the others
+(pyfusion/*.pyi) match the runtime: every public name is declared, every
+declared function and method has the runtime's parameter names; and mypy
+accepts typical use."""
 import ast
 import importlib
 import inspect
@@ -42,9 +44,52 @@ def stub_defs(tree):
     return out
 
 
-def test_every_public_module_has_a_stub():
-    assert {"fusion", "quat", "calib", "sensors"} <= set(STUBS)
+def _inline_annotated(name):
+    """Public functions / methods of pyfusion/<name>.py missing an
+    annotation (a parameter other than self / cls, or the return)."""
+    with open(os.path.join(PKG, name + ".py")) as fh:
+        tree = ast.parse(fh.read())
+    missing = []
+
+    def check(fn, where):
+        if fn.name.startswith("_") and fn.name != "__init__":
+            return
+        args = fn.args.posonlyargs + fn.args.args + fn.args.kwonlyargs
+        for a in args:
+            if a.arg not in ("self", "cls") and a.annotation is None:
+                missing.append(f"{where}{fn.name}({a.arg})")
+        for a in (fn.args.vararg, fn.args.kwarg):
+            if a is not None and a.annotation is None:
+                missing.append(f"{where}{fn.name}(*{a.arg})")
+        if fn.returns is None:
+            missing.append(f"{where}{fn.name} -> ?")
+
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            check(node, "")
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            for sub in node.body:
+                if isinstance(sub, ast.FunctionDef):
+                    check(sub, node.name + ".")
+    return missing
+
+
+# Modules typed inline (no .pyi): the filter and the command line.
+INLINE = sorted(f[:-3] for f in os.listdir(PKG)
+                if f.endswith(".py") and not f.startswith("_") and f[:-3] not in STUBS
+                and (f == "fusion.py" or f.startswith("cli_") or f == "csvlog.py"))
+
+
+def test_every_public_module_is_typed():
     assert os.path.exists(os.path.join(PKG, "py.typed"))
+    for name in ("fusion", "quat", "calib", "sensors"):
+        assert name in STUBS or not _inline_annotated(name), name
+    assert "fusion" in INLINE and not os.path.exists(os.path.join(PKG, "fusion.pyi"))
+
+
+@pytest.mark.parametrize("name", INLINE)
+def test_inline_annotations_are_complete(name):
+    assert _inline_annotated(name) == []
 
 
 @pytest.mark.parametrize("name", STUBS)
