@@ -1,7 +1,7 @@
 # pyfusion: the two commands of the README do all set-up on a fresh clone.
 #   make demo   - run the main job (simulated experiments through the C filter)
 #   make test   - install what is missing, build, run every test
-# Other targets: build, bench, firmware, clean.
+# Other targets: build, bench, firmware, docs, clean.
 
 PY      ?= python3
 VENV    := .venv
@@ -12,7 +12,7 @@ STAMP   := $(VENV)/.stamp-deps
 # test); bench adds the peer libraries measured against.
 EXTRAS  ?= test,firmware,device,plot
 
-.PHONY: demo test build bench firmware sysdeps deps clean
+.PHONY: demo test build bench firmware docs sysdeps deps clean
 
 $(VPY):
 	$(PY) -m venv $(VENV)
@@ -57,5 +57,15 @@ bench: sysdeps
 firmware: sysdeps
 	$(MAKE) -C bench/cortex_m3
 
+# The API reference from the numpydoc docstrings (docs/api/ -> docs/_build/html):
+# installs the docs extra of pyproject.toml (Sphinx, numpydoc) into .venv,
+# which make test does not need.
+DOCS_REQS = $(VPY) -c "import re; t = open('pyproject.toml').read(); \
+	print(' '.join(re.findall(r'\"([^\"]+)\"', re.search(r'^docs = \[(.*)\]', t, re.M).group(1))))"
+docs: build
+	@$(VPY) -m pip install -q --disable-pip-version-check $$($(DOCS_REQS))
+	$(VPY) -m sphinx -q -W -E -b html docs/api docs/_build/html
+	@echo "docs/_build/html/index.html"
+
 clean:
-	rm -rf build pyfusion/*.so pyx/*.c .build.lock
+	rm -rf build pyfusion/*.so pyx/*.c .build.lock docs/_build

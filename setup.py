@@ -1,6 +1,7 @@
 """Build of the pyfusion extension modules.
 
-Each ``pyx/_<name>.pyx`` becomes ``pyfusion._<name>``. The C sources an
+Each ``pyx/_<name>.pyx`` becomes ``pyfusion._<name>`` (``_csv`` is host
+code only, the CSV reader and writer of the command line). The C sources an
 extension needs are named in its own ``# distutils: sources = ...`` header
 line, so a module links only what it wraps. The numerics flags come from
 ``csrc/numerics.flags``, the same file the Cortex-M3 firmware build reads:
@@ -29,8 +30,15 @@ NUMERICS = _flags("numerics.flags")
 # on some Pythons, so the extension's own file is compiled as gnu99 (the
 # numerics flags are identical otherwise).
 compile_args = ["-O2"] + ["-std=gnu99" if f == "-std=c99" else f for f in NUMERICS]
+link_args = []
 if sys.platform == "win32":  # pragma: no cover - MSVC spells these differently
     compile_args = ["/O2", "/fp:strict"]
+elif os.environ.get("PYFUSION_DEBUG") != "1":
+    # Release builds without debug information (Python's own CFLAGS ask for
+    # -g): -g0 after them, and the linker strips what is left, so a wheel
+    # carries code only. PYFUSION_DEBUG=1 keeps the symbols.
+    compile_args.append("-g0")
+    link_args = ["-Wl,-S,-x"] if sys.platform == "darwin" else ["-s"]
 
 macros = [("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")]
 
@@ -47,6 +55,7 @@ for pyx in sorted(glob.glob(os.path.join("pyx", "_*.pyx"))):
             # this list in place, which would leak into every extension.
             define_macros=list(macros),
             extra_compile_args=compile_args,
+            extra_link_args=link_args,
         )
     )
 

@@ -29,6 +29,53 @@ def best_of(fn, repeat):
     return best
 
 
+def two_threads(gyr, acc, mag, dt, reps=4, repeat=5):
+    """Two update_batch calls (reps x the data each): on two filters one
+    after the other, on two filters in two threads, and on one filter from
+    two threads (its lock makes them take turns). Best wall times, and for
+    the two threads at once the CPU time each thread got and how long they
+    ran at the same time: with the GIL released both run at once; whether
+    that halves the wall time depends on two cores being free."""
+    import threading
+
+    g, a, m = (np.ascontiguousarray(np.tile(x, (reps, 1))) for x in (gyr, acc, mag))
+    spans = {}
+
+    def work(f, k):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        f.update_batch(g, a, m)
+        spans[k] = (t0, time.perf_counter(), time.thread_time() - c0)
+
+    def run(filters):
+        th = [threading.Thread(target=work, args=(f, k)) for k, f in enumerate(filters)]
+        for t in th:
+            t.start()
+        for t in th:
+            t.join()
+
+    def seq():
+        for f in (pyfusion.Fusion(dt), pyfusion.Fusion(dt)):
+            f.update_batch(g, a, m)
+
+    best = {"seq": best_of(seq, repeat)}
+    t_par, info = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run([pyfusion.Fusion(dt), pyfusion.Fusion(dt)])
+        t = time.perf_counter() - t0
+        if t < t_par:
+            (a0, a1, ca), (b0, b1, cb) = spans[0], spans[1]
+            t_par, info = t, (max(0.0, min(a1, b1) - max(a0, b0)), ca, cb, a1 - a0, b1 - b0)
+    best["par"] = t_par
+    best["par_info"] = info
+
+    def one():
+        f = pyfusion.Fusion(dt)
+        run([f, f])
+    best["one"] = best_of(one, repeat)
+    return best
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200000, help="samples for the fast paths")
@@ -102,6 +149,8 @@ def main(argv=None):
     except ImportError:
         print("ahrs not installed (pip install ahrs)")
 
+    threads = two_threads(gyr, acc, mag, dt)
+
     base = rows[0][1]
     lines = [
         "# Host speed, ns per 9-axis sample",
@@ -118,6 +167,20 @@ def main(argv=None):
     if "vqf" in peers:
         lines += ["", f"VQF batch / pyfusion paper batch = {peers['vqf'] / base:.1f}x, "
                   f"/ robust batch = {peers['vqf'] / rows[1][1]:.1f}x (target: at least 5x)."]
+    seq, par, one = threads["seq"], threads["par"], threads["one"]
+    overlap, ca, cb, wa, wb = threads["par_info"]
+    lines += ["", "Threads: two robust filters over the same data (each its own object, the batch "
+              "loop without the GIL), best of 5.", "",
+              "| two filters | ms | speed-up |", "|---|---:|---:|",
+              f"| one after the other, one thread | {1e3 * seq:.1f} | 1.00 |",
+              f"| in two threads at once | {1e3 * par:.1f} | {seq / par:.2f} |",
+              f"| one filter, two threads at once (serialised by its lock) | {1e3 * one:.1f} | "
+              f"{seq / one:.2f} |", "",
+              f"In the two-thread run the threads ran at the same time for {1e3 * overlap:.0f} ms of "
+              f"their {1e3 * wa:.0f} and {1e3 * wb:.0f} ms, with {1e3 * ca:.0f} and {1e3 * cb:.0f} ms "
+              f"of CPU each ({os.cpu_count()} cores, shared with whatever else runs: a thread's CPU "
+              "time well below its wall time means the cores were busy elsewhere, not a lock).",
+              ]
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

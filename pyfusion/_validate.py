@@ -344,7 +344,7 @@ def _rest_rate(gyr, gok, acc, mag, mag_ok, dt) -> Optional[float]:
     for v, ok in ((acc, np.isfinite(acc).all(axis=1)),
                   (mag, None if mag is None else
                    np.isfinite(mag).all(axis=1) & (True if mag_ok is None else mag_ok))):
-        if v is None:
+        if v is None or ok is None:
             continue
         m, wok = _window_means(v, ok, L)
         n = np.linalg.norm(m, axis=1)

@@ -1,42 +1,50 @@
-"""``python -m pyfusion calibrate FILE.csv``: fit calibration, print it, write a C header.
+"""pyfusion calibrate FILE.csv: fit calibration, print it, write a C header.
 
-The CSV has a header row naming its columns (order free, other columns such
-as a time stamp are ignored, lines starting with # are comments):
+The CSV has a header row naming its columns (order free, names in any case,
+other columns such as a time stamp ignored, lines starting with # are
+comments, the delimiter , ; tab or | detected, --columns maps other names):
 
   gx,gy,gz   raw MPU6050 gyro counts (int16), taken AT REST -> gyro bias, eq. (1)-(2)
   ax,ay,az   accelerometer, raw counts or any unit       -> sphere fit (paper, eq. (3)-(6))
-  mx,my,mz   magnetometer, raw counts or any unit        -> ellipsoid fit (or --mag-model sphere)
+  mx,my,mz   magnetometer, raw counts or any unit        -> ellipsoid fit (or --mag-model sphere);
+             an empty cell means "no new sample on this row" (as for fuse)
 
 Each group present is fitted. The accelerometer and magnetometer fits need
 the sensor turned through many orientations (rest between moves helps the
 accelerometer); the gyro group needs the sensor still, so give the gyro
-rows of a still period with --gyro-rows (default: all rows).
+rows of a still period with --gyro-rows (default: all rows), and its full
+scale with --gyro-fs (a plain CSV does not say it, and a wrong one scales
+every rate).
 
-A device log written by ``python -m pyfusion record`` carries the board's
-chips and ranges: the gyro range comes from it, the still period for the
-gyro bias and the still poses for the accelerometer are found in the data,
-the output is a calibration file (JSON, ``-o``; default FILE stem +
-'_cal.json') for ``fuse --calibration`` and ``upload``, and what the
-recording still lacks (time held still, faces not yet turned up) is said.
+A device log written by pyfusion record carries the board's chips and
+ranges: the gyro range comes from it, the still period for the gyro bias
+and the still poses for the accelerometer are found in the data, the
+output is a calibration file (JSON, -o; default FILE stem + '_cal.json')
+for fuse --calibration and upload, and what the recording still lacks
+(time held still, faces not yet turned up) is said.
 
 Exit status: 0 all fits accepted and the output written; 1 a fit was refused
 (its reason printed; nothing written, so no partial calibration reaches
 firmware); 2 bad usage or unreadable file.
 """
+from __future__ import annotations
+
 import argparse
 import os
 import sys
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from . import calfile, calib, devlog, guide
+from . import calfile, calib, csvlog, devlog, guide
 
 GROUPS = {"gyro": ("gx", "gy", "gz"), "acc": ("ax", "ay", "az"), "mag": ("mx", "my", "mz")}
 
 
-def _parser():
-    p = argparse.ArgumentParser(prog="python -m pyfusion calibrate",
-                                description=__doc__.split("\n\n")[0],
+def _parser() -> argparse.ArgumentParser:
+    doc = __doc__ or ""
+    p = argparse.ArgumentParser(prog="pyfusion calibrate",
+                                description=doc.split("\n\n")[0],
                                 epilog="CSV columns: gx,gy,gz (raw gyro counts at rest), "
                                        "ax,ay,az, mx,my,mz (any unit); see README 'Calibration'.")
     p.add_argument("csv", help="CSV file with a header row")
@@ -44,6 +52,8 @@ def _parser():
                                     "log: FILE stem + '_calib.h')")
     p.add_argument("-o", "--output", help="calibration file (JSON) to write (default for a "
                                           "device log: FILE stem + '_cal.json')")
+    p.add_argument("--columns", metavar="KEY=NAME,...",
+                   help="columns under other names, e.g. gx=GyroX,ax=AccX,mx=MagX")
     p.add_argument("--prefix", default="PF_CAL", help="prefix of the C constants (default PF_CAL)")
     p.add_argument("--acc-field", type=float, default=1.0,
                    help="|a| after calibration, output units (default 1.0 = g; 9.80665 for m/s^2)")
@@ -55,7 +65,8 @@ def _parser():
                    help="magnetometer overflow marker, rows with it on any axis are skipped "
                         "(default -4096, the HMC5883L's; 'none' to keep every row)")
     p.add_argument("--gyro-fs", type=int, choices=(250, 500, 1000, 2000),
-                   help="MPU6050 gyro full scale, deg/s (default: from a device log, else 250)")
+                   help="MPU6050 gyro full scale, deg/s: needed for a gyro group, unless a "
+                        "device log says it")
     p.add_argument("--gyro-rows", default=":",
                    help="rows START:STOP (0-based, Python slice) taken at rest for the gyro bias")
     p.add_argument("--gyro-max-std", type=float, default=0.25,
@@ -65,27 +76,31 @@ def _parser():
     return p
 
 
-def read_csv(path):
-    """Column name -> float64 array, from a CSV with a header row."""
-    with open(path, newline="") as fh:
-        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise ValueError(f"{path}: empty")
-    names = [n.strip().lower() for n in lines[0].strip().split(",")]
-    rows = []
-    for k, ln in enumerate(lines[1:], start=2):
-        fields = ln.strip().split(",")
-        if len(fields) != len(names):
-            raise ValueError(f"{path}: data line {k} has {len(fields)} fields, header has {len(names)}")
-        try:
-            rows.append([float(f) if f.strip() else np.nan for f in fields])
-        except ValueError:
-            raise ValueError(f"{path}: data line {k} is not numeric: {ln.strip()!r}") from None
-    data = np.array(rows, dtype=np.float64).reshape(-1, len(names))
-    return {n: data[:, i] for i, n in enumerate(names)}
+def read_log(path: str, mapping: Optional[Dict[str, str]] = None
+             ) -> Tuple[Dict[str, np.ndarray], Optional[Dict[str, Any]], int]:
+    """The column groups present (name -> float64 array), the device
+    description of a device log (or None), and the number of rows, through
+    the command line's CSV reader (pyfusion.csvlog). Empty gyro or
+    accelerometer cells are an error naming the line; empty magnetometer
+    cells are rows without a sample (NaN)."""
+    with csvlog.CsvLog(path, mapping) as log:
+        meta = devlog.read_meta("\n".join(log.comments) + "\n") if log.comments else None
+        keys = [k for names in GROUPS.values() if log.has(*names) for k in names]
+        ch = log.read(keys)
+    cols = {k: ch[k].copy() for k in keys}
+    for group in ("gyro", "acc"):
+        names = GROUPS[group]
+        if all(n in cols for n in names):
+            bad = ~np.isfinite(np.stack([cols[n] for n in names], axis=1)).all(axis=1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise csvlog.CsvError(f"{path}: {ch.where(i)}: {group} cell empty or not "
+                                      "finite (only magnetometer cells may be empty: no new "
+                                      "sample)", int(ch.lines[i]), i + 1)
+    return cols, meta, len(ch)
 
 
-def _slice(spec, n):
+def _slice(spec: str, n: int) -> Tuple[int, int, int]:
     try:
         parts = [int(p) if p.strip() else None for p in spec.split(":")]
     except ValueError:
@@ -95,7 +110,7 @@ def _slice(spec, n):
     return slice(*parts).indices(n)
 
 
-def _print_field(label, cal):
+def _print_field(label: str, cal: Any) -> None:
     q = cal.quality
     print(f"{label}: {type(cal).__name__.replace('Calibration', '').lower()} fit, |c| = {cal.field:g}")
     print(f"  offset o      = [{', '.join('%.6g' % v for v in cal.offset)}]   (c = W (m + o))")
@@ -111,7 +126,8 @@ def _print_field(label, cal):
     print(f"  samples       = {q.n} used, {q.n_rejected} rejected")
 
 
-def _hints(meta, cols, args):
+def _hints(meta: Dict[str, Any], cols: Dict[str, np.ndarray], args: argparse.Namespace
+           ) -> Dict[str, Tuple[str, Any]]:
     """For a device log: group -> (advice line, rows to use or None)."""
     rate = float(meta["rate_hz"])
     lsb = float(meta["gyro_lsb_per_dps"])
@@ -131,16 +147,11 @@ def _hints(meta, cols, args):
     return out
 
 
-def main(argv=None):
+def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        cols = read_csv(args.csv)
+        cols, meta, n_rows = read_log(args.csv, csvlog.parse_columns(args.columns))
     except (OSError, ValueError) as exc:
-        print(f"calibrate: {exc}", file=sys.stderr)
-        return 2
-    try:
-        meta = devlog.read_meta(args.csv)
-    except ValueError as exc:
         print(f"calibrate: {exc}", file=sys.stderr)
         return 2
     if meta is not None:
@@ -153,14 +164,16 @@ def main(argv=None):
         print(f"device log: firmware {meta['firmware']}, gyro +-{fs} deg/s, "
               f"accelerometer +-{meta['accel_range_g']} g, magnetometer {meta['mag_chip']}, "
               f"{meta['rate_hz']} Hz")
-    elif args.gyro_fs is None:
-        args.gyro_fs = 250
+    elif args.gyro_fs is None and all(n in cols for n in GROUPS["gyro"]):
+        print("calibrate: --gyro-fs: the log does not say the gyro's full scale; give "
+              "--gyro-fs 250, 500, 1000 or 2000 (deg/s, the MPU6050's FS_SEL setting when it "
+              "was recorded): a wrong one scales the bias and every rate", file=sys.stderr)
+        return 2
     present = {g: c for g, c in GROUPS.items() if all(n in cols for n in c)}
     if not present:
         print("calibrate: no column group gx,gy,gz / ax,ay,az / mx,my,mz in the header",
               file=sys.stderr)
         return 2
-    n_rows = len(next(iter(cols.values())))
     print(f"{args.csv}: {n_rows} rows; fitting {', '.join(present)}")
     results, failed = {}, False
     hints = _hints(meta, cols, args) if meta is not None else {}
@@ -189,7 +202,10 @@ def main(argv=None):
                     reject = float(args.mag_reject)
                 if group in hints and hints[group][1] is not None:
                     data = data[hints[group][1]]
-                data = data[np.isfinite(data).all(axis=1)]  # rows without a sample
+                has = np.isfinite(data).all(axis=1)
+                if group == "mag" and not has.all():
+                    print(f"mag: {int((~has).sum())} rows without a sample (empty cells)")
+                data = data[has]
                 cal = fit(data, field=field, reject=reject, min_coverage=args.min_coverage)
                 _print_field(group, cal)
             results[f"{args.prefix}_{group.upper()}"] = cal

@@ -1,4 +1,4 @@
-"""``python -m pyfusion live PORT``: the board's attitude, live (matplotlib).
+"""pyfusion live PORT: the board's attitude, live (matplotlib).
 
 A 3-D view of the board (body to earth: east, north, up) and the roll,
 pitch and heading of the last seconds, redrawn as the board's attitude
@@ -6,14 +6,17 @@ frames arrive; the title shows the status and the flags the filter
 reports (at rest, acceleration set aside, magnetic disturbance). Close the
 window or press Ctrl-C to stop; --save writes the last picture to a file.
 
-PORT is a serial device or any pyserial URL. Needs matplotlib
-(``pip install pyfusion-ahrs[plot,device]``).
+PORT is a serial device or any pyserial URL. Needs matplotlib and pyserial
+(pip install matplotlib pyserial; in a clone, pip install '.[plot,device]').
 """
+from __future__ import annotations
+
 import argparse
 import collections
 import math
 import sys
 import time
+from typing import Any, List, Optional, Sequence
 
 import numpy as np
 
@@ -29,7 +32,7 @@ _FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), 
 _COLOURS = ("#9aa5b1", "#2f6db5", "#9aa5b1", "#9aa5b1", "#c0392b", "#9aa5b1")
 
 
-def _rot(q):
+def _rot(q: Any) -> np.ndarray:
     w, x, y, z = q
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -40,7 +43,7 @@ def _rot(q):
 class LiveView:
     """The figure: update() it with link.Attitude messages."""
 
-    def __init__(self, history_s=10.0, rate_hz=200.0, fig=None):
+    def __init__(self, history_s: float = 10.0, rate_hz: float = 200.0, fig: Any = None) -> None:
         import matplotlib.pyplot as plt
         from mpl_toolkits.mplot3d.art3d import Poly3DCollection
         self.plt = plt
@@ -74,13 +77,13 @@ class LiveView:
         self.last = None
         self._draw_body(np.array([1.0, 0.0, 0.0, 0.0]))
 
-    def _draw_body(self, q):
+    def _draw_body(self, q: Any) -> None:
         v = _BOX @ _rot(q).T
         self.box.set_verts([[v[i] for i in f] for f in _FACES])
         nose = _rot(q) @ np.array([4.5, 0.0, 0.0])
         self.nose.set_data_3d([0, nose[0]], [0, nose[1]], [0, nose[2]])
 
-    def update(self, attitudes):
+    def update(self, attitudes: Sequence[Any]) -> int:
         """Adds attitude messages and redraws; returns how many were added."""
         if not attitudes:
             return 0
@@ -107,7 +110,8 @@ class LiveView:
         return len(attitudes)
 
 
-def run(port, seconds=None, frames=None, save=None, interactive=True, history_s=10.0):
+def run(port: Any, seconds: Optional[float] = None, frames: Optional[int] = None,
+        save: Optional[str] = None, interactive: bool = True, history_s: float = 10.0) -> Any:
     """Streams attitude from an open link.Port into a LiveView until the
     window closes, seconds of wall time pass or frames attitudes arrived.
     Returns the view."""
@@ -136,8 +140,8 @@ def run(port, seconds=None, frames=None, save=None, interactive=True, history_s=
     return view
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m pyfusion live",
+def main(argv: Optional[List[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="pyfusion live",
                                 description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -154,7 +158,8 @@ def main(argv=None):
         if args.headless:
             matplotlib.use("Agg")
     except ImportError:
-        print("live: needs matplotlib (pip install 'pyfusion-ahrs[plot]')", file=sys.stderr)
+        print("live: needs matplotlib (pip install matplotlib; in a clone, pip install '.[plot]')",
+              file=sys.stderr)
         return 2
     try:
         port = link.Port(args.port, args.baud)

@@ -1,4 +1,4 @@
-"""``python -m pyfusion record PORT -o log.csv``: log a board's raw counts.
+"""pyfusion record PORT -o log.csv: log a board's raw counts.
 
 PORT is a serial device (/dev/ttyUSB0, COM3) or any pyserial URL. The
 board is asked what it is (firmware, chips, ranges, rates: written into
@@ -12,20 +12,23 @@ second.
 For a calibration recording: first hold the board still on the desk for a
 few seconds (gyro bias), then hold each of its six faces up for two
 seconds in turn, then turn it slowly through all orientations (the
-magnetometer), then run ``python -m pyfusion calibrate log.csv``.
+magnetometer), then run pyfusion calibrate log.csv.
 
 Exit status 0; 1 when the board does not answer or the stream breaks off;
 2 on bad usage.
 """
+from __future__ import annotations
+
 import argparse
 import sys
 import time
+from typing import IO, Any, Callable, Dict, List, Optional
 
 from . import devlog, link
 
 
-def _parser():
-    p = argparse.ArgumentParser(prog="python -m pyfusion record",
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pyfusion record",
                                 description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -41,7 +44,7 @@ def _parser():
     return p
 
 
-def _row(raw, att):
+def _row(raw: Any, att: Any) -> str:
     mx = my = mz = ""
     if raw.mag_usable:
         mx, my, mz = raw.mag
@@ -53,8 +56,10 @@ def _row(raw, att):
     return ",".join(str(c) for c in cells) + "\n"
 
 
-def record(port, out, seconds=None, samples=None, attitude=False, timeout_s=3.0, log=None,
-           port_name=None):
+def record(port: Any, out: IO[str], seconds: Optional[float] = None,
+           samples: Optional[int] = None, attitude: bool = False, timeout_s: float = 3.0,
+           log: Optional[Callable[[str], None]] = None, port_name: Optional[str] = None
+           ) -> Dict[str, int]:
     """Records from an open link.Port into the text file out. Returns a
     dict of counts (samples, frames, crc_errors, lost, skipped, unpaired)."""
     say = log or (lambda m: None)
@@ -134,14 +139,14 @@ def record(port, out, seconds=None, samples=None, attitude=False, timeout_s=3.0,
     return counts
 
 
-def main(argv=None):
+def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     if args.samples is not None and args.samples <= 0 or args.seconds is not None and \
             args.seconds <= 0:
         print("record: --samples / --seconds must be > 0", file=sys.stderr)
         return 2
 
-    def say(m):
+    def say(m: str) -> None:
         print(m, file=sys.stderr, flush=True)
     try:
         port = link.Port(args.port, args.baud)

@@ -1,26 +1,29 @@
-"""``python -m pyfusion upload PORT cal.json``: store a calibration on the board.
+"""pyfusion upload PORT cal.json: store a calibration on the board.
 
-The calibration file (``python -m pyfusion calibrate``) is checked against
+The calibration file (pyfusion calibrate) is checked against
 what the board reports (magnetometer chip and range settings: a
 calibration taken with other settings is refused here, and by the board),
 sent, stored by the board in its last flash page (write, read back, then
 commit), and read back over the link to confirm the board now uses exactly
 these constants. The board restarts its filter with them.
 
-``upload --c-header OUT.h cal.json`` writes the calibration as the
+upload --c-header OUT.h cal.json writes the calibration as the
 example's compiled-in default instead (make EXTRA_CFLAGS=
 '-DPF_EXAMPLE_CALIB_HEADER=\\"OUT.h\\"'), for a board without a serial link.
 
 Exit status 0 stored and verified; 1 refused or not confirmed; 2 bad usage.
 """
+from __future__ import annotations
+
 import argparse
 import sys
+from typing import Any, Callable, List, Optional
 
 from . import calfile, link
 
 
-def _parser():
-    p = argparse.ArgumentParser(prog="python -m pyfusion upload",
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pyfusion upload",
                                 description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -32,7 +35,7 @@ def _parser():
     return p
 
 
-def upload(port, cal, log=print):
+def upload(port: Any, cal: Any, log: Callable[..., Any] = print) -> Any:
     """Sends cal (calfile.Calibration) over an open link.Port and confirms
     it. Returns the record sequence number the board stored it under;
     raises link.LinkError with the reason otherwise."""
@@ -57,7 +60,7 @@ def upload(port, cal, log=print):
     return seq
 
 
-def main(argv=None):
+def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     if args.c_header:
         if len(args.args) != 1:

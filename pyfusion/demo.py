@@ -1,19 +1,19 @@
-"""``python -m pyfusion demo``: the paper's validation, re-run on a simulated device.
+"""pyfusion demo: the paper's validation, re-run on a simulated device.
 
 One simulated MPU6050 + HMC5883L (data-sheet errors, hard and soft iron, the
 magnetometer on its own 75 Hz clock) is switched on once and taken through a
 session: a rest period and a sequence of poses covering the sphere for
 calibration, then the paper's experiments. Every sample goes the way it goes
-on the device: register bytes -> ``pf_sensors`` parsers -> calibration
-(``pyfusion.calib``: gyro bias of eq. (1)-(2), ellipsoid fits of the
+on the device: register bytes -> pf_sensors parsers -> calibration
+(pyfusion.calib: gyro bias of eq. (1)-(2), ellipsoid fits of the
 accelerometer and magnetometer) -> the C filter at the IMU rate, using a
 magnetometer sample only on the step where it is new.
 
 The table compares each claim of the paper (section 4-5) with the figure
 measured here. "Each 5s" is read as 1,000 samples at 200 Hz (NOTES.md).
-Figures like the paper's Fig. 1 and Fig. 2 are written as PNG to ``--out``
-(default ``demo_out/``) when matplotlib is installed (``pip install
-.[plot]``).
+Figures like the paper's Fig. 1 and Fig. 2 are written as PNG to --out
+(default demo_out/) when matplotlib is installed (pip install matplotlib;
+in a clone, pip install '.[plot]').
 """
 import argparse
 import importlib
@@ -491,7 +491,7 @@ def save_figures(result, out_dir):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m pyfusion demo", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="pyfusion demo", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="demo_out", help="directory for the figures (demo_out)")
     ap.add_argument("--seed", type=int, default=0, help="simulator seed (0)")
     ap.add_argument("--quick", action="store_true", help="shorter session (for tests)")
@@ -516,8 +516,8 @@ def main(argv=None):
     if not args.no_plots:
         paths = save_figures(res, args.out)
         if paths is None:
-            print("figures: matplotlib not installed; pip install 'pyfusion-ahrs[plot]' "
-                  "(or .venv/bin/pip install matplotlib) to get Fig. 1 and Fig. 2")
+            print("figures: matplotlib not installed; pip install matplotlib (in a clone: "
+                  "pip install '.[plot]', or make demo) to get Fig. 1 and Fig. 2")
         else:
             print("figures:", ", ".join(paths))
     return 0

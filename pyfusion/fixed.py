@@ -27,7 +27,7 @@ class FusionFixed(Fusion):
     >>> f = FusionFixed(dt_s=0.005)
     >>> f.mode
     'robust'
-    >>> FusionFixed(0.005, 0.01).mode
+    >>> FusionFixed(0.005, 0.01, mode="paper").mode
     'paper'
     """
 

@@ -390,7 +390,9 @@ class Fusion:
         """The gyro full-scale test on a whole batch (after the first second)."""
         if self._gyr_reported or self._check is not None or g.shape[0] == 0:
             return
-        top = float(np.max(np.abs(g), initial=0.0, where=np.isfinite(g)))
+        top = float(np.max(np.abs(g)))
+        if math.isnan(top):  # NaN rows (rejected samples): the largest finite rate
+            top = float(np.max(np.abs(g), initial=0.0, where=np.isfinite(g)))
         if top > GYR_FULL_SCALE_RAD_S:
             self._gyr_reported = True
             report([PlausibilityWarning(
@@ -419,10 +421,10 @@ class Fusion:
                 if type(acc) is np.ndarray:
                     acc = acc.tolist()
                 if mag is None:
-                    return _STATUS[self._core.update_imu(*gyr, *acc)]
+                    return _STATUS[self._core.update_imu(*gyr, *acc)]  # type: ignore[misc]
                 if type(mag) is np.ndarray:
                     mag = mag.tolist()
-                return _STATUS[self._core.update(*gyr, *acc, *mag)]
+                return _STATUS[self._core.update(*gyr, *acc, *mag)]  # type: ignore[misc]
             except (TypeError, ValueError):
                 pass
         g = as_vec3(gyr, "gyr")
@@ -495,8 +497,9 @@ class Fusion:
         """
         if mag_new is not None and mag is None:
             raise ValueError("mag_new: given without mag")
-        f64 = _is_f64_rows(gyr) and _is_f64_rows(acc, gyr.shape[0]) and (  # type: ignore[union-attr]
-            mag is None or _is_f64_rows(mag, gyr.shape[0]))  # type: ignore[union-attr]
+        n_g = np.shape(gyr)[0] if _is_f64_rows(gyr) else None
+        f64 = n_g is not None and _is_f64_rows(acc, n_g) and (
+            mag is None or _is_f64_rows(mag, n_g))
         if f64:
             # float64 C-contiguous input (the common case): rounded to float32
             # block by block inside the C loop, no full-size copies.
@@ -518,8 +521,8 @@ class Fusion:
                 report(check_period(hi, "dt_s (largest)") + check_period(lo, "dt_s (smallest)"),
                        self._strict, stacklevel=2)
         if self._check is not None:
-            self._first_second(g, a, m, None if use is None else use.astype(bool), dt,  # type: ignore[arg-type]
-                               stacklevel=2)
+            self._first_second(g, a, m, None if use is None else use.astype(bool),  # type: ignore[arg-type]
+                               dt, stacklevel=2)
         self._full_scale(g, stacklevel=2)  # type: ignore[arg-type]
         st = np.empty(n, np.int8)
         if f64:

@@ -10,8 +10,9 @@ length, type, seq and payload; little-endian fields, IEEE-754 floats.
 
 :class:`Decoder` turns a byte stream into frames, counting CRC errors,
 discarded bytes and lost sequence numbers; :class:`Port` talks to a board
-over pyserial (``pip install pyfusion-ahrs[device]``), any pyserial URL
-(a device path, ``loop://``, ``socket://host:port``).
+over pyserial (``pip install pyserial``; in a clone ``pip install
+'.[device]'``), any pyserial URL (a device path, ``loop://``,
+``socket://host:port``).
 """
 import binascii
 import dataclasses
@@ -341,7 +342,8 @@ class Port:
             try:
                 import serial
             except ImportError:
-                raise LinkError("pyserial is needed: pip install 'pyfusion-ahrs[device]'") from None
+                raise LinkError("pyserial is needed: pip install pyserial (in a clone: "
+                                "pip install '.[device]')") from None
             serial_port = serial.serial_for_url(url, baudrate=baud, timeout=timeout_s)
         self.ser = serial_port
         self.decoder = Decoder()

@@ -42,7 +42,10 @@ def test_cli_fits_prints_and_writes_header(tmp_path):
     _write(csv, {"t": np.arange(len(acc)) * 0.005, "gx": gyr[:, 0], "gy": gyr[:, 1], "gz": gyr[:, 2],
                  "ax": acc[:, 0], "ay": acc[:, 1], "az": acc[:, 2],
                  "mx": mag[:, 0], "my": mag[:, 1], "mz": mag[:, 2]})
+    # a plain CSV does not say the gyro's full scale: it must be given
     r = _run(str(csv), "--header", str(tmp_path / "cal.h"))
+    assert r.returncode == 2 and "--gyro-fs" in r.stderr
+    r = _run(str(csv), "--header", str(tmp_path / "cal.h"), "--gyro-fs", "250")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "coverage" in r.stdout and "residual rms" in r.stdout and "gyro: bias" in r.stdout
     assert "1 rejected" in r.stdout  # the -4096 row

@@ -88,7 +88,7 @@ def test_rate_flag_and_six_axis(log, tmp_path, capsys):
 @pytest.mark.parametrize("text,msg", [
     ("gx,gy,gz,ax,ay\n1,2,3,4,5\n", "missing column"),
     ("gx,gy,gz,ax,ay,az\n0,0,0,0,0,1\n0,0,0,0,0,1\n", "--rate"),
-    ("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,1\n0,0,0,0,0,0,1\n", "increasing"),
+    ("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,1\n0,0,0,0,0,0,1\n", "line 3 (data row 2): time stamp 0 repeats"),
     ("t,gx,gy,gz,ax,ay,az\n0,0,0,x,0,0,1\n", "not a number"),
     ("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0\n", "fields"),
 ])

@@ -1,0 +1,665 @@
+# cython: language_level=3
+"""Numeric CSV reading and writing for the command line (pyfusion.csvlog).
+
+Host-only: nothing in csrc/ is wrapped here. A log of millions of rows is
+read and written in chunks at C speed, and every number converts exactly as
+Python's float() and %-formatting do:
+
+* reading: a number of at most 15 significant digits with a decimal
+  exponent within +-22 is m * 10^e or m / 10^-e of two exactly represented
+  doubles, one correctly rounded IEEE operation (Clinger's fast path); any
+  other token goes to Python's own correctly rounded PyOS_string_to_double.
+* writing: a value is scaled to an integer of its printed digits; when the
+  scaled value is further than its own rounding error from a rounding tie,
+  that integer is the correctly rounded one; otherwise (rare) Python's
+  PyOS_double_to_string prints it.
+
+Both are locale independent (no strtod / printf).
+"""
+from libc.math cimport isfinite, fabs, signbit, frexp, NAN
+from libc.stdint cimport int32_t, int64_t, uint64_t
+from libc.string cimport memcpy, memmove
+from libc.stdlib cimport malloc, realloc, free
+from cpython.mem cimport PyMem_Free
+from cpython.exc cimport PyErr_Clear
+from cpython.bytes cimport PyBytes_FromStringAndSize
+
+from cpython.ref cimport PyObject
+
+cdef extern from "Python.h":
+    # No exception clause: a failed conversion's ValueError is cleared here
+    # (the end pointer tells), never propagated.
+    double PyOS_string_to_double(const char *s, char **endptr, PyObject *overflow_exception)
+    char *PyOS_double_to_string(double val, char format_code, int precision, int flags,
+                                int *ptype) except NULL
+
+cdef double[23] POW10
+cdef int _k
+POW10[0] = 1.0
+for _k in range(1, 23):
+    POW10[_k] = POW10[_k - 1] * 10.0
+
+# What parse() stopped on.
+cdef enum:
+    P_OK = 0
+    P_FIELDS = 1   # a row with another number of fields than the header
+    P_NUMBER = 2   # a used field that is not a number
+    P_QUOTE = 3    # a quoted field without its closing quote on the line
+
+OK = P_OK
+E_FIELDS = P_FIELDS
+E_NUMBER = P_NUMBER
+E_QUOTE = P_QUOTE
+
+
+cdef inline bint _eol(unsigned char c) noexcept nogil:
+    return c == 10 or c == 13
+
+
+cdef inline bint _blank(unsigned char c) noexcept nogil:
+    return c == 32 or c == 9
+
+
+cdef int _slow_number(const unsigned char *p, Py_ssize_t n, double *out) noexcept nogil:
+    """Python's correctly rounded conversion of p[0:n]; 0 ok, -1 not a number."""
+    cdef char buf[72]
+    cdef char *end
+    cdef double v
+    if n <= 0 or n > 64:
+        return -1
+    memcpy(buf, p, <size_t>n)
+    buf[n] = 0
+    with gil:
+        v = PyOS_string_to_double(buf, &end, NULL)
+        if end != buf + n:
+            PyErr_Clear()
+            return -1
+    out[0] = v
+    return 0
+
+
+cdef inline int _number(const unsigned char *p, Py_ssize_t n, double *out) noexcept nogil:
+    """The number in p[0:n] (blanks around it allowed; empty: NaN) into
+    *out; 0 ok, -1 not a number."""
+    cdef Py_ssize_t i = 0, j
+    cdef uint64_t m = 0
+    cdef int nd = 0, e10 = 0, ex = 0, exs = 1, any_digit = 0
+    cdef bint neg = False
+    cdef unsigned char c
+    cdef double v
+    while n > 0 and _blank(p[n - 1]):
+        n -= 1
+    while i < n and _blank(p[i]):
+        i += 1
+    if i == n:
+        out[0] = NAN
+        return 0
+    j = i
+    c = p[i]
+    if c == 45 or c == 43:  # - +
+        neg = c == 45
+        i += 1
+    while i < n and 48 <= p[i] <= 57:
+        any_digit = 1
+        if m != 0 or p[i] != 48:
+            if nd < 19:
+                m = m * 10 + (p[i] - 48)
+            else:
+                e10 += 1  # digits past 19: only their count matters (slow path)
+            nd += 1
+        i += 1
+    if i < n and p[i] == 46:  # .
+        i += 1
+        while i < n and 48 <= p[i] <= 57:
+            any_digit = 1
+            if m != 0 or p[i] != 48:
+                if nd < 19:
+                    m = m * 10 + (p[i] - 48)
+                    e10 -= 1
+                nd += 1
+            else:
+                e10 -= 1
+            i += 1
+    if not any_digit:
+        return _slow_number(p + j, n - j, out)  # inf, nan, or not a number
+    if i < n and (p[i] == 101 or p[i] == 69):  # e E
+        i += 1
+        if i < n and (p[i] == 45 or p[i] == 43):
+            exs = -1 if p[i] == 45 else 1
+            i += 1
+        if i == n or not (48 <= p[i] <= 57):
+            return -1
+        while i < n and 48 <= p[i] <= 57:
+            if ex < 100000:
+                ex = ex * 10 + (p[i] - 48)
+            i += 1
+        e10 += exs * ex
+    if i != n:
+        return -1
+    if nd > 15 or m > (<uint64_t>1 << 53):
+        return _slow_number(p + j, n - j, out)
+    if m == 0:
+        v = 0.0
+    elif 0 <= e10 <= 22:
+        v = <double>m * POW10[e10]
+    elif -22 <= e10 < 0:
+        v = <double>m / POW10[-e10]
+    else:
+        return _slow_number(p + j, n - j, out)
+    out[0] = -v if neg else v
+    return 0
+
+
+cdef inline int _scan(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end,
+                      unsigned char delim, double *out, Py_ssize_t *after) noexcept nogil:
+    """The common case at C speed: a plain decimal of at most 15 significant
+    digits (exponent within +-22) from pos up to the field's end (blanks,
+    then the delimiter, a line end or the end). Returns 1 with *out and
+    *after (the field's end) set, or 0: anything else (empty, quoted, long,
+    inf / nan, not a number), for the general path."""
+    cdef uint64_t m = 0
+    cdef int nd = 0, e10 = 0, ex = 0, digits = 0
+    cdef bint neg = False, eneg = False
+    cdef unsigned char c
+    cdef double v
+    while pos < end and _blank(b[pos]):
+        pos += 1
+    if pos == end:
+        return 0
+    c = b[pos]
+    if c == 45 or c == 43:
+        neg = c == 45
+        pos += 1
+    while pos < end:
+        c = b[pos]
+        if c < 48 or c > 57:
+            break
+        digits += 1
+        if m != 0 or c != 48:
+            m = m * 10 + (c - 48)
+            nd += 1
+        pos += 1
+    if pos < end and b[pos] == 46:
+        pos += 1
+        while pos < end:
+            c = b[pos]
+            if c < 48 or c > 57:
+                break
+            digits += 1
+            if m != 0 or c != 48:
+                m = m * 10 + (c - 48)
+                nd += 1
+            e10 -= 1
+            pos += 1
+    if digits == 0 or nd > 15:
+        return 0
+    if pos < end and (b[pos] == 101 or b[pos] == 69):
+        pos += 1
+        if pos < end and (b[pos] == 45 or b[pos] == 43):
+            eneg = b[pos] == 45
+            pos += 1
+        if pos == end or b[pos] < 48 or b[pos] > 57:
+            return 0
+        while pos < end and 48 <= b[pos] <= 57:
+            if ex < 10000:
+                ex = ex * 10 + (b[pos] - 48)
+            pos += 1
+        e10 += -ex if eneg else ex
+    while pos < end and _blank(b[pos]):
+        pos += 1
+    if pos < end and b[pos] != delim and not _eol(b[pos]):
+        return 0
+    if m == 0:
+        v = 0.0
+    elif 0 <= e10 <= 22:
+        v = <double>m * POW10[e10]
+    elif -22 <= e10 < 0:
+        v = <double>m / POW10[-e10]
+    else:
+        return 0
+    out[0] = -v if neg else v
+    after[0] = pos
+    return 1
+
+
+def to_double(bytes token):
+    """One token through the reader's conversion (for the tests): the
+    float, or None when it is not a number."""
+    cdef double v = 0.0
+    cdef const unsigned char *p = token
+    if _number(p, len(token), &v) != 0:
+        return None
+    return v
+
+
+cdef struct _parse_t:
+    Py_ssize_t row, pos
+    int64_t line
+    int err, field, nf
+
+
+cdef _parse_t _parse(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end, unsigned char delim,
+                     const int32_t *colmap, Py_ssize_t nfile, double *out, Py_ssize_t ld,
+                     Py_ssize_t nrow, int64_t *lines_out, Py_ssize_t row,
+                     int64_t line) noexcept nogil:
+    cdef Py_ssize_t ls, fs, fe, field
+    cdef double v
+    cdef int32_t dst
+    cdef _parse_t r
+    r.err = P_OK
+    r.field = 0
+    r.nf = 0
+    while pos < end and row < nrow:
+        ls = pos
+        while pos < end and _blank(b[pos]):
+            pos += 1
+        if pos == end or _eol(b[pos]) or b[pos] == 35:  # blank line or '#'
+            while pos < end and not _eol(b[pos]):
+                pos += 1
+            if pos < end and b[pos] == 13:
+                pos += 1
+            if pos < end and b[pos] == 10:
+                pos += 1
+            line += 1
+            continue
+        pos = ls
+        field = 0
+        while True:
+            if field < nfile and colmap[field] >= 0 and _scan(b, pos, end, delim, &v, &fe):
+                out[row * ld + colmap[field]] = v
+                pos = fe
+                field += 1
+                if pos < end and b[pos] == delim:
+                    pos += 1
+                    continue
+                break
+            fs = pos
+            while pos < end and _blank(b[pos]):
+                pos += 1
+            if pos < end and b[pos] == 34:  # a quoted field: "..." with "" inside
+                pos += 1
+                fs = pos
+                while True:
+                    while pos < end and b[pos] != 34 and not _eol(b[pos]):
+                        pos += 1
+                    if pos >= end or _eol(b[pos]):
+                        r.err, r.field, r.nf = P_QUOTE, <int>field, <int>field + 1
+                        r.row, r.pos, r.line = row, ls, line
+                        return r
+                    if pos + 1 < end and b[pos + 1] == 34:
+                        pos += 2
+                        continue
+                    break
+                fe = pos
+                pos += 1
+                while pos < end and _blank(b[pos]):
+                    pos += 1
+                if pos < end and b[pos] != delim and not _eol(b[pos]):
+                    r.err, r.field, r.nf = P_QUOTE, <int>field, <int>field + 1
+                    r.row, r.pos, r.line = row, ls, line
+                    return r
+            else:
+                while pos < end and b[pos] != delim and not _eol(b[pos]):
+                    pos += 1
+                fe = pos
+            if field < nfile:
+                dst = colmap[field]
+                if dst >= 0:
+                    if _number(b + fs, fe - fs, &v) != 0:
+                        r.err, r.field, r.nf = P_NUMBER, <int>field, <int>field + 1
+                        r.row, r.pos, r.line = row, ls, line
+                        return r
+                    out[row * ld + dst] = v
+            field += 1
+            if pos < end and b[pos] == delim:
+                pos += 1
+                continue
+            break
+        if field != nfile:
+            r.err, r.field, r.nf = P_FIELDS, <int>field, <int>field
+            r.row, r.pos, r.line = row, ls, line
+            return r
+        if pos < end and b[pos] == 13:
+            pos += 1
+        if pos < end and b[pos] == 10:
+            pos += 1
+        lines_out[row] = line
+        row += 1
+        line += 1
+    r.row, r.pos, r.line = row, pos, line
+    return r
+
+
+def parse(const unsigned char[::1] buf, Py_ssize_t pos, Py_ssize_t end, unsigned char delim,
+          const int32_t[::1] colmap, double[:, ::1] out, int64_t[::1] lines_out,
+          Py_ssize_t row, int64_t line):
+    """Parses the lines of buf[pos:end] (end at a line end, or the end of
+    the input) into out[row:], one row per data line: field k of a line goes
+    to out[row, colmap[k]] when colmap[k] >= 0 (other fields are skipped,
+    not converted); empty fields are NaN. Blank lines and lines starting
+    with # are skipped. line is the number of the line at pos; each row's
+    line number goes to lines_out. Runs without the GIL (it takes it only
+    for a number the fast path leaves to Python).
+
+    Stops at end, when out is full, or at the first error. Returns (row,
+    pos, line, error, field, n_fields): the next free row, the position and
+    line number after the last line taken, what stopped it (OK, E_FIELDS,
+    E_NUMBER, E_QUOTE), and for an error the field index and the line's
+    number of fields so far (pos and line then point at the bad line)."""
+    cdef _parse_t r
+    cdef const unsigned char *b = &buf[0] if buf.shape[0] > 0 else NULL
+    if end > buf.shape[0]:
+        end = buf.shape[0]
+    if out.shape[1] == 0 or colmap.shape[0] == 0 or lines_out.shape[0] < out.shape[0]:
+        raise ValueError("parse: no columns, or lines_out shorter than out")
+    with nogil:
+        r = _parse(b, pos, end, delim, &colmap[0], colmap.shape[0], &out[0, 0], out.shape[1],
+                   out.shape[0], &lines_out[0], row, line)
+    return r.row, r.pos, r.line, r.err, r.field, r.nf
+
+
+# ---- writing ------------------------------------------------------------------
+
+cdef struct _out_t:
+    char *p
+    Py_ssize_t n, cap
+
+
+cdef int _reserve(_out_t *o, Py_ssize_t extra) noexcept nogil:
+    """Room for extra more bytes; -1 when there is no memory (o unchanged)."""
+    cdef char *q
+    cdef Py_ssize_t cap
+    if o.n + extra <= o.cap:
+        return 0
+    cap = 2 * o.cap + extra + 4096
+    q = <char *>realloc(o.p, <size_t>cap)
+    if q == NULL:
+        return -1
+    o.p = q
+    o.cap = cap
+    return 0
+
+
+cdef int _python_format(_out_t *o, double v, char kind, int prec) noexcept nogil:
+    """What Python's '%.{prec}{kind}' % v prints (with the GIL, briefly);
+    -1 when there is no memory."""
+    cdef char *s
+    cdef Py_ssize_t k = 0
+    cdef int st = 0
+    with gil:
+        try:
+            s = PyOS_double_to_string(v, kind, prec, 0, NULL)
+        except MemoryError:
+            return -1
+        while s[k] != 0:
+            k += 1
+        # and what the rest of the row may need (format_rows)
+        if _reserve(o, k + 64 * 48) == 0:
+            memcpy(o.p + o.n, s, <size_t>k)
+            o.n += k
+        else:
+            st = -1
+        PyMem_Free(s)
+    return st
+
+
+cdef char[200] DIGITS2  # "00" "01" ... "99"
+for _k in range(100):
+    DIGITS2[2 * _k] = <char>(48 + _k // 10)
+    DIGITS2[2 * _k + 1] = <char>(48 + _k % 10)
+
+
+cdef inline int _digits(char *dst, uint64_t u, int width) noexcept nogil:
+    """u in decimal, zero-padded to at least width digits, written at dst;
+    returns the number of digits. Two digits per division."""
+    cdef char tmp[24]
+    cdef int k = 24, n
+    cdef uint64_t q
+    while u >= 100:
+        q = u // 100
+        k -= 2
+        memcpy(&tmp[k], &DIGITS2[2 * (u - 100 * q)], 2)
+        u = q
+    if u >= 10:
+        k -= 2
+        memcpy(&tmp[k], &DIGITS2[2 * u], 2)
+    else:
+        k -= 1
+        tmp[k] = <char>(48 + u)
+    n = 24 - k
+    while n < width:
+        k -= 1
+        tmp[k] = 48
+        n += 1
+    memcpy(dst, &tmp[k], <size_t>n)
+    return n
+
+
+cdef inline void _put_uint(_out_t *o, uint64_t u, int width) noexcept nogil:
+    """u in decimal, zero-padded to width digits (o has room)."""
+    o.n += _digits(o.p + o.n, u, width)
+
+
+cdef inline double _rint(double x) noexcept nogil:
+    """x rounded to the nearest integer, ties to even, for 0 <= x < 2^52:
+    adding 2^52 leaves no fraction bits, so the addition rounds (in the
+    default rounding mode) and the subtraction is exact."""
+    return (x + 4503599627370496.0) - 4503599627370496.0
+
+
+cdef inline int _floor_log10_2(int e2) noexcept nogil:
+    """floor(e2 log10(2)) for |e2| < 1100, in integers (78913 / 2^18 is
+    log10(2) to 6e-7)."""
+    if e2 >= 0:
+        return (e2 * 78913) >> 18
+    return -(((-e2) * 78913 + 262143) >> 18)
+
+
+cdef inline bint _near_tie(double x, double r) noexcept nogil:
+    """x (a scaled value, rounded once) may round the other way than the
+    exact value: its distance from the tie r +- 0.5 is within a few of its
+    own ulps."""
+    return fabs(fabs(x - r) - 0.5) <= 8.881784197001252e-16 * (fabs(x) + 1.0)  # 4 x 2^-52
+
+
+cdef inline int _fixed(char *d, double v, int prec) noexcept nogil:
+    """'%.{prec}f' % v written at d (room for 48 bytes); the length, or -1
+    where Python must print it."""
+    cdef double x, r
+    cdef int k, s = 0
+    if not isfinite(v) or prec > 15 or fabs(v) >= 1e15:
+        return -1
+    x = fabs(v) * POW10[prec]
+    if x >= 4503599627370496.0:  # 2^52: no fraction left to round
+        return -1
+    r = _rint(x)
+    if _near_tie(x, r):
+        return -1
+    if signbit(v):
+        d[0] = 45
+        s = 1
+    # all digits at once (at least prec + 1), then the point moved in
+    k = _digits(d + s, <uint64_t>r, prec + 1)
+    if prec > 0:
+        memmove(d + s + k - prec + 1, d + s + k - prec, <size_t>prec)
+        d[s + k - prec] = 46
+        k += 1
+    return s + k
+
+
+cdef inline int _general(char *d, double v, int prec) noexcept nogil:
+    """'%.{prec}g' % v written at d (room for 48 bytes); the length, or -1
+    where Python must print it."""
+    cdef double a, x = 0.0, r = 0.0
+    cdef int e, k = 0, tries, nd, i, dp, n = 0
+    cdef double lo, hi
+    cdef char dig[24]
+    if not isfinite(v) or v == 0.0 or prec < 1 or prec > 15:
+        return -1
+    a = fabs(v)
+    frexp(a, &e)  # a = f 2^e, f in [0.5, 1): e - 1 = floor(log2 a)
+    e = _floor_log10_2(e - 1)  # floor(log10 a), or one less
+    lo = POW10[prec - 1]
+    hi = POW10[prec]
+    for tries in range(3):
+        k = prec - 1 - e
+        if k > 22 or k < -22:
+            return -1
+        x = a * POW10[k] if k >= 0 else a / POW10[-k]
+        if x >= 4503599627370496.0:
+            return -1
+        r = _rint(x)
+        if r >= hi:
+            e += 1
+            continue
+        if r < lo:
+            e -= 1
+            continue
+        break
+    else:
+        return -1
+    if _near_tie(x, r):
+        return -1
+    _digits(dig, <uint64_t>r, prec)
+    nd = prec
+    while nd > 1 and dig[nd - 1] == 48:
+        nd -= 1
+    if signbit(v):
+        d[0] = 45
+        n = 1
+    if e < -4 or e >= prec:
+        d[n] = dig[0]
+        n += 1
+        if nd > 1:
+            d[n] = 46
+            memcpy(d + n + 1, dig + 1, <size_t>(nd - 1))
+            n += nd
+        d[n] = 101
+        d[n + 1] = 45 if e < 0 else 43
+        n += 2
+        n += _digits(d + n, <uint64_t>(-e if e < 0 else e), 2)
+    elif e >= 0:
+        dp = e + 1
+        for i in range(dp):
+            d[n + i] = dig[i] if i < nd else 48
+        n += dp
+        if nd > dp:
+            d[n] = 46
+            memcpy(d + n + 1, dig + dp, <size_t>(nd - dp))
+            n += 1 + nd - dp
+    else:
+        d[n] = 48
+        d[n + 1] = 46
+        n += 2
+        for i in range(-e - 1):
+            d[n + i] = 48
+        n += -e - 1
+        memcpy(d + n, dig, <size_t>nd)
+        n += nd
+    return n
+
+
+cdef int _format(_out_t *o, const double **col, const char *kc, const int *pc, Py_ssize_t ncol,
+                 Py_ssize_t n, unsigned char delim) noexcept nogil:
+    """The rows of format_rows into o; -1 when there is no memory."""
+    cdef Py_ssize_t i, j
+    cdef char *p
+    cdef char kind
+    cdef int w
+    cdef double v
+    cdef int64_t iv
+    if _reserve(o, n * 16 * ncol + 64) != 0:
+        return -1
+    for i in range(n):
+        if _reserve(o, 48 * ncol + 1) != 0:  # the widest fast-path row
+            return -1
+        p = o.p + o.n
+        for j in range(ncol):
+            if j:
+                p[0] = <char>delim
+                p += 1
+            v = col[j][i]
+            kind = kc[j]
+            if kind == 102:  # f
+                w = _fixed(p, v, pc[j])
+            elif kind == 103:  # g
+                w = _general(p, v, pc[j])
+            elif isfinite(v) and fabs(v) < 9.0e18:
+                iv = <int64_t>v
+                if iv < 0:
+                    p[0] = 45
+                    w = 1 + _digits(p + 1, <uint64_t>(-iv), 1)
+                else:
+                    w = _digits(p, <uint64_t>iv, 1)
+            else:
+                w = -1
+                kind = 102
+            if w >= 0:
+                p += w
+            else:
+                o.n = p - o.p
+                if _python_format(o, v, kind, pc[j] if kind != 100 else 0) != 0:
+                    return -1
+                p = o.p + o.n
+        p[0] = 10
+        p += 1
+        o.n = p - o.p
+    return 0
+
+
+cdef class Formatter:
+    """format_rows with a buffer of its own, kept from one call to the next
+    (a log written chunk after chunk does not allocate and fault in a new
+    buffer each time). One thread at a time."""
+    cdef _out_t o
+
+    def __cinit__(self):
+        self.o.p = NULL
+        self.o.n = 0
+        self.o.cap = 0
+
+    def __dealloc__(self):
+        free(self.o.p)
+
+    def format(self, list columns, bytes kinds, const int32_t[::1] precs, Py_ssize_t n,
+               unsigned char delim=44):
+        """As format_rows, but a memoryview of the text in the buffer: valid
+        until the next call."""
+        cdef Py_ssize_t ncol = len(columns), j
+        cdef const double *col[64]
+        cdef const double[::1] mv
+        cdef list keep = []
+        cdef char kc[64]
+        cdef int pc[64]
+        cdef int ok
+        if ncol > 64:
+            raise ValueError("format_rows: at most 64 columns")
+        if len(kinds) != ncol or precs.shape[0] != ncol:
+            raise ValueError("format_rows: one kind and one precision per column")
+        for j in range(ncol):
+            kc[j] = kinds[j]
+            pc[j] = precs[j]
+            mv = columns[j]
+            if mv.shape[0] < n:
+                raise ValueError(f"format_rows: column {j} has {mv.shape[0]} rows, not {n}")
+            keep.append(mv)
+            col[j] = &mv[0] if n > 0 else NULL
+        self.o.n = 0
+        with nogil:
+            ok = _format(&self.o, col, kc, pc, ncol, n, delim)
+        if ok != 0:
+            raise MemoryError()
+        if self.o.n == 0:
+            return memoryview(b"")
+        return memoryview(<char[:self.o.n]>self.o.p).cast("B")
+
+
+def format_rows(list columns, bytes kinds, const int32_t[::1] precs, Py_ssize_t n,
+                unsigned char delim=44):
+    """n rows of CSV text: column j is columns[j] (a float64 array), printed
+    as Python's '%.{p}f' (kind 'f'), '%.{p}g' ('g') or '%d' ('d', the value
+    an integer) with p = precs[j]; bytes, each row ending in a newline.
+    Formats without the GIL (it takes it only for a value it leaves to
+    Python's own formatting)."""
+    f = Formatter()
+    return bytes(f.format(columns, kinds, precs, n, delim))
