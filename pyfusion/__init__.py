@@ -17,15 +17,16 @@ __version__ = "0.1.0"
 
 try:
     from . import _fusion  # noqa: F401  (the C extension: built, or installed)
-except ImportError as _exc:  # pragma: no cover - exercised by tests/test_packaging.py
+except ImportError:  # pragma: no cover - exercised by tests/test_packaging.py
+    # Python's own message here would be a "partially initialized module
+    # (most likely due to a circular import)", which it is not.
     _here = _os.path.dirname(_os.path.abspath(__file__))
     _tree = _os.path.exists(_os.path.join(_os.path.dirname(_here), "csrc", "pf_fusion.c"))
     raise ImportError(
-        f"pyfusion: the C extensions are not built in {_here}"
-        + (" (a source tree: Python imports it, not the installed package, when run from the "
-           "clone's root; run 'make build' here, or run from another directory)" if _tree
-           else "")
-        + f": {_exc}") from None
+        f"pyfusion: the C extensions are not built in {_here} (pyfusion._fusion is missing)"
+        + ("; this is a source tree, which Python imports instead of the installed package when "
+           "run from the clone's root: run 'make build' here, or run from another directory"
+           if _tree else "")) from None
 
 # Plain submodule imports: aliasing them as _calib / _sensors would rebind
 # pyfusion._calib / pyfusion._sensors, the names of the C extensions.

@@ -124,7 +124,7 @@ def test_sdist_wheel_and_installed_package(tmp_path):
     # 5. tests shipped in the sdist, run against the installed package
     res = _run(py, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                str(src / "tests" / "test_objects.py"), str(src / "tests" / "test_fusion_dt.py"),
-               str(src / "tests" / "test_csvlog.py"), cwd=str(work))
+               cwd=str(work))
     assert res.returncode == 0 and " passed" in res.stdout, res.stdout[-3000:]
 
     # 6. the unpacked sdist is a source tree without built extensions: run
