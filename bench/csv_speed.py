@@ -96,14 +96,14 @@ def main(argv=None):
 
     # the pieces, in this process (CPU time and wall)
     pieces = []
-    keys = list(COLUMNS[1:]) + ["t"]
+    keys = [["gx", "gy", "gz"], ["ax", "ay", "az"], ["mx", "my", "mz"], "t"]
     t0, c0 = time.perf_counter(), time.process_time()
     chunks = list(csvlog.CsvLog(log).chunks(keys))
     pieces.append(("read (pyfusion.csvlog)", time.perf_counter() - t0, time.process_time() - c0))
     f = cli_fuse._Fuse(None, True, "t", "s", "rad/s", None, None, True, None, None, False, False,
                        False, lambda m: None)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = [f.run({k: ch.data[:, j] for j, k in enumerate(keys)}, ch.where) for ch in chunks]
+    res = [f.run(*ch.groups[:3], {"t": ch["t"]}, ch.where) for ch in chunks]
     pieces.append(("fuse (checks, units, update_batch)", time.perf_counter() - t0,
                    time.process_time() - c0))
     t0, c0 = time.perf_counter(), time.process_time()

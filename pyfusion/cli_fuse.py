@@ -233,15 +233,14 @@ class _Fuse:
             return f" (try --gyr-unit {best})"
         return ""
 
-    def run(self, cols: Dict[str, np.ndarray], where: Callable[[int], str]
+    def run(self, gyr: np.ndarray, acc: np.ndarray, mag: Optional[np.ndarray],
+            extra: Dict[str, np.ndarray], where: Callable[[int], str]
             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One chunk: cols holds gx..az (and mx.., mag_new, the time column
-        when present); returns (t_s, q, status)."""
-        gyr = np.stack([cols["gx"], cols["gy"], cols["gz"]], axis=1)
-        acc = np.stack([cols["ax"], cols["ay"], cols["az"]], axis=1)
-        mag = None
-        if self.use_mag and "mx" in cols:
-            mag = np.stack([cols["mx"], cols["my"], cols["mz"]], axis=1)
+        """One chunk: gyr, acc (n, 3), mag (n, 3) or None (NaN rows: no new
+        sample), extra the other columns (mag_new, the time column) when
+        present; returns (t_s, q, status)."""
+        if not self.use_mag:
+            mag = None
         n = gyr.shape[0]
         if not (np.isfinite(gyr).all() and np.isfinite(acc).all()):
             bad = ~np.isfinite(gyr).all(axis=1) | ~np.isfinite(acc).all(axis=1)
@@ -252,8 +251,9 @@ class _Fuse:
             acc = self.calibration.apply("acc", acc).astype(np.float64)
             if mag is not None:
                 mag = self.calibration.apply("mag", mag).astype(np.float64)
-        else:
+        elif GYR_UNITS[self.gyr_unit] != 1.0:
             gyr = gyr * GYR_UNITS[self.gyr_unit]
+        cols = extra
         steps: Optional[np.ndarray] = None
         t: Optional[np.ndarray] = None
         if self.has_time:
@@ -279,11 +279,12 @@ class _Fuse:
             if mag is None:
                 q, st = self.filter.update_batch(gyr, acc, dt_s=dt)
             else:
+                # rows without a new sample (NaN, or mag_new 0) run a 6-axis
+                # step: the filter does not read their values
                 new = np.isfinite(mag).all(axis=1)
                 if "mag_new" in cols:
                     new &= np.nan_to_num(cols["mag_new"]) != 0
-                q, st = self.filter.update_batch(gyr, acc, np.where(new[:, None], mag, 0.0),
-                                                 mag_new=new, dt_s=dt)
+                q, st = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt)
         self._report(w)
         self.rows += n
         self.n_bad += int(np.count_nonzero(st))
@@ -342,7 +343,10 @@ def fuse(cols: Dict[str, np.ndarray], rate: Optional[float] = None, time_col: st
     f = _Fuse(rate, time_col in cols, time_col, time_unit, gyr_unit, alpha, inclination_deg,
               use_mag, mode, calibration, fixed, per_sample_dt, strict,
               warn if warn is not None else (lambda m: None))
-    t, q, st = f.run(cols, _where_rows())
+    group = lambda *ks: np.ascontiguousarray(np.stack([cols[k] for k in ks], axis=1))  # noqa: E731
+    mag = group("mx", "my", "mz") if use_mag else None
+    t, q, st = f.run(group("gx", "gy", "gz"), group("ax", "ay", "az"), mag,
+                     {k: v for k, v in cols.items() if k in ("mag_new", time_col)}, _where_rows())
     f.finish()
     return t, q, st
 
@@ -436,35 +440,62 @@ def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
 
 
 class _Writer:
-    """Formats and writes chunks (t, q, status) in a thread of its own."""
+    """Formats and writes chunks of output columns in a thread of its own;
+    each chunk's halves are formatted at the same time in two threads (the
+    formatting, the slowest stage, runs without the GIL)."""
 
     def __init__(self, out: IO[bytes], depth: int = 2) -> None:
         self.out = out
         self.q: "queue.Queue[Any]" = queue.Queue(depth)
         self.error: Optional[BaseException] = None
-        self.rows = csvlog.RowWriter(OUT_FORMATS)
+        self.rows = (csvlog.RowWriter(OUT_FORMATS), csvlog.RowWriter(OUT_FORMATS))
+        self.half: "queue.Queue[Any]" = queue.Queue(1)
+        self.done: "queue.Queue[Any]" = queue.Queue(1)
+        self.helper = threading.Thread(target=self._format_halves, name="pyfusion-format",
+                                       daemon=True)
         self.th = threading.Thread(target=self._run, name="pyfusion-write", daemon=True)
+        self.helper.start()
         self.th.start()
+
+    def _format_halves(self) -> None:
+        while True:
+            cols = self.half.get()
+            if cols is None:
+                return
+            try:
+                self.done.put(self.rows[1].format(cols))
+            except BaseException as exc:
+                self.done.put(exc)
 
     def _run(self) -> None:
         while True:
-            item = self.q.get()
-            if item is None:
+            cols = self.q.get()
+            if cols is None:
+                self.half.put(None)
                 return
-            if self.error is None:
-                try:
-                    self.out.write(self.rows.format(_columns(*item)))
-                except BaseException as exc:
-                    self.error = exc
+            if self.error is not None:
+                continue
+            try:
+                k = len(cols[0]) // 2
+                self.half.put([c[k:] for c in cols])
+                first = self.rows[0].format([c[:k] for c in cols])
+                self.out.write(first)
+                second = self.done.get()
+                if isinstance(second, BaseException):
+                    raise second
+                self.out.write(second)
+            except BaseException as exc:
+                self.error = exc
 
     def put(self, item: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         if self.error is not None:
             raise self.error
-        self.q.put(item)
+        self.q.put(_columns(*item))
 
     def close(self) -> None:
         self.q.put(None)
         self.th.join()
+        self.helper.join()
         if self.error is not None:
             raise self.error
 
@@ -504,13 +535,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                                            ("mag_chip", "gyro_fs", "accel_fs", "mag_range")):
                     raise UsageError("--calibration: taken with other chips or ranges than the log")
             log.require("gx", "gy", "gz", "ax", "ay", "az")
-            keys = ["gx", "gy", "gz", "ax", "ay", "az"]
+            groups: List[Any] = [["gx", "gy", "gz"], ["ax", "ay", "az"]]
             use_mag = not args.no_mag and log.has("mx", "my", "mz")
             if use_mag:
-                keys += ["mx", "my", "mz"] + (["mag_new"] if log.has("mag_new") else [])
+                groups.append(["mx", "my", "mz"])
+            extra = ["mag_new"] if use_mag and log.has("mag_new") else []
             has_time = log.has(time_col)
             if has_time:
-                keys.append(time_col)
+                extra.append(time_col)
             f = _Fuse(rate, has_time, time_col, time_unit, args.gyr_unit, args.alpha,
                       args.inclination_deg, use_mag, args.mode, cal, fixed, args.per_sample_dt,
                       args.strict, say, rate_source)
@@ -522,8 +554,12 @@ def main(argv: Optional[List[str]] = None) -> int:
             try:
                 # read ahead by 2 chunks: a chunk's buffers come back 4 chunks
                 # later, when the filter is done with it
-                for ch in _read_ahead(log.chunks(keys, progress=progress, reuse=4), depth=2):
-                    writer.put(f.run({k: ch.data[:, j] for j, k in enumerate(keys)}, ch.where))
+                for ch in _read_ahead(log.chunks(groups + extra, progress=progress, reuse=4),
+                                      depth=2):
+                    g = ch.groups
+                    assert g is not None
+                    writer.put(f.run(g[0], g[1], g[2] if use_mag else None,
+                                     {k: ch[k] for k in extra}, ch.where))
                     n += len(ch)
             finally:
                 writer.close()

@@ -77,21 +77,32 @@ def parse_columns(spec: Optional[str]) -> Dict[str, str]:
 
 
 class Chunk:
-    """Rows of a log: ``data`` (n, len(keys)) float64, ``lines`` (n,) the line
-    of each row in the file, ``first_row`` the 0-based index of the first
-    data row. ``chunk["gx"]`` is a column."""
+    """Rows of a log: ``data`` (n, len(keys)) float64 (or, read by groups,
+    ``groups``: one C-contiguous (n, len(group)) array per group of keys),
+    ``lines`` (n,) the line of each row in the file, ``first_row`` the
+    0-based index of the first data row. ``chunk["gx"]`` is a column."""
 
     def __init__(self, keys: Sequence[str], data: np.ndarray, lines: np.ndarray,
-                 first_row: int) -> None:
+                 first_row: int, groups: Optional[List[np.ndarray]] = None,
+                 layout: Optional[Sequence[Sequence[str]]] = None) -> None:
         self.keys = list(keys)
         self.data = data
         self.lines = lines
         self.first_row = first_row
+        self.groups = groups
+        self._where = {}  # key -> (group, column)
+        if layout is not None:
+            for g, names in enumerate(layout):
+                for c, k in enumerate(names):
+                    self._where[k] = (g, c)
 
     def __len__(self) -> int:
-        return int(self.data.shape[0])
+        return int(self.lines.shape[0])
 
     def __getitem__(self, key: str) -> np.ndarray:
+        if self.groups is not None:
+            g, c = self._where[key]
+            return self.groups[g][:, c]
         return self.data[:, self.keys.index(key)]
 
     def where(self, i: int) -> str:
@@ -253,55 +264,76 @@ class CsvLog:
 
     # ---- rows ----------------------------------------------------------------------
 
-    def chunks(self, keys: Sequence[str], rows: int = CHUNK_ROWS,
+    def chunks(self, keys: Sequence[Union[str, Sequence[str]]], rows: int = CHUNK_ROWS,
                progress: Optional[Progress] = None, reuse: int = 0) -> Iterator[Chunk]:
         """The columns keys (each must exist) in chunks of up to rows rows;
         progress(bytes read, size or None, rows so far) after each chunk.
-        reuse > 0 cycles through that many buffers (a chunk's arrays are then
+        An item of keys that is itself a list of keys is a group: its
+        columns come as one C-contiguous (n, len(group)) array in
+        ``chunk.groups`` (plain keys form one group after them). reuse > 0
+        cycles through that many buffers (a chunk's arrays are then
         overwritten reuse chunks later: for a consumer done with each chunk
         by then), else every chunk has arrays of its own."""
+        layout: List[List[str]] = [list(k) for k in keys if not isinstance(k, str)]
+        plain = [k for k in keys if isinstance(k, str)]
+        grouped = bool(layout)
+        if plain or not layout:
+            layout.append(plain)
+        flat = [k for g in layout for k in g]
         colmap = np.full(len(self.header), -1, np.int32)
-        for j, k in enumerate(keys):
-            i = self.index(k)
-            if i is None:
-                self.require(k)
-            colmap[i] = j  # type: ignore[index]
+        for gi, names in enumerate(layout):
+            for ci, k in enumerate(names):
+                i = self.index(k)
+                if i is None:
+                    self.require(k)
+                colmap[i] = (gi << 16) | ci  # type: ignore[index]
+        widths = [max(1, len(g)) for g in layout]
         buf, pos, line = self._buf, self._pos, self._line
         self._buf = b""
         base = 0  # bytes of the file before buf
         eof = False
         done = 0
         delim = ord(self.delimiter)
-        pool: List[Tuple[np.ndarray, np.ndarray]] = []
+        pool: List[Tuple[List[np.ndarray], np.ndarray]] = []
         k_pool = 0
 
-        def buffers() -> Tuple[np.ndarray, np.ndarray]:
+        def fresh() -> Tuple[List[np.ndarray], np.ndarray]:
+            return [np.empty((rows, w)) for w in widths], np.empty(rows, np.int64)
+
+        def buffers() -> Tuple[List[np.ndarray], np.ndarray]:
             nonlocal k_pool
             if reuse <= 0:
-                return np.empty((rows, len(keys))), np.empty(rows, np.int64)
+                return fresh()
             if len(pool) < reuse:
-                pool.append((np.empty((rows, len(keys))), np.empty(rows, np.int64)))
+                pool.append(fresh())
                 return pool[-1]
             b = pool[k_pool]
             k_pool = (k_pool + 1) % reuse
             return b
 
-        out, lines = buffers()
+        def chunk(outs: List[np.ndarray], lines: np.ndarray, n: int, first: int) -> Chunk:
+            parts = [o[:n] for o in outs]
+            if grouped:
+                return Chunk(flat, parts[-1] if plain else np.empty((n, 0)), lines[:n], first,
+                             parts, layout)
+            return Chunk(flat, parts[0], lines[:n], first)
+
+        outs, lines = buffers()
         row = 0
         while True:
             end = len(buf) if eof else buf.rfind(b"\n") + 1
             if end > pos:
-                row, pos, line, err, field, nf = _csv.parse(buf, pos, end, delim, colmap, out,
+                row, pos, line, err, field, nf = _csv.parse(buf, pos, end, delim, colmap, outs,
                                                             lines, row, line)
                 if err:
                     raise self._error(err, buf, pos, line, field, done + row + 1)
                 if row == rows:
-                    chunk = Chunk(keys, out, lines, done)
+                    c = chunk(outs, lines, row, done)
                     done += row
                     if progress is not None:
                         progress(base + pos, self.size, done)
-                    yield chunk
-                    out, lines = buffers()
+                    yield c
+                    outs, lines = buffers()
                     row = 0
                     continue
             if eof:
@@ -315,7 +347,7 @@ class CsvLog:
             done += row
             if progress is not None:
                 progress(base + pos, self.size, done)
-            yield Chunk(keys, out[:row], lines[:row], done - row)
+            yield chunk(outs, lines, row, done - row)
 
     def read(self, keys: Sequence[str], progress: Optional[Progress] = None) -> Chunk:
         """Every row of the columns keys, as one chunk."""

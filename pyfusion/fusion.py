@@ -390,7 +390,7 @@ class Fusion:
         """The gyro full-scale test on a whole batch (after the first second)."""
         if self._gyr_reported or self._check is not None or g.shape[0] == 0:
             return
-        top = float(np.max(np.abs(g)))
+        top = max(float(np.max(g)), -float(np.min(g)))
         if math.isnan(top):  # NaN rows (rejected samples): the largest finite rate
             top = float(np.max(np.abs(g), initial=0.0, where=np.isfinite(g)))
         if top > GYR_FULL_SCALE_RAD_S:

@@ -16,7 +16,7 @@ Python's float() and %-formatting do:
 
 Both are locale independent (no strtod / printf).
 """
-from libc.math cimport isfinite, fabs, signbit, frexp, NAN
+from libc.math cimport isfinite, fabs, signbit, NAN
 from libc.stdint cimport int32_t, int64_t, uint64_t
 from libc.string cimport memcpy, memmove
 from libc.stdlib cimport malloc, realloc, free
@@ -239,7 +239,7 @@ cdef struct _parse_t:
 
 
 cdef _parse_t _parse(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end, unsigned char delim,
-                     const int32_t *colmap, Py_ssize_t nfile, double *out, Py_ssize_t ld,
+                     const int32_t *colmap, Py_ssize_t nfile, double **outs, const Py_ssize_t *ld,
                      Py_ssize_t nrow, int64_t *lines_out, Py_ssize_t row,
                      int64_t line) noexcept nogil:
     cdef Py_ssize_t ls, fs, fe, field
@@ -266,7 +266,8 @@ cdef _parse_t _parse(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end, uns
         field = 0
         while True:
             if field < nfile and colmap[field] >= 0 and _scan(b, pos, end, delim, &v, &fe):
-                out[row * ld + colmap[field]] = v
+                dst = colmap[field]
+                outs[dst >> 16][row * ld[dst >> 16] + (dst & 0xffff)] = v
                 pos = fe
                 field += 1
                 if pos < end and b[pos] == delim:
@@ -309,7 +310,7 @@ cdef _parse_t _parse(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end, uns
                         r.err, r.field, r.nf = P_NUMBER, <int>field, <int>field + 1
                         r.row, r.pos, r.line = row, ls, line
                         return r
-                    out[row * ld + dst] = v
+                    outs[dst >> 16][row * ld[dst >> 16] + (dst & 0xffff)] = v
             field += 1
             if pos < end and b[pos] == delim:
                 pos += 1
@@ -331,30 +332,48 @@ cdef _parse_t _parse(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end, uns
 
 
 def parse(const unsigned char[::1] buf, Py_ssize_t pos, Py_ssize_t end, unsigned char delim,
-          const int32_t[::1] colmap, double[:, ::1] out, int64_t[::1] lines_out,
-          Py_ssize_t row, int64_t line):
+          const int32_t[::1] colmap, list outs, int64_t[::1] lines_out, Py_ssize_t row,
+          int64_t line):
     """Parses the lines of buf[pos:end] (end at a line end, or the end of
-    the input) into out[row:], one row per data line: field k of a line goes
-    to out[row, colmap[k]] when colmap[k] >= 0 (other fields are skipped,
-    not converted); empty fields are NaN. Blank lines and lines starting
-    with # are skipped. line is the number of the line at pos; each row's
-    line number goes to lines_out. Runs without the GIL (it takes it only
-    for a number the fast path leaves to Python).
+    the input) into the arrays outs (float64, C-contiguous, each (N, k)),
+    rows from row on, one row per data line: field f of a line goes to
+    outs[c >> 16][row, c & 0xffff] for c = colmap[f] >= 0 (other fields are
+    skipped, not converted); empty fields are NaN. Blank lines and lines
+    starting with # are skipped. line is the number of the line at pos;
+    each row's line number goes to lines_out. Runs without the GIL (it
+    takes it only for a number the fast path leaves to Python).
 
-    Stops at end, when out is full, or at the first error. Returns (row,
-    pos, line, error, field, n_fields): the next free row, the position and
-    line number after the last line taken, what stopped it (OK, E_FIELDS,
-    E_NUMBER, E_QUOTE), and for an error the field index and the line's
-    number of fields so far (pos and line then point at the bad line)."""
+    Stops at end, when the arrays are full, or at the first error. Returns
+    (row, pos, line, error, field, n_fields): the next free row, the
+    position and line number after the last line taken, what stopped it
+    (OK, E_FIELDS, E_NUMBER, E_QUOTE), and for an error the field index and
+    the line's number of fields so far (pos and line then point at the bad
+    line)."""
     cdef _parse_t r
     cdef const unsigned char *b = &buf[0] if buf.shape[0] > 0 else NULL
+    cdef double *ptr[16]
+    cdef Py_ssize_t ld[16]
+    cdef double[:, ::1] o
+    cdef Py_ssize_t nrow = lines_out.shape[0], j, k
+    cdef list keep = []
     if end > buf.shape[0]:
         end = buf.shape[0]
-    if out.shape[1] == 0 or colmap.shape[0] == 0 or lines_out.shape[0] < out.shape[0]:
-        raise ValueError("parse: no columns, or lines_out shorter than out")
+    if not 0 < len(outs) <= 16 or colmap.shape[0] == 0:
+        raise ValueError("parse: 1 to 16 output arrays and a column map")
+    for j in range(len(outs)):
+        o = outs[j]
+        if o.shape[0] < nrow or o.shape[1] == 0:
+            raise ValueError("parse: an output array shorter than lines_out")
+        keep.append(o)
+        ptr[j] = &o[0, 0]
+        ld[j] = o.shape[1]
+    for k in range(colmap.shape[0]):
+        if colmap[k] >= 0 and ((colmap[k] >> 16) >= len(outs) or
+                               (colmap[k] & 0xffff) >= ld[colmap[k] >> 16]):
+            raise ValueError(f"parse: colmap[{k}] points outside the arrays")
     with nogil:
-        r = _parse(b, pos, end, delim, &colmap[0], colmap.shape[0], &out[0, 0], out.shape[1],
-                   out.shape[0], &lines_out[0], row, line)
+        r = _parse(b, pos, end, delim, &colmap[0], colmap.shape[0], ptr, ld, nrow,
+                   &lines_out[0], row, line)
     return r.row, r.pos, r.line, r.err, r.field, r.nf
 
 
@@ -409,29 +428,42 @@ for _k in range(100):
     DIGITS2[2 * _k + 1] = <char>(48 + _k % 10)
 
 
+cdef double[82] P10  # P10[e + 40]: the double nearest 10^e, e in [-40, 41]
+for _k in range(82):
+    P10[_k] = float(f"1e{_k - 40}")
+
+cdef uint64_t[20] POW10U
+POW10U[0] = 1
+for _k in range(1, 20):
+    POW10U[_k] = POW10U[_k - 1] * 10
+
+
 cdef inline int _digits(char *dst, uint64_t u, int width) noexcept nogil:
-    """u in decimal, zero-padded to at least width digits, written at dst;
-    returns the number of digits. Two digits per division."""
-    cdef char tmp[24]
-    cdef int k = 24, n
+    """u in decimal, zero-padded to at least width digits (1 <= width <=
+    19), written at dst; returns the number of digits. The length first
+    (from the powers of ten, starting at width), then two digits per
+    division, written from the end in place."""
+    cdef int n = width, k
     cdef uint64_t q
+    while n < 20 and u >= POW10U[n]:
+        n += 1
+    k = n
     while u >= 100:
         q = u // 100
         k -= 2
-        memcpy(&tmp[k], &DIGITS2[2 * (u - 100 * q)], 2)
+        dst[k] = DIGITS2[2 * (u - 100 * q)]
+        dst[k + 1] = DIGITS2[2 * (u - 100 * q) + 1]
         u = q
     if u >= 10:
         k -= 2
-        memcpy(&tmp[k], &DIGITS2[2 * u], 2)
+        dst[k] = DIGITS2[2 * u]
+        dst[k + 1] = DIGITS2[2 * u + 1]
     else:
         k -= 1
-        tmp[k] = <char>(48 + u)
-    n = 24 - k
-    while n < width:
+        dst[k] = <char>(48 + u)
+    while k > 0:
         k -= 1
-        tmp[k] = 48
-        n += 1
-    memcpy(dst, &tmp[k], <size_t>n)
+        dst[k] = 48
     return n
 
 
@@ -491,14 +523,19 @@ cdef inline int _general(char *d, double v, int prec) noexcept nogil:
     """'%.{prec}g' % v written at d (room for 48 bytes); the length, or -1
     where Python must print it."""
     cdef double a, x = 0.0, r = 0.0
+    cdef uint64_t bits
     cdef int e, k = 0, tries, nd, i, dp, n = 0
     cdef double lo, hi
     cdef char dig[24]
     if not isfinite(v) or v == 0.0 or prec < 1 or prec > 15:
         return -1
     a = fabs(v)
-    frexp(a, &e)  # a = f 2^e, f in [0.5, 1): e - 1 = floor(log2 a)
-    e = _floor_log10_2(e - 1)  # floor(log10 a), or one less
+    memcpy(&bits, &a, 8)
+    # floor(log2 a) from the exponent bits (subnormals: a little low, which
+    # the loop below corrects), then floor(log10 a) or one less
+    e = _floor_log10_2(<int>((bits >> 52) & 0x7ff) - 1023)
+    if -40 < e < 40 and a >= P10[e + 41]:  # the estimate is often one low
+        e += 1
     lo = POW10[prec - 1]
     hi = POW10[prec]
     for tries in range(3):
