@@ -9,6 +9,18 @@ comments, the delimiter , ; tab or | detected, --columns maps other names):
   mx,my,mz   magnetometer, raw counts or any unit        -> ellipsoid fit (or --mag-model sphere);
              an empty cell means "no new sample on this row" (as for fuse)
 
+When the gyro and accelerometer columns hold raw counts and the log holds
+rotations between static poses (a hand-held session: the sensor set down in
+12 or more orientations, turned by hand about every axis between them), the
+gyro's full 3x3 and the accelerometer's 9-parameter model are fitted instead
+(pyfusion.calibrate_imu; needs the sample rate: --rate-hz or a time column
+t / t_s in seconds), with the magnetometer's field direction as a second
+reference, and the header carries PF_CAL_GYRO, PF_CAL_ACC and PF_CAL_MAG as
+pf_calib_affine_t (a device log's calibration file the same three). When the
+IMU fit refuses the log, its reason is printed and the bias and field fits
+are made; --imu on makes that refusal final (exit 1), --imu off skips the
+IMU fit.
+
 Each group present is fitted. The accelerometer and magnetometer fits need
 the sensor turned through many orientations (rest between moves helps the
 accelerometer); the gyro group needs the sensor still, so give the gyro
@@ -36,9 +48,11 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from . import calfile, calib, csvlog, devlog, guide
+from . import calfile, calib, calib_imu, csvlog, devlog, guide
 
 GROUPS = {"gyro": ("gx", "gy", "gz"), "acc": ("ax", "ay", "az"), "mag": ("mx", "my", "mz")}
+# Columns read when present: the IMU fit's time base, the magnetometer's new-sample flags.
+OPTIONAL = ("t", "t_s", "t_us", "mag_new")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -73,12 +87,22 @@ def _parser() -> argparse.ArgumentParser:
                    help="rest threshold, deg/s standard deviation per axis (default 0.25)")
     p.add_argument("--min-coverage", type=float, default=0.1,
                    help="least accepted coverage of directions, 0..1 (default 0.1)")
+    p.add_argument("--imu", choices=("auto", "on", "off"), default="auto",
+                   help="gyro 3x3 + accelerometer model from static poses and rotations: "
+                        "auto (when the log holds them), on (required), off")
+    p.add_argument("--rate-hz", type=float, default=None,
+                   help="IMU sample rate for --imu (default: from a device log, or a t, t_s or "
+                        "t_us column)")
+    p.add_argument("--acc-fs", type=int, default=None, choices=(2, 4, 8, 16),
+                   help="MPU6050 accelerometer full scale, g, for --imu (default: from a device "
+                        "log, else 2)")
     return p
 
 
 def read_log(path: str, mapping: Optional[Dict[str, str]] = None
              ) -> Tuple[Dict[str, np.ndarray], Optional[Dict[str, Any]], int]:
-    """The column groups present (name -> float64 array), the device
+    """The column groups present and the optional columns (a time column,
+    mag_new) (name -> float64 array), the device
     description of a device log (or None), and the number of rows, through
     the command line's CSV reader (pyfusion.csvlog). Empty gyro or
     accelerometer cells are an error naming the line; empty magnetometer
@@ -86,6 +110,7 @@ def read_log(path: str, mapping: Optional[Dict[str, str]] = None
     with csvlog.CsvLog(path, mapping) as log:
         meta = devlog.read_meta("\n".join(log.comments) + "\n") if log.comments else None
         keys = [k for names in GROUPS.values() if log.has(*names) for k in names]
+        keys += [k for k in OPTIONAL if log.has(k)]
         ch = log.read(keys)
     cols = {k: ch[k].copy() for k in keys}
     for group in ("gyro", "acc"):
@@ -147,6 +172,92 @@ def _hints(meta: Dict[str, Any], cols: Dict[str, np.ndarray], args: argparse.Nam
     return out
 
 
+def _counts(cols: Dict[str, np.ndarray], names: Tuple[str, ...]) -> Optional[np.ndarray]:
+    """The columns as int16 counts, or None when they are not raw counts."""
+    data = np.stack([cols[n] for n in names], axis=1)
+    if not np.isfinite(data).all() or (data != np.round(data)).any() or \
+            data.min() < -32768 or data.max() > 32767:
+        return None
+    return data.astype(np.int16)
+
+
+def _imu(args: argparse.Namespace, cols: Dict[str, np.ndarray], present: Dict[str, Any]) -> Any:
+    """The IMU calibration of the log: an ImuCalibration, None when the log
+    does not hold one (auto), the CalibrationError of a refusal, or False
+    after a usage error (printed)."""
+    if args.imu == "off" or not ("gyro" in present and "acc" in present):
+        if args.imu == "on":
+            print("calibrate: --imu on needs gx,gy,gz and ax,ay,az columns", file=sys.stderr)
+            return False
+        return None
+    dt = None
+    if args.rate_hz is not None:
+        dt = 1.0 / args.rate_hz if args.rate_hz > 0 else None
+    else:
+        for name, scale in (("t", 1.0), ("t_s", 1.0), ("t_us", 1e-6)):
+            t = cols.get(name)
+            if t is not None and len(t) > 1:
+                dt = float(np.median(np.diff(t))) * scale
+                break
+    gyr, acc = _counts(cols, GROUPS["gyro"]), _counts(cols, GROUPS["acc"])
+    why = None
+    if dt is None or not 0.0 < dt <= 0.1:
+        why = "the sample rate is unknown (--rate-hz, or a t / t_s / t_us column)"
+    elif gyr is None or acc is None:
+        why = "the gyro and accelerometer columns are not raw int16 counts"
+    if why is not None:
+        if args.imu == "on":
+            print(f"calibrate: --imu on: {why}", file=sys.stderr)
+            return False
+        print(f"imu: not fitted: {why}")
+        return None
+    kw: Dict[str, Any] = {}
+    if "mag" in present:
+        mcols = np.stack([cols[n] for n in GROUPS["mag"]], axis=1)
+        have = np.isfinite(mcols).all(axis=1)  # a device log leaves rows without a sample empty
+        m = _counts({n: np.where(have, cols[n], 0.0) for n in GROUPS["mag"]}, GROUPS["mag"])
+        if m is not None:
+            kw["mag_raw"] = m
+            kw["mag_new"] = have & (cols["mag_new"] != 0) if "mag_new" in cols else have
+            if args.mag_reject.lower() == "none":
+                kw["mag_reject"] = None
+            else:
+                kw["mag_reject"] = int(float(args.mag_reject))
+    try:
+        cal = calib_imu.calibrate_imu(gyr, acc, dt, gyro_fs_dps=args.gyro_fs,
+                                      accel_fs_g=args.acc_fs, acc_field=args.acc_field, **kw)
+    except calib.CalibrationError as exc:
+        # auto: a log the IMU fit refuses is one for the bias and field fits (rest, faces
+        # turned up, turns about one axis); say why and fit those. --imu on: refused.
+        if args.imu == "auto":
+            print(f"imu: not fitted ({exc}); bias and field fits")
+            return None
+        return exc
+    _print_imu(cal, dt)
+    return cal
+
+
+def _print_imu(cal: Any, dt: float) -> None:
+    q = cal.quality
+    print(f"imu: gyro 3x3 and accelerometer model from {q.n_poses} static poses and "
+          f"{q.n_motions} rotations ({1.0 / dt:g} Hz)")
+    for label, part in (("gyro", cal.gyro), ("acc", cal.acc), ("mag", cal.mag)):
+        if part is None:
+            continue
+        b, m = part.affine()
+        print(f"  {label:4s} b    = [{', '.join('%.6g' % v for v in b)}]   (c = M (raw - b), "
+              f"{part.unit})")
+        for i, row in enumerate(m):
+            print(f"       {'M' if i == 0 else ' '}    {'=' if i == 0 else ' '} "
+                  f"[{', '.join('%+.6g' % v for v in row)}]")
+    print(f"  gravity residual = {q.rms_deg:.3f} deg rms (data-sheet gain {q.rms_before_deg:.3f}); "
+          f"field {q.mag_rms_deg:.3f} deg rms")
+    print(f"  axis coverage    = {q.axis_coverage:.3f}, pose coverage {q.pose_coverage:.3f}, "
+          f"condition {q.condition:.3g}, accelerometer rms {q.acc_rms_pct:.3f} %")
+    for n in cal.notes:
+        print(f"  note: {n}")
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -169,6 +280,17 @@ def main(argv: Optional[List[str]] = None) -> int:
               "--gyro-fs 250, 500, 1000 or 2000 (deg/s, the MPU6050's FS_SEL setting when it "
               "was recorded): a wrong one scales the bias and every rate", file=sys.stderr)
         return 2
+    if meta is not None:
+        afs = 2 << int(meta["accel_fs"])
+        if args.acc_fs is not None and args.acc_fs != afs:
+            print(f"calibrate: --acc-fs {args.acc_fs} contradicts the log (+-{afs} g)",
+                  file=sys.stderr)
+            return 2
+        args.acc_fs = afs
+        if args.rate_hz is None:
+            args.rate_hz = float(meta["rate_hz"])
+    elif args.acc_fs is None:
+        args.acc_fs = 2
     present = {g: c for g, c in GROUPS.items() if all(n in cols for n in c)}
     if not present:
         print("calibrate: no column group gx,gy,gz / ax,ay,az / mx,my,mz in the header",
@@ -177,6 +299,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     print(f"{args.csv}: {n_rows} rows; fitting {', '.join(present)}")
     results, failed = {}, False
     hints = _hints(meta, cols, args) if meta is not None else {}
+    imu = _imu(args, cols, present)
+    if imu is False:
+        return 2
+    if isinstance(imu, calib.CalibrationError):
+        print(f"imu: REFUSED - {imu}")
+        failed = True
+        present = {}
+    elif imu is not None:  # the gyro 3x3, accelerometer model and aligned magnetometer
+        results[args.prefix] = imu
+        present = {}
     for group, names in present.items():
         data = np.stack([cols[n] for n in names], axis=1)
         if group in hints:
@@ -205,7 +337,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 has = np.isfinite(data).all(axis=1)
                 if group == "mag" and not has.all():
                     print(f"mag: {int((~has).sum())} rows without a sample (empty cells)")
-                data = data[has]
+                data = data[has]  # rows without a sample
                 cal = fit(data, field=field, reject=reject, min_coverage=args.min_coverage)
                 _print_field(group, cal)
             results[f"{args.prefix}_{group.upper()}"] = cal
@@ -223,6 +355,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         dev = meta or {"mag_chip": "none", "gyro_fs": [250, 500, 1000, 2000].index(args.gyro_fs),
                        "accel_fs": 0, "mag_range": 0}
         fits = {g: results.get(f"{args.prefix}_{g.upper()}") for g in GROUPS}
+        if isinstance(imu, calib_imu.ImuCalibration):
+            fits = {"gyro": imu.gyro, "acc": imu.acc, "mag": imu.mag}
         cal = calfile.Calibration.from_fits(
             {k: dev[k] for k in ("mag_chip", "gyro_fs", "accel_fs", "mag_range", "firmware")
              if k in dev}, fits["gyro"], fits["acc"], fits["mag"],
