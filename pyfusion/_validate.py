@@ -18,6 +18,7 @@ import warnings
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["PlausibilityWarning", "PlausibilityError"]
 
@@ -30,7 +31,7 @@ def _refuse_masked(value: Any, name: str) -> None:
 
 
 def as_float32_rows(value: Any, name: str, width: int, n: Optional[int] = None,
-                    allow_1d: bool = True) -> np.ndarray:
+                    allow_1d: bool = True) -> NDArray[np.float32]:
     """Return ``value`` as a C-contiguous float32 array of shape (N, width).
 
     A 1-D input of length ``width`` is taken as one row when ``allow_1d``.
@@ -76,11 +77,11 @@ def as_vec3(value: Any, name: str) -> Tuple[float, float, float]:
     arr = as_float32_rows(value, name, 3)
     if arr.shape[0] != 1:
         raise ValueError(f"{name}: expected one 3-vector, got shape {np.shape(value)}")
-    x, y, z = (float(v) for v in arr[0])
-    return x, y, z
+    a, b, c = (float(v) for v in arr[0])
+    return a, b, c
 
 
-def as_mask(value: Any, name: str, n: int) -> np.ndarray:
+def as_mask(value: Any, name: str, n: int) -> NDArray[np.uint8]:
     """A boolean mask of length n as C-contiguous uint8."""
     _refuse_masked(value, name)
     arr = np.asarray(value)

@@ -20,7 +20,10 @@ the usual header row and one row per sample:
 
 Lines starting with # are comments for both the CSV readers of pyfusion.
 """
+from __future__ import annotations
+
 import json
+from typing import Any, Dict, Optional
 
 __all__ = ["MARK", "COLUMNS", "ATTITUDE_COLUMNS", "meta_from_info", "header", "read_meta"]
 
@@ -30,7 +33,7 @@ COLUMNS = ("t_us", "ax", "ay", "az", "temp", "gx", "gy", "gz", "mx", "my", "mz",
 ATTITUDE_COLUMNS = ("qw", "qx", "qy", "qz", "status", "flags")
 
 
-def meta_from_info(info, port=None):
+def meta_from_info(info: Any, port: Optional[object] = None) -> Dict[str, Any]:
     """The log's device description from a link.DeviceInfo."""
     meta = {"format": "pyfusion-log", "version": 1, "firmware": info.firmware,
             "protocol": info.protocol, "fixed": info.fixed, "robust": info.robust,
@@ -44,7 +47,7 @@ def meta_from_info(info, port=None):
     return meta
 
 
-def header(meta, attitude=False):
+def header(meta: Dict[str, Any], attitude: bool = False) -> str:
     """The comment lines and the header row."""
     lines = [MARK + json.dumps(meta, sort_keys=True)]
     rng = f"+-{meta['gyro_range_dps']} deg/s, +-{meta['accel_range_g']} g"
@@ -57,7 +60,7 @@ def header(meta, attitude=False):
     return "\n".join(lines) + "\n" + ",".join(cols) + "\n"
 
 
-def read_meta(path_or_text):
+def read_meta(path_or_text: str) -> Optional[Dict[str, Any]]:
     """The device description of a log (dict), or None for another CSV."""
     if "\n" in path_or_text:
         lines = path_or_text.splitlines()

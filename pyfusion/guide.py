@@ -4,7 +4,12 @@ and which faces of the board have not been turned up (the accelerometer
 fit) or which directions the field has not been seen from (the
 magnetometer fit). Used by ``python -m pyfusion calibrate``.
 """
+from __future__ import annotations
+
+from typing import List, Optional, Tuple
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["windows_still", "find_rest", "still_rows", "missing_faces", "rest_advice",
            "face_advice"]
@@ -12,11 +17,12 @@ __all__ = ["windows_still", "find_rest", "still_rows", "missing_faces", "rest_ad
 FACES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
 
-def _window(rate_hz):
+def _window(rate_hz: float) -> int:
     return max(8, int(round(rate_hz / 4.0)))
 
 
-def _windows(gyr_raw, rate_hz, lsb_per_dps):
+def _windows(gyr_raw: ArrayLike, rate_hz: float,
+             lsb_per_dps: float) -> Tuple[int, NDArray[np.float64], NDArray[np.float64]]:
     g = np.asarray(gyr_raw, dtype=np.float64) / lsb_per_dps
     w = _window(rate_hz)
     n = g.shape[0] // w
@@ -24,14 +30,16 @@ def _windows(gyr_raw, rate_hz, lsb_per_dps):
     return w, blocks.mean(axis=1), blocks.std(axis=1)
 
 
-def windows_still(gyr_raw, rate_hz, lsb_per_dps, max_std_dps):
+def windows_still(gyr_raw: ArrayLike, rate_hz: float, lsb_per_dps: float,
+                  max_std_dps: float) -> Tuple[int, NDArray[np.bool_]]:
     """(window length, bool per window): every axis's standard deviation in
     the window below max_std_dps."""
     w, _, std = _windows(gyr_raw, rate_hz, lsb_per_dps)
-    return w, (std < max_std_dps).all(axis=1)
+    return w, np.asarray((std < max_std_dps).all(axis=1), dtype=bool)
 
 
-def find_rest(gyr_raw, rate_hz, lsb_per_dps, max_std_dps=0.25):
+def find_rest(gyr_raw: ArrayLike, rate_hz: float, lsb_per_dps: float,
+              max_std_dps: float = 0.25) -> Optional[Tuple[int, int]]:
     """Rows (start, stop) of the longest still period, or None. Windows of a
     quarter second must each be still at 80 % of the threshold the gyro fit
     applies and keep the mean rate of the period's first window to within
@@ -39,8 +47,9 @@ def find_rest(gyr_raw, rate_hz, lsb_per_dps, max_std_dps=0.25):
     so that the whole period passes the fit; the period's first and last
     window are dropped (the board is put down and picked up there)."""
     w, mean, std = _windows(gyr_raw, rate_hz, lsb_per_dps)
-    still = (std < 0.8 * max_std_dps).all(axis=1)
-    best, start = (0, 0), None
+    still = np.asarray((std < 0.8 * max_std_dps).all(axis=1), dtype=bool)
+    best: Tuple[int, int] = (0, 0)
+    start: Optional[int] = None
     for i in range(len(still) + 1):
         ok = i < len(still) and still[i] and (
             start is None or (np.abs(mean[i] - mean[start]) < 0.5 * max_std_dps).all())
@@ -56,7 +65,8 @@ def find_rest(gyr_raw, rate_hz, lsb_per_dps, max_std_dps=0.25):
     return best[0] * w, best[1] * w
 
 
-def still_rows(gyr_raw, rate_hz, lsb_per_dps, max_std_dps=1.0):
+def still_rows(gyr_raw: ArrayLike, rate_hz: float, lsb_per_dps: float,
+               max_std_dps: float = 1.0) -> NDArray[np.bool_]:
     """Bool per row: in a quarter-second window where the gyro is steady to
     max_std_dps (a hand holding a pose: about 1 deg/s of tremor), so the
     accelerometer reads gravity alone."""
@@ -66,7 +76,8 @@ def still_rows(gyr_raw, rate_hz, lsb_per_dps, max_std_dps=1.0):
     return out
 
 
-def missing_faces(vectors, centre=None, min_fraction=0.02):
+def missing_faces(vectors: ArrayLike, centre: Optional[ArrayLike] = None,
+                  min_fraction: float = 0.02) -> List[str]:
     """Faces of the board (+X ... -Z) along which the vectors hardly ever
     pointed: for the accelerometer the face that was up, for the
     magnetometer the body axis the field ran along. A face counts when at
@@ -85,7 +96,7 @@ def missing_faces(vectors, centre=None, min_fraction=0.02):
     return [FACES[k] for k in range(6) if counts[k] < min_fraction * v.shape[0]]
 
 
-def rest_advice(rest, rate_hz, min_samples=200):
+def rest_advice(rest: Optional[Tuple[int, int]], rate_hz: float, min_samples: int = 200) -> str:
     """One line about the still period found (rest from find_rest)."""
     need_s = min_samples / rate_hz
     if rest is None:
@@ -100,7 +111,8 @@ def rest_advice(rest, rate_hz, min_samples=200):
     return f"gyro: still for {have:.1f} s (rows {lo}..{hi - 1}), enough (>= {need_s:g} s)"
 
 
-def face_advice(sensor, missing):
+def face_advice(sensor: str, missing: List[str]) -> str:
+    """One line about the faces (or field directions) still missing."""
     if not missing:
         return f"{sensor}: every face covered"
     if sensor == "acc":

@@ -18,7 +18,6 @@ and soft iron on its own 75 Hz clock.
 """
 import math
 import os
-import shutil
 import subprocess
 
 import numpy as np
@@ -29,6 +28,7 @@ from pyfusion import _calib_imu, sensors, sim
 from pyfusion.calib import CalibrationError, CalibStatus
 
 import reference_calib_imu as ref
+from conftest import C_HARNESS, CSRC, need
 
 FS = 200.0
 SOFT = np.array([[1.03, 0.02, -0.01], [0.02, 0.98, 0.015], [-0.01, 0.015, 1.01]])
@@ -307,20 +307,11 @@ def test_apply_affine_and_c_header(twenty, tmp_path):
     for p in twenty[0]["poses"]:
         g = np.linalg.norm(cal.acc.apply(rec.imu_raw[p, 0:3]).mean(0))
         assert g == pytest.approx(1.0, abs=5e-4)
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    cc = need("gcc")
     (tmp_path / "cal.h").write_text(cal.to_c_header("PF_CAL"))
-    (tmp_path / "main.c").write_text(
-        '#include <stdio.h>\n#include "cal.h"\n'
-        "static void p(const pf_calib_affine_t *a) { int i, j; for (i = 0; i < 3; ++i) "
-        'printf("%a ", (double)((const float *)&a->b)[i]); for (i = 0; i < 3; ++i) '
-        'for (j = 0; j < 3; ++j) printf("%a ", (double)a->m[i][j]); printf("\\n"); }\n'
-        "int main(void) { p(&PF_CAL_GYRO); p(&PF_CAL_ACC); p(&PF_CAL_MAG); return 0; }\n")
     exe = tmp_path / "main"
-    subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-I", os.path.join(root, "csrc"),
-                    str(tmp_path / "main.c"), "-o", str(exe)], check=True)
+    subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path), "-I", CSRC,
+                    os.path.join(C_HARNESS, "calib_imu_header.c"), "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split("\n")
     for line, part in zip(out, (cal.gyro, cal.acc, cal.mag)):
         b, m = part.affine()

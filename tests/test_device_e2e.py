@@ -35,13 +35,12 @@ EXAMPLE = os.path.join(ROOT, "examples", "stm32f103")
 
 @pytest.fixture(scope="module")
 def elf(tmp_path_factory):
-    import shutil
-    need(shutil.which("arm-none-eabi-gcc") is not None, "arm-none-eabi-gcc")
+    need("arm-none-eabi-gcc")
     try:
         import unicorn  # noqa: F401
         import serial  # noqa: F401
     except ImportError as exc:
-        need(False, f"{exc.name} (extras 'firmware', 'device')")
+        need(f"{exc.name} (extras 'firmware', 'device')", False)
     path, _ = sb.build(EXAMPLE, str(tmp_path_factory.mktemp("e2e")), "c8")
     return path
 

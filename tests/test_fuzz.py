@@ -16,10 +16,10 @@ the PF_FIXED=1 builds), finds nothing. A longer run by hand:
 """
 import os
 import re
-import shutil
 import subprocess
 
 import pytest
+from conftest import need
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FUZZ = os.path.join(ROOT, "tests", "fuzz")
@@ -36,14 +36,6 @@ RUNS = int(os.environ.get("PF_FUZZ_RUNS", "12000"))  # per build variant (~35 s 
 SECONDS = int(os.environ.get("PF_FUZZ_SECONDS", "0"))
 SEED = int(os.environ.get("PF_FUZZ_SEED", "1"))
 
-
-def need(tool):
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is required in CI (installed by .ci/sysdeps.sh)")
-        pytest.skip(f"{tool} not installed")
-    return path
 
 
 def build(out, extra=""):
@@ -78,13 +70,13 @@ def run(binary, *args, timeout):
 def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
-    # the seeds cover every target (byte 0 mod 6)
+    # the seeds cover every target (byte 0 mod 7; 250 and above: the IMU calibration)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
-        targets.add(b[0] % 6 if b else 0)
-    assert targets == {0, 1, 2, 3, 4, 5}
+        targets.add(("imu" if b[0] >= 250 else b[0] % 7) if b else 0)
+    assert targets == {0, 1, 2, 3, 4, 5, 6, "imu"}
 
 
 def test_corpus_replays_clean(fuzzer):

@@ -19,8 +19,8 @@ import venv
 import zipfile
 
 import pytest
+from conftest import ROOT, need
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 WHEEL_MAX_BYTES = 1_000_000
 
 SMOKE = (
@@ -60,8 +60,7 @@ def _stripped(data):
 def test_sdist_wheel_and_installed_package(tmp_path):
     if os.environ.get("PYFUSION_SKIP_PACKAGING") == "1":
         pytest.skip("PYFUSION_SKIP_PACKAGING=1")
-    if importlib.util.find_spec("build") is None:
-        pytest.skip("the 'build' package (test extra) is not installed")
+    need("build", importlib.util.find_spec("build"))
     # 1. the sdist, and what it holds
     dist = tmp_path / "dist"
     _ok(_run(sys.executable, "-m", "build", "--sdist", "--no-isolation", "-o", str(dist), ROOT))
@@ -74,7 +73,7 @@ def test_sdist_wheel_and_installed_package(tmp_path):
     for want in ("LICENSE", "README.md", "pyproject.toml", "setup.py", "Makefile",
                  "csrc/pf_fusion.c", "csrc/numerics.flags", "pyx/_fusion.pyx", "pyx/_csv.pyx",
                  "pyfusion/fusion.py", "pyfusion/py.typed", "tests/test_fusion.py",
-                 "tests/fuzz/fuzz_pf.c", "tests/csrc_vectors/vectors.c", "bench/csv_speed.py",
+                 "tests/fuzz/fuzz_pf.c", "tests/c/vectors.c", "bench/csv_speed.py",
                  "bench/cortex_m3/Makefile", "docs/design.md", "docs/api/conf.py",
                  "examples/stm32f103/main.c"):
         assert want in rel, want

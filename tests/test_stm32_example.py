@@ -18,7 +18,6 @@ fed through TIM2 interrupts give the host pipeline's attitude bit for bit
 it with an uploaded one)."""
 import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
@@ -37,8 +36,7 @@ MAX_DEFAULT_FLASH = 32 * 1024
 
 def _tools():
     for t in ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-objcopy", "make"):
-        need(shutil.which(t) is not None, t)
-
+        need(t)
 
 def build(out, part="c8", extra=""):
     _tools()
@@ -52,11 +50,11 @@ def _unicorn():
     try:
         import unicorn  # noqa: F401
     except ImportError:
-        need(False, "unicorn (extra 'firmware')")
+        need("unicorn (extra 'firmware')", False)
 
 
 def section_sizes(elf):
-    size = subprocess.run([shutil.which("arm-none-eabi-size"), "-A", elf], capture_output=True,
+    size = subprocess.run([need("arm-none-eabi-size"), "-A", elf], capture_output=True,
                           text=True, check=True).stdout
     return {ln.split()[0]: (int(ln.split()[1]), int(ln.split()[2]))
             for ln in size.splitlines() if ln.startswith(".") and len(ln.split()) == 3}
@@ -64,7 +62,7 @@ def section_sizes(elf):
 
 def section(elf, name):
     out = elf + name.replace(".", "_") + ".bin"
-    subprocess.run([shutil.which("arm-none-eabi-objcopy"), "-O", "binary", "-j", name, elf, out],
+    subprocess.run([need("arm-none-eabi-objcopy"), "-O", "binary", "-j", name, elf, out],
                    check=True)
     with open(out, "rb") as fh:
         return fh.read()
@@ -369,7 +367,7 @@ def test_readme_sizes_are_the_builds(images):
     with open(os.path.join(ROOT, "README.md")) as fh:
         text = fh.read()
     block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
-    version = subprocess.run([shutil.which("arm-none-eabi-gcc"), "--version"],
+    version = subprocess.run([need("arm-none-eabi-gcc"), "--version"],
                              capture_output=True, text=True, check=True).stdout.splitlines()[0]
     if version not in block:
         pytest.skip(f"README's sizes are for another compiler than {version}")

@@ -4,8 +4,9 @@
 
 The byte format is the harness's (see the comments in fuzz_pf.c): byte 0
 picks the target (0 filter, 1 equations, 2 sensors, 3 gyro calibration,
-4 field fits, 5 the filter with a period per sample), then a program. Seeds named ``seed-*`` are generated here;
-reproducers of fixed findings are committed as ``finding-*`` and kept.
+4 field fits, 5 attitude kernels, 6 the filter with a period per sample;
+250 and above the IMU calibration), then a program. Seeds named ``seed-*``
+are generated here; reproducers of fixed findings are committed as ``finding-*`` and kept.
 """
 import os
 import struct
@@ -162,6 +163,18 @@ def seeds():
     s["eq-atan2-rsqrt"] = bytes([1, 6]) + e("0") + e("-0") + bytes([6]) + e("-0") + e("-1") + \
         bytes([6]) + e("1e-45") + e("FLT_MAX") + bytes([6]) + e("inf") + e("inf") + bytes([6]) + \
         e("1") + e("FLT_MIN") + bytes([6]) + raw(1.0) + raw(3.9999998)
+    # ---- attitude kernels: v (3), q (4), hx hy, flags byte, repeated
+    s["att-unit-edges"] = bytes([5]) + b"".join(
+        vec(*v) + vec(1, 0, 0, 0) + e("0") + e("1") + bytes([0])
+        for v in ((0, 0, 1), (0, 0, -1), (e("1e-20"), 0, 0), (e("1e19"), 0, 0), (e("nan"), 0, 0),
+                  (e("1e-45"), e("1e-45"), 0), (e("FLT_MAX"), 0, 0), (0.25, -0.5, e("1e-20"))))
+    s["att-quat-heading"] = bytes([5]) + b"".join(
+        vec(0, 0, 1) + vec(*q) + h + bytes([f])
+        for q, h, f in (((0, 0, 0, 0), e("0") + e("0"), 4), ((e("nan"), 0, 0, 0), e("1") + e("-1"), 7),
+                        ((raw(1e-15), 0, 0, 0), raw(1e-15) + e("0"), 0),
+                        ((e("1e19"), e("1e19"), 0, 0), e("FLT_MAX") + e("1"), 1),
+                        ((0.5, 0.5, 0.5, 0.5), e("-1") + e("0"), 8),
+                        ((1, 0, 0, 0), e("0") + e("-1"), 3)))
     # ---- sensors: (cfg, gain, who_am_i, id[3]) then bursts
     mpu_rest = struct.pack(">7h", 0, 0, 16384, 0, 0, 0, 0)
     mpu_rail = struct.pack(">7h", -32768, 32767, 32767, 32767, -32768, 32767, 0)
@@ -209,7 +222,7 @@ def seeds():
     s["fit-huge-values"] = bytes([4, 0]) + (bytes([0]) + vec(e("1e30"), e("-FLT_MAX"), e("1e19"))) * 3 + \
         bytes([0]) + vec(e("FLT_MAX"), 0, 0) + bytes([1, 255, 0x80]) + vec(0, 0, 0)
     s["fit-radius-tiny"] = bytes([4, 2]) + e("1e-45") + bytes([1, 255, 0x81, 0])
-    # ---- a period per sample (target 5): op & 7: 0/1/2 g/a/m, 3 any period, 4 jittered
+    # ---- a period per sample (target 6): op & 7: 0/1/2 g/a/m, 3 any period, 4 jittered
     # 5 ms, else a plausible pose; op & 8 a 9-axis step
     pose = bytes([13, 1, 10, 20, 30, 40, 1, 2, 3])
     jitter = b"".join(bytes([12, k & 255]) + pose for k in (0, 40, -40, 120, -100, 7))
@@ -217,9 +230,9 @@ def seeds():
                                                        "1e-45", "1e-38", "FLT_MAX", "1e-5", "1e3",
                                                        "0.005"))
     for sel, name in ((0, "paper"), (1, "robust")):
-        s[f"dt-jitter-{name}"] = bytes([5, sel]) + pose + jitter * 20
-        s[f"dt-bad-{name}"] = bytes([5, sel]) + pose * 4 + bad + jitter
-        s[f"dt-imu-{name}"] = bytes([5, sel]) + bytes([5, 1, 0, 0, 0, 100]) + \
+        s[f"dt-jitter-{name}"] = bytes([6, sel]) + pose + jitter * 20
+        s[f"dt-bad-{name}"] = bytes([6, sel]) + pose * 4 + bad + jitter
+        s[f"dt-imu-{name}"] = bytes([6, sel]) + bytes([5, 1, 0, 0, 0, 100]) + \
             b"".join(bytes([4, k & 255, 5, 0]) for k in range(-120, 120, 9))
     return s
 
@@ -237,12 +250,12 @@ def findings():
         "robust-dt-huge": fusion(3, e("1e30"), ok + hold(3)),
         # robust: denormal time constants give infinite gains, then a NaN attitude
         "robust-tiny-taus": fusion(33, b"\x1f\xff" + e("1e-45") * 13, ok + hold(30)),
-        # paper: a denormal / tiny alpha scaled the first q_am to zero, NaN after
-        # normalising (found by tests/test_hypothesis_api.py)
+        # paper: a denormal / tiny alpha, which must not scale the first q_am to
+        # zero (NaN after normalising)
         "alpha-tiny": fusion(4, e("1e-30"), ok + hold(3)),
         "alpha-denormal": fusion(6, e("1") + e("1e-45"), full(vec(7.9, 7.9, 7.9), A0, M0) + ok),
-        # robust: bias_clip -0 clipped nothing and a denormal tau_bias_rest gave a
-        # non-finite coefficient: NaN bias (found by a 40-minute run)
+        # robust: bias_clip -0 (must clip) and a denormal tau_bias_rest (must not
+        # give a non-finite coefficient, a NaN bias)
         "robust-bias-clip-negzero": bytes.fromhex(
             "00211fff14141414141414141414141401" "0060f00000535f0500140360016" "0fe6001600203600160fe600160"
             "0203600160fe602160026004607f6000602" "92e60b800" "00562cf8f0ba8005018f03600160fe1c0160026004607f6000"
