@@ -1,3 +1,6 @@
+# Stub of the extension pyfusion._csv (pyx/_csv.pyx): the CSV reader's and
+# writer's loops over bytes and C-contiguous float64 arrays (pyfusion.csvlog
+# is the API).
 from typing import List, Optional, Tuple
 
 import numpy as np
@@ -10,10 +13,13 @@ E_QUOTE: int
 
 def to_double(token: bytes) -> Optional[float]: ...
 def parse(buf: bytes, pos: int, end: int, delim: int, colmap: NDArray[np.int32],
-          out: NDArray[np.float64], lines_out: NDArray[np.int64], row: int,
+          outs: List[NDArray[np.float64]], lines_out: NDArray[np.int64], row: int,
           line: int) -> Tuple[int, int, int, int, int, int]: ...
 
 class Formatter:
+    """format_rows with a buffer of its own, kept from one call to the next."""
+
+    def __init__(self) -> None: ...
     def format(self, columns: List[NDArray[np.float64]], kinds: bytes, precs: NDArray[np.int32],
                n: int, delim: int = ...) -> memoryview: ...
 

@@ -156,7 +156,7 @@ def _hints(meta: Dict[str, Any], cols: Dict[str, np.ndarray], args: argparse.Nam
     """For a device log: group -> (advice line, rows to use or None)."""
     rate = float(meta["rate_hz"])
     lsb = float(meta["gyro_lsb_per_dps"])
-    out = {}
+    out: Dict[str, Tuple[str, Any]] = {}
     if all(n in cols for n in GROUPS["gyro"]):
         gyr = np.stack([cols[n] for n in GROUPS["gyro"]], axis=1)
         rest = guide.find_rest(gyr, rate, lsb, args.gyro_max_std)
@@ -211,6 +211,7 @@ def _imu(args: argparse.Namespace, cols: Dict[str, np.ndarray], present: Dict[st
             return False
         print(f"imu: not fitted: {why}")
         return None
+    assert dt is not None and gyr is not None and acc is not None  # why is None
     kw: Dict[str, Any] = {}
     if "mag" in present:
         mcols = np.stack([cols[n] for n in GROUPS["mag"]], axis=1)
@@ -311,6 +312,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         present = {}
     for group, names in present.items():
         data = np.stack([cols[n] for n in names], axis=1)
+        cal: Any  # a GyroCalibration, SphereCalibration or EllipsoidCalibration
         if group in hints:
             print(hints[group][0])
         try:
@@ -357,11 +359,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         fits = {g: results.get(f"{args.prefix}_{g.upper()}") for g in GROUPS}
         if isinstance(imu, calib_imu.ImuCalibration):
             fits = {"gyro": imu.gyro, "acc": imu.acc, "mag": imu.mag}
-        cal = calfile.Calibration.from_fits(
+        cfile = calfile.Calibration.from_fits(
             {k: dev[k] for k in ("mag_chip", "gyro_fs", "accel_fs", "mag_range", "firmware")
              if k in dev}, fits["gyro"], fits["acc"], fits["mag"],
             source={"log": os.path.basename(args.csv), "rows": n_rows})
-        cal.save(out)
+        cfile.save(out)
         print(f"wrote {out}")
         if not args.header:
             return 0

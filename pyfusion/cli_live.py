@@ -16,7 +16,7 @@ import collections
 import math
 import sys
 import time
-from typing import Any, List, Optional, Sequence
+from typing import Any, Deque, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -51,8 +51,8 @@ class LiveView:
         self.ax3 = self.fig.add_subplot(1, 2, 1, projection="3d")
         self.axes = [self.fig.add_subplot(3, 2, 2 * k + 2) for k in range(3)]
         self.n_max = max(10, int(history_s * rate_hz))
-        self.t = collections.deque(maxlen=self.n_max)
-        self.rph = collections.deque(maxlen=self.n_max)
+        self.t: Deque[float] = collections.deque(maxlen=self.n_max)
+        self.rph: Deque[Tuple[float, float, float]] = collections.deque(maxlen=self.n_max)
         ax = self.ax3
         for a in "xyz":
             getattr(ax, f"set_{a}lim")(-4, 4)
@@ -74,7 +74,7 @@ class LiveView:
         self.axes[2].set_ylim(0, 360)
         self.axes[2].set_xlabel("time (s)")
         self.frames = 0
-        self.last = None
+        self.last: Any = None
         self._draw_body(np.array([1.0, 0.0, 0.0, 0.0]))
 
     def _draw_body(self, q: Any) -> None:
@@ -89,7 +89,7 @@ class LiveView:
             return 0
         q = np.array([a.q for a in attitudes], dtype=np.float64)
         e = quat_to_euler(q, degrees=True)
-        h = heading(q, degrees=True)
+        h = np.atleast_1d(heading(q, degrees=True))
         for a, ei, hi in zip(attitudes, e, h):
             self.t.append(a.t_us * 1e-6)
             self.rph.append((ei[0], ei[1], hi))
