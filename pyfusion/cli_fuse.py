@@ -500,9 +500,26 @@ class _Writer:
             raise self.error
 
 
-def _open_out(path: str) -> IO[bytes]:
+class _TextOut:
+    """A byte sink over a text stream without a binary buffer (sys.stdout
+    replaced by a notebook, a doctest or a StringIO): the CSV is ASCII."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self.stream = stream
+
+    def write(self, b: Any) -> int:
+        return self.stream.write(bytes(b).decode("ascii"))
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def _open_out(path: str) -> Any:
+    """The output: the file, or standard output as bytes (flushed, never
+    closed)."""
     if path == "-":
-        return sys.stdout.buffer
+        buf = getattr(sys.stdout, "buffer", None)
+        return buf if buf is not None else _TextOut(sys.stdout)
     try:
         return open(path, "wb")
     except OSError as exc:
@@ -571,7 +588,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"fuse: {exc}", file=sys.stderr)
         return 2
     finally:
-        if out is not None and out is not sys.stdout.buffer:
+        if out is not None and args.out != "-":
             out.close()
         elif out is not None:
             out.flush()

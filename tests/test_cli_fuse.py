@@ -2,6 +2,7 @@
 would log it (gyro in deg/s, time in ms, magnetometer only on rows where a new
 sample arrived), fused from the command line, checked against the truth and
 against the filter run directly on the same numbers."""
+import io
 import math
 import subprocess
 import sys
@@ -83,6 +84,19 @@ def test_rate_flag_and_six_axis(log, tmp_path, capsys):
     d = read_out(out)
     np.testing.assert_allclose(d["t_s"], np.arange(len(d)) / 200.0, atol=1e-6)
     assert np.all(d["status"] == 0)
+
+
+def test_output_to_a_text_stdout(log, tmp_path, monkeypatch):
+    """'-o -' into a sys.stdout without a binary buffer (a notebook, a
+    doctest, a StringIO): the same text as into a file."""
+    src, _ = log
+    out = tmp_path / "o.csv"
+    args = [str(src), "--rate", "200", "--gyr-unit", "deg/s", "--time-col", "none"]
+    assert cli_fuse.main(args + ["-o", str(out)]) == 0
+    sink = io.StringIO()
+    monkeypatch.setattr(sys, "stdout", sink)
+    assert cli_fuse.main(args) == 0
+    assert sink.getvalue() == out.read_text()
 
 
 @pytest.mark.parametrize("text,msg", [
