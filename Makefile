@@ -10,7 +10,7 @@ STAMP   := $(VENV)/.stamp-deps
 # Extras the tests need (scipy/hypothesis for references, unicorn & co for the
 # emulated Cortex-M3, pyserial and matplotlib for the device tools' end-to-end
 # test); bench adds the peer libraries measured against.
-EXTRAS  ?= test,firmware,device,plot
+EXTRAS  ?= test,firmware,device,plot,docs
 
 .PHONY: demo test build bench firmware docs sysdeps deps clean
 
