@@ -48,6 +48,7 @@ bench: sysdeps
 	$(VPY) -m pip install -q --disable-pip-version-check ".[bench]" --no-build-isolation --no-deps >/dev/null 2>&1 || true
 	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
 	$(VPY) bench/host_speed.py
+	$(VPY) bench/csv_speed.py
 	$(MAKE) firmware
 	$(VPY) bench/cortex_m3/m3bench.py --no-build
 	$(VPY) bench/example_size.py

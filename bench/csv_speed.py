@@ -57,20 +57,22 @@ def make_log(path, rows, rate_hz=200.0, mag_hz=75.0):
 
 
 def run_fuse(path, out):
-    """One fuse in a fresh process: (wall s, peak RSS MB of the child)."""
+    """One fuse in a fresh process: (wall s, s inside main, peak RSS MB and
+    CPU s (user + system, all threads) of the child)."""
     code = ("import resource, sys, time\n"
             "t0 = time.perf_counter()\n"
             "from pyfusion import cli_fuse\n"
             f"rc = cli_fuse.main([{path!r}, '-o', {out!r}, '--no-progress'])\n"
             "dt = time.perf_counter() - t0\n"
-            "print(rc, dt, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)\n")
+            "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
+            "print(rc, dt, ru.ru_maxrss / 1024.0, ru.ru_utime + ru.ru_stime)\n")
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
     if res.returncode != 0:
         raise SystemExit(res.stderr)
-    rc, inner, rss = res.stdout.split()
-    return wall, float(inner), float(rss)
+    rc, inner, rss, cpu = res.stdout.split()
+    return wall, float(inner), float(rss), float(cpu)
 
 
 def main(argv=None):
@@ -89,7 +91,9 @@ def main(argv=None):
     out = os.path.join(build, "fused.csv")
     size_mb = os.path.getsize(log) / 1e6
 
+    load0 = os.getloadavg()
     runs = [run_fuse(log, out) for _ in range(args.runs)]
+    load1 = os.getloadavg()
     with open(out, "rb") as fh:
         n_out = sum(1 for _ in fh) - 1
     assert n_out == args.rows, n_out
@@ -119,13 +123,19 @@ def main(argv=None):
     walls = sorted(r[0] for r in runs)
     inner = sorted(r[1] for r in runs)
     rss = max(r[2] for r in runs)
+    cpu = sorted(r[3] for r in runs)
     lines = [
         "# CSV throughput of `pyfusion fuse`",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores shared with other jobs, CPython "
         f"{platform.python_version()}, numpy {np.__version__}. Log: {args.rows:,} rows, "
         f"{size_mb:.0f} MB (t, gyro, accelerometer, magnetometer at 75 Hz with empty cells). "
-        "Wall-clock figures vary with the machine's load.",
+        "Wall-clock figures vary with the machine's load: the 1-minute load average was "
+        f"{load0[0]:.2f} before the fuse runs and {load1[0]:.2f} after them (2 cores: above 2, "
+        "other jobs took CPU time from these runs; the CPU time row does not depend on it).",
+        "",
+        f"Command: `{os.path.basename(sys.executable)} -m pyfusion fuse LOG -o OUT --no-progress`, "
+        f"{args.runs} runs, each a fresh process (`bench/csv_speed.py --runs {args.runs}`).",
         "",
         "| `pyfusion fuse LOG -o OUT`, fresh process | min | median | max |",
         "|---|---:|---:|---:|",
@@ -133,6 +143,8 @@ def main(argv=None):
         f"{walls[-1]:.2f} |",
         f"| inside `main` (imports included), s | {inner[0]:.2f} | {inner[len(inner) // 2]:.2f} | "
         f"{inner[-1]:.2f} |",
+        f"| CPU time of the process (user + system, all threads), s | {cpu[0]:.2f} | "
+        f"{cpu[len(cpu) // 2]:.2f} | {cpu[-1]:.2f} |",
         "",
         f"Peak resident memory of the fuse process: {rss:.0f} MB (largest of {args.runs} runs).",
         "",

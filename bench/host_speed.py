@@ -149,7 +149,9 @@ def main(argv=None):
     except ImportError:
         print("ahrs not installed (pip install ahrs)")
 
+    load0 = os.getloadavg()
     threads = two_threads(gyr, acc, mag, dt)
+    load1 = os.getloadavg()
 
     base = rows[0][1]
     lines = [
@@ -179,7 +181,9 @@ def main(argv=None):
               f"In the two-thread run the threads ran at the same time for {1e3 * overlap:.0f} ms of "
               f"their {1e3 * wa:.0f} and {1e3 * wb:.0f} ms, with {1e3 * ca:.0f} and {1e3 * cb:.0f} ms "
               f"of CPU each ({os.cpu_count()} cores, shared with whatever else runs: a thread's CPU "
-              "time well below its wall time means the cores were busy elsewhere, not a lock).",
+              "time well below its wall time means the cores were busy elsewhere, not a lock). "
+              f"The 1-minute load average was {load0[0]:.2f} before the thread runs and "
+              f"{load1[0]:.2f} after them.",
               ]
     text = "\n".join(lines) + "\n"
     print(text)
