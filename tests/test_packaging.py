@@ -6,7 +6,8 @@ small and stripped, installs in a fresh virtual environment, and works
 from outside any source tree: import and fuse, the console script, the
 tests shipped in the sdist. Run from a source tree without built
 extensions, ``import pyfusion`` says so plainly (no circular-import
-message).
+message). The STM32 example builds from the sdist to the image this tree
+builds.
 
 Slow (a few minutes: pip fetches the build requirements and compiles the
 extensions from scratch)."""
@@ -132,3 +133,16 @@ def test_sdist_wheel_and_installed_package(tmp_path):
     res = _run(py, "-c", "import pyfusion", cwd=str(src))
     assert res.returncode != 0
     assert "C extensions are not built" in res.stderr and "circular" not in res.stderr, res.stderr
+
+    # 7. the firmware example builds from the sdist alone, to the same image
+    # as from this tree (the same sources, flags and linker scripts); last,
+    # so that without the cross compiler only this step is skipped
+    need("arm-none-eabi-gcc")
+    need("make")
+    bins = []
+    for tree in (src, ROOT):
+        build = tmp_path / f"stm32_{len(bins)}"
+        _ok(_run("make", "-s", "-C", os.path.join(str(tree), "examples", "stm32f103"),
+                 f"BUILD={build}"))
+        bins.append((build / "stm32_example.bin").read_bytes())
+    assert len(bins[0]) > 10_000 and bins[0] == bins[1]
