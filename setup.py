@@ -16,6 +16,7 @@ import numpy as np
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -82,8 +83,28 @@ class BuildExtPerModule(build_ext):
             self.build_temp = base
 
 
+class BuildPyNoStale(build_py):
+    """build_py that also removes what build/lib/pyfusion holds from an
+    earlier build but the package no longer has (a module deleted or moved,
+    an extension dropped): pip wheel . in a used tree reuses build/lib, and
+    the wheel takes everything it finds there."""
+
+    def run(self):
+        super().run()
+        keep = {os.path.abspath(p) for p in self.get_outputs(include_bytecode=True)}
+        stems = {e.name.rsplit(".", 1)[1] for e in extensions}
+        pkg = os.path.join(self.build_lib, "pyfusion")
+        for path in glob.glob(os.path.join(pkg, "*")):
+            name = os.path.basename(path)
+            if os.path.abspath(path) in keep or not os.path.isfile(path):
+                continue
+            if name.split(".")[0] in stems and name.endswith((".so", ".pyd")):
+                continue  # an extension of this build (build_ext puts it there)
+            os.remove(path)
+
+
 setup(
-    cmdclass={"build_ext": BuildExtPerModule},
+    cmdclass={"build_ext": BuildExtPerModule, "build_py": BuildPyNoStale},
     ext_modules=cythonize(
         extensions,
         compiler_directives={

@@ -57,6 +57,26 @@ def _stripped(data):
     return not any(n.startswith(".debug") for n in names) and ".symtab" not in names, names
 
 
+def test_build_drops_files_of_an_earlier_build(tmp_path):
+    """build_py into a build directory holding a module the package no
+    longer has (and a dropped extension): they are removed, what the
+    package has is there, the current extensions are left to build_ext."""
+    lib = tmp_path / "lib"
+    pkg = lib / "pyfusion"
+    pkg.mkdir(parents=True)
+    stale = [pkg / "score.py", pkg / "sim.pyi", pkg / "_gone.cpython-311-x86_64-linux-gnu.so"]
+    ext = pkg / "_fusion.cpython-311-x86_64-linux-gnu.so"
+    for p in stale + [ext]:
+        p.write_text("")
+    _ok(_run(sys.executable, "setup.py", "-q", "build_py", "--build-lib", str(lib), cwd=ROOT))
+    assert not [p for p in stale if p.exists()]
+    assert ext.exists()
+    have = {p.name for p in pkg.iterdir()}
+    want = {f for f in os.listdir(os.path.join(ROOT, "pyfusion"))
+            if f.endswith((".py", ".pyi")) or f == "py.typed"}
+    assert want <= have, want - have
+
+
 @pytest.mark.slow
 def test_sdist_wheel_and_installed_package(tmp_path):
     if os.environ.get("PYFUSION_SKIP_PACKAGING") == "1":
