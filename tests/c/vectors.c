@@ -181,7 +181,17 @@ static pf_status_t direct_step_dt(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use
 #if PF_FIXED
         return pf_robust_fx_update_dt(&robust, g, a, m, use_mag, dt_s);
 #else
-        return pf_robust_update_dt(&robust, g, a, m, use_mag, dt_s);
+        /* and as its contract states it, on a copy: pf_robust_update with
+         * pf_robust_coef_dt's coefficients for the call, the init's after */
+        static pf_robust_t twin;
+        pf_status_t st, st_twin;
+        memcpy(&twin, &robust, sizeof twin);
+        st_twin = pf_robust_coef_dt(&twin.coef, dt_s);
+        if (st_twin == PF_OK) st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        memcpy(&twin.coef, &robust.coef, sizeof twin.coef);
+        st = pf_robust_update_dt(&robust, g, a, m, use_mag, dt_s);
+        if (st != st_twin || memcmp(&twin, &robust, sizeof twin)) printf(" DIRECT");
+        return st;
 #endif
     }
 #if PF_FIXED

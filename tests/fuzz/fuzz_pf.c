@@ -31,8 +31,10 @@
  *     pf_att_set_quat accepts exactly the finite q with 1e-30 <= |q|^2 < Inf
  *     (a unit q and the TILT / HEADING flags) and else writes nothing;
  *   - with a period per sample (target 6), a period not finite or <= 0 is
- *     refused (PF_E_PARAM, state untouched) and pf_fusion_update_batch_dt
- *     gives the bits of pf_fusion_update_dt;
+ *     refused (PF_E_PARAM, state untouched), pf_fusion_update_batch_dt
+ *     gives the bits of pf_fusion_update_dt, the mode's own _dt step gives
+ *     the dispatch's, and pf_robust_update_dt is pf_robust_coef_dt's
+ *     coefficients around pf_robust_update;
  *   - a calibration solve that returns PF_OK gives finite parameters and
  *     quality figures (and a positive definite / positive gain result);
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
@@ -325,6 +327,44 @@ static pf_status_t direct_update(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_
 #endif
 }
 
+/* direct_update with a period per sample: the mode's own _dt step (the
+ * integer one where pf_fusion.c takes it). In the float build the robust
+ * step is also run as its contract states it, pf_robust_update with
+ * pf_robust_coef_dt's coefficients for the call and the init's after, on a
+ * copy: the same status and bytes. */
+static pf_status_t direct_update_dt(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m,
+                                    int use_mag, float dt)
+{
+    if (d->mode == 99u) {
+        return PF_OK; /* not compared */
+    }
+    if (d->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update_dt(&d->robust, g, a, m, use_mag, dt);
+#else
+        static pf_robust_t twin;
+        pf_status_t st, st_twin;
+        memcpy(&twin, &d->robust, sizeof twin);
+        st_twin = pf_robust_coef_dt(&twin.coef, dt);
+        if (st_twin == PF_OK) {
+            st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        }
+        memcpy(&twin.coef, &d->robust.coef, sizeof twin.coef);
+        st = pf_robust_update_dt(&d->robust, g, a, m, use_mag, dt);
+        CHECK(st == st_twin && memcmp(&twin, &d->robust, sizeof twin) == 0,
+              "pf_robust_update_dt (status %d) is not pf_robust_coef_dt + pf_robust_update "
+              "(status %d), period %a", st, st_twin, (double)dt);
+        return st;
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag || (d->paper.state.flags & PF_ATT_REF)) {
+        return pf_paper_fx_update_dt(&d->paper, g, a, m, use_mag, dt);
+    }
+#endif
+    return pf_paper_update_dt(&d->paper, g, a, m, use_mag, dt);
+}
+
 static void direct_check(const direct_t *d, const pf_fusion_t *f, pf_status_t want,
                          pf_status_t got, const char *what)
 {
@@ -550,10 +590,12 @@ static void fuzz_attitude(cursor_t *c)
  * denormal, huge and plausible ones): a period not finite or <= 0 gives
  * PF_E_PARAM and leaves the state bit-identical; any other gives a status
  * of pf_fusion_update / _imu and a unit attitude; each row, replayed from the
- * state before it through pf_fusion_update_batch_dt, gives the same bits. */
+ * state before it through pf_fusion_update_batch_dt, gives the same bits, and
+ * the mode's own API on a filter of its own the same status and state. */
 static void fuzz_fusion_dt(cursor_t *c)
 {
     static pf_fusion_t f, before;
+    static direct_t d;
     pf_fusion_params_t p;
     pf_status_t st;
     pf_quat_t pose = pf_quat_identity();
@@ -565,6 +607,7 @@ static void fuzz_fusion_dt(cursor_t *c)
     fuzz_params(c, &p);
     st = pf_fusion_init(&f, &p);
     CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    direct_check(&d, &f, st, direct_init(&d, &p), "init");
     while (more(c) && steps < 20000u) {
         uint8_t op = u8(c);
         int use_mag = (op & 8u) != 0u, ok_dt;
@@ -590,6 +633,8 @@ static void fuzz_fusion_dt(cursor_t *c)
             CHECK(use_mag ? st_update(st) : st_imu(st), "update_dt status %d", st);
             check_unit(pf_fusion_quat(&f), "after update_dt");
         }
+        direct_check(&d, &f, st, direct_update_dt(&d, g, a, use_mag ? m : a, use_mag, dt),
+                     "update_dt");
         put3(fg, g);
         put3(fa, a);
         put3(fm, m);
