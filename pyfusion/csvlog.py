@@ -111,7 +111,7 @@ class Chunk:
 
 
 class CsvLog:
-    """A log opened for reading: the prologue (comments, header) is read
+    r"""A log opened for reading: the prologue (comments, header) is read
     here, the rows by :meth:`chunks` or :meth:`read`.
 
     Parameters
@@ -122,6 +122,26 @@ class CsvLog:
         looked up by their own name.
     name : str, optional
         What messages call the file (default: the path).
+
+    Examples
+    --------
+    A byte-order mark, a comment, ``;`` as the delimiter, names in another
+    case or mapped, an empty cell:
+
+    >>> log = CsvLog.from_text("\ufeff# board A\nTime;GyroX;gy;GZ\n0.000;0.5;;1\n"
+    ...                        "0.005;0.25;2;1e-3\n", {"t": "Time", "gx": "GyroX"})
+    >>> log.comments, log.has("t", "gx", "gy", "gz")
+    (['# board A'], True)
+    >>> rows = log.read(["t", "gx", "gy", "gz"])
+    >>> rows["gx"], rows["gy"]
+    (array([0.5 , 0.25]), array([nan,  2.]))
+
+    Errors name the line of the file and the data row:
+
+    >>> CsvLog.from_text("t,gx\n0,1\n0.005,x\n").read(["t", "gx"])
+    Traceback (most recent call last):
+    ...
+    pyfusion.csvlog.CsvError: input: line 3 (data row 2), column 'gx': not a number: 'x'
     """
 
     def __init__(self, source: Union[str, "os.PathLike[str]", BinaryIO],

@@ -64,6 +64,17 @@ def quat_to_euler(q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]:
         z (up), counter-clockwise from east, in [-pi, pi]. Computed by the C
         module (``pf_euler_from_quat``), exactly what the firmware computes;
         worst-case error about ``ATAN2_MAX_ERR_RAD`` per angle.
+
+    Examples
+    --------
+    A quarter turn about up (z): yaw 90 deg, body x pointing north.
+
+    >>> import numpy as np
+    >>> q = [np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]
+    >>> np.round(quat_to_euler(q, degrees=True), 4) + 0.0
+    array([ 0.,  0., 90.])
+    >>> round(float(heading(q, degrees=True)), 4)
+    0.0
     """
     return euler_of(_fusion, q, degrees)
 
@@ -78,7 +89,13 @@ def heading(q: ArrayLike, degrees: bool = False) -> Union[float, NDArray[np.floa
 
 
 def to_scipy(q: ArrayLike) -> NDArray[np.float64]:
-    """[w, x, y, z] -> [x, y, z, w] (``scipy.spatial.transform.Rotation.from_quat``)."""
+    """[w, x, y, z] -> [x, y, z, w] (``scipy.spatial.transform.Rotation.from_quat``).
+
+    >>> to_scipy([1.0, 0.0, 0.0, 0.0])
+    array([0., 0., 0., 1.])
+    >>> from_scipy(to_scipy([0.5, 0.5, 0.5, 0.5]))
+    array([0.5, 0.5, 0.5, 0.5])
+    """
     q = np.asarray(q, dtype=np.float64)
     if q.shape[-1:] != (4,):
         raise ValueError(f"q: expected shape (..., 4), got {q.shape}")
