@@ -131,8 +131,9 @@ def main(argv=None):
         f"{platform.python_version()}, numpy {np.__version__}. Log: {args.rows:,} rows, "
         f"{size_mb:.0f} MB (t, gyro, accelerometer, magnetometer at 75 Hz with empty cells). "
         "Wall-clock figures vary with the machine's load: the 1-minute load average was "
-        f"{load0[0]:.2f} before the fuse runs and {load1[0]:.2f} after them (2 cores: above 2, "
-        "other jobs took CPU time from these runs; the CPU time row does not depend on it).",
+        f"{load0[0]:.2f} before the fuse runs and {load1[0]:.2f} after them (it counts these "
+        "runs too, up to 2 busy threads each; well above 2 on 2 cores means other jobs took "
+        "CPU time from them; the CPU time row does not depend on it).",
         "",
         f"Command: `{os.path.basename(sys.executable)} -m pyfusion fuse LOG -o OUT --no-progress`, "
         f"{args.runs} runs, each a fresh process (`bench/csv_speed.py --runs {args.runs}`).",

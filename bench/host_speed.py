@@ -183,7 +183,7 @@ def main(argv=None):
               f"of CPU each ({os.cpu_count()} cores, shared with whatever else runs: a thread's CPU "
               "time well below its wall time means the cores were busy elsewhere, not a lock). "
               f"The 1-minute load average was {load0[0]:.2f} before the thread runs and "
-              f"{load1[0]:.2f} after them.",
+              f"{load1[0]:.2f} after them (these runs included).",
               ]
     text = "\n".join(lines) + "\n"
     print(text)
