@@ -128,13 +128,13 @@ pf_status_t pf_fusion_update_imu_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3
     return pf_fusion_step_dt(f, gyr_rad_s, acc, acc, 0, dt_s);
 }
 
-static pf_vec3_t pf_row3(const float *p, uint32_t i)
+static pf_vec3_t pf_row3(const float *p, size_t i)
 {
     return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
 }
 
 /* Row k's attitude and status into the batch outputs. */
-static void pf_put_row(const pf_fusion_t *f, uint32_t k, pf_status_t st, float *q_out,
+static void pf_put_row(const pf_fusion_t *f, size_t k, pf_status_t st, float *q_out,
                        int8_t *status_out)
 {
     pf_quat_t q = pf_fusion_quat(f);
@@ -145,11 +145,11 @@ static void pf_put_row(const pf_fusion_t *f, uint32_t k, pf_status_t st, float *
     q_out[4u * k + 3u] = q.z;
 }
 
-void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                             const float *mag, const uint8_t *mag_new, float *q_out,
                             int8_t *status_out)
 {
-    uint32_t k;
+    size_t k;
     PF_ASSERT(f != 0);
 #if PF_FUSION_PAPER && !PF_FIXED
     if (f->mode == PF_FUSION_MODE_PAPER) {
@@ -169,11 +169,11 @@ void pf_fusion_update_batch(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s, 
     }
 }
 
-void pf_fusion_update_batch_dt(pf_fusion_t *f, uint32_t n, const float *gyr_rad_s,
+void pf_fusion_update_batch_dt(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
                                const float *acc, const float *mag, const uint8_t *mag_new,
                                const float *dt_s, float *q_out, int8_t *status_out)
 {
-    uint32_t k;
+    size_t k;
     PF_ASSERT(f != 0 && dt_s != 0);
     for (k = 0u; k < n; ++k) {
         pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);

@@ -22,6 +22,37 @@
 
 static const pf_paper_params_t pf_paper_defaults = PF_PAPER_PARAMS_DEFAULT;
 
+/* sin and cos of x, |x| <= pi/4, from their Taylor series to x^11 and x^12
+ * (the first terms dropped are below 7e-12), by Horner's rule. */
+static void pf_sincos_small(float x, float *s, float *c)
+{
+    float x2 = x * x;
+    *s = x * (1.0f - x2 * (1.6666667e-1f - x2 * (8.3333333e-3f - x2 * (1.9841270e-4f -
+             x2 * (2.7557319e-6f - x2 * 2.5052108e-8f)))));
+    *c = 1.0f - x2 * (0.5f - x2 * (4.1666668e-2f - x2 * (1.3888889e-3f - x2 * (2.4801587e-5f -
+             x2 * (2.7557319e-7f - x2 * 2.0876757e-9f)))));
+}
+
+/* sin and cos of a dip x in [-pi/2, pi/2] from IEEE + - * / only, not
+ * libm's sinf / cosf, whose last bit differs between C libraries: the
+ * reference field, and so every output of a filter given its inclination,
+ * is then the same on the host and on the firmware (tests/test_cores.py).
+ * Beyond pi/4 from the complement y = pi/2 - |x|, taken as
+ * (float(pi/2) - |x|) + (pi/2 - float(pi/2)): the first difference is
+ * exact (Sterbenz), so a dip near 90 deg keeps its small cosine to a few
+ * units in its last place (tests/test_fusion_dip.py). */
+static void pf_sincos_dip(float x, float *s, float *c)
+{
+    float ax = pf_absf(x), sy, cy;
+    if (ax <= 0.78539819f) {
+        pf_sincos_small(x, s, c);
+        return;
+    }
+    pf_sincos_small((1.5707964f - ax) + -4.3711390e-8f, &sy, &cy);
+    *s = pf_lt0(x) ? -cy : cy;
+    *c = sy;
+}
+
 pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *params)
 {
     const pf_paper_params_t *p = params;
@@ -55,8 +86,8 @@ pf_status_t pf_paper_init(pf_paper_t *f, float dt_s, const pf_paper_params_t *pa
     s->ref = pf_paper_ref_from_dip(0.0f, 1.0f);
     if (pf_isfinite(p->inclination_rad)) {
         /* Trigonometry once at init, never per sample. */
-        float si = sinf(p->inclination_rad);
-        float ci = cosf(p->inclination_rad);
+        float si, ci;
+        pf_sincos_dip(p->inclination_rad, &si, &ci);
         if (ci > 1.0e-3f) {
             s->ref = pf_paper_ref_from_dip(si, ci);
             s->flags = PF_ATT_REF;
@@ -434,18 +465,18 @@ pf_status_t pf_paper_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc
  * statuses are 320 bytes of stack. */
 #define PF_BATCH_BLOCK 16u
 
-static pf_vec3_t pf_row3(const float *p, uint32_t i)
+static pf_vec3_t pf_row3(const float *p, size_t i)
 {
     return pf_vec3(p[3u * i], p[3u * i + 1u], p[3u * i + 2u]);
 }
 
-void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                            const float *mag, const uint8_t *mag_new, float *q_out,
                            int8_t *status_out)
 {
     pf_quat_t q_am[PF_BATCH_BLOCK];
     pf_status_t st_am[PF_BATCH_BLOCK];
-    uint32_t i0, i, m;
+    size_t i0, i, m;
     PF_ASSERT(f != 0);
     for (i0 = 0u; i0 < n; i0 += PF_BATCH_BLOCK) {
         int pre = (mag != 0) && (f->state.flags & PF_ATT_REF) != 0u;
@@ -461,7 +492,7 @@ void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, co
             }
         }
         for (i = 0u; i < m; ++i) {
-            uint32_t k = i0 + i;
+            size_t k = i0 + i;
             pf_status_t st;
             pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
             if (mag == 0 || (mag_new != 0 && !mag_new[k])) {

@@ -17,6 +17,7 @@
 #ifndef PF_PAPER_H
 #define PF_PAPER_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "pf_attitude.h"
@@ -90,7 +91,7 @@ pf_status_t pf_paper_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t ac
  * acc/mag attitudes of 16 samples are computed ahead (they do not depend on
  * the state), which a pipelined host core overlaps; bit-identical to the
  * per-sample calls. */
-void pf_paper_update_batch(pf_paper_t *f, uint32_t n, const float *gyr_rad_s, const float *acc,
+void pf_paper_update_batch(pf_paper_t *f, size_t n, const float *gyr_rad_s, const float *acc,
                            const float *mag, const uint8_t *mag_new, float *q_out,
                            int8_t *status_out);
 
@@ -106,8 +107,8 @@ pf_status_t pf_paper_update_dt(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc
 /* pf_paper_update and pf_paper_update_imu with Q30 integer internals
  * (pf_paper_fx.c): same contract, statuses and state. The 9-axis step
  * needs the reference field (PF_ATT_REF): before it is known, call the
- * float step (pf_fusion.c does). Gyro samples outside the integer envelope
- * run the float gyro step. */
+ * float step (pf_fusion.c does). A sample outside the integer envelope
+ * (pf_paper_fx.c) runs the float step from the same state. */
 pf_status_t pf_paper_fx_update(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag);
 pf_status_t pf_paper_fx_update_imu(pf_paper_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc);
 

@@ -227,7 +227,7 @@ cdef class FusionCore:
                      float[:, ::1] q_out, int8_t[::1] status_out, const float[::1] dt_s=None):
         """pf_fusion_update_batch (dt_s None) or pf_fusion_update_batch_dt;
         mag and use_mag may be None (6-axis steps throughout)."""
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
+        cdef size_t n = <size_t>gyr.shape[0]
         cdef const float *m = NULL
         cdef const uint8_t *u = NULL
         cdef const float *d = NULL
@@ -265,8 +265,8 @@ cdef class FusionCore:
         cdef float m[768]
         cdef float d[256]
         cdef float q[1024]
-        cdef uint32_t n = <uint32_t>gyr.shape[0]
-        cdef uint32_t i0 = 0, bs, k, j
+        cdef size_t n = <size_t>gyr.shape[0]
+        cdef size_t i0 = 0, bs, k, j
         cdef bint have_mag = mag is not None
         cdef bint have_dt = dt_s is not None
         cdef const uint8_t *u
