@@ -51,6 +51,8 @@ def as_float32_rows(value: Any, name: str, width: int, n: Optional[int] = None,
         raise TypeError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
     if arr.ndim == 1 and allow_1d and arr.shape[0] == width:
         arr = arr.reshape(1, width)
+    if arr.ndim == 1 and arr.shape[0] == 0:
+        arr = arr.reshape(0, width)  # an empty sequence ([]): no rows
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name}: expected shape (N, {width}), got {arr.shape}")
     if n is not None and arr.shape[0] != n:

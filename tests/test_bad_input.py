@@ -378,3 +378,17 @@ def test_empty_batch(Fusion):
     f = Fusion(0.01)
     q, st = f.update_batch(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     assert q.shape == (0, 4) and st.shape == (0,)
+
+
+def test_empty_inputs_are_zero_rows(Fusion):
+    """An empty list is no samples, as an empty (0, 3) array is: an empty
+    result and the state unchanged, in both forms and with periods."""
+    f = Fusion(0.005)
+    before = f.state_bytes()
+    for gyr in ([], np.zeros((0, 3)), np.zeros((0, 3), np.float32)):
+        for kw in ({}, {"dt_s": []}):
+            q, st = f.update_batch(gyr, [], [], **kw)
+            assert q.shape == (0, 4) and st.shape == (0,)
+            q, st = f.update_batch(gyr, [], **kw)
+            assert q.shape == (0, 4) and st.shape == (0,)
+    assert f.state_bytes() == before
