@@ -15,6 +15,7 @@
   C harness sources live in tests/c/ (``C_HARNESS``).
 - The fixtures ``fw`` (``tests/firmware.py``, the Cortex-M3 images built)
   and ``m3`` (the -O2 image in the emulator) of the firmware tests.
+- Child processes are started with fork(), not vfork() (see below).
 
 The tests directory is on sys.path (reference.py, reference_robust.py,
 firmware.py).
@@ -23,6 +24,7 @@ import importlib.util
 import math
 import os
 import shutil
+import subprocess
 import sys
 from dataclasses import dataclass
 from types import ModuleType
@@ -36,6 +38,14 @@ ROOT = os.path.dirname(HERE)
 CSRC = os.path.join(ROOT, "csrc")
 C_HARNESS = os.path.join(HERE, "c")
 sys.path.insert(0, HERE)
+
+# Child processes start from fork(), not vfork(): a vfork()ed child that
+# execs takes the parent's peak resident size as its own (getrusage's
+# ru_maxrss), and tests/test_counts.py maps tens of GB of address space onto
+# a few MB (every mapping of a page counts as resident), so a libFuzzer run
+# started afterwards would see that peak and stop at once as out of memory.
+# A fork()ed child starts its count from its own pages.
+subprocess._USE_VFORK = False
 
 import pyfusion  # noqa: E402
 from pyfusion import _fusion, _fusion_fx, sim  # noqa: E402

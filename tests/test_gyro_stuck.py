@@ -129,7 +129,7 @@ def test_cli_reports_stuck(tmp_path):
         fh.write("gx,gy,gz\n")
         for r in raw:
             fh.write("%d,%d,%d\n" % tuple(r))
-    r = subprocess.run([sys.executable, "-m", "pyfusion", "calibrate", str(csv)], cwd=ROOT,
-                       capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "pyfusion", "calibrate", str(csv), "--gyro-fs",
+                        "250"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 1
     assert "gyro: REFUSED" in r.stdout and "stuck" in r.stdout

@@ -272,7 +272,8 @@ def script_for(mod, calib, calib_imu):
 def without_mode(lines, expect, mode):
     """The script without the filter runs of `mode` ('paper' / 'robust'): an
     finit of that mode and the filter commands after it, up to the next
-    finit (an fbatch line is followed by its rows, one expected line each)."""
+    finit (an fbatch / fbatchdt line is followed by its rows, one expected
+    line each)."""
     out_l, out_e = [], []
     skip = False
     j = 0
@@ -282,8 +283,9 @@ def without_mode(lines, expect, mode):
         op = line.split(" ", 1)[0]
         if op == "finit":
             skip = int(line.split()[-1]) == MODES[mode]
-        filt = op in ("finit", "fupd", "fimu", "fset", "fbias", "fflags", "fbatch")
-        if op == "fbatch":
+        filt = op in ("finit", "fupd", "fimu", "fupddt", "fimudt", "fset", "fbias", "fflags",
+                      "fbatch", "fbatchdt")
+        if op in ("fbatch", "fbatchdt"):
             n = int(line.split()[1])
             block_l, block_e = lines[i:i + 1 + n], expect[j:j + n]
             i += 1 + n
