@@ -74,14 +74,14 @@ def test_corpus_is_committed():
     names = os.listdir(CORPUS)
     assert len([n for n in names if n.startswith("seed-")]) >= 50
     # the seeds cover every target (byte 0: 250 and up the IMU calibration,
-    # 8, else its value mod 8)
+    # "imu", else its value mod 9)
     targets = set()
     for n in names:
         with open(os.path.join(CORPUS, n), "rb") as fh:
             b = fh.read(1)
         t = b[0] if b else 0
-        targets.add(8 if t >= 250 else t % 8)
-    assert targets == {0, 1, 2, 3, 4, 5, 6, 7, 8}
+        targets.add("imu" if t >= 250 else t % 9)
+    assert targets == {0, 1, 2, 3, 4, 5, 6, 7, 8, "imu"}
 
 
 def test_corpus_replays_clean(fuzzer):

@@ -18,10 +18,6 @@ PKG = os.path.join(ROOT, "pyfusion")
 PYX = os.path.join(ROOT, "pyx")
 EXTENSIONS = sorted(f[:-4] for f in os.listdir(PYX) if f.startswith("_") and f.endswith(".pyx"))
 STUBS = sorted(f[:-4] for f in os.listdir(PKG) if f.endswith(".pyi"))
-# A pure-Python module keeps a .pyi only until its own annotations replace
-# it (pyfusion/fusion.py, rewritten separately); every other .pyi is an
-# extension's.
-LEGACY_STUBS = {"fusion"}
 # The modules of the API; the commands (cli_*, demo) are not an API.
 PURE = sorted(f[:-3] for f in os.listdir(PKG)
               if f.endswith(".py") and f[:-3] not in STUBS and f not in ("__init__.py", "__main__.py")
@@ -108,7 +104,7 @@ def test_stubs_are_the_extension_modules():
     assert EXTENSIONS and {"_fusion", "_fusion_fx", "_calib", "_sensors"} <= set(EXTENSIONS)
     missing = [e for e in EXTENSIONS if e not in STUBS]
     assert not missing, f"extension modules without a stub: {missing}"
-    extra = set(STUBS) - set(EXTENSIONS) - LEGACY_STUBS
+    extra = set(STUBS) - set(EXTENSIONS)
     assert not extra, f"stubs of pure-Python modules (annotate the module instead): {sorted(extra)}"
     assert os.path.exists(os.path.join(PKG, "py.typed"))
 
@@ -139,37 +135,6 @@ def test_extension_stub_matches_source_and_runtime(name):
         if params is not None:
             assert qual in src, f"{name}.pyi declares {qual}(), not a def of pyx/{name}.pyx"
             assert params == src[qual], f"{name}.{qual}: stub {params} != pyx {src[qual]}"
-
-
-@pytest.mark.parametrize("name", sorted(s for s in STUBS if s in LEGACY_STUBS))
-def test_legacy_stub_matches_runtime(name):
-    """A pure-Python module's .pyi that is still there matches the module:
-    every public name declared, every declared function and method with the
-    runtime's parameter names."""
-    mod = importlib.import_module("pyfusion." + name)
-    defs = stub_defs(name)
-    for public in getattr(mod, "__all__", []):
-        assert public in defs, f"pyfusion.{name}.{public} is missing from {name}.pyi"
-    for qual, params in defs.items():
-        if params is None or qual.split(".")[-1].startswith("__") and qual.split(".")[-1] != "__init__":
-            continue
-        obj = mod
-        for part in qual.split("."):
-            obj = getattr(obj, part, None)
-            if obj is None:
-                break
-        assert obj is not None, f"{name}.pyi declares {qual}, which does not exist"
-        if isinstance(obj, property) or not callable(obj):
-            continue
-        try:
-            sig = inspect.signature(obj)
-        except (TypeError, ValueError):
-            continue
-        runtime = [p.name if p.kind != p.VAR_KEYWORD else "**" + p.name
-                   for p in sig.parameters.values() if p.kind != p.VAR_POSITIONAL]
-        if runtime and runtime[0] in ("self", "cls"):
-            runtime = runtime[1:]
-        assert [p for p in params] == runtime, f"{name}.{qual}: stub {params} != runtime {runtime}"
 
 
 def _public_functions(tree):

@@ -184,6 +184,35 @@ static pf_status_t direct_step(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_ma
 #endif
 }
 
+/* direct_step with a period per sample: the mode's own _dt step (the
+ * integer twin under PF_FIXED where the dispatch takes it). */
+static pf_status_t direct_step_dt(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use_mag, float dt_s)
+{
+    if (direct_mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update_dt(&robust, g, a, m, use_mag, dt_s);
+#else
+        /* and as its contract states it, on a copy: pf_robust_update with
+         * pf_robust_coef_dt's coefficients for the call, the init's after */
+        static pf_robust_t twin;
+        pf_status_t st, st_twin;
+        memcpy(&twin, &robust, sizeof twin);
+        st_twin = pf_robust_coef_dt(&twin.coef, dt_s);
+        if (st_twin == PF_OK) st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        memcpy(&twin.coef, &robust.coef, sizeof twin.coef);
+        st = pf_robust_update_dt(&robust, g, a, m, use_mag, dt_s);
+        if (st != st_twin || memcmp(&twin, &robust, sizeof twin)) printf(" DIRECT");
+        return st;
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag || (paper.state.flags & PF_ATT_REF)) {
+        return pf_paper_fx_update_dt(&paper, g, a, m, use_mag, dt_s);
+    }
+#endif
+    return pf_paper_update_dt(&paper, g, a, m, use_mag, dt_s);
+}
+
 /* The mode struct of the dispatch's filter equals the direct one, byte for
  * byte (both are static, so their padding starts equal). */
 static void direct_check(const pf_fusion_t *f, pf_status_t want, pf_status_t got)
@@ -312,6 +341,20 @@ int main(void)
             printf("%d", (int)st);
             pq(pf_fusion_quat(&filt));
             direct_check(&filt, st, direct_step(g, a, a, 0));
+        } else if (!strcmp(op, "fupddt")) {
+            pf_vec3_t g = rv(), a = rv(), m = rv();
+            float d = rf();
+            pf_status_t st = pf_fusion_update_dt(&filt, g, a, m, d);
+            printf("%d", (int)st);
+            pq(pf_fusion_quat(&filt));
+            direct_check(&filt, st, direct_step_dt(g, a, m, 1, d));
+        } else if (!strcmp(op, "fimudt")) {
+            pf_vec3_t g = rv(), a = rv();
+            float d = rf();
+            pf_status_t st = pf_fusion_update_imu_dt(&filt, g, a, d);
+            printf("%d", (int)st);
+            pq(pf_fusion_quat(&filt));
+            direct_check(&filt, st, direct_step_dt(g, a, a, 0, d));
         } else if (!strcmp(op, "fset")) {
             pf_quat_t q = rq();
             pf_status_t st = pf_fusion_set_quat(&filt, q);
@@ -320,15 +363,18 @@ int main(void)
             direct_check(&filt, st, direct_mode == PF_FUSION_MODE_ROBUST
                                         ? pf_robust_set_quat(&robust, q)
                                         : pf_paper_set_quat(&paper, q));
-        } else if (!strcmp(op, "fbatch")) {
-            /* heap buffers of exactly n rows, so ASan sees any overrun */
+        } else if (!strcmp(op, "fbatch") || !strcmp(op, "fbatchdt")) {
+            /* heap buffers of exactly n rows, so ASan sees any overrun;
+             * fbatchdt rows end with their period */
+            int with_dt = !strcmp(op, "fbatchdt");
             uint32_t n = (uint32_t)ri(), i, k;
             int use_mag = (int)ri();
             float *g = malloc(3u * n * sizeof *g + 1u), *a = malloc(3u * n * sizeof *a + 1u);
             float *m = malloc(3u * n * sizeof *m + 1u), *q = malloc(4u * n * sizeof *q + 1u);
             uint8_t *nw = malloc(n + 1u);
             int8_t *st = malloc(n + 1u);
-            if (!g || !a || !m || !q || !nw || !st) return 2;
+            float *dts = malloc(n * sizeof *dts + 1u);
+            if (!g || !a || !m || !q || !nw || !st || !dts) return 2;
             for (i = 0u; i < n; ++i) {
                 if (!fgets(line, sizeof line, stdin)) return 3;
                 (void)strtok(line, " \t\r\n"); /* "row" */
@@ -336,11 +382,17 @@ int main(void)
                 for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
                 for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
                 nw[i] = (uint8_t)ri();
+                if (with_dt) dts[i] = rf();
             }
-            pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
-                                   use_mag == 2 ? nw : NULL, q, st);
+            if (with_dt) {
+                pf_fusion_update_batch_dt(&filt, n, g, a, use_mag ? m : NULL,
+                                          use_mag == 2 ? nw : NULL, dts, q, st);
+            } else {
+                pf_fusion_update_batch(&filt, n, g, a, use_mag ? m : NULL,
+                                       use_mag == 2 ? nw : NULL, q, st);
+            }
 #if !PF_FIXED
-            if (direct_mode == PF_FUSION_MODE_PAPER) {
+            if (direct_mode == PF_FUSION_MODE_PAPER && !with_dt) {
                 /* the paper mode's own batch, into the same buffers' copy */
                 float *q2 = malloc(4u * n * sizeof *q2 + 1u);
                 int8_t *st2 = malloc(n + 1u);
@@ -357,7 +409,9 @@ int main(void)
                     pf_vec3_t gi = pf_vec3(g[3u * i], g[3u * i + 1u], g[3u * i + 2u]);
                     pf_vec3_t ai = pf_vec3(a[3u * i], a[3u * i + 1u], a[3u * i + 2u]);
                     pf_vec3_t mi = um ? pf_vec3(m[3u * i], m[3u * i + 1u], m[3u * i + 2u]) : ai;
-                    if ((int8_t)direct_step(gi, ai, mi, um) != st[i]) direct_mode = 98u;
+                    pf_status_t sd = with_dt ? direct_step_dt(gi, ai, mi, um, dts[i])
+                                             : direct_step(gi, ai, mi, um);
+                    if ((int8_t)sd != st[i]) direct_mode = 98u;
                 }
             }
             for (i = 0u; i < n; ++i) {
@@ -367,7 +421,7 @@ int main(void)
                 if (i + 1u < n) printf("\n");
             }
             if (direct_mode == 98u) direct_mode = 99u;
-            free(g); free(a); free(m); free(q); free(nw); free(st);
+            free(g); free(a); free(m); free(q); free(nw); free(st); free(dts);
         } else if (!strcmp(op, "mpu")) {
             uint8_t b[14];
             pf_mpu6050_scale_t s;
