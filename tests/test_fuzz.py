@@ -84,8 +84,8 @@ def test_corpus_is_committed():
     assert targets == {0, 1, 2, 3, 4, 5, 6, 7, 8, "imu"}
 
 
-def test_corpus_replays_clean(fuzzer):
-    res = run(fuzzer, "-runs=0", CORPUS, timeout=300)
+def test_corpus_replays_clean(fuzzer, tmp_path):
+    res = run(fuzzer, "-runs=0", f"-artifact_prefix={tmp_path}/", CORPUS, timeout=300)
     assert res.returncode == 0, res.stderr[-4000:]
     m = re.search(r"INITED cov: (\d+) ft: (\d+)", res.stderr)
     assert m, res.stderr[-2000:]

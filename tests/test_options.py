@@ -231,9 +231,10 @@ def test_invalid_options_are_refused(name, tmp_path):
 
 # ---- 2. the fuzz corpus under the sanitizers -----------------------------------------
 
-def test_fuzz_corpus_replays_clean(variant):
+def test_fuzz_corpus_replays_clean(variant, tmp_path):
     variant.sanitizer_builds()
-    res = run([variant.fuzz, "-runs=0", "-detect_leaks=0", CORPUS], timeout=600,
+    res = run([variant.fuzz, "-runs=0", "-detect_leaks=0", f"-artifact_prefix={tmp_path}/", CORPUS],
+              timeout=600,
               env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))
     assert res.returncode == 0, res.stderr[-4000:]
     assert "INITED" in res.stderr
