@@ -34,7 +34,8 @@ def as_float32_rows(value: Any, name: str, width: int, n: Optional[int] = None,
                     allow_1d: bool = True) -> NDArray[np.float32]:
     """Return ``value`` as a C-contiguous float32 array of shape (N, width).
 
-    A 1-D input of length ``width`` is taken as one row when ``allow_1d``.
+    A 1-D input of length ``width`` is taken as one row when ``allow_1d``;
+    without it, an empty 1-D input ([]) is no rows.
     Raises TypeError for non-numeric or masked input and ValueError for a
     wrong shape or a length different from ``n``.
     """
@@ -51,8 +52,8 @@ def as_float32_rows(value: Any, name: str, width: int, n: Optional[int] = None,
         raise TypeError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
     if arr.ndim == 1 and allow_1d and arr.shape[0] == width:
         arr = arr.reshape(1, width)
-    if arr.ndim == 1 and arr.shape[0] == 0:
-        arr = arr.reshape(0, width)  # an empty sequence ([]): no rows
+    if arr.ndim == 1 and arr.shape[0] == 0 and not allow_1d:
+        arr = arr.reshape(0, width)  # rows only: an empty sequence ([]) is no rows
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name}: expected shape (N, {width}), got {arr.shape}")
     if n is not None and arr.shape[0] != n:

@@ -22,7 +22,7 @@ ATAN2_MAX_ERR_RAD = float(_fusion.ATAN2F_MAX_ERR_RAD)
 
 def _rows(q: ArrayLike, name: str = "q") -> Tuple[NDArray[np.float32], bool]:
     arr = as_float32_rows(q, name, 4)
-    return arr, np.ndim(q) == 1 and arr.shape[0] == 1  # one [w, x, y, z]; [] is no rows
+    return arr, np.ndim(q) == 1
 
 
 def euler_of(core: ModuleType, q: ArrayLike, degrees: bool = False) -> NDArray[np.float64]:
