@@ -1,7 +1,7 @@
 # pyfusion: the two commands of the README do all set-up on a fresh clone.
 #   make demo   - run the main job (simulated experiments through the C filter)
 #   make test   - install what is missing, build, run every test
-# Other targets: build, bench, firmware, clean.
+# Other targets: build, bench, firmware, docs, clean.
 
 PY      ?= python3
 VENV    := .venv
@@ -10,9 +10,9 @@ STAMP   := $(VENV)/.stamp-deps
 # Extras the tests need (scipy/hypothesis for references, unicorn & co for the
 # emulated Cortex-M3, pyserial and matplotlib for the device tools' end-to-end
 # test); bench adds the peer libraries measured against.
-EXTRAS  ?= test,firmware,device,plot
+EXTRAS  ?= test,firmware,device,plot,docs
 
-.PHONY: demo test build bench firmware sysdeps deps clean
+.PHONY: demo test build bench firmware docs sysdeps deps clean
 
 $(VPY):
 	$(PY) -m venv $(VENV)
@@ -48,6 +48,7 @@ bench: sysdeps
 	$(VPY) -m pip install -q --disable-pip-version-check ".[bench]" --no-build-isolation --no-deps >/dev/null 2>&1 || true
 	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
 	$(VPY) bench/host_speed.py
+	$(VPY) bench/csv_speed.py
 	$(MAKE) firmware
 	$(MAKE) -C bench/cortex_m3 cores
 	$(VPY) bench/cortex_m3/m3bench.py --no-build
@@ -59,5 +60,15 @@ bench: sysdeps
 firmware: sysdeps
 	$(MAKE) -C bench/cortex_m3
 
+# The API reference from the numpydoc docstrings (docs/api/ -> docs/_build/html):
+# installs the docs extra of pyproject.toml (Sphinx, numpydoc) into .venv,
+# which make test does not need.
+DOCS_REQS = $(VPY) -c "import re; t = open('pyproject.toml').read(); \
+	print(' '.join(re.findall(r'\"([^\"]+)\"', re.search(r'^docs = \[(.*)\]', t, re.M).group(1))))"
+docs: build
+	@$(VPY) -m pip install -q --disable-pip-version-check $$($(DOCS_REQS))
+	$(VPY) -m sphinx -q -W -E -b html docs/api docs/_build/html
+	@echo "docs/_build/html/index.html"
+
 clean:
-	rm -rf build pyfusion/*.so pyx/*.c .build.lock
+	rm -rf build pyfusion/*.so pyx/*.c .build.lock docs/_build

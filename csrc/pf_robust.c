@@ -212,7 +212,6 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->g2 = 0.0f;
     s->k_acc_g = 0.0f;
     s->k_acc_w = c->k_acc;
-    s->b_w = c->b_lp;
     s->beta = 1.0f;
     s->acc_dev = 1.0f;
     s->acc_noise = 0.0f;
@@ -506,7 +505,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * the loop critically damped (pf_robust.h); a sample that leaves the
      * rest's band (a push, a tap) is taken at the still rate at once, not
      * from the next bias tick on. */
-    bl = s->b_w;
+    bl = pf_robust_b(c, s);
     kg = s->k_acc_g;
     if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
         kg *= PF_STILL_RATE;
@@ -563,6 +562,37 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                     (pf_float_bits(cE.y) & 0x7fffffffu) < lim;
         pf_robust_bias_tick(f, w, acc, &R, small ? cE.x : 0.0f, small ? cE.y : 0.0f);
     }
+    return st;
+}
+
+pf_status_t pf_robust_coef_dt(pf_robust_coef_t *c, float dt_s)
+{
+    float half, b;
+    PF_ASSERT(c != 0);
+    if (!pf_isfinite(dt_s) || !(dt_s > 0.0f)) {
+        return PF_E_PARAM;
+    }
+    /* 0.5 dt_s as init computes it, so the init's dt gives the same
+     * half_dt_s, the ratio exactly 1 and b_lp unchanged. The ratio of two
+     * positive floats is positive, or Inf (clamped to 1 below) or 0. */
+    half = 0.5f * dt_s;
+    b = c->b_lp * (half / c->half_dt_s);
+    c->b_lp = (b < 1.0f) ? b : 1.0f;
+    c->half_dt_s = half;
+    return PF_OK;
+}
+
+pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                pf_vec3_t mag, int use_mag, float dt_s)
+{
+    /* The step reads the coefficients: they hold this sample's for the
+     * call and the init's after. */
+    pf_robust_coef_t c = f->coef;
+    pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
+    if (st == PF_OK) {
+        st = pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    f->coef = c;
     return st;
 }
 

@@ -243,7 +243,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
           pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
           pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(s->k_acc_w, 24, 30, &kacc) &&
-          pf_fx_in(s->b_w, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          pf_fx_in(pf_robust_b(c, s), 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
           (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
                         pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
@@ -399,4 +399,18 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
                             small ? pf_fx_to_float(cE.y, 24) : 0.0f);
     }
     return PF_OK;
+}
+
+pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
+                                   pf_vec3_t mag, int use_mag, float dt_s)
+{
+    /* As pf_robust_update_dt; the step's envelope test sees this sample's
+     * dt / 2 and b_lp, and its float fallback uses them too. */
+    pf_robust_coef_t c = f->coef;
+    pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
+    if (st == PF_OK) {
+        st = pf_robust_fx_update(f, gyr_rad_s, acc, mag, use_mag);
+    }
+    f->coef = c;
+    return st;
 }

@@ -294,10 +294,6 @@ static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
     }
     s->beta = beta;
     s->k_acc_w = c->k_acc * beta;
-    s->b_w = c->b_lp * beta;
-    if (!(s->b_w < 1.0f)) {
-        s->b_w = 1.0f;
-    }
     pf_robust_gref_set(f, s->g2);
     return dv;
 }

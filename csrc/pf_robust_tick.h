@@ -86,6 +86,14 @@ PF_INLINE int pf_robust_acc_dist(const pf_robust_coef_t *c, float n2a, float g2)
     return n2a > c->acc_hi * g2 || n2a < c->acc_lo * g2;
 }
 
+/* The earth-frame low-pass's coefficient for this sample: b_lp (its
+ * period's, pf_robust_coef_dt) times the loops' speed-up, at most 1. */
+PF_INLINE float pf_robust_b(const pf_robust_coef_t *c, const pf_robust_state_t *s)
+{
+    float b = c->b_lp * s->beta;
+    return (b < 1.0f) ? b : 1.0f;
+}
+
 /* 1 when |a|^2 = n2a (positive, finite) is within (1 + rest_acc)^2 of the
  * reference g2, compared on the floats' bit patterns (pf_robust.c). */
 PF_INLINE int pf_robust_near_g(const pf_robust_coef_t *c, float n2a, float g2)

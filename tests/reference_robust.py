@@ -390,7 +390,6 @@ def boost(s, c, acc, w2, mg):
         beta = math.sqrt(1.0 + x) if mg.lt(x, BOOST_MAX * BOOST_MAX - 1.0) else BOOST_MAX
     s["beta"] = beta
     s["k_acc_w"] = c["k_acc"] * beta
-    s["b_w"] = min(c["b_lp"] * beta, 1.0)
     gref_set(s, c, s["g2"])
     return dv
 
@@ -550,7 +549,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         flags |= FLAG_ACC_DIST
     # still: the loop slower (b and k); at rest, on a sample with the
     # rest's |a|, k only (critically damped)
-    bl, kg = s["b_w"], s["k_acc_g"]
+    bl, kg = min(c["b_lp"] * s["beta"], 1.0), s["k_acc_g"]
     if flags & (FLAG_STILL | FLAG_REST):
         kg *= STILL_RATE
         if not (flags & FLAG_REST and near_g(c, n2a, s["g2"])):

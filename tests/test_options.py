@@ -231,9 +231,10 @@ def test_invalid_options_are_refused(name, tmp_path):
 
 # ---- 2. the fuzz corpus under the sanitizers -----------------------------------------
 
-def test_fuzz_corpus_replays_clean(variant):
+def test_fuzz_corpus_replays_clean(variant, tmp_path):
     variant.sanitizer_builds()
-    res = run([variant.fuzz, "-runs=0", "-detect_leaks=0", CORPUS], timeout=600,
+    res = run([variant.fuzz, "-runs=0", "-detect_leaks=0", f"-artifact_prefix={tmp_path}/", CORPUS],
+              timeout=600,
               env=dict(os.environ, ASAN_OPTIONS="detect_leaks=0"))
     assert res.returncode == 0, res.stderr[-4000:]
     assert "INITED" in res.stderr
@@ -272,7 +273,8 @@ def script_for(mod, calib, calib_imu):
 def without_mode(lines, expect, mode):
     """The script without the filter runs of `mode` ('paper' / 'robust'): an
     finit of that mode and the filter commands after it, up to the next
-    finit (an fbatch line is followed by its rows, one expected line each)."""
+    finit (an fbatch / fbatchdt line is followed by its rows, one expected
+    line each)."""
     out_l, out_e = [], []
     skip = False
     j = 0
@@ -282,8 +284,9 @@ def without_mode(lines, expect, mode):
         op = line.split(" ", 1)[0]
         if op == "finit":
             skip = int(line.split()[-1]) == MODES[mode]
-        filt = op in ("finit", "fupd", "fimu", "fset", "fref", "fbias", "fflags", "fbatch")
-        if op == "fbatch":
+        filt = op in ("finit", "fupd", "fimu", "fupddt", "fimudt", "fset", "fref", "fbias",
+                      "fflags", "fbatch", "fbatchdt")
+        if op in ("fbatch", "fbatchdt"):
             n = int(line.split()[1])
             block_l, block_e = lines[i:i + 1 + n], expect[j:j + n]
             i += 1 + n

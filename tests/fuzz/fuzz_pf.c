@@ -30,6 +30,11 @@
  *     onto +z, pf_att_heading turns the horizontal field onto +y,
  *     pf_att_set_quat accepts exactly the finite q with 1e-30 <= |q|^2 < Inf
  *     (a unit q and the TILT / HEADING flags) and else writes nothing;
+ *   - with a period per sample (target 8), a period not finite or <= 0 is
+ *     refused (PF_E_PARAM, state untouched), pf_fusion_update_batch_dt
+ *     gives the bits of pf_fusion_update_dt, the mode's own _dt step gives
+ *     the dispatch's, and pf_robust_update_dt is pf_robust_coef_dt's
+ *     coefficients around pf_robust_update;
  *   - a calibration solve that returns PF_OK gives finite parameters and
  *     quality figures (and a positive definite / positive gain result);
  *   - parsed sensor samples are finite, and the HMC5883L field is NaN
@@ -251,7 +256,7 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
                          s->q_lp.y, s->q_lp.z, s->lpx, s->lpy, s->g2, s->h_ref, s->v_ref,
                          s->h_new, s->v_new, s->head_rate, s->scale, s->sr_x, s->sr_y,
                          s->sr_pow, s->mag_delay, s->delay_pow, s->rest_n, s->head_n,
-                         s->beta, s->b_w, s->acc_dev, s->acc_noise };
+                         s->beta, s->acc_dev, s->acc_noise };
     /* gains and the |a| gate: >= 0, and +Inf only as the overflow of an
      * extreme parameter (a time constant below 1e-38 s, acc_reject beyond
      * 1e19), which the steps take as an unlimited gain (the increment's
@@ -285,8 +290,7 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
           "%s: gyro model scale %g delay %g pow %g %g rest_n %g acc dev %g noise %g", what,
           (double)s->scale, (double)s->mag_delay, (double)s->sr_pow, (double)s->delay_pow,
           (double)s->rest_n, (double)s->acc_dev, (double)s->acc_noise);
-    CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX && s->b_w >= 0.0f && s->b_w <= 1.0f,
-          "%s: speed-up %g, b %g", what, (double)s->beta, (double)s->b_w);
+    CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX, "%s: speed-up %g", what, (double)s->beta);
     /* the heading gain: k_mag at least (times the speed-up), at most one
      * over a tick after a fast start */
     CHECK(!(s->k_head < c->k_mag) && (s->k_head <= c->k_mag * PF_BOOST_MAX * 1.0001f ||
@@ -408,7 +412,7 @@ static void batch_flush(batch_t *b, const pf_fusion_t *now)
         pf_vec3_t bias, lin;
         memcpy(&f, &b->start, sizeof f);
         pf_fusion_update_batch_ex(&f, b->n, b->gyr, b->acc, b->no_mag ? 0 : b->mag,
-                                  b->all_mag ? 0 : b->mag_new, q, st, fo, bo, lo);
+                                  b->all_mag ? 0 : b->mag_new, 0, q, st, fo, bo, lo);
         for (i = 0u; i < b->n; ++i) {
             CHECK(st[i] == b->st[i] && memcmp(&q[4u * i], &b->q[4u * i], 4u * sizeof(float)) == 0,
                   "batch_ex row %u differs from the per-sample path", i);
@@ -518,6 +522,44 @@ static pf_status_t direct_update(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_
 #else
     return use_mag ? pf_paper_update(&d->paper, g, a, m) : pf_paper_update_imu(&d->paper, g, a);
 #endif
+}
+
+/* direct_update with a period per sample: the mode's own _dt step (the
+ * integer one where pf_fusion.c takes it). In the float build the robust
+ * step is also run as its contract states it, pf_robust_update with
+ * pf_robust_coef_dt's coefficients for the call and the init's after, on a
+ * copy: the same status and bytes. */
+static pf_status_t direct_update_dt(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_vec3_t m,
+                                    int use_mag, float dt)
+{
+    if (d->mode == 99u) {
+        return PF_OK; /* not compared */
+    }
+    if (d->mode == PF_FUSION_MODE_ROBUST) {
+#if PF_FIXED
+        return pf_robust_fx_update_dt(&d->robust, g, a, m, use_mag, dt);
+#else
+        static pf_robust_t twin;
+        pf_status_t st, st_twin;
+        memcpy(&twin, &d->robust, sizeof twin);
+        st_twin = pf_robust_coef_dt(&twin.coef, dt);
+        if (st_twin == PF_OK) {
+            st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        }
+        memcpy(&twin.coef, &d->robust.coef, sizeof twin.coef);
+        st = pf_robust_update_dt(&d->robust, g, a, m, use_mag, dt);
+        CHECK(st == st_twin && memcmp(&twin, &d->robust, sizeof twin) == 0,
+              "pf_robust_update_dt (status %d) is not pf_robust_coef_dt + pf_robust_update "
+              "(status %d), period %a", st, st_twin, (double)dt);
+        return st;
+#endif
+    }
+#if PF_FIXED
+    if (!use_mag || (d->paper.state.flags & PF_ATT_REF)) {
+        return pf_paper_fx_update_dt(&d->paper, g, a, m, use_mag, dt);
+    }
+#endif
+    return pf_paper_update_dt(&d->paper, g, a, m, use_mag, dt);
 }
 
 static void direct_check(const direct_t *d, const pf_fusion_t *f, pf_status_t want,
@@ -759,6 +801,70 @@ static void fuzz_attitude(cursor_t *c)
     } else {
         CHECK(st == PF_E_PARAM && flags == f0 && out.w == 7.0f && out.x == 7.0f,
               "att_set_quat took an unusable q");
+    }
+}
+
+/* ---- target 8: the filter with a period per sample ---------------------------- */
+
+/* pf_fusion_update_dt / _imu_dt with fuzzed periods (0, negative, NaN, Inf,
+ * denormal, huge and plausible ones): a period not finite or <= 0 gives
+ * PF_E_PARAM and leaves the state bit-identical; any other gives a status
+ * of pf_fusion_update / _imu and a unit attitude; each row, replayed from the
+ * state before it through pf_fusion_update_batch_dt, gives the same bits, and
+ * the mode's own API on a filter of its own the same status and state. */
+static void fuzz_fusion_dt(cursor_t *c)
+{
+    static pf_fusion_t f, before;
+    static direct_t d;
+    pf_fusion_params_t p;
+    pf_status_t st;
+    pf_quat_t pose = pf_quat_identity();
+    pf_vec3_t g = pf_vec3(0.0f, 0.0f, 0.0f), a = pf_vec3(0.0f, 0.0f, 9.80665f),
+              m = pf_vec3(0.0f, 29.2f, -45.6f);
+    uint32_t steps = 0u;
+    float dt = 0.005f;
+
+    fuzz_params(c, &p);
+    st = pf_fusion_init(&f, &p);
+    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    direct_check(&d, &f, st, direct_init(&d, &p), "init");
+    while (more(c) && steps < 20000u) {
+        uint8_t op = u8(c);
+        int use_mag = (op & 8u) != 0u, ok_dt;
+        float q[4], fa[3], fg[3], fm[3];
+        int8_t st_b;
+        uint8_t nw = 1u;
+        switch (op & 7u) {
+        case 0: g = vec3(c); break;
+        case 1: a = vec3(c); break;
+        case 2: m = vec3(c); break;
+        case 3: dt = f32(c); break;                          /* any bits */
+        case 4: dt = 0.005f * (1.0f + (float)(int8_t)u8(c) / 128.0f); break; /* jitter */
+        default: plausible(c, &pose, &g, &a, &m); break;
+        }
+        ok_dt = isfinite(dt) && dt > 0.0f;
+        memcpy(&before, &f, sizeof f);
+        st = use_mag ? pf_fusion_update_dt(&f, g, a, m, dt) : pf_fusion_update_imu_dt(&f, g, a, dt);
+        if (!ok_dt) {
+            CHECK(st == PF_E_PARAM, "period %a: status %d", (double)dt, st);
+            CHECK(memcmp(&before, &f, sizeof f) == 0, "period %a refused but the state changed",
+                  (double)dt);
+        } else {
+            CHECK(use_mag ? st_update(st) : st_imu(st), "update_dt status %d", st);
+            check_unit(pf_fusion_quat(&f), "after update_dt");
+            check_state(&f, &before, "update_dt");
+        }
+        direct_check(&d, &f, st, direct_update_dt(&d, g, a, use_mag ? m : a, use_mag, dt),
+                     "update_dt");
+        put3(fg, g);
+        put3(fa, a);
+        put3(fm, m);
+        pf_fusion_update_batch_dt(&before, 1u, fg, fa, use_mag ? fm : 0, use_mag ? &nw : 0, &dt,
+                                  q, &st_b);
+        CHECK(st_b == (int8_t)st && memcmp(&before, &f, sizeof f) == 0 &&
+              same_q(pf_quat(q[0], q[1], q[2], q[3]), pf_fusion_quat(&f)),
+              "update_batch_dt differs from update_dt (period %a)", (double)dt);
+        ++steps;
     }
 }
 
@@ -1489,7 +1595,7 @@ static void fuzz_counters(cursor_t *c)
 }
 #endif
 
-/* ---- target 8: IMU calibration (first byte >= 250) ------------------------- */
+/* ---- IMU calibration (first byte >= 250) ----------------------------------- */
 
 static void fuzz_calib_imu(cursor_t *c)
 {
@@ -1619,8 +1725,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         return 0;
     }
     /* targets 0..4 as the corpus has always had them, then 5 (attitude
-     * kernels), 6 (float against fixed) and 7 (counters), modulo 8 */
-    switch (t % 8u) {
+     * kernels), 6 (float against fixed), 7 (counters) and 8 (a period per
+     * sample), modulo 9 */
+    switch (t % 9u) {
     case 0: fuzz_fusion(&c); break;
     case 1: fuzz_equations(&c); break;
     case 2: fuzz_sensors(&c); break;
@@ -1630,13 +1737,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         while (more(&c)) fuzz_attitude(&c);
         break;
     case 6: fuzz_differential(&c); break;
-    default:
+    case 7:
 #if PF_FUSION_ROBUST
         fuzz_counters(&c);
 #else
         fuzz_fusion(&c);
 #endif
         break;
+    default: fuzz_fusion_dt(&c); break;
     }
     return 0;
 }
