@@ -177,7 +177,7 @@ def _parse(rec):
     return imu, mag
 
 
-def _calibrate(rec, spans, imu, mag, notes, quick, seed=0):
+def _calibrate(rec, spans, imu, mag, notes, quick, seed=0, imu_calib=True):
     """Calibration from the session's first segments. Returns functions mapping
     parsed data to what the filter gets, and a dict describing the fits."""
     gyr_raw = imu.raw[:, 4:7]
@@ -204,7 +204,7 @@ def _calibrate(rec, spans, imu, mag, notes, quick, seed=0):
     mcal = calib.fit_ellipsoid(mag_raw[sel], field=1.0, reject=-4096)
     info.update(gyro=gcal, acc=acal, mag=mcal)
     gyro_f = gcal.apply
-    icl = _calibrate_imu(rec, quick, seed, fs_dps, notes, info)
+    icl = _calibrate_imu(rec, quick, seed, fs_dps, notes, info) if imu_calib else None
     if icl is not None:
         # the 3x3 from the hand-held session, the bias measured at rest now
         icl = icl.with_gyro_bias(gcal.bias_lsb)
@@ -423,15 +423,18 @@ def _rows(ex, quick):
     return rows
 
 
-def run(quick=False, seed=0, mode="paper"):
+def run(quick=False, seed=0, mode="paper", imu_calib=True):
     """Simulate, calibrate, fuse and measure. Returns a :class:`DemoResult`.
 
     mode "paper" is the paper's method (what its claims are about); "robust"
-    runs the package's default mode over the same simulated session."""
+    runs the package's default mode over the same simulated session.
+    imu_calib=False leaves out the gyro's scale and misalignment from the
+    hand-held session (the paper's calibration only: bias at rest, the
+    data-sheet gain)."""
     notes = []
     rec, spans = _simulate(quick, seed)
     imu, mag = _parse(rec)
-    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick, seed)
+    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick, seed, imu_calib)
     gyr = gyr_f(imu.raw[:, 4:7])
     acc = acc_f(imu.raw[:, 0:3].astype(np.float64))
     mag_ok = mag.status == 0

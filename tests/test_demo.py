@@ -251,3 +251,23 @@ def test_robust_mode_on_the_default_session():
     for claim in worse:
         assert ("* robust mode worse than the paper's method on %s: %s"
                 % (claim, demo.ROBUST_WORSE_WHY[claim])) in table
+
+
+def test_robust_dynamic_rows_with_and_without_the_gyro_scale_calibration():
+    """The demo's default session (seed 0). With the gyro's 3x3 from the
+    hand-held session (calibrate_imu), the robust mode tracks the 40 and
+    300 deg/s rows within 0.6 deg rms. Without it (the gyro's scale and
+    cross-axis errors of the data sheet left in), the robust mode, which
+    trusts its gyro for seconds, stays within 25 % of the paper's method,
+    whose 0.5 s correction follows the accelerometer in these rotations
+    about the sensor."""
+    rows = ("dynamic tracking, 40 deg/s", "dynamic tracking, 300 deg/s")
+    cal = {r.claim: r.value for r in demo.run(seed=0, mode="robust").rows}
+    for claim in rows:
+        assert cal[claim] <= 0.6, (claim, cal[claim])
+    p = {r.claim: r.value for r in demo.run(seed=0, imu_calib=False).rows}
+    r = {r.claim: r.value for r in demo.run(seed=0, mode="robust", imu_calib=False).rows}
+    for claim in rows:
+        assert r[claim] <= 1.25 * p[claim], (claim, r[claim], p[claim])
+        # the uncalibrated gyro really costs accuracy: the test sees the error it bounds
+        assert r[claim] > cal[claim], (claim, r[claim], cal[claim])
