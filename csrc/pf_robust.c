@@ -142,10 +142,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->b_lp = pf_lp_coef(dt, p->tau_acc_s / 1.41421356f);
     c->k_acc = 1.41421356f / p->tau_acc_s;
     c->k_mag = 1.0f / p->tau_mag_s;
-    {
-        float r = PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD * c->k_acc);
-        c->boost_w2 = r * r;
-    }
+    c->tick_s = tick;
     c->k_ref = pf_lp_coef(tick, PF_MAG_REF_TAU_S);
     /* The rest estimate averages its samples with the gain 1 / n (n
      * samples so far), which falls to k_rest: then it follows a drift with
@@ -212,6 +209,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->g2 = 0.0f;
     s->k_acc_g = 0.0f;
     s->k_acc_w = c->k_acc;
+    s->b_w = c->b_lp;
     s->beta = 1.0f;
     s->acc_dev = 1.0f;
     s->acc_noise = 0.0f;
@@ -505,7 +503,7 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * the loop critically damped (pf_robust.h); a sample that leaves the
      * rest's band (a push, a tap) is taken at the still rate at once, not
      * from the next bias tick on. */
-    bl = pf_robust_b(c, s);
+    bl = s->b_w;
     kg = s->k_acc_g;
     if (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) {
         kg *= PF_STILL_RATE;
@@ -590,9 +588,11 @@ pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_robust_coef_t c = f->coef;
     pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
     if (st == PF_OK) {
+        f->state.b_w = pf_robust_b(&f->coef, &f->state);
         st = pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     f->coef = c;
+    f->state.b_w = pf_robust_b(&f->coef, &f->state);
     return st;
 }
 

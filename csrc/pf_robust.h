@@ -141,9 +141,8 @@ typedef struct {
     float k_ref;          /* field reference tracking, per tick */
     float k_rest;         /* smallest rest bias averaging gain, per tick */
     float k_bias;         /* bias learning in motion, per tick (s) */
-    float boost_w2;       /* (PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD k_acc))^2: the rate's
-                             square times it is the loops' speed-up squared less 1,
-                             s^2/rad^2 */
+    float tick_s;         /* the supervisor's period: PF_ROBUST_SLOW samples of the init's
+                             dt (a step with its own period leaves it) */
     float acc_hi;         /* (1 + acc_reject)^2: |a|^2 above acc_hi g^2 is ACC_DIST */
     float acc_lo;         /* (1 - acc_reject)^2: |a|^2 below acc_lo g^2 is ACC_DIST */
     float mag_th;         /* mag_reject */
@@ -174,6 +173,7 @@ typedef struct {
     float g2;           /* reference |a|^2 */
     float k_acc_g;      /* k_acc_w / |g| */
     float k_acc_w;      /* inclination feedback gain in use: k_acc times beta, 1/s */
+    float b_w;          /* low-pass rate in use: b_lp times beta, at most 1, per sample */
     float beta;         /* the loops' speed-up for the gyro's rate (1 at rest) */
     float acc_dev;      /* | |a|^2 / g^2 - 1 | low-passed over ticks: linear acceleration */
     float acc_noise;    /* the same at rest: the accelerometer's own noise */
@@ -232,7 +232,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 
 /* pf_robust_update for a sample whose period is dt_s instead of the init's
  * (logs with jitter or gaps): the gyro increment uses dt_s / 2 and the
- * earth-frame low-pass its coefficient for dt_s (pf_robust_coef_dt); the
+ * earth-frame low-pass its coefficient for dt_s (pf_robust_coef_dt, and
+ * the state's rate in use b_w from it for the step, from the init's after); the
  * correction gains are rates (1/s), so the corrections follow dt_s too.
  * The slow supervisor's coefficients and the counters stay those of the
  * init's dt: they count samples, so bias learning, rest detection, the

@@ -228,7 +228,10 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
-    if (!pf_fx_half_dt(c->half_dt_s, &md, &sh) || g2b < 127u - 60u || g2b > 127u + 60u) {
+    /* k_mag below 6 / s (tau_mag_s above 1/6 s): every heading gain a tick
+     * can set, at most PF_HEAD_GAIN_MAX, fits the Q24 gain */
+    if (!pf_fx_half_dt(c->half_dt_s, &md, &sh) || g2b < 127u - 60u || g2b > 127u + 60u ||
+        !(pf_float_bits(c->k_mag) < 0x40c00000u)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
@@ -243,7 +246,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
           pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
           pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(s->k_acc_w, 24, 30, &kacc) &&
-          pf_fx_in(pf_robust_b(c, s), 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          pf_fx_in(s->b_w, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
           (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
                         pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
@@ -360,7 +363,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
                                  pf_vec3_dot(pf_fxv_out(r0, 30), u),
                                  pf_vec3_dot(pf_fxv_out(r1, 30), u));
             if (!pf_fx_in(pf_robust_k_head(f), 24, 30, &khead)) {
-                khead = 0; /* not reached: k_mag was converted above */
+                khead = 0; /* not reached: a tick sets at most PF_HEAD_GAIN_MAX */
             }
         }
         cE.z = pf_fx_q30(pf_fx_mul(khead, e));
@@ -409,8 +412,10 @@ pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
     pf_robust_coef_t c = f->coef;
     pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
     if (st == PF_OK) {
+        f->state.b_w = pf_robust_b(&f->coef, &f->state);
         st = pf_robust_fx_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     f->coef = c;
+    f->state.b_w = pf_robust_b(&f->coef, &f->state);
     return st;
 }

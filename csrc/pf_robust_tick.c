@@ -8,10 +8,11 @@
  */
 #include "pf_robust_tick.h"
 
-/* The tick length in s. */
+/* The tick length in s: the init's, also in a step with its own period, so
+ * that the supervisor runs on the log's nominal period (pf_robust.h). */
 static float pf_tick_s(const pf_robust_coef_t *c)
 {
-    return 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
+    return c->tick_s;
 }
 
 /* The per-tick gain of the |a| deviation's low-passes (PF_ACC_DEV_TAU_S),
@@ -74,6 +75,8 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
             kh = 1.0f / (s->head_n * T);
             if (!(kh > c->k_mag) || !pf_isfinite(kh)) {
                 kh = c->k_mag; /* also a tick too short to be a float (dt denormal) */
+            } else if (kh > PF_HEAD_GAIN_MAX) {
+                kh = (c->k_mag > PF_HEAD_GAIN_MAX) ? c->k_mag : PF_HEAD_GAIN_MAX;
             }
         }
         if (kh < c->k_mag * s->beta) {
@@ -283,7 +286,10 @@ static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
-    float x = w2 * c->boost_w2, beta = 1.0f;
+    /* (PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD k_acc))^2: the rate's square
+     * times it is the speed-up squared less 1 (s^2/rad^2) */
+    float r = PF_GYR_SCALE_TOL / (PF_BOOST_TILT_RAD * c->k_acc);
+    float x = w2 * (r * r), beta = 1.0f;
     float dv = pf_absf(pf_vec3_dot(acc, acc) / s->g2 - 1.0f);
     if (!(dv <= 1.0e30f)) {
         dv = 1.0e30f; /* |a|^2 or 1 / g^2 beyond the float range, and NaN: no gravity alone */
@@ -294,6 +300,7 @@ static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
     }
     s->beta = beta;
     s->k_acc_w = c->k_acc * beta;
+    s->b_w = pf_robust_b(c, s);
     pf_robust_gref_set(f, s->g2);
     return dv;
 }

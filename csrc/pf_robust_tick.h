@@ -56,6 +56,11 @@ extern "C" {
 #define PF_GYR_SCALE_TOL 0.03f
 #define PF_BOOST_TILT_RAD 0.0174533f
 #define PF_BOOST_MAX 8.0f
+/* The fast start's heading gain at most, 1/s: a 21 ms time constant, below
+ * any magnetometer's period (it binds from about 350 Hz on); the fixed
+ * build's Q24 gain holds it (below 64), and its integer step takes k_mag
+ * below PF_HEAD_GAIN_MAX / PF_BOOST_MAX only (pf_robust_fx.c). */
+#define PF_HEAD_GAIN_MAX 48.0f
 #define PF_ACC_DEV_TAU_S 0.5f
 #define PF_ACC_DEV_NOISE 2.0f
 
@@ -86,8 +91,9 @@ PF_INLINE int pf_robust_acc_dist(const pf_robust_coef_t *c, float n2a, float g2)
     return n2a > c->acc_hi * g2 || n2a < c->acc_lo * g2;
 }
 
-/* The earth-frame low-pass's coefficient for this sample: b_lp (its
- * period's, pf_robust_coef_dt) times the loops' speed-up, at most 1. */
+/* The earth-frame low-pass's coefficient in use (state b_w): b_lp times the
+ * loops' speed-up, at most 1. Set at each tick, and around a step with its
+ * own period (pf_robust_update_dt) from that period's b_lp and back. */
 PF_INLINE float pf_robust_b(const pf_robust_coef_t *c, const pf_robust_state_t *s)
 {
     float b = c->b_lp * s->beta;

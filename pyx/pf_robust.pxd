@@ -37,7 +37,7 @@ cdef extern from "pf_robust.h" nogil:
         float k_ref
         float k_rest
         float k_bias
-        float boost_w2
+        float tick_s
         float acc_hi
         float acc_lo
         float mag_th
@@ -62,6 +62,7 @@ cdef extern from "pf_robust.h" nogil:
         float g2
         float k_acc_g
         float k_acc_w
+        float b_w
         float beta
         float acc_dev
         float acc_noise

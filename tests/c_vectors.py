@@ -277,19 +277,22 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
                     st = core.update_imu_dt(*gk, *ak, d)
                     s.add(f"fimudt {hxs(gk)} {hxs(ak)} {hx(d)}", st, hxs(core.quat()))
             # the batch with every per-sample output (flags, bias, linear
-            # acceleration), 9-axis with a mask, bad rows included
-            sl = slice(300, 400)
+            # acceleration), 9-axis with a mask, bad rows included; 40 rows,
+            # so that the harness's heap buffers fit the Cortex-M0's 16 KB
+            # beside its static state and stack
+            sl = slice(300, 340)
             g_b, a_b, m_b = (rows(v[sl], 3) for v in (imu.gyr_rad_s, imu.acc_m_s2, mg))
             g_b[3] = NAN
             a_b[5] = 0.0
             g_b[11, 2] = 40.0  # at the gyro's rail
             new = rec.mag_new[sl].astype(np.uint8)
-            qo, so = np.empty((100, 4), np.float32), np.empty(100, np.int8)
-            fo, bo, lo = np.empty(100, np.uint32), np.empty((100, 3), np.float32), np.empty((100, 3), np.float32)
+            nb = sl.stop - sl.start
+            qo, so = np.empty((nb, 4), np.float32), np.empty(nb, np.int8)
+            fo, bo, lo = np.empty(nb, np.uint32), np.empty((nb, 3), np.float32), np.empty((nb, 3), np.float32)
             core.update_batch_ex(g_b, a_b, m_b, new, qo, so, fo, bo, lo)
-            s.lines.append("fbatchx 100 2")
-            s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]}" for i in range(100))
-            s.expect.extend(f"{so[i]} {hxs(qo[i])} {fo[i]} {hxs(bo[i])} {hxs(lo[i])}" for i in range(100))
+            s.lines.append(f"fbatchx {nb} 2")
+            s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]}" for i in range(nb))
+            s.expect.extend(f"{so[i]} {hxs(qo[i])} {fo[i]} {hxs(bo[i])} {hxs(lo[i])}" for i in range(nb))
 
     # sensors: random bursts, rails, overflow and range markers, every setting
     bursts = rng.integers(0, 256, (60, 14), dtype=np.uint8)

@@ -72,6 +72,9 @@ DELAY_MAX_S = float(np.float32(0.05))       # PF_DELAY_MAX_S
 REST_FORGET_S = 100.0                       # PF_REST_FORGET_S
 SNAP_SIN2 = float(np.float32(3.0459e-4))    # PF_SNAP_SIN2, sin^2(1 deg)
 BOOST_MAX = 8.0                             # PF_BOOST_MAX
+GYR_SCALE_TOL = 0.03                        # PF_GYR_SCALE_TOL
+HEAD_GAIN_MAX = 48.0                        # PF_HEAD_GAIN_MAX
+BOOST_TILT_RAD = 0.0174533                  # PF_BOOST_TILT_RAD
 ACC_DEV_TAU_S = 0.5                         # PF_ACC_DEV_TAU_S
 ACC_DEV_NOISE = 2.0                         # PF_ACC_DEV_NOISE
 
@@ -171,7 +174,9 @@ class _Margin:
 
 
 def _tick_s(c):
-    return 2.0 * c["half_dt_s"] * 8.0
+    """The supervisor's period: the init's (coef tick_s), also in a step with
+    its own period."""
+    return c["tick_s"]
 
 
 def gref_set(s, c, g2):
@@ -221,7 +226,10 @@ def mag_tick(s, c, flags, h, v, w2, mg):
     if s["head_n"] * t * c["k_mag"] < 1.0:
         s["head_n"] += 1.0
         kh = 1.0 / (s["head_n"] * t) if s["head_n"] * t > 0.0 else math.inf
-        kh = c["k_mag"] if not (kh > c["k_mag"]) or _overflows_f32(kh) else kh
+        if not (kh > c["k_mag"]) or _overflows_f32(kh):
+            kh = c["k_mag"]
+        elif kh > HEAD_GAIN_MAX:
+            kh = max(c["k_mag"], HEAD_GAIN_MAX)
     s["k_head"] = max(kh, c["k_mag"] * s["beta"])
     flags &= ~FLAG_MAG_DIST
     if c["mag_th"] <= 0.0:
@@ -379,7 +387,8 @@ def boost(s, c, acc, w2, mg):
     its square), while |a| stays as close to |g| as at rest; returns the
     tick sample's | |a|^2 / g^2 - 1 |."""
     t = _tick_s(c)
-    x = w2 * c["boost_w2"]
+    r = GYR_SCALE_TOL / (BOOST_TILT_RAD * c["k_acc"])
+    x = w2 * r * r
     a2 = _dot(acc, acc)
     dv = abs(a2 / s["g2"] - 1.0) if not _overflows_f32(a2) else math.inf
     if not dv <= 1.0e30 or _overflows_f32(dv):
@@ -390,6 +399,7 @@ def boost(s, c, acc, w2, mg):
         beta = math.sqrt(1.0 + x) if mg.lt(x, BOOST_MAX * BOOST_MAX - 1.0) else BOOST_MAX
     s["beta"] = beta
     s["k_acc_w"] = c["k_acc"] * beta
+    s["b_w"] = min(c["b_lp"] * beta, 1.0)
     gref_set(s, c, s["g2"])
     return dv
 

@@ -116,7 +116,7 @@ STATE_TOL = {
     "scale": (1e-7, 0.0), "sr_x": (1e-6, 0.0), "sr_y": (1e-6, 0.0), "sr_pow": (1e-6, 1e-5),
     "mag_delay": (1e-7, 0.0), "delay_pow": (1e-6, 1e-5), "rest_n": (0.0, 1e-5),
     "head_n": (0.0, 1e-6), "k_head": (0.0, 1e-5), "beta": (0.0, 1e-5),
-    "k_acc_w": (0.0, 1e-5), "acc_dev": (1e-6, 1e-5),
+    "k_acc_w": (0.0, 1e-5), "b_w": (0.0, 1e-5), "acc_dev": (1e-6, 1e-5),
     "acc_noise": (1e-6, 1e-5),
 }
 COUNTERS = ("n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "n_mag_stuck", "tick")

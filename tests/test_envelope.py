@@ -150,6 +150,46 @@ def test_gain_of_64_per_s_is_outside():
         same_step(fl, fx, g, a, M0 if k % 2 else None, f"sample {k}")
 
 
+def test_fast_heading_loop_is_outside():
+    """Robust: a heading gain k_mag = 1 / tau_mag of 6/s and more (tau_mag_s
+    = 0.1 s: 10/s; sped up to 80/s by the rate) puts every sample outside,
+    so that no gain a tick sets leaves the Q24 format; 0.2 s runs integers."""
+    for tau, outside in ((0.1, True), (0.2, False)):
+        fl, fx = pair(ROBUST, tau_mag_s=tau)
+        rng = np.random.default_rng(4)
+        differ = 0
+        for k in range(400):
+            g = W0 + rng.normal(0, 0.3, 3).astype(np.float32)
+            a = A0 + rng.normal(0, 0.3, 3).astype(np.float32)
+            m = M0 if k % 2 else None
+            if outside:
+                same_step(fl, fx, g, a, m, f"tau_mag {tau}: sample {k}")
+            else:
+                step(fl, g, a, m)
+                step(fx, g, a, m)
+                differ += bits(fl.quat()) != bits(fx.quat())
+        assert outside or differ > 100, differ
+
+
+def test_fixed_heading_gain_at_1_khz_after_the_fast_start():
+    """At 1 kHz the fast start's heading gain 1 / t (t the time since the
+    start) would be 125/s at the first tick; both builds cap it at 48/s, and
+    the fixed build's integer step corrects the heading with it (its
+    correction rate is the float build's)."""
+    fl, fx = pair(ROBUST, dt=0.001)
+    g, a, m = rotating(200, 0.001)
+    for k in range(200):
+        step(fl, g[k], a[k], m[k])
+        step(fx, g[k], a[k], m[k])
+        if k == 8:
+            assert fl.robust_state["k_head"] == pytest.approx(48.0)
+            assert fx.robust_state["k_head"] == pytest.approx(48.0)
+    cf, cx = fl.robust_state["corr"], fx.robust_state["corr"]
+    assert abs(cf["z"]) > 1e-3  # a heading correction is running
+    for ax in "xyz":
+        assert abs(cf[ax] - cx[ax]) < 1e-4 + 1e-3 * abs(cf[ax]), (ax, cf, cx)
+
+
 def rotating(n, dt, seed=3):
     """n samples of a body turning at a constant rate (gyro, gravity and a
     dipping field rotated into the body frame, with noise), float32."""

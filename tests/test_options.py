@@ -285,8 +285,8 @@ def without_mode(lines, expect, mode):
         if op == "finit":
             skip = int(line.split()[-1]) == MODES[mode]
         filt = op in ("finit", "fupd", "fimu", "fupddt", "fimudt", "fset", "fref", "fbias",
-                      "fflags", "fbatch", "fbatchdt")
-        if op in ("fbatch", "fbatchdt"):
+                      "fflags", "fbatch", "fbatchdt", "fbatchx")
+        if op in ("fbatch", "fbatchdt", "fbatchx"):
             n = int(line.split()[1])
             block_l, block_e = lines[i:i + 1 + n], expect[j:j + n]
             i += 1 + n

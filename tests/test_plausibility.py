@@ -68,8 +68,12 @@ def test_rate_given_as_period(cls):
         cls(5e-6)
     assert w[0].message.mistake == "dt_small"
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        cls(1.0), cls(1e-5), cls(1 / 8000)  # the limits and the MPU6050's fastest rate pass
+        # the limits and the MPU6050's fastest rate are plausible periods (at
+        # 1 s the robust mode turns its bias learning off, with a warning of
+        # its own: tests/test_robust_faults.py)
+        warnings.simplefilter("error", PlausibilityWarning)
+        warnings.filterwarnings("ignore", "dt_s=1.0 is too long", RuntimeWarning)
+        cls(1.0), cls(1e-5), cls(1 / 8000)
 
 
 def test_per_sample_periods_are_checked(moving):

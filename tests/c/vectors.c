@@ -78,6 +78,7 @@
  * compiled into pf_fusion) */
 #include "pf_paper.h"
 #include "pf_robust.h"
+#include "pf_robust_tick.h"
 
 static char *tok(void)
 {
@@ -195,13 +196,18 @@ static pf_status_t direct_step_dt(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use
         return pf_robust_fx_update_dt(&robust, g, a, m, use_mag, dt_s);
 #else
         /* and as its contract states it, on a copy: pf_robust_update with
-         * pf_robust_coef_dt's coefficients for the call, the init's after */
+         * pf_robust_coef_dt's coefficients and the low-pass rate in use for
+         * them for the call, the init's after */
         static pf_robust_t twin;
         pf_status_t st, st_twin;
         memcpy(&twin, &robust, sizeof twin);
         st_twin = pf_robust_coef_dt(&twin.coef, dt_s);
-        if (st_twin == PF_OK) st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        if (st_twin == PF_OK) {
+            twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
+            st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        }
         memcpy(&twin.coef, &robust.coef, sizeof twin.coef);
+        twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
         st = pf_robust_update_dt(&robust, g, a, m, use_mag, dt_s);
         if (st != st_twin || memcmp(&twin, &robust, sizeof twin)) printf(" DIRECT");
         return st;

@@ -256,13 +256,13 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
                          s->q_lp.y, s->q_lp.z, s->lpx, s->lpy, s->g2, s->h_ref, s->v_ref,
                          s->h_new, s->v_new, s->head_rate, s->scale, s->sr_x, s->sr_y,
                          s->sr_pow, s->mag_delay, s->delay_pow, s->rest_n, s->head_n,
-                         s->beta, s->acc_dev, s->acc_noise };
+                         s->beta, s->b_w, s->acc_dev, s->acc_noise };
     /* gains and the |a| gate: >= 0, and +Inf only as the overflow of an
      * extreme parameter (a time constant below 1e-38 s, acc_reject beyond
      * 1e19), which the steps take as an unlimited gain (the increment's
      * clamp) or no gate; never NaN */
     const float gain[] = { s->k_acc_g, s->k_acc_w, s->k_head, c->acc_hi, c->acc_lo,
-                           c->boost_w2 };
+                           c->tick_s };
     const uint32_t known = PF_ATT_TILT | PF_ATT_HEADING | PF_ATT_REF | PF_ROBUST_REST |
                            PF_ROBUST_ACC_DIST | PF_ROBUST_MAG_DIST | PF_ROBUST_GREF |
                            PF_ROBUST_MAG_DUE | PF_ROBUST_GYR_SAT | PF_ROBUST_SAT_SEEN |
@@ -290,9 +290,11 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
           "%s: gyro model scale %g delay %g pow %g %g rest_n %g acc dev %g noise %g", what,
           (double)s->scale, (double)s->mag_delay, (double)s->sr_pow, (double)s->delay_pow,
           (double)s->rest_n, (double)s->acc_dev, (double)s->acc_noise);
-    CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX, "%s: speed-up %g", what, (double)s->beta);
+    CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX && s->b_w >= 0.0f && s->b_w <= 1.0f,
+          "%s: speed-up %g, b %g", what, (double)s->beta, (double)s->b_w);
     /* the heading gain: k_mag at least (times the speed-up), at most one
-     * over a tick after a fast start */
+     * over a tick (of the init's period, also after steps with their own)
+     * after a fast start */
     CHECK(!(s->k_head < c->k_mag) && (s->k_head <= c->k_mag * PF_BOOST_MAX * 1.0001f ||
                                         s->k_head * tick_s <= 1.0001f),
           "%s: k_head %g (k_mag %g)", what, (double)s->k_head, (double)c->k_mag);
@@ -544,9 +546,11 @@ static pf_status_t direct_update_dt(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_ve
         memcpy(&twin, &d->robust, sizeof twin);
         st_twin = pf_robust_coef_dt(&twin.coef, dt);
         if (st_twin == PF_OK) {
+            twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
             st_twin = pf_robust_update(&twin, g, a, m, use_mag);
         }
         memcpy(&twin.coef, &d->robust.coef, sizeof twin.coef);
+        twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
         st = pf_robust_update_dt(&d->robust, g, a, m, use_mag, dt);
         CHECK(st == st_twin && memcmp(&twin, &d->robust, sizeof twin) == 0,
               "pf_robust_update_dt (status %d) is not pf_robust_coef_dt + pf_robust_update "
@@ -826,7 +830,10 @@ static void fuzz_fusion_dt(cursor_t *c)
 
     fuzz_params(c, &p);
     st = pf_fusion_init(&f, &p);
-    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    CHECK(st == PF_OK || st == PF_E_PARAM ||
+          (st == PF_E_SLOW && p.mode == PF_FUSION_MODE_ROBUST &&
+           (pf_fusion_flags(&f) & PF_FUSION_FLAG_NO_BIAS)),
+          "init status %d", st);
     direct_check(&d, &f, st, direct_init(&d, &p), "init");
     while (more(c) && steps < 20000u) {
         uint8_t op = u8(c);
