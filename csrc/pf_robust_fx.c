@@ -228,10 +228,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     g2b = (pf_float_bits(s->g2) >> 23) & 0xffu;
-    /* k_mag below 6 / s (tau_mag_s above 1/6 s): every heading gain a tick
-     * can set, at most PF_HEAD_GAIN_MAX, fits the Q24 gain */
-    if (!pf_fx_half_dt(c->half_dt_s, &md, &sh) || g2b < 127u - 60u || g2b > 127u + 60u ||
-        !(pf_float_bits(c->k_mag) < 0x40c00000u)) {
+    if (!pf_fx_half_dt(c->half_dt_s, &md, &sh) || g2b < 127u - 60u || g2b > 127u + 60u) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
@@ -247,7 +244,11 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
           pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
           pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(s->k_acc_w, 24, 30, &kacc) &&
           pf_fx_in(s->b_w, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
-          (!use_mag || (pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
+          /* with a field: k_mag below 6 / s (tau_mag_s above 1/6 s), so
+           * that every heading gain a tick can set, at most
+           * PF_HEAD_GAIN_MAX, fits the Q24 gain */
+          (!use_mag || (pf_float_bits(c->k_mag) < 0x40c00000u &&
+                        pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
                         pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);

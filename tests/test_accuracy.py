@@ -32,9 +32,9 @@ ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
 # mean over each set, 9-axis total / heading / inclination and 6-axis
 # inclination.
 MEASURED = {
-    "first": {"total": 1.352, "heading": 1.166, "inclination": 0.627, "incl6": 0.627},
-    "added": {"total": 2.107, "heading": 1.907, "inclination": 0.766, "incl6": 0.765},
-    "all": {"total": 1.755, "heading": 1.561, "inclination": 0.701, "incl6": 0.701},
+    "first": {"total": 1.363, "heading": 1.180, "inclination": 0.629, "incl6": 0.628},
+    "added": {"total": 2.105, "heading": 1.904, "inclination": 0.766, "incl6": 0.765},
+    "all": {"total": 1.759, "heading": 1.566, "inclination": 0.702, "incl6": 0.701},
 }
 # Margin for harmless numerical changes (operation order, a cheaper
 # normalisation; the fixed-point build differs by less than 0.004 deg on

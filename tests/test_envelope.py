@@ -152,8 +152,9 @@ def test_gain_of_64_per_s_is_outside():
 
 def test_fast_heading_loop_is_outside():
     """Robust: a heading gain k_mag = 1 / tau_mag of 6/s and more (tau_mag_s
-    = 0.1 s: 10/s; sped up to 80/s by the rate) puts every sample outside,
-    so that no gain a tick sets leaves the Q24 format; 0.2 s runs integers."""
+    = 0.1 s: 10/s; sped up to 80/s by the rate) puts every sample with a
+    field outside, so that no gain a tick sets leaves the Q24 format; 0.2 s
+    runs integers."""
     for tau, outside in ((0.1, True), (0.2, False)):
         fl, fx = pair(ROBUST, tau_mag_s=tau)
         rng = np.random.default_rng(4)
@@ -161,7 +162,7 @@ def test_fast_heading_loop_is_outside():
         for k in range(400):
             g = W0 + rng.normal(0, 0.3, 3).astype(np.float32)
             a = A0 + rng.normal(0, 0.3, 3).astype(np.float32)
-            m = M0 if k % 2 else None
+            m = M0 if (outside or k % 2) else None
             if outside:
                 same_step(fl, fx, g, a, m, f"tau_mag {tau}: sample {k}")
             else:

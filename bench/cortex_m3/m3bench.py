@@ -33,7 +33,7 @@ CLOCK_HZ = 72e6
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
-TARGET_STATE_BYTES_ROBUST = 220  # no larger than the robust mode's state before the layout change
+TARGET_STATE_BYTES_ROBUST = 256  # both modes: the robust mode with its gyro model, as tests/test_robust.py holds it
 TARGET_ROBUST_UPDATE = 7000
 # The fixed-point (PF_FIXED) targets: median instructions.
 TARGET_FX_UPDATE = 1300         # paper 9-axis

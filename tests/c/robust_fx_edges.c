@@ -82,7 +82,7 @@ int main(void)
         r->state.lpy = edge(k - 6, k + 4, 1);
         r->state.k_acc_g = edge(1 - k, 5 - k, 0);       /* Q(48 - qa): below 2^(6 - k) */
         r->coef.k_acc = edge(2, 5, 0);                 /* gains: below 64 1/s */
-        r->coef.k_mag = edge(2, 5, 0);
+        r->coef.k_mag = edge(-4, 1, 0);                /* below 6 1/s, and the edge beyond */
         r->state.flags |= (rnd() & 1u) ? PF_ROBUST_HEAD_OFF : ((rnd() & 1u) ? PF_ROBUST_HEAD_HALF : 0u);
         if (rnd() & 1u) r->state.flags |= (rnd() & 1u) ? PF_ROBUST_STILL : PF_ROBUST_REST;
         r->coef.b_lp = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
