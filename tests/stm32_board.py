@@ -17,6 +17,10 @@ Interrupts are taken by calling their handlers with the registers saved and
 restored around the call (the core's exception entry and return), between
 runs of the main loop, which stops at its WFI. Bus flags are always ready:
 this checks the firmware's register sequences and data paths, not timing.
+So the firmware's busy-wait delay_ms() returns at once, recorded in
+``Board.delays_ms`` as (ms, number of I2C register writes before it): the
+model has no clock for it to wait on, and the 100 ms after the MPU6050's
+reset would otherwise be 2 million emulated loop iterations per boot.
 """
 import os
 import re
@@ -42,6 +46,20 @@ def tool(name):
     return path
 
 
+def _cached(fn):
+    """fn(elf) once per ELF file's path, size and modification time."""
+    memo = {}
+
+    def wrapper(elf):
+        st = os.stat(elf)
+        key = (os.path.abspath(elf), st.st_size, st.st_mtime_ns)
+        if key not in memo:
+            memo[key] = fn(elf)
+        return memo[key]
+    return wrapper
+
+
+@_cached
 def symbols(elf):
     out = subprocess.run([tool("arm-none-eabi-nm"), elf], capture_output=True, text=True,
                          check=True).stdout
@@ -55,11 +73,21 @@ def symbols(elf):
     return syms
 
 
+@_cached
 def wfi_address(elf):
     out = subprocess.run([tool("arm-none-eabi-objdump"), "-d", elf], capture_output=True,
                          text=True, check=True).stdout
     (line,) = [ln for ln in out.splitlines() if re.search(r"\twfi\b", ln)]
     return int(line.split(":")[0], 16)
+
+
+@_cached
+def flash_image(elf):
+    """The ELF's loadable contents from the start of flash (objcopy -O binary)."""
+    binp = elf + ".flash.bin"
+    subprocess.run([tool("arm-none-eabi-objcopy"), "-O", "binary", elf, binp], check=True)
+    with open(binp, "rb") as fh:
+        return fh.read()
 
 
 # ---- the chips ---------------------------------------------------------------------
@@ -361,10 +389,7 @@ class Board:
         uc.mem_map(RAM0, self.spec["ram"])       # exactly the part's SRAM: beyond it faults
         uc.mem_map(0x40000000, 0x30000)        # APB1 / APB2 / AHB peripherals
         uc.mem_map(0xE0000000, 0x100000)       # system control space (NVIC)
-        binp = elf + ".flash.bin"
-        subprocess.run([tool("arm-none-eabi-objcopy"), "-O", "binary", elf, binp], check=True)
-        with open(binp, "rb") as fh:
-            image = fh.read()
+        image = flash_image(elf)
         assert len(image) <= self.cal_page - FLASH0, "image reaches the calibration area"
         uc.mem_write(FLASH0, image)
         area = b"" if cal_page is None else bytes(cal_page)
@@ -383,6 +408,10 @@ class Board:
         uc.hook_add(unicorn.UC_HOOK_MEM_WRITE, self._flash_write,
                     begin=FLASH0, end=FLASH0 + self.spec["flash"] - 1)
         uc.hook_add(unicorn.UC_HOOK_MEM_READ, self._rcc, begin=0x40021000, end=0x40021008)
+        self.delays_ms = []
+        delay = self.syms.get("delay_ms")
+        if delay is not None:
+            uc.hook_add(unicorn.UC_HOOK_CODE, self._delay, begin=delay & ~1, end=delay & ~1)
         self.uc = uc
         self.wfi = wfi_address(elf)
         self.halt = self.syms["Default_Handler"]
@@ -406,6 +435,11 @@ class Board:
         cfgr = int.from_bytes(uc.mem_read(0x40021004, 4), "little")
         cfgr = (cfgr & ~0xC) | ((cfgr & 3) << 2)  # SWS follows SW
         uc.mem_write(0x40021004, cfgr.to_bytes(4, "little"))
+
+    def _delay(self, uc, address, size, data):
+        """delay_ms(ms) entered: record it, return to the caller."""
+        self.delays_ms.append((uc.reg_read(self.A.UC_ARM_REG_R0), len(self.i2c.log)))
+        uc.reg_write(self.A.UC_ARM_REG_PC, uc.reg_read(self.A.UC_ARM_REG_LR))
 
     def _run(self, start, until):
         try:

@@ -204,6 +204,10 @@ def test_start_up_finds_the_magnetometer(elf, kind):
     first_mag = min((i for i, e in enumerate(log) if e[0] != 0x68), default=len(log))
     bypass_at = max(i for i, e in enumerate(log) if e[:3] == (0x68, "w", 0x37))
     assert bypass_at < first_mag
+    # the MPU6050 reset (PWR_MGMT_1 = 0x80) is the first write, and the
+    # firmware waits 100 ms after it before the next one (the data sheet's
+    # start-up time); the QMC5883L's soft reset is followed by a wait too
+    assert log[0] == (0x68, "w", 0x6B, 0x80) and board.delays_ms[0] == (100, 1)
     _, _, st = board.attitude()
     (info,) = [link.parse_info(f.payload) for f in link.Decoder().feed(board.drain())]
     assert info.mag_chip == (cfg["mag"] or "none") and st["mag_chip"] == \
@@ -213,6 +217,8 @@ def test_start_up_finds_the_magnetometer(elf, kind):
         assert w[(0x1E, 0x00)] == 6 << 2 and w[(0x1E, 0x01)] == 1 << 5 and w[(0x1E, 0x02)] == 0
     elif cfg["mag"] == "qmc5883l":
         assert board.mag.resets == 1                         # soft reset first
+        reset_at = [i for i, e in enumerate(log) if e[:3] == (0x0D, "w", 0x0A)][0]
+        assert (10, reset_at + 1) in board.delays_ms
         assert w[(0x0D, 0x0B)] == 0x01                       # SET/RESET period
         assert w[(0x0D, 0x09)] == 0b00_00_10_01              # OSR 512, 2 G, 100 Hz, continuous
     assert info.gyro_fs == 1 and info.accel_fs == 2 and info.rate_hz == 200
