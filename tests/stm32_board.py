@@ -463,20 +463,26 @@ class Board:
         self._run(self.syms["Reset_Handler"], self.wfi)
         self.booted = True
 
-    _SAVED = ("R0", "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12",
-              "SP", "LR", "PC", "XPSR")
+    # What the core's exception entry stacks and its return unstacks (R4 to
+    # R11 are the handler's to preserve, by the calling convention), and SP.
+    _SAVED = ("R0", "R1", "R2", "R3", "R12", "LR", "PC", "XPSR", "SP")
 
     def irq(self, handler):
         """Takes an interrupt: the handler runs with the interrupted context
         saved and restored around it."""
-        regs = [getattr(self.A, "UC_ARM_REG_" + r) for r in self._SAVED]
-        saved = [self.uc.reg_read(r) for r in regs]
-        self.uc.reg_write(self.A.UC_ARM_REG_LR, self.halt | 1)
+        uc, A = self.uc, self.A
+        regs = [getattr(A, "UC_ARM_REG_" + r) for r in self._SAVED]
+        batch = hasattr(uc, "reg_read_batch")  # Unicorn 2.1: one call for all
+        saved = uc.reg_read_batch(regs) if batch else [uc.reg_read(r) for r in regs]
+        uc.reg_write(A.UC_ARM_REG_LR, self.halt | 1)
         try:
             self._run(self.syms[handler], self.halt)
         finally:
-            for r, v in zip(regs, saved):
-                self.uc.reg_write(r, v)
+            if batch:
+                uc.reg_write_batch(list(zip(regs, saved)))
+            else:
+                for r, v in zip(regs, saved):
+                    uc.reg_write(r, v)
 
     def main_loop(self):
         """One pass of the main loop: from the WFI back to it."""
