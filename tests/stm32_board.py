@@ -22,6 +22,7 @@ So the firmware's busy-wait delay_ms() returns at once, recorded in
 model has no clock for it to wait on, and the 100 ms after the MPU6050's
 reset would otherwise be 2 million emulated loop iterations per boot.
 """
+import contextlib
 import os
 import re
 import shutil
@@ -467,16 +468,15 @@ class Board:
     # R11 are the handler's to preserve, by the calling convention), and SP.
     _SAVED = ("R0", "R1", "R2", "R3", "R12", "LR", "PC", "XPSR", "SP")
 
-    def irq(self, handler):
-        """Takes an interrupt: the handler runs with the interrupted context
-        saved and restored around it."""
+    @contextlib.contextmanager
+    def _exception(self):
+        """The interrupted context saved on entry and restored on return."""
         uc, A = self.uc, self.A
         regs = [getattr(A, "UC_ARM_REG_" + r) for r in self._SAVED]
         batch = hasattr(uc, "reg_read_batch")  # Unicorn 2.1: one call for all
         saved = uc.reg_read_batch(regs) if batch else [uc.reg_read(r) for r in regs]
-        uc.reg_write(A.UC_ARM_REG_LR, self.halt | 1)
         try:
-            self._run(self.syms[handler], self.halt)
+            yield
         finally:
             if batch:
                 uc.reg_write_batch(list(zip(regs, saved)))
@@ -484,24 +484,39 @@ class Board:
                 for r, v in zip(regs, saved):
                     uc.reg_write(r, v)
 
+    def _handle(self, handler):
+        """Runs the handler to its return."""
+        self.uc.reg_write(self.A.UC_ARM_REG_LR, self.halt | 1)
+        self._run(self.syms[handler], self.halt)
+
+    def irq(self, handler):
+        """Takes an interrupt: the handler runs with the interrupted context
+        saved and restored around it."""
+        with self._exception():
+            self._handle(handler)
+
     def main_loop(self):
         """One pass of the main loop: from the WFI back to it."""
         self._run(self.wfi + 2, self.wfi)
 
     def drain(self):
         """Lets USART1 send everything queued; returns the bytes sent."""
-        cr1 = self.syms  # noqa: F841 (kept for symmetry with the register names)
-        while int.from_bytes(self.uc.mem_read(Usart1.CR1, 4), "little") & (1 << 7):
-            self.irq("USART1_IRQHandler")
+        # one TXE interrupt per byte, tail-chained while TXEIE stays set (no
+        # main code runs in between, as on the core when an interrupt is
+        # pending at exception return)
+        with self._exception():
+            while int.from_bytes(self.uc.mem_read(Usart1.CR1, 4), "little") & (1 << 7):
+                self._handle("USART1_IRQHandler")
         out, self.usart.tx = bytes(self.usart.tx), bytearray()
         return out
 
     def receive(self, data):
         """Bytes arriving on PA10, one RXNE interrupt each, then a main-loop
         pass to act on them. Returns what the board sent meanwhile."""
-        for b in data:
-            self.usart.rx_byte = b
-            self.irq("USART1_IRQHandler")
+        with self._exception():  # tail-chained, as in drain()
+            for b in data:
+                self.usart.rx_byte = b
+                self._handle("USART1_IRQHandler")
         self.main_loop()
         return self.drain()
 
