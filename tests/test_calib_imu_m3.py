@@ -8,8 +8,11 @@ solve's result are bit-identical to what pyfusion computes on the host from
 the same samples: the C uses integer sums and exactly rounded float
 operations only, with -ffp-contract=off on both sides.
 
-Instruction counts are exact (the harness runner counts IT-skipped
-instructions too) and deterministic, asserted as budgets with margin.
+Instruction counts are exact and deterministic, asserted as budgets with
+margin. They come from the runner's block counter, which counts
+IT-skipped instructions too and gives the per-instruction counter's
+figures call for call (tests/test_firmware.py's
+test_block_and_exact_counters_agree), at a fraction of its cost.
 """
 import struct
 
@@ -79,7 +82,7 @@ def test_state_and_solve_bit_identical_on_the_device(m3, session):
     sp = m3.alloc(32, struct.pack("<fIfffIff", 1.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5))
     ma = m3.alloc(48, struct.pack("<12f", *mag_b, *np.ravel(mag_m)))
     out = m3.alloc(256)
-    r = m3.call("pf_calib_imu_solve", ctx, ma, sp, out, count="exact")
+    r = m3.call("pf_calib_imu_solve", ctx, ma, sp, out, count="block")
     st_h, res, q = core.solve([float(v) for v in mag_b], [[float(v) for v in row] for row in mag_m],
                               1.0, 12, 0.25, 0.1, 1e4, 20, 1.0, 0.5)
     assert st_h == 0 and np.int32(np.uint32(r.ret)) == 0
@@ -109,10 +112,10 @@ def test_add_instruction_budgets(m3, session):
         m3.write(a, rec.imu_raw[i, 0:3], "<i2")
         if rec.mag_new[i]:
             m3.write(mg, mraw[i], "<i2")
-        exact = i >= first
+        counted = i >= first
         r = m3.call("pf_calib_imu_add", ctx, g, a, mg if rec.mag_new[i] else 0, paint=False,
-                    count="exact" if exact else None)
-        if exact:
+                    count="block" if counted else None)
+        if counted:
             counts.append(r.instr)
     counts = np.array(counts)
     lag = _calib_imu.LAG
