@@ -35,11 +35,12 @@ build: deps
 	@flock .build.lock $(VPY) setup.py -q build_ext --inplace >/dev/null
 
 # The suite on both cores of CI's machine (pytest-xdist): whole test files
-# per worker, so a file's module-scoped builds are made once.
-# TEST_WORKERS=0 runs it in one process.
+# per worker, so a file's module-scoped builds are made once, in the order
+# tests/conftest.py gives (the longest files first). TEST_WORKERS=0 runs it
+# in one process.
 TEST_WORKERS ?= 2
 test: sysdeps build
-	$(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
+	$(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder tests
 
 # The demo's figures need matplotlib (the plot extra); without it the demo
 # still prints its table.

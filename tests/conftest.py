@@ -94,6 +94,23 @@ def angdiff(a: Any, b: Any) -> np.ndarray:
     return np.abs((np.asarray(a) - np.asarray(b) + np.pi) % (2 * np.pi) - np.pi)
 
 
+# ---- the order of the files --------------------------------------------------
+
+# The files that take longest (builds, fuzzing, static analysis, emulators,
+# the 2^32-row batch) run first, longest first; the others follow in their
+# usual order. With make test's two workers (pytest-xdist, whole files per
+# worker, --no-loadscope-reorder) the short files then fill the gaps at the
+# end instead of one long file running alone there.
+LONG_FIRST = ("test_options.py", "test_fuzz.py", "test_packaging.py", "test_static_analysis.py",
+              "test_counts.py", "test_cores.py", "test_device_e2e.py", "test_compile.py",
+              "test_hypothesis_api.py", "test_sanitizers.py", "test_stm32_example.py")
+
+
+def pytest_collection_modifyitems(config: Any, items: List[Any]) -> None:
+    rank = {name: i for i, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(os.path.basename(str(item.fspath)), len(rank)))
+
+
 # ---- the two builds ------------------------------------------------------------
 
 @dataclass(frozen=True)

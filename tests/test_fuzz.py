@@ -95,8 +95,11 @@ def test_corpus_replays_clean(fuzzer, tmp_path):
 
 
 def test_canary_build_is_caught(tmp_path):
-    """With PF_FUZZ_CANARY every unit-norm check fails: the corpus must crash it."""
-    canary = build(tmp_path / "fuzz_canary", "-DPF_FUZZ_CANARY")
+    """With PF_FUZZ_CANARY every unit-norm check fails: the corpus must crash it.
+    (Built at -O0, which compiles in a third of -O1's time: the canary
+    shows the harness's checks run, which does not depend on the
+    optimiser.)"""
+    canary = build(tmp_path / "fuzz_canary", "-DPF_FUZZ_CANARY -O0")
     res = run(canary, "-runs=0", f"-artifact_prefix={tmp_path}/", CORPUS, timeout=300)
     assert res.returncode != 0
     assert "fuzz_pf invariant failed" in res.stderr
