@@ -13,7 +13,9 @@ typedef char pf_fusion_flags_match[(PF_FUSION_FLAG_TILT == PF_ATT_TILT &&
 #if PF_FUSION_ROBUST
                                     && PF_FUSION_FLAG_REST == PF_ROBUST_REST &&
                                     PF_FUSION_FLAG_ACC_DIST == PF_ROBUST_ACC_DIST &&
-                                    PF_FUSION_FLAG_MAG_DIST == PF_ROBUST_MAG_DIST
+                                    PF_FUSION_FLAG_MAG_DIST == PF_ROBUST_MAG_DIST &&
+                                    PF_FUSION_FLAG_GYR_SAT == PF_ROBUST_GYR_SAT &&
+                                    PF_FUSION_FLAG_NO_BIAS == PF_ROBUST_NO_BIAS
 #endif
                                     ) ? 1 : -1];
 
@@ -32,7 +34,9 @@ pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params)
     f->mode = p->mode;
 #if PF_FUSION_ROBUST
     if (p->mode == PF_FUSION_MODE_ROBUST) {
-        return (pf_robust_init(&f->m.robust, p->dt_s, &p->robust) != PF_OK) ? PF_E_PARAM : st;
+        pf_status_t sr = pf_robust_init(&f->m.robust, p->dt_s, &p->robust);
+        /* PF_E_SLOW is the robust mode's own: initialised, bias learning off */
+        return (sr == PF_OK || sr == PF_E_SLOW) && st == PF_OK ? sr : PF_E_PARAM;
     }
 #endif
 #if PF_FUSION_PAPER
@@ -197,4 +201,63 @@ pf_status_t pf_fusion_set_quat(pf_fusion_t *f, pf_quat_t q)
 #else
     return PF_E_PARAM; /* not reached */
 #endif
+}
+
+pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc)
+{
+    PF_ASSERT(f != 0);
+#if PF_FUSION_ROBUST
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+        return pf_robust_lin_acc(&f->m.robust, acc);
+    }
+#endif
+    (void)f;
+    (void)acc;
+    return pf_vec3(NAN, NAN, NAN);
+}
+
+void pf_fusion_update_batch_ex(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               const float *dt_s, float *q_out, int8_t *status_out,
+                               uint32_t *flags_out, float *bias_out, float *lin_acc_out)
+{
+    size_t k;
+    PF_ASSERT(f != 0);
+    if (flags_out == 0 && bias_out == 0 && lin_acc_out == 0) {
+        if (dt_s != 0) {
+            pf_fusion_update_batch_dt(f, n, gyr_rad_s, acc, mag, mag_new, dt_s, q_out,
+                                      status_out);
+        } else {
+            pf_fusion_update_batch(f, n, gyr_rad_s, acc, mag, mag_new, q_out, status_out);
+        }
+        return;
+    }
+    for (k = 0u; k < n; ++k) {
+        pf_vec3_t g = pf_row3(gyr_rad_s, k), a = pf_row3(acc, k);
+        int use_mag = mag != 0 && (mag_new == 0 || mag_new[k]);
+        pf_status_t st;
+        if (dt_s != 0) {
+            st = pf_fusion_step_dt(f, g, a, use_mag ? pf_row3(mag, k) : a, use_mag, dt_s[k]);
+        } else if (use_mag) {
+            st = pf_fusion_update(f, g, a, pf_row3(mag, k));
+        } else {
+            st = pf_fusion_update_imu(f, g, a);
+        }
+        pf_put_row(f, k, st, q_out, status_out);
+        if (flags_out != 0) {
+            flags_out[k] = pf_fusion_flags(f);
+        }
+        if (bias_out != 0) {
+            pf_vec3_t b = pf_fusion_bias(f);
+            bias_out[3u * k] = b.x;
+            bias_out[3u * k + 1u] = b.y;
+            bias_out[3u * k + 2u] = b.z;
+        }
+        if (lin_acc_out != 0) {
+            pf_vec3_t l = pf_fusion_lin_acc(f, a);
+            lin_acc_out[3u * k] = l.x;
+            lin_acc_out[3u * k + 1u] = l.y;
+            lin_acc_out[3u * k + 2u] = l.z;
+        }
+    }
 }

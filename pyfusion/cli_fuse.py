@@ -32,7 +32,10 @@ Output CSV, one row per input row, written as the log is read:
   t_s, qw, qx, qy, qz (body to earth; earth x = east, y = magnetic north,
   z = up; 9 significant digits, so the float32 values read back exactly),
   roll_deg, pitch_deg, yaw_deg (ZYX, eq. (20)), heading_deg (clockwise from
-  magnetic north), status (pyfusion.Status code of the step).
+  magnetic north), status (pyfusion.Status code of the step); with --details
+  also rest, acc_dist, mag_dist, gyr_sat (0/1 flags), bias_x/y/z_rad_s (gyro
+  bias estimate) and lin_acc_e/n/u (earth-frame linear acceleration, gravity
+  removed, in the accelerometer's unit).
 
 Exit status 0 on success, 2 on bad usage or an unreadable file.
 """
@@ -61,6 +64,10 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 OUT_COLUMNS = ("t_s", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg", "heading_deg",
                "status")
 OUT_FORMATS = ("%.6f", "%.9g", "%.9g", "%.9g", "%.9g", "%.5f", "%.5f", "%.5f", "%.5f", "%d")
+# --details: the per-sample outputs of Fusion.update_batch(..., details=True)
+DETAIL_COLUMNS = ("rest", "acc_dist", "mag_dist", "gyr_sat", "bias_x_rad_s", "bias_y_rad_s",
+                  "bias_z_rad_s", "lin_acc_e", "lin_acc_n", "lin_acc_u")
+DETAIL_FORMATS = ("%d", "%d", "%d", "%d", "%.9g", "%.9g", "%.9g", "%.9g", "%.9g", "%.9g")
 JITTER_WARN = 0.2  # time steps off the median by more than this fraction are reported
 
 
@@ -97,6 +104,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--inclination-deg", type=float,
                    help="paper mode: magnetic dip (default: from the first sample)")
     p.add_argument("--no-mag", action="store_true", help="ignore mx,my,mz (6-axis)")
+    p.add_argument("--details", action="store_true",
+                   help="also write, per row, the rest / acceleration / magnetic disturbance / "
+                        "gyro saturation flags, the gyro bias estimate and the earth-frame "
+                        "linear acceleration (" + ",".join(DETAIL_COLUMNS) + ")")
     p.add_argument("--calibration", help="calibration file (JSON) for raw-count columns")
     p.add_argument("--build", choices=("float", "fixed"),
                    help="the filter's arithmetic (default: a device log's firmware build, "
@@ -121,7 +132,7 @@ class _Fuse:
                  gyr_unit: str, alpha: Optional[float], inclination_deg: Optional[float],
                  use_mag: bool, mode: Optional[str], calibration: Any, fixed: bool,
                  per_sample_dt: bool, strict: bool, say: Callable[[str], None],
-                 rate_source: str = "--rate") -> None:
+                 rate_source: str = "--rate", details: bool = False) -> None:
         if rate is not None and not (math.isfinite(rate) and rate > 0):
             raise UsageError(f"--rate: must be > 0, got {rate}")
         if per_sample_dt and not has_time:
@@ -136,6 +147,7 @@ class _Fuse:
         self.calibration = calibration
         self.fixed = fixed
         self.per_sample_dt = per_sample_dt
+        self.details = details
         self.strict = strict
         self.say = say
         self.rate_source = rate_source
@@ -234,11 +246,11 @@ class _Fuse:
         return ""
 
     def run(self, gyr: np.ndarray, acc: np.ndarray, mag: Optional[np.ndarray],
-            extra: Dict[str, np.ndarray], where: Callable[[int], str]
-            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+            extra: Dict[str, np.ndarray], where: Callable[[int], str]) -> Tuple[Any, ...]:
         """One chunk: gyr, acc (n, 3), mag (n, 3) or None (NaN rows: no new
         sample), extra the other columns (mag_new, the time column) when
-        present; returns (t_s, q, status)."""
+        present; returns (t_s, q, status), and with details the chunk's
+        Fusion.Details as a fourth item."""
         if not self.use_mag:
             mag = None
         n = gyr.shape[0]
@@ -277,18 +289,20 @@ class _Fuse:
         with warnings.catch_warnings(record=True) as w:
             warnings.simplefilter("always", PlausibilityWarning)
             if mag is None:
-                q, st = self.filter.update_batch(gyr, acc, dt_s=dt)
+                res = self.filter.update_batch(gyr, acc, dt_s=dt, details=self.details)
             else:
                 # rows without a new sample (NaN, or mag_new 0) run a 6-axis
                 # step: the filter does not read their values
                 new = np.isfinite(mag).all(axis=1)
                 if "mag_new" in cols:
                     new &= np.nan_to_num(cols["mag_new"]) != 0
-                q, st = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt)
+                res = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt,
+                                               details=self.details)
         self._report(w)
+        st = res[1]
         self.rows += n
         self.n_bad += int(np.count_nonzero(st))
-        return t, q, st
+        return (t,) + tuple(res)
 
     def finish(self) -> None:
         if self.bad_stamp is not None:
@@ -322,9 +336,10 @@ def fuse(cols: Dict[str, np.ndarray], rate: Optional[float] = None, time_col: st
          inclination_deg: Optional[float] = None, use_mag: bool = True,
          warn: Optional[Callable[[str], None]] = None, mode: Optional[str] = None,
          calibration: Any = None, fixed: bool = False, per_sample_dt: bool = False,
-         strict: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+         strict: bool = False, details: bool = False) -> Tuple[Any, ...]:
     """Run the filter over columns already in memory (name -> array);
-    returns (t_s, q, status), as the command line does chunk by chunk.
+    returns (t_s, q, status), as the command line does chunk by chunk, and
+    with details=True (t_s, q, status, Fusion.update_batch's Details).
 
     mode None picks "paper" when alpha or inclination_deg is given (they are
     paper-mode parameters), else "robust" (the package default).
@@ -342,32 +357,49 @@ def fuse(cols: Dict[str, np.ndarray], rate: Optional[float] = None, time_col: st
         use_mag = False
     f = _Fuse(rate, time_col in cols, time_col, time_unit, gyr_unit, alpha, inclination_deg,
               use_mag, mode, calibration, fixed, per_sample_dt, strict,
-              warn if warn is not None else (lambda m: None))
+              warn if warn is not None else (lambda m: None), details=details)
     group = lambda *ks: np.ascontiguousarray(np.stack([cols[k] for k in ks], axis=1))  # noqa: E731
     mag = group("mx", "my", "mz") if use_mag else None
-    t, q, st = f.run(group("gx", "gy", "gz"), group("ax", "ay", "az"), mag,
-                     {k: v for k, v in cols.items() if k in ("mag_new", time_col)}, _where_rows())
+    res = f.run(group("gx", "gy", "gz"), group("ax", "ay", "az"), mag,
+                {k: v for k, v in cols.items() if k in ("mag_new", time_col)}, _where_rows())
     f.finish()
-    return t, q, st
+    return res
 
 
-def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray) -> None:
-    """The output rows of (t_s, q, status), with the header."""
-    fh.write(",".join(OUT_COLUMNS) + "\n")
-    fh.write(_rows(t, q, st).decode())
+def _header(details: bool) -> str:
+    return ",".join(OUT_COLUMNS + (DETAIL_COLUMNS if details else ())) + "\n"
 
 
-def _columns(t: np.ndarray, q: np.ndarray, st: np.ndarray) -> List[np.ndarray]:
+def _formats(details: bool) -> Tuple[str, ...]:
+    return OUT_FORMATS + (DETAIL_FORMATS if details else ())
+
+
+def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray,
+              details: Any = None) -> None:
+    """The output rows of (t_s, q, status), with the header; details
+    (Fusion.update_batch's Details) adds DETAIL_COLUMNS: the flags as 0/1,
+    the gyro bias estimate and the earth-frame (east, north, up) linear
+    acceleration in the input's accelerometer unit."""
+    fh.write(_header(details is not None))
+    fh.write(csvlog.format_rows(_columns(t, q, st, details),
+                                _formats(details is not None)).decode())
+
+
+def _columns(t: np.ndarray, q: np.ndarray, st: np.ndarray, details: Any = None
+             ) -> List[np.ndarray]:
     from .quat import heading, quat_to_euler
 
     e = quat_to_euler(q, degrees=True)
     h = np.asarray(heading(q, degrees=True))
-    return [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h,
+    cols = [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h,
             st.astype(np.float64)]
-
-
-def _rows(t: np.ndarray, q: np.ndarray, st: np.ndarray) -> bytes:
-    return csvlog.format_rows(_columns(t, q, st), OUT_FORMATS)
+    if details is not None:
+        d = details
+        cols += [d.rest.astype(np.float64), d.acc_disturbed.astype(np.float64),
+                 d.mag_disturbed.astype(np.float64), d.gyr_saturated.astype(np.float64),
+                 d.bias[:, 0], d.bias[:, 1], d.bias[:, 2], d.lin_acc[:, 0], d.lin_acc[:, 1],
+                 d.lin_acc[:, 2]]
+    return cols
 
 
 # ---- the command ------------------------------------------------------------------------
@@ -444,11 +476,11 @@ class _Writer:
     each chunk's halves are formatted at the same time in two threads (the
     formatting, the slowest stage, runs without the GIL)."""
 
-    def __init__(self, out: IO[bytes], depth: int = 2) -> None:
+    def __init__(self, out: IO[bytes], depth: int = 2, details: bool = False) -> None:
         self.out = out
         self.q: "queue.Queue[Any]" = queue.Queue(depth)
         self.error: Optional[BaseException] = None
-        self.rows = (csvlog.RowWriter(OUT_FORMATS), csvlog.RowWriter(OUT_FORMATS))
+        self.rows = (csvlog.RowWriter(_formats(details)), csvlog.RowWriter(_formats(details)))
         self.half: "queue.Queue[Any]" = queue.Queue(1)
         self.done: "queue.Queue[Any]" = queue.Queue(1)
         self.helper = threading.Thread(target=self._format_halves, name="pyfusion-format",
@@ -487,7 +519,7 @@ class _Writer:
             except BaseException as exc:
                 self.error = exc
 
-    def put(self, item: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    def put(self, item: Tuple[Any, ...]) -> None:
         if self.error is not None:
             raise self.error
         self.q.put(_columns(*item))
@@ -562,11 +594,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                 extra.append(time_col)
             f = _Fuse(rate, has_time, time_col, time_unit, args.gyr_unit, args.alpha,
                       args.inclination_deg, use_mag, args.mode, cal, fixed, args.per_sample_dt,
-                      args.strict, say, rate_source)
+                      args.strict, say, rate_source, details=args.details)
             progress = _Progress(sys.stderr.isatty() if args.progress is None else args.progress)
             out = _open_out(args.out)
-            out.write((",".join(OUT_COLUMNS) + "\n").encode())
-            writer = _Writer(out)
+            out.write(_header(args.details).encode())
+            writer = _Writer(out, details=args.details)
             n = 0
             try:
                 # read ahead by 2 chunks: a chunk's buffers come back 4 chunks

@@ -177,7 +177,7 @@ def _parse(rec):
     return imu, mag
 
 
-def _calibrate(rec, spans, imu, mag, notes, quick, seed=0):
+def _calibrate(rec, spans, imu, mag, notes, quick, seed=0, imu_calib=True):
     """Calibration from the session's first segments. Returns functions mapping
     parsed data to what the filter gets, and a dict describing the fits."""
     gyr_raw = imu.raw[:, 4:7]
@@ -204,7 +204,7 @@ def _calibrate(rec, spans, imu, mag, notes, quick, seed=0):
     mcal = calib.fit_ellipsoid(mag_raw[sel], field=1.0, reject=-4096)
     info.update(gyro=gcal, acc=acal, mag=mcal)
     gyro_f = gcal.apply
-    icl = _calibrate_imu(rec, quick, seed, fs_dps, notes, info)
+    icl = _calibrate_imu(rec, quick, seed, fs_dps, notes, info) if imu_calib else None
     if icl is not None:
         # the 3x3 from the hand-held session, the bias measured at rest now
         icl = icl.with_gyro_bias(gcal.bias_lsb)
@@ -423,15 +423,18 @@ def _rows(ex, quick):
     return rows
 
 
-def run(quick=False, seed=0, mode="paper"):
+def run(quick=False, seed=0, mode="paper", imu_calib=True):
     """Simulate, calibrate, fuse and measure. Returns a :class:`DemoResult`.
 
     mode "paper" is the paper's method (what its claims are about); "robust"
-    runs the package's default mode over the same simulated session."""
+    runs the package's default mode over the same simulated session.
+    imu_calib=False leaves out the gyro's scale and misalignment from the
+    hand-held session (the paper's calibration only: bias at rest, the
+    data-sheet gain)."""
     notes = []
     rec, spans = _simulate(quick, seed)
     imu, mag = _parse(rec)
-    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick, seed)
+    gyr_f, acc_f, mag_f, cal = _calibrate(rec, spans, imu, mag, notes, quick, seed, imu_calib)
     gyr = gyr_f(imu.raw[:, 4:7])
     acc = acc_f(imu.raw[:, 0:3].astype(np.float64))
     mag_ok = mag.status == 0
@@ -494,12 +497,53 @@ def run(quick=False, seed=0, mode="paper"):
 
 # ---- output ------------------------------------------------------------------
 
+# Why the robust mode can come out worse than the paper's method on a row
+# (printed under the table for every row where it does; a row without an
+# entry says so).
+ROBUST_WORSE_WHY = {
+    "5 g sustained, along gravity":
+        "the gyro's acceleration sensitivity (0.1 deg/s per g, about 0.6 deg/s at 6 g) turns "
+        "the heading while the acceleration lasts; the robust mode's heading loop (7 s) takes "
+        "it out more slowly than the paper's correction (about 1.3 s at the magnetometer's "
+        "75 Hz)",
+    "dynamic tracking, 40 deg/s":
+        "the gyro's scale and cross-axis errors (this session has no gyro scale calibration: "
+        "about 1 % per axis here) integrate over each swing; the paper's 0.5 s correction "
+        "follows the accelerometer, which in a rotation about the sensor reads gravity alone, "
+        "while the robust mode's loop, set for motion with linear acceleration, learns the "
+        "scale only over minutes of motion",
+    "dynamic tracking, 300 deg/s":
+        "as at 40 deg/s: the gyro's scale and cross-axis errors (no gyro scale calibration in "
+        "this session) over swings of 90 deg; the paper's 0.5 s correction follows the "
+        "accelerometer, which reads gravity alone in this rotation about the sensor",
+    "static accuracy (not claimed)":
+        "calibration residuals, not noise: the paper's triad (eq. (10)-(18)) spreads the "
+        "accelerometer's and magnetometer's residual direction errors over all three axes, "
+        "the robust mode takes the tilt from the accelerometer alone and the heading from the "
+        "horizontal field alone",
+}
+
+
+def robust_worse(rows, robust):
+    """The claims where the robust mode's figure is larger (worse: every
+    figure of the table is an error, a drift or a resolution) than the
+    paper's method's; a missing figure (NaN) counts as worse."""
+    out = []
+    for p, r in zip(rows, robust):
+        if np.isnan(r.value) and not np.isnan(p.value):
+            out.append(r.claim)
+        elif not np.isnan(r.value) and not np.isnan(p.value) and r.value > p.value:
+            out.append(r.claim)
+    return out
+
+
 def format_table(rows, others=(), robust=None):
     """The claim table. ``others``: row lists of further seeds, shown as the
     range of each measured figure (a simulated device is one draw of the data
     sheet's spreads; the range says how much a figure depends on the draw).
     ``robust``: the rows of the same session in the robust mode, shown as a
-    column next to the paper's method."""
+    column next to the paper's method, a * where it is worse (the reason
+    follows the table)."""
     head = ["claim", "paper", "measured here"]
     if others:
         head.append("over %d devices" % (len(others) + 1))
@@ -507,6 +551,7 @@ def format_table(rows, others=(), robust=None):
         head.append("robust mode")
     head.append("how")
     body = []
+    worse = robust_worse(rows, robust) if robust is not None else []
     for i, r in enumerate(rows):
         b = [r.claim, r.paper, r.text]
         if others:
@@ -514,7 +559,7 @@ def format_table(rows, others=(), robust=None):
             b.append("n/a" if np.isnan(v).all() else "%.3g .. %.3g %s" % (
                 np.nanmin(v), np.nanmax(v), r.unit))
         if robust is not None:
-            b.append(robust[i].text)
+            b.append(robust[i].text + (" *" if robust[i].claim in worse else ""))
         b.append(r.method)
         body.append(b)
     nc = len(head) - 1
@@ -523,6 +568,11 @@ def format_table(rows, others=(), robust=None):
     lines.append("  ".join("-" * w[i] if i < nc else "---" for i in range(nc + 1)))
     for b in body:
         lines.append("  ".join(c.ljust(w[i]) if i < nc else c for i, c in enumerate(b)))
+    if worse:
+        lines.append("")
+    for claim in worse:
+        lines.append("* robust mode worse than the paper's method on %s: %s" % (
+            claim, ROBUST_WORSE_WHY.get(claim, "no reason recorded")))
     return "\n".join(lines)
 
 

@@ -15,7 +15,7 @@ import math
 import sys
 import threading
 import warnings
-from typing import Any, Dict, List, Literal, Optional, Tuple
+from typing import Any, Dict, List, Literal, NamedTuple, Optional, Tuple, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,7 +24,7 @@ from . import _fusion
 from ._validate import (GYR_FULL_SCALE_RAD_S, FirstSecond, PlausibilityWarning, as_float32_rows,
                         as_mask, as_periods, as_real, as_vec3, check_period, report)
 
-__all__ = ["Fusion", "Status"]
+__all__ = ["Details", "Fusion", "Status"]
 
 Mode = Literal["robust", "paper"]
 
@@ -40,6 +40,9 @@ class Status(enum.IntEnum):
     E_MAG           magnetometer not finite or zero: accelerometer-only step
     E_MAG_PARALLEL  acc and mag within 0.57 deg of (anti)parallel, so no
                     plane normal exists: accelerometer-only step
+    E_SLOW          init, robust mode: dt too long for the gyro bias
+                    learning's time scales; the filter runs with bias
+                    learning turned off (``Fusion`` warns)
     ==============  ========================================================
     """
 
@@ -49,6 +52,7 @@ class Status(enum.IntEnum):
     E_ACC = _fusion.STATUS_CODES["E_ACC"]
     E_MAG = _fusion.STATUS_CODES["E_MAG"]
     E_MAG_PARALLEL = _fusion.STATUS_CODES["E_MAG_PARALLEL"]
+    E_SLOW = _fusion.STATUS_CODES["E_SLOW"]
 
 
 # Status by value: a dict lookup is ~20x cheaper than Status(value) in the
@@ -83,6 +87,23 @@ class _Unset:
 _UNSET: Any = _Unset()
 
 
+class Details(NamedTuple):
+    """Per-sample outputs of ``Fusion.update_batch(..., details=True)``, each
+    after its sample's step: the flags of :attr:`Fusion.rest`,
+    :attr:`Fusion.acc_disturbed`, :attr:`Fusion.mag_disturbed` and
+    :attr:`Fusion.gyr_saturated` (bool arrays, shape (N,)), ``bias`` (N, 3)
+    the gyro bias estimate in rad/s, ``lin_acc`` (N, 3) the earth-frame
+    (east, north, up) linear acceleration in the accelerometer's unit,
+    gravity removed (NaN in the paper mode)."""
+
+    rest: NDArray[np.bool_]
+    acc_disturbed: NDArray[np.bool_]
+    mag_disturbed: NDArray[np.bool_]
+    gyr_saturated: NDArray[np.bool_]
+    bias: NDArray[np.float64]
+    lin_acc: NDArray[np.float64]
+
+
 class Fusion:
     """The attitude solver running in the C module, in one of two modes.
 
@@ -90,10 +111,11 @@ class Fusion:
     structure (gyro integration, an accelerometer / magnetometer attitude,
     blending) but corrects inclination (from the accelerometer, low-passed
     in the earth frame) and heading (from the magnetometer, about earth z
-    only) separately with time constants in seconds, sets aside linear
-    acceleration and magnetic disturbances, and learns the gyro bias; see
-    bench/results/accuracy.md for its accuracy on real recordings against
-    the paper's method and VQF.
+    only) separately with time constants in seconds, sets magnetic
+    disturbances aside, and learns a gyro model (bias, scale) and the
+    magnetometer sample's age. Its accuracy on real recordings, against the
+    paper's method, VQF, imufusion and Madgwick, is in
+    bench/results/accuracy.md.
 
     ``mode="paper"`` is the paper's method exactly as printed, eq. (7)-(19).
 
@@ -134,17 +156,20 @@ class Fusion:
         steps keep the last correction for up to 0.2 s, so it holds for a
         magnetometer slower than the IMU);
         ``acc_reject`` (1.0) |a| off its rest value by more than this
-        fraction suspends the inclination correction (0 = never);
-        ``acc_reject_max_s`` (2.0) at most this much more suspended than
-        accepted time, s; ``mag_reject`` (0.12) field components off their
+        fraction sets :attr:`acc_disturbed` (0 = never; the sample is still
+        used); ``mag_reject`` (0.12) field components off their
         reference by more than this fraction of the field suspend the heading
         correction (0 = never); ``mag_reject_max_s`` (60) longest full
         suspension, then half gain, s; ``mag_new_s`` (20) a new field
         consistent this long while turning becomes the reference, s;
         ``rest_gyr_rad_s`` (2 deg/s), ``rest_acc`` (0.05), ``rest_min_s``
-        (1.5): rest detection thresholds; ``tau_bias_rest_s`` (2.0) and
-        ``tau_bias_motion_s`` (30) gyro bias learning time constants at rest
-        and in motion, s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias limit.
+        (1.5): rest detection thresholds; ``tau_bias_rest_s`` (10) the
+        longest window the rest bias estimate averages over, s, and
+        ``tau_bias_motion_s`` (30) the time constant of learning in motion
+        (bias and scale), s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias
+        limit; ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest range)
+        the gyro's full scale: an axis within 3 % of it is taken as at its
+        rail (:attr:`gyr_saturated`; no bias learning then).
 
     Notes
     -----
@@ -204,7 +229,7 @@ class Fusion:
             if k not in _fusion.ROBUST_PARAMS:
                 raise TypeError(f"Fusion: unknown parameter {k!r}")
             v = as_real(v, k)
-            positive = k in ("tau_acc_s", "tau_mag_s")
+            positive = k in ("tau_acc_s", "tau_mag_s", "gyr_range_rad_s")
             if not (math.isfinite(v) and (v > 0.0 if positive else v >= 0.0)):
                 raise ValueError(f"{k}: must be finite and {'> 0' if positive else '>= 0'}, "
                                  f"got {v!r}")
@@ -229,7 +254,11 @@ class Fusion:
         self._params: Tuple[float, float, float] = (dt_s, alpha, incl)
         self._strict = bool(strict)
         self._core = self._make_core()
-        if self._core.init_status != 0:  # pragma: no cover - validated above
+        if self._core.init_status == Status.E_SLOW:
+            warnings.warn(f"dt_s={dt_s!r} is too long for the gyro bias learning's time "
+                          "scales (rest_min_s, tau_bias_rest_s): bias learning is off",
+                          RuntimeWarning, stacklevel=2)
+        elif self._core.init_status != 0:  # pragma: no cover - validated above
             raise ValueError(f"invalid parameters: {Status(self._core.init_status).name}")
         self._start_checks()
 
@@ -308,8 +337,8 @@ class Fusion:
 
     @property
     def acc_disturbed(self) -> bool:
-        """Robust mode: the last accelerometer sample was set aside (|a| far
-        from its rest value)."""
+        """Robust mode: the last accelerometer sample's |a| was far from its
+        rest value (more than ``acc_reject``): the body accelerates."""
         return bool(self._core.acc_disturbed)
 
     @property
@@ -317,6 +346,13 @@ class Fusion:
         """Robust mode: a magnetic disturbance is detected (heading
         correction suspended or slowed)."""
         return bool(self._core.mag_disturbed)
+
+    @property
+    def gyr_saturated(self) -> bool:
+        """Robust mode: a gyro axis of the last sample was at its rail
+        (within 3 % of ``gyr_range_rad_s``); the step still ran, with the
+        rail value, and no bias is learned meanwhile."""
+        return bool(self._core.flags & _fusion.FLAG_GYR_SAT)
 
     @property
     def quat(self) -> NDArray[np.float64]:
@@ -447,9 +483,23 @@ class Fusion:
             return _STATUS[self._core.update_imu_dt(*g, *a, d)]
         return _STATUS[self._core.update_dt(*g, *a, *m, d)]
 
+    @overload
+    def update_batch(self, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = ...,
+                     mag_new: Optional[ArrayLike] = ..., dt_s: Optional[ArrayLike] = ...,
+                     details: Literal[False] = ...
+                     ) -> Tuple[NDArray[np.float64], NDArray[np.int8]]: ...
+
+    @overload
+    def update_batch(self, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = ...,
+                     mag_new: Optional[ArrayLike] = ..., dt_s: Optional[ArrayLike] = ...,
+                     *, details: Literal[True]
+                     ) -> Tuple[NDArray[np.float64], NDArray[np.int8], Details]: ...
+
     def update_batch(self, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None,
-                     mag_new: Optional[ArrayLike] = None, dt_s: Optional[ArrayLike] = None
-                     ) -> Tuple[NDArray[np.float64], NDArray[np.int8]]:
+                     mag_new: Optional[ArrayLike] = None, dt_s: Optional[ArrayLike] = None,
+                     details: bool = False
+                     ) -> Union[Tuple[NDArray[np.float64], NDArray[np.int8]],
+                                Tuple[NDArray[np.float64], NDArray[np.int8], Details]]:
         """Run the filter over N samples in one C loop (GIL released).
 
         Parameters
@@ -472,6 +522,8 @@ class Fusion:
             ``dt_s``, so give the log's nominal period there. A row's
             period equal to the filter's gives the same bits as leaving
             ``dt_s`` out.
+        details : bool
+            Also return the per-sample outputs (:class:`Details`).
 
         Returns
         -------
@@ -479,6 +531,11 @@ class Fusion:
             The attitude after each sample, [w, x, y, z] (float32 values).
         status : ndarray, shape (N,), int8
             The :class:`Status` of each step.
+        details : Details, only when ``details=True``
+            Per sample, after its step: the rest / acceleration / magnetic
+            disturbance / gyro rail flags, the gyro bias estimate (rad/s)
+            and the earth-frame (ENU) linear acceleration in the
+            accelerometer's unit, gravity removed (NaN in the paper mode).
 
         Notes
         -----
@@ -525,6 +582,23 @@ class Fusion:
                                dt, stacklevel=2)
         self._full_scale(g, stacklevel=2)  # type: ignore[arg-type]
         st = np.empty(n, np.int8)
+        if details:
+            g32 = np.ascontiguousarray(g, np.float32)
+            a32 = np.ascontiguousarray(a, np.float32)
+            m32 = None if m is None else np.ascontiguousarray(m, np.float32)
+            q32 = np.empty((n, 4), np.float32)
+            fl = np.zeros(n, np.uint32)
+            b = np.empty((n, 3), np.float32)
+            la = np.empty((n, 3), np.float32)
+            self._core.update_batch_ex(g32, a32, m32, use, q32, st, fl, b, la,
+                                       None if dt is None else dt.astype(np.float32))
+            core = _core_module(self._core)
+            d = Details(rest=(fl & core.FLAG_REST) != 0,
+                        acc_disturbed=(fl & core.FLAG_ACC_DIST) != 0,
+                        mag_disturbed=(fl & core.FLAG_MAG_DIST) != 0,
+                        gyr_saturated=(fl & core.FLAG_GYR_SAT) != 0,
+                        bias=b.astype(np.float64), lin_acc=la.astype(np.float64))
+            return q32.astype(np.float64), st, d
         if f64:
             q = np.empty((n, 4), np.float64)
             self._core.update_batch_f64(g, a, m, use, q, st, dt)

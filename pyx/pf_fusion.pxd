@@ -14,6 +14,8 @@ cdef extern from "pf_fusion.h" nogil:
         PF_FUSION_FLAG_REST
         PF_FUSION_FLAG_ACC_DIST
         PF_FUSION_FLAG_MAG_DIST
+        PF_FUSION_FLAG_GYR_SAT
+        PF_FUSION_FLAG_NO_BIAS
     ctypedef struct pf_fusion_params_t:
         float dt_s
         uint32_t mode
@@ -31,6 +33,11 @@ cdef extern from "pf_fusion.h" nogil:
     void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
                                 const float *acc, const float *mag, const uint8_t *mag_new,
                                 float *q_out, int8_t *status_out)
+    void pf_fusion_update_batch_ex(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
+                                   const float *acc, const float *mag, const uint8_t *mag_new,
+                                   const float *dt_s, float *q_out, int8_t *status_out,
+                                   uint32_t *flags_out, float *bias_out, float *lin_acc_out)
+    pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc)
     pf_status_t pf_fusion_update_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                     pf_vec3_t mag, float dt_s)
     pf_status_t pf_fusion_update_imu_dt(pf_fusion_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,

@@ -33,8 +33,6 @@ def step(core, g, a, m, use_mag):
     return core.update(*g, *a, *m) if use_mag else core.update_imu(*g, *a)
 
 
-# ---- the scenario ----------------------------------------------------------------
-
 def scenario(fs, reps=1, seed=0):
     """reps x 25 s of: 3 s at rest (rest detection, bias learned at rest);
     8 s of fast rotation (peak 300 deg/s per axis), the last 1.5 s as 6-axis
@@ -105,14 +103,23 @@ def scenario(fs, reps=1, seed=0):
 # corr off by 1e-6 rad/s moves the next attitude by 1e-6 x dt / 2 = 2.5e-9
 # rad; a low-pass off by 1e-5 m/s^2 on every step would add up over its
 # 1 / b_lp (200 at 200 Hz) steps of memory to 2e-3 m/s^2, a 0.01 deg tilt.
+# Just after the fast start the heading gain is 1 / t (up to one over the
+# supervisor's tick, 25/s at 200 Hz), which turns the float32 rounding of
+# the heading innovation (1e-7) into 2.5e-6 rad/s of head_rate and corr:
+# their bound is 5e-6 rad/s, which still moves the next attitude by 1.3e-8
+# rad at most.
 STATE_TOL = {
-    "bias": (1e-6, 0.0), "corr": (1e-6, 0.0),
-    "lp1x": (1e-5, 0.0), "lp1y": (1e-5, 0.0), "lp2x": (1e-5, 0.0), "lp2y": (1e-5, 0.0),
-    "g2": (0.0, 1e-5), "k_acc_g": (0.0, 1e-5), "acc_hi": (0.0, 1e-5), "acc_lo": (0.0, 1e-5),
-    "k_head": (0.0, 1e-6), "n2a_tick": (0.0, 1e-5),
+    "bias": (1e-6, 0.0), "corr": (5e-6, 0.0), "lpx": (1e-5, 0.0), "lpy": (1e-5, 0.0),
+    "g2": (0.0, 1e-5), "k_acc_g": (0.0, 1e-5),
     "h_ref": (0.0, 1e-5), "v_ref": (0.0, 1e-5), "h_new": (0.0, 1e-5), "v_new": (0.0, 1e-5),
+    "head_rate": (5e-6, 0.0), "acc_tick": (0.0, 1e-5), "q_lp": (1e-6, 0.0),
+    "scale": (1e-7, 0.0), "sr_x": (1e-6, 0.0), "sr_y": (1e-6, 0.0), "sr_pow": (1e-6, 1e-5),
+    "mag_delay": (1e-7, 0.0), "delay_pow": (1e-6, 1e-5), "rest_n": (0.0, 1e-5),
+    "head_n": (0.0, 1e-6), "k_head": (0.0, 1e-5), "beta": (0.0, 1e-5),
+    "k_acc_w": (0.0, 1e-5), "b_w": (0.0, 1e-5), "acc_dev": (1e-6, 1e-5),
+    "acc_noise": (1e-6, 1e-5),
 }
-COUNTERS = ("n_acc_rej", "n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "tick")
+COUNTERS = ("n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "n_mag_stuck", "tick")
 # A decision within this relative distance of its threshold may legitimately
 # go either way between float32 / Q30 and float64; such steps are counted,
 # and their flags, counters and state not compared (measured: none on these
@@ -147,8 +154,8 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
     slow = mod.ROBUST_SLOW
     err = err_chain = 0.0
     edge = 0
-    seen = dict(acc_dist=0, acc_low=0, acc_budget=0, mag_dist=0, rest=0, k_head0=0, clip=0,
-                ticks=0, imu=0, fast=0)
+    seen = dict(acc_dist=0, mag_dist=0, rest=0, k_head0=0, clip=0, ticks=0, imu=0, fast=0,
+                still=0, boost=0)
     prev = None  # the reference's previous output, for the chained attitude
     for i in range(len(g)):
         q0, s0, fl0 = core.quat(), core.robust_state, core.flags
@@ -188,11 +195,11 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
         prev = r if r["status"] in (rr.OK, rr.E_MAG, rr.E_MAG_PARALLEL) else None
         fl = core.flags
         seen["acc_dist"] += bool(fl & rr.FLAG_ACC_DIST)
-        seen["acc_low"] += r["acc_gate"] == "low"
-        seen["acc_budget"] += r["acc_gate"] != "" and not fl & rr.FLAG_ACC_DIST
         seen["mag_dist"] += bool(fl & rr.FLAG_MAG_DIST)
         seen["rest"] += bool(fl & rr.FLAG_REST)
-        seen["k_head0"] += r["rs"]["k_head"] == 0.0
+        seen["still"] += bool(fl & rr.FLAG_STILL)
+        seen["k_head0"] += bool(fl & rr.FLAG_HEAD_OFF)
+        seen["boost"] += r["rs"]["beta"] > 1.0
         lim = rr.f32_bits_to_float(rc["bias_clip"])
         seen["clip"] += r["slow_bias"] and max(abs(x) for x in r["rs"]["bias"]) == lim
         seen["ticks"] += r["slow_mag"] + r["slow_bias"]

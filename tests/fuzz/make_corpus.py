@@ -299,6 +299,27 @@ def findings():
             "00211fff14141414141414141414141401" "0060f00000535f0500140360016" "0fe6001600203600160fe600160"
             "0203600160fe602160026004607f6000602" "92e60b800" "00562cf8f0ba8005018f03600160fe1c0160026004607f6000"
             "6000" "60f7f7f7f7f7f7f7f7f7"),
+        # robust: with a denormal dt the supervisor's tick is 0 s, and the
+        # heading gain after the fast start, 1 / t, was infinite (a NaN
+        # correction); the |a| deviation's low-pass gain beyond 1 diverged
+        "robust-dt-denormal-heading-gain": bytes.fromhex(
+            "002b1403606001c6200260c6602b7f6000602e6002600009"),
+        # robust: the field's age learned from a rate whose square is not a
+        # float (a NaN mean square)
+        "robust-delay-huge-rate": bytes.fromhex("000314036060fe600160fe600160026004607f6000602e60b8050009"),
+        # robust: |a|^2 / g^2 beyond the float range, an infinite |a|
+        # deviation low-passed
+        "robust-acc-dev-overflow": bytes.fromhex(
+            "600909090909090909090909090909090909090909090909090909090909090909090909090909090909"
+            "090909090909090909090909090909090909090909090909090909090909090909090909090909090909"
+            "09090909090909607e603060e06002ffff549c540000353535353535353535350e020000000000003535"
+            "353535353535350100016003fe5f0160026004607f60000000000000000002600160fe6001600260602e"
+            "65007f600460b8050002"),
+        # robust: the gyro model in motion from a rate whose square is beyond
+        # the float range (an infinite mean square)
+        "robust-motion-huge-rate": bytes.fromhex(
+            "002d010360013b62fe605900016060011b1b1b600098602e5a87020032600000b8600501000056463417"
+            "991c606000602e60b8"),
         # the harness's own check, once too strict: applying a fit to a 1e30 sample
         # may overflow; the invariant is finite parameters
         "harness-apply-huge-sample": bytes.fromhex("0400001c1e1a9c0000001d1d600000000160ff00801a1c1e1a60006000"),
