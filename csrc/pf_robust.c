@@ -174,7 +174,10 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     c->gyr_sat = pf_float_bits(0.97f * p->gyr_range_rad_s);
     c->n_mag_max = pf_steps(p->mag_reject_max_s, tick);
     c->n_mag_new = pf_steps(p->mag_new_s, tick);
-    c->n_mag_ok = pf_steps(PF_MAG_OK_S, tick);
+    {
+        uint16_t ok = pf_steps(PF_MAG_OK_S, tick);
+        c->n_mag_ok = (uint8_t)((ok > 255u) ? 255u : ok); /* 8 bits (reached above 4 kHz) */
+    }
     c->n_rest = pf_steps(p->rest_min_s, tick);
     {
         uint16_t hold = pf_steps(PF_HEAD_HOLD_S, dt);
@@ -217,6 +220,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->v_ref = 0.0f;
     s->h_new = 0.0f;
     s->v_new = 0.0f;
+    s->mag_dev2 = 0.0f;
     s->head_rate = 0.0f;
     s->scale = 0.0f;
     s->sr_x = 0.0f;

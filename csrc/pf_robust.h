@@ -34,8 +34,10 @@
  *   - the field's horizontal and vertical components are tracked against a
  *     reference (every PF_ROBUST_SLOW-th sample, or the first sample with a
  *     field after it), the heading correction is suspended when they
- *     deviate, and a new field that persists while the body turns becomes
- *     the reference;
+ *     deviate (up to mag_reject_max_s; a longer disturbance is used again
+ *     at half gain divided by its mean square deviation over the
+ *     threshold), and a new field that persists while the body turns
+ *     becomes the reference;
  *   - the gyro model is learned: the bias at rest (from the gyro itself,
  *     averaged over the rest) and in motion
  *     (from the inclination correction, against the attitude low-passed at
@@ -86,7 +88,8 @@ extern "C" {
 #define PF_ROBUST_NO_BIAS 1024u /* bias learning turned off at init: dt too long for its
                                    time scales (PF_E_SLOW) */
 #define PF_ROBUST_HEAD_OFF 2048u  /* heading correction suspended (k_head 0) */
-#define PF_ROBUST_HEAD_HALF 4096u /* heading correction at half gain (suspended too long) */
+#define PF_ROBUST_HEAD_HALF 4096u /* heading correction at half gain or less (suspended
+                                     too long: pf_robust_tick.h, PF_MAG_DEV_TAU_S) */
 #define PF_ROBUST_STILL 8192u     /* the gyro reported no rotation (below rest_gyr_rad_s) at
                                      the last bias tick: the inclination loop runs slower */
 
@@ -106,7 +109,10 @@ typedef struct {
     float mag_reject;        /* horizontal and vertical field components deviating from
                                 their reference by more than this fraction of the field
                                 suspend the heading correction; 0 = never */
-    float mag_reject_max_s;  /* longest full suspension; then the gain is halved */
+    float mag_reject_max_s;  /* longest full suspension (what the gyro alone bridges, and
+                                long enough to measure the disturbance's size); then the
+                                gain is halved and divided by that size (pf_robust_tick.h,
+                                PF_MAG_DEV_TAU_S) */
     float mag_new_s;         /* a new field that stays consistent while the body turns
                                 for this long replaces the reference */
     float rest_gyr_rad_s;    /* rest: bias-corrected rate below this ... */
@@ -125,7 +131,7 @@ typedef struct {
 
 #define PF_ROBUST_PARAMS_DEFAULT                                                          \
     { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .mag_reject = 0.12f,      \
-      .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f, .rest_gyr_rad_s = 0.0349066f,        \
+      .mag_reject_max_s = 5.0f,  .mag_new_s = 20.0f, .rest_gyr_rad_s = 0.0349066f,        \
       .rest_acc = 0.05f, .rest_min_s = 1.5f, .tau_bias_rest_s = 10.0f,                    \
       .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f,                          \
       .gyr_range_rad_s = 34.906586f }
@@ -155,8 +161,9 @@ typedef struct {
                               at rest's |a| (pf_robust_near_g) */
     uint16_t n_mag_max;   /* mag_reject_max_s in ticks */
     uint16_t n_mag_new;   /* mag_new_s in ticks */
-    uint16_t n_mag_ok;    /* ticks of undisturbed field before it is trusted again */
     uint16_t n_rest;      /* rest_min_s in ticks */
+    uint8_t n_mag_ok;     /* ticks of undisturbed field before it is trusted again (0.5 s,
+                             at most 255 ticks: reached above 4 kHz) */
     uint8_t n_head_hold;  /* 6-axis samples that keep the last heading correction (0.2 s) */
 } pf_robust_coef_t;
 
@@ -179,6 +186,9 @@ typedef struct {
     float acc_noise;    /* the same at rest: the accelerometer's own noise */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
+    float mag_dev2;     /* the field's deviation from the reference over the rejection
+                           threshold, squared, low-passed over ticks: the size of a
+                           disturbance (pf_robust_tick.h, PF_MAG_DEV_TAU_S) */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
     float scale;        /* gyro scale error (rates read 1 + scale times the true
                            rate), at most 5 % either way */
@@ -191,7 +201,9 @@ typedef struct {
     float head_n;       /* field ticks since the fast start set the heading (saturating
                            once 1 / t is below k_mag) */
     float k_head;       /* heading gain before the supervisor's cut: max(k_mag, 1 / t),
-                           t the time since the fast start, 1/s */
+                           t the time since the fast start, 1/s; while the correction
+                           runs at half gain (PF_ROBUST_HEAD_HALF), divided by mag_dev2
+                           when that is above 1 */
     uint32_t flags;     /* PF_ATT_* and PF_ROBUST_* */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */

@@ -46,12 +46,31 @@ static void pf_robust_head_gain(pf_robust_t *f, int dist)
             s->n_mag_rej++;
             s->flags |= PF_ROBUST_HEAD_OFF;
         } else {
-            s->flags |= PF_ROBUST_HEAD_HALF; /* too long suspended: correct, slowly */
+            /* too long suspended: correct, at half gain and less the larger
+             * the disturbance (pf_robust_tick.h, PF_MAG_DEV_TAU_S) */
+            s->flags |= PF_ROBUST_HEAD_HALF;
+            if (s->mag_dev2 > 1.0f) {
+                s->k_head /= s->mag_dev2;
+            }
         }
         return;
     }
     /* Recover the suspension budget twice as fast as it was spent. */
     s->n_mag_rej = (uint16_t)((s->n_mag_rej > 2u) ? s->n_mag_rej - 2u : 0u);
+}
+
+/* The disturbance's size mag_dev2 (pf_robust_tick.h): (dev / lim)^2, dev
+ * the tick's deviation from the reference and lim the rejection threshold,
+ * low-passed over PF_MAG_DEV_TAU_S; a ratio beyond PF_MAG_DEV_MAX (also a
+ * zero lim, an overflow or NaN) counts as PF_MAG_DEV_MAX. */
+static void pf_robust_mag_dev(pf_robust_t *f, float dev, float lim)
+{
+    const pf_robust_coef_t *c = &f->coef;
+    pf_robust_state_t *s = &f->state;
+    float k = pf_tick_s(c) / PF_MAG_DEV_TAU_S, d2 = dev * dev, l2 = lim * lim;
+    float r = (d2 < PF_MAG_DEV_MAX * l2) ? d2 / l2 : PF_MAG_DEV_MAX;
+    k = (k < 1.0f) ? k : 1.0f;
+    s->mag_dev2 += k * (r - s->mag_dev2);
 }
 
 /* The magnetic disturbance state machine (one tick) on the horizontal field
@@ -61,6 +80,7 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
 {
     const pf_robust_coef_t *c = &f->coef;
     pf_robust_state_t *s = &f->state;
+    float dev, lim;
     int dist;
 
     /* The fast start's heading is one field sample (as old as the
@@ -92,8 +112,10 @@ void pf_robust_mag_tick(pf_robust_t *f, float h, float v, float w2)
     }
     /* Deviation from the reference, both components against the same
      * fraction of the field (|h| + |v| is within sqrt(2) of |m|). */
-    if (pf_absf(h - s->h_ref) + pf_absf(v - s->v_ref) <
-        c->mag_th * (s->h_ref + pf_absf(s->v_ref))) {
+    dev = pf_absf(h - s->h_ref) + pf_absf(v - s->v_ref);
+    lim = c->mag_th * (s->h_ref + pf_absf(s->v_ref));
+    pf_robust_mag_dev(f, dev, lim);
+    if (dev < lim) {
         if (s->n_mag_ok < c->n_mag_ok) {
             s->n_mag_ok++;
         } else {

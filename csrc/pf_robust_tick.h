@@ -56,6 +56,21 @@ extern "C" {
 #define PF_GYR_SCALE_TOL 0.03f
 #define PF_BOOST_TILT_RAD 0.0174533f
 #define PF_BOOST_MAX 8.0f
+/* The size of a magnetic disturbance (state mag_dev2): the field's
+ * deviation from its reference over the rejection threshold, squared, and
+ * low-passed over PF_MAG_DEV_TAU_S (at most PF_MAG_DEV_MAX). A disturbance
+ * longer than the suspension budget (mag_reject_max_s) outlasts what the
+ * gyro alone bridges; the field is then used again at half gain divided by
+ * that size when above 1: the heading error of a disturbed field grows with
+ * its deviation, so its weight falls with the deviation's square (inverse
+ * variance, continuous with half gain at the threshold). A source riding
+ * with the body (a magnet, a battery) turns with it, so much of its heading
+ * error averages out over the heading loop's time constant; a field far off
+ * is used that much less. Low-passed, not the tick's own deviation: while a
+ * riding source turns, the field passes through the reference's magnitude
+ * and dip without pointing north. */
+#define PF_MAG_DEV_TAU_S 2.0f
+#define PF_MAG_DEV_MAX 1.0e4f
 /* The fast start's heading gain at most, 1/s: a 21 ms time constant, below
  * any magnetometer's period (it binds from about 350 Hz on); the fixed
  * build's Q24 gain holds it (below 64), and its integer step takes k_mag

@@ -159,8 +159,9 @@ class Fusion:
         fraction sets :attr:`acc_disturbed` (0 = never; the sample is still
         used); ``mag_reject`` (0.12) field components off their
         reference by more than this fraction of the field suspend the heading
-        correction (0 = never); ``mag_reject_max_s`` (60) longest full
-        suspension, then half gain, s; ``mag_new_s`` (20) a new field
+        correction (0 = never); ``mag_reject_max_s`` (5) longest full
+        suspension, s, then half gain divided by the disturbance's mean
+        square deviation over the threshold (when above 1); ``mag_new_s`` (20) a new field
         consistent this long while turning becomes the reference, s;
         ``rest_gyr_rad_s`` (2 deg/s), ``rest_acc`` (0.05), ``rest_min_s``
         (1.5): rest detection thresholds; ``tau_bias_rest_s`` (10) the

@@ -48,8 +48,8 @@ cdef extern from "pf_robust.h" nogil:
         uint32_t rest_a2_bits
         uint16_t n_mag_max
         uint16_t n_mag_new
-        uint16_t n_mag_ok
         uint16_t n_rest
+        uint8_t n_mag_ok
         uint8_t n_head_hold
     ctypedef struct pf_robust_state_t:
         pf_quat_t q
@@ -70,6 +70,7 @@ cdef extern from "pf_robust.h" nogil:
         float v_ref
         float h_new
         float v_new
+        float mag_dev2
         float head_rate
         float scale
         float sr_x

@@ -77,6 +77,8 @@ HEAD_GAIN_MAX = 48.0                        # PF_HEAD_GAIN_MAX
 BOOST_TILT_RAD = 0.0174533                  # PF_BOOST_TILT_RAD
 ACC_DEV_TAU_S = 0.5                         # PF_ACC_DEV_TAU_S
 ACC_DEV_NOISE = 2.0                         # PF_ACC_DEV_NOISE
+MAG_DEV_TAU_S = 2.0                         # PF_MAG_DEV_TAU_S
+MAG_DEV_MAX = 1.0e4                         # PF_MAG_DEV_MAX
 
 
 class FastStart(Exception):
@@ -212,10 +214,20 @@ def head_gain(s, c, flags, dist):
             s["n_mag_rej"] += 1
             flags |= FLAG_HEAD_OFF
         else:
+            # half gain, divided by the disturbance's size when above 1
             flags |= FLAG_HEAD_HALF
+            if s["mag_dev2"] > 1.0:
+                s["k_head"] /= s["mag_dev2"]
         return flags
     s["n_mag_rej"] = s["n_mag_rej"] - 2 if s["n_mag_rej"] > 2 else 0
     return flags
+
+
+def mag_dev(s, c, dev, lim):
+    """pf_robust_mag_dev: (dev / lim)^2, at most MAG_DEV_MAX, low-passed
+    over MAG_DEV_TAU_S into mag_dev2."""
+    r = dev * dev / (lim * lim) if dev * dev < MAG_DEV_MAX * lim * lim else MAG_DEV_MAX
+    s["mag_dev2"] += min(_tick_s(c) / MAG_DEV_TAU_S, 1.0) * (r - s["mag_dev2"])
 
 
 def mag_tick(s, c, flags, h, v, w2, mg):
@@ -235,7 +247,9 @@ def mag_tick(s, c, flags, h, v, w2, mg):
     if c["mag_th"] <= 0.0:
         return flags & ~(FLAG_HEAD_OFF | FLAG_HEAD_HALF)
     th = c["mag_th"]
-    if mg.lt(abs(h - s["h_ref"]) + abs(v - s["v_ref"]), th * (s["h_ref"] + abs(s["v_ref"]))):
+    dev, lim = abs(h - s["h_ref"]) + abs(v - s["v_ref"]), th * (s["h_ref"] + abs(s["v_ref"]))
+    mag_dev(s, c, dev, lim)
+    if mg.lt(dev, lim):
         if s["n_mag_ok"] < c["n_mag_ok"]:
             s["n_mag_ok"] += 1
         else:

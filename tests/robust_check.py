@@ -117,7 +117,7 @@ STATE_TOL = {
     "mag_delay": (1e-7, 0.0), "delay_pow": (1e-6, 1e-5), "rest_n": (0.0, 1e-5),
     "head_n": (0.0, 1e-6), "k_head": (0.0, 1e-5), "beta": (0.0, 1e-5),
     "k_acc_w": (0.0, 1e-5), "b_w": (0.0, 1e-5), "acc_dev": (1e-6, 1e-5),
-    "acc_noise": (1e-6, 1e-5),
+    "acc_noise": (1e-6, 1e-5), "mag_dev2": (1e-6, 1e-5),
 }
 COUNTERS = ("n_mag_ok", "n_mag_new", "n_mag_rej", "n_rest", "n_mag_stuck", "tick")
 # A decision within this relative distance of its threshold may legitimately

@@ -32,10 +32,15 @@ ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
 # mean over each set, 9-axis total / heading / inclination and 6-axis
 # inclination.
 MEASURED = {
-    "first": {"total": 1.363, "heading": 1.180, "inclination": 0.629, "incl6": 0.628},
-    "added": {"total": 2.105, "heading": 1.904, "inclination": 0.766, "incl6": 0.765},
-    "all": {"total": 1.759, "heading": 1.566, "inclination": 0.702, "incl6": 0.701},
+    "first": {"total": 1.362, "heading": 1.178, "inclination": 0.629, "incl6": 0.628},
+    "added": {"total": 1.835, "heading": 1.616, "inclination": 0.766, "incl6": 0.765},
+    "all": {"total": 1.614, "heading": 1.412, "inclination": 0.702, "incl6": 0.701},
 }
+# The magnetically disturbed recordings one by one (9-axis total, the same
+# measurement): moved past a stationary magnet (29, 31), a magnet riding
+# along 2 and 4 cm from the sensor (33, 35). Held each with the margin, so
+# that a better mean cannot hide one of them getting worse.
+MEASURED_MAGNETIC = {"29": 1.70, "31": 1.88, "33": 1.59, "35": 1.03}
 # Margin for harmless numerical changes (operation order, a cheaper
 # normalisation; the fixed-point build differs by less than 0.004 deg on
 # any trial): 0.04 deg total/heading, 0.015 deg inclination, 2 to 3 % of
@@ -43,7 +48,9 @@ MEASURED = {
 # not learned, +0.25 heading on all fifteen; the gyro's scale not learned,
 # +0.07 inclination; the earlier 3rd-order loop, +0.07 inclination; the
 # bias in motion against R instead of R of the low-passed attitude, +0.09
-# inclination; without magnetic disturbance rejection, +0.6 total.
+# inclination; without magnetic disturbance rejection, +0.4 total; a
+# disturbance longer than the suspension used again at half gain, not
+# weighted by its size, +2.0 total on 33.
 MARGIN = {"total": 0.04, "heading": 0.04, "inclination": 0.015, "incl6": 0.015}
 FLOOR = {"total": 3.0, "inclination": 1.0}
 # The issue's targets (all fifteen, the same defaults for every recording):
@@ -118,6 +125,18 @@ def test_robust_mode_on_the_development_recordings(build, trials, which):
             assert mean[k] <= TARGET_ALL[k], (k, mean[k])
         for t, e in zip(trials, errs):  # no trial left far behind
             assert e["total"] < 2.0 * FLOOR["total"], (t[0], e)
+
+
+def test_robust_mode_on_the_magnetic_recordings(build, trials):
+    """Each magnetically disturbed recording within its measured figure plus
+    the margin."""
+    errs = _robust_errors(trials, build.core, True)
+    seen = 0
+    for t, e in zip(trials, errs):
+        if t[0][:2] in MEASURED_MAGNETIC:
+            seen += 1
+            assert e["total"] < MEASURED_MAGNETIC[t[0][:2]] + MARGIN["total"], (t[0], e)
+    assert seen == len(MEASURED_MAGNETIC)
 
 
 @pytest.mark.parametrize("which", ["first", "added", "all"])

@@ -53,7 +53,7 @@ def test_state_fits_budget(build):
     mode word and pf_paper_t)."""
     assert build.core.ROBUST_SIZE == build.core.ROBUST_COEF_SIZE + build.core.ROBUST_STATE_SIZE
     assert build.core.ROBUST_SIZE <= 252 and build.core.STATE_SIZE <= 256
-    assert build.core.ROBUST_COEF_SIZE <= 76 and build.core.ROBUST_STATE_SIZE <= 176
+    assert build.core.ROBUST_COEF_SIZE <= 72 and build.core.ROBUST_STATE_SIZE <= 180
     assert 4 + build.core.PAPER_SIZE <= 64
 
 

@@ -109,6 +109,7 @@ int main(void)
         r->state.n_mag_ok = (uint16_t)(rnd() % 16u);
         r->state.n_mag_new = (uint16_t)(rnd() % 16u);
         r->state.n_mag_rej = (uint16_t)(rnd() % 4u);
+        r->state.mag_dev2 = (rnd() & 1u) ? 0.0f : scaled(-10, 12, 0); /* below PF_MAG_DEV_MAX */
         r->coef.mag_th = (rnd() % 8u == 0u) ? 0.0f : edge(-10, 0, 0);
         r->coef.k_ref = (rnd() & 1u) ? 1.0f : scaled(-20, -1, 0);
         r->coef.rest_acc = edge(-8, 0, 0);

@@ -256,7 +256,7 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
                          s->q_lp.y, s->q_lp.z, s->lpx, s->lpy, s->g2, s->h_ref, s->v_ref,
                          s->h_new, s->v_new, s->head_rate, s->scale, s->sr_x, s->sr_y,
                          s->sr_pow, s->mag_delay, s->delay_pow, s->rest_n, s->head_n,
-                         s->beta, s->b_w, s->acc_dev, s->acc_noise };
+                         s->beta, s->b_w, s->acc_dev, s->acc_noise, s->mag_dev2 };
     /* gains and the |a| gate: >= 0, and +Inf only as the overflow of an
      * extreme parameter (a time constant below 1e-38 s, acc_reject beyond
      * 1e19), which the steps take as an unlimited gain (the increment's
@@ -292,12 +292,21 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
           (double)s->rest_n, (double)s->acc_dev, (double)s->acc_noise);
     CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX && s->b_w >= 0.0f && s->b_w <= 1.0f,
           "%s: speed-up %g, b %g", what, (double)s->beta, (double)s->b_w);
-    /* the heading gain: k_mag at least (times the speed-up), at most one
-     * over a tick (of the init's period, also after steps with their own)
-     * after a fast start */
-    CHECK(!(s->k_head < c->k_mag) && (s->k_head <= c->k_mag * PF_BOOST_MAX * 1.0001f ||
-                                        s->k_head * tick_s <= 1.0001f),
-          "%s: k_head %g (k_mag %g)", what, (double)s->k_head, (double)c->k_mag);
+    /* the heading gain: k_mag at least (times the speed-up; at half gain
+     * divided by the disturbance's size, at most PF_MAG_DEV_MAX, also when
+     * the stuck test then turned the correction off), at most one over a
+     * tick (of the init's period, also after steps with their own) after a
+     * fast start */
+    CHECK(s->mag_dev2 >= 0.0f && s->mag_dev2 <= PF_MAG_DEV_MAX, "%s: mag_dev2 %g", what,
+          (double)s->mag_dev2);
+    {
+        float lo = (s->flags & (PF_ROBUST_HEAD_HALF | PF_ROBUST_HEAD_OFF))
+                       ? c->k_mag / PF_MAG_DEV_MAX * 0.9999f
+                       : c->k_mag;
+        CHECK(!(s->k_head < lo) && (s->k_head <= c->k_mag * PF_BOOST_MAX * 1.0001f ||
+                                    s->k_head * tick_s <= 1.0001f),
+              "%s: k_head %g (k_mag %g)", what, (double)s->k_head, (double)c->k_mag);
+    }
     CHECK((s->flags & ~known) == 0u, "%s: unknown flags %#x", what, (unsigned)s->flags);
     CHECK(!(s->flags & PF_ATT_HEADING) || (s->flags & PF_ATT_TILT), "%s: heading without tilt",
           what);
@@ -1546,6 +1555,14 @@ static uint16_t edge_limit(cursor_t *c, uint16_t given)
     return (t < 128u) ? given : lim[t % (sizeof lim / sizeof lim[0])];
 }
 
+/* The same for an 8-bit limit. */
+static uint8_t edge_limit8(cursor_t *c, uint8_t given)
+{
+    static const uint8_t lim[] = { 0u, 1u, 2u, 253u, 254u, 255u };
+    uint8_t t = u8(c);
+    return (t < 128u) ? given : lim[t % (sizeof lim / sizeof lim[0])];
+}
+
 static void fuzz_counters(cursor_t *c)
 {
     static pf_fusion_t f;
@@ -1569,7 +1586,7 @@ static void fuzz_counters(cursor_t *c)
     s = &f.m.robust.state;
     k->n_mag_max = edge_limit(c, k->n_mag_max);
     k->n_mag_new = edge_limit(c, k->n_mag_new);
-    k->n_mag_ok = edge_limit(c, k->n_mag_ok);
+    k->n_mag_ok = edge_limit8(c, k->n_mag_ok);
     k->n_rest = edge_limit(c, k->n_rest);
     if (u8(c) & 1u) k->n_head_hold = 255u;
     s->n_mag_ok = edge16(c, k->n_mag_ok);
