@@ -1,7 +1,7 @@
 # Stub of the extension pyfusion._csv (pyx/_csv.pyx): the CSV reader's and
-# writer's loops over bytes and C-contiguous float64 arrays (pyfusion.csvlog
-# is the API).
-from typing import List, Optional, Tuple
+# writer's loops over bytes, C-contiguous float64 arrays (reading) and 1-D
+# numeric arrays of any stride (writing); pyfusion.csvlog is the API.
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,8 +20,10 @@ class Formatter:
     """format_rows with a buffer of its own, kept from one call to the next."""
 
     def __init__(self) -> None: ...
-    def format(self, columns: List[NDArray[np.float64]], kinds: bytes, precs: NDArray[np.int32],
-               n: int, delim: int = ...) -> memoryview: ...
+    def format(self, columns: List[NDArray[Any]], kinds: bytes, precs: NDArray[np.int32],
+               n: int, delim: int = ...,
+               scales: Optional[Sequence[Optional[float]]] = ...) -> memoryview: ...
 
-def format_rows(columns: List[NDArray[np.float64]], kinds: bytes, precs: NDArray[np.int32],
-                n: int, delim: int = ...) -> bytes: ...
+def format_rows(columns: List[NDArray[Any]], kinds: bytes, precs: NDArray[np.int32],
+                n: int, delim: int = ...,
+                scales: Optional[Sequence[Optional[float]]] = ...) -> bytes: ...

@@ -61,6 +61,8 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 OUT_COLUMNS = ("t_s", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg", "heading_deg",
                "status")
 OUT_FORMATS = ("%.6f", "%.9g", "%.9g", "%.9g", "%.9g", "%.5f", "%.5f", "%.5f", "%.5f", "%d")
+# the angles come in radians (float32) and print in degrees
+OUT_SCALES = (None,) * 5 + (180.0 / math.pi,) * 4 + (None,)
 JITTER_WARN = 0.2  # time steps off the median by more than this fraction are reported
 
 
@@ -357,17 +359,36 @@ def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray) -> None
     fh.write(_rows(t, q, st).decode())
 
 
-def _columns(t: np.ndarray, q: np.ndarray, st: np.ndarray) -> List[np.ndarray]:
-    from .quat import heading, quat_to_euler
+class _Rows:
+    """The output rows of chunks of (t_s, q, status): the Euler angles and
+    the heading of each row by the C module in one pass (float32, radians,
+    into buffers kept from one chunk to the next), printed in degrees by
+    the formatter, which multiplies by 180 / pi as np.degrees does; both
+    run without the GIL. The text is that of quat_to_euler(q, degrees=True)
+    and heading(q, degrees=True) printed with OUT_FORMATS. One thread at a
+    time; a call's text is valid until the next."""
 
-    e = quat_to_euler(q, degrees=True)
-    h = np.asarray(heading(q, degrees=True))
-    return [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h,
-            st.astype(np.float64)]
+    def __init__(self) -> None:
+        self.writer = csvlog.RowWriter(OUT_FORMATS, OUT_SCALES)
+        self.euler = np.empty((0, 3), np.float32)
+        self.heading = np.empty(0, np.float32)
+
+    def format(self, t: np.ndarray, q: np.ndarray, st: np.ndarray) -> memoryview:
+        from . import _fusion
+
+        n = len(t)
+        if self.euler.shape[0] < n:
+            self.euler = np.empty((n, 3), np.float32)
+            self.heading = np.empty(n, np.float32)
+        e, h = self.euler[:n], self.heading[:n]
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        _fusion.euler_and_heading_f64(q, e, h)
+        return self.writer.format([t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1],
+                                   e[:, 2], h, st])
 
 
 def _rows(t: np.ndarray, q: np.ndarray, st: np.ndarray) -> bytes:
-    return csvlog.format_rows(_columns(t, q, st), OUT_FORMATS)
+    return bytes(_Rows().format(t, q, st))
 
 
 # ---- the command ------------------------------------------------------------------------
@@ -440,15 +461,16 @@ def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
 
 
 class _Writer:
-    """Formats and writes chunks of output columns in a thread of its own;
+    """Formats and writes chunks of (t_s, q, status) in a thread of its own;
     each chunk's halves are formatted at the same time in two threads (the
-    formatting, the slowest stage, runs without the GIL)."""
+    Euler angles and the formatting, the slowest stage, run without the
+    GIL)."""
 
     def __init__(self, out: IO[bytes], depth: int = 2) -> None:
         self.out = out
         self.q: "queue.Queue[Any]" = queue.Queue(depth)
         self.error: Optional[BaseException] = None
-        self.rows = (csvlog.RowWriter(OUT_FORMATS), csvlog.RowWriter(OUT_FORMATS))
+        self.rows = (_Rows(), _Rows())
         self.half: "queue.Queue[Any]" = queue.Queue(1)
         self.done: "queue.Queue[Any]" = queue.Queue(1)
         self.helper = threading.Thread(target=self._format_halves, name="pyfusion-format",
@@ -459,26 +481,26 @@ class _Writer:
 
     def _format_halves(self) -> None:
         while True:
-            cols = self.half.get()
-            if cols is None:
+            item = self.half.get()
+            if item is None:
                 return
             try:
-                self.done.put(self.rows[1].format(cols))
+                self.done.put(self.rows[1].format(*item))
             except BaseException as exc:
                 self.done.put(exc)
 
     def _run(self) -> None:
         while True:
-            cols = self.q.get()
-            if cols is None:
+            item = self.q.get()
+            if item is None:
                 self.half.put(None)
                 return
             if self.error is not None:
                 continue
             try:
-                k = len(cols[0]) // 2
-                self.half.put([c[k:] for c in cols])
-                first = self.rows[0].format([c[:k] for c in cols])
+                k = len(item[0]) // 2
+                self.half.put([c[k:] for c in item])
+                first = self.rows[0].format(*[c[:k] for c in item])
                 self.out.write(first)
                 second = self.done.get()
                 if isinstance(second, BaseException):
@@ -490,7 +512,7 @@ class _Writer:
     def put(self, item: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         if self.error is not None:
             raise self.error
-        self.q.put(_columns(*item))
+        self.q.put(item)
 
     def close(self) -> None:
         self.q.put(None)

@@ -414,28 +414,45 @@ def _formats(formats: Sequence[str]) -> Tuple[bytes, np.ndarray]:
     return "".join(kinds).encode(), np.array(precs, np.int32)
 
 
-def format_rows(columns: Sequence[np.ndarray], formats: Sequence[str]) -> bytes:
+# the column types pyfusion._csv reads as they are (any other is converted to float64)
+_DIRECT = {np.dtype(t) for t in (np.float64, np.float32, np.int8, np.int16, np.int32, np.int64,
+                                 np.uint8)}
+
+
+def _column(c: Any) -> np.ndarray:
+    a = np.asarray(c)
+    if a.dtype not in _DIRECT or a.ndim != 1:
+        a = np.asarray(a, dtype=np.float64)
+    return a
+
+
+def format_rows(columns: Sequence[np.ndarray], formats: Sequence[str],
+                scales: Optional[Sequence[Optional[float]]] = None) -> bytes:
     """Rows of CSV text (each ending in a newline) from equally long columns
     and a %-format per column ('%.6f', '%.9g', '%d'), exactly as
-    ``fmt % value`` would print each value."""
+    ``fmt % value`` would print each value (as a float64; '%d' prints the
+    integer part). scales: a factor per column (or None), by which the
+    float64 value is multiplied first (180 / pi prints what np.degrees
+    gives)."""
     kinds, precs = _formats(formats)
     n = len(columns[0]) if columns else 0
-    cols = [np.ascontiguousarray(c, dtype=np.float64) for c in columns]
-    return _csv.format_rows(cols, kinds, precs, n)
+    return _csv.format_rows([_column(c) for c in columns], kinds, precs, n, 44, scales)
 
 
 class RowWriter:
     """format_rows into a buffer kept from one chunk to the next; the text
     of a call is valid until the next (one thread at a time)."""
 
-    def __init__(self, formats: Sequence[str]) -> None:
+    def __init__(self, formats: Sequence[str],
+                 scales: Optional[Sequence[Optional[float]]] = None) -> None:
         self.kinds, self.precs = _formats(formats)
+        self.scales = None if scales is None else list(scales)
         self._f = _csv.Formatter()
 
     def format(self, columns: Sequence[np.ndarray]) -> memoryview:
         n = len(columns[0]) if len(columns) else 0
-        cols = [np.ascontiguousarray(c, dtype=np.float64) for c in columns]
-        return self._f.format(cols, self.kinds, self.precs, n)
+        return self._f.format([_column(c) for c in columns], self.kinds, self.precs, n, 44,
+                              self.scales)
 
 
 def write_header(out: IO[bytes], names: Sequence[str]) -> None:

@@ -9,22 +9,27 @@ Python's float() and %-formatting do:
   exponent within +-22 is m * 10^e or m / 10^-e of two exactly represented
   doubles, one correctly rounded IEEE operation (Clinger's fast path); any
   other token goes to Python's own correctly rounded PyOS_string_to_double.
-* writing: a value is scaled to an integer of its printed digits; when the
-  scaled value is further than its own rounding error from a rounding tie,
-  that integer is the correctly rounded one; otherwise (rare) Python's
+* writing: a value (from a float64, float32 or integer column of any
+  stride, as a double) is scaled to an integer of its printed digits; when
+  the scaled value is further than its own rounding error from a rounding
+  tie, that integer is the correctly rounded one; otherwise (rare) Python's
   PyOS_double_to_string prints it.
 
 Both are locale independent (no strtod / printf).
 """
 from libc.math cimport isfinite, fabs, signbit, NAN
-from libc.stdint cimport int32_t, int64_t, uint64_t
-from libc.string cimport memcpy, memmove
-from libc.stdlib cimport malloc, realloc, free
+from libc.stdint cimport int8_t, int16_t, int32_t, int64_t, uint8_t, uint32_t, uint64_t
+from libc.string cimport memcpy, memset
+from libc.stdlib cimport realloc, free
 from cpython.mem cimport PyMem_Free
 from cpython.exc cimport PyErr_Clear
-from cpython.bytes cimport PyBytes_FromStringAndSize
+from cpython.buffer cimport PyBuffer_FillInfo
 
 from cpython.ref cimport PyObject
+cimport numpy as cnp
+import numpy as np
+
+cnp.import_array()
 
 cdef extern from "Python.h":
     # No exception clause: a failed conversion's ValueError is cleared here
@@ -384,6 +389,15 @@ cdef struct _out_t:
     Py_ssize_t n, cap
 
 
+# Room a value may take in the output (the fast paths write whole 16-byte
+# blocks past their digits, which later values overwrite), the widest table,
+# and the room of its row.
+cdef enum:
+    VALUE_ROOM = 48
+    MAX_COLUMNS = 64
+    ROW_ROOM = VALUE_ROOM * MAX_COLUMNS + 1
+
+
 cdef int _reserve(_out_t *o, Py_ssize_t extra) noexcept nogil:
     """Room for extra more bytes; -1 when there is no memory (o unchanged)."""
     cdef char *q
@@ -413,7 +427,7 @@ cdef int _python_format(_out_t *o, double v, char kind, int prec) noexcept nogil
         while s[k] != 0:
             k += 1
         # and what the rest of the row may need (format_rows)
-        if _reserve(o, k + 64 * 48) == 0:
+        if _reserve(o, k + ROW_ROOM) == 0:
             memcpy(o.p + o.n, s, <size_t>k)
             o.n += k
         else:
@@ -437,39 +451,68 @@ POW10U[0] = 1
 for _k in range(1, 20):
     POW10U[_k] = POW10U[_k - 1] * 10
 
+cdef double[16] INV10  # the double nearest 10^-k
+for _k in range(16):
+    INV10[_k] = float(f"1e-{_k}")
 
-cdef inline int _digits(char *dst, uint64_t u, int width) noexcept nogil:
-    """u in decimal, zero-padded to at least width digits (1 <= width <=
-    19), written at dst; returns the number of digits. The length first
-    (from the powers of ten, starting at width), then two digits per
-    division, written from the end in place."""
-    cdef int n = width, k
-    cdef uint64_t q
+cdef char *ZERO_POINT = b"0.000000"
+
+
+cdef inline int _ndigits(uint64_t u, int width) noexcept nogil:
+    """The number of decimal digits of u, at least width (1 <= width <=
+    19). Below 2^32 by a sum of comparisons (no branch to mispredict on
+    values of varying size)."""
+    cdef int n
+    cdef uint32_t w
+    if u < (<uint64_t>1 << 32):
+        w = <uint32_t>u
+        n = (1 + (w >= 10) + (w >= 100) + (w >= 1000) + (w >= 10000) + (w >= 100000)
+             + (w >= 1000000) + (w >= 10000000) + (w >= 100000000) + (w >= 1000000000))
+        return n if n > width else width
+    n = width if width > 10 else 10
     while n < 20 and u >= POW10U[n]:
         n += 1
-    k = n
-    while u >= 100:
-        q = u // 100
-        k -= 2
-        dst[k] = DIGITS2[2 * (u - 100 * q)]
-        dst[k + 1] = DIGITS2[2 * (u - 100 * q) + 1]
-        u = q
-    if u >= 10:
-        k -= 2
-        dst[k] = DIGITS2[2 * u]
-        dst[k + 1] = DIGITS2[2 * u + 1]
-    else:
-        k -= 1
-        dst[k] = <char>(48 + u)
-    while k > 0:
-        k -= 1
-        dst[k] = 48
     return n
 
 
-cdef inline void _put_uint(_out_t *o, uint64_t u, int width) noexcept nogil:
-    """u in decimal, zero-padded to width digits (o has room)."""
-    o.n += _digits(o.p + o.n, u, width)
+cdef inline void _put_digits(char *dst, uint64_t u, int k) noexcept nogil:
+    """u (< 10^k, 1 <= k <= 20) as exactly k decimal digits, zero-padded,
+    at dst[0:k]. Four digits per step from the end: the divisions by 10^4
+    form the only dependency chain, each group's two pairs of digits come
+    from the table independently of it."""
+    cdef uint64_t q
+    cdef uint32_t w, q32, g, a
+    while u >= (<uint64_t>1 << 32):
+        q = u // 10000
+        g = <uint32_t>(u - 10000 * q)
+        a = g // 100
+        memcpy(dst + k - 4, &DIGITS2[2 * a], 2)
+        memcpy(dst + k - 2, &DIGITS2[2 * (g - 100 * a)], 2)
+        u = q
+        k -= 4
+    w = <uint32_t>u
+    while k >= 4:
+        q32 = w // 10000
+        g = w - 10000 * q32
+        a = g // 100
+        memcpy(dst + k - 4, &DIGITS2[2 * a], 2)
+        memcpy(dst + k - 2, &DIGITS2[2 * (g - 100 * a)], 2)
+        w = q32
+        k -= 4
+    if k >= 2:
+        q32 = w // 100
+        memcpy(dst + k - 2, &DIGITS2[2 * (w - 100 * q32)], 2)
+        w = q32
+        k -= 2
+    if k == 1:
+        dst[0] = <char>(48 + w)
+
+
+cdef inline int _put_uint(char *dst, uint64_t u) noexcept nogil:
+    """u in decimal at dst; the number of digits."""
+    cdef int k = _ndigits(u, 1)
+    _put_digits(dst, u, k)
+    return k
 
 
 cdef inline double _rint(double x) noexcept nogil:
@@ -495,10 +538,15 @@ cdef inline bint _near_tie(double x, double r) noexcept nogil:
 
 
 cdef inline int _fixed(char *d, double v, int prec) noexcept nogil:
-    """'%.{prec}f' % v written at d (room for 48 bytes); the length, or -1
-    where Python must print it."""
+    """'%.{prec}f' % v written at d (VALUE_ROOM bytes); the length, or -1
+    where Python must print it. The correctly rounded integer r of
+    |v| 10^prec is split into its integer and fraction digits (r 10^-prec
+    truncated is the integer part or one off, which the remainder shows),
+    and both are written in place."""
     cdef double x, r
-    cdef int k, s = 0
+    cdef uint64_t u, ip, p10
+    cdef int64_t fp
+    cdef int n, s
     if not isfinite(v) or prec > 15 or fabs(v) >= 1e15:
         return -1
     x = fabs(v) * POW10[prec]
@@ -507,28 +555,51 @@ cdef inline int _fixed(char *d, double v, int prec) noexcept nogil:
     r = _rint(x)
     if _near_tie(x, r):
         return -1
-    if signbit(v):
-        d[0] = 45
-        s = 1
-    # all digits at once (at least prec + 1), then the point moved in
-    k = _digits(d + s, <uint64_t>r, prec + 1)
-    if prec > 0:
-        memmove(d + s + k - prec + 1, d + s + k - prec, <size_t>prec)
-        d[s + k - prec] = 46
-        k += 1
-    return s + k
+    s = 1 if signbit(v) else 0
+    d[0] = 45  # '-', kept only for a negative value (-0.0 included, as Python)
+    d += s
+    u = <uint64_t>r
+    if prec == 0:
+        return s + _put_uint(d, u)
+    p10 = POW10U[prec]
+    if r < 1099511627776.0:
+        # r < 2^40: r 10^-prec (two roundings) is within 2^-12 of the exact
+        # quotient, so truncated it is the integer part or one off
+        ip = <uint64_t>(r * INV10[prec])
+        fp = <int64_t>(u - ip * p10)
+        if fp < 0:
+            ip -= 1
+            fp += <int64_t>p10
+        elif fp >= <int64_t>p10:
+            ip += 1
+            fp -= <int64_t>p10
+    else:
+        ip = u // p10
+        fp = <int64_t>(u - ip * p10)
+    n = _put_uint(d, ip)
+    d[n] = 46
+    _put_digits(d + n + 1, <uint64_t>fp, prec)
+    return s + n + 1 + prec
 
 
-cdef inline int _general(char *d, double v, int prec) noexcept nogil:
-    """'%.{prec}g' % v written at d (room for 48 bytes); the length, or -1
-    where Python must print it."""
+cdef inline int _general(char *d, double v, int prec, char *dig) noexcept nogil:
+    """'%.{prec}g' % v written at d (VALUE_ROOM bytes), dig a scratch of 32
+    bytes; the length, or -1 where Python must print it. The prec digits
+    are those of the correctly rounded integer |v| 10^k (k = prec - 1 -
+    floor(log10 |v|)); for |v| < 1 (after the point, the common case) they
+    are written in place, else laid out from dig."""
     cdef double a, x = 0.0, r = 0.0
     cdef uint64_t bits
-    cdef int e, k = 0, tries, nd, i, dp, n = 0
-    cdef double lo, hi
-    cdef char dig[24]
-    if not isfinite(v) or v == 0.0 or prec < 1 or prec > 15:
+    cdef int e, k = 0, tries, nd, dp, n, s
+    cdef char *z
+    if not isfinite(v) or prec < 1 or prec > 15:
         return -1
+    s = 1 if signbit(v) else 0
+    d[0] = 45
+    d += s
+    if v == 0.0:
+        d[0] = 48
+        return s + 1
     a = fabs(v)
     memcpy(&bits, &a, 8)
     # floor(log2 a) from the exponent bits (subnormals: a little low, which
@@ -536,8 +607,6 @@ cdef inline int _general(char *d, double v, int prec) noexcept nogil:
     e = _floor_log10_2(<int>((bits >> 52) & 0x7ff) - 1023)
     if -40 < e < 40 and a >= P10[e + 41]:  # the estimate is often one low
         e += 1
-    lo = POW10[prec - 1]
-    hi = POW10[prec]
     for tries in range(3):
         k = prec - 1 - e
         if k > 22 or k < -22:
@@ -546,88 +615,166 @@ cdef inline int _general(char *d, double v, int prec) noexcept nogil:
         if x >= 4503599627370496.0:
             return -1
         r = _rint(x)
-        if r >= hi:
+        # near a tie at any scale tried: Python. A value just below a tie
+        # that rounds up to 10^prec here (0.9999999995 in 9 digits: Python
+        # prints 0.999999999) is no longer near one at the next scale.
+        if _near_tie(x, r):
+            return -1
+        if r >= POW10[prec]:
             e += 1
             continue
-        if r < lo:
+        if r < POW10[prec - 1]:
             e -= 1
             continue
         break
     else:
         return -1
-    if _near_tie(x, r):
-        return -1
-    _digits(dig, <uint64_t>r, prec)
+    if -4 <= e < 0:  # 0.000ddd: -e - 1 zeros after the point (0 to 3)
+        memcpy(d, ZERO_POINT, 8)
+        z = d + 1 - e
+        _put_digits(z, <uint64_t>r, prec)
+        nd = prec  # without trailing zeros
+        while nd > 1 and z[nd - 1] == 48:
+            nd -= 1
+        return s + 1 - e + nd
+    _put_digits(dig, <uint64_t>r, prec)
     nd = prec
     while nd > 1 and dig[nd - 1] == 48:
         nd -= 1
-    if signbit(v):
-        d[0] = 45
+    if e < -4 or e >= prec:  # d.ddde+XX
+        d[0] = dig[0]
         n = 1
-    if e < -4 or e >= prec:
-        d[n] = dig[0]
-        n += 1
         if nd > 1:
-            d[n] = 46
-            memcpy(d + n + 1, dig + 1, <size_t>(nd - 1))
-            n += nd
+            d[1] = 46
+            memcpy(d + 2, dig + 1, 16)
+            n = nd + 1
         d[n] = 101
         d[n + 1] = 45 if e < 0 else 43
         n += 2
-        n += _digits(d + n, <uint64_t>(-e if e < 0 else e), 2)
-    elif e >= 0:
-        dp = e + 1
-        for i in range(dp):
-            d[n + i] = dig[i] if i < nd else 48
-        n += dp
-        if nd > dp:
-            d[n] = 46
-            memcpy(d + n + 1, dig + dp, <size_t>(nd - dp))
-            n += 1 + nd - dp
+        if e < 0:
+            e = -e
+        k = _ndigits(<uint64_t>e, 2)
+        _put_digits(d + n, <uint64_t>e, k)
+        return s + n + k
+    # ddd.ddd: the point after e + 1 digits (<= prec)
+    dp = e + 1
+    memcpy(d, dig, 16)
+    if nd <= dp:
+        return s + dp
+    d[dp] = 46
+    memcpy(d + dp + 1, dig + dp, 16)
+    return s + nd + 1
+
+
+# The column types format() reads (numpy's native-order dtypes).
+cdef enum:
+    T_F64 = 0
+    T_F32 = 1
+    T_I8 = 2
+    T_I16 = 3
+    T_I32 = 4
+    T_I64 = 5
+    T_U8 = 6
+
+cdef struct _col_t:
+    const char *p      # row 0
+    Py_ssize_t step    # bytes from one row to the next
+    int type           # T_*
+    int kind           # 'f', 'g' or 'd'
+    int prec
+    int scaled         # the value (as a double) is multiplied by scale
+    double scale
+
+
+cdef inline int _int_value(const _col_t *c, const char *p, int64_t *out) noexcept nogil:
+    """An integer column's value as int64; 0, or -1 for a float column."""
+    cdef int8_t i8
+    cdef int16_t i16
+    cdef int32_t i32
+    cdef uint8_t u8
+    if c.type == T_I8:
+        memcpy(&i8, p, 1)
+        out[0] = i8
+    elif c.type == T_I16:
+        memcpy(&i16, p, 2)
+        out[0] = i16
+    elif c.type == T_I32:
+        memcpy(&i32, p, 4)
+        out[0] = i32
+    elif c.type == T_I64:
+        memcpy(out, p, 8)
+    elif c.type == T_U8:
+        memcpy(&u8, p, 1)
+        out[0] = u8
     else:
-        d[n] = 48
-        d[n + 1] = 46
-        n += 2
-        for i in range(-e - 1):
-            d[n + i] = 48
-        n += -e - 1
-        memcpy(d + n, dig, <size_t>nd)
-        n += nd
-    return n
+        return -1
+    return 0
 
 
-cdef int _format(_out_t *o, const double **col, const char *kc, const int *pc, Py_ssize_t ncol,
-                 Py_ssize_t n, unsigned char delim) noexcept nogil:
+cdef inline double _value(const _col_t *c, const char *p) noexcept nogil:
+    """A column's value as a double, scaled."""
+    cdef double v
+    cdef float f
+    cdef int64_t iv = 0
+    if c.type == T_F64:
+        memcpy(&v, p, 8)
+    elif c.type == T_F32:
+        memcpy(&f, p, 4)
+        v = f
+    else:
+        _int_value(c, p, &iv)
+        v = <double>iv
+    if c.scaled:
+        v = v * c.scale
+    return v
+
+
+cdef int _format(_out_t *o, const _col_t *cols, Py_ssize_t ncol, Py_ssize_t n,
+                 unsigned char delim) noexcept nogil:
     """The rows of format_rows into o; -1 when there is no memory."""
     cdef Py_ssize_t i, j
     cdef char *p
+    cdef const _col_t *c
+    cdef const char *src
     cdef char kind
     cdef int w
-    cdef double v
-    cdef int64_t iv
+    cdef double v = 0.0
+    cdef int64_t iv = 0
+    cdef char tmp[32]
+    memset(tmp, 48, 32)
     if _reserve(o, n * 16 * ncol + 64) != 0:
         return -1
     for i in range(n):
-        if _reserve(o, 48 * ncol + 1) != 0:  # the widest fast-path row
+        if _reserve(o, ROW_ROOM) != 0:
             return -1
         p = o.p + o.n
         for j in range(ncol):
             if j:
                 p[0] = <char>delim
                 p += 1
-            v = col[j][i]
-            kind = kc[j]
+            c = &cols[j]
+            src = c.p + i * c.step
+            kind = <char>c.kind
+            if kind == 100 and not c.scaled and _int_value(c, src, &iv) == 0:  # 'd', integers
+                if iv < 0:
+                    p[0] = 45
+                    w = 1 + _put_uint(p + 1, <uint64_t>0 - <uint64_t>iv)
+                else:
+                    w = _put_uint(p, <uint64_t>iv)
+                p += w
+                continue
+            v = _value(c, src)
             if kind == 102:  # f
-                w = _fixed(p, v, pc[j])
+                w = _fixed(p, v, c.prec)
             elif kind == 103:  # g
-                w = _general(p, v, pc[j])
-            elif isfinite(v) and fabs(v) < 9.0e18:
+                w = _general(p, v, c.prec, tmp)
+            elif isfinite(v) and fabs(v) < 9.0e18:  # d: the integer part
                 iv = <int64_t>v
                 if iv < 0:
                     p[0] = 45
-                    w = 1 + _digits(p + 1, <uint64_t>(-iv), 1)
+                    w = 1 + _put_uint(p + 1, <uint64_t>(-iv))
                 else:
-                    w = _digits(p, <uint64_t>iv, 1)
+                    w = _put_uint(p, <uint64_t>iv)
             else:
                 w = -1
                 kind = 102
@@ -635,7 +782,7 @@ cdef int _format(_out_t *o, const double **col, const char *kc, const int *pc, P
                 p += w
             else:
                 o.n = p - o.p
-                if _python_format(o, v, kind, pc[j] if kind != 100 else 0) != 0:
+                if _python_format(o, v, kind, c.prec if kind != 100 else 0) != 0:
                     return -1
                 p = o.p + o.n
         p[0] = 10
@@ -644,10 +791,16 @@ cdef int _format(_out_t *o, const double **col, const char *kc, const int *pc, P
     return 0
 
 
+_TYPES = {np.dtype(np.float64): T_F64, np.dtype(np.float32): T_F32, np.dtype(np.int8): T_I8,
+          np.dtype(np.int16): T_I16, np.dtype(np.int32): T_I32, np.dtype(np.int64): T_I64,
+          np.dtype(np.uint8): T_U8}
+
+
 cdef class Formatter:
     """format_rows with a buffer of its own, kept from one call to the next
     (a log written chunk after chunk does not allocate and fault in a new
-    buffer each time). One thread at a time."""
+    buffer each time): format() returns a view of it, valid until the next
+    call. One thread at a time."""
     cdef _out_t o
 
     def __cinit__(self):
@@ -659,44 +812,70 @@ cdef class Formatter:
         free(self.o.p)
 
     def format(self, list columns, bytes kinds, const int32_t[::1] precs, Py_ssize_t n,
-               unsigned char delim=44):
+               unsigned char delim=44, scales=None):
         """As format_rows, but a memoryview of the text in the buffer: valid
-        until the next call."""
+        until the next call. A column is a 1-D numpy array of float64,
+        float32, int8, int16, int32, int64 or uint8 (native byte order, any
+        stride); scales, when given, one factor per column (None: none), by
+        which the value is multiplied as a float64 before it is printed
+        (np.degrees(x) is x * (180 / pi), so the text equals that of the
+        float64 array np.degrees(x.astype(np.float64)))."""
         cdef Py_ssize_t ncol = len(columns), j
-        cdef const double *col[64]
-        cdef const double[::1] mv
+        cdef _col_t cols[MAX_COLUMNS]
+        cdef cnp.ndarray a
         cdef list keep = []
-        cdef char kc[64]
-        cdef int pc[64]
         cdef int ok
-        if ncol > 64:
-            raise ValueError("format_rows: at most 64 columns")
+        if ncol > MAX_COLUMNS:
+            raise ValueError(f"format_rows: at most {MAX_COLUMNS} columns")
         if len(kinds) != ncol or precs.shape[0] != ncol:
             raise ValueError("format_rows: one kind and one precision per column")
+        if scales is not None and len(scales) != ncol:
+            raise ValueError("format_rows: one scale (or None) per column")
         for j in range(ncol):
-            kc[j] = kinds[j]
-            pc[j] = precs[j]
-            mv = columns[j]
-            if mv.shape[0] < n:
-                raise ValueError(f"format_rows: column {j} has {mv.shape[0]} rows, not {n}")
-            keep.append(mv)
-            col[j] = &mv[0] if n > 0 else NULL
+            a = columns[j]
+            t = _TYPES.get(a.dtype)
+            if t is None or a.ndim != 1:
+                raise TypeError(f"format_rows: column {j} must be a 1-D array of "
+                                f"{', '.join(str(d) for d in _TYPES)}, got {a.ndim}-D {a.dtype}")
+            if a.shape[0] < n:
+                raise ValueError(f"format_rows: column {j} has {a.shape[0]} rows, not {n}")
+            if kinds[j] not in b"fgd" or not 0 <= precs[j] <= 99:
+                raise ValueError(f"format_rows: column {j}: kind {kinds[j:j + 1]!r}, "
+                                 f"precision {precs[j]}")
+            keep.append(a)
+            cols[j].p = <const char *>cnp.PyArray_DATA(a)
+            cols[j].step = cnp.PyArray_STRIDES(a)[0]
+            cols[j].type = t
+            cols[j].kind = kinds[j]
+            cols[j].prec = precs[j]
+            s = None if scales is None else scales[j]
+            cols[j].scaled = s is not None
+            cols[j].scale = 1.0 if s is None else float(s)
         self.o.n = 0
         with nogil:
-            ok = _format(&self.o, col, kc, pc, ncol, n, delim)
+            ok = _format(&self.o, cols, ncol, n, delim)
         if ok != 0:
             raise MemoryError()
         if self.o.n == 0:
             return memoryview(b"")
-        return memoryview(<char[:self.o.n]>self.o.p).cast("B")
+        return memoryview(self)
+
+    def __getbuffer__(self, Py_buffer *view, int flags):
+        # the text of the last call, read-only; the view holds a reference
+        # to the formatter, so the buffer outlives it (until the next call)
+        PyBuffer_FillInfo(view, self, self.o.p, self.o.n, 1, flags)
+
+    def __releasebuffer__(self, Py_buffer *view):
+        pass
 
 
 def format_rows(list columns, bytes kinds, const int32_t[::1] precs, Py_ssize_t n,
-                unsigned char delim=44):
-    """n rows of CSV text: column j is columns[j] (a float64 array), printed
-    as Python's '%.{p}f' (kind 'f'), '%.{p}g' ('g') or '%d' ('d', the value
-    an integer) with p = precs[j]; bytes, each row ending in a newline.
+                unsigned char delim=44, scales=None):
+    """n rows of CSV text: column j is columns[j] (a 1-D numpy array, as in
+    Formatter.format), printed as Python's '%.{p}f' (kind 'f'), '%.{p}g'
+    ('g') or '%d' ('d': an integer column as it is, a float column's
+    integer part) with p = precs[j]; bytes, each row ending in a newline.
     Formats without the GIL (it takes it only for a value it leaves to
     Python's own formatting)."""
     f = Formatter()
-    return bytes(f.format(columns, kinds, precs, n, delim))
+    return bytes(f.format(columns, kinds, precs, n, delim, scales))

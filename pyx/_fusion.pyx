@@ -568,6 +568,25 @@ def euler_heading(const float[:, ::1] q, float[::1] out):
             out[i] = pf_euler_heading(_q(q, i))
 
 
+def euler_and_heading_f64(const double[:, ::1] q, float[:, ::1] euler_out,
+                          float[::1] heading_out):
+    """pf_euler_from_quat and pf_euler_heading of each row of q (N, 4),
+    float64 (update_batch's output), in one pass: each component rounded
+    to float32 by the C cast (to nearest, as numpy's astype), so the
+    results equal euler_from_quat and euler_heading of q as float32."""
+    cdef Py_ssize_t i
+    cdef pf_quat_t r
+    cdef pf_euler_t e
+    with nogil:
+        for i in range(q.shape[0]):
+            r = pf_quat(<float>q[i, 0], <float>q[i, 1], <float>q[i, 2], <float>q[i, 3])
+            e = pf_euler_from_quat(r)
+            euler_out[i, 0] = e.roll_rad
+            euler_out[i, 1] = e.pitch_rad
+            euler_out[i, 2] = e.yaw_rad
+            heading_out[i] = pf_euler_heading(r)
+
+
 def atan2f(const float[::1] y, const float[::1] x, float[::1] out):
     cdef Py_ssize_t i
     with nogil:

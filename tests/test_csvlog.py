@@ -74,6 +74,96 @@ def test_writer_prints_as_percent_formatting_does(fmt):
     assert not bad and len(out) == len(vals), bad[:5]
 
 
+EDGE = [0.0, -0.0, math.nan, -math.nan, math.inf, -math.inf, 5e-324, -5e-324, 2.2250738585072014e-308,
+        1.7976931348623157e308, -1.7976931348623157e308, 1e-300, 1e15, -1e15, 999999999999999.9,
+        1e22, 1e23, 4503599627370495.5, 4503599627370496.0, 9007199254740993.0, 0.1, 0.5, 1.5,
+        2.5, 0.125, 1e-5, 9.5e-5, 0.00010000000000000001, 123456789.0, 1234567890.0,
+        99999.999995, 0.999999999, 0.9999999995, 1.0000000005, 359.999995, -359.999995,
+        3.4028234663852886e38, 1.401298464324817e-45, 1.1754943508222875e-38]
+
+
+def _typed_columns(rng):
+    """One set of values as the column types the writer reads directly:
+    float64 (contiguous and strided), float32, and integers."""
+    f64 = np.array(EDGE + [rng.uniform(-1, 1) * 10 ** rng.uniform(-12, 16) for _ in range(20000)])
+    with np.errstate(over="ignore"):  # doubles beyond float32 become inf
+        f32 = np.concatenate([np.float32(EDGE), np.float32(f64[len(EDGE):] / 7)])
+    wide = np.empty((f64.size, 3))
+    wide[:, 1] = f64
+    ints = {t: np.array([0, 1, np.iinfo(t).min, np.iinfo(t).max]
+                        + [rng.randint(np.iinfo(t).min, np.iinfo(t).max) for _ in range(2000)],
+                        dtype=t) for t in (np.int8, np.int16, np.int32, np.int64, np.uint8)}
+    return f64, f32, wide[:, 1], ints
+
+
+@pytest.mark.parametrize("fmt", ["%.9g", "%.5f", "%.6f", "%.1f", "%.0f", "%.15g", "%.1g", "%.3g",
+                                 "%d"])
+def test_writer_reads_typed_and_strided_columns(fmt):
+    """float32 columns print as their float64 values, strided columns as
+    contiguous ones, integer columns with '%d' as the integers (int64's
+    extremes included) and with the float formats as their float64 values:
+    every text as Python's own %-formatting, NaN, infinities, -0.0,
+    subnormals, the largest doubles and values next to rounding ties
+    included."""
+    rng = random.Random(9)
+    f64, f32, strided, ints = _typed_columns(rng)
+
+    def want(v):
+        if fmt == "%d":
+            return "%d" % int(v) if math.isfinite(v) else "%.0f" % v
+        return fmt % v
+
+    for col in (f64, f32, strided):
+        out = csvlog.format_rows([col], [fmt]).decode().splitlines()
+        bad = [(o, want(float(v))) for o, v in zip(out, col) if o != want(float(v))]
+        assert len(out) == len(col) and not bad, (col.dtype, bad[:5])
+    for t, col in ints.items():
+        out = csvlog.format_rows([col], [fmt]).decode().splitlines()
+        exp = ["%d" % int(v) for v in col] if fmt == "%d" else [fmt % float(v) for v in col]
+        assert out == exp, t
+
+
+def test_writer_scales_as_np_degrees():
+    """A column with a scale of 180 / pi prints what np.degrees of its
+    float64 values prints, bit for bit (float32 radians, as the Euler
+    angles come): the scaling is the same one multiplication."""
+    rng = np.random.default_rng(3)
+    rad = np.concatenate([rng.uniform(-np.pi, np.pi, 50000), rng.uniform(0, 2 * np.pi, 50000),
+                          [0.0, -0.0, np.pi, -np.pi, 2 * np.pi, 1e-30, np.nan]]).astype(np.float32)
+    deg = np.degrees(rad.astype(np.float64))
+    for fmt in ("%.5f", "%.9g"):
+        got = csvlog.format_rows([rad], [fmt], [180.0 / math.pi]).decode().splitlines()
+        assert got == [fmt % v for v in deg], fmt
+    two = csvlog.format_rows([rad, rad], ["%.5f", "%.5f"], [None, 180.0 / math.pi])
+    assert two.decode().splitlines() == [f"{a:.5f},{b:.5f}" for a, b in zip(rad.astype(float), deg)]
+
+
+def test_fuse_output_is_the_api_printed_by_python(tmp_path):
+    """Each cell of fuse's output is Python's %-formatting of what the API
+    gives (t, update_batch's q, quat_to_euler and heading in degrees, the
+    status), and the quaternion's 9 significant digits read back to the
+    float32 values exactly."""
+    from pyfusion import heading, quat_to_euler
+
+    n = 5000
+    rng = np.random.default_rng(8)
+    t = np.arange(n) / 200.0
+    gyr = rng.normal(0, 1.5, (n, 3))  # tumbling: every angle and sign
+    acc = rng.normal(0, 3, (n, 3)) + [0, 0, 9.8]
+    mag = rng.normal(0, 5, (n, 3)) + [0, 20, -30]
+    q, st = Fusion(0.005).update_batch(gyr, acc, mag)
+    text = cli_fuse._rows(t, q, st).decode().splitlines()
+    e = quat_to_euler(q, degrees=True)
+    h = heading(q, degrees=True)
+    cols = [t, *q.T, *e.T, h, st]
+    for i in range(n):
+        want = ",".join(f % (int(c[i]) if f == "%d" else float(c[i]))
+                        for f, c in zip(cli_fuse.OUT_FORMATS, cols))
+        assert text[i] == want, i
+    back = np.array([[float(x) for x in r.split(",")[1:5]] for r in text]).astype(np.float32)
+    assert np.array_equal(back, q.astype(np.float32))
+
+
 # ---- the header ---------------------------------------------------------------------------
 
 ROWS = [[0.005 * i, 0.01, -0.02, 0.03, 0.1, 0.2, 9.8, 20.0, 5.0, -40.0] for i in range(300)]
