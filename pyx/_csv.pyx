@@ -155,37 +155,81 @@ cdef inline int _number(const unsigned char *p, Py_ssize_t n, double *out) noexc
     return 0
 
 
+cdef uint32_t _ONE = 1
+# The eight-byte digit scan reads the first character in the lowest byte.
+cdef bint LITTLE_ENDIAN = (<unsigned char *>&_ONE)[0] == 1
+
+
+cdef inline int _swar_digits(const unsigned char *p, uint64_t *val) noexcept nogil:
+    """The run of decimal digits at p (p[0:8] readable): its length, 0 to 8,
+    and (when below 8) its value in *val, from one 8-byte load. A byte is a
+    digit when it minus '0' is at most 9: both tests in every byte at once
+    (the borrows and carries between bytes start at a non-digit, so they
+    reach only the bytes after the first one); the digits are then moved
+    to the top bytes (zeros before them) and combined in pairs, fours and
+    eights by three multiplications."""
+    cdef uint64_t w, x, nd, v
+    cdef int n
+    memcpy(&w, p, 8)
+    x = w - <uint64_t>0x3030303030303030
+    nd = (x | (x + <uint64_t>0x7676767676767676)) & <uint64_t>0x8080808080808080
+    if nd == 0:
+        return 8
+    # the lowest non-digit byte n: (its bit 8n + 7) >> 7 times 0x0102..08
+    # has n + 1 in its top byte
+    n = <int>((((nd & (0 - nd)) >> 7) * <uint64_t>0x0102030405060708) >> 56) - 1
+    if n == 0:
+        val[0] = 0
+        return 0
+    v = (w & <uint64_t>0x0F0F0F0F0F0F0F0F) << (8 * (8 - n))
+    v = (v * 2561) >> 8  # 10 * 2^8 + 1
+    v = ((v & <uint64_t>0x00FF00FF00FF00FF) * 6553601) >> 16  # 100 * 2^16 + 1
+    val[0] = ((v & <uint64_t>0x0000FFFF0000FFFF) * <uint64_t>42949672960001) >> 32
+    return n
+
+
 cdef inline int _scan(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end,
                       unsigned char delim, double *out, Py_ssize_t *after) noexcept nogil:
     """The common case at C speed: a plain decimal of at most 15 significant
     digits (exponent within +-22) from pos up to the field's end (blanks,
-    then the delimiter, a line end or the end). Returns 1 with *out and
-    *after (the field's end) set, or 0: anything else (empty, quoted, long,
-    inf / nan, not a number), for the general path."""
-    cdef uint64_t m = 0
-    cdef int nd = 0, e10 = 0, ex = 0, digits = 0
+    then the delimiter, a line end or the end), or an empty field (NaN).
+    Returns 1 with *out and *after (the field's end) set, or 0: anything
+    else (quoted, long, inf / nan, not a number), for the general path."""
+    cdef uint64_t m = 0, ia = 0, fb = 0
+    cdef int nd = 0, e10 = 0, ex = 0, digits = 0, la, lb
     cdef bint neg = False, eneg = False
     cdef unsigned char c
     cdef double v
+    cdef Py_ssize_t q
     while pos < end and _blank(b[pos]):
         pos += 1
     if pos == end:
         return 0
     c = b[pos]
+    if c == delim or _eol(c):  # an empty field
+        out[0] = NAN
+        after[0] = pos
+        return 1
     if c == 45 or c == 43:
         neg = c == 45
         pos += 1
-    while pos < end:
-        c = b[pos]
-        if c < 48 or c > 57:
-            break
-        digits += 1
-        if m != 0 or c != 48:
-            m = m * 10 + (c - 48)
-            nd += 1
-        pos += 1
-    if pos < end and b[pos] == 46:
-        pos += 1
+    # eight bytes at a time: digits before and after the point, up to 7 each
+    if LITTLE_ENDIAN and pos + 8 <= end:
+        la = _swar_digits(b + pos, &ia)
+        if la < 8:
+            q = pos + la
+            if q + 9 <= end and b[q] == 46:
+                lb = _swar_digits(b + q + 1, &fb)
+                if lb < 8 and la + lb > 0:
+                    m = ia * POW10U[lb] + fb
+                    e10 = -lb
+                    digits = la + lb
+                    pos = q + 1 + lb
+            elif la > 0 and b[q] != 46:
+                m = ia
+                digits = la
+                pos = q
+    if digits == 0:  # byte by byte
         while pos < end:
             c = b[pos]
             if c < 48 or c > 57:
@@ -194,10 +238,21 @@ cdef inline int _scan(const unsigned char *b, Py_ssize_t pos, Py_ssize_t end,
             if m != 0 or c != 48:
                 m = m * 10 + (c - 48)
                 nd += 1
-            e10 -= 1
             pos += 1
-    if digits == 0 or nd > 15:
-        return 0
+        if pos < end and b[pos] == 46:
+            pos += 1
+            while pos < end:
+                c = b[pos]
+                if c < 48 or c > 57:
+                    break
+                digits += 1
+                if m != 0 or c != 48:
+                    m = m * 10 + (c - 48)
+                    nd += 1
+                e10 -= 1
+                pos += 1
+        if digits == 0 or nd > 15:
+            return 0
     if pos < end and (b[pos] == 101 or b[pos] == 69):
         pos += 1
         if pos < end and (b[pos] == 45 or b[pos] == 43):

@@ -56,6 +56,51 @@ def test_reader_converts_as_float_does():
     assert math.isnan(_csv.to_double(b"")) and math.isnan(_csv.to_double(b"  "))
 
 
+def _shaped_tokens(seed):
+    """Numbers of every digit count before and after the point (0 to 10:
+    below, at and past the eight bytes the reader scans at once), signed
+    or not, with or without an exponent."""
+    rng = random.Random(seed)
+    digits = lambda n: "".join(rng.choice("0123456789") for _ in range(n))  # noqa: E731
+    for la in range(11):
+        for lb in range(-1, 11):  # -1: no point
+            if la == 0 and lb <= 0:
+                continue
+            for _ in range(4):
+                tok = (rng.choice(["", "-", "+"]) + digits(la) + ("" if lb < 0 else "." + digits(lb))
+                       + rng.choice(["", "", "", "e5", "E-3", "e+22", "e-30"]))
+                yield rng.choice(["", " "]) + tok + rng.choice(["", "", "\t"])
+
+
+def test_reader_scans_fields_as_float_does(tmp_path):
+    """The reader's own scan (eight bytes at a time, then byte by byte near
+    the end of the input), on fields of every shape between others, at the
+    end of a line and of the file without its newline: the same double as
+    float(), bit for bit; an empty field is NaN."""
+    rng = random.Random(4)
+    toks = list(_shaped_tokens(3)) + list(_tokens(20_000, 5)) + ["", " "]
+    rng.shuffle(toks)
+    last = ["", "7", "0.25", "-12.5e3", "123456789012"]
+    # an unread first column (not converted: any text), b, c
+    lines = [f"{rng.choice(['x', '', 'abc'])},{tk},{rng.choice(last)}" for tk in toks]
+    p = tmp_path / "tok.csv"
+    p.write_text("junk,b,c\n" + "\n".join(lines) + "\n")
+    got = csvlog.CsvLog(str(p)).read(["b", "c"])
+    for tk, line, v, c in zip(toks, lines, got["b"], got["c"]):
+        w = float(tk) if tk.strip() else math.nan
+        assert struct.pack("d", v) == struct.pack("d", w) or (math.isnan(v) and math.isnan(w)), tk
+        cs = line.rsplit(",", 1)[1]
+        assert struct.pack("d", c) == struct.pack("d", float(cs) if cs else math.nan), line
+    # the last field of the file, without a newline
+    for tk in ("1.5", "0.990838", "-0.0193", "12345678.5", "7", "3e2"):
+        log = csvlog.CsvLog.from_text(f"b\n{tk}")
+        assert log.read(["b"])["b"][0] == float(tk), tk
+    assert math.isnan(csvlog.CsvLog.from_text("b,c\n,1").read(["b"])["b"][0])
+    for bad in ("-", "+", ".", "-.", "1.2.3", "1-2", "0x10"):
+        with pytest.raises(csvlog.CsvError, match="not a number"):
+            csvlog.CsvLog.from_text(f"b,c\n{bad},1\n").read(["b"])
+
+
 @pytest.mark.parametrize("fmt", ["%.9g", "%.5f", "%.6f", "%.8f", "%.6g", "%.0f", "%.1g",
                                  "%.15g", "%d"])
 def test_writer_prints_as_percent_formatting_does(fmt):
