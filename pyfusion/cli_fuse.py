@@ -49,7 +49,7 @@ from typing import IO, Any, Callable, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 
-from . import calfile, csvlog, devlog
+from . import csvlog, devlog
 from ._validate import GYR_SCALES, PlausibilityError, PlausibilityWarning
 from .calib import GYRO_LSB_PER_DPS
 
@@ -559,7 +559,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         log = csvlog.CsvLog(args.csv, csvlog.parse_columns(args.columns))
         with log:
             meta = devlog.read_meta("\n".join(log.comments) + "\n") if log.comments else None
-            cal = calfile.load(args.calibration) if args.calibration else None
+            cal = None
+            if args.calibration:
+                from . import calfile  # (and the link layer it needs) only when used
+
+                cal = calfile.load(args.calibration)
             fixed = args.build == "fixed"
             rate, time_col, time_unit = args.rate, args.time_col.lower(), args.time_unit
             rate_source = "--rate"

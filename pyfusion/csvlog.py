@@ -193,6 +193,18 @@ class CsvLog:
     def _more(self) -> bytes:
         return self._fh.read(BLOCK_BYTES)
 
+    def _fill(self, into: memoryview) -> int:
+        """Reads into `into` (at least one byte unless at the end); the
+        number of bytes read."""
+        readinto = getattr(self._fh, "readinto", None)
+        if readinto is not None:
+            n = readinto(into)
+            if n is not None:
+                return int(n)
+        more = self._fh.read(len(into))
+        into[:len(more)] = more
+        return len(more)
+
     def _read_prologue(self) -> None:
         buf = self._more()
         if buf.startswith((b"\xff\xfe", b"\xfe\xff")):
@@ -308,9 +320,15 @@ class CsvLog:
                     self.require(k)
                 colmap[i] = (gi << 16) | ci  # type: ignore[index]
         widths = [max(1, len(g)) for g in layout]
-        buf, pos, line = self._buf, self._pos, self._line
+        # The text goes through one buffer, refilled in place (readinto): the
+        # unparsed end of a block (part of a line) moves to its front.
+        head = self._buf[self._pos:]
+        data = bytearray(max(BLOCK_BYTES, 2 * len(head)))
+        view = memoryview(data)
+        view[:len(head)] = head
+        fill, pos, line = len(head), 0, self._line
+        base = self._pos  # bytes of the file before data[0]
         self._buf = b""
-        base = 0  # bytes of the file before buf
         eof = False
         done = 0
         delim = ord(self.delimiter)
@@ -341,12 +359,12 @@ class CsvLog:
         outs, lines = buffers()
         row = 0
         while True:
-            end = len(buf) if eof else buf.rfind(b"\n") + 1
+            end = fill if eof else data.rfind(b"\n", pos, fill) + 1
             if end > pos:
-                row, pos, line, err, field, nf = _csv.parse(buf, pos, end, delim, colmap, outs,
+                row, pos, line, err, field, nf = _csv.parse(data, pos, end, delim, colmap, outs,
                                                             lines, row, line)
                 if err:
-                    raise self._error(err, buf, pos, line, field, done + row + 1)
+                    raise self._error(err, bytes(view[:fill]), pos, line, field, done + row + 1)
                 if row == rows:
                     c = chunk(outs, lines, row, done)
                     done += row
@@ -358,11 +376,17 @@ class CsvLog:
                     continue
             if eof:
                 break
-            more = self._more()
+            view[:fill - pos] = view[pos:fill]
             base += pos
-            buf = buf[pos:] + more
+            fill -= pos
             pos = 0
-            eof = not more
+            if fill == len(data):  # a line longer than the buffer
+                view.release()
+                data.extend(bytes(len(data)))
+                view = memoryview(data)
+            got = self._fill(view[fill:])
+            fill += got
+            eof = got == 0
         if row:
             done += row
             if progress is not None:

@@ -497,6 +497,14 @@ for _k in range(100):
     DIGITS2[2 * _k + 1] = <char>(48 + _k % 10)
 
 
+cdef char[4000] DIGITS3  # "000 " "001 " ... "999 ": three digits and a spare byte
+for _k in range(1000):
+    DIGITS3[4 * _k] = <char>(48 + _k // 100)
+    DIGITS3[4 * _k + 1] = <char>(48 + _k // 10 % 10)
+    DIGITS3[4 * _k + 2] = <char>(48 + _k % 10)
+    DIGITS3[4 * _k + 3] = 32
+
+
 cdef double[82] P10  # P10[e + 40]: the double nearest 10^e, e in [-40, 41]
 for _k in range(82):
     P10[_k] = float(f"1e{_k - 40}")
@@ -631,7 +639,14 @@ cdef inline int _fixed(char *d, double v, int prec) noexcept nogil:
     else:
         ip = u // p10
         fp = <int64_t>(u - ip * p10)
-    n = _put_uint(d, ip)
+    if ip < 1000:
+        # the integer part of angles and the like: its 1 to 3 digits from
+        # the table in one 4-byte copy (the byte after them is overwritten
+        # by the point), no branch on its length
+        n = 1 + (ip >= 10) + (ip >= 100)
+        memcpy(d, &DIGITS3[4 * ip + 3 - n], 4)
+    else:
+        n = _put_uint(d, ip)
     d[n] = 46
     _put_digits(d + n + 1, <uint64_t>fp, prec)
     return s + n + 1 + prec
