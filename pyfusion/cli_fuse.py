@@ -283,7 +283,8 @@ class _Fuse:
             else:
                 # rows without a new sample (NaN, or mag_new 0) run a 6-axis
                 # step: the filter does not read their values
-                new = np.isfinite(mag).all(axis=1)
+                fin = np.isfinite(mag)  # (all(axis=1) is several times slower)
+                new = fin[:, 0] & fin[:, 1] & fin[:, 2]
                 if "mag_new" in cols:
                     new &= np.nan_to_num(cols["mag_new"]) != 0
                 q, st = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt)
@@ -419,9 +420,10 @@ class _Progress:
             sys.stderr.flush()
 
 
-# ---- three stages in three threads: reading, fusing, formatting + writing ---------
+# ---- the stages in threads: reading (2), fusing (1), formatting + writing (2) -------
 # Parsing, the filter's batch loop and the formatting all run in C without
-# the GIL, so on a machine with two cores or more the stages overlap.
+# the GIL, so on a machine with two cores or more the stages overlap (and on
+# a loaded one, more threads at work get more of its time).
 
 
 def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
@@ -461,63 +463,66 @@ def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
 
 
 class _Writer:
-    """Formats and writes chunks of (t_s, q, status) in a thread of its own;
-    each chunk's halves are formatted at the same time in two threads (the
-    Euler angles and the formatting, the slowest stage, run without the
-    GIL)."""
+    """Formats and writes chunks of (t_s, q, status) in two threads: each
+    formats one half of every chunk (the Euler angles and the formatting,
+    the slowest stage, run without the GIL) and writes it in its turn, so
+    that the halves go out in order and both threads do the same work."""
 
     def __init__(self, out: IO[bytes], depth: int = 2) -> None:
         self.out = out
-        self.q: "queue.Queue[Any]" = queue.Queue(depth)
         self.error: Optional[BaseException] = None
-        self.rows = (_Rows(), _Rows())
-        self.half: "queue.Queue[Any]" = queue.Queue(1)
-        self.done: "queue.Queue[Any]" = queue.Queue(1)
-        self.helper = threading.Thread(target=self._format_halves, name="pyfusion-format",
-                                       daemon=True)
-        self.th = threading.Thread(target=self._run, name="pyfusion-write", daemon=True)
-        self.helper.start()
-        self.th.start()
+        self.seq = 0  # the number of the next chunk's first half
+        self.turn = 0  # the half to be written next (2 per chunk)
+        self.cond = threading.Condition()
+        self.qs: Tuple["queue.Queue[Any]", ...] = (queue.Queue(depth), queue.Queue(depth))
+        self.threads = [threading.Thread(target=self._run, args=(k,), name=f"pyfusion-write{k}",
+                                         daemon=True) for k in (0, 1)]
+        for th in self.threads:
+            th.start()
 
-    def _format_halves(self) -> None:
+    def _run(self, k: int) -> None:
+        rows = _Rows()
         while True:
-            item = self.half.get()
+            item = self.qs[k].get()
             if item is None:
                 return
-            try:
-                self.done.put(self.rows[1].format(*item))
-            except BaseException as exc:
-                self.done.put(exc)
+            seq, cols = item
+            text: Any = None
+            if self.error is None:
+                try:
+                    text = rows.format(*cols)
+                except BaseException as exc:
+                    self._fail(exc)
+            with self.cond:
+                while self.turn != seq and self.error is None:
+                    self.cond.wait()
+                if self.error is None:
+                    try:
+                        self.out.write(text)
+                    except BaseException as exc:
+                        self.error = exc
+                self.turn = seq + 1
+                self.cond.notify_all()
 
-    def _run(self) -> None:
-        while True:
-            item = self.q.get()
-            if item is None:
-                self.half.put(None)
-                return
-            if self.error is not None:
-                continue
-            try:
-                k = len(item[0]) // 2
-                self.half.put([c[k:] for c in item])
-                first = self.rows[0].format(*[c[:k] for c in item])
-                self.out.write(first)
-                second = self.done.get()
-                if isinstance(second, BaseException):
-                    raise second
-                self.out.write(second)
-            except BaseException as exc:
+    def _fail(self, exc: BaseException) -> None:
+        with self.cond:
+            if self.error is None:
                 self.error = exc
+            self.cond.notify_all()
 
     def put(self, item: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         if self.error is not None:
             raise self.error
-        self.q.put(item)
+        k = len(item[0]) // 2
+        self.qs[0].put((self.seq, [c[:k] for c in item]))
+        self.qs[1].put((self.seq + 1, [c[k:] for c in item]))
+        self.seq += 2
 
     def close(self) -> None:
-        self.q.put(None)
-        self.th.join()
-        self.helper.join()
+        for q in self.qs:
+            q.put(None)
+        for th in self.threads:
+            th.join()
         if self.error is not None:
             raise self.error
 
@@ -595,10 +600,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             writer = _Writer(out)
             n = 0
             try:
-                # read ahead by 2 chunks: a chunk's buffers come back 4 chunks
-                # later, when the filter is done with it
-                for ch in _read_ahead(log.chunks(groups + extra, progress=progress, reuse=4),
-                                      depth=2):
+                # read ahead by 2 chunks, parsed two at a time: a chunk's buffers
+                # come back 5 chunks later, when the filter is done with it
+                for ch in _read_ahead(log.chunks(groups + extra, progress=progress, reuse=6,
+                                                 threads=2), depth=2):
                     g = ch.groups
                     assert g is not None
                     writer.put(f.run(g[0], g[1], g[2] if use_mag else None,

@@ -25,6 +25,7 @@ import csv
 import io
 import os
 import sys
+import threading
 from typing import (IO, Any, BinaryIO, Callable, Dict, Iterator, List, Mapping, Optional,
                     Sequence, Tuple, Union)
 
@@ -37,9 +38,24 @@ __all__ = ["CsvError", "CsvLog", "Chunk", "parse_columns", "format_rows", "DELIM
 DELIMITERS = (",", ";", "\t", "|")
 CHUNK_ROWS = 1 << 16
 BLOCK_BYTES = 8 << 20
+SPLIT_BYTES = 256 << 10  # the smallest half of a block parsed in a thread of its own
 _BOM = b"\xef\xbb\xbf"
 
 Progress = Callable[[int, Optional[int], int], None]
+
+
+def _call(fn: Callable[..., Any], *args: Any) -> Any:
+    """fn(*args), or the exception it raised (for a thread to hand over)."""
+    try:
+        return fn(*args)
+    except BaseException as exc:  # re-raised by _result in the caller's thread
+        return exc
+
+
+def _result(value: Any) -> Any:
+    if isinstance(value, BaseException):
+        raise value
+    return value
 
 
 class CsvError(ValueError):
@@ -297,15 +313,20 @@ class CsvLog:
     # ---- rows ----------------------------------------------------------------------
 
     def chunks(self, keys: Sequence[Union[str, Sequence[str]]], rows: int = CHUNK_ROWS,
-               progress: Optional[Progress] = None, reuse: int = 0) -> Iterator[Chunk]:
+               progress: Optional[Progress] = None, reuse: int = 0,
+               threads: int = 1) -> Iterator[Chunk]:
         """The columns keys (each must exist) in chunks of up to rows rows;
         progress(bytes read, size or None, rows so far) after each chunk.
         An item of keys that is itself a list of keys is a group: its
         columns come as one C-contiguous (n, len(group)) array in
         ``chunk.groups`` (plain keys form one group after them). reuse > 0
         cycles through that many buffers (a chunk's arrays are then
-        overwritten reuse chunks later: for a consumer done with each chunk
-        by then), else every chunk has arrays of its own."""
+        overwritten reuse chunks later, reuse - 1 with threads=2: for a
+        consumer done with each chunk by then), else every chunk has arrays
+        of its own. threads=2 parses the two halves of each large block of
+        text at the same time (the parser runs without the GIL), into two
+        chunks; the chunks and their rows are the same in either case, up
+        to where the chunks are cut."""
         layout: List[List[str]] = [list(k) for k in keys if not isinstance(k, str)]
         plain = [k for k in keys if isinstance(k, str)]
         grouped = bool(layout)
@@ -356,15 +377,80 @@ class CsvLog:
                              parts, layout)
             return Chunk(flat, parts[0], lines[:n], first)
 
+        def parse(outs: List[np.ndarray], lines: np.ndarray, row: int, p0: int, p1: int,
+                  line: int) -> Tuple[int, int, int, int, int, int]:
+            return _csv.parse(data, p0, p1, delim, colmap, outs, lines, row, line)
+
         outs, lines = buffers()
         row = 0
+        per_row = 0.0  # bytes per row so far (where a block is split)
         while True:
             end = fill if eof else data.rfind(b"\n", pos, fill) + 1
+            if threads > 1 and row == 0 and per_row > 0 and end - pos >= 2 * SPLIT_BYTES:
+                # two chunks at once: [pos, mid) here, [mid, stop) in a thread, with
+                # line numbers counted from 0 there and shifted once this half's
+                # end is known; stop keeps both halves within a chunk's rows
+                stop = end
+                if end - pos > 1.8 * rows * per_row:
+                    stop = data.find(b"\n", pos + int(1.8 * rows * per_row), end) + 1 or end
+                mid = data.find(b"\n", pos + (stop - pos) // 2, stop) + 1
+                if pos < mid < stop:
+                    outs2, lines2 = buffers()
+                    got2: List[Any] = []
+                    th = threading.Thread(target=lambda: got2.append(
+                        _call(parse, outs2, lines2, 0, mid, stop, 0)), daemon=True)
+                    th.start()
+                    try:
+                        row, p, line, err, field, nf = parse(outs, lines, 0, pos, mid, line)
+                    finally:
+                        th.join()
+                    if err:
+                        raise self._error(err, bytes(view[:fill]), p, line, field, done + row + 1)
+                    if row:
+                        per_row = (p - pos) / row
+                    pos = p
+                    # this half, then what of it did not fit in a chunk (rare: in
+                    # arrays of their own, which leave the pool's order alone)
+                    used = row > 0
+                    gap = outs, lines
+                    while True:
+                        if row:
+                            c = chunk(gap[0], gap[1], row, done)
+                            done += row
+                            if progress is not None:
+                                progress(base + pos, self.size, done)
+                            yield c
+                            row = 0
+                        if pos == mid:
+                            break
+                        gap = fresh()
+                        row, pos, line, err, field, nf = parse(gap[0], gap[1], 0, pos, mid, line)
+                        if err:
+                            raise self._error(err, bytes(view[:fill]), pos, line, field,
+                                              done + row + 1)
+                    n2, p2, l2, err, field, nf = _result(got2[0])
+                    lines2[:n2] += line
+                    if err:
+                        raise self._error(err, bytes(view[:fill]), p2, line + l2, field,
+                                          done + n2 + 1)
+                    line += l2
+                    pos = p2
+                    if n2:
+                        c = chunk(outs2, lines2, n2, done)
+                        done += n2
+                        if progress is not None:
+                            progress(base + pos, self.size, done)
+                        yield c
+                    if used:
+                        outs, lines = buffers()
+                    continue
             if end > pos:
-                row, pos, line, err, field, nf = _csv.parse(data, pos, end, delim, colmap, outs,
-                                                            lines, row, line)
+                p0, r0 = pos, row
+                row, pos, line, err, field, nf = parse(outs, lines, row, pos, end, line)
                 if err:
                     raise self._error(err, bytes(view[:fill]), pos, line, field, done + row + 1)
+                if row > r0:
+                    per_row = (pos - p0) / (row - r0)
                 if row == rows:
                     c = chunk(outs, lines, row, done)
                     done += row

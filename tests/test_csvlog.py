@@ -435,6 +435,70 @@ def test_reader_chunks_and_buffer_reuse(long_log):
     assert np.array_equal(whole["gx"], cols["gx"])
 
 
+def _two_threads_log(tmp_path, bad_at=None):
+    """A log of 150,000 rows (12 MB: two blocks of the reader) with comment
+    and blank lines all through it, optionally a bad cell at row bad_at."""
+    rng = np.random.default_rng(12)
+    v = rng.normal(0, 1, (150_000, 3))
+    body = csvlog.format_rows([np.arange(150_000) / 200.0, *v.T], ["%.4f"] + ["%.7f"] * 3)
+    lines = body.decode().splitlines()
+    for k in range(149_000, 0, -7_919):  # comments and blank lines, counted in line numbers
+        lines.insert(k, "# note" if k % 2 else "")
+    if bad_at is not None:
+        i = [j for j, ln in enumerate(lines) if ln and not ln.startswith("#")][bad_at]
+        lines[i] = lines[i].rsplit(",", 1)[0] + ",x"
+    p = tmp_path / f"two_{bad_at}.csv"
+    p.write_text("t,gx,gy,gz\n" + "\n".join(lines) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("rows,reuse", [(65536, 6), (10_000, 0), (7, 3)])
+def test_reader_in_two_threads_equals_one(tmp_path, rows, reuse):
+    """threads=2 (each large block's halves parsed at the same time): the
+    same rows, line numbers and data row numbers as one thread, chunks of at
+    most rows rows, each chunk's arrays intact until reuse - 1 chunks
+    later."""
+    p = _two_threads_log(tmp_path)
+    keys = [["gx", "gy", "gz"], "t"]
+    one = [(c.first_row, c.lines.copy(), c.groups[0].copy(), c["t"].copy())
+           for c in csvlog.CsvLog(str(p)).chunks(keys, rows=rows)]
+    got, held = [], []
+    for c in csvlog.CsvLog(str(p)).chunks(keys, rows=rows, reuse=reuse, threads=2):
+        assert 0 < len(c) <= rows
+        held.append((c, c.groups[0].copy()))
+        if reuse:
+            held = held[-(reuse - 1):]
+            assert all(np.array_equal(h.groups[0], copy) for h, copy in held)
+        got.append((c.first_row, c.lines.copy(), c.groups[0].copy(), c["t"].copy()))
+    for i in range(4):
+        a = np.concatenate([np.atleast_1d(x[i]) for x in one])
+        b = np.concatenate([np.atleast_1d(x[i]) for x in got])
+        if i == 0:
+            a = np.repeat(a, [len(x[1]) for x in one]) + np.concatenate(
+                [np.arange(len(x[1])) for x in one])
+            b = np.repeat(b, [len(x[1]) for x in got]) + np.concatenate(
+                [np.arange(len(x[1])) for x in got])
+        assert np.array_equal(a, b), i
+    if rows == 65536:  # the halves were parsed apart
+        assert [len(x[1]) for x in got] != [len(x[1]) for x in one]
+
+
+@pytest.mark.parametrize("bad_at", [1000, 80_000, 140_000])
+def test_reader_in_two_threads_names_the_line(tmp_path, bad_at):
+    """A bad cell in the first or second half of a block: the error names
+    the same line and data row as with one thread."""
+    p = _two_threads_log(tmp_path, bad_at)
+    msgs = []
+    for threads in (1, 2):
+        with pytest.raises(csvlog.CsvError) as exc:
+            for _ in csvlog.CsvLog(str(p)).chunks(["gz"], threads=threads):
+                pass
+        msgs.append((str(exc.value), exc.value.line, exc.value.row))
+    assert msgs[0] == msgs[1] and msgs[0][2] == bad_at + 1, msgs
+    text = p.read_text().splitlines()
+    assert text[msgs[0][1] - 1].endswith(",x")
+
+
 def test_progress_and_stdin(tmp_path, long_log):
     p, _ = long_log
     out = tmp_path / "o.csv"
