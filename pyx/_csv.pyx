@@ -23,13 +23,10 @@ from libc.string cimport memcpy, memset
 from libc.stdlib cimport realloc, free
 from cpython.mem cimport PyMem_Free
 from cpython.exc cimport PyErr_Clear
-from cpython.buffer cimport PyBuffer_FillInfo
+from cpython.buffer cimport (PyBuffer_FillInfo, PyObject_GetBuffer, PyBuffer_Release,
+                             PyBUF_RECORDS_RO)
 
 from cpython.ref cimport PyObject
-cimport numpy as cnp
-import numpy as np
-
-cnp.import_array()
 
 cdef extern from "Python.h":
     # No exception clause: a failed conversion's ValueError is cleared here
@@ -861,9 +858,32 @@ cdef int _format(_out_t *o, const _col_t *cols, Py_ssize_t ncol, Py_ssize_t n,
     return 0
 
 
-_TYPES = {np.dtype(np.float64): T_F64, np.dtype(np.float32): T_F32, np.dtype(np.int8): T_I8,
-          np.dtype(np.int16): T_I16, np.dtype(np.int32): T_I32, np.dtype(np.int64): T_I64,
-          np.dtype(np.uint8): T_U8}
+cdef int _col_type(const Py_buffer *b) noexcept:
+    """The T_* type of a buffer in native byte order ('@' or '=' or no
+    prefix), -1 for any other."""
+    cdef const char *f = b.format
+    if f == NULL:
+        return T_U8 if b.itemsize == 1 else -1  # plain bytes
+    if f[0] == 64 or f[0] == 61:  # '@' '='
+        f += 1
+    if f[0] == 0 or f[1] != 0:
+        return -1
+    if f[0] == 100 and b.itemsize == 8:  # d
+        return T_F64
+    if f[0] == 102 and b.itemsize == 4:  # f
+        return T_F32
+    if f[0] == 66 and b.itemsize == 1:  # B
+        return T_U8
+    if f[0] in (98, 104, 105, 108, 113):  # b h i l q: signed, by size
+        if b.itemsize == 1:
+            return T_I8
+        if b.itemsize == 2:
+            return T_I16
+        if b.itemsize == 4:
+            return T_I32
+        if b.itemsize == 8:
+            return T_I64
+    return -1
 
 
 cdef class Formatter:
@@ -884,46 +904,51 @@ cdef class Formatter:
     def format(self, list columns, bytes kinds, const int32_t[::1] precs, Py_ssize_t n,
                unsigned char delim=44, scales=None):
         """As format_rows, but a memoryview of the text in the buffer: valid
-        until the next call. A column is a 1-D numpy array of float64,
-        float32, int8, int16, int32, int64 or uint8 (native byte order, any
-        stride); scales, when given, one factor per column (None: none), by
+        until the next call. A column is a 1-D buffer (a numpy array, any
+        stride) of float64, float32, int8, int16, int32, int64 or uint8 in
+        native byte order; scales, when given, one factor per column (None: none), by
         which the value is multiplied as a float64 before it is printed
         (np.degrees(x) is x * (180 / pi), so the text equals that of the
         float64 array np.degrees(x.astype(np.float64)))."""
-        cdef Py_ssize_t ncol = len(columns), j
+        cdef Py_ssize_t ncol = len(columns), j, got = 0
         cdef _col_t cols[MAX_COLUMNS]
-        cdef cnp.ndarray a
-        cdef list keep = []
-        cdef int ok
+        cdef Py_buffer views[MAX_COLUMNS]
+        cdef int ok, t
         if ncol > MAX_COLUMNS:
             raise ValueError(f"format_rows: at most {MAX_COLUMNS} columns")
         if len(kinds) != ncol or precs.shape[0] != ncol:
             raise ValueError("format_rows: one kind and one precision per column")
         if scales is not None and len(scales) != ncol:
             raise ValueError("format_rows: one scale (or None) per column")
-        for j in range(ncol):
-            a = columns[j]
-            t = _TYPES.get(a.dtype)
-            if t is None or a.ndim != 1:
-                raise TypeError(f"format_rows: column {j} must be a 1-D array of "
-                                f"{', '.join(str(d) for d in _TYPES)}, got {a.ndim}-D {a.dtype}")
-            if a.shape[0] < n:
-                raise ValueError(f"format_rows: column {j} has {a.shape[0]} rows, not {n}")
-            if kinds[j] not in b"fgd" or not 0 <= precs[j] <= 99:
-                raise ValueError(f"format_rows: column {j}: kind {kinds[j:j + 1]!r}, "
-                                 f"precision {precs[j]}")
-            keep.append(a)
-            cols[j].p = <const char *>cnp.PyArray_DATA(a)
-            cols[j].step = cnp.PyArray_STRIDES(a)[0]
-            cols[j].type = t
-            cols[j].kind = kinds[j]
-            cols[j].prec = precs[j]
-            s = None if scales is None else scales[j]
-            cols[j].scaled = s is not None
-            cols[j].scale = 1.0 if s is None else float(s)
-        self.o.n = 0
-        with nogil:
-            ok = _format(&self.o, cols, ncol, n, delim)
+        try:
+            for j in range(ncol):
+                PyObject_GetBuffer(columns[j], &views[j], PyBUF_RECORDS_RO)
+                got += 1
+                t = _col_type(&views[j])
+                if t < 0 or views[j].ndim != 1:
+                    raise TypeError(f"format_rows: column {j} must be 1-D float64, float32, "
+                                    "int8, int16, int32, int64 or uint8 in native byte order, "
+                                    f"got {views[j].ndim}-D {memoryview(columns[j]).format!r}")
+                if views[j].shape[0] < n:
+                    raise ValueError(f"format_rows: column {j} has {views[j].shape[0]} rows, "
+                                     f"not {n}")
+                if kinds[j] not in b"fgd" or not 0 <= precs[j] <= 99:
+                    raise ValueError(f"format_rows: column {j}: kind {kinds[j:j + 1]!r}, "
+                                     f"precision {precs[j]}")
+                cols[j].p = <const char *>views[j].buf
+                cols[j].step = views[j].strides[0]
+                cols[j].type = t
+                cols[j].kind = kinds[j]
+                cols[j].prec = precs[j]
+                s = None if scales is None else scales[j]
+                cols[j].scaled = s is not None
+                cols[j].scale = 1.0 if s is None else float(s)
+            self.o.n = 0
+            with nogil:
+                ok = _format(&self.o, cols, ncol, n, delim)
+        finally:
+            for j in range(got):
+                PyBuffer_Release(&views[j])
         if ok != 0:
             raise MemoryError()
         if self.o.n == 0:
