@@ -49,6 +49,7 @@ bench: sysdeps
 	$(VPY) -m pip install -q --disable-pip-version-check vqf imufusion ahrs
 	$(VPY) bench/host_speed.py
 	$(VPY) bench/csv_speed.py
+	$(VPY) bench/wheel_size.py
 	$(MAKE) firmware
 	$(MAKE) -C bench/cortex_m3 cores
 	$(VPY) bench/cortex_m3/m3bench.py --no-build

@@ -120,12 +120,16 @@ def test_sdist_wheel_and_installed_package(tmp_path):
         entry = zf.read(next(n for n in files if n.endswith("entry_points.txt"))).decode()
         assert "pyfusion = pyfusion.__main__:main" in entry
 
-    # 3. a fresh virtual environment: numpy and the wheel (pytest for step 5)
+    # 3. a fresh virtual environment: numpy and the wheel (pytest for step 5),
+    # installed by this environment's pip into it (--python: no copy of pip
+    # bootstrapped into the new environment first)
     env_dir = tmp_path / "venv"
-    venv.EnvBuilder(with_pip=True).create(env_dir)
+    venv.EnvBuilder(with_pip=False).create(env_dir)
     py = str(env_dir / "bin" / "python")
-    _ok(_run(py, "-m", "pip", "install", "-q", "--disable-pip-version-check", str(whl),
-             "pytest"))
+    _ok(_run(sys.executable, "-m", "pip", "--python", py, "install", "-q",
+             "--disable-pip-version-check", str(whl), "pytest"))
+    res = _ok(_run(py, "-c", "import numpy, pytest, sys; print(numpy.__file__)"))
+    assert str(env_dir) in res.stdout  # installed there, not seen through this environment
 
     # 4. from outside any source tree: import and fuse, the console script
     work = tmp_path / "work"
