@@ -166,7 +166,7 @@ def main(argv=None):
         f"output {out_mb:.0f} MB. "
         "Wall-clock figures vary with the machine's load: the 1-minute load average was "
         f"{load0[0]:.2f} before the fuse runs and {load1[0]:.2f} after them (it counts these "
-        "runs too: fuse reads, fuses and formats in 4 threads; well above 2 on 2 cores means "
+        "runs too: fuse parses, fuses and formats in 5 threads; well above 2 on 2 cores means "
         "other jobs took CPU time from them; the CPU time row depends on it much less).",
         "",
         f"Command: `{os.path.basename(sys.executable)} -m pyfusion fuse LOG -o OUT --no-progress`, "
