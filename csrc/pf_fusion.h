@@ -56,7 +56,14 @@ extern "C" {
 #define PF_FUSION_FLAG_REF 4u       /* reference field known */
 #define PF_FUSION_FLAG_REST 8u      /* robust: the body is at rest (bias being learned) */
 #define PF_FUSION_FLAG_ACC_DIST 16u /* robust: last accelerometer sample set aside */
-#define PF_FUSION_FLAG_MAG_DIST 32u /* robust: magnetic disturbance detected */
+#define PF_FUSION_FLAG_MAG_DIST 32u /* robust: magnetic disturbance detected (also a
+                                       magnetometer stuck at one value while the body
+                                       turns) */
+#define PF_FUSION_FLAG_GYR_SAT 256u /* robust: a gyro axis of the last sample was at its
+                                       rail (gyr_range_rad_s); the step still ran, no bias
+                                       is learned meanwhile */
+#define PF_FUSION_FLAG_NO_BIAS 1024u /* robust: bias learning turned off at init (dt too
+                                        long for it, PF_E_SLOW) */
 
 /* What the user tunes: the sample period, the mode, and each mode's own
  * parameters (pf_paper_params_t, pf_robust_params_t). */
@@ -106,7 +113,9 @@ typedef struct {
  * Returns PF_OK, or PF_E_PARAM (dt_s not finite or <= 0, mode unknown or not
  * compiled in, or a parameter of the mode out of range: see pf_paper_init,
  * pf_robust_init); on error f is still initialised, with defaults, so it
- * never holds garbage. */
+ * never holds garbage. The robust mode returns PF_E_SLOW when dt is too long
+ * for its bias learning: f is then initialised as asked, with bias learning
+ * off (PF_FUSION_FLAG_NO_BIAS), and may be used. */
 pf_status_t pf_fusion_init(pf_fusion_t *f, const pf_fusion_params_t *params);
 
 /* One 9-axis step. The first usable acc + mag sample sets the attitude
@@ -160,6 +169,25 @@ void pf_fusion_update_batch(pf_fusion_t *f, size_t n, const float *gyr_rad_s, co
 void pf_fusion_update_batch_dt(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
                                const float *acc, const float *mag, const uint8_t *mag_new,
                                const float *dt_s, float *q_out, int8_t *status_out);
+
+/* pf_fusion_update_batch with the per-sample outputs a user acts on, each
+ * optional (NULL: not written): flags_out n words (PF_FUSION_FLAG_*: REST,
+ * ACC_DIST, MAG_DIST, GYR_SAT), bias_out n x 3 (pf_fusion_bias after the
+ * step), lin_acc_out n x 3 (pf_fusion_lin_acc of the row's accelerometer
+ * sample after the step); dt_s, when not NULL, n periods as
+ * pf_fusion_update_batch_dt's. Bit-identical to the per-sample calls; n and
+ * the offsets size_t, as pf_fusion_update_batch's. */
+void pf_fusion_update_batch_ex(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
+                               const float *acc, const float *mag, const uint8_t *mag_new,
+                               const float *dt_s, float *q_out, int8_t *status_out,
+                               uint32_t *flags_out, float *bias_out, float *lin_acc_out);
+
+/* Earth-frame linear acceleration of the accelerometer sample acc at the
+ * current attitude: R(q) acc less gravity, [0, 0, |g|], in acc's unit. |g|
+ * is the robust mode's reference magnitude (the first sample's |a|, then
+ * followed at rest); in the paper mode, and before the reference is known,
+ * every component is NaN. */
+pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc);
 
 /* The current attitude, body to earth, [w, x, y, z]. */
 PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)

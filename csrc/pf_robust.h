@@ -6,24 +6,49 @@
  * The structure stays the paper's (gyro integration, an attitude from the
  * accelerometer and the magnetometer, a blend of the two), with the blend
  * split in two and made rate independent:
- *   - inclination: the accelerometer rotated into the earth frame is low-passed
- *     twice (time constant tau_acc / 3 each) and its horizontal part fed back
- *     as an earth-frame rotation rate about a horizontal axis; the loop has a
- *     double pole at -1 / tau_acc, and the low-pass removes most linear
- *     acceleration (its earth-frame mean is zero when the velocity is bounded);
+ *   - inclination: the accelerometer rotated into the earth frame is
+ *     low-passed once (rate sqrt(2) / tau_acc) and its horizontal part fed
+ *     back as an earth-frame rotation rate about a horizontal axis (gain
+ *     sqrt(2) / tau_acc): a second-order loop with natural frequency
+ *     sqrt(2) / tau_acc and damping 1/2. Every sample enters the low-pass:
+ *     the earth-frame mean of a bounded-velocity motion's acceleration is
+ *     zero, and leaving out its strong phases would bias that mean. While
+ *     the gyro reports no rotation (below rest_gyr_rad_s) the loop runs four
+ *     times slower: the attitude cannot have changed, so the
+ *     accelerometer's disagreement is acceleration or noise; at rest (no
+ *     acceleration) only its gain is four times lower, which leaves it
+ *     critically damped: quiet, without the slow ringing of a lightly
+ *     damped loop. While the body turns and |a| stays as close to |g| as at
+ *     rest (no linear acceleration), both loops run faster with the rate,
+ *     up to eight times: the gyro's scale and cross-axis errors grow with
+ *     it (pf_robust_tick.h);
  *   - heading: the horizontal part of the earth-frame field is fed back as a
  *     rate about earth z only (gain 1 / tau_mag), so a magnetic error can
  *     never tilt roll or pitch; the 6-axis steps between magnetometer
  *     samples keep the last such rate for up to 0.2 s, so tau_mag holds
- *     whatever the magnetometer's rate;
- *   - samples whose |a| says the body accelerates are set aside, for a bounded
- *     share of the time; the field's horizontal and vertical components are
- *     tracked against a reference (every PF_ROBUST_SLOW-th sample, or the
- *     first sample with a field after it), the heading correction is
- *     suspended when they deviate, and a new field that persists while the
- *     body turns becomes the reference;
- *   - the gyro bias is learned at rest (from the gyro itself) and in motion
- *     (integral of the correction rate, as in Mahony's filter), clamped.
+ *     whatever the magnetometer's rate. Just after the fast start the gain
+ *     is 1 / t (t the time since), down to 1 / tau_mag: the start's heading
+ *     is a single field sample. The field sample is rotated forward
+ *     by the gyro over its age (mag_delay, learned while the body turns: a
+ *     magnetometer sample is older than the IMU sample it comes with);
+ *   - the field's horizontal and vertical components are tracked against a
+ *     reference (every PF_ROBUST_SLOW-th sample, or the first sample with a
+ *     field after it), the heading correction is suspended when they
+ *     deviate, and a new field that persists while the body turns becomes
+ *     the reference;
+ *   - the gyro model is learned: the bias at rest (from the gyro itself,
+ *     averaged over the rest) and in motion
+ *     (from the inclination correction, against the attitude low-passed at
+ *     the loop's own rate; not while the gyro reports no rotation, when the
+ *     correction answers acceleration),
+ *     and the gyro's scale error (one gain for its three axes) from the
+ *     inclination correction while the body turns about a horizontal
+ *     axis. The magnetometer never moves them; nothing is learned from a
+ *     gyro-only step or while a gyro axis is at its rail;
+ *   - when a rest begins, the accelerometer's mean over the rest test's
+ *     window (a single sample is a third of a degree noisy), if more than 1
+ *     deg off the estimate, sets the tilt outright (a disturbance longer than the loop could
+ *     ride out, such as a sustained acceleration, is then gone at once).
  * Both corrections are converted to a body-frame rate and added to the next
  * gyro sample, so each update costs one quaternion product, one rotation
  * matrix and no trigonometry.
@@ -44,27 +69,40 @@ extern "C" {
 
 /* Flags of the robust mode's state, above the PF_ATT_* ones. */
 #define PF_ROBUST_REST 8u      /* the body is at rest (bias being learned) */
-#define PF_ROBUST_ACC_DIST 16u /* the last accelerometer sample was set aside */
+#define PF_ROBUST_ACC_DIST 16u /* the last accelerometer sample's |a| was off |g| by more
+                                  than acc_reject (the body accelerates; the sample is
+                                  still used: the low-pass averages the acceleration out) */
 #define PF_ROBUST_MAG_DIST 32u /* magnetic disturbance detected */
 #define PF_ROBUST_GREF 64u     /* reference |a| known */
 #define PF_ROBUST_MAG_DUE 128u /* the field supervisor's tick is due (it runs on the
                                   next sample with a usable field) */
+#define PF_ROBUST_GYR_SAT 256u /* a gyro axis of the last sample was at its rail
+                                  (gyr_range_rad_s). A flag, not a status: the step still
+                                  runs (the rail value is the best rate there is) and the
+                                  status keeps telling about acc and mag; no bias is
+                                  learned until a supervisor tick has seen no saturated
+                                  sample */
+#define PF_ROBUST_SAT_SEEN 512u /* a saturated gyro sample since the last bias tick */
+#define PF_ROBUST_NO_BIAS 1024u /* bias learning turned off at init: dt too long for its
+                                   time scales (PF_E_SLOW) */
+#define PF_ROBUST_HEAD_OFF 2048u  /* heading correction suspended (k_head 0) */
+#define PF_ROBUST_HEAD_HALF 4096u /* heading correction at half gain (suspended too long) */
+#define PF_ROBUST_STILL 8192u     /* the gyro reported no rotation (below rest_gyr_rad_s) at
+                                     the last bias tick: the inclination loop runs slower */
 
 /* What the user tunes; every time in s, > 0 unless stated. Thresholds on
  * the accelerometer and magnetometer are relative, so the sensors may be in
  * any unit. */
 typedef struct {
-    float tau_acc_s;         /* inclination correction time constant: the double pole
-                                of the accelerometer loop, which low-passes the
-                                earth-frame acceleration twice before correcting */
+    float tau_acc_s;         /* inclination loop time scale: low-pass rate and feedback
+                                gain both sqrt(2) / tau_acc_s (natural frequency
+                                sqrt(2) / tau_acc_s, damping 1/2) */
     float tau_mag_s;         /* heading correction time constant, about earth z only;
                                 6-axis steps keep the last 9-axis step's correction for
                                 up to 0.2 s, so it holds for a magnetometer slower than
                                 the IMU (5 Hz and up) */
     float acc_reject;        /* |a| deviating from its reference by more than this
-                                fraction (1.0: beyond 2 g) suspends the inclination
-                                correction; 0 = never */
-    float acc_reject_max_s;  /* longest suspension before the correction resumes anyway */
+                                fraction sets PF_ROBUST_ACC_DIST; 0 = never */
     float mag_reject;        /* horizontal and vertical field components deviating from
                                 their reference by more than this fraction of the field
                                 suspend the heading correction; 0 = never */
@@ -74,34 +112,47 @@ typedef struct {
     float rest_gyr_rad_s;    /* rest: bias-corrected rate below this ... */
     float rest_acc;          /* ... and accelerometer steady within this fraction ... */
     float rest_min_s;        /* ... for this long */
-    float tau_bias_rest_s;   /* gyro bias learning time constant at rest; 0 = off */
-    float tau_bias_motion_s; /* time constant of the bias integrator in motion; 0 = off */
+    float tau_bias_rest_s;   /* the rest bias estimate averages the rest samples, up to
+                                this long a window (it then follows slow drift); 0 = off */
+    float tau_bias_motion_s; /* time constant of the bias learning in motion; 0 = off */
     float bias_clip_rad_s;   /* |bias| limit per axis, >= 0 */
+    float gyr_range_rad_s;   /* the gyro's full scale, finite and > 0: an axis within 3 %
+                                of it (the MPU6050's sensitivity tolerance, so also after
+                                a gain calibration) is taken as at its rail
+                                (PF_ROBUST_GYR_SAT); set it to the range the gyro is
+                                configured for */
 } pf_robust_params_t;
 
 #define PF_ROBUST_PARAMS_DEFAULT                                                          \
-    { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .acc_reject_max_s = 2.0f,  \
-      .mag_reject = 0.12f, .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f,                 \
-      .rest_gyr_rad_s = 0.0349066f, .rest_acc = 0.05f, .rest_min_s = 1.5f,                \
-      .tau_bias_rest_s = 2.0f, .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f }
+    { .tau_acc_s = 3.0f, .tau_mag_s = 7.0f, .acc_reject = 1.0f, .mag_reject = 0.12f,      \
+      .mag_reject_max_s = 60.0f, .mag_new_s = 20.0f, .rest_gyr_rad_s = 0.0349066f,        \
+      .rest_acc = 0.05f, .rest_min_s = 1.5f, .tau_bias_rest_s = 10.0f,                    \
+      .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f,                          \
+      .gyr_range_rad_s = 34.906586f }
 
 /* Derived once by pf_robust_init from dt and the params. "Per tick"
  * coefficients belong to the slow supervisor (field reference, rest
- * detection, bias), which runs every PF_ROBUST_SLOW-th sample. */
+ * detection, gyro model), which runs every PF_ROBUST_SLOW-th sample. */
 typedef struct {
     float half_dt_s;      /* dt / 2 */
     float b_lp;           /* earth-frame acceleration low-pass, per sample */
     float k_acc;          /* inclination feedback gain, 1/s */
     float k_mag;          /* heading feedback gain, 1/s */
     float k_ref;          /* field reference tracking, per tick */
-    float k_rest;         /* bias learning at rest, per tick */
-    float k_bias;         /* bias integrator in motion, per tick (s) */
-    float acc_th;         /* acc_reject */
+    float k_rest;         /* smallest rest bias averaging gain, per tick */
+    float k_bias;         /* bias learning in motion, per tick (s) */
+    float tick_s;         /* the supervisor's period: PF_ROBUST_SLOW samples of the init's
+                             dt (a step with its own period leaves it) */
+    float acc_hi;         /* (1 + acc_reject)^2: |a|^2 above acc_hi g^2 is ACC_DIST */
+    float acc_lo;         /* (1 - acc_reject)^2: |a|^2 below acc_lo g^2 is ACC_DIST */
     float mag_th;         /* mag_reject */
     float rest_gyr2;      /* rest_gyr_rad_s^2 */
     float rest_acc;       /* rest_acc */
     uint32_t bias_clip;   /* bit pattern of bias_clip_rad_s (compared as an integer) */
-    uint16_t n_acc_max;   /* acc_reject_max_s in samples */
+    uint32_t gyr_sat;     /* bit pattern of 0.97 gyr_range_rad_s: |rate| bits at or above
+                             it are at the rail (an integer compare) */
+    uint32_t rest_a2_bits; /* |a|^2 and g^2 whose bit patterns are closer than this are
+                              at rest's |a| (pf_robust_near_g) */
     uint16_t n_mag_max;   /* mag_reject_max_s in ticks */
     uint16_t n_mag_new;   /* mag_new_s in ticks */
     uint16_t n_mag_ok;    /* ticks of undisturbed field before it is trusted again */
@@ -114,23 +165,40 @@ typedef struct {
     pf_quat_t q;        /* attitude, body to earth, unit */
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
-    float lp1x, lp1y;   /* earth-frame horizontal acceleration, first low-pass */
-    float lp2x, lp2y;   /* second low-pass: what the inclination loop corrects */
+    pf_vec3_t acc_tick; /* accelerometer: the last bias tick's sample, at rest-like ticks
+                           their mean (the rest test and the rest start's tilt) */
+    pf_quat_t q_lp;     /* attitude low-passed per tick at half the loop gain, not
+                           normalised: R(q_lp) is the bias regressor in motion */
+    float lpx, lpy;     /* earth-frame horizontal acceleration, low-passed */
     float g2;           /* reference |a|^2 */
-    float k_acc_g;      /* k_acc / |g| */
-    float acc_hi;       /* (1 + acc_reject)^2 g2: larger |a|^2 is set aside */
-    float acc_lo;       /* (1 - acc_reject)^2 g2: smaller |a|^2 is set aside */
-    float k_head;       /* heading gain in use (k_mag, 0 or k_mag / 2), 1/s */
+    float k_acc_g;      /* k_acc_w / |g| */
+    float k_acc_w;      /* inclination feedback gain in use: k_acc times beta, 1/s */
+    float b_w;          /* low-pass rate in use: b_lp times beta, at most 1, per sample */
+    float beta;         /* the loops' speed-up for the gyro's rate (1 at rest) */
+    float acc_dev;      /* | |a|^2 / g^2 - 1 | low-passed over ticks: linear acceleration */
+    float acc_noise;    /* the same at rest: the accelerometer's own noise */
     float h_ref, v_ref; /* field reference: horizontal magnitude, vertical component */
     float h_new, v_new; /* candidate for a new reference */
-    float n2a_tick;     /* |a|^2 at the last supervisor tick */
     float head_rate;    /* last heading correction rate about earth z, rad/s */
+    float scale;        /* gyro scale error (rates read 1 + scale times the true
+                           rate), at most 5 % either way */
+    float sr_x, sr_y;   /* earth-frame horizontal rate, low-passed as q_lp: the scale
+                           error's regressor */
+    float sr_pow;       /* mean of sr_x^2 + sr_y^2: the scale learning's normaliser */
+    float mag_delay;    /* age of a magnetometer sample against the gyro's, s */
+    float delay_pow;    /* mean square of the delay's regressor: its normaliser */
+    float rest_n;       /* rest bias averaging: ticks averaged, forgotten in motion */
+    float head_n;       /* field ticks since the fast start set the heading (saturating
+                           once 1 / t is below k_mag) */
+    float k_head;       /* heading gain before the supervisor's cut: max(k_mag, 1 / t),
+                           t the time since the fast start, 1/s */
     uint32_t flags;     /* PF_ATT_* and PF_ROBUST_* */
-    uint16_t n_acc_rej; /* accelerometer samples set aside, less those accepted since */
     uint16_t n_mag_ok;  /* consecutive undisturbed ticks (saturating) */
     uint16_t n_mag_new; /* ticks the candidate field has held while turning (saturating) */
     uint16_t n_mag_rej; /* ticks of suspended heading correction (budget) */
     uint16_t n_rest;    /* consecutive rest-like ticks (saturating) */
+    uint8_t mag_sig;    /* 8-bit signature of the field at the last field tick */
+    uint8_t n_mag_stuck; /* consecutive ticks with an unchanged field while turning */
     uint8_t tick;       /* sample counter, modulo PF_ROBUST_SLOW */
     uint8_t n_head_hold; /* 6-axis samples left that apply head_rate */
 } pf_robust_state_t;
@@ -143,10 +211,15 @@ typedef struct {
 } pf_robust_t;
 
 /* Checks dt_s (finite, > 0) and p, initialises f: identity attitude, nothing
- * seen yet. Returns PF_OK or PF_E_PARAM (dt_s not finite or <= 0,
- * tau_acc_s or tau_mag_s not finite or below 1e-30 s, another time constant
- * or a threshold negative or not finite); on error f is initialised with PF_ROBUST_PARAMS_DEFAULT (and dt
- * 5 ms when dt_s is the bad one), never garbage. */
+ * seen yet. Returns PF_OK, PF_E_PARAM (dt_s not finite or <= 0, tau_acc_s,
+ * tau_mag_s or gyr_range_rad_s not finite or below 1e-30, another time
+ * constant or a threshold negative or not finite); on error f is
+ * initialised with PF_ROBUST_PARAMS_DEFAULT (and dt 5 ms when dt_s is the
+ * bad one), never garbage) or PF_E_SLOW: dt is too long for the bias
+ * learning's time scales (the supervisor's tick longer than half of
+ * rest_min_s or of tau_bias_rest_s), so f is initialised with bias
+ * learning turned off (PF_ROBUST_NO_BIAS) and runs otherwise as
+ * configured. */
 pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *p);
 
 /* One step in float; use_mag = 0 is a 6-axis step (mag ignored). Statuses as
@@ -159,7 +232,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
 
 /* pf_robust_update for a sample whose period is dt_s instead of the init's
  * (logs with jitter or gaps): the gyro increment uses dt_s / 2 and the
- * earth-frame low-pass its coefficient for dt_s (pf_robust_coef_dt); the
+ * earth-frame low-pass its coefficient for dt_s (pf_robust_coef_dt, and
+ * the state's rate in use b_w from it for the step, from the init's after); the
  * correction gains are rates (1/s), so the corrections follow dt_s too.
  * The slow supervisor's coefficients and the counters stay those of the
  * init's dt: they count samples, so bias learning, rest detection, the
@@ -192,6 +266,12 @@ pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
 /* Sets the attitude (normalised) and marks it initialised; PF_E_PARAM for a
  * zero or non-finite q (ignored). */
 pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q);
+
+/* Earth-frame linear acceleration of the accelerometer sample acc at the
+ * current attitude: R(q) acc less [0, 0, |g|], in acc's unit, with |g| the
+ * reference magnitude (the first sample's |a|, then followed at rest); NaN
+ * in every component before the reference is known. */
+pf_vec3_t pf_robust_lin_acc(const pf_robust_t *f, pf_vec3_t acc);
 
 #ifdef __cplusplus
 }

@@ -13,30 +13,38 @@
  *   h = (w + corr) dt/2  Q30 per axis, |h_i| < 0.5 (the envelope below)
  *   rates                Q24 rad/s: gyro, bias, correction, the held heading
  *                        rate, gains k_acc and k_head; |x| < 64 rad/s
- *                        (3,667 deg/s) on entry
+ *                        (3,667 deg/s) on entry; the model's rate
+ *                        w = (g - b)(1 - scale) below 128 rad/s
+ *   scale                Q30, |scale| < 2^-3 on entry
+ *   mag_delay            Q30 s, below 2^-4 s on entry; mag_delay w in Q28
+ *                        rad, below 1/4 rad per axis (else the float step)
  *   acceleration         Qqa with qa = 24 - floor(log2(g2) / 2), so the
  *                        reference |g| is in [2^24, 2^25): acc, the
- *                        earth-frame ax, ay and both low-passes (these
- *                        with 16 more fraction bits in an int64_t through
- *                        the step, PF_FX_LP_FRAC, |lp| < 2^45 there on
- *                        entry); |a_i| < 2^29 (16 to 32 |g|) on entry, so
- *                        |a| < 2^29.8
- *                        and every rotated component and low-pass (convex
- *                        combinations of them) fits; dx = ax - lp1x < 2^31
- *   |a|^2, acc_hi/lo     Q(2 qa) in uint64 (< 3 2^58), exact
+ *                        earth-frame ax, ay and the low-pass (this with 16
+ *                        more fraction bits in an int64_t through the step,
+ *                        PF_FX_LP_FRAC, |lp| < 2^45 there on entry); |a_i| <
+ *                        2^29 (16 to 32 |g|) on entry, so |a| < 2^29.8 and
+ *                        every rotated component and the low-pass (convex
+ *                        combinations of them) fit; dx = ax - lpx < 2^31
+ *   |a|^2                Q(2 qa) in uint64 (< 3 2^58), exact
  *   field                block floating point: the largest component in
- *                        [2^28, 2^29), so mx, my, v < 2^29.8, mx^2 + my^2 <
- *                        2^60; only its direction is used here (the
+ *                        [2^28, 2^29); after the age correction |m| <
+ *                        2^29.8 x 1.36, so mx, my, v < 2^30.3 and mx^2 + my^2
+ *                        < 2^61; only its direction is used here (the
  *                        supervisor gets h and v as floats)
- *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp2 (Qqa) is Q48, the
- *                        correction rate before its clip at k_acc
+ *   k_acc / |g|          Q(48 - qa) (< 2^30): times lp (Qqa) is Q48, the
+ *                        correction rate before its clip at k_acc; while
+ *                        still or at rest it and b_lp are converted with two
+ *                        fraction bits fewer (PF_STILL_RATE = 1/4)
  *   b_lp                 Q30 (<= 1)
  * Every product is of two int32 (SMULL) but the gyro increment's (a rate
  * sum below 3 2^30 times dt / 2's 24-bit significand, below 2^56), every
  * sum of at most three products below 2^61.
  *
  * Envelope: a sample runs in integers when every input and state value
- * fits its format as stated (gyro and rates below 64 rad/s, |h_i| < 0.5,
+ * fits its format as stated (gyro and rates below 64 rad/s, the model's
+ * rate below 128 rad/s, |h_i| < 0.5, the field's age times the rate below
+ * 1/4 rad,
  * |a_i| below 16 to 32 |g|, |a| above 2^-10 |g|, the reference |g| and the field
  * between 2^-30 and 2^30 and 2^-40 and 2^40 of their units, a horizontal
  * field above 2^-10 of the field, dt / 2 between 2^-15 and 2^17 s), the
@@ -55,22 +63,6 @@
 #include "pf_fx.h"
 #include "pf_robust.h"
 #include "pf_robust_tick.h"
-
-/* floor(f 2^q) for a non-negative float f as a uint64_t, saturated at
- * 2^64 - 1 (acc_hi of a disabled rejection is 3.4e38). */
-static uint64_t pf_fx_u64_in(float f, int32_t q)
-{
-    uint32_t u = pf_float_bits(f);
-    int32_t e = (int32_t)((u >> 23) & 0xffu), sh = e - 150 + q;
-    uint64_t m = (uint64_t)((u & 0x007fffffu) | 0x00800000u);
-    if (e == 0 || sh <= -24) {
-        return 0u;
-    }
-    if (sh >= 40) {
-        return ~(uint64_t)0;
-    }
-    return (sh >= 0) ? m << (uint32_t)sh : m >> (uint32_t)(-sh);
-}
 
 /* v 2^-q as a float for v < 2^63 (the supervisor's |a|^2, |w|^2, dev2):
  * the top 31 bits, truncated below (a relative 2^-30 before the float's
@@ -204,6 +196,12 @@ static uint64_t pf_fx_rate2(pf_fxv_t g, pf_fxv_t b, pf_fxv_t *w)
     return (uint64_t)pf_fx_mul(x, x) + (uint64_t)pf_fx_mul(y, y) + (uint64_t)pf_fx_mul(z, z);
 }
 
+/* A Q30 vector as floats (the supervisor's arguments). */
+static pf_vec3_t pf_fxv_out(pf_fxv_t v, int32_t q)
+{
+    return pf_vec3(pf_fx_to_float(v.x, q), pf_fx_to_float(v.y, q), pf_fx_to_float(v.z, q));
+}
+
 pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
@@ -211,19 +209,20 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     pf_robust_state_t *s = &f->state;
     const uint32_t started = PF_ATT_TILT | PF_ROBUST_GREF;
     const uint32_t headed = PF_ATT_HEADING | PF_ATT_REF;
-    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d;
-    pf_fxq_t q;
+    pf_fxv_t g, b, cr, a, m, r0, r1, r2, cE, d, w;
+    pf_fxq_t q0, q;
     uint32_t sh, g2b, kq;
-    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0;
-    int64_t lp1x, lp1y, lp2x, lp2y;
+    int32_t qa, ql, qm = 0, md, hx, hy, hz, kg, kacc, khead = 0, bl, hrate = 0, sc, dl = 0, ks;
+    int64_t lpx, lpy;
     int32_t ax, ay, dx, dy, mx = 0, my = 0, e = 0;
-    uint64_t n2, hi, lo, h2 = 0u;
-    int slow_bias, rej;
+    uint64_t n2, h2 = 0u;
+    int slow_bias;
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
+    pf_robust_gyr_sat(f, gyr_rad_s); /* as pf_robust.c (idempotent if it falls back) */
     /* ---- into integers; anything outside the envelope: the float step ---- */
     if ((~s->flags & started) != 0u || (use_mag && (~s->flags & headed) != 0u)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
@@ -235,13 +234,22 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     kq = (g2b + 1u) >> 1; /* floor(log2(g2) / 2) + 64 */
     qa = 24 - ((int32_t)kq - 64);
     ql = qa + (int32_t)PF_FX_LP_FRAC;
+    /* still, or at rest (pf_robust.c): the loop at PF_STILL_RATE = 1/4 of
+     * its rate; b and k / |g| are converted with two fraction bits fewer,
+     * exactly the float products' values */
+    ks = (s->flags & (PF_ROBUST_STILL | PF_ROBUST_REST)) ? 2 : 0;
     if (!(pf_fx_rate_in(gyr_rad_s, &g) && pf_fx_rate_in(s->bias, &b) &&
           pf_fx_rate_in(s->corr, &cr) && pf_fx_in(acc.x, qa, 29, &a.x) &&
           pf_fx_in(acc.y, qa, 29, &a.y) && pf_fx_in(acc.z, qa, 29, &a.z) &&
-          pf_fx_in64(s->lp1x, ql, 45, &lp1x) && pf_fx_in64(s->lp1y, ql, 45, &lp1y) &&
-          pf_fx_in64(s->lp2x, ql, 45, &lp2x) && pf_fx_in64(s->lp2y, ql, 45, &lp2y) &&
-          pf_fx_in(s->k_acc_g, 48 - qa, 30, &kg) && pf_fx_in(c->k_acc, 24, 30, &kacc) &&
-          pf_fx_in(c->b_lp, 30, 31, &bl) && (!use_mag || pf_fx_in(s->k_head, 24, 30, &khead)) &&
+          pf_fx_in64(s->lpx, ql, 45, &lpx) && pf_fx_in64(s->lpy, ql, 45, &lpy) &&
+          pf_fx_in(s->k_acc_g, 48 - qa - ks, 30, &kg) && pf_fx_in(s->k_acc_w, 24, 30, &kacc) &&
+          pf_fx_in(s->b_w, 30 - ks, 31, &bl) && pf_fx_in(s->scale, 30, 27, &sc) &&
+          /* with a field: k_mag below 6 / s (tau_mag_s above 1/6 s), so
+           * that every heading gain a tick can set, at most
+           * PF_HEAD_GAIN_MAX, fits the Q24 gain */
+          (!use_mag || (pf_float_bits(c->k_mag) < 0x40c00000u &&
+                        pf_fx_in(pf_robust_k_head(f), 24, 30, &khead) &&
+                        pf_fx_in(s->mag_delay, 30, 26, &dl))) &&
           (use_mag || s->n_head_hold == 0u || pf_fx_in(s->head_rate, 24, 30, &hrate)))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
@@ -253,19 +261,51 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (use_mag && !pf_fx_block(mag, 127u - 40u, 127u + 40u, &m, &qm)) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag); /* NaN, Inf, 0, extreme */
     }
-    /* The gyro increment, with the bias removed and last step's correction
-     * added (pf_robust.c): q (x) [1, h], normalised. */
-    if (!(pf_fx_half((int64_t)g.x - b.x + cr.x, md, sh, &hx) &&
-          pf_fx_half((int64_t)g.y - b.y + cr.y, md, sh, &hy) &&
-          pf_fx_half((int64_t)g.z - b.z + cr.z, md, sh, &hz))) {
+    /* The gyro model (pf_robust.c): w = g - b, less scale times w. |g - b|
+     * < 2^31 (Q24, below 128 rad/s), scale (Q30) below 2^-3: w (1 - scale)
+     * below 2^31.2 in an int64_t; from 2^31 on (past 128 rad/s) the float
+     * step. */
+    q0 = pf_fxq_from_float(s->q);
+    {
+        int64_t wx = (int64_t)g.x - b.x, wy = (int64_t)g.y - b.y, wz = (int64_t)g.z - b.z;
+        const int64_t lim = (int64_t)1 << 31;
+        wx -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wx));
+        wy -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wy));
+        wz -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wz));
+        if (wx >= lim || wx <= -lim || wy >= lim || wy <= -lim || wz >= lim || wz <= -lim) {
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+        }
+        w = pf_fxv((int32_t)wx, (int32_t)wy, (int32_t)wz);
+    }
+    /* The gyro increment with last step's correction added (pf_robust.c):
+     * q (x) [1, h], normalised. */
+    if (!(pf_fx_half((int64_t)w.x + cr.x, md, sh, &hx) &&
+          pf_fx_half((int64_t)w.y + cr.y, md, sh, &hy) &&
+          pf_fx_half((int64_t)w.z + cr.z, md, sh, &hz))) {
         return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
     }
-    q = pf_fxq_normalize(pf_fxq_mul(pf_fxq_from_float(s->q), pf_fxq(PF_FX_ONE, hx, hy, hz)));
+    q = pf_fxq_normalize(pf_fxq_mul(q0, pf_fxq(PF_FX_ONE, hx, hy, hz)));
     pf_fxq_matrix(q, &r0, &r1, &r2);
     if (use_mag) {
+        /* The field rotated forward over its age (pf_robust.c): m + (m x dw)
+         * with dw = mag_delay w in Q28 rad; from 1/4 rad on an axis (a sample
+         * far older than the rotation allows) the float step, which then
+         * takes the sample as it is. Below, |m x dw| < 2^29.8 x 0.36, and
+         * the sum fits. */
+        int32_t dwx = pf_fx_shr(pf_fx_mul(dl, w.x) + ((int64_t)1 << 25), 26u);
+        int32_t dwy = pf_fx_shr(pf_fx_mul(dl, w.y) + ((int64_t)1 << 25), 26u);
+        int32_t dwz = pf_fx_shr(pf_fx_mul(dl, w.z) + ((int64_t)1 << 25), 26u);
+        const int32_t dlim = (int32_t)1 << 26;
+        if (dwx >= dlim || dwx <= -dlim || dwy >= dlim || dwy <= -dlim || dwz >= dlim ||
+            dwz <= -dlim) {
+            return pf_robust_update(f, gyr_rad_s, acc, mag, use_mag);
+        }
+        m = pf_fxv(m.x + pf_fx_shr(pf_fx_mul(m.y, dwz) - pf_fx_mul(m.z, dwy) + ((int64_t)1 << 27), 28u),
+                   m.y + pf_fx_shr(pf_fx_mul(m.z, dwx) - pf_fx_mul(m.x, dwz) + ((int64_t)1 << 27), 28u),
+                   m.z + pf_fx_shr(pf_fx_mul(m.x, dwy) - pf_fx_mul(m.y, dwx) + ((int64_t)1 << 27), 28u));
         mx = pf_fx_row_dot(r0, m);
         my = pf_fx_row_dot(r1, m);
-        h2 = (uint64_t)(pf_fx_mul(mx, mx) + pf_fx_mul(my, my)); /* < 2^60 */
+        h2 = (uint64_t)(pf_fx_mul(mx, mx) + pf_fx_mul(my, my)); /* < 2^62 */
         if (h2 < ((uint64_t)1 << 38)) {
             /* horizontal field below 2^-10 of the field: the float step
              * decides (PF_E_MAG_PARALLEL or a step). Nothing written yet. */
@@ -281,35 +321,31 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     slow_bias = s->tick == PF_ROBUST_SLOW / 2u;
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
-    /* inclination: the earth-frame horizontal acceleration, low-passed twice */
+    /* inclination: the earth-frame horizontal acceleration, low-passed */
     ax = pf_fx_row_dot(r0, a);
     ay = pf_fx_row_dot(r1, a);
-    dx = ax - pf_fx_lp_q(lp1x);
-    dy = ay - pf_fx_lp_q(lp1y);
-    lp1x = pf_fx_lp_step(lp1x, bl, dx);
-    lp1y = pf_fx_lp_step(lp1y, bl, dy);
-    lp2x = pf_fx_lp_step(lp2x, bl, pf_fx_lp_q(lp1x - lp2x));
-    lp2y = pf_fx_lp_step(lp2y, bl, pf_fx_lp_q(lp1y - lp2y));
-    s->lp1x = pf_fx_s64_out(lp1x, ql);
-    s->lp1y = pf_fx_s64_out(lp1y, ql);
-    s->lp2x = pf_fx_s64_out(lp2x, ql);
-    s->lp2y = pf_fx_s64_out(lp2y, ql);
-    hi = pf_fx_u64_in(s->acc_hi, 2 * qa);
-    lo = pf_fx_u64_in(s->acc_lo, 2 * qa);
-    rej = (n2 > hi || n2 < lo) && s->n_acc_rej < c->n_acc_max;
-    cE = pf_fxv(0, 0, 0);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
-    if (rej) {
-        s->n_acc_rej++;
-        s->flags |= PF_ROBUST_ACC_DIST;
-    } else {
-        if (s->n_acc_rej > 0u) {
-            s->n_acc_rej--;
+    {
+        float n2a = pf_fx_u64_out(n2, 2 * qa);
+        if (pf_robust_acc_dist(c, n2a, s->g2)) {
+            s->flags |= PF_ROBUST_ACC_DIST;
         }
-        /* [lp2y, -lp2x] k_acc / |g|, each clipped at k_acc */
-        cE.x = pf_fx_clip48(pf_fx_mul(kg, pf_fx_lp_q(lp2y)), kacc);
-        cE.y = pf_fx_clip48(-pf_fx_mul(kg, pf_fx_lp_q(lp2x)), kacc);
+        /* at rest with |a| in the rest's band (pf_robust.c): b at its full
+         * rate, from its conversion at two fraction bits fewer (b to
+         * 2^-28) */
+        if ((s->flags & PF_ROBUST_REST) && pf_robust_near_g(c, n2a, s->g2)) {
+            bl = (int32_t)((uint32_t)bl << 2);
+        }
     }
+    dx = ax - pf_fx_lp_q(lpx);
+    dy = ay - pf_fx_lp_q(lpy);
+    lpx = pf_fx_lp_step(lpx, bl, dx);
+    lpy = pf_fx_lp_step(lpy, bl, dy);
+    s->lpx = pf_fx_s64_out(lpx, ql);
+    s->lpy = pf_fx_s64_out(lpy, ql);
+    /* [lpy, -lpx] k_acc / |g|, each clipped at k_acc */
+    cE = pf_fxv(pf_fx_clip48(pf_fx_mul(kg, pf_fx_lp_q(lpy)), kacc),
+                pf_fx_clip48(-pf_fx_mul(kg, pf_fx_lp_q(lpx)), kacc), 0);
 
     /* heading: the sine of the angle from +y to the horizontal field */
     if (use_mag) {
@@ -317,40 +353,54 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
         int32_t y = pf_fx_rsqrt_norm(h2, &k);
         e = (my >= 0) ? pf_fx_norm_comp(mx, y, k) : (mx >= 0 ? PF_FX_ONE : -PF_FX_ONE);
         if (s->flags & PF_ROBUST_MAG_DUE) {
-            s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
+            /* the supervisor in float, with pf_robust.c's arguments */
             int32_t hq = (int32_t)pf_fx_isqrt64(h2), vq = pf_fx_row_dot(r2, m); /* < 2^30 */
-            uint64_t w2 = pf_fx_rate2(g, b, 0);
-            pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm),
-                               pf_fx_u64_out(w2, 48));
-            if (!pf_fx_in(s->k_head, 24, 30, &khead)) {
-                khead = 0; /* not reached: k_head is k_mag, k_mag / 2 or 0 */
+            float w2f = pf_fx_u64_out(pf_fx_rate2(w, pf_fxv(0, 0, 0), 0), 48);
+            pf_vec3_t u = pf_vec3_cross(mag, pf_fxv_out(w, 24));
+            s->flags &= ~(uint32_t)PF_ROBUST_MAG_DUE;
+            pf_robust_mag_tick(f, pf_fx_to_float(hq, qm), pf_fx_to_float(vq, qm), w2f);
+            pf_robust_mag_stuck(f, mag, w2f);
+            pf_robust_delay_tick(f, pf_fx_to_float(mx, qm), pf_fx_to_float(my, qm),
+                                 pf_vec3_dot(pf_fxv_out(r0, 30), u),
+                                 pf_vec3_dot(pf_fxv_out(r1, 30), u));
+            if (!pf_fx_in(pf_robust_k_head(f), 24, 30, &khead)) {
+                khead = 0; /* not reached: a tick sets at most PF_HEAD_GAIN_MAX */
             }
         }
         cE.z = pf_fx_q30(pf_fx_mul(khead, e));
         s->head_rate = pf_fx_to_float(cE.z, 24); /* kept for the 6-axis samples */
-        s->n_head_hold = (uint8_t)c->n_head_hold;
+        s->n_head_hold = c->n_head_hold;
     } else if (s->n_head_hold > 0u) {
         s->n_head_hold--; /* 6-axis step between field samples (pf_robust.c) */
         cE.z = hrate;
     }
 
+    /* the scale's part about earth z given back (pf_robust.c): r2 . w in
+     * Q54 (three products below 2^61), to Q24 (below 2^32.6), times scale
+     * (below 2^27), below 2^60 */
+    {
+        int64_t wv = pf_fx_mul(r2.x, w.x) + pf_fx_mul(r2.y, w.y) + pf_fx_mul(r2.z, w.z);
+        int64_t wv24 = (int64_t)pf_fx_shr64(wv + ((int64_t)1 << 29), 30u);
+        cE.z += pf_fx_q30(wv24 * (int64_t)sc);
+    }
     /* correction rate into the body frame for the next step: R^T cE */
     d = pf_fxv(pf_fx_q30(pf_fx_mul(r0.x, cE.x) + pf_fx_mul(r1.x, cE.y) + pf_fx_mul(r2.x, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.y, cE.x) + pf_fx_mul(r1.y, cE.y) + pf_fx_mul(r2.y, cE.z)),
                pf_fx_q30(pf_fx_mul(r0.z, cE.x) + pf_fx_mul(r1.z, cE.y) + pf_fx_mul(r2.z, cE.z)));
-    s->corr = pf_vec3(pf_fx_to_float(d.x, 24), pf_fx_to_float(d.y, 24), pf_fx_to_float(d.z, 24));
+    s->corr = pf_fxv_out(d, 24);
 
     if (slow_bias) {
-        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 is not integrated */
+        /* as pf_robust.c: a filtered tilt beyond k_acc / 4 teaches the gyro
+         * model nothing; the supervisor in float */
         int32_t lim = kacc >> 2;
         int small = cE.x < lim && cE.x > -lim && cE.y < lim && cE.y > -lim;
-        pf_fxv_t wq;
-        uint64_t w2 = pf_fx_rate2(g, b, &wq);
-        uint64_t dev2 = (uint64_t)(pf_fx_mul(dx, dx) + pf_fx_mul(dy, dy)); /* < 2^63 */
-        pf_vec3_t w = pf_vec3(pf_fx_to_float(wq.x, 24), pf_fx_to_float(wq.y, 24),
-                              pf_fx_to_float(wq.z, 24));
-        pf_robust_bias_tick(f, w, pf_fx_u64_out(w2, 48), pf_fx_u64_out(dev2, 2 * qa),
-                            pf_fx_u64_out(n2, 2 * qa), small ? s->corr : pf_vec3(0.0f, 0.0f, 0.0f));
+        pf_mat3_t R;
+        R.r0 = pf_fxv_out(r0, 30);
+        R.r1 = pf_fxv_out(r1, 30);
+        R.r2 = pf_fxv_out(r2, 30);
+        pf_robust_bias_tick(f, pf_fxv_out(w, 24), acc, &R,
+                            small ? pf_fx_to_float(cE.x, 24) : 0.0f,
+                            small ? pf_fx_to_float(cE.y, 24) : 0.0f);
     }
     return PF_OK;
 }
@@ -363,8 +413,10 @@ pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
     pf_robust_coef_t c = f->coef;
     pf_status_t st = pf_robust_coef_dt(&f->coef, dt_s);
     if (st == PF_OK) {
+        f->state.b_w = pf_robust_b(&f->coef, &f->state);
         st = pf_robust_fx_update(f, gyr_rad_s, acc, mag, use_mag);
     }
     f->coef = c;
+    f->state.b_w = pf_robust_b(&f->coef, &f->state);
     return st;
 }

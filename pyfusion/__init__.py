@@ -35,12 +35,13 @@ from . import calib, calib_imu, sensors
 from .calib import *  # noqa: F401,F403  (calibrate_gyro, fit_sphere, fit_ellipsoid, ...)
 from .calib_imu import *  # noqa: F401,F403  (calibrate_imu: gyro 3x3, accelerometer model)
 from ._validate import PlausibilityError, PlausibilityWarning
-from .fusion import Fusion, Status
+from .fusion import Details, Fusion, Status
 from .fixed import FusionFixed  # both modes built with PF_FIXED=1 (pyfusion.fixed)
 from .quat import ATAN2_MAX_ERR_RAD, from_scipy, heading, quat_to_euler, to_scipy
 from .sensors import *  # noqa: F401,F403  (MPU6050 / HMC5883L register parsing)
 
 __all__ = [
+    "Details",
     "Fusion",
     "Status",
     "PlausibilityWarning",

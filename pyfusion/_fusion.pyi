@@ -16,6 +16,8 @@ FLAG_REF: int
 FLAG_REST: int
 FLAG_ACC_DIST: int
 FLAG_MAG_DIST: int
+FLAG_GYR_SAT: int
+FLAG_NO_BIAS: int
 MODE_PAPER: int
 MODE_ROBUST: int
 ROBUST_SLOW: int
@@ -51,6 +53,10 @@ class FusionCore:
                       dt_s: float) -> int: ...
     def update_batch(self, gyr: _F32, acc: _F32, mag: Optional[_F32], use_mag: Optional[NDArray[np.uint8]],
                      q_out: _F32, status_out: NDArray[np.int8], dt_s: Optional[_F32] = ...) -> None: ...
+    def update_batch_ex(self, gyr: _F32, acc: _F32, mag: Optional[_F32],
+                        use_mag: Optional[NDArray[np.uint8]], q_out: _F32,
+                        status_out: NDArray[np.int8], flags_out: NDArray[np.uint32],
+                        bias_out: _F32, lin_acc_out: _F32, dt_s: Optional[_F32] = ...) -> None: ...
     def update_batch_f64(self, gyr: NDArray[np.float64], acc: NDArray[np.float64],
                          mag: Optional[NDArray[np.float64]], use_mag: Optional[NDArray[np.uint8]],
                          q_out: NDArray[np.float64], status_out: NDArray[np.int8],

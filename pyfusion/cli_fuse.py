@@ -32,7 +32,10 @@ Output CSV, one row per input row, written as the log is read:
   t_s, qw, qx, qy, qz (body to earth; earth x = east, y = magnetic north,
   z = up; 9 significant digits, so the float32 values read back exactly),
   roll_deg, pitch_deg, yaw_deg (ZYX, eq. (20)), heading_deg (clockwise from
-  magnetic north), status (pyfusion.Status code of the step).
+  magnetic north), status (pyfusion.Status code of the step); with --details
+  also rest, acc_dist, mag_dist, gyr_sat (0/1 flags), bias_x/y/z_rad_s (gyro
+  bias estimate) and lin_acc_e/n/u (earth-frame linear acceleration, gravity
+  removed, in the accelerometer's unit).
 
 Exit status 0 on success, 2 on bad usage or an unreadable file.
 """
@@ -63,6 +66,10 @@ OUT_COLUMNS = ("t_s", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg"
 OUT_FORMATS = ("%.6f", "%.9g", "%.9g", "%.9g", "%.9g", "%.5f", "%.5f", "%.5f", "%.5f", "%d")
 # the angles come in radians (float32) and print in degrees
 OUT_SCALES = (None,) * 5 + (180.0 / math.pi,) * 4 + (None,)
+# --details: the per-sample outputs of Fusion.update_batch(..., details=True)
+DETAIL_COLUMNS = ("rest", "acc_dist", "mag_dist", "gyr_sat", "bias_x_rad_s", "bias_y_rad_s",
+                  "bias_z_rad_s", "lin_acc_e", "lin_acc_n", "lin_acc_u")
+DETAIL_FORMATS = ("%d", "%d", "%d", "%d", "%.9g", "%.9g", "%.9g", "%.9g", "%.9g", "%.9g")
 JITTER_WARN = 0.2  # time steps off the median by more than this fraction are reported
 
 
@@ -99,6 +106,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--inclination-deg", type=float,
                    help="paper mode: magnetic dip (default: from the first sample)")
     p.add_argument("--no-mag", action="store_true", help="ignore mx,my,mz (6-axis)")
+    p.add_argument("--details", action="store_true",
+                   help="also write, per row, the rest / acceleration / magnetic disturbance / "
+                        "gyro saturation flags, the gyro bias estimate and the earth-frame "
+                        "linear acceleration (" + ",".join(DETAIL_COLUMNS) + ")")
     p.add_argument("--calibration", help="calibration file (JSON) for raw-count columns")
     p.add_argument("--build", choices=("float", "fixed"),
                    help="the filter's arithmetic (default: a device log's firmware build, "
@@ -123,7 +134,7 @@ class _Fuse:
                  gyr_unit: str, alpha: Optional[float], inclination_deg: Optional[float],
                  use_mag: bool, mode: Optional[str], calibration: Any, fixed: bool,
                  per_sample_dt: bool, strict: bool, say: Callable[[str], None],
-                 rate_source: str = "--rate") -> None:
+                 rate_source: str = "--rate", details: bool = False) -> None:
         if rate is not None and not (math.isfinite(rate) and rate > 0):
             raise UsageError(f"--rate: must be > 0, got {rate}")
         if per_sample_dt and not has_time:
@@ -138,6 +149,7 @@ class _Fuse:
         self.calibration = calibration
         self.fixed = fixed
         self.per_sample_dt = per_sample_dt
+        self.details = details
         self.strict = strict
         self.say = say
         self.rate_source = rate_source
@@ -236,11 +248,11 @@ class _Fuse:
         return ""
 
     def run(self, gyr: np.ndarray, acc: np.ndarray, mag: Optional[np.ndarray],
-            extra: Dict[str, np.ndarray], where: Callable[[int], str]
-            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+            extra: Dict[str, np.ndarray], where: Callable[[int], str]) -> Tuple[Any, ...]:
         """One chunk: gyr, acc (n, 3), mag (n, 3) or None (NaN rows: no new
         sample), extra the other columns (mag_new, the time column) when
-        present; returns (t_s, q, status)."""
+        present; returns (t_s, q, status), and with details the chunk's
+        Fusion.Details as a fourth item."""
         if not self.use_mag:
             mag = None
         n = gyr.shape[0]
@@ -279,7 +291,7 @@ class _Fuse:
         with warnings.catch_warnings(record=True) as w:
             warnings.simplefilter("always", PlausibilityWarning)
             if mag is None:
-                q, st = self.filter.update_batch(gyr, acc, dt_s=dt)
+                res = self.filter.update_batch(gyr, acc, dt_s=dt, details=self.details)
             else:
                 # rows without a new sample (NaN, or mag_new 0) run a 6-axis
                 # step: the filter does not read their values
@@ -287,11 +299,13 @@ class _Fuse:
                 new = fin[:, 0] & fin[:, 1] & fin[:, 2]
                 if "mag_new" in cols:
                     new &= np.nan_to_num(cols["mag_new"]) != 0
-                q, st = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt)
+                res = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt,
+                                               details=self.details)
         self._report(w)
+        st = res[1]
         self.rows += n
         self.n_bad += int(np.count_nonzero(st))
-        return t, q, st
+        return (t,) + tuple(res)
 
     def finish(self) -> None:
         if self.bad_stamp is not None:
@@ -325,9 +339,10 @@ def fuse(cols: Dict[str, np.ndarray], rate: Optional[float] = None, time_col: st
          inclination_deg: Optional[float] = None, use_mag: bool = True,
          warn: Optional[Callable[[str], None]] = None, mode: Optional[str] = None,
          calibration: Any = None, fixed: bool = False, per_sample_dt: bool = False,
-         strict: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+         strict: bool = False, details: bool = False) -> Tuple[Any, ...]:
     """Run the filter over columns already in memory (name -> array);
-    returns (t_s, q, status), as the command line does chunk by chunk.
+    returns (t_s, q, status), as the command line does chunk by chunk, and
+    with details=True (t_s, q, status, Fusion.update_batch's Details).
 
     mode None picks "paper" when alpha or inclination_deg is given (they are
     paper-mode parameters), else "robust" (the package default).
@@ -345,36 +360,43 @@ def fuse(cols: Dict[str, np.ndarray], rate: Optional[float] = None, time_col: st
         use_mag = False
     f = _Fuse(rate, time_col in cols, time_col, time_unit, gyr_unit, alpha, inclination_deg,
               use_mag, mode, calibration, fixed, per_sample_dt, strict,
-              warn if warn is not None else (lambda m: None))
+              warn if warn is not None else (lambda m: None), details=details)
     group = lambda *ks: np.ascontiguousarray(np.stack([cols[k] for k in ks], axis=1))  # noqa: E731
     mag = group("mx", "my", "mz") if use_mag else None
-    t, q, st = f.run(group("gx", "gy", "gz"), group("ax", "ay", "az"), mag,
-                     {k: v for k, v in cols.items() if k in ("mag_new", time_col)}, _where_rows())
+    res = f.run(group("gx", "gy", "gz"), group("ax", "ay", "az"), mag,
+                {k: v for k, v in cols.items() if k in ("mag_new", time_col)}, _where_rows())
     f.finish()
-    return t, q, st
+    return res
 
 
-def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray) -> None:
-    """The output rows of (t_s, q, status), with the header."""
-    fh.write(",".join(OUT_COLUMNS) + "\n")
-    fh.write(_rows(t, q, st).decode())
+def _header(details: bool) -> str:
+    return ",".join(OUT_COLUMNS + (DETAIL_COLUMNS if details else ())) + "\n"
+
+
+def _formats(details: bool) -> Tuple[str, ...]:
+    return OUT_FORMATS + (DETAIL_FORMATS if details else ())
 
 
 class _Rows:
-    """The output rows of chunks of (t_s, q, status): the Euler angles and
-    the heading of each row by the C module in one pass (float32, radians,
-    into buffers kept from one chunk to the next), printed in degrees by
-    the formatter, which multiplies by 180 / pi as np.degrees does; both
-    run without the GIL. The text is that of quat_to_euler(q, degrees=True)
-    and heading(q, degrees=True) printed with OUT_FORMATS. One thread at a
-    time; a call's text is valid until the next."""
+    """The output rows of chunks of (t_s, q, status[, details]): the Euler
+    angles and the heading of each row by the C module in one pass
+    (float32, radians, into buffers kept from one chunk to the next),
+    printed in degrees by the formatter, which multiplies by 180 / pi as
+    np.degrees does; both run without the GIL. The text is that of
+    quat_to_euler(q, degrees=True) and heading(q, degrees=True) printed with
+    OUT_FORMATS; details (Fusion.update_batch's Details) adds DETAIL_COLUMNS.
+    One thread at a time; a call's text is valid until the next."""
 
-    def __init__(self) -> None:
-        self.writer = csvlog.RowWriter(OUT_FORMATS, OUT_SCALES)
+    def __init__(self, details: bool = False) -> None:
+        self.details = details
+        self.writer = csvlog.RowWriter(_formats(details),
+                                       OUT_SCALES + ((None,) * len(DETAIL_FORMATS) if details
+                                                     else ()))
         self.euler = np.empty((0, 3), np.float32)
         self.heading = np.empty(0, np.float32)
 
-    def format(self, t: np.ndarray, q: np.ndarray, st: np.ndarray) -> memoryview:
+    def format(self, t: np.ndarray, q: np.ndarray, st: np.ndarray,
+               details: Any = None) -> memoryview:
         from . import _fusion
 
         n = len(t)
@@ -384,12 +406,35 @@ class _Rows:
         e, h = self.euler[:n], self.heading[:n]
         q = np.ascontiguousarray(q, dtype=np.float64)
         _fusion.euler_and_heading_f64(q, e, h)
-        return self.writer.format([t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1],
-                                   e[:, 2], h, st])
+        cols = [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h, st]
+        if self.details:
+            d = details
+            cols += [d.rest, d.acc_disturbed, d.mag_disturbed, d.gyr_saturated,
+                     d.bias[:, 0], d.bias[:, 1], d.bias[:, 2], d.lin_acc[:, 0], d.lin_acc[:, 1],
+                     d.lin_acc[:, 2]]
+        return self.writer.format(cols)
 
 
-def _rows(t: np.ndarray, q: np.ndarray, st: np.ndarray) -> bytes:
-    return bytes(_Rows().format(t, q, st))
+def _rows(t: np.ndarray, q: np.ndarray, st: np.ndarray, details: Any = None) -> bytes:
+    return bytes(_Rows(details is not None).format(t, q, st, details))
+
+
+def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray,
+              details: Any = None) -> None:
+    """The output rows of (t_s, q, status), with the header; details
+    (Fusion.update_batch's Details) adds DETAIL_COLUMNS: the flags as 0/1,
+    the gyro bias estimate and the earth-frame (east, north, up) linear
+    acceleration in the input's accelerometer unit."""
+    fh.write(_header(details is not None))
+    fh.write(_rows(t, q, st, details).decode())
+
+
+def _part(item: Tuple[Any, ...], part: slice) -> List[Any]:
+    """Rows `part` of a chunk's (t_s, q, status[, details])."""
+    out: List[Any] = [c[part] for c in item[:3]]
+    if len(item) > 3:
+        out.append(type(item[3])(*(a[part] for a in item[3])))
+    return out
 
 
 # ---- the command ------------------------------------------------------------------------
@@ -468,9 +513,10 @@ class _Writer:
     the slowest stage, run without the GIL) and writes it in its turn, so
     that the halves go out in order and both threads do the same work."""
 
-    def __init__(self, out: IO[bytes], depth: int = 2) -> None:
+    def __init__(self, out: IO[bytes], depth: int = 2, details: bool = False) -> None:
         self.out = out
         self.error: Optional[BaseException] = None
+        self.details = details
         self.seq = 0  # the number of the next chunk's first half
         self.turn = 0  # the half to be written next (2 per chunk)
         self.cond = threading.Condition()
@@ -481,7 +527,7 @@ class _Writer:
             th.start()
 
     def _run(self, k: int) -> None:
-        rows = _Rows()
+        rows = _Rows(self.details)
         while True:
             item = self.qs[k].get()
             if item is None:
@@ -510,12 +556,12 @@ class _Writer:
                 self.error = exc
             self.cond.notify_all()
 
-    def put(self, item: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    def put(self, item: Tuple[Any, ...]) -> None:
         if self.error is not None:
             raise self.error
         k = len(item[0]) // 2
-        self.qs[0].put((self.seq, [c[:k] for c in item]))
-        self.qs[1].put((self.seq + 1, [c[k:] for c in item]))
+        self.qs[0].put((self.seq, _part(item, slice(None, k))))
+        self.qs[1].put((self.seq + 1, _part(item, slice(k, None))))
         self.seq += 2
 
     def close(self) -> None:
@@ -593,11 +639,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                 extra.append(time_col)
             f = _Fuse(rate, has_time, time_col, time_unit, args.gyr_unit, args.alpha,
                       args.inclination_deg, use_mag, args.mode, cal, fixed, args.per_sample_dt,
-                      args.strict, say, rate_source)
+                      args.strict, say, rate_source, details=args.details)
             progress = _Progress(sys.stderr.isatty() if args.progress is None else args.progress)
             out = _open_out(args.out)
-            out.write((",".join(OUT_COLUMNS) + "\n").encode())
-            writer = _Writer(out)
+            out.write(_header(args.details).encode())
+            writer = _Writer(out, details=args.details)
             n = 0
             try:
                 # read ahead by 2 chunks, parsed two at a time: a chunk's buffers

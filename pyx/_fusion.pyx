@@ -27,6 +27,7 @@ STATUS_CODES = {
     "E_GYR": PF_E_GYR,
     "E_ACC": PF_E_ACC,
     "E_MAG": PF_E_MAG,
+    "E_SLOW": PF_E_SLOW,
     "E_MAG_PARALLEL": PF_E_MAG_PARALLEL,
 }
 FLAG_TILT = PF_FUSION_FLAG_TILT
@@ -35,6 +36,8 @@ FLAG_REF = PF_FUSION_FLAG_REF
 FLAG_REST = PF_FUSION_FLAG_REST
 FLAG_ACC_DIST = PF_FUSION_FLAG_ACC_DIST
 FLAG_MAG_DIST = PF_FUSION_FLAG_MAG_DIST
+FLAG_GYR_SAT = PF_FUSION_FLAG_GYR_SAT
+FLAG_NO_BIAS = PF_FUSION_FLAG_NO_BIAS
 MODE_PAPER = PF_FUSION_MODE_PAPER
 MODE_ROBUST = PF_FUSION_MODE_ROBUST
 
@@ -247,6 +250,42 @@ cdef class FusionCore:
             else:
                 pf_fusion_update_batch_dt(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, d,
                                           &q_out[0, 0], &status_out[0])
+            PyThread_release_lock(self.lock)
+
+    def update_batch_ex(self, const float[:, ::1] gyr, const float[:, ::1] acc,
+                        const float[:, ::1] mag, const uint8_t[::1] use_mag,
+                        float[:, ::1] q_out, int8_t[::1] status_out, uint32_t[::1] flags_out,
+                        float[:, ::1] bias_out, float[:, ::1] lin_acc_out,
+                        const float[::1] dt_s=None):
+        """update_batch with the per-sample flags, bias estimate and
+        earth-frame linear acceleration (pf_fusion_update_batch_ex); mag,
+        use_mag and dt_s may be None (6-axis steps throughout; the init's
+        period). Every array must have gyr's row count (ValueError
+        otherwise: the C loop reads and writes n rows of each)."""
+        cdef size_t n = <size_t>gyr.shape[0]
+        cdef const float *m = NULL
+        cdef const uint8_t *u = NULL
+        cdef const float *d = NULL
+        if (acc.shape[0] != gyr.shape[0] or q_out.shape[0] != gyr.shape[0]
+                or status_out.shape[0] != gyr.shape[0] or flags_out.shape[0] != gyr.shape[0]
+                or bias_out.shape[0] != gyr.shape[0] or lin_acc_out.shape[0] != gyr.shape[0]
+                or (mag is not None and use_mag is not None and (
+                    mag.shape[0] != gyr.shape[0] or use_mag.shape[0] != gyr.shape[0]))
+                or (dt_s is not None and dt_s.shape[0] != gyr.shape[0])):
+            raise ValueError("update_batch_ex: every array needs gyr's row count")
+        if n == 0:
+            return
+        if mag is not None:
+            m = &mag[0, 0]
+            if use_mag is not None:
+                u = &use_mag[0]
+        if dt_s is not None:
+            d = &dt_s[0]
+        with nogil:
+            PyThread_acquire_lock(self.lock, WAIT_LOCK)
+            pf_fusion_update_batch_ex(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, d, &q_out[0, 0],
+                                      &status_out[0], &flags_out[0], &bias_out[0, 0],
+                                      &lin_acc_out[0, 0])
             PyThread_release_lock(self.lock)
 
     def update_batch_f64(self, const double[:, ::1] gyr, const double[:, ::1] acc,

@@ -9,11 +9,16 @@ cdef extern from "pf_robust.h" nogil:
         PF_ROBUST_MAG_DIST
         PF_ROBUST_GREF
         PF_ROBUST_MAG_DUE
+        PF_ROBUST_GYR_SAT
+        PF_ROBUST_SAT_SEEN
+        PF_ROBUST_NO_BIAS
+        PF_ROBUST_HEAD_OFF
+        PF_ROBUST_HEAD_HALF
+        PF_ROBUST_STILL
     ctypedef struct pf_robust_params_t:
         float tau_acc_s
         float tau_mag_s
         float acc_reject
-        float acc_reject_max_s
         float mag_reject
         float mag_reject_max_s
         float mag_new_s
@@ -23,6 +28,7 @@ cdef extern from "pf_robust.h" nogil:
         float tau_bias_rest_s
         float tau_bias_motion_s
         float bias_clip_rad_s
+        float gyr_range_rad_s
     ctypedef struct pf_robust_coef_t:
         float half_dt_s
         float b_lp
@@ -31,12 +37,15 @@ cdef extern from "pf_robust.h" nogil:
         float k_ref
         float k_rest
         float k_bias
-        float acc_th
+        float tick_s
+        float acc_hi
+        float acc_lo
         float mag_th
         float rest_gyr2
         float rest_acc
         uint32_t bias_clip
-        uint16_t n_acc_max
+        uint32_t gyr_sat
+        uint32_t rest_a2_bits
         uint16_t n_mag_max
         uint16_t n_mag_new
         uint16_t n_mag_ok
@@ -46,27 +55,38 @@ cdef extern from "pf_robust.h" nogil:
         pf_quat_t q
         pf_vec3_t bias
         pf_vec3_t corr
-        float lp1x
-        float lp1y
-        float lp2x
-        float lp2y
+        pf_vec3_t acc_tick
+        pf_quat_t q_lp
+        float lpx
+        float lpy
         float g2
         float k_acc_g
-        float acc_hi
-        float acc_lo
-        float k_head
+        float k_acc_w
+        float b_w
+        float beta
+        float acc_dev
+        float acc_noise
         float h_ref
         float v_ref
         float h_new
         float v_new
-        float n2a_tick
         float head_rate
+        float scale
+        float sr_x
+        float sr_y
+        float sr_pow
+        float mag_delay
+        float delay_pow
+        float rest_n
+        float head_n
+        float k_head
         uint32_t flags
-        uint16_t n_acc_rej
         uint16_t n_mag_ok
         uint16_t n_mag_new
         uint16_t n_mag_rej
         uint16_t n_rest
+        uint8_t mag_sig
+        uint8_t n_mag_stuck
         uint8_t tick
         uint8_t n_head_hold
     ctypedef struct pf_robust_t:
@@ -83,3 +103,4 @@ cdef extern from "pf_robust.h" nogil:
     pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                        pf_vec3_t mag, int use_mag, float dt_s)
     pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
+    pf_vec3_t pf_robust_lin_acc(const pf_robust_t *f, pf_vec3_t acc)

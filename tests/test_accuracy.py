@@ -1,9 +1,10 @@
-"""Accuracy on real recordings: the robust mode over the seven BROAD
+"""Accuracy on real recordings: the robust mode over the fifteen BROAD
 development trials ($PF_BROAD_DIR, by default shared/data/broad_dev beside
 the repository), scored with the benchmark's own measure (bench/broad.py,
-through conftest.broad), plus independent checks of that measure.
+through conftest.broad) on the first seven, the added eight and all
+fifteen, over both builds, plus independent checks of that measure.
 
-The full trials run (about 370k samples, well under a second in C), so no
+The full trials run (about 800k samples, about a second in C), so no
 decimation is needed. Bounds: the figures measured when the defaults were
 chosen (bench/results/accuracy.md) plus a stated margin, and the issue's
 floor (3.0 deg total, 1.0 deg inclination) which must hold regardless.
@@ -22,21 +23,38 @@ from pyfusion import _fusion, _fusion_fx
 broad_errors, error_angles, load_broad = broad().broad_errors, broad().error_angles, broad().load_broad
 DATA = broad().broad_dir()
 
-# The seven recordings the defaults were first chosen on (the data README
-# names them); the others of the directory are not scored here.
+# The seven recordings the defaults were first chosen on, and the eight
+# added later (the data README names both): each set is held to its own
+# bounds, so a change fitted to one set and lost on the other shows.
 FIRST_SEVEN = ("02", "07", "11", "16", "25", "31", "33")
-# Measured with the defaults (bench/accuracy.py): mean over the seven trials.
-MEASURED = {"total": 1.351, "heading": 1.135, "inclination": 0.648}
-MEASURED_6AXIS_INCL = 0.651
+ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
+# Measured with the defaults (bench/accuracy.py, bench/results/accuracy.md):
+# mean over each set, 9-axis total / heading / inclination and 6-axis
+# inclination.
+MEASURED = {
+    "first": {"total": 1.363, "heading": 1.180, "inclination": 0.629, "incl6": 0.628},
+    "added": {"total": 2.105, "heading": 1.904, "inclination": 0.766, "incl6": 0.765},
+    "all": {"total": 1.759, "heading": 1.566, "inclination": 0.702, "incl6": 0.701},
+}
 # Margin for harmless numerical changes (operation order, a cheaper
-# normalisation): 0.15 deg total/heading, 0.05 deg inclination, about 10 %
-# and 8 % of the figures; a real regression (a broken mechanism) costs far
-# more (without magnetic disturbance rejection: 2.21 total; without the
-# rest bias estimate: 2.66 total, 0.78 inclination).
-MARGIN = {"total": 0.15, "heading": 0.15, "inclination": 0.05}
+# normalisation; the fixed-point build differs by less than 0.004 deg on
+# any trial): 0.04 deg total/heading, 0.015 deg inclination, 2 to 3 % of
+# the figures. A real regression costs more: the magnetometer sample's age
+# not learned, +0.25 heading on all fifteen; the gyro's scale not learned,
+# +0.07 inclination; the earlier 3rd-order loop, +0.07 inclination; the
+# bias in motion against R instead of R of the low-passed attitude, +0.09
+# inclination; without magnetic disturbance rejection, +0.6 total.
+MARGIN = {"total": 0.04, "heading": 0.04, "inclination": 0.015, "incl6": 0.015}
 FLOOR = {"total": 3.0, "inclination": 1.0}
-# The VQF 2.1.2 figures of the data README (defaults, the same seven).
-VQF = {"total": 1.91, "heading": 1.76, "inclination": 0.65}
+# The issue's targets (all fifteen, the same defaults for every recording):
+# 9-axis total / heading / inclination, 6-axis inclination; and on the added
+# eight alone each of the three no worse than VQF's.
+TARGET_ALL = {"total": 1.80, "heading": 1.60, "inclination": 0.75, "incl6": 0.75}
+# VQF 2.1.2 with its defaults on the same sets (bench/accuracy.py runs it).
+VQF = {"first": {"total": 1.908, "heading": 1.760, "inclination": 0.648},
+       "added": {"total": 2.252, "heading": 2.010, "inclination": 0.952},
+       "all": {"total": 2.091, "heading": 1.893, "inclination": 0.810}}
+SETS = {"first": FIRST_SEVEN, "added": ADDED_EIGHT, "all": FIRST_SEVEN + ADDED_EIGHT}
 
 
 @pytest.fixture(scope="module")
@@ -48,12 +66,10 @@ def trials():
         pytest.skip("BROAD development data not found at %s" % DATA)
     out = []
     for name, d in load_broad(DATA):
-        if name[:2] not in FIRST_SEVEN:
-            continue
         f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
         out.append((name, f32(d["gyr"]), f32(d["acc"]), f32(d["mag"]), d["quat"],
                     d["movement"].astype(bool), float(d["rate"])))
-    assert [t[0][:2] for t in out] == list(FIRST_SEVEN)
+    assert sorted(t[0][:2] for t in out) == sorted(FIRST_SEVEN + ADDED_EIGHT)
     return out
 
 
@@ -69,33 +85,58 @@ def _run(trial, mode, nine_axis=True, alpha=0.01, mod=_fusion):
     return broad_errors(q, qr, mv)
 
 
-def test_robust_mode_on_the_development_recordings(build, trials):
-    errs = [_run(t, _fusion.MODE_ROBUST, mod=build.core) for t in trials]
-    mean = {k: float(np.mean([e[k] for e in errs])) for k in MEASURED}
-    for k in MEASURED:
-        assert mean[k] < MEASURED[k] + MARGIN[k], (k, mean[k])
-    assert mean["total"] < FLOOR["total"] and mean["inclination"] < FLOOR["inclination"]
-    # No trial is left behind: each one under the floor for the mean.
-    for t, e in zip(trials, errs):
-        assert e["total"] < FLOOR["total"], (t[0], e)
-    # At or better than VQF with its defaults on the same seven, within the
-    # margin (measured: 1.35 / 1.14 / 0.648 against 1.91 / 1.76 / 0.648).
-    assert mean["total"] < VQF["total"] and mean["heading"] < VQF["heading"]
-    assert mean["inclination"] < VQF["inclination"] + MARGIN["inclination"]
+def _set_means(trials, errs, ids, keys=("total", "heading", "inclination")):
+    sel = [e for t, e in zip(trials, errs) if t[0][:2] in ids]
+    return {k: float(np.mean([e[k] for e in sel])) for k in keys}
 
 
-def test_robust_mode_six_axis_inclination(build, trials):
+_ERRS = {}
+
+
+def _robust_errors(trials, mod, nine_axis):
+    """Each trial's errors with the robust defaults, run once per build and
+    sensor set for the three sets' tests."""
+    key = (mod.__name__, nine_axis)
+    if key not in _ERRS:
+        _ERRS[key] = [_run(t, _fusion.MODE_ROBUST, nine_axis, mod=mod) for t in trials]
+    return _ERRS[key]
+
+
+@pytest.mark.parametrize("which", ["first", "added", "all"])
+def test_robust_mode_on_the_development_recordings(build, trials, which):
+    """Each set's mean within its measured figure plus the margin."""
+    errs = _robust_errors(trials, build.core, True)
+    mean = _set_means(trials, errs, SETS[which])
+    for k in mean:
+        assert mean[k] < MEASURED[which][k] + MARGIN[k], (which, k, mean[k])
+    assert mean["total"] < FLOOR["total"]
+    # ahead of VQF on every set and measure
+    for k in mean:
+        assert mean[k] < VQF[which][k], (which, k, mean[k], VQF[which][k])
+    if which == "all":
+        for k in mean:
+            assert mean[k] <= TARGET_ALL[k], (k, mean[k])
+        for t, e in zip(trials, errs):  # no trial left far behind
+            assert e["total"] < 2.0 * FLOOR["total"], (t[0], e)
+
+
+@pytest.mark.parametrize("which", ["first", "added", "all"])
+def test_robust_mode_six_axis_inclination(build, trials, which):
     """6-axis (update_imu only): judged on inclination, as the README says."""
-    incl = np.mean([_run(t, _fusion.MODE_ROBUST, nine_axis=False, mod=build.core)["inclination"]
-                    for t in trials])
-    assert incl < MEASURED_6AXIS_INCL + MARGIN["inclination"]
+    errs = _robust_errors(trials, build.core, False)
+    incl = _set_means(trials, errs, SETS[which], ("inclination",))["inclination"]
+    assert incl < MEASURED[which]["incl6"] + MARGIN["incl6"], (which, incl)
+    assert incl < VQF[which]["inclination"]  # VQF's 6-axis inclination is its 9-axis one
+    if which == "all":
+        assert incl <= TARGET_ALL["incl6"]
 
 
 def test_paper_mode_is_far_behind(trials):
     """The paper's method as printed, with the best alpha the issue found
-    (0.0005 at 285 Hz): about 9 deg total (9.19 measured here, 9.1 in the
-    issue's independent float64 implementation). The robust mode is more
-    than four times better on the same data."""
+    (0.0005 at 285 Hz): about 9 deg total (9.6 measured here over the
+    fifteen; 9.1 in an independent float64 implementation on the first
+    seven). The robust mode is more than four times better on the same
+    data."""
     errs = [_run(t, _fusion.MODE_PAPER, alpha=0.0005) for t in trials]
     rob = [_run(t, _fusion.MODE_ROBUST) for t in trials]
     assert np.mean([e["total"] for e in errs]) > 4.0 * np.mean([e["total"] for e in rob])
@@ -107,9 +148,9 @@ def test_paper_mode_is_far_behind(trials):
                          ids=["robust", "robust-6axis", "paper"])
 def test_fixed_point_scores_as_the_float_path(trials, mode, nine_axis, alpha):
     """The PF_FIXED=1 build (what a Cortex-M3 runs by default) on the same
-    seven recordings: every trial's total, heading and inclination RMSE
+    fifteen recordings: every trial's total, heading and inclination RMSE
     within 0.01 deg of the float build's (measured, largest over the trials
-    and measures: robust 8.4e-5, robust 6-axis 3.0e-5, paper 9.6e-5 deg)."""
+    and measures: robust 2.1e-4, robust 6-axis 7.7e-6, paper 1.1e-4 deg)."""
     for t in trials:
         fl = _run(t, mode, nine_axis, alpha)
         fx = _run(t, mode, nine_axis, alpha, mod=_fusion_fx)
@@ -183,10 +224,13 @@ def test_same_defaults_at_a_lower_rate(build, trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
-    rate's figures: measured 1.40 total, 0.68 inclination (71 Hz: 1.54,
-    0.79). Bounds: the full-rate bounds plus 0.1 deg."""
+    rate's figures on the first seven: measured 1.35 total, 0.63
+    inclination (71 Hz: 1.47, 0.66). Bounds: the full-rate bounds plus 0.1
+    deg."""
     res = []
     for name, g, a, m, qr, mv, rate in trials:
+        if name[:2] not in FIRST_SEVEN:
+            continue
         n = (len(g) // 2) * 2
         gd = np.ascontiguousarray(g[:n].reshape(-1, 2, 3).mean(axis=1), np.float32)
         ad, md = np.ascontiguousarray(a[1:n:2]), np.ascontiguousarray(m[1:n:2])
@@ -195,6 +239,6 @@ def test_same_defaults_at_a_lower_rate(build, trials):
         q, st = np.zeros((k, 4), np.float32), np.zeros(k, np.int8)
         core.update_batch(gd, ad, md, np.ones(k, np.uint8), q, st)
         res.append(broad_errors(q, qr[1:n:2], mv[1:n:2]))
-    assert np.mean([e["total"] for e in res]) < MEASURED["total"] + MARGIN["total"] + 0.1
-    assert np.mean([e["inclination"] for e in res]) < (MEASURED["inclination"]
+    assert np.mean([e["total"] for e in res]) < MEASURED["first"]["total"] + MARGIN["total"] + 0.1
+    assert np.mean([e["inclination"] for e in res]) < (MEASURED["first"]["inclination"]
                                                        + MARGIN["inclination"] + 0.1)

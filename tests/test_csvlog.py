@@ -207,6 +207,14 @@ def test_fuse_output_is_the_api_printed_by_python(tmp_path):
         assert text[i] == want, i
     back = np.array([[float(x) for x in r.split(",")[1:5]] for r in text]).astype(np.float32)
     assert np.array_equal(back, q.astype(np.float32))
+    # --details: the flags (bool) and the float64 bias and linear acceleration after them
+    q, st, d = Fusion(0.005).update_batch(gyr, acc, mag, details=True)
+    text = cli_fuse._rows(t, q, st, d).decode().splitlines()
+    cols = [d.rest, d.acc_disturbed, d.mag_disturbed, d.gyr_saturated, *d.bias.T, *d.lin_acc.T]
+    for i in range(0, n, 7):
+        want = ",".join(f % (int(c[i]) if f == "%d" else float(c[i]))
+                        for f, c in zip(cli_fuse.DETAIL_FORMATS, cols))
+        assert text[i].split(",", 10)[10] == want, i
 
 
 # ---- the header ---------------------------------------------------------------------------

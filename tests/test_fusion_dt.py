@@ -134,13 +134,13 @@ def test_paper_steps_against_the_float64_reference(log):
 def test_robust_steps_against_the_float64_reference(mod):
     """Each robust step with its own period against the float64 reference
     of pf_robust_update given dt / 2 and the exact low-pass coefficient
-    1 - exp(-dt / (tau_acc / 3)) for that period (the C code scales the
+    1 - exp(-dt / (tau_acc / sqrt 2)) for that period (the C code scales the
     init's by the ratio of the periods: 0.25 % of the coefficient for a
     doubled step, far below what moves q): within the per-update bound of
     the fixed-point work, 1e-4 deg."""
     q_true, g, a, m, dt = _log(n=600, lin_acc=2.0)
     core = mod.FusionCore(DT, 0.01, float("nan"), mode=mod.MODE_ROBUST)
-    tau_lp = _fusion.DEFAULT_PARAMS["robust"]["tau_acc_s"] / 3.0
+    tau_lp = _fusion.DEFAULT_PARAMS["robust"]["tau_acc_s"] / math.sqrt(2.0)
     f32 = lambda v: [float(x) for x in np.float32(v)]  # noqa: E731
     core.update(*f32(g[0]), *f32(a[0]), *f32(m[0]))
     worst = worst_lp = 0.0
@@ -156,7 +156,7 @@ def test_robust_steps_against_the_float64_reference(mod):
         # the low-pass moves by the exact coefficient's step for this
         # period: the first-order scaling's 0.6 % at most (periods up to 3.5
         # times the nominal), float32 rounding of the state aside
-        for k in ("lp1x", "lp1y"):
+        for k in ("lpx", "lpy"):
             want = r["rs"][k] - before[k]
             if abs(want) > 1e-3:
                 worst_lp = max(worst_lp, abs((core.robust_state[k] - before[k]) / want - 1.0))

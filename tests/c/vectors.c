@@ -42,6 +42,8 @@
  *   eapply OX OY OZ W00 .. W22 X Y Z -> x y z
  *   fbias                        -> bx by bz
  *   fflags                       -> flags (decimal)
+ *   fbatchx N USE + N rows       -> per row: status q flags bias lin_acc
+                                    (pf_fusion_update_batch_ex, every output)
  *   fxeuler W X Y Z              -> roll pitch yaw heading   (integer conversion)
  *   fxatan2 Y X                  -> angle (Q29, decimal; Y and X decimal int32)
  *   afrom gyro BX BY BZ GAIN | sphere OX OY OZ GX GY GZ | ellip OX OY OZ W00 .. W22
@@ -76,6 +78,7 @@
  * compiled into pf_fusion) */
 #include "pf_paper.h"
 #include "pf_robust.h"
+#include "pf_robust_tick.h"
 
 static char *tok(void)
 {
@@ -193,13 +196,18 @@ static pf_status_t direct_step_dt(pf_vec3_t g, pf_vec3_t a, pf_vec3_t m, int use
         return pf_robust_fx_update_dt(&robust, g, a, m, use_mag, dt_s);
 #else
         /* and as its contract states it, on a copy: pf_robust_update with
-         * pf_robust_coef_dt's coefficients for the call, the init's after */
+         * pf_robust_coef_dt's coefficients and the low-pass rate in use for
+         * them for the call, the init's after */
         static pf_robust_t twin;
         pf_status_t st, st_twin;
         memcpy(&twin, &robust, sizeof twin);
         st_twin = pf_robust_coef_dt(&twin.coef, dt_s);
-        if (st_twin == PF_OK) st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        if (st_twin == PF_OK) {
+            twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
+            st_twin = pf_robust_update(&twin, g, a, m, use_mag);
+        }
         memcpy(&twin.coef, &robust.coef, sizeof twin.coef);
+        twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
         st = pf_robust_update_dt(&robust, g, a, m, use_mag, dt_s);
         if (st != st_twin || memcmp(&twin, &robust, sizeof twin)) printf(" DIRECT");
         return st;
@@ -422,6 +430,52 @@ int main(void)
             }
             if (direct_mode == 98u) direct_mode = 99u;
             free(g); free(a); free(m); free(q); free(nw); free(st); free(dts);
+        } else if (!strcmp(op, "fbatchx")) {
+            /* heap buffers of exactly n rows, so ASan sees any overrun */
+            uint32_t n = (uint32_t)ri(), i, k;
+            int use_mag = (int)ri();
+            float *g = malloc(3u * n * sizeof *g + 1u), *a = malloc(3u * n * sizeof *a + 1u);
+            float *m = malloc(3u * n * sizeof *m + 1u), *q = malloc(4u * n * sizeof *q + 1u);
+            float *bo = malloc(3u * n * sizeof *bo + 1u), *lo = malloc(3u * n * sizeof *lo + 1u);
+            uint32_t *fo = malloc(n * sizeof *fo + 1u);
+            uint8_t *nw = malloc(n + 1u);
+            int8_t *st = malloc(n + 1u);
+            if (!g || !a || !m || !q || !bo || !lo || !fo || !nw || !st) return 2;
+            for (i = 0u; i < n; ++i) {
+                if (!fgets(line, sizeof line, stdin)) return 3;
+                (void)strtok(line, " \t\r\n"); /* "row" */
+                for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
+                for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
+                nw[i] = (uint8_t)ri();
+            }
+            pf_fusion_update_batch_ex(&filt, n, g, a, use_mag ? m : NULL,
+                                      use_mag == 2 ? nw : NULL, NULL, q, st, fo, bo, lo);
+            for (i = 0u; i < n; ++i) {
+                printf("%d", (int)st[i]);
+                for (k = 0u; k < 4u; ++k) pf(q[4u * i + k]);
+                printf(" %u", (unsigned)fo[i]);
+                for (k = 0u; k < 3u; ++k) pf(bo[3u * i + k]);
+                for (k = 0u; k < 3u; ++k) pf(lo[3u * i + k]);
+                if (i + 1u < n) printf("\n");
+            }
+            /* the single-row accessor agrees with the batch's last row */
+            if (n > 0u) {
+                pf_vec3_t l = pf_fusion_lin_acc(&filt, pf_vec3(a[3u * n - 3u], a[3u * n - 2u],
+                                                                a[3u * n - 1u]));
+                if (memcmp(&l.x, &lo[3u * n - 3u], sizeof l.x) != 0 &&
+                    !(l.x != l.x && lo[3u * n - 3u] != lo[3u * n - 3u])) return 4;
+#if PF_FUSION_ROBUST
+                /* and the robust mode's own accessor is the dispatch's */
+                if (filt.mode == PF_FUSION_MODE_ROBUST) {
+                    pf_vec3_t r = pf_robust_lin_acc(&filt.m.robust,
+                                                    pf_vec3(a[3u * n - 3u], a[3u * n - 2u],
+                                                            a[3u * n - 1u]));
+                    if (memcmp(&r, &l, sizeof r) != 0) return 4;
+                }
+#endif
+            }
+            free(g); free(a); free(m); free(q); free(bo); free(lo); free(fo); free(nw); free(st);
         } else if (!strcmp(op, "mpu")) {
             uint8_t b[14];
             pf_mpu6050_scale_t s;

@@ -76,6 +76,7 @@
 #include "pf_calib.h"
 #include "pf_paper.h"
 #include "pf_robust.h"
+#include "pf_robust_tick.h"
 
 /* pf_rsqrtf's documented bound, relative, in units of FLT_EPSILON (pf_math.h). */
 #if PF_RSQRT_INTEGER
@@ -248,19 +249,26 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
 {
     const pf_robust_coef_t *c = &r->coef;
     const pf_robust_state_t *s = &r->state;
-    /* what the steps integrate: always finite */
+    /* what the steps integrate and the supervisor's estimates: always
+     * finite (head_n saturates at a large finite value) */
     const float fl[] = { s->bias.x, s->bias.y, s->bias.z, s->corr.x, s->corr.y, s->corr.z,
-                         s->lp1x, s->lp1y, s->lp2x, s->lp2y, s->g2, s->h_ref, s->v_ref,
-                         s->h_new, s->v_new, s->n2a_tick, s->head_rate };
+                         s->acc_tick.x, s->acc_tick.y, s->acc_tick.z, s->q_lp.w, s->q_lp.x,
+                         s->q_lp.y, s->q_lp.z, s->lpx, s->lpy, s->g2, s->h_ref, s->v_ref,
+                         s->h_new, s->v_new, s->head_rate, s->scale, s->sr_x, s->sr_y,
+                         s->sr_pow, s->mag_delay, s->delay_pow, s->rest_n, s->head_n,
+                         s->beta, s->b_w, s->acc_dev, s->acc_noise };
     /* gains and the |a| gate: >= 0, and +Inf only as the overflow of an
      * extreme parameter (a time constant below 1e-38 s, acc_reject beyond
      * 1e19), which the steps take as an unlimited gain (the increment's
      * clamp) or no gate; never NaN */
-    const float gain[] = { s->k_acc_g, s->acc_hi, s->acc_lo, s->k_head };
+    const float gain[] = { s->k_acc_g, s->k_acc_w, s->k_head, c->acc_hi, c->acc_lo,
+                           c->tick_s };
     const uint32_t known = PF_ATT_TILT | PF_ATT_HEADING | PF_ATT_REF | PF_ROBUST_REST |
                            PF_ROBUST_ACC_DIST | PF_ROBUST_MAG_DIST | PF_ROBUST_GREF |
-                           PF_ROBUST_MAG_DUE;
-    float clip;
+                           PF_ROBUST_MAG_DUE | PF_ROBUST_GYR_SAT | PF_ROBUST_SAT_SEEN |
+                           PF_ROBUST_NO_BIAS | PF_ROBUST_HEAD_OFF | PF_ROBUST_HEAD_HALF |
+                           PF_ROBUST_STILL;
+    float clip, tick_s = 2.0f * c->half_dt_s * (float)PF_ROBUST_SLOW;
     size_t k;
     memcpy(&clip, &c->bias_clip, sizeof clip);
     for (k = 0; k < sizeof fl / sizeof fl[0]; ++k) {
@@ -273,32 +281,43 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
     }
     CHECK(fabsf(s->bias.x) <= clip && fabsf(s->bias.y) <= clip && fabsf(s->bias.z) <= clip,
           "%s: bias beyond its clip %g", what, (double)clip);
-    CHECK(s->g2 >= 0.0f && s->acc_lo <= s->acc_hi && s->acc_lo >= 0.0f,
-          "%s: |a| gate g2 %g lo %g hi %g", what, (double)s->g2, (double)s->acc_lo,
-          (double)s->acc_hi);
-    CHECK(s->k_head >= 0.0f && s->k_head <= c->k_mag, "%s: k_head %g (k_mag %g)", what,
-          (double)s->k_head, (double)c->k_mag);
+    CHECK(s->g2 >= 0.0f && c->acc_lo <= c->acc_hi, "%s: |a| gate g2 %g lo %g hi %g", what,
+          (double)s->g2, (double)c->acc_lo, (double)c->acc_hi);
+    /* the gyro model and the loops' speed-up within their bounds */
+    CHECK(fabsf(s->scale) <= PF_SCALE_MAX && s->mag_delay >= 0.0f &&
+              s->mag_delay <= PF_DELAY_MAX_S && s->sr_pow >= 0.0f && s->delay_pow >= 0.0f &&
+              s->rest_n >= 0.0f && s->acc_dev >= 0.0f && s->acc_noise >= 0.0f,
+          "%s: gyro model scale %g delay %g pow %g %g rest_n %g acc dev %g noise %g", what,
+          (double)s->scale, (double)s->mag_delay, (double)s->sr_pow, (double)s->delay_pow,
+          (double)s->rest_n, (double)s->acc_dev, (double)s->acc_noise);
+    CHECK(s->beta >= 1.0f && s->beta <= PF_BOOST_MAX && s->b_w >= 0.0f && s->b_w <= 1.0f,
+          "%s: speed-up %g, b %g", what, (double)s->beta, (double)s->b_w);
+    /* the heading gain: k_mag at least (times the speed-up), at most one
+     * over a tick (of the init's period, also after steps with their own)
+     * after a fast start */
+    CHECK(!(s->k_head < c->k_mag) && (s->k_head <= c->k_mag * PF_BOOST_MAX * 1.0001f ||
+                                        s->k_head * tick_s <= 1.0001f),
+          "%s: k_head %g (k_mag %g)", what, (double)s->k_head, (double)c->k_mag);
     CHECK((s->flags & ~known) == 0u, "%s: unknown flags %#x", what, (unsigned)s->flags);
     CHECK(!(s->flags & PF_ATT_HEADING) || (s->flags & PF_ATT_TILT), "%s: heading without tilt",
           what);
     CHECK(!(s->flags & PF_ATT_REF) || (s->flags & PF_ATT_HEADING),
           "%s: field reference without heading", what);
+    CHECK(!((s->flags & PF_ROBUST_HEAD_OFF) && (s->flags & PF_ROBUST_HEAD_HALF)),
+          "%s: heading gain both off and half", what);
     CHECK(s->tick < PF_ROBUST_SLOW, "%s: tick %u", what, (unsigned)s->tick);
-    CHECK(s->n_acc_rej <= c->n_acc_max && s->n_mag_ok <= c->n_mag_ok &&
-              s->n_mag_new <= c->n_mag_new && s->n_mag_rej <= c->n_mag_max &&
-              s->n_rest <= c->n_rest && s->n_head_hold <= c->n_head_hold,
-          "%s: a counter beyond its limit: acc_rej %u/%u mag_ok %u/%u mag_new %u/%u mag_rej "
+    CHECK(s->n_mag_ok <= c->n_mag_ok && s->n_mag_new <= c->n_mag_new &&
+              s->n_mag_rej <= c->n_mag_max && s->n_rest <= c->n_rest &&
+              s->n_head_hold <= c->n_head_hold,
+          "%s: a counter beyond its limit: mag_ok %u/%u mag_new %u/%u mag_rej "
           "%u/%u rest %u/%u head_hold %u/%u",
-          what, s->n_acc_rej, c->n_acc_max, s->n_mag_ok, c->n_mag_ok, s->n_mag_new, c->n_mag_new,
-          s->n_mag_rej, c->n_mag_max, s->n_rest, c->n_rest, s->n_head_hold, c->n_head_hold);
+          what, s->n_mag_ok, c->n_mag_ok, s->n_mag_new, c->n_mag_new, s->n_mag_rej,
+          c->n_mag_max, s->n_rest, c->n_rest, s->n_head_hold, c->n_head_hold);
     if (prev != 0) {
         const pf_robust_state_t *p = &prev->state;
         uint32_t rej2 = (p->n_mag_rej > 2u) ? p->n_mag_rej - 2u : 0u;
         CHECK(s->tick == p->tick || s->tick == ((p->tick + 1u) & (PF_ROBUST_SLOW - 1u)),
               "%s: tick %u -> %u", what, p->tick, s->tick);
-        CHECK(one_of(s->n_acc_rej, p->n_acc_rej, p->n_acc_rej + 1u,
-                     p->n_acc_rej ? p->n_acc_rej - 1u : 0u, 0u),
-              "%s: n_acc_rej %u -> %u", what, p->n_acc_rej, s->n_acc_rej);
         CHECK(one_of(s->n_mag_ok, p->n_mag_ok, p->n_mag_ok + 1u, 0u, c->n_mag_ok),
               "%s: n_mag_ok %u -> %u", what, p->n_mag_ok, s->n_mag_ok);
         CHECK(one_of(s->n_mag_new, p->n_mag_new, p->n_mag_new + 1u, 0u, 0u),
@@ -307,9 +326,15 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
               "%s: n_mag_rej %u -> %u", what, p->n_mag_rej, s->n_mag_rej);
         CHECK(one_of(s->n_rest, p->n_rest, p->n_rest + 1u, 0u, 0u), "%s: n_rest %u -> %u", what,
               p->n_rest, s->n_rest);
+        CHECK(one_of(s->n_mag_stuck, p->n_mag_stuck, p->n_mag_stuck + 1u, 0u, 0u),
+              "%s: n_mag_stuck %u -> %u", what, p->n_mag_stuck, s->n_mag_stuck);
         CHECK(one_of(s->n_head_hold, p->n_head_hold, p->n_head_hold ? p->n_head_hold - 1u : 0u,
                      c->n_head_hold, 0u),
               "%s: n_head_hold %u -> %u", what, p->n_head_hold, s->n_head_hold);
+        /* a rest needs the rest test's whole window */
+        CHECK(!(s->flags & PF_ROBUST_REST) || (p->flags & PF_ROBUST_REST) ||
+                  s->n_rest >= c->n_rest,
+              "%s: rest after %u of %u rest-like ticks", what, s->n_rest, c->n_rest);
     }
 }
 #endif
@@ -380,6 +405,34 @@ static void batch_flush(batch_t *b, const pf_fusion_t *now)
               "batch row %u: quaternion differs from the per-sample path", i);
     }
     CHECK(same_q(pf_fusion_quat(&f), pf_fusion_quat(now)) && pf_fusion_flags(&f) == pf_fusion_flags(now), "batch end state differs");
+    /* again with every per-sample output: the same rows, and the last
+     * row's flags, bias and linear acceleration are the state's */
+    {
+        static uint32_t fo[BATCH_MAX];
+        static float bo[3u * BATCH_MAX], lo[3u * BATCH_MAX];
+        uint32_t k = b->n - 1u;
+        pf_vec3_t bias, lin;
+        memcpy(&f, &b->start, sizeof f);
+        pf_fusion_update_batch_ex(&f, b->n, b->gyr, b->acc, b->no_mag ? 0 : b->mag,
+                                  b->all_mag ? 0 : b->mag_new, 0, q, st, fo, bo, lo);
+        for (i = 0u; i < b->n; ++i) {
+            CHECK(st[i] == b->st[i] && memcmp(&q[4u * i], &b->q[4u * i], 4u * sizeof(float)) == 0,
+                  "batch_ex row %u differs from the per-sample path", i);
+        }
+        bias = pf_fusion_bias(&f);
+        lin = pf_fusion_lin_acc(&f, pf_vec3(b->acc[3u * k], b->acc[3u * k + 1u], b->acc[3u * k + 2u]));
+#if PF_FUSION_ROBUST
+        if (f.mode == PF_FUSION_MODE_ROBUST) {
+            /* the robust mode's own accessor is the dispatch's */
+            pf_vec3_t r = pf_robust_lin_acc(&f.m.robust, pf_vec3(b->acc[3u * k], b->acc[3u * k + 1u],
+                                                                  b->acc[3u * k + 2u]));
+            CHECK(memcmp(&r, &lin, sizeof r) == 0, "pf_robust_lin_acc differs from pf_fusion_lin_acc");
+        }
+#endif
+        CHECK(fo[k] == pf_fusion_flags(now) && memcmp(&bo[3u * k], &bias, sizeof bias) == 0 &&
+              (memcmp(&lo[3u * k], &lin, sizeof lin) == 0 || (lin.x != lin.x && lo[3u * k] != lo[3u * k])),
+              "batch_ex outputs are not the state after the last row");
+    }
 #if !PF_FIXED && PF_FUSION_PAPER
     if (b->start.mode == PF_FUSION_MODE_PAPER) {
         /* the paper mode's own batch from the direct filter's saved state */
@@ -493,9 +546,11 @@ static pf_status_t direct_update_dt(direct_t *d, pf_vec3_t g, pf_vec3_t a, pf_ve
         memcpy(&twin, &d->robust, sizeof twin);
         st_twin = pf_robust_coef_dt(&twin.coef, dt);
         if (st_twin == PF_OK) {
+            twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
             st_twin = pf_robust_update(&twin, g, a, m, use_mag);
         }
         memcpy(&twin.coef, &d->robust.coef, sizeof twin.coef);
+        twin.state.b_w = pf_robust_b(&twin.coef, &twin.state);
         st = pf_robust_update_dt(&d->robust, g, a, m, use_mag, dt);
         CHECK(st == st_twin && memcmp(&twin, &d->robust, sizeof twin) == 0,
               "pf_robust_update_dt (status %d) is not pf_robust_coef_dt + pf_robust_update "
@@ -555,7 +610,7 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
         fields[0] = &p->robust.tau_acc_s;
         fields[1] = &p->robust.tau_mag_s;
         fields[2] = &p->robust.acc_reject;
-        fields[3] = &p->robust.acc_reject_max_s;
+        fields[3] = &p->robust.gyr_range_rad_s;
         fields[4] = &p->robust.mag_reject;
         fields[5] = &p->robust.mag_reject_max_s;
         fields[6] = &p->robust.mag_new_s;
@@ -612,7 +667,10 @@ static void fuzz_fusion(cursor_t *c)
     memset(&f, 0, sizeof f);
     memset(&d, 0, sizeof d);
     st = pf_fusion_init(&f, &p);
-    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    CHECK(st == PF_OK || st == PF_E_PARAM ||
+          (st == PF_E_SLOW && p.mode == PF_FUSION_MODE_ROBUST &&
+           (pf_fusion_flags(&f) & PF_FUSION_FLAG_NO_BIAS)),
+          "init status %d", st);
     check_unit(pf_fusion_quat(&f), "after init");
     direct_check(&d, &f, st, direct_init(&d, &p), "init");
     {
@@ -772,7 +830,10 @@ static void fuzz_fusion_dt(cursor_t *c)
 
     fuzz_params(c, &p);
     st = pf_fusion_init(&f, &p);
-    CHECK(st == PF_OK || st == PF_E_PARAM, "init status %d", st);
+    CHECK(st == PF_OK || st == PF_E_PARAM ||
+          (st == PF_E_SLOW && p.mode == PF_FUSION_MODE_ROBUST &&
+           (pf_fusion_flags(&f) & PF_FUSION_FLAG_NO_BIAS)),
+          "init status %d", st);
     direct_check(&d, &f, st, direct_init(&d, &p), "init");
     while (more(c) && steps < 20000u) {
         uint8_t op = u8(c);
@@ -1334,7 +1395,13 @@ static void diff_robust(cursor_t *c)
     if (sel & 4u) p.tau_acc_s = 0.5f + (float)(u8(c) % 20u) * 0.5f;
     if (sel & 8u) p.rest_min_s = (float)(u8(c) % 8u) * 0.25f;
     if (sel & 16u) p.tau_bias_motion_s = 1.0f + (float)(u8(c) % 60u);
-    CHECK(pf_robust_init(&fl, dt, &p) == PF_OK, "diff: robust init");
+    {
+        /* PF_E_SLOW: the tick too long for a short rest_min_s (0 included):
+         * bias learning off, the filter otherwise as configured */
+        pf_status_t st = pf_robust_init(&fl, dt, &p);
+        CHECK(st == PF_OK || (st == PF_E_SLOW && (fl.state.flags & PF_ROBUST_NO_BIAS)),
+              "diff: robust init %d", st);
+    }
     while (more(c) && steps++ < 4000u) {
         uint8_t op = u8(c);
         int use_mag = (op & 1u) == 0u;
@@ -1350,8 +1417,8 @@ static void diff_robust(cursor_t *c)
              * float one rounded, so within float rounding of either edge the
              * two may set the sample aside differently */
             double n2 = (double)a.x * a.x + (double)a.y * a.y + (double)a.z * a.z;
-            if (fabs(n2 - fl.state.acc_hi) <= 1e-6 * fl.state.acc_hi ||
-                fabs(n2 - fl.state.acc_lo) <= 1e-6 * fl.state.acc_lo) {
+            double hi = (double)fl.coef.acc_hi * fl.state.g2, lo = (double)fl.coef.acc_lo * fl.state.g2;
+            if (fabs(n2 - hi) <= 1e-6 * hi || fabs(n2 - lo) <= 1e-6 * lo) {
                 same &= ~(uint32_t)PF_ROBUST_ACC_DIST;
             }
             fx = fl; /* the same state before each step */
@@ -1500,18 +1567,17 @@ static void fuzz_counters(cursor_t *c)
     steps = 0u;
     k = &f.m.robust.coef;
     s = &f.m.robust.state;
-    k->n_acc_max = edge_limit(c, k->n_acc_max);
     k->n_mag_max = edge_limit(c, k->n_mag_max);
     k->n_mag_new = edge_limit(c, k->n_mag_new);
     k->n_mag_ok = edge_limit(c, k->n_mag_ok);
     k->n_rest = edge_limit(c, k->n_rest);
     if (u8(c) & 1u) k->n_head_hold = 255u;
-    s->n_acc_rej = edge16(c, k->n_acc_max);
     s->n_mag_ok = edge16(c, k->n_mag_ok);
     s->n_mag_new = edge16(c, k->n_mag_new);
     s->n_mag_rej = edge16(c, k->n_mag_max);
     s->n_rest = edge16(c, k->n_rest);
     s->n_head_hold = (uint8_t)(u8(c) % (k->n_head_hold + 1u));
+    s->n_mag_stuck = u8(c);
     s->tick = (uint8_t)(u8(c) & (PF_ROBUST_SLOW - 1u));
     check_state(&f, 0, "counters at the edges");
     while (more(c) && steps < 20000u) {
