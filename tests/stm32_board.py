@@ -17,7 +17,12 @@ Interrupts are taken by calling their handlers with the registers saved and
 restored around the call (the core's exception entry and return), between
 runs of the main loop, which stops at its WFI. Bus flags are always ready:
 this checks the firmware's register sequences and data paths, not timing.
+So the firmware's busy-wait delay_ms() returns at once, recorded in
+``Board.delays_ms`` as (ms, number of I2C register writes before it): the
+model has no clock for it to wait on, and the 100 ms after the MPU6050's
+reset would otherwise be 2 million emulated loop iterations per boot.
 """
+import contextlib
 import os
 import re
 import shutil
@@ -42,6 +47,20 @@ def tool(name):
     return path
 
 
+def _cached(fn):
+    """fn(elf) once per ELF file's path, size and modification time."""
+    memo = {}
+
+    def wrapper(elf):
+        st = os.stat(elf)
+        key = (os.path.abspath(elf), st.st_size, st.st_mtime_ns)
+        if key not in memo:
+            memo[key] = fn(elf)
+        return memo[key]
+    return wrapper
+
+
+@_cached
 def symbols(elf):
     out = subprocess.run([tool("arm-none-eabi-nm"), elf], capture_output=True, text=True,
                          check=True).stdout
@@ -55,11 +74,21 @@ def symbols(elf):
     return syms
 
 
+@_cached
 def wfi_address(elf):
     out = subprocess.run([tool("arm-none-eabi-objdump"), "-d", elf], capture_output=True,
                          text=True, check=True).stdout
     (line,) = [ln for ln in out.splitlines() if re.search(r"\twfi\b", ln)]
     return int(line.split(":")[0], 16)
+
+
+@_cached
+def flash_image(elf):
+    """The ELF's loadable contents from the start of flash (objcopy -O binary)."""
+    binp = elf + ".flash.bin"
+    subprocess.run([tool("arm-none-eabi-objcopy"), "-O", "binary", elf, binp], check=True)
+    with open(binp, "rb") as fh:
+        return fh.read()
 
 
 # ---- the chips ---------------------------------------------------------------------
@@ -361,10 +390,7 @@ class Board:
         uc.mem_map(RAM0, self.spec["ram"])       # exactly the part's SRAM: beyond it faults
         uc.mem_map(0x40000000, 0x30000)        # APB1 / APB2 / AHB peripherals
         uc.mem_map(0xE0000000, 0x100000)       # system control space (NVIC)
-        binp = elf + ".flash.bin"
-        subprocess.run([tool("arm-none-eabi-objcopy"), "-O", "binary", elf, binp], check=True)
-        with open(binp, "rb") as fh:
-            image = fh.read()
+        image = flash_image(elf)
         assert len(image) <= self.cal_page - FLASH0, "image reaches the calibration area"
         uc.mem_write(FLASH0, image)
         area = b"" if cal_page is None else bytes(cal_page)
@@ -383,6 +409,10 @@ class Board:
         uc.hook_add(unicorn.UC_HOOK_MEM_WRITE, self._flash_write,
                     begin=FLASH0, end=FLASH0 + self.spec["flash"] - 1)
         uc.hook_add(unicorn.UC_HOOK_MEM_READ, self._rcc, begin=0x40021000, end=0x40021008)
+        self.delays_ms = []
+        delay = self.syms.get("delay_ms")
+        if delay is not None:
+            uc.hook_add(unicorn.UC_HOOK_CODE, self._delay, begin=delay & ~1, end=delay & ~1)
         self.uc = uc
         self.wfi = wfi_address(elf)
         self.halt = self.syms["Default_Handler"]
@@ -407,6 +437,11 @@ class Board:
         cfgr = (cfgr & ~0xC) | ((cfgr & 3) << 2)  # SWS follows SW
         uc.mem_write(0x40021004, cfgr.to_bytes(4, "little"))
 
+    def _delay(self, uc, address, size, data):
+        """delay_ms(ms) entered: record it, return to the caller."""
+        self.delays_ms.append((uc.reg_read(self.A.UC_ARM_REG_R0), len(self.i2c.log)))
+        uc.reg_write(self.A.UC_ARM_REG_PC, uc.reg_read(self.A.UC_ARM_REG_LR))
+
     def _run(self, start, until):
         try:
             self.uc.emu_start(start | 1, until, count=UNICORN_LIMIT)
@@ -429,20 +464,36 @@ class Board:
         self._run(self.syms["Reset_Handler"], self.wfi)
         self.booted = True
 
-    _SAVED = ("R0", "R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "R9", "R10", "R11", "R12",
-              "SP", "LR", "PC", "XPSR")
+    # What the core's exception entry stacks and its return unstacks (R4 to
+    # R11 are the handler's to preserve, by the calling convention), and SP.
+    _SAVED = ("R0", "R1", "R2", "R3", "R12", "LR", "PC", "XPSR", "SP")
+
+    @contextlib.contextmanager
+    def _exception(self):
+        """The interrupted context saved on entry and restored on return."""
+        uc, A = self.uc, self.A
+        regs = [getattr(A, "UC_ARM_REG_" + r) for r in self._SAVED]
+        batch = hasattr(uc, "reg_read_batch")  # Unicorn 2.1: one call for all
+        saved = uc.reg_read_batch(regs) if batch else [uc.reg_read(r) for r in regs]
+        try:
+            yield
+        finally:
+            if batch:
+                uc.reg_write_batch(list(zip(regs, saved)))
+            else:
+                for r, v in zip(regs, saved):
+                    uc.reg_write(r, v)
+
+    def _handle(self, handler):
+        """Runs the handler to its return."""
+        self.uc.reg_write(self.A.UC_ARM_REG_LR, self.halt | 1)
+        self._run(self.syms[handler], self.halt)
 
     def irq(self, handler):
         """Takes an interrupt: the handler runs with the interrupted context
         saved and restored around it."""
-        regs = [getattr(self.A, "UC_ARM_REG_" + r) for r in self._SAVED]
-        saved = [self.uc.reg_read(r) for r in regs]
-        self.uc.reg_write(self.A.UC_ARM_REG_LR, self.halt | 1)
-        try:
-            self._run(self.syms[handler], self.halt)
-        finally:
-            for r, v in zip(regs, saved):
-                self.uc.reg_write(r, v)
+        with self._exception():
+            self._handle(handler)
 
     def main_loop(self):
         """One pass of the main loop: from the WFI back to it."""
@@ -450,18 +501,22 @@ class Board:
 
     def drain(self):
         """Lets USART1 send everything queued; returns the bytes sent."""
-        cr1 = self.syms  # noqa: F841 (kept for symmetry with the register names)
-        while int.from_bytes(self.uc.mem_read(Usart1.CR1, 4), "little") & (1 << 7):
-            self.irq("USART1_IRQHandler")
+        # one TXE interrupt per byte, tail-chained while TXEIE stays set (no
+        # main code runs in between, as on the core when an interrupt is
+        # pending at exception return)
+        with self._exception():
+            while int.from_bytes(self.uc.mem_read(Usart1.CR1, 4), "little") & (1 << 7):
+                self._handle("USART1_IRQHandler")
         out, self.usart.tx = bytes(self.usart.tx), bytearray()
         return out
 
     def receive(self, data):
         """Bytes arriving on PA10, one RXNE interrupt each, then a main-loop
         pass to act on them. Returns what the board sent meanwhile."""
-        for b in data:
-            self.usart.rx_byte = b
-            self.irq("USART1_IRQHandler")
+        with self._exception():  # tail-chained, as in drain()
+            for b in data:
+                self.usart.rx_byte = b
+                self._handle("USART1_IRQHandler")
         self.main_loop()
         return self.drain()
 
