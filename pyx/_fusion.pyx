@@ -89,6 +89,34 @@ cdef inline void _put(float[:, ::1] out, Py_ssize_t i, pf_quat_t q) noexcept nog
     out[i, 3] = q.z
 
 
+cdef int _check_rows(str name, Py_ssize_t n, list arrays) except -1:
+    """Each (array, columns) of arrays, when the array is not None, must
+    have n rows and that many columns (0: a 1-D array): the C batch loops
+    read and write n rows of each through bare pointers."""
+    cdef Py_ssize_t cols
+    for a, cols in arrays:
+        if a is not None and (a.shape[0] != n or (cols and a.shape[1] != cols)):
+            raise ValueError(f"{name}: every array needs gyr's {n} rows "
+                             f"(and 3 columns, 4 for q_out), got shape {tuple(a.shape)}")
+    return 0
+
+
+cdef inline void _optional(const float[:, ::1] mag, const uint8_t[::1] use_mag,
+                           const float[::1] dt_s, const float **m, const uint8_t **u,
+                           const float **d) noexcept:
+    """The batch functions' optional inputs as pointers, NULL when absent
+    (use_mag only with mag; n >= 1 rows)."""
+    m[0] = NULL
+    u[0] = NULL
+    d[0] = NULL
+    if mag is not None:
+        m[0] = &mag[0, 0]
+        if use_mag is not None:
+            u[0] = &use_mag[0]
+    if dt_s is not None:
+        d[0] = &dt_s[0]
+
+
 cdef class FusionCore:
     """pf_fusion_t held by value, with a lock of its own.
 
@@ -229,19 +257,18 @@ cdef class FusionCore:
                      const float[:, ::1] mag, const uint8_t[::1] use_mag,
                      float[:, ::1] q_out, int8_t[::1] status_out, const float[::1] dt_s=None):
         """pf_fusion_update_batch (dt_s None) or pf_fusion_update_batch_dt;
-        mag and use_mag may be None (6-axis steps throughout)."""
+        mag and use_mag may be None (6-axis steps throughout). Every array
+        must have gyr's row count (ValueError otherwise)."""
         cdef size_t n = <size_t>gyr.shape[0]
-        cdef const float *m = NULL
-        cdef const uint8_t *u = NULL
-        cdef const float *d = NULL
+        cdef const float *m
+        cdef const uint8_t *u
+        cdef const float *d
+        _check_rows("update_batch", gyr.shape[0],
+                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
+                     (dt_s, 0)])
         if n == 0:
             return
-        if mag is not None:
-            m = &mag[0, 0]
-            if use_mag is not None:
-                u = &use_mag[0]
-        if dt_s is not None:
-            d = &dt_s[0]
+        _optional(mag, use_mag, dt_s, &m, &u, &d)
         with nogil:
             PyThread_acquire_lock(self.lock, WAIT_LOCK)
             if d == NULL:
@@ -263,24 +290,15 @@ cdef class FusionCore:
         period). Every array must have gyr's row count (ValueError
         otherwise: the C loop reads and writes n rows of each)."""
         cdef size_t n = <size_t>gyr.shape[0]
-        cdef const float *m = NULL
-        cdef const uint8_t *u = NULL
-        cdef const float *d = NULL
-        if (acc.shape[0] != gyr.shape[0] or q_out.shape[0] != gyr.shape[0]
-                or status_out.shape[0] != gyr.shape[0] or flags_out.shape[0] != gyr.shape[0]
-                or bias_out.shape[0] != gyr.shape[0] or lin_acc_out.shape[0] != gyr.shape[0]
-                or (mag is not None and use_mag is not None and (
-                    mag.shape[0] != gyr.shape[0] or use_mag.shape[0] != gyr.shape[0]))
-                or (dt_s is not None and dt_s.shape[0] != gyr.shape[0])):
-            raise ValueError("update_batch_ex: every array needs gyr's row count")
+        cdef const float *m
+        cdef const uint8_t *u
+        cdef const float *d
+        _check_rows("update_batch_ex", gyr.shape[0],
+                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
+                     (flags_out, 0), (bias_out, 3), (lin_acc_out, 3), (dt_s, 0)])
         if n == 0:
             return
-        if mag is not None:
-            m = &mag[0, 0]
-            if use_mag is not None:
-                u = &use_mag[0]
-        if dt_s is not None:
-            d = &dt_s[0]
+        _optional(mag, use_mag, dt_s, &m, &u, &d)
         with nogil:
             PyThread_acquire_lock(self.lock, WAIT_LOCK)
             pf_fusion_update_batch_ex(&self.f, n, &gyr[0, 0], &acc[0, 0], m, u, d, &q_out[0, 0],
@@ -308,8 +326,12 @@ cdef class FusionCore:
         cdef size_t i0 = 0, bs, k, j
         cdef bint have_mag = mag is not None
         cdef bint have_dt = dt_s is not None
+        cdef bint have_use = use_mag is not None
         cdef const uint8_t *u
         cdef const float *mp = m if have_mag else NULL
+        _check_rows("update_batch_f64", gyr.shape[0],
+                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
+                     (dt_s, 0)])
         if n == 0:
             return
         with nogil:
@@ -327,7 +349,8 @@ cdef class FusionCore:
                     for k in range(bs):
                         for j in range(3):
                             m[3 * k + j] = <float>mag[i0 + k, j]
-                    u = &use_mag[i0]
+                    if have_use:
+                        u = &use_mag[i0]
                 if have_dt:
                     for k in range(bs):
                         d[k] = <float>dt_s[i0 + k]
@@ -353,6 +376,11 @@ cdef class FusionCore:
         cdef Py_ssize_t i, n = gyr.shape[0]
         cdef pf_status_t st
         cdef pf_vec3_t b
+        _check_rows("update_batch_diag", n,
+                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
+                     (bias_out, 3), (flags_out, 0)])
+        if n > 0 and (mag is None or use_mag is None):
+            raise ValueError("update_batch_diag: needs mag and use_mag")
         with nogil:
             PyThread_acquire_lock(self.lock, WAIT_LOCK)
             for i in range(n):

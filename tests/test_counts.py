@@ -379,3 +379,46 @@ def test_entry_point_passes_the_count(entry, mode, build):
         assert np.array_equal(sh, s_ref[:WINDOW]) and _same(qh, q_ref[:WINDOW])
     finally:
         b.close()
+
+
+def _batch_args(entry, n, short=None):
+    """Arguments of a FusionCore batch entry point for n rows, the array
+    named short one row shorter (or, for 'q_out3', q_out with 3 columns)."""
+    dt = np.float64 if entry == "update_batch_f64" else np.float32
+    arr = {"gyr": np.zeros((n, 3), dt), "acc": np.tile(np.array([0, 0, 1], dt), (n, 1)),
+           "mag": np.tile(np.array([0, 1, -1], dt), (n, 1)), "use_mag": np.ones(n, np.uint8),
+           "q_out": np.zeros((n, 4), dt), "status_out": np.zeros(n, np.int8),
+           "flags_out": np.zeros(n, np.uint32), "bias_out": np.zeros((n, 3), np.float32),
+           "lin_acc_out": np.zeros((n, 3), np.float32)}
+    if short == "q_out3":
+        arr["q_out"] = np.zeros((n, 3), dt)
+    elif short is not None:
+        arr[short] = arr[short][:-1]
+    names = {"update_batch": ["gyr", "acc", "mag", "use_mag", "q_out", "status_out"],
+             "update_batch_f64": ["gyr", "acc", "mag", "use_mag", "q_out", "status_out"],
+             "update_batch_ex": ["gyr", "acc", "mag", "use_mag", "q_out", "status_out",
+                                 "flags_out", "bias_out", "lin_acc_out"],
+             "update_batch_diag": ["gyr", "acc", "mag", "use_mag", "q_out", "status_out",
+                                   "bias_out", "flags_out"]}[entry]
+    return [arr[k] for k in names], names
+
+
+@pytest.mark.parametrize("build", ["float", "fixed"])
+@pytest.mark.parametrize("entry", ["update_batch", "update_batch_f64", "update_batch_ex",
+                                   "update_batch_diag"])
+def test_batch_refuses_arrays_of_another_row_count(entry, build):
+    """The C loops read and write n = len(gyr) rows of every array through
+    bare pointers: an array with fewer rows (or q_out without 4 columns) is
+    refused before the loop runs, and the state is left as it was."""
+    mod = _module(build)
+    core = _core(mod, MODES["robust"])
+    before = core.state_bytes()
+    _, names = _batch_args(entry, 8, "gyr")
+    for short in [k for k in names if k != "gyr"] + ["q_out3"]:
+        args, _ = _batch_args(entry, 8, short)
+        with pytest.raises(ValueError, match="rows"):
+            getattr(core, entry)(*args)
+        assert core.state_bytes() == before, short
+    args, _ = _batch_args(entry, 8)  # every array with 8 rows: the batch runs
+    getattr(core, entry)(*args)
+    assert core.state_bytes() != before
