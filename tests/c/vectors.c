@@ -257,6 +257,25 @@ static pf_calib_solve_params_t rsp(void)
 #define PF_VECTORS_LINE 4096
 #endif
 
+/* The n "row" lines of a batch command: 9 floats and the new-field flag
+ * each, and the row's period when dt is not NULL; 0, or 3 on a short
+ * input. */
+static int read_rows(char *line, int size, uint32_t n, float *g, float *a, float *m,
+                     uint8_t *nw, float *dt)
+{
+    uint32_t i, k;
+    for (i = 0u; i < n; ++i) {
+        if (!fgets(line, size, stdin)) return 3;
+        (void)strtok(line, " \t\r\n"); /* "row" */
+        for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
+        for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
+        for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
+        nw[i] = (uint8_t)ri();
+        if (dt) dt[i] = rf();
+    }
+    return 0;
+}
+
 int main(void)
 {
     static char line[PF_VECTORS_LINE];
@@ -383,15 +402,7 @@ int main(void)
             int8_t *st = malloc(n + 1u);
             float *dts = malloc(n * sizeof *dts + 1u);
             if (!g || !a || !m || !q || !nw || !st || !dts) return 2;
-            for (i = 0u; i < n; ++i) {
-                if (!fgets(line, sizeof line, stdin)) return 3;
-                (void)strtok(line, " \t\r\n"); /* "row" */
-                for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
-                for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
-                for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
-                nw[i] = (uint8_t)ri();
-                if (with_dt) dts[i] = rf();
-            }
+            if (read_rows(line, (int)sizeof line, n, g, a, m, nw, with_dt ? dts : NULL)) return 3;
             if (with_dt) {
                 pf_fusion_update_batch_dt(&filt, n, g, a, use_mag ? m : NULL,
                                           use_mag == 2 ? nw : NULL, dts, q, st);
@@ -441,14 +452,7 @@ int main(void)
             uint8_t *nw = malloc(n + 1u);
             int8_t *st = malloc(n + 1u);
             if (!g || !a || !m || !q || !bo || !lo || !fo || !nw || !st) return 2;
-            for (i = 0u; i < n; ++i) {
-                if (!fgets(line, sizeof line, stdin)) return 3;
-                (void)strtok(line, " \t\r\n"); /* "row" */
-                for (k = 0u; k < 3u; ++k) g[3u * i + k] = rf();
-                for (k = 0u; k < 3u; ++k) a[3u * i + k] = rf();
-                for (k = 0u; k < 3u; ++k) m[3u * i + k] = rf();
-                nw[i] = (uint8_t)ri();
-            }
+            if (read_rows(line, (int)sizeof line, n, g, a, m, nw, NULL)) return 3;
             pf_fusion_update_batch_ex(&filt, n, g, a, use_mag ? m : NULL,
                                       use_mag == 2 ? nw : NULL, NULL, q, st, fo, bo, lo);
             for (i = 0u; i < n; ++i) {
