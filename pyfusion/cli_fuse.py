@@ -52,7 +52,7 @@ from typing import IO, Any, Callable, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 
-from . import calfile, csvlog, devlog
+from . import csvlog, devlog
 from ._validate import GYR_SCALES, PlausibilityError, PlausibilityWarning
 from .calib import GYRO_LSB_PER_DPS
 
@@ -64,6 +64,8 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 OUT_COLUMNS = ("t_s", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg", "heading_deg",
                "status")
 OUT_FORMATS = ("%.6f", "%.9g", "%.9g", "%.9g", "%.9g", "%.5f", "%.5f", "%.5f", "%.5f", "%d")
+# the angles come in radians (float32) and print in degrees
+OUT_SCALES = (None,) * 5 + (180.0 / math.pi,) * 4 + (None,)
 # --details: the per-sample outputs of Fusion.update_batch(..., details=True)
 DETAIL_COLUMNS = ("rest", "acc_dist", "mag_dist", "gyr_sat", "bias_x_rad_s", "bias_y_rad_s",
                   "bias_z_rad_s", "lin_acc_e", "lin_acc_n", "lin_acc_u")
@@ -293,7 +295,8 @@ class _Fuse:
             else:
                 # rows without a new sample (NaN, or mag_new 0) run a 6-axis
                 # step: the filter does not read their values
-                new = np.isfinite(mag).all(axis=1)
+                fin = np.isfinite(mag)  # (all(axis=1) is several times slower)
+                new = fin[:, 0] & fin[:, 1] & fin[:, 2]
                 if "mag_new" in cols:
                     new &= np.nan_to_num(cols["mag_new"]) != 0
                 res = self.filter.update_batch(gyr, acc, mag, mag_new=new, dt_s=dt,
@@ -374,6 +377,48 @@ def _formats(details: bool) -> Tuple[str, ...]:
     return OUT_FORMATS + (DETAIL_FORMATS if details else ())
 
 
+class _Rows:
+    """The output rows of chunks of (t_s, q, status[, details]): the Euler
+    angles and the heading of each row by the C module in one pass
+    (float32, radians, into buffers kept from one chunk to the next),
+    printed in degrees by the formatter, which multiplies by 180 / pi as
+    np.degrees does; both run without the GIL. The text is that of
+    quat_to_euler(q, degrees=True) and heading(q, degrees=True) printed with
+    OUT_FORMATS; details (Fusion.update_batch's Details) adds DETAIL_COLUMNS.
+    One thread at a time; a call's text is valid until the next."""
+
+    def __init__(self, details: bool = False) -> None:
+        self.details = details
+        self.writer = csvlog.RowWriter(_formats(details),
+                                       OUT_SCALES + ((None,) * len(DETAIL_FORMATS) if details
+                                                     else ()))
+        self.euler = np.empty((0, 3), np.float32)
+        self.heading = np.empty(0, np.float32)
+
+    def format(self, t: np.ndarray, q: np.ndarray, st: np.ndarray,
+               details: Any = None) -> memoryview:
+        from . import _fusion
+
+        n = len(t)
+        if self.euler.shape[0] < n:
+            self.euler = np.empty((n, 3), np.float32)
+            self.heading = np.empty(n, np.float32)
+        e, h = self.euler[:n], self.heading[:n]
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        _fusion.euler_and_heading_f64(q, e, h)
+        cols = [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h, st]
+        if self.details:
+            d = details
+            cols += [d.rest, d.acc_disturbed, d.mag_disturbed, d.gyr_saturated,
+                     d.bias[:, 0], d.bias[:, 1], d.bias[:, 2], d.lin_acc[:, 0], d.lin_acc[:, 1],
+                     d.lin_acc[:, 2]]
+        return self.writer.format(cols)
+
+
+def _rows(t: np.ndarray, q: np.ndarray, st: np.ndarray, details: Any = None) -> bytes:
+    return bytes(_Rows(details is not None).format(t, q, st, details))
+
+
 def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray,
               details: Any = None) -> None:
     """The output rows of (t_s, q, status), with the header; details
@@ -381,25 +426,15 @@ def write_csv(fh: IO[str], t: np.ndarray, q: np.ndarray, st: np.ndarray,
     the gyro bias estimate and the earth-frame (east, north, up) linear
     acceleration in the input's accelerometer unit."""
     fh.write(_header(details is not None))
-    fh.write(csvlog.format_rows(_columns(t, q, st, details),
-                                _formats(details is not None)).decode())
+    fh.write(_rows(t, q, st, details).decode())
 
 
-def _columns(t: np.ndarray, q: np.ndarray, st: np.ndarray, details: Any = None
-             ) -> List[np.ndarray]:
-    from .quat import heading, quat_to_euler
-
-    e = quat_to_euler(q, degrees=True)
-    h = np.asarray(heading(q, degrees=True))
-    cols = [t, q[:, 0], q[:, 1], q[:, 2], q[:, 3], e[:, 0], e[:, 1], e[:, 2], h,
-            st.astype(np.float64)]
-    if details is not None:
-        d = details
-        cols += [d.rest.astype(np.float64), d.acc_disturbed.astype(np.float64),
-                 d.mag_disturbed.astype(np.float64), d.gyr_saturated.astype(np.float64),
-                 d.bias[:, 0], d.bias[:, 1], d.bias[:, 2], d.lin_acc[:, 0], d.lin_acc[:, 1],
-                 d.lin_acc[:, 2]]
-    return cols
+def _part(item: Tuple[Any, ...], part: slice) -> List[Any]:
+    """Rows `part` of a chunk's (t_s, q, status[, details])."""
+    out: List[Any] = [c[part] for c in item[:3]]
+    if len(item) > 3:
+        out.append(type(item[3])(*(a[part] for a in item[3])))
+    return out
 
 
 # ---- the command ------------------------------------------------------------------------
@@ -430,9 +465,10 @@ class _Progress:
             sys.stderr.flush()
 
 
-# ---- three stages in three threads: reading, fusing, formatting + writing ---------
+# ---- the stages in threads: reading (2), fusing (1), formatting + writing (2) -------
 # Parsing, the filter's batch loop and the formatting all run in C without
-# the GIL, so on a machine with two cores or more the stages overlap.
+# the GIL, so on a machine with two cores or more the stages overlap (and on
+# a loaded one, more threads at work get more of its time).
 
 
 def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
@@ -472,62 +508,67 @@ def _read_ahead(items: Iterator[Any], depth: int = 2) -> Iterator[Any]:
 
 
 class _Writer:
-    """Formats and writes chunks of output columns in a thread of its own;
-    each chunk's halves are formatted at the same time in two threads (the
-    formatting, the slowest stage, runs without the GIL)."""
+    """Formats and writes chunks of (t_s, q, status) in two threads: each
+    formats one half of every chunk (the Euler angles and the formatting,
+    the slowest stage, run without the GIL) and writes it in its turn, so
+    that the halves go out in order and both threads do the same work."""
 
     def __init__(self, out: IO[bytes], depth: int = 2, details: bool = False) -> None:
         self.out = out
-        self.q: "queue.Queue[Any]" = queue.Queue(depth)
         self.error: Optional[BaseException] = None
-        self.rows = (csvlog.RowWriter(_formats(details)), csvlog.RowWriter(_formats(details)))
-        self.half: "queue.Queue[Any]" = queue.Queue(1)
-        self.done: "queue.Queue[Any]" = queue.Queue(1)
-        self.helper = threading.Thread(target=self._format_halves, name="pyfusion-format",
-                                       daemon=True)
-        self.th = threading.Thread(target=self._run, name="pyfusion-write", daemon=True)
-        self.helper.start()
-        self.th.start()
+        self.details = details
+        self.seq = 0  # the number of the next chunk's first half
+        self.turn = 0  # the half to be written next (2 per chunk)
+        self.cond = threading.Condition()
+        self.qs: Tuple["queue.Queue[Any]", ...] = (queue.Queue(depth), queue.Queue(depth))
+        self.threads = [threading.Thread(target=self._run, args=(k,), name=f"pyfusion-write{k}",
+                                         daemon=True) for k in (0, 1)]
+        for th in self.threads:
+            th.start()
 
-    def _format_halves(self) -> None:
+    def _run(self, k: int) -> None:
+        rows = _Rows(self.details)
         while True:
-            cols = self.half.get()
-            if cols is None:
+            item = self.qs[k].get()
+            if item is None:
                 return
-            try:
-                self.done.put(self.rows[1].format(cols))
-            except BaseException as exc:
-                self.done.put(exc)
+            seq, cols = item
+            text: Any = None
+            if self.error is None:
+                try:
+                    text = rows.format(*cols)
+                except BaseException as exc:
+                    self._fail(exc)
+            with self.cond:
+                while self.turn != seq and self.error is None:
+                    self.cond.wait()
+                if self.error is None:
+                    try:
+                        self.out.write(text)
+                    except BaseException as exc:
+                        self.error = exc
+                self.turn = seq + 1
+                self.cond.notify_all()
 
-    def _run(self) -> None:
-        while True:
-            cols = self.q.get()
-            if cols is None:
-                self.half.put(None)
-                return
-            if self.error is not None:
-                continue
-            try:
-                k = len(cols[0]) // 2
-                self.half.put([c[k:] for c in cols])
-                first = self.rows[0].format([c[:k] for c in cols])
-                self.out.write(first)
-                second = self.done.get()
-                if isinstance(second, BaseException):
-                    raise second
-                self.out.write(second)
-            except BaseException as exc:
+    def _fail(self, exc: BaseException) -> None:
+        with self.cond:
+            if self.error is None:
                 self.error = exc
+            self.cond.notify_all()
 
     def put(self, item: Tuple[Any, ...]) -> None:
         if self.error is not None:
             raise self.error
-        self.q.put(_columns(*item))
+        k = len(item[0]) // 2
+        self.qs[0].put((self.seq, _part(item, slice(None, k))))
+        self.qs[1].put((self.seq + 1, _part(item, slice(k, None))))
+        self.seq += 2
 
     def close(self) -> None:
-        self.q.put(None)
-        self.th.join()
-        self.helper.join()
+        for q in self.qs:
+            q.put(None)
+        for th in self.threads:
+            th.join()
         if self.error is not None:
             raise self.error
 
@@ -569,7 +610,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         log = csvlog.CsvLog(args.csv, csvlog.parse_columns(args.columns))
         with log:
             meta = devlog.read_meta("\n".join(log.comments) + "\n") if log.comments else None
-            cal = calfile.load(args.calibration) if args.calibration else None
+            cal = None
+            if args.calibration:
+                from . import calfile  # (and the link layer it needs) only when used
+
+                cal = calfile.load(args.calibration)
             fixed = args.build == "fixed"
             rate, time_col, time_unit = args.rate, args.time_col.lower(), args.time_unit
             rate_source = "--rate"
@@ -601,10 +646,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             writer = _Writer(out, details=args.details)
             n = 0
             try:
-                # read ahead by 2 chunks: a chunk's buffers come back 4 chunks
-                # later, when the filter is done with it
-                for ch in _read_ahead(log.chunks(groups + extra, progress=progress, reuse=4),
-                                      depth=2):
+                # read ahead by 2 chunks, parsed two at a time: a chunk's buffers
+                # come back 5 chunks later, when the filter is done with it
+                for ch in _read_ahead(log.chunks(groups + extra, progress=progress, reuse=6,
+                                                 threads=2), depth=2):
                     g = ch.groups
                     assert g is not None
                     writer.put(f.run(g[0], g[1], g[2] if use_mag else None,

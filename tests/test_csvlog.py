@@ -56,6 +56,51 @@ def test_reader_converts_as_float_does():
     assert math.isnan(_csv.to_double(b"")) and math.isnan(_csv.to_double(b"  "))
 
 
+def _shaped_tokens(seed):
+    """Numbers of every digit count before and after the point (0 to 10:
+    below, at and past the eight bytes the reader scans at once), signed
+    or not, with or without an exponent."""
+    rng = random.Random(seed)
+    digits = lambda n: "".join(rng.choice("0123456789") for _ in range(n))  # noqa: E731
+    for la in range(11):
+        for lb in range(-1, 11):  # -1: no point
+            if la == 0 and lb <= 0:
+                continue
+            for _ in range(4):
+                tok = (rng.choice(["", "-", "+"]) + digits(la) + ("" if lb < 0 else "." + digits(lb))
+                       + rng.choice(["", "", "", "e5", "E-3", "e+22", "e-30"]))
+                yield rng.choice(["", " "]) + tok + rng.choice(["", "", "\t"])
+
+
+def test_reader_scans_fields_as_float_does(tmp_path):
+    """The reader's own scan (eight bytes at a time, then byte by byte near
+    the end of the input), on fields of every shape between others, at the
+    end of a line and of the file without its newline: the same double as
+    float(), bit for bit; an empty field is NaN."""
+    rng = random.Random(4)
+    toks = list(_shaped_tokens(3)) + list(_tokens(20_000, 5)) + ["", " "]
+    rng.shuffle(toks)
+    last = ["", "7", "0.25", "-12.5e3", "123456789012"]
+    # an unread first column (not converted: any text), b, c
+    lines = [f"{rng.choice(['x', '', 'abc'])},{tk},{rng.choice(last)}" for tk in toks]
+    p = tmp_path / "tok.csv"
+    p.write_text("junk,b,c\n" + "\n".join(lines) + "\n")
+    got = csvlog.CsvLog(str(p)).read(["b", "c"])
+    for tk, line, v, c in zip(toks, lines, got["b"], got["c"]):
+        w = float(tk) if tk.strip() else math.nan
+        assert struct.pack("d", v) == struct.pack("d", w) or (math.isnan(v) and math.isnan(w)), tk
+        cs = line.rsplit(",", 1)[1]
+        assert struct.pack("d", c) == struct.pack("d", float(cs) if cs else math.nan), line
+    # the last field of the file, without a newline
+    for tk in ("1.5", "0.990838", "-0.0193", "12345678.5", "7", "3e2"):
+        log = csvlog.CsvLog.from_text(f"b\n{tk}")
+        assert log.read(["b"])["b"][0] == float(tk), tk
+    assert math.isnan(csvlog.CsvLog.from_text("b,c\n,1").read(["b"])["b"][0])
+    for bad in ("-", "+", ".", "-.", "1.2.3", "1-2", "0x10"):
+        with pytest.raises(csvlog.CsvError, match="not a number"):
+            csvlog.CsvLog.from_text(f"b,c\n{bad},1\n").read(["b"])
+
+
 @pytest.mark.parametrize("fmt", ["%.9g", "%.5f", "%.6f", "%.8f", "%.6g", "%.0f", "%.1g",
                                  "%.15g", "%d"])
 def test_writer_prints_as_percent_formatting_does(fmt):
@@ -72,6 +117,104 @@ def test_writer_prints_as_percent_formatting_does(fmt):
     want = [(fmt % v) if fmt != "%d" else "%d" % int(v) for v in vals]
     bad = [(o, w) for o, w in zip(out, want) if o != w]
     assert not bad and len(out) == len(vals), bad[:5]
+
+
+EDGE = [0.0, -0.0, math.nan, -math.nan, math.inf, -math.inf, 5e-324, -5e-324, 2.2250738585072014e-308,
+        1.7976931348623157e308, -1.7976931348623157e308, 1e-300, 1e15, -1e15, 999999999999999.9,
+        1e22, 1e23, 4503599627370495.5, 4503599627370496.0, 9007199254740993.0, 0.1, 0.5, 1.5,
+        2.5, 0.125, 1e-5, 9.5e-5, 0.00010000000000000001, 123456789.0, 1234567890.0,
+        99999.999995, 0.999999999, 0.9999999995, 1.0000000005, 359.999995, -359.999995,
+        3.4028234663852886e38, 1.401298464324817e-45, 1.1754943508222875e-38]
+
+
+def _typed_columns(rng):
+    """One set of values as the column types the writer reads directly:
+    float64 (contiguous and strided), float32, and integers."""
+    f64 = np.array(EDGE + [rng.uniform(-1, 1) * 10 ** rng.uniform(-12, 16) for _ in range(20000)])
+    with np.errstate(over="ignore"):  # doubles beyond float32 become inf
+        f32 = np.concatenate([np.float32(EDGE), np.float32(f64[len(EDGE):] / 7)])
+    wide = np.empty((f64.size, 3))
+    wide[:, 1] = f64
+    ints = {t: np.array([0, 1, np.iinfo(t).min, np.iinfo(t).max]
+                        + [rng.randint(np.iinfo(t).min, np.iinfo(t).max) for _ in range(2000)],
+                        dtype=t) for t in (np.int8, np.int16, np.int32, np.int64, np.uint8)}
+    return f64, f32, wide[:, 1], ints
+
+
+@pytest.mark.parametrize("fmt", ["%.9g", "%.5f", "%.6f", "%.1f", "%.0f", "%.15g", "%.1g", "%.3g",
+                                 "%d"])
+def test_writer_reads_typed_and_strided_columns(fmt):
+    """float32 columns print as their float64 values, strided columns as
+    contiguous ones, integer columns with '%d' as the integers (int64's
+    extremes included) and with the float formats as their float64 values:
+    every text as Python's own %-formatting, NaN, infinities, -0.0,
+    subnormals, the largest doubles and values next to rounding ties
+    included."""
+    rng = random.Random(9)
+    f64, f32, strided, ints = _typed_columns(rng)
+
+    def want(v):
+        if fmt == "%d":
+            return "%d" % int(v) if math.isfinite(v) else "%.0f" % v
+        return fmt % v
+
+    for col in (f64, f32, strided):
+        out = csvlog.format_rows([col], [fmt]).decode().splitlines()
+        bad = [(o, want(float(v))) for o, v in zip(out, col) if o != want(float(v))]
+        assert len(out) == len(col) and not bad, (col.dtype, bad[:5])
+    for t, col in ints.items():
+        out = csvlog.format_rows([col], [fmt]).decode().splitlines()
+        exp = ["%d" % int(v) for v in col] if fmt == "%d" else [fmt % float(v) for v in col]
+        assert out == exp, t
+
+
+def test_writer_scales_as_np_degrees():
+    """A column with a scale of 180 / pi prints what np.degrees of its
+    float64 values prints, bit for bit (float32 radians, as the Euler
+    angles come): the scaling is the same one multiplication."""
+    rng = np.random.default_rng(3)
+    rad = np.concatenate([rng.uniform(-np.pi, np.pi, 50000), rng.uniform(0, 2 * np.pi, 50000),
+                          [0.0, -0.0, np.pi, -np.pi, 2 * np.pi, 1e-30, np.nan]]).astype(np.float32)
+    deg = np.degrees(rad.astype(np.float64))
+    for fmt in ("%.5f", "%.9g"):
+        got = csvlog.format_rows([rad], [fmt], [180.0 / math.pi]).decode().splitlines()
+        assert got == [fmt % v for v in deg], fmt
+    two = csvlog.format_rows([rad, rad], ["%.5f", "%.5f"], [None, 180.0 / math.pi])
+    assert two.decode().splitlines() == [f"{a:.5f},{b:.5f}" for a, b in zip(rad.astype(float), deg)]
+
+
+def test_fuse_output_is_the_api_printed_by_python(tmp_path):
+    """Each cell of fuse's output is Python's %-formatting of what the API
+    gives (t, update_batch's q, quat_to_euler and heading in degrees, the
+    status), and the quaternion's 9 significant digits read back to the
+    float32 values exactly."""
+    from pyfusion import heading, quat_to_euler
+
+    n = 5000
+    rng = np.random.default_rng(8)
+    t = np.arange(n) / 200.0
+    gyr = rng.normal(0, 1.5, (n, 3))  # tumbling: every angle and sign
+    acc = rng.normal(0, 3, (n, 3)) + [0, 0, 9.8]
+    mag = rng.normal(0, 5, (n, 3)) + [0, 20, -30]
+    q, st = Fusion(0.005).update_batch(gyr, acc, mag)
+    text = cli_fuse._rows(t, q, st).decode().splitlines()
+    e = quat_to_euler(q, degrees=True)
+    h = heading(q, degrees=True)
+    cols = [t, *q.T, *e.T, h, st]
+    for i in range(n):
+        want = ",".join(f % (int(c[i]) if f == "%d" else float(c[i]))
+                        for f, c in zip(cli_fuse.OUT_FORMATS, cols))
+        assert text[i] == want, i
+    back = np.array([[float(x) for x in r.split(",")[1:5]] for r in text]).astype(np.float32)
+    assert np.array_equal(back, q.astype(np.float32))
+    # --details: the flags (bool) and the float64 bias and linear acceleration after them
+    q, st, d = Fusion(0.005).update_batch(gyr, acc, mag, details=True)
+    text = cli_fuse._rows(t, q, st, d).decode().splitlines()
+    cols = [d.rest, d.acc_disturbed, d.mag_disturbed, d.gyr_saturated, *d.bias.T, *d.lin_acc.T]
+    for i in range(0, n, 7):
+        want = ",".join(f % (int(c[i]) if f == "%d" else float(c[i]))
+                        for f, c in zip(cli_fuse.DETAIL_FORMATS, cols))
+        assert text[i].split(",", 10)[10] == want, i
 
 
 # ---- the header ---------------------------------------------------------------------------
@@ -298,6 +441,70 @@ def test_reader_chunks_and_buffer_reuse(long_log):
             got.append(ch.data.copy())
         assert np.array_equal(np.concatenate(got), whole.data, equal_nan=True)
     assert np.array_equal(whole["gx"], cols["gx"])
+
+
+def _two_threads_log(tmp_path, bad_at=None):
+    """A log of 150,000 rows (12 MB: two blocks of the reader) with comment
+    and blank lines all through it, optionally a bad cell at row bad_at."""
+    rng = np.random.default_rng(12)
+    v = rng.normal(0, 1, (150_000, 3))
+    body = csvlog.format_rows([np.arange(150_000) / 200.0, *v.T], ["%.4f"] + ["%.7f"] * 3)
+    lines = body.decode().splitlines()
+    for k in range(149_000, 0, -7_919):  # comments and blank lines, counted in line numbers
+        lines.insert(k, "# note" if k % 2 else "")
+    if bad_at is not None:
+        i = [j for j, ln in enumerate(lines) if ln and not ln.startswith("#")][bad_at]
+        lines[i] = lines[i].rsplit(",", 1)[0] + ",x"
+    p = tmp_path / f"two_{bad_at}.csv"
+    p.write_text("t,gx,gy,gz\n" + "\n".join(lines) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("rows,reuse", [(65536, 6), (10_000, 0), (7, 3)])
+def test_reader_in_two_threads_equals_one(tmp_path, rows, reuse):
+    """threads=2 (each large block's halves parsed at the same time): the
+    same rows, line numbers and data row numbers as one thread, chunks of at
+    most rows rows, each chunk's arrays intact until reuse - 1 chunks
+    later."""
+    p = _two_threads_log(tmp_path)
+    keys = [["gx", "gy", "gz"], "t"]
+    one = [(c.first_row, c.lines.copy(), c.groups[0].copy(), c["t"].copy())
+           for c in csvlog.CsvLog(str(p)).chunks(keys, rows=rows)]
+    got, held = [], []
+    for c in csvlog.CsvLog(str(p)).chunks(keys, rows=rows, reuse=reuse, threads=2):
+        assert 0 < len(c) <= rows
+        held.append((c, c.groups[0].copy()))
+        if reuse:
+            held = held[-(reuse - 1):]
+            assert all(np.array_equal(h.groups[0], copy) for h, copy in held)
+        got.append((c.first_row, c.lines.copy(), c.groups[0].copy(), c["t"].copy()))
+    for i in range(4):
+        a = np.concatenate([np.atleast_1d(x[i]) for x in one])
+        b = np.concatenate([np.atleast_1d(x[i]) for x in got])
+        if i == 0:
+            a = np.repeat(a, [len(x[1]) for x in one]) + np.concatenate(
+                [np.arange(len(x[1])) for x in one])
+            b = np.repeat(b, [len(x[1]) for x in got]) + np.concatenate(
+                [np.arange(len(x[1])) for x in got])
+        assert np.array_equal(a, b), i
+    if rows == 65536:  # the halves were parsed apart
+        assert [len(x[1]) for x in got] != [len(x[1]) for x in one]
+
+
+@pytest.mark.parametrize("bad_at", [1000, 80_000, 140_000])
+def test_reader_in_two_threads_names_the_line(tmp_path, bad_at):
+    """A bad cell in the first or second half of a block: the error names
+    the same line and data row as with one thread."""
+    p = _two_threads_log(tmp_path, bad_at)
+    msgs = []
+    for threads in (1, 2):
+        with pytest.raises(csvlog.CsvError) as exc:
+            for _ in csvlog.CsvLog(str(p)).chunks(["gz"], threads=threads):
+                pass
+        msgs.append((str(exc.value), exc.value.line, exc.value.row))
+    assert msgs[0] == msgs[1] and msgs[0][2] == bad_at + 1, msgs
+    text = p.read_text().splitlines()
+    assert text[msgs[0][1] - 1].endswith(",x")
 
 
 def test_progress_and_stdin(tmp_path, long_log):
