@@ -401,17 +401,26 @@ def test_mag_new_mask_runs_six_axis_steps(build):
     assert np.degrees(ref.quat_angle(q, d["quat"])).max() < 1e-3
 
 
-def test_batch_equals_per_sample_bit_exact(build):
+@pytest.mark.parametrize("mode", ["paper", "robust"])
+def test_batch_equals_per_sample_bit_exact(build, mode):
+    """update_batch gives the per-sample calls' bits and statuses, in both
+    modes: every row new, a slower magnetometer (mag_new) and 6-axis rows."""
     d = motion(n=2000, dt=0.005, gyr_noise=0.01, acc_noise=0.1, mag_noise=1.0, seed=14)
     d["acc"][100] = np.nan
     d["mag"][200] = 0.0
-    f = build.Fusion(d["dt"], 0.03)
-    qb, sb = f.update_batch(d["gyr"], d["acc"], d["mag"])
-    g = build.Fusion(d["dt"], 0.03)
-    for i in range(2000):
-        assert g.update(d["gyr"][i], d["acc"][i], d["mag"][i]) == sb[i]
-        assert np.array_equal(g.quat, qb[i])
-    assert sb[100] == Status.E_ACC and sb[200] == Status.E_MAG
+    make = (lambda: build.Fusion(d["dt"], 0.03, mode="paper")) if mode == "paper" else \
+        (lambda: build.Fusion(d["dt"], mode="robust"))
+    new = np.arange(2000) % 3 != 1
+    for mask, mag in ((None, d["mag"]), (new, d["mag"]), (None, None)):
+        qb, sb = make().update_batch(d["gyr"], d["acc"], mag, mag_new=mask)
+        g = make()
+        for i in range(2000):
+            m = None if mag is None or (mask is not None and not mask[i]) else mag[i]
+            assert g.update(d["gyr"][i], d["acc"][i], m) == sb[i], (mode, i)
+            assert np.array_equal(g.quat, qb[i]), (mode, i)
+        assert sb[100] == Status.E_ACC
+        if mag is not None:
+            assert sb[200] == Status.E_MAG
 
 
 def test_float32_and_float64_and_layouts_give_same_result(build):
