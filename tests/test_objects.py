@@ -184,3 +184,53 @@ def test_masked_arrays_are_refused(where):
             Fusion(0.005).update(**one)
     with pytest.raises(TypeError, match="masked"):
         Fusion(np.ma.masked_array(0.005))
+
+
+class _SeeOutput:
+    """A filter's C core whose batch output another thread can watch: the
+    output array is filled with NaN, published, then the real batch runs."""
+
+    def __init__(self, core):
+        self._real = core
+        self.q = None
+        self.entered = threading.Event()
+
+    def update_batch_f64(self, g, a, m, use, q, st, dt):
+        q[:] = np.nan
+        self.q = q
+        self.entered.set()
+        return self._real.update_batch_f64(g, a, m, use, q, st, dt)
+
+    def __getattr__(self, name):
+        return getattr(self._real, name)
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=IDS)
+def test_batch_loop_runs_without_the_gil(cls):
+    """While one filter's update_batch runs its C loop, Python code in
+    another thread runs: it sees the output rows written so far, the first
+    row done and the last not yet. A loop holding the GIL would let the
+    watcher run only before the call or after it (first row NaN, or every
+    row written). Up to three tries, in case the watcher is not scheduled
+    before a batch ends."""
+    n = 1_000_000
+    gyr = np.zeros((n, 3))
+    acc = np.tile([0.0, 0.0, 9.8], (n, 1))
+    mag = np.tile([0.0, 20.0, -30.0], (n, 1))
+    seen = []
+    for _ in range(3):
+        f = cls(0.005)
+        spy = _SeeOutput(f._core)
+        f._core = spy
+        t = threading.Thread(target=f.update_batch, args=(gyr, acc, mag))
+        t.start()
+        spy.entered.wait()
+        partial = False
+        while t.is_alive() and not partial:
+            partial = not np.isnan(spy.q[0, 0]) and bool(np.isnan(spy.q[-1, 0]))
+        t.join()
+        assert not np.isnan(spy.q).any()
+        seen.append(partial)
+        if partial:
+            break
+    assert seen[-1], seen
