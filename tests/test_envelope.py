@@ -139,6 +139,29 @@ def test_large_increment_is_outside():
             same_step(fl, fx, g, A0, None, f"{g} rad/s at 40 ms, 6-axis")
 
 
+def test_2000_deg_s_beyond_28_ms_is_outside():
+    """The README's example of the bound: 2000 deg/s (34.9 rad/s, the
+    MPU6050's full scale) on an axis at dt = 28.7 ms (|w_i| dt / 2 = 0.501)
+    runs the float step in both modes; the control at 28.0 ms (0.489) runs
+    integers and differs from the float build."""
+    w = math.radians(2000.0)
+    for mode in (PAPER, ROBUST):
+        fl, fx = pair(mode, dt=0.0287)
+        same_step(fl, fx, W0, A0, M0, "first")
+        for k in range(20):
+            g = [w, 0.0, 0.0] if k % 2 else [0.0, -w, 0.0]
+            same_step(fl, fx, g, A0, M0 if k % 3 else None, f"2000 deg/s at 28.7 ms, step {k}")
+        fl, fx = pair(mode, dt=0.028)
+        same_step(fl, fx, W0, A0, M0, "first")
+        differ = 0
+        for k in range(20):
+            g = [w, 0.0, 0.0] if k % 2 else [0.0, -w, 0.0]
+            step(fl, g, A0, M0)
+            step(fx, g, A0, M0)
+            differ += bits(fl.quat()) != bits(fx.quat())
+        assert differ > 0, mode
+
+
 def test_gain_of_64_per_s_is_outside():
     """Robust: an inclination gain k_acc = 10 / (9 tau_acc) of 64/s and more
     (tau_acc_s = 0.01 s: 111/s) puts every sample outside."""
