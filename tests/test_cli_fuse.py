@@ -48,6 +48,8 @@ def test_fuse_command_line(log, tmp_path):
                           "--gyr-unit", "deg/s", "--time-col", "t_ms", "--time-unit", "ms",
                           "--inclination-deg", "57.4"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
+    # it says which mode and rate it runs (the paper mode: --inclination-deg)
+    assert "fuse: paper mode, 200 Hz (median step of 't_ms')" in res.stderr, res.stderr
     d = read_out(out)
     assert len(d) == rec.traj.n
     q = np.stack([d["qw"], d["qx"], d["qy"], d["qz"]], axis=1)
@@ -84,6 +86,7 @@ def test_rate_flag_and_six_axis(log, tmp_path, capsys):
     d = read_out(out)
     np.testing.assert_allclose(d["t_s"], np.arange(len(d)) / 200.0, atol=1e-6)
     assert np.all(d["status"] == 0)
+    assert "fuse: robust mode, 200 Hz (--rate)" in capsys.readouterr().err
 
 
 def test_output_to_a_text_stdout(log, tmp_path, monkeypatch):
@@ -147,3 +150,27 @@ def test_fuse_mode_selection(log):
     assert not np.array_equal(q_r, q_p)
     with pytest.raises(cli_fuse.UsageError):
         cli_fuse.fuse(cols, alpha=0.02, mode="robust", **kw)
+
+
+def test_mode_flag_on_the_command_line(log, tmp_path, capsys):
+    """--mode paper without --alpha: the paper mode at its default alpha of
+    0.01, said on stderr, its output that filter's on the file's numbers."""
+    src, _ = log
+    args = [str(src), "--gyr-unit", "deg/s", "--time-col", "t_ms", "--time-unit", "ms"]
+    outs = {}
+    for mode in ("paper", "robust"):
+        out = tmp_path / f"{mode}.csv"
+        assert cli_fuse.main(args + ["-o", str(out), "--mode", mode]) == 0
+        assert f"fuse: {mode} mode, 200 Hz" in capsys.readouterr().err
+        d = read_out(out)
+        outs[mode] = np.stack([d["qw"], d["qx"], d["qy"], d["qz"]], axis=1)
+    cols = cli_fuse.read_csv(src.read_text())
+    gyr = np.radians(np.stack([cols[k] for k in ("gx", "gy", "gz")], 1))
+    acc = np.stack([cols[k] for k in ("ax", "ay", "az")], 1)
+    mag = np.stack([cols[k] for k in ("mx", "my", "mz")], 1)
+    new = np.isfinite(mag).all(1)
+    mag0 = np.where(new[:, None], mag, 0.0)
+    for mode, f in (("paper", Fusion(0.005, 0.01, mode="paper")), ("robust", Fusion(0.005))):
+        q, _ = f.update_batch(gyr, acc, mag0, mag_new=new)
+        np.testing.assert_allclose(outs[mode], q, atol=6e-8)  # 9 significant digits
+    assert np.abs(outs["paper"] - outs["robust"]).max() > 1e-3
