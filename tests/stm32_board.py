@@ -565,10 +565,11 @@ class Board:
         return 0 if touched.size == 0 else int(sp0 - (ebss + 4 * touched[0]))
 
 
-def build(example_dir, out, part="c8", extra=""):
-    """make -C example_dir PART=part BUILD=out; returns (elf path, make's stdout)."""
+def build(example_dir, out, part="c8", extra="", variables=()):
+    """make -C example_dir PART=part BUILD=out EXTRA_CFLAGS=extra, and the
+    make variables given ("PAPER=1"); returns (elf path, make's stdout)."""
     res = subprocess.run(["make", "-C", example_dir, f"PART={part}", f"BUILD={out}",
-                          f"EXTRA_CFLAGS={extra}"], capture_output=True, text=True)
+                          f"EXTRA_CFLAGS={extra}", *variables], capture_output=True, text=True)
     if res.returncode != 0 or "warning" in res.stderr.lower():
         raise RuntimeError(res.stdout + res.stderr)
     return os.path.join(out, "stm32_example.elf"), res.stdout

@@ -38,10 +38,10 @@ def _tools():
     for t in ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-objcopy", "make"):
         need(t)
 
-def build(out, part="c8", extra=""):
+def build(out, part="c8", extra="", variables=()):
     _tools()
     try:
-        return sb.build(EXAMPLE, out, part, extra)
+        return sb.build(EXAMPLE, out, part, extra, variables)
     except RuntimeError as exc:
         pytest.fail(str(exc))
 
@@ -384,3 +384,43 @@ def test_readme_sizes_are_the_builds(images):
         row = [ln for ln in block.splitlines() if f"(`{part}`) | as shipped" in ln]
         assert len(row) == 1, part
         assert f"| {flash:,} B of" in row[0] and f"| {ram:,} B of" in row[0], (part, row[0])
+
+
+@pytest.fixture(scope="module")
+def elf_paper(tmp_path_factory):
+    """The default part with the paper mode compiled in too (PAPER=1)."""
+    return build(str(tmp_path_factory.mktemp("stm32_paper")), "c8", "", ("PAPER=1",))[0]
+
+
+def _readme_row(build_name):
+    with open(os.path.join(ROOT, "README.md")) as fh:
+        text = fh.read()
+    block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
+    version = subprocess.run([need("arm-none-eabi-gcc"), "--version"],
+                             capture_output=True, text=True, check=True).stdout.splitlines()[0]
+    if version not in block:
+        pytest.skip(f"README's sizes are for another compiler than {version}")
+    rows = [ln for ln in block.splitlines() if f"(`c8`) | {build_name}" in ln]
+    assert len(rows) == 1, build_name
+    return rows[0]
+
+
+def test_readme_sizes_of_the_other_builds(elf_float, elf_paper):
+    """The README's rows for the float filter (EXTRA_CFLAGS=-DPF_FIXED=0)
+    and for PAPER=1 hold what this compiler builds, as the shipped rows do."""
+    for path, name in ((elf_float, "float filter"), (elf_paper, "paper mode compiled in too")):
+        sec = section_sizes(path)
+        flash = sum(sec[s][0] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
+        ram = sec[".data"][0] + sec[".bss"][0]
+        row = _readme_row(name)
+        assert f"| {flash:,} B of" in row and f"| {ram:,} B of" in row, (name, row)
+
+
+def test_paper_code_is_left_out_of_the_shipped_image(elf, elf_paper):
+    """As shipped (-DPF_FUSION_PAPER=0, --gc-sections) the image holds no
+    function of the paper mode's files; PAPER=1 links them."""
+    paper = ("pf_paper_update", "pf_paper_update_imu", "pf_paper_fx_update", "pf_paper_init")
+    shipped, with_paper = sb.symbols(elf), sb.symbols(elf_paper)
+    assert not [s for s in shipped if s.startswith("pf_paper_")], \
+        sorted(s for s in shipped if s.startswith("pf_paper_"))
+    assert all(s in with_paper for s in paper), [s for s in paper if s not in with_paper]
