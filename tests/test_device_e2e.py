@@ -158,6 +158,9 @@ def test_record_calibrate_upload_fuse_bit_identical(elf, tmp_path, kind):
         rc, out, err = bridge.run("record", bridge.path, "-o", str(log1), "--samples", str(n1))
         assert rc == 0, out + err
         assert "0 CRC errors, 0 lost" in err, err
+        # the board's line, as the README shows it
+        assert (f"board: firmware 1.0.0, MPU6050 (WHO_AM_I 0x68), magnetometer {cfg['mag']}, "
+                "200 Hz, calibration default") in err, err
         meta = devlog.read_meta(str(log1))
         assert meta["mag_chip"] == cfg["mag"] and meta["gyro_range_dps"] == 500
         cols = _read_log(log1)
