@@ -283,7 +283,8 @@ def test_poses_beyond_the_table_are_ignored():
 
 
 def test_state_fits_in_two_kilobytes():
-    assert _calib_imu.STATE_SIZE <= 2048
+    """The README's figures: a 2,048-byte state keeping up to 15 poses."""
+    assert _calib_imu.STATE_SIZE == 2048 and pyfusion.IMU_MAX_POSES == 15
     assert _calib_imu.POSE_SIZE == 32 and _calib_imu.MOTION_SIZE == 76
 
 
