@@ -175,6 +175,19 @@ def test_record_calibrate_upload_fuse_bit_identical(elf, tmp_path, kind):
                             "-o", str(cal_path)], cwd=ROOT, capture_output=True, text=True)
         assert r.returncode == 0, r.stdout + r.stderr
         assert "gyro: still for" in r.stdout and "+-500 deg/s" in r.stdout
+        # the same session cut after its still start (one face up): calibrate
+        # says what it lacks, refuses and writes nothing
+        text = log1.read_text().splitlines(keepends=True)
+        head = next(i for i, ln in enumerate(text) if not ln.startswith("#")) + 1
+        short = tmp_path / "short_session.csv"
+        short.write_text("".join(text[:head + 400]))
+        r_short = subprocess.run([sys.executable, "-m", "pyfusion", "calibrate", str(short),
+                                  "-o", str(tmp_path / "short.json")], cwd=ROOT,
+                                 capture_output=True, text=True)
+        assert r_short.returncode == 1, r_short.stdout + r_short.stderr
+        assert not (tmp_path / "short.json").exists()
+        assert "gyro: still for" in r_short.stdout, r_short.stdout
+        assert "not yet up: +X, -X, +Y, -Y, -Z" in r_short.stdout, r_short.stdout
         cal = calfile.load(cal_path)
         assert cal.device["mag_chip"] == cfg["mag"]
         assert cal.sensors["mag"]["model"] == "ellipsoid"
