@@ -73,3 +73,27 @@ def test_cli_usage_errors(tmp_path):
     csv.write_text("a,b\n1,2\n")
     assert _run(str(csv)).returncode == 2
     assert _run(str(tmp_path / "missing.csv")).returncode == 2
+
+
+def test_cli_options_of_the_readme_table(tmp_path):
+    """--gyro-rows START:STOP fits the bias on those rows, --acc-field sets
+    the accelerometer's output field, --mag-model sphere fits the paper's
+    per-axis model to the magnetometer: the header holds what the Python
+    API gives for the same choices."""
+    acc, mag, gyr = _log()
+    csv = tmp_path / "log.csv"
+    _write(csv, {"gx": gyr[:, 0], "gy": gyr[:, 1], "gz": gyr[:, 2],
+                 "ax": acc[:, 0], "ay": acc[:, 1], "az": acc[:, 2],
+                 "mx": mag[:, 0], "my": mag[:, 1], "mz": mag[:, 2]})
+    r = _run(str(csv), "--header", str(tmp_path / "cal.h"), "--gyro-fs", "500",
+             "--gyro-rows", "100:400", "--acc-field", "9.80665", "--mag-model", "sphere")
+    assert r.returncode == 0, r.stdout + r.stderr
+    want = pyfusion.c_header(
+        {"PF_CAL_GYRO": pyfusion.calibrate_gyro(gyr[100:400], full_scale_dps=500),
+         "PF_CAL_ACC": pyfusion.fit_sphere(acc, field=9.80665),
+         "PF_CAL_MAG": pyfusion.fit_sphere(mag, reject=-4096)}, guard="CAL_H")
+    body = lambda s: s[s.index("#ifndef"):]  # noqa: E731 - the comment names the file
+    assert body((tmp_path / "cal.h").read_text()) == body(want)
+    other = pyfusion.c_header({"PF_CAL_GYRO": pyfusion.calibrate_gyro(gyr, full_scale_dps=500)},
+                              guard="CAL_H")
+    assert body(other).split("PF_CAL_GYRO")[1][:200] != body(want).split("PF_CAL_GYRO")[1][:200]
