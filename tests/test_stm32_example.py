@@ -225,6 +225,43 @@ def test_start_up_finds_the_magnetometer(elf, kind):
     assert info.fixed and info.robust and info.cal_source == "default"
 
 
+def test_without_a_magnetometer_the_board_runs_the_6_axis_filter(elf):
+    """An MPU6050 alone (GY-521; "magnetometer none"): every step is a
+    6-axis update, bit for bit the host's 6-axis pipeline on the counts the
+    board sent (the data-sheet calibration, the same PF_FIXED build)."""
+    _unicorn()
+    from pyfusion import calfile, cli_fuse, link, sim
+    board = sb.Board(elf, "c8", mag=None, aux=False)
+    board.boot()
+    dec = link.Decoder()
+    (info,) = [link.parse_info(f.payload) for f in dec.feed(board.drain())]
+    assert info.mag_chip == "none"
+    dec.feed(board.receive(link.encode(link.CMD_STREAM, 1, link.stream_command(True, True))))
+    tr = sim.concat(sim.static(0.2, 200.0), sim.rotation(0.5, 200.0, 90.0))
+    rec = sim.simulate(tr, seed=6)
+    raws, atts = [], []
+    for k in range(tr.n):
+        for f in dec.feed(board.tick(rec.imu_bytes[k])):
+            if f.type == link.MSG_RAW:
+                raws.append(link.parse_raw(f.payload))
+            elif f.type == link.MSG_ATTITUDE:
+                atts.append(link.parse_attitude(f.payload))
+    assert len(raws) == len(atts) == tr.n and not any(r.mag_usable for r in raws)
+    cols = {"t_us": np.array([r.t_us for r in raws], float)}
+    for i, c in enumerate("xyz"):
+        cols["g" + c] = np.array([r.gyr[i] for r in raws], float)
+        cols["a" + c] = np.array([r.acc[i] for r in raws], float)
+    cal = calfile.Calibration({"mag_chip": "none", "gyro_fs": 1, "accel_fs": 2,
+                               "mag_range": 0}, {})
+    _, q, st = cli_fuse.fuse(cols, rate=200.0, time_col="t_us", time_unit="us",
+                             use_mag=False, calibration=cal, fixed=True)
+    q_board = np.array([a.q for a in atts], np.float32)
+    assert np.array_equal(q.astype(np.float32).view(np.uint32), q_board.view(np.uint32))
+    assert np.array_equal(st, [a.status for a in atts])
+    counters = board.attitude()[2]
+    assert counters["steps"] == tr.n and counters["mag_steps"] == 0
+
+
 def test_aux_magnetometer_needs_the_bypass():
     """The model's part of the claim above: behind the MPU6050 the
     magnetometer does not answer until the bypass is on."""
