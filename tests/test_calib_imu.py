@@ -388,6 +388,14 @@ def test_command_line_fits_a_hand_held_log(tmp_path):
     r = run(str(tmp_path / "held.csv"), "--gyro-fs", "500", "--acc-fs", "8", "--imu", "on")
     assert r.returncode == 1 and "imu: REFUSED - E_CALIB_MOTION" in r.stdout
     assert not (tmp_path / "held_calib.h").exists()
+    # auto: the refused IMU fit's reason printed, then the bias and field fits
+    r = run(str(tmp_path / "held.csv"), "--gyro-fs", "500", "--acc-fs", "8")
+    assert "imu: not fitted (" in r.stdout and "); bias and field fits" in r.stdout, r.stdout
+    assert "gyro: bias" in r.stdout or "gyro: REFUSED" in r.stdout, r.stdout
+    assert "acc:" in r.stdout and "mag:" in r.stdout, r.stdout
+    # --imu off: no IMU fit on a log it would fit
+    r = run(str(csv), "--gyro-fs", "500", "--acc-fs", "8", "--imu", "off")
+    assert "imu:" not in r.stdout and "acc:" in r.stdout, r.stdout
 
 
 def test_command_line_device_log_writes_the_affine_maps(tmp_path):
