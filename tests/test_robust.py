@@ -65,6 +65,7 @@ def test_default_params_are_the_documented_ones(build):
     assert math.isnan(d["paper"]["inclination_rad"])
     d = d["robust"]
     assert d["tau_acc_s"] == 3.0 and d["tau_mag_s"] == 7.0
+    assert math.isclose(d["mag_reject"], 0.12, rel_tol=1e-6)  # the README's three examples
     assert math.isclose(d["rest_gyr_rad_s"], math.radians(2.0), rel_tol=1e-6)
     assert math.isclose(d["bias_clip_rad_s"], math.radians(5.0), rel_tol=1e-6)
 
