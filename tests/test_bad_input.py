@@ -301,6 +301,19 @@ def test_before_any_valid_sample(Fusion):
     assert g.inclination_rad is None and _unit_finite(g.quat)
 
 
+@pytest.mark.parametrize("deg,status", [(0.0, E_PAR), (0.56, E_PAR), (0.58, OK), (179.4, OK),
+                                        (179.43, E_PAR), (180.0, E_PAR)])
+def test_robust_heading_needs_a_field_off_gravity(Fusion, deg, status):
+    """The robust mode's sample that sets the heading: a field within 0.57
+    deg of (anti)parallel to the accelerometer gives E_MAG_PARALLEL and
+    leaves the heading unset (the table above runs from a started filter,
+    where the robust mode tests the horizontal field only)."""
+    f = Fusion(0.01)
+    assert f.mode == "robust"
+    assert f.update([0.0, 0.0, 0.0], [0.0, 0.0, 9.8], _at(deg)) == status
+    assert f.initialised == (status == OK) and _unit_finite(f.quat)
+
+
 @pytest.mark.parametrize("mode", ["paper", "robust"])
 def test_random_garbage_never_breaks_state(Fusion, mode):
     rng = np.random.default_rng(0)
