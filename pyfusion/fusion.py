@@ -117,7 +117,8 @@ class Fusion:
     paper's method, VQF, imufusion and Madgwick, is in
     bench/results/accuracy.md.
 
-    ``mode="paper"`` is the paper's method exactly as printed, eq. (7)-(19).
+    ``mode="paper"`` is the paper's method, eq. (7)-(19), with the corrections
+    docs/design.md gives for its misprints.
 
     Parameters
     ----------

@@ -141,9 +141,9 @@ def test_large_increment_is_outside():
 
 def test_2000_deg_s_beyond_28_ms_is_outside():
     """The README's example of the bound: 2000 deg/s (34.9 rad/s, the
-    MPU6050's full scale) on an axis at dt = 28.7 ms (|w_i| dt / 2 = 0.501)
-    runs the float step in both modes; the control at 28.0 ms (0.489) runs
-    integers and differs from the float build."""
+    MPU6050's full scale) on an axis from dt = 28.65 ms on; at 28.7 ms
+    (|w_i| dt / 2 = 0.501) both modes run the float step, and the control
+    at 28.0 ms (0.489) runs integers and differs from the float build."""
     w = math.radians(2000.0)
     for mode in (PAPER, ROBUST):
         fl, fx = pair(mode, dt=0.0287)
