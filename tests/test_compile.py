@@ -20,6 +20,18 @@ DOUBLE_SYMS = re.compile(
 
 
 
+# Allocation and stdio entry points csrc/ must not call.
+NO_CALLS = re.compile(r"^(malloc|calloc|realloc|free|\w*printf|puts|putchar|fputs|fwrite|"
+                      r"_sbrk|sbrk)$")
+
+
+def _writable(nm, obj):
+    """Symbols of writable data (.data, .bss, common) in obj."""
+    out = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True).stdout
+    return [ln.split()[-1] for ln in out.splitlines()
+            if len(ln.split()) == 3 and ln.split()[1] in "DdBbCGgSs"]
+
+
 def compile_one(cc, src, out, extra):
     cmd = [cc, *extra, *STRICT, "-I", CSRC, "-c", src, "-o", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -54,6 +66,10 @@ def test_cortex_m3_compiles_clean_without_doubles(src, opt, fixed, tmp_path):
     undef = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
     bad = [s for s in undef if DOUBLE_SYMS.match(s)]
     assert not bad, f"{os.path.basename(src)} references double precision: {bad}"
+    # no allocation, no output, no mutable global or static (the README's
+    # "no allocation, no globals, no printf": state lives in caller structs)
+    assert not [s for s in undef if NO_CALLS.match(s)], [s for s in undef if NO_CALLS.match(s)]
+    assert not _writable(nm, obj), f"{os.path.basename(src)} has mutable data: {_writable(nm, obj)}"
 
 
 def test_headers_compile_as_cplusplus(tmp_path):
@@ -74,6 +90,22 @@ def test_double_detector_is_not_blind(tmp_path):
     subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-O2", "-c", str(src), "-o", str(obj)], check=True)
     undef = subprocess.run([need("arm-none-eabi-nm"), "-u", str(obj)], capture_output=True, text=True).stdout.split()
     assert any(DOUBLE_SYMS.match(s) for s in undef)
+
+
+def test_globals_and_printf_detectors_are_not_blind(tmp_path):
+    """A file with a mutable static, a global and calls to malloc and printf
+    is caught by both checks above."""
+    cc, nm = need("arm-none-eabi-gcc"), need("arm-none-eabi-nm")
+    src = tmp_path / "g.c"
+    src.write_text("#include <stdio.h>\n#include <stdlib.h>\nint g_count;\n"
+                   "int f(int x) { static int n = 1; n += x; g_count++; printf(\"%d\", n);\n"
+                   "  return (int)(malloc(4) != 0); }\n")
+    obj = tmp_path / "g.o"
+    subprocess.run([cc, "-mcpu=cortex-m3", "-mthumb", "-O2", "-fno-common", "-c", str(src),
+                    "-o", str(obj)], check=True)
+    undef = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True).stdout.split()
+    assert {"malloc", "printf"} <= {s for s in undef if NO_CALLS.match(s)}
+    assert len(_writable(nm, obj)) == 2
 
 
 # ---- the layering of csrc/ (docs/design.md) ----------------------------------
