@@ -89,15 +89,34 @@ cdef inline void _put(float[:, ::1] out, Py_ssize_t i, pf_quat_t q) noexcept nog
     out[i, 3] = q.z
 
 
-cdef int _check_rows(str name, Py_ssize_t n, list arrays) except -1:
-    """Each (array, columns) of arrays, when the array is not None, must
-    have n rows and that many columns (0: a 1-D array): the C batch loops
-    read and write n rows of each through bare pointers."""
-    cdef Py_ssize_t cols
-    for a, cols in arrays:
-        if a is not None and (a.shape[0] != n or (cols and a.shape[1] != cols)):
-            raise ValueError(f"{name}: every array needs gyr's {n} rows "
-                             f"(and 3 columns, 4 for q_out), got shape {tuple(a.shape)}")
+cdef int _rows(str name, Py_ssize_t n, Py_ssize_t rows, Py_ssize_t cols,
+               Py_ssize_t want) except -1:
+    """An array of rows x cols where the batch needs n rows (and want
+    columns; want 0: a 1-D array): the C loops read and write n rows of
+    each array through bare pointers."""
+    if rows != n or (want != 0 and cols != want):
+        raise ValueError(f"{name}: every array needs gyr's {n} rows (and 3 columns, 4 for "
+                         f"q_out), got {rows} x {cols}" if want else
+                         f"{name}: every array needs gyr's {n} rows, got {rows}")
+    return 0
+
+
+cdef int _check_rows(str name, const Py_ssize_t *gyr, const Py_ssize_t *acc,
+                     const Py_ssize_t *mag, const Py_ssize_t *use_mag, const Py_ssize_t *q_out,
+                     const Py_ssize_t *status_out, const Py_ssize_t *dt_s) except -1:
+    """The batches' common arrays, given by their shapes (NULL: not given),
+    checked by _rows."""
+    cdef Py_ssize_t n = gyr[0]
+    _rows(name, n, n, gyr[1], 3)
+    _rows(name, n, acc[0], acc[1], 3)
+    _rows(name, n, q_out[0], q_out[1], 4)
+    _rows(name, n, status_out[0], 0, 0)
+    if mag != NULL:
+        _rows(name, n, mag[0], mag[1], 3)
+    if use_mag != NULL:
+        _rows(name, n, use_mag[0], 0, 0)
+    if dt_s != NULL:
+        _rows(name, n, dt_s[0], 0, 0)
     return 0
 
 
@@ -263,9 +282,9 @@ cdef class FusionCore:
         cdef const float *m
         cdef const uint8_t *u
         cdef const float *d
-        _check_rows("update_batch", gyr.shape[0],
-                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
-                     (dt_s, 0)])
+        _check_rows("update_batch", gyr.shape, acc.shape, mag.shape if mag is not None else NULL,
+                    use_mag.shape if use_mag is not None else NULL, q_out.shape, status_out.shape,
+                    dt_s.shape if dt_s is not None else NULL)
         if n == 0:
             return
         _optional(mag, use_mag, dt_s, &m, &u, &d)
@@ -293,9 +312,12 @@ cdef class FusionCore:
         cdef const float *m
         cdef const uint8_t *u
         cdef const float *d
-        _check_rows("update_batch_ex", gyr.shape[0],
-                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
-                     (flags_out, 0), (bias_out, 3), (lin_acc_out, 3), (dt_s, 0)])
+        _check_rows("update_batch_ex", gyr.shape, acc.shape, mag.shape if mag is not None else NULL,
+                    use_mag.shape if use_mag is not None else NULL, q_out.shape, status_out.shape,
+                    dt_s.shape if dt_s is not None else NULL)
+        _rows("update_batch_ex", gyr.shape[0], flags_out.shape[0], 0, 0)
+        _rows("update_batch_ex", gyr.shape[0], bias_out.shape[0], bias_out.shape[1], 3)
+        _rows("update_batch_ex", gyr.shape[0], lin_acc_out.shape[0], lin_acc_out.shape[1], 3)
         if n == 0:
             return
         _optional(mag, use_mag, dt_s, &m, &u, &d)
@@ -329,9 +351,9 @@ cdef class FusionCore:
         cdef bint have_use = use_mag is not None
         cdef const uint8_t *u
         cdef const float *mp = m if have_mag else NULL
-        _check_rows("update_batch_f64", gyr.shape[0],
-                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
-                     (dt_s, 0)])
+        _check_rows("update_batch_f64", gyr.shape, acc.shape, mag.shape if mag is not None else NULL,
+                    use_mag.shape if use_mag is not None else NULL, q_out.shape, status_out.shape,
+                    dt_s.shape if dt_s is not None else NULL)
         if n == 0:
             return
         with nogil:
@@ -376,9 +398,11 @@ cdef class FusionCore:
         cdef Py_ssize_t i, n = gyr.shape[0]
         cdef pf_status_t st
         cdef pf_vec3_t b
-        _check_rows("update_batch_diag", n,
-                    [(gyr, 3), (acc, 3), (mag, 3), (use_mag, 0), (q_out, 4), (status_out, 0),
-                     (bias_out, 3), (flags_out, 0)])
+        _check_rows("update_batch_diag", gyr.shape, acc.shape, mag.shape if mag is not None else NULL,
+                    use_mag.shape if use_mag is not None else NULL, q_out.shape, status_out.shape,
+                    NULL)
+        _rows("update_batch_diag", n, bias_out.shape[0], bias_out.shape[1], 3)
+        _rows("update_batch_diag", n, flags_out.shape[0], 0, 0)
         if n > 0 and (mag is None or use_mag is None):
             raise ValueError("update_batch_diag: needs mag and use_mag")
         with nogil:
