@@ -38,10 +38,10 @@ def _tools():
     for t in ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-objcopy", "make"):
         need(t)
 
-def build(out, part="c8", extra=""):
+def build(out, part="c8", extra="", variables=()):
     _tools()
     try:
-        return sb.build(EXAMPLE, out, part, extra)
+        return sb.build(EXAMPLE, out, part, extra, variables)
     except RuntimeError as exc:
         pytest.fail(str(exc))
 
@@ -225,6 +225,43 @@ def test_start_up_finds_the_magnetometer(elf, kind):
     assert info.fixed and info.robust and info.cal_source == "default"
 
 
+def test_without_a_magnetometer_the_board_runs_the_6_axis_filter(elf):
+    """An MPU6050 alone (GY-521; "magnetometer none"): every step is a
+    6-axis update, bit for bit the host's 6-axis pipeline on the counts the
+    board sent (the data-sheet calibration, the same PF_FIXED build)."""
+    _unicorn()
+    from pyfusion import calfile, cli_fuse, link, sim
+    board = sb.Board(elf, "c8", mag=None, aux=False)
+    board.boot()
+    dec = link.Decoder()
+    (info,) = [link.parse_info(f.payload) for f in dec.feed(board.drain())]
+    assert info.mag_chip == "none"
+    dec.feed(board.receive(link.encode(link.CMD_STREAM, 1, link.stream_command(True, True))))
+    tr = sim.concat(sim.static(0.2, 200.0), sim.rotation(0.5, 200.0, 90.0))
+    rec = sim.simulate(tr, seed=6)
+    raws, atts = [], []
+    for k in range(tr.n):
+        for f in dec.feed(board.tick(rec.imu_bytes[k])):
+            if f.type == link.MSG_RAW:
+                raws.append(link.parse_raw(f.payload))
+            elif f.type == link.MSG_ATTITUDE:
+                atts.append(link.parse_attitude(f.payload))
+    assert len(raws) == len(atts) == tr.n and not any(r.mag_usable for r in raws)
+    cols = {"t_us": np.array([r.t_us for r in raws], float)}
+    for i, c in enumerate("xyz"):
+        cols["g" + c] = np.array([r.gyr[i] for r in raws], float)
+        cols["a" + c] = np.array([r.acc[i] for r in raws], float)
+    cal = calfile.Calibration({"mag_chip": "none", "gyro_fs": 1, "accel_fs": 2,
+                               "mag_range": 0}, {})
+    _, q, st = cli_fuse.fuse(cols, rate=200.0, time_col="t_us", time_unit="us",
+                             use_mag=False, calibration=cal, fixed=True)
+    q_board = np.array([a.q for a in atts], np.float32)
+    assert np.array_equal(q.astype(np.float32).view(np.uint32), q_board.view(np.uint32))
+    assert np.array_equal(st, [a.status for a in atts])
+    counters = board.attitude()[2]
+    assert counters["steps"] == tr.n and counters["mag_steps"] == 0
+
+
 def test_aux_magnetometer_needs_the_bypass():
     """The model's part of the claim above: behind the MPU6050 the
     magnetometer does not answer until the bypass is on."""
@@ -384,3 +421,43 @@ def test_readme_sizes_are_the_builds(images):
         row = [ln for ln in block.splitlines() if f"(`{part}`) | as shipped" in ln]
         assert len(row) == 1, part
         assert f"| {flash:,} B of" in row[0] and f"| {ram:,} B of" in row[0], (part, row[0])
+
+
+@pytest.fixture(scope="module")
+def elf_paper(tmp_path_factory):
+    """The default part with the paper mode compiled in too (PAPER=1)."""
+    return build(str(tmp_path_factory.mktemp("stm32_paper")), "c8", "", ("PAPER=1",))[0]
+
+
+def _readme_row(build_name):
+    with open(os.path.join(ROOT, "README.md")) as fh:
+        text = fh.read()
+    block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
+    version = subprocess.run([need("arm-none-eabi-gcc"), "--version"],
+                             capture_output=True, text=True, check=True).stdout.splitlines()[0]
+    if version not in block:
+        pytest.skip(f"README's sizes are for another compiler than {version}")
+    rows = [ln for ln in block.splitlines() if f"(`c8`) | {build_name}" in ln]
+    assert len(rows) == 1, build_name
+    return rows[0]
+
+
+def test_readme_sizes_of_the_other_builds(elf_float, elf_paper):
+    """The README's rows for the float filter (EXTRA_CFLAGS=-DPF_FIXED=0)
+    and for PAPER=1 hold what this compiler builds, as the shipped rows do."""
+    for path, name in ((elf_float, "float filter"), (elf_paper, "paper mode compiled in too")):
+        sec = section_sizes(path)
+        flash = sum(sec[s][0] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
+        ram = sec[".data"][0] + sec[".bss"][0]
+        row = _readme_row(name)
+        assert f"| {flash:,} B of" in row and f"| {ram:,} B of" in row, (name, row)
+
+
+def test_paper_code_is_left_out_of_the_shipped_image(elf, elf_paper):
+    """As shipped (-DPF_FUSION_PAPER=0, --gc-sections) the image holds no
+    function of the paper mode's files; PAPER=1 links them."""
+    paper = ("pf_paper_update", "pf_paper_update_imu", "pf_paper_fx_update", "pf_paper_init")
+    shipped, with_paper = sb.symbols(elf), sb.symbols(elf_paper)
+    assert not [s for s in shipped if s.startswith("pf_paper_")], \
+        sorted(s for s in shipped if s.startswith("pf_paper_"))
+    assert all(s in with_paper for s in paper), [s for s in paper if s not in with_paper]
