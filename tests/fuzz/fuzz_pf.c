@@ -1491,6 +1491,14 @@ static void diff_paper(cursor_t *c)
                 tol = 360.0;
             }
         }
+        /* A finite glitch beyond 16 g is no plausible input: the builds
+         * must agree on status and flags and stay unit, not on the attitude
+         * (the integer step keeps components within 2^-30 of the largest,
+         * the float step keeps all of them, which the ill-conditioned
+         * geometries above amplify). */
+        if (finite_v(a) && !(pf_vec3_dot(a, a) < 256.0f * 9.80665f * 9.80665f)) {
+            tol = 360.0;
+        }
         if (use_mag) {
             sa = pf_paper_update(&fl, g, a, m);
             /* pf_fusion.c with PF_FIXED=1: the integer step once the field is known */
