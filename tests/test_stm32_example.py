@@ -403,10 +403,9 @@ def test_example_runs_the_pipeline_bit_exactly(request, variant, chip):
     assert board.stack_used() <= 0x1000
 
 
-def test_readme_sizes_are_the_builds(images):
-    """README's size table (written by bench/example_size.py from the build)
-    holds what this compiler builds, for each part as shipped; with another
-    compiler version the figures may differ and the check is skipped."""
+def _readme_sizes():
+    """README's example-size block, skipping the test when it was written
+    for another compiler version than this one."""
     with open(os.path.join(ROOT, "README.md")) as fh:
         text = fh.read()
     block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
@@ -414,6 +413,14 @@ def test_readme_sizes_are_the_builds(images):
                              capture_output=True, text=True, check=True).stdout.splitlines()[0]
     if version not in block:
         pytest.skip(f"README's sizes are for another compiler than {version}")
+    return block
+
+
+def test_readme_sizes_are_the_builds(images):
+    """README's size table (written by bench/example_size.py from the build)
+    holds what this compiler builds, for each part as shipped; with another
+    compiler version the figures may differ and the check is skipped."""
+    block = _readme_sizes()
     for part, (path, _) in images.items():
         sec = section_sizes(path)
         flash = sum(sec[s][0] for s in (".isr_vector", ".text", ".ARM.exidx", ".data") if s in sec)
@@ -430,13 +437,7 @@ def elf_paper(tmp_path_factory):
 
 
 def _readme_row(build_name):
-    with open(os.path.join(ROOT, "README.md")) as fh:
-        text = fh.read()
-    block = text[text.index("<!-- example-sizes -->"):text.index("<!-- /example-sizes -->")]
-    version = subprocess.run([need("arm-none-eabi-gcc"), "--version"],
-                             capture_output=True, text=True, check=True).stdout.splitlines()[0]
-    if version not in block:
-        pytest.skip(f"README's sizes are for another compiler than {version}")
+    block = _readme_sizes()
     rows = [ln for ln in block.splitlines() if f"(`c8`) | {build_name}" in ln]
     assert len(rows) == 1, build_name
     return rows[0]
