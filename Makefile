@@ -60,6 +60,7 @@ bench: sysdeps
 	$(VPY) bench/cortex_m3/m3bench.py --no-build
 	$(VPY) bench/example_size.py
 	$(VPY) bench/accuracy.py --require-peers
+	$(VPY) bench/latency.py
 
 # Bare-metal STM32F103ZET6 images of csrc/ (-O2 and -Os, map files) and their
 # QEMU mps2-an385 links, in bench/cortex_m3/build/.
