@@ -11,7 +11,10 @@ state (FusionCore.state_bytes) must be equal. A control shows the check can
 fail: samples inside the envelope do differ in the last bits.
 
 Below 2^-15 s (dt / 2), every sample is outside the envelope: a long run at
-dt = 1e-6 s is the float build's, bit for bit, in both modes.
+dt = 1e-6 s is the float build's, bit for bit, in both modes. The robust
+step's learned state outside a format (a bias, a correction rate, a gain, the
+modelled rate, the field's age times the rate) is written into both builds'
+state bytes, and the next sample is the float build's too.
 """
 import math
 
@@ -263,3 +266,74 @@ def test_dt_inside_the_envelope_runs_integers(mode):
     qa, _ = batch(fl, g, a, m)
     qb, _ = batch(fx, g, a, m)
     assert not np.array_equal(qa.view(np.uint32), qb.view(np.uint32))
+
+
+# ---- the robust step's learned state outside its formats ----------------------
+
+def state_offsets(core):
+    """Byte offset in core.state_bytes() of each float of the robust state up
+    to its flags (the mode word, the coefficients, then the state's floats in
+    header order: a vector 12 bytes, a quaternion 16), checked against the
+    robust_state dict so a layout this reading does not know fails here."""
+    raw = core.state_bytes()
+    off, pos = {}, 4 + _fusion.ROBUST_COEF_SIZE
+    for name, v in core.robust_state.items():
+        if name == "flags":
+            break
+        n = len(v) if isinstance(v, dict) else 1
+        off[name] = pos
+        got = np.frombuffer(raw[pos:pos + 4 * n], np.float32)
+        want = np.float32([v[k] for k in ("wxyz"[:n] if n == 4 else "xyz")] if n > 1 else [v])
+        assert np.array_equal(got.view(np.uint32), want.view(np.uint32)), name
+        pos += 4 * n
+    return off
+
+
+def poke(core, off, *values):
+    """The state with the floats at byte offset off replaced by values."""
+    raw = bytearray(core.state_bytes())
+    raw[off:off + 4 * len(values)] = np.float32(values).tobytes()
+    core.set_state_bytes(bytes(raw))
+
+
+# (what, the state's field, the index of the float in it, the values written
+# there, gyro, field or None): each leaves the integer step's format
+# (docs/design.md, pf_robust_fx.c's header)
+LEARNED = [
+    ("a bias of 64 rad/s", "bias", 0, (64.0,), W0, M0),
+    ("a correction rate of -64 rad/s", "corr", 1, (-64.0,), W0, None),
+    ("an inclination gain of 70/s", "k_acc_w", 0, (70.0,), W0, M0),
+    # (63 + 63) rad/s through a scale of -5 %: a modelled rate of 132 rad/s
+    ("a modelled rate of 132 rad/s", "bias", 0, (-63.0,), [63.0, 0.0, 0.0], M0),
+    ("a field age times the rate of 0.3 rad", "mag_delay", 0, (0.05,), [6.0, 0.0, 0.0], M0),
+]
+
+
+def test_learned_state_outside_a_format_is_the_float_build():
+    """README: the robust step takes the float step when its learned state
+    leaves a format. Each case writes such a state into both builds (the
+    same bytes) and gives both an ordinary sample: status, attitude and
+    state must agree bit for bit; a control state inside the formats
+    differs."""
+    for what, field, i, values, g, m in LEARNED + [("control: a bias of 1 rad/s", "bias", 0,
+                                                    (1.0,), W0, M0)]:
+        fl, fx = pair(ROBUST)
+        same_step(fl, fx, W0, A0, M0, "first")
+        for _ in range(20):
+            step(fl, W0, A0, M0)
+        fx.set_state_bytes(fl.state_bytes())
+        off = state_offsets(fl)
+        poke(fl, off[field] + 4 * i, *values)
+        poke(fx, off[field] + 4 * i, *values)
+        if what.startswith("a modelled rate"):
+            poke(fl, off["scale"], -0.05)
+            poke(fx, off["scale"], -0.05)
+        if what.startswith("control"):
+            differ = 0
+            for _ in range(10):
+                step(fl, W0, A0, M0)
+                step(fx, W0, A0, M0)
+                differ += bits(fl.quat()) != bits(fx.quat())
+            assert differ > 0, what
+        else:
+            same_step(fl, fx, g, A0, m, what)
