@@ -47,12 +47,13 @@ G = 9.80665
 # ---- filters: each takes (gyr rad/s, acc m/s^2, mag uT, rate) float64 and
 # returns (N, 4) quaternions in the filter's own convention -----------------
 
-def run_pyfusion(gyr, acc, mag, rate, mode, nine_axis=True, mod=_fusion):
-    """mod: pyfusion._fusion (float) or pyfusion._fusion_fx (PF_FIXED=1)."""
+def run_pyfusion(gyr, acc, mag, rate, mode, nine_axis=True, mod=_fusion, **tuning):
+    """mod: pyfusion._fusion (float) or pyfusion._fusion_fx (PF_FIXED=1);
+    tuning: robust-mode parameters (the defaults without)."""
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     dt = 1.0 / rate
     alpha = dt / 7.0 if mode == _fusion.MODE_PAPER else 0.01
-    core = mod.FusionCore(dt, alpha, float("nan"), mode=mode)
+    core = mod.FusionCore(dt, alpha, float("nan"), mode=mode, **tuning)
     n = len(gyr)
     q = np.zeros((n, 4), np.float32)
     st = np.zeros(n, np.int8)
@@ -244,7 +245,9 @@ def sim_scenarios():
     """Known-truth scenarios (pyfusion.sim trajectories, sim.ideal_sensors
     plus white noise, the scenarios of tests/test_robust.py): peak and final
     errors of the paper mode (alpha = dt / 3 s, the robust mode's
-    inclination time constant) and of the robust mode (defaults)."""
+    inclination time constant) and of the robust mode (defaults, but for
+    sensor_delay_s = 0: these ideal samples are the trajectory's mean rates
+    without a delay, the model that setting is for)."""
     fs, q0 = 200.0, sim.quat_from_euler_deg(10.0, -20.0, 30.0)
     dt = 1.0 / fs
     noise = dict(gyr_noise=0.002, acc_noise=0.02, mag_noise=0.2)  # rad/s, m/s^2, uT per sample
@@ -253,8 +256,11 @@ def sim_scenarios():
         return dict(mag_extra_earth=sim.magnet_pass(traj, 40.0, t_mid, 1.5))
 
     def run(g, a, m, mode, alpha):
-        core = _fusion.FusionCore(dt, alpha, float("nan"),
-                                  mode=_fusion.MODE_PAPER if mode == "paper" else _fusion.MODE_ROBUST)
+        if mode == "paper":
+            core = _fusion.FusionCore(dt, alpha, float("nan"), mode=_fusion.MODE_PAPER)
+        else:
+            core = _fusion.FusionCore(dt, alpha, float("nan"), mode=_fusion.MODE_ROBUST,
+                                      sensor_delay_s=0.0)
         n = len(g)
         q = np.zeros((n, 4), np.float32)
         st = np.zeros(n, np.int8)
@@ -319,6 +325,12 @@ def main(argv=None):
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST), True),
         ("pyfusion robust, 6-axis",
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False), False),
+        ("pyfusion robust, mean-rate gyro model (sensor_delay_s = 0)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, sensor_delay_s=0.0),
+         True),
+        ("pyfusion robust, 6-axis, mean-rate gyro model (sensor_delay_s = 0)",
+         lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_ROBUST, False,
+                                         sensor_delay_s=0.0), False),
         ("pyfusion paper, fixed point (PF_FIXED)",
          lambda g, a, m, r: run_pyfusion(g, a, m, r, _fusion.MODE_PAPER, mod=_fusion_fx), True),
         ("pyfusion robust, fixed point (PF_FIXED)",
@@ -435,7 +447,8 @@ def write_md(path, trials, rows, counts, notes, sims=None):
                   "200 Hz, `pyfusion.sim` trajectories, ideal sensors plus white noise (gyro "
                   "0.002 rad/s, acc 0.02 m/s^2, mag 0.2 uT per sample), the scenarios of "
                   "`tests/test_robust.py`. Errors in degrees: peak / final. Paper mode with "
-                  "alpha = dt / 3 s.", "",
+                  "alpha = dt / 3 s; robust mode with `sensor_delay_s = 0`, the model for these "
+                  "samples (the trajectory's rates, no delay).", "",
                   "| scenario | paper incl. | robust incl. | robust total |", "|---|---|---|---|"]
         for name, p, r in sims:
             lines.append("| %s | %.2f / %.2f | %.2f / %.2f | %.2f / %.2f |"

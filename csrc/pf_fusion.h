@@ -189,13 +189,34 @@ void pf_fusion_update_batch_ex(pf_fusion_t *f, size_t n, const float *gyr_rad_s,
  * every component is NaN. */
 pf_vec3_t pf_fusion_lin_acc(const pf_fusion_t *f, pf_vec3_t acc);
 
-/* The current attitude, body to earth, [w, x, y, z]. */
-PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
+/* The filter state's attitude, body to earth, [w, x, y, z]. */
+PF_INLINE pf_quat_t pf_fusion_quat_state(const pf_fusion_t *f)
 {
 #if PF_FUSION_PAPER && PF_FUSION_ROBUST
     return (f->mode == PF_FUSION_MODE_ROBUST) ? f->m.robust.state.q : f->m.paper.state.q;
 #elif PF_FUSION_ROBUST
     return f->m.robust.state.q;
+#else
+    return f->m.paper.state.q;
+#endif
+}
+
+/* The current attitude, body to earth, [w, x, y, z]: the state's, in the
+ * robust mode predicted ahead by the gyro's delay (sensor_delay_s,
+ * pf_robust_quat_out); what every output of the filter reports. */
+PF_INLINE pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
+{
+#if PF_FUSION_ROBUST
+#if PF_FUSION_PAPER
+    if (f->mode != PF_FUSION_MODE_ROBUST) {
+        return f->m.paper.state.q;
+    }
+#endif
+#if PF_FIXED
+    return pf_robust_fx_quat_out(&f->m.robust);
+#else
+    return pf_robust_quat_out(&f->m.robust);
+#endif
 #else
     return f->m.paper.state.q;
 #endif

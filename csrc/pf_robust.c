@@ -106,7 +106,7 @@ static int pf_params_ok(const pf_robust_params_t *p)
            pf_ok_nonneg(p->rest_gyr_rad_s) && pf_ok_nonneg(p->rest_acc) &&
            pf_ok_nonneg(p->rest_min_s) && pf_ok_nonneg(p->tau_bias_rest_s) &&
            pf_ok_nonneg(p->tau_bias_motion_s) && pf_ok_nonneg(p->bias_clip_rad_s) &&
-           pf_ok_tau(p->gyr_range_rad_s);
+           pf_ok_nonneg(p->sensor_delay_s) && pf_ok_tau(p->gyr_range_rad_s);
 }
 
 pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t *params)
@@ -129,6 +129,8 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     }
     c->half_dt_s = 0.5f * dt_s;
     dt = 2.0f * c->half_dt_s;
+    /* +0 for a -0 delay too: the steps test its bits (point samples) */
+    c->delay_half_s = (p->sensor_delay_s > 0.0f) ? 0.5f * p->sensor_delay_s : 0.0f;
     tick = dt * (float)PF_ROBUST_SLOW;
     /* Inclination loop: one first-order low-pass of the earth-frame
      * horizontal acceleration at the rate b, fed back with the gain k.
@@ -205,6 +207,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
 
     s->bias = pf_vec3(0.0f, 0.0f, 0.0f);
     s->corr = pf_vec3(0.0f, 0.0f, 0.0f);
+    s->gyr = pf_vec3(0.0f, 0.0f, 0.0f);
     s->acc_tick = pf_vec3(0.0f, 0.0f, 0.0f);
     s->q_lp = pf_quat(0.0f, 0.0f, 0.0f, 0.0f);
     s->lpx = 0.0f;
@@ -228,6 +231,7 @@ pf_status_t pf_robust_init(pf_robust_t *f, float dt_s, const pf_robust_params_t 
     s->sr_pow = 0.0f;
     s->mag_delay = 0.0f;
     s->delay_pow = 0.0f;
+    s->start_t = 1.0e30f;
     s->rest_n = 0.0f;
     s->head_n = 3.4e38f; /* no fast start yet: the full time constant */
     s->k_head = c->k_mag;
@@ -257,6 +261,7 @@ static pf_status_t pf_robust_first(pf_robust_t *f, pf_vec3_t acc, float n2a, pf_
     if (!(s->flags & PF_ATT_TILT)) {
         (void)pf_att_tilt(acc, &s->q);
         s->flags |= PF_ATT_TILT;
+        s->start_t = 0.0f;
     }
     if (!(s->flags & PF_ROBUST_GREF)) {
         pf_robust_gref_set(f, n2a);
@@ -393,6 +398,48 @@ static float pf_robust_scale_z(const pf_robust_state_t *s, const pf_mat3_t *R, p
     return pf_isfinite(z) ? z : 0.0f;
 }
 
+/* A half-angle increment h clamped to unit length beyond it. */
+static pf_vec3_t pf_robust_h_unit(pf_vec3_t h)
+{
+    /* |h| > 1 needs a component of at least 1/sqrt(3): below 1/2 in every
+     * one (bit tests, NaN fails them) it cannot be. */
+    if (!((pf_float_bits(h.x) & 0x7fffffffu) < 0x3f000000u &&
+          (pf_float_bits(h.y) & 0x7fffffffu) < 0x3f000000u &&
+          (pf_float_bits(h.z) & 0x7fffffffu) < 0x3f000000u) &&
+        !(pf_vec3_dot(h, h) <= 1.0f)) {
+        h = pf_clamp_unit(h);
+    }
+    return h;
+}
+
+/* q (x) [1, h] normalised: a turn by the half-angle vector h, |h| <= 1. */
+static pf_quat_t pf_robust_turn(pf_quat_t q, pf_vec3_t h)
+{
+    q = pf_quat(q.w - (q.x * h.x + q.y * h.y + q.z * h.z),
+                q.x + (q.w * h.x + q.y * h.z - q.z * h.y),
+                q.y + (q.w * h.y - q.x * h.z + q.z * h.x),
+                q.z + (q.w * h.z + q.x * h.y - q.y * h.x));
+    return pf_quat_normalize(q);
+}
+
+pf_quat_t pf_robust_quat_out(const pf_robust_t *f)
+{
+    const pf_robust_state_t *s = &f->state;
+    pf_vec3_t w;
+    float lead_half;
+    PF_ASSERT(f != 0);
+    /* half the prediction time: the delay less the half period the gyro
+     * step runs ahead of a delayed sample */
+    lead_half = f->coef.delay_half_s - 0.5f * f->coef.half_dt_s;
+    if (!(lead_half > 0.0f)) {
+        return s->q;
+    }
+    /* the step's gyro model, then the half angle over the prediction time */
+    w = pf_vec3_sub(s->gyr, s->bias);
+    w = pf_vec3_sub(w, pf_vec3_scale(w, s->scale));
+    return pf_robust_turn(s->q, pf_robust_h_unit(pf_vec3_scale(w, lead_half)));
+}
+
 pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc, pf_vec3_t mag,
                              int use_mag)
 {
@@ -407,8 +454,9 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     PF_ASSERT(f != 0);
 
     if (!pf_vec3_isfinite(gyr_rad_s)) {
-        return PF_E_GYR;
+        return PF_E_GYR; /* held, the reported attitude too (s->gyr kept) */
     }
+    s->gyr = gyr_rad_s;
     pf_robust_gyr_sat(f, gyr_rad_s);
     n2a = pf_vec3_dot(acc, acc);
     acc_ok = pf_vec3_isfinite(acc) && n2a >= 1.0e-30f && pf_isfinite(n2a);
@@ -442,21 +490,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
      * gyro's scale tolerance (3 %). */
     w = pf_vec3_sub(gyr_rad_s, s->bias);
     w = pf_vec3_sub(w, pf_vec3_scale(w, s->scale));
-    h = pf_vec3_scale(pf_vec3_add(w, s->corr), c->half_dt_s);
-    /* |h| > 1 needs a component of at least 1/sqrt(3): below 1/2 in every
-     * one (bit tests, NaN fails them) it cannot be. */
-    if (!((pf_float_bits(h.x) & 0x7fffffffu) < 0x3f000000u &&
-          (pf_float_bits(h.y) & 0x7fffffffu) < 0x3f000000u &&
-          (pf_float_bits(h.z) & 0x7fffffffu) < 0x3f000000u) &&
-        !(pf_vec3_dot(h, h) <= 1.0f)) {
-        h = pf_clamp_unit(h);
-    }
-    q = s->q;
-    q = pf_quat(q.w - (q.x * h.x + q.y * h.y + q.z * h.z),
-                q.x + (q.w * h.x + q.y * h.z - q.z * h.y),
-                q.y + (q.w * h.y - q.x * h.z + q.z * h.x),
-                q.z + (q.w * h.z + q.x * h.y - q.y * h.x));
-    q = pf_quat_normalize(q);
+    h = pf_robust_h_unit(pf_vec3_scale(pf_vec3_add(w, s->corr), c->half_dt_s));
+    q = pf_robust_turn(s->q, h);
     s->q = q;
     if (!acc_ok) {
         /* Gyro-only step: nothing about the gyro is learned (the bias tick
@@ -494,8 +529,18 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* ---- inclination ---- */
-    ax = pf_vec3_dot(R.r0, acc);
-    ay = pf_vec3_dot(R.r1, acc);
+    if (pf_float_bits(c->delay_half_s) != 0u) {
+        /* A point sample of the rate integrated over the whole period puts
+         * the state dt / 2 ahead of the samples: the accelerometer turned
+         * into the state's body frame by the step's own half increment,
+         * a - h x a (first order in h). */
+        pf_vec3_t ac = pf_vec3_add(acc, pf_vec3_cross(acc, h));
+        ax = pf_vec3_dot(R.r0, ac);
+        ay = pf_vec3_dot(R.r1, ac);
+    } else {
+        ax = pf_vec3_dot(R.r0, acc);
+        ay = pf_vec3_dot(R.r1, acc);
+    }
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     if (pf_robust_acc_dist(c, n2a, s->g2)) {
         s->flags |= PF_ROBUST_ACC_DIST;
@@ -602,8 +647,15 @@ pf_status_t pf_robust_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
 
 pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
 {
+    pf_status_t st;
     PF_ASSERT(f != 0);
-    return pf_att_set_quat(q, &f->state.q, &f->state.flags);
+    st = pf_att_set_quat(q, &f->state.q, &f->state.flags);
+    if (st == PF_OK) {
+        /* read back as set: the bias as the last sample, a modelled rate
+         * of 0 */
+        f->state.gyr = f->state.bias;
+    }
+    return st;
 }
 
 pf_vec3_t pf_robust_lin_acc(const pf_robust_t *f, pf_vec3_t acc)

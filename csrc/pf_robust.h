@@ -122,6 +122,18 @@ typedef struct {
                                 this long a window (it then follows slow drift); 0 = off */
     float tau_bias_motion_s; /* time constant of the bias learning in motion; 0 = off */
     float bias_clip_rad_s;   /* |bias| limit per axis, >= 0 */
+    float sensor_delay_s;    /* how the gyro samples, >= 0. Above 0: its samples are point
+                                samples of the rate, lagging the motion by this long (the
+                                group delay of its low-pass filter), the accelerometer's
+                                taken at the same time. The step then turns the
+                                accelerometer to the state's time (dt / 2 ahead of the
+                                sample) and the attitude read out (pf_robust_quat_out) is
+                                predicted ahead by this less dt / 2 (0 when that is not
+                                positive). 0: its samples are mean rates over each period
+                                and the accelerometer's at the period's end (an
+                                integrating gyro, an ideal simulator): neither. Default:
+                                the MPU6050 at DLPF_CFG 3 (pf_mpu6050_gyro_delay_s,
+                                pf_sensors.h), the example firmware's setting */
     float gyr_range_rad_s;   /* the gyro's full scale, finite and > 0: an axis within 3 %
                                 of it (the MPU6050's sensitivity tolerance, so also after
                                 a gain calibration) is taken as at its rail
@@ -134,13 +146,16 @@ typedef struct {
       .mag_reject_max_s = 5.0f,  .mag_new_s = 20.0f, .rest_gyr_rad_s = 0.0349066f,        \
       .rest_acc = 0.05f, .rest_min_s = 1.5f, .tau_bias_rest_s = 10.0f,                    \
       .tau_bias_motion_s = 30.0f, .bias_clip_rad_s = 0.0872665f,                          \
-      .gyr_range_rad_s = 34.906586f }
+      .sensor_delay_s = 0.0048f, .gyr_range_rad_s = 34.906586f }
 
 /* Derived once by pf_robust_init from dt and the params. "Per tick"
  * coefficients belong to the slow supervisor (field reference, rest
  * detection, gyro model), which runs every PF_ROBUST_SLOW-th sample. */
 typedef struct {
     float half_dt_s;      /* dt / 2 */
+    float delay_half_s;   /* sensor_delay_s / 2, +0 for 0: not +0, point samples (the
+                             accelerometer turned to the state's time), and the read-out
+                             predicts by twice (this - dt / 4) when that is positive */
     float b_lp;           /* earth-frame acceleration low-pass, per sample */
     float k_acc;          /* inclination feedback gain, 1/s */
     float k_mag;          /* heading feedback gain, 1/s */
@@ -172,6 +187,8 @@ typedef struct {
     pf_quat_t q;        /* attitude, body to earth, unit */
     pf_vec3_t bias;     /* gyro bias estimate, rad/s, body frame */
     pf_vec3_t corr;     /* correction rate for the next step, rad/s, body frame */
+    pf_vec3_t gyr;      /* the last finite gyro sample, rad/s (the bias after
+                           pf_robust_set_quat): the read-out's prediction */
     pf_vec3_t acc_tick; /* accelerometer: the last bias tick's sample, at rest-like ticks
                            their mean (the rest test and the rest start's tilt) */
     pf_quat_t q_lp;     /* attitude low-passed per tick at half the loop gain, not
@@ -200,6 +217,8 @@ typedef struct {
     float rest_n;       /* rest bias averaging: ticks averaged, forgotten in motion */
     float head_n;       /* field ticks since the fast start set the heading (saturating
                            once 1 / t is below k_mag) */
+    float start_t;      /* time since the fast start set the tilt, s, while the tilt
+                           loop's start-up speed-up runs (pf_robust_tick.c); 1e30 after */
     float k_head;       /* heading gain before the supervisor's cut: max(k_mag, 1 / t),
                            t the time since the fast start, 1/s; while the correction
                            runs at half gain (PF_ROBUST_HEAD_HALF), divided by mag_dev2
@@ -278,6 +297,21 @@ pf_status_t pf_robust_fx_update_dt(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_
 /* Sets the attitude (normalised) and marks it initialised; PF_E_PARAM for a
  * zero or non-finite q (ignored). */
 pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q);
+
+/* The attitude to report: the state's attitude predicted ahead by the
+ * sensor's delay less dt / 2 (the init's dt, also after a step with its
+ * own), q (x) [1, w lead / 2] normalised, w the last finite gyro sample
+ * through the gyro model (bias removed, times 1 - scale). A gyro step takes
+ * each sample as the rate over the whole period before it, so the state
+ * runs dt / 2 ahead of a sample that lags the motion by sensor_delay_s
+ * (pf_robust_params_t); the prediction removes the rest. The state's
+ * attitude itself when the prediction time is not positive. */
+pf_quat_t pf_robust_quat_out(const pf_robust_t *f);
+
+/* pf_robust_quat_out with integer internals (pf_robust_fx.c): a rate or
+ * prediction time outside the integer step's envelope runs
+ * pf_robust_quat_out itself. */
+pf_quat_t pf_robust_fx_quat_out(const pf_robust_t *f);
 
 /* Earth-frame linear acceleration of the accelerometer sample acc at the
  * current attitude: R(q) acc less [0, 0, |g|], in acc's unit, with |g| the

@@ -202,6 +202,48 @@ static pf_vec3_t pf_fxv_out(pf_fxv_t v, int32_t q)
     return pf_vec3(pf_fx_to_float(v.x, q), pf_fx_to_float(v.y, q), pf_fx_to_float(v.z, q));
 }
 
+/* u v - x y for Q(qa) u, x and Q30 v, y below 2^29 (a component of a x h):
+ * from the high word of the Q(qa + 30) sum, Q(qa - 2), so four units of a,
+ * far below the term itself (|h| |a|); one multiply-accumulate on v and -y. */
+static int32_t pf_fx_turn(int32_t u, int32_t v, int32_t x, int32_t y)
+{
+    return pf_fx_s32((uint32_t)((uint64_t)(pf_fx_mul(u, v) + pf_fx_mul(x, -y)) >> 32) << 2);
+}
+
+pf_quat_t pf_robust_fx_quat_out(const pf_robust_t *f)
+{
+    const pf_robust_state_t *s = &f->state;
+    pf_fxv_t g, b;
+    int32_t sc, md, hx, hy, hz;
+    uint32_t sh;
+    PF_ASSERT(f != 0);
+    float lead_half = f->coef.delay_half_s - 0.5f * f->coef.half_dt_s;
+    if (!(lead_half > 0.0f)) {
+        return s->q; /* as pf_robust_quat_out */
+    }
+    /* pf_robust_quat_out in integers: the step's gyro model in Q24 and its
+     * increment over the prediction time (pf_fx_half with lead / 2 for dt /
+     * 2); outside that envelope the float read-out. */
+    if (!(pf_fx_rate_in(s->gyr, &g) && pf_fx_rate_in(s->bias, &b) &&
+          pf_fx_in(s->scale, 30, 27, &sc) && pf_fx_half_dt(lead_half, &md, &sh))) {
+        return pf_robust_quat_out(f);
+    }
+    {
+        int64_t wx = (int64_t)g.x - b.x, wy = (int64_t)g.y - b.y, wz = (int64_t)g.z - b.z;
+        wx -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wx));
+        wy -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wy));
+        wz -= pf_fx_q30(pf_fx_mul(sc, (int32_t)wz));
+        /* |g - b| < 2^31 and |scale| < 2^-3: w (1 - scale) < 2^31.2, and
+         * pf_fx_half takes rates below 3 2^30 */
+        if (!(pf_fx_half(wx, md, sh, &hx) && pf_fx_half(wy, md, sh, &hy) &&
+              pf_fx_half(wz, md, sh, &hz))) {
+            return pf_robust_quat_out(f);
+        }
+    }
+    return pf_fxq_to_float(
+        pf_fxq_normalize(pf_fxq_mul(pf_fxq_from_float(s->q), pf_fxq(PF_FX_ONE, hx, hy, hz))));
+}
+
 pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
                                 pf_vec3_t mag, int use_mag)
 {
@@ -222,6 +264,7 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     if (!pf_vec3_isfinite(gyr_rad_s)) {
         return PF_E_GYR;
     }
+    s->gyr = gyr_rad_s;
     pf_robust_gyr_sat(f, gyr_rad_s); /* as pf_robust.c (idempotent if it falls back) */
     /* ---- into integers; anything outside the envelope: the float step ---- */
     if ((~s->flags & started) != 0u || (use_mag && (~s->flags & headed) != 0u)) {
@@ -322,8 +365,19 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* inclination: the earth-frame horizontal acceleration, low-passed */
-    ax = pf_fx_row_dot(r0, a);
-    ay = pf_fx_row_dot(r1, a);
+    {
+        /* point samples: the accelerometer turned to the state's time, a +
+         * a x h as pf_robust.c (a x 0 = 0 otherwise: the increment masked,
+         * no branch; the mask all ones for the bits of a positive
+         * delay_half_s, 0 for +0) */
+        uint32_t pm = ((pf_float_bits(c->delay_half_s) - 1u) >> 31) - 1u;
+        int32_t tx = pf_fx_s32((uint32_t)hx & pm), ty = pf_fx_s32((uint32_t)hy & pm),
+                tz = pf_fx_s32((uint32_t)hz & pm);
+        pf_fxv_t ac = pf_fxv(a.x + pf_fx_turn(a.y, tz, a.z, ty), a.y + pf_fx_turn(a.z, tx, a.x, tz),
+                             a.z + pf_fx_turn(a.x, ty, a.y, tx));
+        ax = pf_fx_row_dot(r0, ac);
+        ay = pf_fx_row_dot(r1, ac);
+    }
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     {
         float n2a = pf_fx_u64_out(n2, 2 * qa);

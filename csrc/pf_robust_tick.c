@@ -320,6 +320,21 @@ static float pf_robust_boost(pf_robust_t *f, pf_vec3_t acc, float w2)
     if (s->acc_dev < PF_ACC_DEV_NOISE * s->acc_noise && x >= 0.0f) {
         beta = (x < PF_BOOST_MAX * PF_BOOST_MAX - 1.0f) ? pf_sqrtf(1.0f + x) : PF_BOOST_MAX;
     }
+    if (s->start_t < 1.0e29f) {
+        /* After the fast start took the tilt from one sample, the loop
+         * runs at least at the rate 1 / t, t the time since: the running
+         * mean of the samples so far, until that is slower than k_acc;
+         * only on ticks whose |a| is within rest_acc of |g| (a linear
+         * acceleration is not averaged in faster). */
+        float bs;
+        s->start_t += pf_tick_s(c);
+        bs = 1.0f / (s->start_t * c->k_acc);
+        if (bs < 1.0f) {
+            s->start_t = 1.0e30f;
+        } else if (bs > beta && dv < 2.0f * c->rest_acc) {
+            beta = (bs < PF_BOOST_MAX) ? bs : PF_BOOST_MAX;
+        }
+    }
     s->beta = beta;
     s->k_acc_w = c->k_acc * beta;
     s->b_w = pf_robust_b(c, s);

@@ -46,15 +46,18 @@ extern "C" {
  * times the rate, which the inclination loop holds at that error over its
  * gain: the gain is raised to sqrt(k_acc^2 + (PF_GYR_SCALE_TOL |w| /
  * PF_BOOST_TILT_RAD)^2), so that it keeps that tilt within
- * PF_BOOST_TILT_RAD (1 deg), at most PF_BOOST_MAX times (tau_acc / 8: at
- * the default 0.4 s, about the paper's own time constant at 200 Hz); the
+ * PF_BOOST_TILT_RAD, at most PF_BOOST_MAX times (tau_acc / 8: at the
+ * default 0.4 s, about the paper's own time constant at 200 Hz); the
  * heading loop is sped up by the same factor. Only while |a| has stayed as
  * close to |g| as at rest (its deviation, low-passed over PF_ACC_DEV_TAU_S,
  * within PF_ACC_DEV_NOISE times the one measured at rest): with linear
  * acceleration, as when a body is moved by hand, the accelerometer is no
- * better a reference for being sampled faster. */
+ * better a reference for being sampled faster. PF_BOOST_TILT_RAD is half
+ * a degree: on the simulated MPU6050 with the data sheet's spreads and no
+ * gyro scale calibration, the loop then holds the tilt in a turn about as
+ * the paper's correction does (the demo's dynamic rows). */
 #define PF_GYR_SCALE_TOL 0.03f
-#define PF_BOOST_TILT_RAD 0.0174533f
+#define PF_BOOST_TILT_RAD 0.00872665f
 #define PF_BOOST_MAX 8.0f
 /* The size of a magnetic disturbance (state mag_dev2): the field's
  * deviation from its reference over the rejection threshold, squared, and

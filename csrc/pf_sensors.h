@@ -128,6 +128,22 @@ PF_INLINE float pf_mpu6050_accel_lsb_per_g(pf_mpu6050_accel_fs_t accel_fs)
     return (unsigned)accel_fs < 4u ? k[(unsigned)accel_fs] : 0.0f;
 }
 
+/* Group delay in s of the digital low-pass filter for CONFIG DLPF_CFG
+ * 0..6 (data sheet, register 26): how long the gyro's and the
+ * accelerometer's samples lag the motion; 0 outside 0..6 (7 is reserved).
+ * The robust mode's sensor_delay_s (pf_robust.h) takes the gyro's. */
+PF_INLINE float pf_mpu6050_gyro_delay_s(uint32_t dlpf_cfg)
+{
+    static const float k[7] = {0.00098f, 0.0019f, 0.0028f, 0.0048f, 0.0083f, 0.0134f, 0.0186f};
+    return dlpf_cfg < 7u ? k[dlpf_cfg] : 0.0f;
+}
+
+PF_INLINE float pf_mpu6050_accel_delay_s(uint32_t dlpf_cfg)
+{
+    static const float k[7] = {0.0f, 0.002f, 0.003f, 0.0049f, 0.0085f, 0.0138f, 0.019f};
+    return dlpf_cfg < 7u ? k[dlpf_cfg] : 0.0f;
+}
+
 /* Sets the coefficients for the given full-scale settings. Returns PF_OK, or
  * PF_E_SENSOR_PARAM for a setting outside 0..3 (s then holds the +-250 deg/s
  * and +-2 g coefficients, so it never holds garbage). */

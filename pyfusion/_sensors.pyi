@@ -37,6 +37,8 @@ MPU6050_GYRO_LSB_PER_DPS: Tuple[float, ...]
 MPU6050_ACCEL_LSB_PER_G: Tuple[float, ...]
 HMC5883L_LSB_PER_GAUSS: Tuple[float, ...]
 HMC5883L_RATES_HZ: Tuple[float, ...]
+MPU6050_GYRO_DELAY_S: Tuple[float, ...]
+MPU6050_ACCEL_DELAY_S: Tuple[float, ...]
 QMC5883L_LSB_PER_GAUSS: Tuple[float, ...]
 QMC5883L_RATES_HZ: Tuple[float, ...]
 

@@ -169,9 +169,19 @@ class Fusion:
         longest window the rest bias estimate averages over, s, and
         ``tau_bias_motion_s`` (30) the time constant of learning in motion
         (bias and scale), s (0 = off); ``bias_clip_rad_s`` (5 deg/s) bias
-        limit; ``gyr_range_rad_s`` (2000 deg/s, the MPU6050's widest range)
-        the gyro's full scale: an axis within 3 % of it is taken as at its
-        rail (:attr:`gyr_saturated`; no bias learning then).
+        limit; ``sensor_delay_s`` (4.8 ms, the MPU6050's gyro at
+        DLPF_CFG 3, :data:`pyfusion.sensors.MPU6050_GYRO_DELAY_S`) how the
+        gyro samples: above 0, point samples of the rate lagging the motion
+        by this long, the accelerometer's taken with them. The gyro step
+        runs half a sample period ahead of such samples, so the step turns
+        the accelerometer to the state's time, and the attitude reported is
+        predicted ahead by this less half a period (nothing when that is
+        not positive; :attr:`quat_state` is the state's attitude). 0: the
+        samples are mean rates over each period (an integrating gyro, an
+        ideal simulator), neither; ``gyr_range_rad_s`` (2000 deg/s, the
+        MPU6050's widest range) the gyro's full scale: an axis within 3 %
+        of it is taken as at its rail (:attr:`gyr_saturated`; no bias
+        learning then).
 
     Notes
     -----
@@ -358,8 +368,17 @@ class Fusion:
 
     @property
     def quat(self) -> NDArray[np.float64]:
-        """Current attitude [w, x, y, z], body to earth, float64 copy."""
+        """Current attitude [w, x, y, z], body to earth, float64 copy; in the
+        robust mode predicted ahead by ``sensor_delay_s`` less half a sample
+        period, as every output of the filter is."""
         return np.array(self._core.quat(), dtype=np.float64)
+
+    @property
+    def quat_state(self) -> NDArray[np.float64]:
+        """The filter state's attitude [w, x, y, z], not predicted (equal to
+        :attr:`quat` in the paper mode and with ``sensor_delay_s`` at most
+        half a sample period)."""
+        return np.array(self._core.quat_state(), dtype=np.float64)
 
     @property
     def initialised(self) -> bool:

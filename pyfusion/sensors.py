@@ -35,6 +35,8 @@ from . import _sensors
 __all__ = [
     "SensorStatus",
     "MPU6050_GYRO_LSB_PER_DPS",
+    "MPU6050_GYRO_DELAY_S",
+    "MPU6050_ACCEL_DELAY_S",
     "MPU6050_ACCEL_LSB_PER_G",
     "HMC5883L_LSB_PER_GAUSS",
     "HMC5883L_RATES_HZ",
@@ -65,6 +67,11 @@ MPU6050_GYRO_LSB_PER_DPS: Tuple[float, ...] = _datasheet(_sensors.MPU6050_GYRO_L
 MPU6050_ACCEL_LSB_PER_G: Tuple[float, ...] = _datasheet(_sensors.MPU6050_ACCEL_LSB_PER_G)
 #: LSB per gauss for HMC5883L config register B gain 0..7.
 HMC5883L_LSB_PER_GAUSS: Tuple[float, ...] = _datasheet(_sensors.HMC5883L_LSB_PER_GAUSS)
+#: Group delay in s of the MPU6050's digital low-pass filter, CONFIG DLPF_CFG
+#: 0..6: the gyro's, and the accelerometer's (how long each sample lags the
+#: motion). The robust mode's ``sensor_delay_s`` defaults to the gyro's at 3.
+MPU6050_GYRO_DELAY_S: Tuple[float, ...] = _datasheet(_sensors.MPU6050_GYRO_DELAY_S)
+MPU6050_ACCEL_DELAY_S: Tuple[float, ...] = _datasheet(_sensors.MPU6050_ACCEL_DELAY_S)
 #: HMC5883L continuous-mode output rates, config register A bits 4:2 = 0..6.
 HMC5883L_RATES_HZ: Tuple[float, ...] = _datasheet(_sensors.HMC5883L_RATES_HZ)
 #: LSB per gauss for QMC5883L CONTROL_1 RNG 0..1 (+-2 / +-8 gauss).

@@ -34,10 +34,13 @@ random piecewise-constant rotations (:func:`random_rotation`), disturbances
 calibration takes (:func:`acc_rest_counts`, :func:`mag_rest_counts`,
 :func:`gyro_rest_counts`).
 
-Not modelled: the MPU6050's digital low-pass filter (its bandwidth and up to
-19 ms of delay; the noise here is white up to the Nyquist frequency with the
-data sheet's density, so averages over more than a few samples, which is what
-the filter sees at small alpha, have the right statistics), nonlinearity,
+The MPU6050's digital low-pass filter is modelled by its group delay only
+(``Mpu6050Config.dlpf_cfg``, the data sheet's delays, 4.8 ms for the gyro at
+the default DLPF_CFG 3): each sample reads the motion that long before its
+time. Not modelled: its bandwidth (the noise here is white up to the Nyquist
+frequency with the data sheet's density, so averages over more than a few
+samples, which is what the filter sees at small alpha, have the right
+statistics), nonlinearity,
 temperature dependence, and the HMC5883L's first-reading-after-gain-change.
 """
 from __future__ import annotations
@@ -50,8 +53,8 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .sensors import (HMC5883L_LSB_PER_GAUSS, MPU6050_ACCEL_LSB_PER_G,
-                      MPU6050_GYRO_LSB_PER_DPS, QMC5883L_LSB_PER_GAUSS, QMC5883L_RATES_HZ)
+from .sensors import (HMC5883L_LSB_PER_GAUSS, MPU6050_ACCEL_DELAY_S, MPU6050_ACCEL_LSB_PER_G,
+                      MPU6050_GYRO_DELAY_S, MPU6050_GYRO_LSB_PER_DPS, QMC5883L_LSB_PER_GAUSS, QMC5883L_RATES_HZ)
 
 __all__ = [
     "G_M_S2",
@@ -230,6 +233,22 @@ class Trajectory:
         prev = np.where((k - 1)[..., None] >= 0, self.quat[np.maximum(k - 1, 0)], self.q_start)
         tau = t - (k - 1) / self.rate_hz  # time since t[k-1]
         return quat_mul(prev, quat_exp(self.gyr_rad_s[k] * tau[..., None]))
+
+    def rate_at(self, t_s: ArrayLike) -> Array:
+        """Body rate (..., 3) rad/s at the times t_s, averaged over one
+        sample period centred there: what a sensor whose low-pass filter
+        lags the motion by d reads at t_s + d."""
+        t = np.asarray(t_s, dtype=np.float64)
+        h = 0.5 * self.dt_s
+        return quat_log(quat_mul(quat_conj(self.quat_at(t - h)), self.quat_at(t + h))) / self.dt_s
+
+    def specific_force_at(self, t_s: ArrayLike) -> Array:
+        """What an ideal accelerometer reads at the times t_s (N,), m/s^2:
+        R(t)^T (a_lin(t) + g up), the linear acceleration interpolated
+        between samples."""
+        t = np.asarray(t_s, dtype=np.float64)
+        a = np.stack([np.interp(t, self.t_s, self.acc_lin_m_s2[:, i]) for i in range(3)], axis=-1)
+        return _rotate_inv(self.quat_at(t), a + np.array([0.0, 0.0, G_M_S2]))
 
     @classmethod
     def from_body_rate(cls, rate_hz: float, gyr_rad_s: ArrayLike, q_start: Optional[ArrayLike] = None,
@@ -661,11 +680,15 @@ class Mpu6050Config:
     acc_scale_err: float = 0.01
     acc_cross_axis: float = 0.005
     temp_degc: float = 25.0
+    # CONFIG DLPF_CFG: its group delay (sensors.MPU6050_GYRO_DELAY_S,
+    # MPU6050_ACCEL_DELAY_S) delays the samples; 3 is the example
+    # firmware's setting; None: no delay
+    dlpf_cfg: Optional[int] = 3
 
     @classmethod
     def ideal(cls, **kw: Any) -> Mpu6050Config:
-        """No errors but quantisation and saturation."""
-        base: Dict[str, Any] = dict(gyro_noise_dps_rthz=0.0, gyro_bias_instability_dph=0.0,
+        """No errors but quantisation and saturation, and no low-pass delay."""
+        base: Dict[str, Any] = dict(dlpf_cfg=None, gyro_noise_dps_rthz=0.0, gyro_bias_instability_dph=0.0,
                     gyro_turn_on_bias_dps=0.0, gyro_scale_err=0.0, gyro_cross_axis=0.0,
                     gyro_g_sens_dps_per_g=0.0, acc_noise_ug_rthz=0.0, acc_bias_mg=(0.0, 0.0, 0.0),
                     acc_scale_err=0.0, acc_cross_axis=0.0)
@@ -866,9 +889,18 @@ def simulate(traj: Trajectory, imu: Optional[Mpu6050Config] = None,
     sig_gm = gm_sigma_from_bias_instability(imu.gyro_bias_instability_dph / 3600.0 * DEG,
                                             imu.gyro_bias_corr_s)
     b_gm = _gauss_markov(rng, n, dt, imu.gyro_bias_corr_s, sig_gm)
-    f_body = traj.specific_force_body()
+    if imu.dlpf_cfg is None:
+        f_body = traj.specific_force_body()
+        w_body = traj.gyr_rad_s
+    else:
+        # the low-pass filter's group delay: each sample reads the motion
+        # that long before its time (its bandwidth is not modelled)
+        if imu.dlpf_cfg not in range(len(MPU6050_GYRO_DELAY_S)):
+            raise ValueError(f"dlpf_cfg: must be None or 0..6, got {imu.dlpf_cfg!r}")
+        f_body = traj.specific_force_at(traj.t_s - MPU6050_ACCEL_DELAY_S[imu.dlpf_cfg])
+        w_body = traj.rate_at(traj.t_s - MPU6050_GYRO_DELAY_S[imu.dlpf_cfg])
     g_sens = imu.gyro_g_sens_dps_per_g * DEG / G_M_S2 * f_body
-    gyr = (traj.gyr_rad_s @ gyro_m.T + b_on + b_gm + g_sens
+    gyr = (w_body @ gyro_m.T + b_on + b_gm + g_sens
            + rng.standard_normal((n, 3)) * imu.gyro_noise_dps_rthz * DEG * math.sqrt(fs))
     acc = (f_body @ acc_m.T + acc_b
            + rng.standard_normal((n, 3)) * imu.acc_noise_ug_rthz * 1e-6 * G_M_S2 * math.sqrt(fs))

@@ -424,9 +424,19 @@ cdef class FusionCore:
     # ---- state --------------------------------------------------------------
 
     def quat(self):
+        """The attitude reported (pf_fusion_quat: the robust mode's predicted
+        ahead by the gyro's delay)."""
         cdef pf_quat_t q
         self._lock()
         q = pf_fusion_quat(&self.f)
+        self._unlock()
+        return (q.w, q.x, q.y, q.z)
+
+    def quat_state(self):
+        """The filter state's attitude (pf_fusion_quat_state), not predicted."""
+        cdef pf_quat_t q
+        self._lock()
+        q = pf_fusion_quat_state(&self.f)
         self._unlock()
         return (q.w, q.x, q.y, q.z)
 

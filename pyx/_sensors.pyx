@@ -76,6 +76,8 @@ MPU6050_ACCEL_LSB_PER_G = tuple(
 HMC5883L_LSB_PER_GAUSS = tuple(
     float(pf_hmc5883l_lsb_per_gauss(<pf_hmc5883l_gain_t>i)) for i in range(8))
 HMC5883L_RATES_HZ = tuple(float(pf_hmc5883l_rate_hz(<pf_hmc5883l_rate_t>i)) for i in range(7))
+MPU6050_GYRO_DELAY_S = tuple(float(pf_mpu6050_gyro_delay_s(i)) for i in range(7))
+MPU6050_ACCEL_DELAY_S = tuple(float(pf_mpu6050_accel_delay_s(i)) for i in range(7))
 QMC5883L_LSB_PER_GAUSS = tuple(
     float(pf_qmc5883l_lsb_per_gauss(<pf_qmc5883l_range_t>i)) for i in range(2))
 QMC5883L_RATES_HZ = tuple(float(pf_qmc5883l_rate_hz(<pf_qmc5883l_rate_t>i)) for i in range(4))

@@ -46,6 +46,7 @@ cdef extern from "pf_fusion.h" nogil:
                                    const float *acc, const float *mag, const uint8_t *mag_new,
                                    const float *dt_s, float *q_out, int8_t *status_out)
     pf_quat_t pf_fusion_quat(const pf_fusion_t *f)
+    pf_quat_t pf_fusion_quat_state(const pf_fusion_t *f)
     uint32_t pf_fusion_flags(const pf_fusion_t *f)
     pf_vec3_t pf_fusion_bias(const pf_fusion_t *f)
     pf_status_t pf_fusion_set_quat(pf_fusion_t *f, pf_quat_t q)

@@ -28,9 +28,11 @@ cdef extern from "pf_robust.h" nogil:
         float tau_bias_rest_s
         float tau_bias_motion_s
         float bias_clip_rad_s
+        float sensor_delay_s
         float gyr_range_rad_s
     ctypedef struct pf_robust_coef_t:
         float half_dt_s
+        float delay_half_s
         float b_lp
         float k_acc
         float k_mag
@@ -55,6 +57,7 @@ cdef extern from "pf_robust.h" nogil:
         pf_quat_t q
         pf_vec3_t bias
         pf_vec3_t corr
+        pf_vec3_t gyr
         pf_vec3_t acc_tick
         pf_quat_t q_lp
         float lpx
@@ -80,6 +83,7 @@ cdef extern from "pf_robust.h" nogil:
         float delay_pow
         float rest_n
         float head_n
+        float start_t
         float k_head
         uint32_t flags
         uint16_t n_mag_ok
@@ -105,3 +109,4 @@ cdef extern from "pf_robust.h" nogil:
                                        pf_vec3_t mag, int use_mag, float dt_s)
     pf_status_t pf_robust_set_quat(pf_robust_t *f, pf_quat_t q)
     pf_vec3_t pf_robust_lin_acc(const pf_robust_t *f, pf_vec3_t acc)
+    pf_quat_t pf_robust_quat_out(const pf_robust_t *f)

@@ -111,6 +111,8 @@ cdef extern from "pf_sensors.h" nogil:
     ctypedef pf_mag_sample_t pf_hmc5883l_sample_t
     float pf_hmc5883l_lsb_per_gauss(pf_hmc5883l_gain_t gain)
     float pf_hmc5883l_rate_hz(pf_hmc5883l_rate_t rate)
+    float pf_mpu6050_gyro_delay_s(uint32_t dlpf_cfg)
+    float pf_mpu6050_accel_delay_s(uint32_t dlpf_cfg)
     pf_status_t pf_hmc5883l_scale_init(pf_hmc5883l_scale_t *s, pf_hmc5883l_gain_t gain)
     pf_status_t pf_hmc5883l_parse(const uint8_t *buf, const pf_hmc5883l_scale_t *s,
                                   pf_hmc5883l_sample_t *out)

@@ -42,6 +42,7 @@ def rows(a, width):
 class Script:
     def __init__(self):
         self.lines, self.expect = [], []
+        self.readouts = []  # indices in expect of the fout lines (readout_errors)
 
     def add(self, cmd, *out):
         self.lines.append(cmd)
@@ -53,12 +54,39 @@ def quats(rng, n):
     return (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32)
 
 
-def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
+def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None, _fusion_other=None):
     """The script (commands and the expected output lines) from the
     extensions `_fusion` (a build of the fusion module), `_calib` and
-    `_calib_imu` (default: the package's)."""
+    `_calib_imu` (default: the package's). `_fusion_other`: the fusion
+    module's other build (float for a PF_FIXED=1 one, and the reverse) with
+    the same arithmetic otherwise, for the read-out that `_fusion` does not
+    report (default: the package's)."""
     rng = np.random.default_rng(8)
     s = Script()
+    if _fusion_other is None:
+        _fusion_other = importlib.import_module(
+            "pyfusion._fusion" if _fusion.FIXED_BUILD else "pyfusion._fusion_fx")
+    assert bool(_fusion_other.FIXED_BUILD) != bool(_fusion.FIXED_BUILD)
+    readers = {bool(m.FIXED_BUILD): m for m in (_fusion, _fusion_other)}
+
+    def fout(core, args):
+        """The fout line of `core` (a FusionCore made with `args`): its state's
+        and its reported attitude; in the robust mode then each build's
+        read-out of that state (pf_robust_quat_out, pf_robust_fx_quat_out:
+        the reported attitude of a core of that build given the state's
+        bytes) and the state and coefficients they read."""
+        out = [hxs(core.quat_state()), hxs(core.quat())]
+        if core.mode == _fusion.MODE_ROBUST:
+            state = core.state_bytes()
+            for fixed in (False, True):
+                twin = readers[fixed].FusionCore(*args[:4], **args[4])
+                twin.set_state_bytes(state)
+                out.append(hxs(twin.quat()))
+            rs, rc = core.robust_state, core.robust_coef
+            out += [hxs([rs["gyr"][k] for k in "xyz"]), hxs([rs["bias"][k] for k in "xyz"]),
+                    hx(rs["scale"]), hx(rc["delay_half_s"]), hx(rc["half_dt_s"])]
+        s.readouts.append(len(s.expect))
+        s.add("fout", *out)
 
     # pf_rsqrtf, pf_atan2f
     x = np.concatenate([EDGE, [4.0, 0.25, 3.9999998, 1.0000001, -2.0],
@@ -219,13 +247,17 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
     for mode in (_fusion.MODE_PAPER, _fusion.MODE_ROBUST):
         for al, inc in ((0.02, NAN), (0.01, 1.0017)):
             core = _fusion.FusionCore(0.005, al, inc, mode=mode)
+            args = (0.005, al, inc, mode, {})
             s.add(f"finit {hx(0.005)} {hx(al)} {hx(inc)} {mode}", core.init_status, hxs(core.quat()))
+            fout(core, args)
             for k in range(n):
                 gk, ak, mk = imu.gyr_rad_s[k], imu.acc_m_s2[k], mg[k]
                 if k % 97 == 50:
                     for gb, ab, mb in bad:
                         st = core.update(*rows(gb, 3)[0], *rows(ab, 3)[0], *rows(mb, 3)[0])
                         s.add(f"fupd {hxs(gb)} {hxs(ab)} {hxs(mb)}", st, hxs(core.quat()))
+                        if k == 50:
+                            fout(core, args)
                 if rec.mag_new[k]:
                     st = core.update(*gk, *ak, *mk)
                     s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
@@ -235,11 +267,13 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
                 if k % 50 == 0:
                     s.add("fbias", hxs(core.bias))
                     s.add("fflags", core.flags)
+                    fout(core, args)
                 if k == n // 2:
                     for qs in ([0, 0, 0, 0], [NAN, 0, 0, 0], [1e-30, 0, 0, 0], [0.5, 0.5, 0.5, 0.5],
                                [3e38, 3e38, 0, 0]):
                         st = core.set_quat(*rows(qs, 4)[0])
                         s.add(f"fset {hxs(qs)}", st, hxs(core.quat()))
+                        fout(core, args)
             for use in (0, 1, 2):
                 sl = slice(use * 100, use * 100 + 100)
                 g_b, a_b = rows(imu.gyr_rad_s[sl], 3), rows(imu.acc_m_s2[sl], 3)
@@ -293,6 +327,36 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
             s.lines.append(f"fbatchx {nb} 2")
             s.lines.extend(f"row {hxs(g_b[i])} {hxs(a_b[i])} {hxs(m_b[i])} {new[i]}" for i in range(nb))
             s.expect.extend(f"{so[i]} {hxs(qo[i])} {fo[i]} {hxs(bo[i])} {hxs(lo[i])}" for i in range(nb))
+            fout(core, args)
+
+    # the robust mode's read-out prediction over sensor_delay_s: none (0, -0,
+    # and dt / 2, where the prediction time is 0), just above that, the
+    # default and the longest DLPF delay, long ones (the increment cut to
+    # unit length, the integer read-out's envelope left), refused ones (the
+    # defaults); each over samples of the recording, a fast turn, a huge
+    # and a NaN gyro sample, and a set attitude
+    for d in (0.0, -0.0, 0.0025, 0.0026, 0.0048, 0.0186, 1.0, 1e30, NAN, INF, -0.001):
+        mode = _fusion.MODE_ROBUST
+        args = (0.005, 0.02, NAN, mode, {"sensor_delay_s": float(F32(d))})
+        core = _fusion.FusionCore(*args[:4], **args[4])
+        s.add(f"finitd {hx(0.005)} {hx(d)} {mode}", core.init_status, hxs(core.quat()))
+        fout(core, args)
+        extra = {40: [25.0, -20.0, 30.0], 41: [1e30, -1e30, 1e30], 42: [NAN, 0.0, 0.0]}
+        for k in range(60):
+            gk, ak, mk = imu.gyr_rad_s[k], imu.acc_m_s2[k], mg[k]
+            if k in extra:
+                gk = rows(extra[k], 3)[0]
+            if rec.mag_new[k]:
+                st = core.update(*gk, *ak, *mk)
+                s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
+            else:
+                st = core.update_imu(*gk, *ak)
+                s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+            if k % 10 == 0 or k in extra:
+                fout(core, args)
+        st = core.set_quat(0.5, -0.5, 0.5, 0.5)
+        s.add(f"fset {hxs([0.5, -0.5, 0.5, 0.5])}", st, hxs(core.quat()))
+        fout(core, args)
 
     # sensors: random bursts, rails, overflow and range markers, every setting
     bursts = rng.integers(0, 256, (60, 14), dtype=np.uint8)
@@ -353,6 +417,12 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None):
               _sensors.QMC5883L_LSB_PER_GAUSS, _sensors.QMC5883L_RATES_HZ)
     for k in range(9):
         s.add(f"tables {k}", *(hx(t[k] if k < len(t) else 0.0) for t in tables))
+    # the DLPF group delays against the data sheet's table (DLPF_CFG 0..6;
+    # 7 is reserved and any other value none: 0)
+    from test_sensor_delay import DATASHEET_MS
+    for cfg in (0, 1, 2, 3, 4, 5, 6, 7, 8, 255, 2**31, 2**32 - 1):
+        acc_ms, gyr_ms = DATASHEET_MS.get(cfg, (0.0, 0.0))
+        s.add(f"delay {cfg}", hx(gyr_ms / 1e3), hx(acc_ms / 1e3))
     for v in (0x68, 0x69, 0, 255):
         s.add(f"mpuid {v}", _sensors.mpu6050_check_id(v))
     for ident in (b"H43", b"H44", b"\0\0\0"):
@@ -523,6 +593,65 @@ def imu_script(s, _calib_imu=None):
                         out += [hxs(res[part]["b"]), hxs(np.ravel(res[part]["m"]))]
                 s.add(f"isolve {args}", stt, *out, hx(q["rms_deg"]), hx(q["axis_coverage"]),
                       hx(q["condition"]), q["n_poses"], q["n_unsteady"], q["n_split"], q["iterations"])
+
+
+# The float read-out q (x) [1, h] / |q (x) [1, h]| in float32, per
+# component: h's roundings (gyr - bias, the scale, the prediction time:
+# relative, on |h| <= 1), the product's four on terms up to 2 in magnitude
+# (|q| = 1, |h| <= 1), the normalisation's 1 / sqrt (0.75 FLT_EPSILON) and
+# product: within eight roundings of values up to 2, 8 * 2 * 2^-24 = 2^-20.
+# The integer read-out: rates rounded to Q24 (2^-25 rad/s, times a
+# prediction time below 1 s), q and the product in Q30, the result rounded
+# to float once: within the same bound.
+READOUT_TOL = 2.0 ** -20
+
+
+def _f(tok):
+    return float(np.array(int(tok, 16), np.uint32).view(np.float32))
+
+
+def readout_errors(s, got):
+    """The fout lines of the program's output `got` (one line per expected
+    line of `s`) against the read-out's definition in float64 from the state
+    each line prints: the robust mode's q (x) [1, h] normalised, h = (gyr -
+    bias) (1 - scale) lead / 2 (cut to unit length beyond it), lead = 2
+    (delay_half_s - half_dt_s / 2), each read-out within READOUT_TOL per
+    component; when lead is not positive, and in the paper mode, the
+    state's q itself, bit for bit. Returns the failures, as text."""
+    errs = []
+    for i in s.readouts:
+        tok = got[i].split()
+        if tok[-1:] == ["DIRECT"]:
+            errs.append(f"line {i}: the accessors differ from the mode's struct: {got[i]}")
+            continue
+        v = np.array([_f(t) for t in tok])
+        if len(v) == 8:  # the paper mode: the state's attitude, unpredicted
+            if tok[4:8] != tok[0:4]:
+                errs.append(f"line {i}: paper read-out is not the state's q: {got[i]}")
+            continue
+        q, reported = v[0:4], tok[4:8]
+        outs = {"float": (v[8:12], tok[8:12]), "fixed": (v[12:16], tok[12:16])}
+        gyr, bias, scale, delay_half, half_dt = v[16:19], v[19:22], v[22], v[23], v[24]
+        if reported not in (tok[8:12], tok[12:16]):
+            errs.append(f"line {i}: pf_fusion_quat is neither read-out: {got[i]}")
+        lead_half = delay_half - 0.5 * half_dt
+        if not lead_half > 0.0:
+            for name, (_, t) in outs.items():
+                if t != tok[0:4]:
+                    errs.append(f"line {i}: {name} read-out with lead {2 * lead_half} is not q: {got[i]}")
+            continue
+        h = (gyr - bias) * (1.0 - scale) * lead_half
+        if h @ h > 1.0:
+            h = h / math.sqrt(h @ h)
+        w, x, y, z = q
+        want = np.array([w - (x * h[0] + y * h[1] + z * h[2]), x + (w * h[0] + y * h[2] - z * h[1]),
+                         y + (w * h[1] - x * h[2] + z * h[0]), z + (w * h[2] + x * h[1] - y * h[0])])
+        want /= np.linalg.norm(want)
+        for name, (qo, _) in outs.items():
+            err = np.abs(qo - want).max()
+            if not err <= READOUT_TOL:
+                errs.append(f"line {i}: {name} read-out {err:.3g} from the float64 one: {got[i]}")
+    return errs
 
 
 def extension_is_current():

@@ -18,8 +18,10 @@ float32: gyro-only step, with the heading still corrected by a valid field;
 field not finite or zero: E_MAG; no horizontal field: E_MAG_PARALLEL), the
 gyro rail flag, the gyro model (bias, scale), the increment clamp, the
 inclination loop (its low-pass, the slower rate while still, the lower gain
-at rest, the |a| flag), the heading correction with the field's age rotated
-out, the loops' speed-up for the rate, and the slow supervisor (the field
+at rest, the |a| flag, the accelerometer turned to the state's time for
+point samples), the heading correction with the field's age rotated out,
+the loops' speed-up for the rate and after the fast start, the reported
+attitude predicted ahead (``quat_out``), and the slow supervisor (the field
 tick on tick 0: the heading gain after a fast start, disturbance state
 machine, stuck sensor, the field's age; the bias tick on tick
 PF_ROBUST_SLOW / 2: the speed-up, rest test, rest averages, the tilt set at
@@ -74,7 +76,7 @@ SNAP_SIN2 = float(np.float32(3.0459e-4))    # PF_SNAP_SIN2, sin^2(1 deg)
 BOOST_MAX = 8.0                             # PF_BOOST_MAX
 GYR_SCALE_TOL = 0.03                        # PF_GYR_SCALE_TOL
 HEAD_GAIN_MAX = 48.0                        # PF_HEAD_GAIN_MAX
-BOOST_TILT_RAD = 0.0174533                  # PF_BOOST_TILT_RAD
+BOOST_TILT_RAD = 0.00872665                 # PF_BOOST_TILT_RAD
 ACC_DEV_TAU_S = 0.5                         # PF_ACC_DEV_TAU_S
 ACC_DEV_NOISE = 2.0                         # PF_ACC_DEV_NOISE
 MAG_DEV_TAU_S = 2.0                         # PF_MAG_DEV_TAU_S
@@ -411,6 +413,15 @@ def boost(s, c, acc, w2, mg):
     beta = 1.0
     if mg.lt(s["acc_dev"], ACC_DEV_NOISE * s["acc_noise"]) and x >= 0.0:
         beta = math.sqrt(1.0 + x) if mg.lt(x, BOOST_MAX * BOOST_MAX - 1.0) else BOOST_MAX
+    if s["start_t"] < 1.0e29:
+        # the start-up: at least the rate 1 / t since the fast start (the
+        # running mean), until that is below k_acc
+        s["start_t"] += t
+        bs = 1.0 / (s["start_t"] * c["k_acc"])
+        if mg.lt(bs, 1.0):
+            s["start_t"] = 1.0e30
+        elif bs > beta and mg.lt(dv, 2.0 * c["rest_acc"]):
+            beta = min(bs, BOOST_MAX)
     s["beta"] = beta
     s["k_acc_w"] = c["k_acc"] * beta
     s["b_w"] = min(c["b_lp"] * beta, 1.0)
@@ -486,7 +497,7 @@ def state_from_c(rs):
     """The C robust_state dict with its vectors and quaternions as lists of
     float64 (the attitude itself is passed to robust_step apart)."""
     s = {k: (float(v) if isinstance(v, float) else v) for k, v in rs.items()}
-    for k in ("bias", "corr", "acc_tick"):
+    for k in ("bias", "corr", "gyr", "acc_tick"):
         s[k] = _vec(rs[k])
     s["q_lp"] = _quat(rs["q_lp"])
     s.pop("q", None)
@@ -497,7 +508,8 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     """One pf_robust_update from the C state (q, robust_state `rs` as the
     C dict or as returned here, robust_coef `rc`, flags, half_dt_s).
 
-    Returns a dict: status, q (list [w, x, y, z]), rs (the new robust state,
+    Returns a dict: status, q (list [w, x, y, z]), q_out (the attitude
+    reported, pf_robust_quat_out: q predicted ahead), rs (the new robust state,
     vectors as lists), flags, margin (smallest relative distance of a
     threshold decision taken at this step; inf if none), slow_mag /
     slow_bias (whether the supervisor halves ran). Raises FastStart when
@@ -514,8 +526,10 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
                slow_bias=False)
 
     if not _finite(g):
-        out["status"] = E_GYR
+        # held, the reported attitude too: the last gyro sample is kept
+        out.update(status=E_GYR, q_out=quat_out(q, s, rc))
         return out
+    s["gyr"] = list(g)
     # pf_robust_gyr_sat: the rail test, 0.97 gyr_range_rad_s (coef gyr_sat)
     if any(not (abs(x) < f32_bits_to_float(c["gyr_sat"])) for x in g):
         flags = (flags | FLAG_GYR_SAT | FLAG_SAT_SEEN) & ~FLAG_REST
@@ -541,6 +555,9 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     # last step's correction added
     w = [g[i] - s["bias"][i] for i in range(3)]
     w = [x - s["scale"] * x for x in w]
+    h = [(w[i] + s["corr"][i]) * half_dt_s for i in range(3)]
+    if not (_dot(h, h) <= 1.0) or any(_overflows_f32(x) for x in h):
+        h = clamp_unit(h)  # as gyro_step
     q = gyro_step(q, [w[i] + s["corr"][i] for i in range(3)], half_dt_s)
     out["q"] = q
     if not acc_ok:
@@ -557,7 +574,8 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
             rate, flags, _, slow_mag = heading(s, c, flags, r0, r1, r2, m, w, mg)
             cz += rate
         s["corr"] = [r2[i] * cz for i in range(3)]
-        out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag)
+        out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag,
+                   q_out=quat_out(q, s, rc))
         return out
     r0, r1, r2 = rotation_rows(q)
     slow_mag = False
@@ -567,7 +585,14 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     s["tick"] = (s["tick"] + 1) % slow
 
     # inclination: the earth-frame horizontal acceleration, low-passed
-    ax, ay = _dot(r0, a), _dot(r1, a)
+    if c["delay_half_s"] != 0.0:
+        # point samples: the accelerometer turned to the state's time by the
+        # step's half increment, a + a x h
+        ah = _cross(a, h)
+        ac = [a[i] + ah[i] for i in range(3)]
+        ax, ay = _dot(r0, ac), _dot(r1, ac)
+    else:
+        ax, ay = _dot(r0, a), _dot(r1, a)
     flags &= ~FLAG_ACC_DIST
     if mg.gt(n2a, c["acc_hi"] * s["g2"]) or mg.lt(n2a, c["acc_lo"] * s["g2"]):
         flags |= FLAG_ACC_DIST
@@ -605,5 +630,19 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
                              ce[0] if small else 0.0, ce[1] if small else 0.0, mg)
         out["q"] = q
     out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag,
-               slow_bias=slow_bias)
+               slow_bias=slow_bias, q_out=quat_out(q, s, rc))
     return out
+
+
+def quat_out(q, s, c):
+    """pf_robust_quat_out: q turned by the last gyro sample through the gyro
+    model over the prediction time, q (x) [1, w lead / 2] normalised (the
+    gyro step's increment, gyro_step, with lead / 2 for dt / 2); c the
+    coefficients as the init left them (the read-out takes the init's
+    period, also after a step with its own)."""
+    lead_half = float(c["delay_half_s"]) - 0.5 * float(c["half_dt_s"])
+    if not lead_half > 0.0:
+        return list(q)
+    w = [s["gyr"][i] - s["bias"][i] for i in range(3)]
+    w = [x - s["scale"] * x for x in w]
+    return gyro_step(q, w, lead_half)

@@ -158,7 +158,7 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
                 still=0, boost=0)
     prev = None  # the reference's previous output, for the chained attitude
     for i in range(len(g)):
-        q0, s0, fl0 = core.quat(), core.robust_state, core.flags
+        q0, s0, fl0 = core.quat_state(), core.robust_state, core.flags
         try:
             r = rr.robust_step(q0, s0, rc, fl0, core.half_dt_s, g[i], a[i], m[i],
                                bool(use[i]), slow=slow)
@@ -172,7 +172,7 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
             continue
         qc = core.quat()
         assert st == r["status"], (i, st, r["status"])
-        e = float(ref.quat_angle(qc, r["q"]))
+        e = float(ref.quat_angle(qc, r["q_out"]))
         err = max(err, e)
         assert e <= PER_UPDATE_RAD, (i, np.degrees(e))
         if prev is not None:
@@ -182,7 +182,7 @@ def compare_per_update(mod, dt, g, a, m, use, **tuning):
             s_ch["corr"], s_ch["bias"] = prev["rs"]["corr"], prev["rs"]["bias"]
             r_ch = rr.robust_step(q0, s_ch, rc, fl0, core.half_dt_s, g[i], a[i], m[i],
                                   bool(use[i]), slow=slow)
-            e = float(ref.quat_angle(qc, r_ch["q"]))
+            e = float(ref.quat_angle(qc, r_ch["q_out"]))
             err_chain = max(err_chain, e)
             assert e <= PER_UPDATE_RAD, (i, np.degrees(e))
         if r["margin"] < EDGE:

@@ -32,15 +32,18 @@ ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
 # mean over each set, 9-axis total / heading / inclination and 6-axis
 # inclination.
 MEASURED = {
-    "first": {"total": 1.362, "heading": 1.178, "inclination": 0.629, "incl6": 0.628},
-    "added": {"total": 1.835, "heading": 1.616, "inclination": 0.766, "incl6": 0.765},
-    "all": {"total": 1.614, "heading": 1.412, "inclination": 0.702, "incl6": 0.701},
+    "first": {"total": 1.139, "heading": 1.017, "inclination": 0.455, "incl6": 0.454},
+    "added": {"total": 1.736, "heading": 1.547, "inclination": 0.654, "incl6": 0.654},
+    "all": {"total": 1.458, "heading": 1.300, "inclination": 0.561, "incl6": 0.561},
 }
 # The magnetically disturbed recordings one by one (9-axis total, the same
 # measurement): moved past a stationary magnet (29, 31), a magnet riding
 # along 2 and 4 cm from the sensor (33, 35). Held each with the margin, so
 # that a better mean cannot hide one of them getting worse.
-MEASURED_MAGNETIC = {"29": 1.70, "31": 1.88, "33": 1.59, "35": 1.03}
+MEASURED_MAGNETIC = {"29": 1.45, "31": 1.00, "33": 1.54, "35": 1.04}
+# The same four when the accuracy issue was filed (9f3aed9): none may be
+# worse than then.
+MAGNETIC_AT_FILING = {"29": 2.10, "31": 1.47, "33": 1.77, "35": 2.43}
 # Margin for harmless numerical changes (operation order, a cheaper
 # normalisation; the fixed-point build differs by less than 0.004 deg on
 # any trial): 0.04 deg total/heading, 0.015 deg inclination, 2 to 3 % of
@@ -129,13 +132,14 @@ def test_robust_mode_on_the_development_recordings(build, trials, which):
 
 def test_robust_mode_on_the_magnetic_recordings(build, trials):
     """Each magnetically disturbed recording within its measured figure plus
-    the margin."""
+    the margin, and no worse than when the accuracy issue was filed."""
     errs = _robust_errors(trials, build.core, True)
     seen = 0
     for t, e in zip(trials, errs):
         if t[0][:2] in MEASURED_MAGNETIC:
             seen += 1
             assert e["total"] < MEASURED_MAGNETIC[t[0][:2]] + MARGIN["total"], (t[0], e)
+            assert e["total"] <= MAGNETIC_AT_FILING[t[0][:2]], (t[0], e)
     assert seen == len(MEASURED_MAGNETIC)
 
 
@@ -243,9 +247,9 @@ def test_same_defaults_at_a_lower_rate(build, trials):
     """Time constants are in seconds: the same defaults at half the rate
     (143 Hz; gyro averaged over each pair of samples, the interval's mean
     rate; acc/mag/reference taken at the pair's end) stay close to the full
-    rate's figures on the first seven: measured 1.35 total, 0.63
-    inclination (71 Hz: 1.47, 0.66). Bounds: the full-rate bounds plus 0.1
-    deg."""
+    rate's figures on the first seven: measured 1.20 total, 0.48
+    inclination (71 Hz, four samples averaged: 1.61, 0.71). Bounds: the
+    full-rate bounds plus 0.1 deg."""
     res = []
     for name, g, a, m, qr, mv, rate in trials:
         if name[:2] not in FIRST_SEVEN:

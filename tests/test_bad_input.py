@@ -169,7 +169,7 @@ def _run_case(case, mode, nine_axis, warm):
         before = core.quat()
         r = None
         if mode == "robust":
-            r = rr.robust_step(before, core.robust_state, core.robust_coef, core.flags,
+            r = rr.robust_step(core.quat_state(), core.robust_state, core.robust_coef, core.flags,
                                core.half_dt_s, g, a, m, nine_axis, slow=b.core.ROBUST_SLOW)
         st = _step(core, g, a, m, nine_axis)
         out.append((b, core, st, before, r))
@@ -188,7 +188,7 @@ def _check(case, mode, nine_axis, want, kind, warm):
             assert core.quat() == before, b.name
         if mode == "robust":
             assert st == r["status"], (b.name, st, r["status"])
-            assert ref.quat_angle(q, r["q"]) <= PER_UPDATE_RAD, b.name
+            assert ref.quat_angle(q, r["q_out"]) <= PER_UPDATE_RAD, b.name
         elif st == E_ACC:
             # the gyro-only step: an alpha = 0 filter from the same state
             z = b.core.FusionCore(0.005, 0.0, NAN, mode=b.core.MODE_PAPER)
@@ -269,7 +269,7 @@ def test_robust_statuses_match_the_reference_rules():
     steps: E_GYR, E_ACC or OK."""
     core = _fusion.FusionCore(0.005, 0.01, NAN, mode=_fusion.MODE_ROBUST)
     assert _step(core, G0, A0, M0, True) == OK
-    state = (core.quat(), core.robust_state, core.robust_coef, core.flags, core.half_dt_s)
+    state = (core.quat_state(), core.robust_state, core.robust_coef, core.flags, core.half_dt_s)
     for case in TABLE:
         g, a, m = _sample(case, (G0, A0, M0))
         for nine, col in ((True, 6), (False, 7)):

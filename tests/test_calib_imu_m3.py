@@ -29,7 +29,7 @@ RATE = 100.0
 # with about 15 % of margin.
 ADD_MOTION_MAX = 11_000      # a motion sample: integration, J, ramp sums
 ADD_MAX = 26_000             # a pose closing: its motion's correction, J quantised
-SOLVE_MAX = 11_000_000
+SOLVE_MAX = 13_700_000
 SOLVE_STACK_MAX = 4_096
 
 

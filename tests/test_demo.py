@@ -236,8 +236,8 @@ def test_robust_column_is_the_robust_mode(result):
 def test_robust_mode_on_the_default_session():
     """The demo's own session (seed 0, full length), as `python -m pyfusion
     demo` prints it: at rest the robust mode is at least as quiet as the
-    paper's method (static drift and precision no larger: measured 0.035 /
-    0.034 deg against 0.267 / 0.036) and resolves at least as small a step;
+    paper's method (static drift and precision no larger: measured 0.199 /
+    0.017 deg against 0.267 / 0.036) and resolves at least as small a step;
     every row where it is worse carries its reason under the table."""
     paper = demo.run(seed=0)
     rob = demo.run(seed=0, mode="robust")

@@ -6,8 +6,10 @@ Each case of the README's list is a sample of that kind given to both
 builds (pyfusion._fusion and pyfusion._fusion_fx, the FusionFixed build)
 from the same state: a chain of such samples after the samples that set the
 attitude (which run in float too), so the states agree before every one.
-After each sample the status, the quaternion and every byte of the mode's
-state (FusionCore.state_bytes) must be equal. A control shows the check can
+After each sample the status, the state's quaternion (quat_state) and every
+byte of the mode's state (FusionCore.state_bytes) must be equal; the robust
+mode's reported attitude is each build's own read-out of that state
+(pf_robust_quat_out, pf_robust_fx_quat_out). A control shows the check can
 fail: samples inside the envelope do differ in the last bits.
 
 Below 2^-15 s (dt / 2), every sample is outside the envelope: a long run at
@@ -21,12 +23,16 @@ import math
 import numpy as np
 import pytest
 
+import reference as ref
 from pyfusion import _fusion, _fusion_fx
 
 NAN, INF = float("nan"), float("inf")
 PAPER, ROBUST = _fusion.MODE_PAPER, _fusion.MODE_ROBUST
 G = 9.80665
 DIP = math.radians(57.5)
+# the fixed build's read-out of a state against the float build's: its Q30
+# rounding (tests/test_sensor_delay.py holds the read-out to float64)
+READ_OUT_RAD = 1e-6
 A0 = np.array([0.3, -0.2, 9.8], np.float32)
 M0 = np.array([1.0, 29.0, -45.0], np.float32)
 W0 = np.array([0.01, -0.02, 0.03], np.float32)
@@ -49,12 +55,17 @@ def step(core, g, a, m):
 
 
 def vertical_field(core):
-    """A field along the earth's vertical as the filter sees it now (its
-    attitude after this step's gyro increment of W0 is within 1e-4 rad of
-    the current one), with a horizontal part of 2^-11 of it."""
+    """A field along the earth's vertical as the robust filter sees it after
+    this step's gyro increment (W0 through the gyro model, with the
+    correction rate the last step left), with a horizontal part of 2^-11 of
+    it."""
     from scipy.spatial.transform import Rotation
-    w, x, y, z = core.quat()
-    r = Rotation.from_quat([x, y, z, w]).inv()  # earth to body
+    rs = core.robust_state
+    vec = lambda d: np.array([d["x"], d["y"], d["z"]], float)  # noqa: E731
+    w = (W0.astype(float) - vec(rs["bias"])) * (1.0 - rs["scale"]) + vec(rs["corr"])
+    q = ref.qmul(np.array(core.quat_state(), float), np.array([1.0, *(w * core.half_dt_s)]))
+    q /= np.linalg.norm(q)
+    r = Rotation.from_quat([q[1], q[2], q[3], q[0]]).inv()  # earth to body
     return r.apply([2.0**-11, 0.0, -1.0]) * 50.0
 
 
@@ -63,7 +74,7 @@ def same_step(fl, fx, g, a, m, what):
         m = vertical_field(fl)
     sa, sb = step(fl, g, a, m), step(fx, g, a, m)
     assert sa == sb, f"{what}: status float {sa}, fixed {sb}"
-    assert bits(fl.quat()) == bits(fx.quat()), f"{what}: attitude differs"
+    assert bits(fl.quat_state()) == bits(fx.quat_state()), f"{what}: attitude differs"
     assert fl.state_bytes() == fx.state_bytes(), f"{what}: state differs"
     return sa
 
@@ -126,7 +137,7 @@ def test_control_inside_the_envelope_differs(mode):
         a = A0 + rng.normal(0, 0.5, 3).astype(np.float32)
         step(fl, g, a, M0)
         step(fx, g, a, M0)
-        differ += bits(fl.quat()) != bits(fx.quat())
+        differ += bits(fl.quat_state()) != bits(fx.quat_state())
     assert differ > 10
 
 
@@ -142,26 +153,37 @@ def test_large_increment_is_outside():
             same_step(fl, fx, g, A0, None, f"{g} rad/s at 40 ms, 6-axis")
 
 
+def past_start(fl, fx, t_s=3.0):
+    """fl run on W0, A0, M0 for t_s, beyond the robust tilt loop's start-up
+    (its 1 / t speed-up, whose correction rates would take from a rate's
+    increment), and its state copied into fx."""
+    dt = fl.half_dt_s * 2.0
+    for _ in range(int(t_s / dt) + 1):
+        step(fl, W0, A0, M0)
+    fx.set_state_bytes(fl.state_bytes())
+
+
 def test_2000_deg_s_beyond_28_ms_is_outside():
     """The README's example of the bound: 2000 deg/s (34.9 rad/s, the
     MPU6050's full scale) on an axis from dt = 28.65 ms on; at 28.7 ms
     (|w_i| dt / 2 = 0.501) both modes run the float step, and the control
-    at 28.0 ms (0.489) runs integers and differs from the float build."""
+    at 28.0 ms (0.489) runs integers and differs from the float build. Both
+    from a state past the robust mode's start-up (past_start)."""
     w = math.radians(2000.0)
     for mode in (PAPER, ROBUST):
         fl, fx = pair(mode, dt=0.0287)
-        same_step(fl, fx, W0, A0, M0, "first")
+        past_start(fl, fx)
         for k in range(20):
             g = [w, 0.0, 0.0] if k % 2 else [0.0, -w, 0.0]
             same_step(fl, fx, g, A0, M0 if k % 3 else None, f"2000 deg/s at 28.7 ms, step {k}")
         fl, fx = pair(mode, dt=0.028)
-        same_step(fl, fx, W0, A0, M0, "first")
+        past_start(fl, fx)
         differ = 0
         for k in range(20):
             g = [w, 0.0, 0.0] if k % 2 else [0.0, -w, 0.0]
             step(fl, g, A0, M0)
             step(fx, g, A0, M0)
-            differ += bits(fl.quat()) != bits(fx.quat())
+            differ += bits(fl.quat_state()) != bits(fx.quat_state())
         assert differ > 0, mode
 
 
@@ -194,7 +216,7 @@ def test_fast_heading_loop_is_outside():
             else:
                 step(fl, g, a, m)
                 step(fx, g, a, m)
-                differ += bits(fl.quat()) != bits(fx.quat())
+                differ += bits(fl.quat_state()) != bits(fx.quat_state())
         assert outside or differ > 100, differ
 
 
@@ -245,15 +267,21 @@ def batch(core, g, a, m):
 def test_dt_outside_the_envelope_is_the_float_build(mode, dt):
     """dt / 2 outside [2^-15, 2^17) s: every sample runs the float step, the
     whole run is the float build's (200,000 samples at 1 us: the fixed
-    build used to end 0.2 deg from the float one in the paper mode)."""
+    build used to end 0.2 deg from the float one in the paper mode). The
+    robust mode's reported attitude is the fixed build's own read-out of
+    that state (pf_robust_fx_quat_out, integers inside its envelope):
+    within its rounding of the float read-out."""
     n = 200_000 if dt < 1e-3 else 2_000
     g, a, m = rotating(n, dt if dt < 1.0 else 1e-3)
     fl, fx = pair(mode, dt=dt)
     qa, sa = batch(fl, g, a, m)
     qb, sb = batch(fx, g, a, m)
     assert np.array_equal(sa, sb)
-    assert np.array_equal(qa.view(np.uint32), qb.view(np.uint32))
     assert fl.state_bytes() == fx.state_bytes()
+    if mode == PAPER:
+        assert np.array_equal(qa.view(np.uint32), qb.view(np.uint32))
+    else:
+        assert np.max(ref.quat_angle(qa.astype(float), qb.astype(float))) < READ_OUT_RAD
 
 
 @pytest.mark.parametrize("mode", [PAPER, ROBUST], ids=["paper", "robust"])
@@ -333,7 +361,7 @@ def test_learned_state_outside_a_format_is_the_float_build():
             for _ in range(10):
                 step(fl, W0, A0, M0)
                 step(fx, W0, A0, M0)
-                differ += bits(fl.quat()) != bits(fx.quat())
+                differ += bits(fl.quat_state()) != bits(fx.quat_state())
             assert differ > 0, what
         else:
             same_step(fl, fx, g, A0, m, what)

@@ -110,7 +110,7 @@ def test_robust_gyro_full_scale_and_long_period(dt, rate_dps, nine_axis):
     for make in (lambda: pyfusion.Fusion(dt), lambda: FusionFixed(dt)):
         f = make()
         assert f.update(G0, A0, M0) == Status.OK  # sets the attitude
-        q0 = np.array(f.quat, dtype=float)
+        q0 = np.array(f.quat_state, dtype=float)
         st = f.update(w, A0, M0) if nine_axis else f.update(w, A0)
         assert st == Status.OK
         hd = float(np.float32(np.float32(dt) * np.float32(0.5)))
@@ -119,8 +119,8 @@ def test_robust_gyro_full_scale_and_long_period(dt, rate_dps, nine_axis):
             h /= np.linalg.norm(h)
         expect = ref.qmul(q0, np.array([1.0, *h]))
         expect /= np.linalg.norm(expect)
-        assert ref.quat_angle(f.quat, expect) < PER_UPDATE_RAD
-        out.append(np.array(f.quat))
+        assert ref.quat_angle(f.quat_state, expect) < PER_UPDATE_RAD
+        out.append(np.array(f.quat_state))
     # inside the envelope the two builds run different code (not bit-identical)
     if rate_dps == 2000.0 and dt <= 0.028:
         assert not np.array_equal(f32(out[0]), f32(out[1]))

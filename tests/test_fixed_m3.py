@@ -189,19 +189,19 @@ def test_pf_fixed_image_public_functions_within_budget(fw, fixed_image):
 # supervisor's tick samples, which run the float supervisor of
 # pf_robust_tick.c (one code for both builds: rest test and averages, the
 # gyro model's regressors and learning, in soft float on this core, about
-# 4x a regular sample). Budgets are the measured counts plus about 2 %; the
-# target for the 9-axis median is 2,000, and the integer step must stay
-# within a third of the float step's median.
+# 4x a regular sample). Budgets are the measured counts plus about 2 %, the
+# 9-axis medians capped at the target of 2,000, and the integer step must
+# stay within a third of the float step's median.
 ROBUST_BUDGETS = {            # shim: (median budget, max-after-the-first budget)
-    "bench_robust_fx_update": (1975, 7930),      # measured 1,935 / 7,771
-    "bench_robust_fx_update_imu": (1625, 7575),  # measured 1,592 / 7,425
+    "bench_robust_fx_update": (2000, 7700),      # measured 1,974 / 7,554
+    "bench_robust_fx_update_imu": (1650, 7350),  # measured 1,615 / 7,201
 }
 ROBUST_TARGET_MEDIAN = 2000   # the target, fixed robust 9-axis
 # The public functions of the PF_FIXED=1 image in robust mode: the same step
 # plus the dispatch in pf_fusion_update.
 ROBUST_PUBLIC_BUDGETS = {
-    "bench_update": (1995, 7950),      # measured 1,956 / 7,792
-    "bench_update_imu": (1650, 7600),  # measured 1,614 / 7,447
+    "bench_update": (2000, 7720),      # measured 1,995 / 7,575
+    "bench_update_imu": (1670, 7370),  # measured 1,637 / 7,223
 }
 
 

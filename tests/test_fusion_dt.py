@@ -148,11 +148,11 @@ def test_robust_steps_against_the_float64_reference(mod):
         d = float(np.float32(dt[i]))
         rc = dict(core.robust_coef, b_lp=1.0 - math.exp(-d / tau_lp))
         before = core.robust_state
-        r = rr.robust_step(core.quat(), before, rc, core.flags, 0.5 * d,
+        r = rr.robust_step(core.quat_state(), before, rc, core.flags, 0.5 * d,
                            f32(g[i]), f32(a[i]), f32(m[i]), True, slow=mod.ROBUST_SLOW)
         st = core.update_dt(*f32(g[i]), *f32(a[i]), *f32(m[i]), d)
         assert st == r["status"]
-        worst = max(worst, float(ref.quat_angle(core.quat(), r["q"])))
+        worst = max(worst, float(ref.quat_angle(core.quat(), r["q_out"])))
         # the low-pass moves by the exact coefficient's step for this
         # period: the first-order scaling's 0.6 % at most (periods up to 3.5
         # times the nominal), float32 rounding of the state aside

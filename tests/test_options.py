@@ -146,6 +146,17 @@ class Variant:
             self.calib_imu = importlib.import_module("pyfusion._calib_imu")
         return self.module, self.calib, self.calib_imu
 
+    def other(self):
+        """The fusion module's other build (float for a PF_FIXED=1 variant,
+        and the reverse) with the variant's other options, for the read-out
+        the variant does not report (c_vectors.build_script); None: the
+        package's, which does the same arithmetic."""
+        if self.compare != "own":
+            return None
+        if self.fixed:
+            return build_extension([d for d in self.defines if d not in FIXED], "_fusion", self.out)
+        return build_extension(self.defines, "_fusion_fx", self.out)
+
 
 _EXTENSIONS = {}
 
@@ -259,22 +270,22 @@ def test_assert_fires_on_a_null_filter(tmp_path):
 _SCRIPTS = {}
 
 
-def script_for(mod, calib, calib_imu):
+def script_for(mod, calib, calib_imu, other=None):
     """The vectors' script (tests/c_vectors.py), expectations from the
-    fusion extension `mod` and the calibration extensions `calib`,
-    `calib_imu`."""
-    key = (id(mod), id(calib), id(calib_imu))
+    fusion extension `mod` (and its other build `other`) and the
+    calibration extensions `calib`, `calib_imu`."""
+    key = (id(mod), id(calib), id(calib_imu), id(other))
     if key not in _SCRIPTS:
-        s = c_vectors.build_script(mod, calib, calib_imu)
+        s = c_vectors.build_script(mod, calib, calib_imu, other)
         _SCRIPTS[key] = (list(s.lines), list(s.expect))
     return _SCRIPTS[key]
 
 
 def without_mode(lines, expect, mode):
     """The script without the filter runs of `mode` ('paper' / 'robust'): an
-    finit of that mode and the filter commands after it, up to the next
-    finit (an fbatch / fbatchdt line is followed by its rows, one expected
-    line each)."""
+    finit / finitd of that mode and the filter commands after it, up to the
+    next one (an fbatch / fbatchdt line is followed by its rows, one
+    expected line each)."""
     out_l, out_e = [], []
     skip = False
     j = 0
@@ -282,10 +293,10 @@ def without_mode(lines, expect, mode):
     while i < len(lines):
         line = lines[i]
         op = line.split(" ", 1)[0]
-        if op == "finit":
+        if op in ("finit", "finitd"):
             skip = int(line.split()[-1]) == MODES[mode]
-        filt = op in ("finit", "fupd", "fimu", "fupddt", "fimudt", "fset", "fref", "fbias",
-                      "fflags", "fbatch", "fbatchdt", "fbatchx")
+        filt = op in ("finit", "finitd", "fupd", "fimu", "fupddt", "fimudt", "fset", "fref",
+                      "fbias", "fflags", "fout", "fbatch", "fbatchdt", "fbatchx")
         if op in ("fbatch", "fbatchdt", "fbatchx"):
             n = int(line.split()[1])
             block_l, block_e = lines[i:i + 1 + n], expect[j:j + n]
@@ -304,7 +315,7 @@ def without_mode(lines, expect, mode):
 
 def test_vectors_bit_exact(variant):
     variant.sanitizer_builds()
-    lines, expect = script_for(*variant.extension())
+    lines, expect = script_for(*variant.extension(), variant.other())
     if variant.left_out:
         lines, expect = without_mode(lines, expect, variant.left_out)
     res = run([variant.vectors], input="\n".join(lines) + "\n", timeout=600,

@@ -47,13 +47,14 @@ def euler_deg(q):
 def test_state_fits_budget(build):
     """The robust mode's whole filter (coefficients derived once by init, and
     the state the updates change: attitude, flags, gyro model, low-passes,
-    the loops' gains in use, field reference, counters) fits 252 bytes, so
-    that pf_fusion_t with both modes (the mode word and the union) fits 256;
+    the loops' gains in use, field reference, counters, the last gyro sample
+    for the read-out's prediction, the start-up's clock) fits 272 bytes, so
+    that pf_fusion_t with both modes (the mode word and the union) fits 276;
     a firmware with only the paper mode compiled in holds at most 64 (the
     mode word and pf_paper_t)."""
     assert build.core.ROBUST_SIZE == build.core.ROBUST_COEF_SIZE + build.core.ROBUST_STATE_SIZE
-    assert build.core.ROBUST_SIZE <= 252 and build.core.STATE_SIZE <= 256
-    assert build.core.ROBUST_COEF_SIZE <= 72 and build.core.ROBUST_STATE_SIZE <= 180
+    assert build.core.ROBUST_SIZE <= 272 and build.core.STATE_SIZE <= 276
+    assert build.core.ROBUST_COEF_SIZE <= 76 and build.core.ROBUST_STATE_SIZE <= 196
     assert 4 + build.core.PAPER_SIZE <= 64
 
 

@@ -82,9 +82,10 @@ def test_reference_is_a_whole_filter_that_tracks_truth():
     d = motion(n=n, dt=0.001, rate_rad_s=1.0, seg=1000, seed=21)
     w, acc, mag, q_true = d["gyr"], d["acc"], d["mag"], d["quat"]
     g, a, m = (f32(x).astype(float) for x in (w, acc, mag))
-    core = make_core(_fusion, 0.001)
+    # exact samples of a rate constant over each period: no sensor delay
+    core = make_core(_fusion, 0.001, sensor_delay_s=0.0)
     assert step(core, g[0], a[0], m[0], True) == 0  # the fast start, from C
-    q, s, fl = core.quat(), core.robust_state, core.flags
+    q, s, fl = core.quat_state(), core.robust_state, core.flags
     rc, hd = core.robust_coef, core.half_dt_s
     err = 0.0
     for i in range(1, n):
@@ -116,7 +117,7 @@ def ten_minutes():
 
 
 def _run_long(mod, g, a, m):
-    core = make_core(mod, 0.001)
+    core = make_core(mod, 0.001, sensor_delay_s=0.0)  # exact samples: no sensor delay
     n = len(g)
     q, st = np.zeros((n, 4), np.float32), np.zeros(n, np.int8)
     core.update_batch(g, a, m, np.ones(n, np.uint8), q, st)

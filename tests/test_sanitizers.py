@@ -7,14 +7,17 @@ the vectors (the edge cases of the Python tests: the bad-input table, NaN/Inf,
 zero and parallel vectors, rails and overflow markers, plus random and
 simulated samples), runs the program, and compares each output line with
 the line formatted from the extension's result for the same inputs. Any
-sanitizer report aborts the program, which fails the test.
+sanitizer report aborts the program, which fails the test. The robust
+mode's read-outs it prints (pf_robust_quat_out, pf_robust_fx_quat_out) are
+also checked against their float64 definition from the state it prints,
+and the DLPF delays are the data sheet's (tests/c_vectors.py).
 """
 import importlib
 import os
 import subprocess
 
 import pytest
-from c_vectors import build_script, extension_is_current
+from c_vectors import build_script, extension_is_current, readout_errors
 from conftest import C_HARNESS, CSRC, ROOT, csrc_flags, csrc_sources, need
 
 PROG = os.path.join(C_HARNESS, "vectors.c")
@@ -62,6 +65,10 @@ def test_vectors_bit_exact_under_sanitizers(program):
     assert len(got) == len(s.expect)
     bad = [(i, e, g) for i, (e, g) in enumerate(zip(s.expect, got)) if e != g]
     assert not bad, f"{len(bad)} of {len(got)} lines differ; first: expected {bad[0][1]!r}, got {bad[0][2]!r}"
+    # the read-outs against their definition in float64 (c_vectors.READOUT_TOL)
+    assert len(s.readouts) > 100
+    errs = readout_errors(s, got)
+    assert not errs, f"{len(errs)} of {len(s.readouts)} read-outs: {errs[:3]}"
     # the vectors reach every status of every function family
     statuses = {int(line.split()[0]) for line in got if line and line.split()[0].lstrip("-").isdigit()}
     for code in (0, -1, -2, -3, -4, -5, -20, -21, -22, -24, -25, -26, -28, -30, -31, -40, -41, -42,

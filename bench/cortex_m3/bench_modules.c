@@ -178,7 +178,7 @@ int32_t bench_robust_update(void *ctx, const float *in, float *out)
     pf_fusion_t *f = (pf_fusion_t *)ctx;
     pf_status_t st = pf_robust_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
                                       pf_vec3(in[6], in[7], in[8]), 1);
-    pf_quat_t q = pf_fusion_quat(f);
+    pf_quat_t q = pf_robust_quat_out(&f->m.robust);
     out[0] = q.w;
     out[1] = q.x;
     out[2] = q.y;
@@ -192,7 +192,7 @@ int32_t bench_robust_update_imu(void *ctx, const float *in, float *out)
     pf_fusion_t *f = (pf_fusion_t *)ctx;
     pf_status_t st = pf_robust_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]), pf_vec3(in[3], in[4], in[5]),
                                       pf_vec3(0.0f, 0.0f, 0.0f), 0);
-    pf_quat_t q = pf_fusion_quat(f);
+    pf_quat_t q = pf_robust_quat_out(&f->m.robust);
     out[0] = q.w;
     out[1] = q.x;
     out[2] = q.y;
@@ -208,7 +208,7 @@ int32_t bench_robust_fx_update(void *ctx, const float *in, float *out)
     pf_fusion_t *f = (pf_fusion_t *)ctx;
     pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
                                          pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
-    pf_quat_t q = pf_fusion_quat(f);
+    pf_quat_t q = pf_robust_fx_quat_out(&f->m.robust);
     out[0] = q.w;
     out[1] = q.x;
     out[2] = q.y;
@@ -221,7 +221,22 @@ int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
     pf_fusion_t *f = (pf_fusion_t *)ctx;
     pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
                                          pf_vec3(in[3], in[4], in[5]), pf_vec3(0.0f, 0.0f, 0.0f), 0);
-    pf_quat_t q = pf_fusion_quat(f);
+    pf_quat_t q = pf_robust_fx_quat_out(&f->m.robust);
+    out[0] = q.w;
+    out[1] = q.x;
+    out[2] = q.y;
+    out[3] = q.z;
+    return (int32_t)st;
+}
+
+/* The 9-axis integer step, then the attitude it reports (the row counts
+ * pf_robust_fx_quat_out alone: the read-out's prediction). */
+int32_t bench_robust_fx_quat_out(void *ctx, const float *in, float *out)
+{
+    pf_fusion_t *f = (pf_fusion_t *)ctx;
+    pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
+                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
+    pf_quat_t q = pf_robust_fx_quat_out(&f->m.robust);
     out[0] = q.w;
     out[1] = q.x;
     out[2] = q.y;
@@ -248,7 +263,7 @@ void bench_robust_fx_run_batch(pf_fusion_t *f, const pf_bench_batch_t *b)
             st = pf_robust_fx_update(&f->m.robust, gv, av, av, 0);
         }
         b->status_out[i] = (int8_t)st;
-        q = pf_fusion_quat(f);
+        q = pf_robust_fx_quat_out(&f->m.robust);
         b->q_out[4u * i] = q.w;
         b->q_out[4u * i + 1u] = q.x;
         b->q_out[4u * i + 2u] = q.y;

@@ -33,7 +33,7 @@ CLOCK_HZ = 72e6
 TARGET_UPDATE = 6000
 TARGET_EULER = 3000
 TARGET_STATE_BYTES = 64
-TARGET_STATE_BYTES_ROBUST = 256  # both modes: the robust mode with its gyro model, as tests/test_robust.py holds it
+TARGET_STATE_BYTES_ROBUST = 276  # both modes: the robust mode with its gyro model, as tests/test_robust.py holds it
 TARGET_ROBUST_UPDATE = 7000
 # The fixed-point (PF_FIXED) targets: median instructions.
 TARGET_FX_UPDATE = 1300         # paper 9-axis
@@ -200,6 +200,9 @@ ROWS = [
     Row("fixed-point robust 6-axis update (PF_FIXED)", "robust", "bench_robust_fx_update_imu",
         "pf_robust_fx_update", "bench_robust_init", lambda d: [d["dt"]], _rows_f(["gyr", "acc"]),
         "state"),
+    Row("fixed-point robust read-out, the prediction (PF_FIXED, pf_robust_fx_quat_out)", "robust",
+        "bench_robust_fx_quat_out", "pf_robust_fx_quat_out", "bench_robust_init", lambda d: [d["dt"]],
+        _rows_f(["gyr", "acc", "mag"]), "state"),
     Row("fixed-point Euler angles (PF_FIXED)", "euler_fx", "bench_fx_euler", "pf_euler_fx_from_quat",
         None, None, _rows_f(["q"]), None),
     Row("fixed-point compass heading (PF_FIXED)", "euler_fx", "bench_fx_heading",

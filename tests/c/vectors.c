@@ -19,6 +19,9 @@
  *   tilt AX AY AZ                -> status w x y z
  *   interp W X Y Z W X Y Z ALPHA -> w x y z
  *   finit DT ALPHA INCL MODE     -> status w x y z       (one filter per run)
+ *   finitd DT DELAY MODE         -> status w x y z       (finit with the robust mode's
+ *                                                         sensor_delay_s, the other params
+ *                                                         their defaults)
  *   fupd GX GY GZ AX AY AZ MX MY MZ -> status w x y z
  *   fimu GX GY GZ AX AY AZ       -> status w x y z
  *   fset W X Y Z                 -> status w x y z
@@ -42,6 +45,12 @@
  *   eapply OX OY OZ W00 .. W22 X Y Z -> x y z
  *   fbias                        -> bx by bz
  *   fflags                       -> flags (decimal)
+ *   fout                         -> the state's q (pf_fusion_quat_state), the reported q
+ *                                   (pf_fusion_quat); in the robust mode then
+ *                                   pf_robust_quat_out, pf_robust_fx_quat_out, and what
+ *                                   they read: gyr bias scale delay_half_s half_dt_s
+ *   delay CFG                    -> gyro accel           (pf_mpu6050_*_delay_s, s; CFG
+ *                                                         decimal uint32)
  *   fbatchx N USE + N rows       -> per row: status q flags bias lin_acc
                                     (pf_fusion_update_batch_ex, every output)
  *   fxeuler W X Y Z              -> roll pitch yaw heading   (integer conversion)
@@ -57,7 +66,7 @@
  *   aset W X Y Z FLAGS           -> status w x y z flags (pf_att_set_quat; q 0 when refused)
  *   quality = rms coverage mean_dir condition rms_linear n n_rejected iterations
  *
- * The filter commands (finit, fupd, fimu, fset, fbatch) also run the mode
+ * The filter commands (finit, finitd, fupd, fimu, fset, fbatch) also run the mode
  * the filter is in through that mode's own API (pf_paper_* / pf_robust_*,
  * the integer steps in a PF_FIXED=1 build, as pf_fusion.c dispatches) on
  * a filter of its own: every status and the whole mode struct must be the
@@ -98,6 +107,12 @@ static long ri(void)
 {
     char *t = tok();
     return t ? strtol(t, NULL, 10) : 0;
+}
+
+static uint32_t ru(void)
+{
+    char *t = tok();
+    return t ? (uint32_t)strtoul(t, NULL, 10) : 0u;
 }
 
 static pf_vec3_t rv(void)
@@ -338,16 +353,24 @@ int main(void)
         } else if (!strcmp(op, "interp")) {
             pf_quat_t a = rq(), b = rq();
             pq(pf_paper_interp(a, b, rf()));
-        } else if (!strcmp(op, "finit")) {
+        } else if (!strcmp(op, "finit") || !strcmp(op, "finitd")) {
             pf_fusion_params_t p = PF_FUSION_PARAMS_DEFAULT;
             p.dt_s = rf();
-#if PF_FUSION_PAPER
-            p.paper.alpha = rf();
-            p.paper.inclination_rad = rf();
+            if (!strcmp(op, "finitd")) {
+#if PF_FUSION_ROBUST
+                p.robust.sensor_delay_s = rf();
 #else
-            (void)rf();
-            (void)rf();
+                (void)rf();
 #endif
+            } else {
+#if PF_FUSION_PAPER
+                p.paper.alpha = rf();
+                p.paper.inclination_rad = rf();
+#else
+                (void)rf();
+                (void)rf();
+#endif
+            }
             p.mode = (uint32_t)ri();
             {
                 pf_status_t st = pf_fusion_init(&filt, &p);
@@ -733,6 +756,42 @@ int main(void)
             pv(pf_fusion_bias(&filt));
         } else if (!strcmp(op, "fflags")) {
             printf("%u", (unsigned)pf_fusion_flags(&filt));
+        } else if (!strcmp(op, "fout")) {
+            /* the accessors against the mode's struct: the state's attitude
+             * is its q, the reported one the build's read-out (the integer
+             * one under PF_FIXED, as pf_fusion.h has it), else " DIRECT" */
+            pf_quat_t qs = pf_fusion_quat_state(&filt), qr = pf_fusion_quat(&filt);
+            int same;
+            pq(qs);
+            pq(qr);
+#if PF_FUSION_ROBUST
+            if (filt.mode == PF_FUSION_MODE_ROBUST) {
+                const pf_robust_t *r = &filt.m.robust;
+                pf_quat_t qf = pf_robust_quat_out(r), qx = pf_robust_fx_quat_out(r);
+                pq(qf);
+                pq(qx);
+                pv(r->state.gyr);
+                pv(r->state.bias);
+                pf(r->state.scale);
+                pf(r->coef.delay_half_s);
+                pf(r->coef.half_dt_s);
+                same = !memcmp(&qs, &r->state.q, sizeof qs) &&
+                       !memcmp(&qr, PF_FIXED ? &qx : &qf, sizeof qr);
+            } else
+#endif
+            {
+#if PF_FUSION_PAPER
+                same = !memcmp(&qs, &filt.m.paper.state.q, sizeof qs) &&
+                       !memcmp(&qr, &qs, sizeof qr);
+#else
+                same = 0;
+#endif
+            }
+            if (!same) printf(" DIRECT");
+        } else if (!strcmp(op, "delay")) {
+            uint32_t cfg = ru();
+            pf(pf_mpu6050_gyro_delay_s(cfg));
+            pf(pf_mpu6050_accel_delay_s(cfg));
         } else if (!strcmp(op, "fxeuler")) {
             pf_quat_t q = rq();
             pf_euler_t e = pf_euler_fx_from_quat(q);

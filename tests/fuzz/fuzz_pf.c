@@ -41,6 +41,16 @@
  *     exactly when the status says the sample is unusable;
  *   - Euler angles and heading of a finite unit quaternion are finite and
  *     in their documented ranges;
+ *   - the attitude read out (check_readout, with every state check below):
+ *     pf_fusion_quat_state is the mode's q and pf_fusion_quat the build's
+ *     read-out (the paper mode's q; the robust mode's pf_robust_quat_out,
+ *     pf_robust_fx_quat_out under PF_FIXED); both robust read-outs, in
+ *     every build, are finite with |q|^2 within 8 FLT_EPSILON of 1 for a
+ *     unit state q, the state's q bit for bit when the prediction time
+ *     2 (delay_half_s - half_dt_s / 2) is not positive, and within 2^-19
+ *     of each other per component for prediction times up to 1 s (the
+ *     sensor delay is fuzzed too, mask bit 15 of the robust fields);
+ *   - the DLPF delay tables: finite and >= 0 for any uint32, 0 from 7 on;
  *   - the robust mode's state after every step (check_robust): every float
  *     finite, the bias within its clip, the heading gain in [0, k_mag], the
  *     |a| gate ordered, the counters within their limits (coefficients) and
@@ -95,6 +105,24 @@
 #else
 #define PF_FUZZ_NORM_TOL 1.0e-5
 #endif
+
+/* A read-out's |q|^2 within this of 1: its normalisation is one
+ * reciprocal square root (within 0.75 FLT_EPSILON) of |q|^2 summed in float
+ * (2 FLT_EPSILON) and four products rounded to float (each 0.5), about 4.5
+ * FLT_EPSILON in all; the integer read-out rounds its Q30 result once. */
+#ifdef PF_FUZZ_CANARY
+#define PF_FUZZ_READOUT_N2_TOL (-1.0)
+#else
+#define PF_FUZZ_READOUT_N2_TOL (8.0 * FLT_EPSILON)
+#endif
+
+/* The float and the integer read-out, per component: each within 2^-20 of
+ * the exact one (the bound of tests/c_vectors.py's READOUT_TOL), so within
+ * 2^-19 of each other, where the integer one's Q24 rates (2^-25 rad/s
+ * rounding, times the prediction time) stay below that: prediction times
+ * up to PF_FUZZ_READOUT_LEAD_S. */
+#define PF_FUZZ_READOUT_DIFF 1.9073486328125e-06
+#define PF_FUZZ_READOUT_LEAD_S 1.0f
 
 #define CHECK(cond, ...)                                                                    \
     do {                                                                                    \
@@ -348,11 +376,83 @@ static void check_robust(const pf_robust_t *r, const pf_robust_t *prev, const ch
 }
 #endif
 
+#if PF_FUSION_ROBUST
+/* A read-out q of a unit state attitude: finite, |q|^2 within
+ * PF_FUZZ_READOUT_N2_TOL of 1. */
+static void check_readout_unit(pf_quat_t q, const char *what, const char *which)
+{
+    double n2 = (double)q.w * q.w + (double)q.x * q.x + (double)q.y * q.y + (double)q.z * q.z;
+    CHECK(finite_q(q) && fabs(n2 - 1.0) <= PF_FUZZ_READOUT_N2_TOL,
+          "%s: %s = [%a %a %a %a], |q|^2 - 1 = %g", what, which, (double)q.w, (double)q.x,
+          (double)q.y, (double)q.z, n2 - 1.0);
+}
+
+/* Both read-outs of the robust state r (pf_robust_quat_out and its integer
+ * twin, in every build): unit for a unit state q; the state's q, bit for
+ * bit, when the prediction time is not positive; within
+ * PF_FUZZ_READOUT_DIFF of each other for prediction times up to
+ * PF_FUZZ_READOUT_LEAD_S. Returns the build's (pf_fusion_quat's). */
+static pf_quat_t check_robust_readout(const pf_robust_t *r, const char *what)
+{
+    pf_quat_t qs = r->state.q, qf = pf_robust_quat_out(r), qx = pf_robust_fx_quat_out(r);
+    /* half the prediction time, as the read-outs compute it */
+    float lead_half = r->coef.delay_half_s - 0.5f * r->coef.half_dt_s;
+    if (finite_q(qs) && fabs(norm_q(qs) - 1.0) <= 1.0e-5) {
+        check_readout_unit(qf, what, "pf_robust_quat_out");
+        check_readout_unit(qx, what, "pf_robust_fx_quat_out");
+    }
+    if (!(lead_half > 0.0f)) {
+        CHECK(same_q(qf, qs) && same_q(qx, qs),
+              "%s: prediction time %a s, but a read-out is not the state's q", what,
+              2.0 * (double)lead_half);
+    } else if (lead_half <= 0.5f * PF_FUZZ_READOUT_LEAD_S) {
+        CHECK(fabs((double)qf.w - qx.w) <= PF_FUZZ_READOUT_DIFF &&
+                  fabs((double)qf.x - qx.x) <= PF_FUZZ_READOUT_DIFF &&
+                  fabs((double)qf.y - qx.y) <= PF_FUZZ_READOUT_DIFF &&
+                  fabs((double)qf.z - qx.z) <= PF_FUZZ_READOUT_DIFF,
+              "%s: read-outs apart: float [%a %a %a %a], integer [%a %a %a %a]; q [%a %a %a %a] "
+              "gyr %a %a %a bias %a %a %a scale %a lead %a s",
+              what, (double)qf.w, (double)qf.x, (double)qf.y, (double)qf.z, (double)qx.w,
+              (double)qx.x, (double)qx.y, (double)qx.z, (double)qs.w, (double)qs.x, (double)qs.y,
+              (double)qs.z, (double)r->state.gyr.x, (double)r->state.gyr.y,
+              (double)r->state.gyr.z, (double)r->state.bias.x, (double)r->state.bias.y,
+              (double)r->state.bias.z, (double)r->state.scale, 2.0 * (double)lead_half);
+    }
+#if PF_FIXED
+    return qx;
+#else
+    return qf;
+#endif
+}
+#endif
+
+/* The filter's accessors: pf_fusion_quat_state is the mode's q,
+ * pf_fusion_quat the build's read-out of it (check_robust_readout). */
+static void check_readout(const pf_fusion_t *f, const char *what)
+{
+    pf_quat_t qs = pf_fusion_quat_state(f), q = pf_fusion_quat(f), want;
+#if PF_FUSION_ROBUST
+    if (f->mode == PF_FUSION_MODE_ROBUST) {
+        CHECK(same_q(qs, f->m.robust.state.q), "%s: pf_fusion_quat_state is not the robust q",
+              what);
+        want = check_robust_readout(&f->m.robust, what);
+    } else
+#endif
+    {
+#if PF_FUSION_PAPER
+        CHECK(same_q(qs, f->m.paper.state.q), "%s: pf_fusion_quat_state is not the paper q", what);
+#endif
+        want = qs;
+    }
+    CHECK(same_q(q, want), "%s: pf_fusion_quat is not the build's read-out", what);
+}
+
 /* The mode's state after init, an update or set_quat (prev: the filter
  * before one update, or NULL). */
 static void check_state(const pf_fusion_t *f, const pf_fusion_t *prev, const char *what)
 {
     uint32_t fl = pf_fusion_flags(f);
+    check_readout(f, what);
 #if PF_FUSION_ROBUST
     if (f->mode == PF_FUSION_MODE_ROBUST) {
         check_robust(&f->m.robust, prev ? &prev->m.robust : 0, what);
@@ -612,7 +712,7 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
     if (sel & 16u) p->mode = u8(c); /* unknown modes too */
 #if PF_FUSION_ROBUST
     if (sel & 32u) {
-        /* robust fields: a mask of which of the 13 to replace */
+        /* robust fields: a mask of which of the 14 to replace */
         uint16_t m = u16(c);
         float *fields[13];
         int k;
@@ -632,6 +732,8 @@ static void fuzz_params(cursor_t *c, pf_fusion_params_t *p)
         for (k = 0; k < 13; ++k) {
             if (m & (1u << k)) *fields[k] = f32(c);
         }
+        /* bit 15 (13 and 14 stay unread: committed reproducers set them) */
+        if (m & 0x8000u) p->robust.sensor_delay_s = f32(c);
     }
 #endif
 }
@@ -1050,6 +1152,18 @@ static void fuzz_sensors(cursor_t *c)
               pf_hmc5883l_rate_hz((pf_hmc5883l_rate_t)(k & 15u)) >= 0.0f &&
               pf_qmc5883l_lsb_per_gauss((pf_qmc5883l_range_t)(k & 3u)) >= 0.0f &&
               pf_qmc5883l_rate_hz((pf_qmc5883l_rate_t)(k & 7u)) >= 0.0f, "tables");
+        {
+            /* the DLPF delays over k's settings 0..7 and values across the
+             * uint32 range: finite, >= 0, 0 outside the data sheet's 0..6 */
+            const uint32_t cfgs[4] = { k & 7u, k, ((uint32_t)k << 24) | k, ~(uint32_t)k };
+            int i;
+            for (i = 0; i < 4; ++i) {
+                float dg = pf_mpu6050_gyro_delay_s(cfgs[i]), da = pf_mpu6050_accel_delay_s(cfgs[i]);
+                CHECK(isfinite(dg) && dg >= 0.0f && isfinite(da) && da >= 0.0f &&
+                          (cfgs[i] < 7u || (dg == 0.0f && da == 0.0f)),
+                      "DLPF_CFG %lu: delays %a %a", (unsigned long)cfgs[i], (double)dg, (double)da);
+            }
+        }
     }
 
 #if PF_FUSION_PAPER && PF_FUSION_ROBUST
@@ -1443,6 +1557,8 @@ static void diff_robust(cursor_t *c)
                   (double)fl.state.q.z, (double)fx.state.q.w, (double)fx.state.q.x,
                   (double)fx.state.q.y, (double)fx.state.q.z);
             check_robust(&fx, 0, "diff robust, fixed");
+            (void)check_robust_readout(&fl, "diff robust, float");
+            (void)check_robust_readout(&fx, "diff robust, fixed");
         }
     }
 }
