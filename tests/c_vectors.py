@@ -88,6 +88,15 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None, _fusion_other=
         s.readouts.append(len(s.expect))
         s.add("fout", *out)
 
+    def fstep(core, gk, ak, mk, new_mag):
+        """One fupd (a new field sample) or fimu line of `core`."""
+        if new_mag:
+            st = core.update(*gk, *ak, *mk)
+            s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
+        else:
+            st = core.update_imu(*gk, *ak)
+            s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+
     # pf_rsqrtf, pf_atan2f
     x = np.concatenate([EDGE, [4.0, 0.25, 3.9999998, 1.0000001, -2.0],
                         10.0 ** rng.uniform(-40, 38, 200)]).astype(np.float32)
@@ -258,12 +267,7 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None, _fusion_other=
                         s.add(f"fupd {hxs(gb)} {hxs(ab)} {hxs(mb)}", st, hxs(core.quat()))
                         if k == 50:
                             fout(core, args)
-                if rec.mag_new[k]:
-                    st = core.update(*gk, *ak, *mk)
-                    s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
-                else:
-                    st = core.update_imu(*gk, *ak)
-                    s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+                fstep(core, gk, ak, mk, rec.mag_new[k])
                 if k % 50 == 0:
                     s.add("fbias", hxs(core.bias))
                     s.add("fflags", core.flags)
@@ -346,12 +350,7 @@ def build_script(_fusion=_fusion, _calib=_calib, _calib_imu=None, _fusion_other=
             gk, ak, mk = imu.gyr_rad_s[k], imu.acc_m_s2[k], mg[k]
             if k in extra:
                 gk = rows(extra[k], 3)[0]
-            if rec.mag_new[k]:
-                st = core.update(*gk, *ak, *mk)
-                s.add(f"fupd {hxs(gk)} {hxs(ak)} {hxs(mk)}", st, hxs(core.quat()))
-            else:
-                st = core.update_imu(*gk, *ak)
-                s.add(f"fimu {hxs(gk)} {hxs(ak)}", st, hxs(core.quat()))
+            fstep(core, gk, ak, mk, rec.mag_new[k])
             if k % 10 == 0 or k in extra:
                 fout(core, args)
         st = core.set_quat(0.5, -0.5, 0.5, 0.5)

@@ -229,21 +229,6 @@ int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
     return (int32_t)st;
 }
 
-/* The 9-axis integer step, then the attitude it reports (the row counts
- * pf_robust_fx_quat_out alone: the read-out's prediction). */
-int32_t bench_robust_fx_quat_out(void *ctx, const float *in, float *out)
-{
-    pf_fusion_t *f = (pf_fusion_t *)ctx;
-    pf_status_t st = pf_robust_fx_update(&f->m.robust, pf_vec3(in[0], in[1], in[2]),
-                                         pf_vec3(in[3], in[4], in[5]), pf_vec3(in[6], in[7], in[8]), 1);
-    pf_quat_t q = pf_robust_fx_quat_out(&f->m.robust);
-    out[0] = q.w;
-    out[1] = q.x;
-    out[2] = q.y;
-    out[3] = q.z;
-    return (int32_t)st;
-}
-
 /* bench_run_batch (bench_shims.c) with pf_robust_fx_update called exactly
  * as pf_fusion_update / _update_imu call it in a PF_FIXED=1 build (the
  * 6-axis step passes acc as the ignored mag), so this image, whatever its
