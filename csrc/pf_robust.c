@@ -529,18 +529,8 @@ pf_status_t pf_robust_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t acc,
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* ---- inclination ---- */
-    if (pf_float_bits(c->delay_half_s) != 0u) {
-        /* A point sample of the rate integrated over the whole period puts
-         * the state dt / 2 ahead of the samples: the accelerometer turned
-         * into the state's body frame by the step's own half increment,
-         * a - h x a (first order in h). */
-        pf_vec3_t ac = pf_vec3_add(acc, pf_vec3_cross(acc, h));
-        ax = pf_vec3_dot(R.r0, ac);
-        ay = pf_vec3_dot(R.r1, ac);
-    } else {
-        ax = pf_vec3_dot(R.r0, acc);
-        ay = pf_vec3_dot(R.r1, acc);
-    }
+    ax = pf_vec3_dot(R.r0, acc);
+    ay = pf_vec3_dot(R.r1, acc);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     if (pf_robust_acc_dist(c, n2a, s->g2)) {
         s->flags |= PF_ROBUST_ACC_DIST;

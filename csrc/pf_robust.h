@@ -125,9 +125,10 @@ typedef struct {
     float sensor_delay_s;    /* how the gyro samples, >= 0. Above 0: its samples are point
                                 samples of the rate, lagging the motion by this long (the
                                 group delay of its low-pass filter), the accelerometer's
-                                taken at the same time. The step then turns the
+                                taken at the same time. The filter then turns the
                                 accelerometer to the state's time (dt / 2 ahead of the
-                                sample) and the attitude read out (pf_robust_quat_out) is
+                                sample; in the tilt low-pass, at the supervisor's bias
+                                tick, pf_robust_tick.c) and the attitude read out (pf_robust_quat_out) is
                                 predicted ahead by this less dt / 2 (0 when that is not
                                 positive). 0: its samples are mean rates over each period
                                 and the accelerometer's at the period's end (an

@@ -202,14 +202,6 @@ static pf_vec3_t pf_fxv_out(pf_fxv_t v, int32_t q)
     return pf_vec3(pf_fx_to_float(v.x, q), pf_fx_to_float(v.y, q), pf_fx_to_float(v.z, q));
 }
 
-/* u v - x y for Q(qa) u, x and Q30 v, y below 2^29 (a component of a x h):
- * from the high word of the Q(qa + 30) sum, Q(qa - 2), so four units of a,
- * far below the term itself (|h| |a|); one multiply-accumulate on v and -y. */
-static int32_t pf_fx_turn(int32_t u, int32_t v, int32_t x, int32_t y)
-{
-    return pf_fx_s32((uint32_t)((uint64_t)(pf_fx_mul(u, v) + pf_fx_mul(x, -y)) >> 32) << 2);
-}
-
 pf_quat_t pf_robust_fx_quat_out(const pf_robust_t *f)
 {
     const pf_robust_state_t *s = &f->state;
@@ -365,19 +357,8 @@ pf_status_t pf_robust_fx_update(pf_robust_t *f, pf_vec3_t gyr_rad_s, pf_vec3_t a
     s->tick = (uint8_t)((s->tick + 1u) & (PF_ROBUST_SLOW - 1u));
 
     /* inclination: the earth-frame horizontal acceleration, low-passed */
-    {
-        /* point samples: the accelerometer turned to the state's time, a +
-         * a x h as pf_robust.c (a x 0 = 0 otherwise: the increment masked,
-         * no branch; the mask all ones for the bits of a positive
-         * delay_half_s, 0 for +0) */
-        uint32_t pm = ((pf_float_bits(c->delay_half_s) - 1u) >> 31) - 1u;
-        int32_t tx = pf_fx_s32((uint32_t)hx & pm), ty = pf_fx_s32((uint32_t)hy & pm),
-                tz = pf_fx_s32((uint32_t)hz & pm);
-        pf_fxv_t ac = pf_fxv(a.x + pf_fx_turn(a.y, tz, a.z, ty), a.y + pf_fx_turn(a.z, tx, a.x, tz),
-                             a.z + pf_fx_turn(a.x, ty, a.y, tx));
-        ax = pf_fx_row_dot(r0, ac);
-        ay = pf_fx_row_dot(r1, ac);
-    }
+    ax = pf_fx_row_dot(r0, a);
+    ay = pf_fx_row_dot(r1, a);
     s->flags &= ~(uint32_t)PF_ROBUST_ACC_DIST;
     {
         float n2a = pf_fx_u64_out(n2, 2 * qa);

@@ -359,7 +359,20 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
     int about_g = a2 >= g2 - 0x00800000u && a2 <= g2 + 0x00800000u;
     int was_rest = (s->flags & PF_ROBUST_REST) != 0u;
     float w2 = pf_vec3_dot(w, w);
-    float dv = pf_robust_boost(f, acc, w2);
+    float dv;
+    if (pf_float_bits(c->delay_half_s) != 0u) {
+        /* Point samples (pf_robust.h, sensor_delay_s): the accelerometer
+         * turned to the state's time, a + a x h with h = w dt / 2. The
+         * low-pass is linear and far slower than the tick, so the earth-
+         * frame part of a x h enters it here once for the tick's
+         * PF_ROBUST_SLOW samples, not in every step. */
+        pf_vec3_t t = pf_vec3_cross(acc, w);
+        float nb = (float)PF_ROBUST_SLOW * s->b_w;
+        nb = ((nb < 1.0f) ? nb : 1.0f) * c->half_dt_s;
+        s->lpx += nb * pf_vec3_dot(R->r0, t);
+        s->lpy += nb * pf_vec3_dot(R->r1, t);
+    }
+    dv = pf_robust_boost(f, acc, w2);
     s->flags &= ~(uint32_t)PF_ROBUST_STILL;
     if (w2 < c->rest_gyr2) {
         s->flags |= PF_ROBUST_STILL;

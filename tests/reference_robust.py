@@ -18,13 +18,13 @@ float32: gyro-only step, with the heading still corrected by a valid field;
 field not finite or zero: E_MAG; no horizontal field: E_MAG_PARALLEL), the
 gyro rail flag, the gyro model (bias, scale), the increment clamp, the
 inclination loop (its low-pass, the slower rate while still, the lower gain
-at rest, the |a| flag, the accelerometer turned to the state's time for
-point samples), the heading correction with the field's age rotated out,
+at rest, the |a| flag), the heading correction with the field's age rotated out,
 the loops' speed-up for the rate and after the fast start, the reported
 attitude predicted ahead (``quat_out``), and the slow supervisor (the field
 tick on tick 0: the heading gain after a fast start, disturbance state
 machine, stuck sensor, the field's age; the bias tick on tick
-PF_ROBUST_SLOW / 2: the speed-up, rest test, rest averages, the tilt set at
+PF_ROBUST_SLOW / 2: the accelerometer's turn to the state's time for point
+samples, the speed-up, rest test, rest averages, the tilt set at
 a rest's start from the accelerometer's mean, the gyro model in motion). Not covered: the fast start (pf_robust_first; ``robust_step``
 raises ``FastStart``).
 
@@ -429,13 +429,21 @@ def boost(s, c, acc, w2, mg):
     return dv
 
 
-def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg):
+def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg, slow=8):
     """pf_robust_bias_tick: the speed-up, rest and the gyro model; returns
     (flags, q)."""
     da = [acc[i] - s["acc_tick"][i] for i in range(3)]
     dev2 = _dot(da, da)
     was_rest = bool(flags & FLAG_REST)
     w2 = _dot(w, w)
+    if c["delay_half_s"] != 0.0:
+        # point samples: the earth-frame part of a x h, h = w dt / 2, into
+        # the low-pass once a tick for its PF_ROBUST_SLOW samples
+        t = _cross(acc, w)
+        nb = min(slow * min(c["b_lp"] * s["beta"], 1.0), 1.0) * c["half_dt_s"]
+        r0, r1 = rows[0], rows[1]
+        s["lpx"] += nb * _dot(r0, t)
+        s["lpy"] += nb * _dot(r1, t)
     dv = boost(s, c, acc, w2, mg)
     flags &= ~FLAG_STILL
     if mg.lt(w2, c["rest_gyr2"]):
@@ -555,9 +563,6 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     # last step's correction added
     w = [g[i] - s["bias"][i] for i in range(3)]
     w = [x - s["scale"] * x for x in w]
-    h = [(w[i] + s["corr"][i]) * half_dt_s for i in range(3)]
-    if not (_dot(h, h) <= 1.0) or any(_overflows_f32(x) for x in h):
-        h = clamp_unit(h)  # as gyro_step
     q = gyro_step(q, [w[i] + s["corr"][i] for i in range(3)], half_dt_s)
     out["q"] = q
     if not acc_ok:
@@ -585,14 +590,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
     s["tick"] = (s["tick"] + 1) % slow
 
     # inclination: the earth-frame horizontal acceleration, low-passed
-    if c["delay_half_s"] != 0.0:
-        # point samples: the accelerometer turned to the state's time by the
-        # step's half increment, a + a x h
-        ah = _cross(a, h)
-        ac = [a[i] + ah[i] for i in range(3)]
-        ax, ay = _dot(r0, ac), _dot(r1, ac)
-    else:
-        ax, ay = _dot(r0, a), _dot(r1, a)
+    ax, ay = _dot(r0, a), _dot(r1, a)
     flags &= ~FLAG_ACC_DIST
     if mg.gt(n2a, c["acc_hi"] * s["g2"]) or mg.lt(n2a, c["acc_lo"] * s["g2"]):
         flags |= FLAG_ACC_DIST
@@ -627,7 +625,7 @@ def robust_step(q, rs, rc, flags, half_dt_s, gyr, acc, mag=None, use_mag=True, s
         lim = 0.25 * s["k_acc_w"]
         small = mg.lt(abs(ce[0]), lim) and mg.lt(abs(ce[1]), lim)
         flags, q = bias_tick(s, c, flags, q, w, a, (r0, r1, r2),
-                             ce[0] if small else 0.0, ce[1] if small else 0.0, mg)
+                             ce[0] if small else 0.0, ce[1] if small else 0.0, mg, slow)
         out["q"] = q
     out.update(status=st, flags=flags, margin=mg.value, slow_mag=slow_mag,
                slow_bias=slow_bias, q_out=quat_out(q, s, rc))

@@ -32,15 +32,15 @@ ADDED_EIGHT = ("01", "04", "08", "15", "21", "26", "29", "35")
 # mean over each set, 9-axis total / heading / inclination and 6-axis
 # inclination.
 MEASURED = {
-    "first": {"total": 1.139, "heading": 1.017, "inclination": 0.455, "incl6": 0.454},
-    "added": {"total": 1.736, "heading": 1.547, "inclination": 0.654, "incl6": 0.654},
-    "all": {"total": 1.458, "heading": 1.300, "inclination": 0.561, "incl6": 0.561},
+    "first": {"total": 1.139, "heading": 1.017, "inclination": 0.454, "incl6": 0.454},
+    "added": {"total": 1.736, "heading": 1.547, "inclination": 0.654, "incl6": 0.653},
+    "all": {"total": 1.457, "heading": 1.300, "inclination": 0.561, "incl6": 0.560},
 }
 # The magnetically disturbed recordings one by one (9-axis total, the same
 # measurement): moved past a stationary magnet (29, 31), a magnet riding
 # along 2 and 4 cm from the sensor (33, 35). Held each with the margin, so
 # that a better mean cannot hide one of them getting worse.
-MEASURED_MAGNETIC = {"29": 1.45, "31": 1.00, "33": 1.54, "35": 1.04}
+MEASURED_MAGNETIC = {"29": 1.44, "31": 1.00, "33": 1.54, "35": 1.04}
 # The same four when the accuracy issue was filed (9f3aed9): none may be
 # worse than then.
 MAGNETIC_AT_FILING = {"29": 2.10, "31": 1.47, "33": 1.77, "35": 2.43}

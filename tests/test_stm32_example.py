@@ -279,7 +279,7 @@ def test_aux_magnetometer_needs_the_bypass():
 # attitude frames sent: I2C register handling, parsing, calibration,
 # filter, Euler angles, heading, two frames with their CRC. Budgets: the
 # counts measured (printed with pytest -s) plus about 10 %.
-STEP_BUDGET = {"fixed": (9_480, 8_100), "float": (19_300, 16_800)}
+STEP_BUDGET = {"fixed": (9_440, 8_060), "float": (18_700, 16_150)}
 
 
 def _functions(elf_path):

@@ -229,6 +229,13 @@ int32_t bench_robust_fx_update_imu(void *ctx, const float *in, float *out)
     return (int32_t)st;
 }
 
+/* The 9-axis integer step and its read-out, as bench_robust_fx_update: a
+ * shim of its own, for the row that counts pf_robust_fx_quat_out in it. */
+int32_t bench_robust_fx_quat_out(void *ctx, const float *in, float *out)
+{
+    return bench_robust_fx_update(ctx, in, out);
+}
+
 /* bench_run_batch (bench_shims.c) with pf_robust_fx_update called exactly
  * as pf_fusion_update / _update_imu call it in a PF_FIXED=1 build (the
  * 6-axis step passes acc as the ignored mag), so this image, whatever its

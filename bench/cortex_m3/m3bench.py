@@ -201,7 +201,7 @@ ROWS = [
         "pf_robust_fx_update", "bench_robust_init", lambda d: [d["dt"]], _rows_f(["gyr", "acc"]),
         "state"),
     Row("fixed-point robust read-out, the prediction (PF_FIXED, pf_robust_fx_quat_out)", "robust",
-        "bench_robust_fx_update", "pf_robust_fx_quat_out", "bench_robust_init", lambda d: [d["dt"]],
+        "bench_robust_fx_quat_out", "pf_robust_fx_quat_out", "bench_robust_init", lambda d: [d["dt"]],
         _rows_f(["gyr", "acc", "mag"]), "state"),
     Row("fixed-point Euler angles (PF_FIXED)", "euler_fx", "bench_fx_euler", "pf_euler_fx_from_quat",
         None, None, _rows_f(["q"]), None),
