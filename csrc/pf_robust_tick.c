@@ -365,12 +365,17 @@ void pf_robust_bias_tick(pf_robust_t *f, pf_vec3_t w, pf_vec3_t acc, const pf_ma
          * turned to the state's time, a + a x h with h = w dt / 2. The
          * low-pass is linear and far slower than the tick, so the earth-
          * frame part of a x h enters it here once for the tick's
-         * PF_ROBUST_SLOW samples, not in every step. */
-        pf_vec3_t t = pf_vec3_cross(acc, w);
-        float nb = (float)PF_ROBUST_SLOW * s->b_w;
-        nb = ((nb < 1.0f) ? nb : 1.0f) * c->half_dt_s;
-        s->lpx += nb * pf_vec3_dot(R->r0, t);
-        s->lpy += nb * pf_vec3_dot(R->r1, t);
+         * PF_ROBUST_SLOW samples, not in every step. Only for |h| <= 1
+         * (not NaN, not infinite): beyond, the step clamps its increment
+         * and the rate is no motion to turn by; so |a x h| <= |a|. */
+        pf_vec3_t h = pf_vec3_scale(w, c->half_dt_s);
+        if (pf_vec3_dot(h, h) <= 1.0f) {
+            pf_vec3_t t = pf_vec3_cross(acc, h);
+            float nb = (float)PF_ROBUST_SLOW * s->b_w;
+            nb = (nb < 1.0f) ? nb : 1.0f;
+            s->lpx += nb * pf_vec3_dot(R->r0, t);
+            s->lpy += nb * pf_vec3_dot(R->r1, t);
+        }
     }
     dv = pf_robust_boost(f, acc, w2);
     s->flags &= ~(uint32_t)PF_ROBUST_STILL;

@@ -439,11 +439,15 @@ def bias_tick(s, c, flags, q, w, acc, rows, cex, cey, mg, slow=8):
     if c["delay_half_s"] != 0.0:
         # point samples: the earth-frame part of a x h, h = w dt / 2, into
         # the low-pass once a tick for its PF_ROBUST_SLOW samples
-        t = _cross(acc, w)
-        nb = min(slow * min(c["b_lp"] * s["beta"], 1.0), 1.0) * c["half_dt_s"]
-        r0, r1 = rows[0], rows[1]
-        s["lpx"] += nb * _dot(r0, t)
-        s["lpy"] += nb * _dot(r1, t)
+        h = [x * c["half_dt_s"] for x in w]
+        d2 = _dot(h, h)
+        mg.lt(d2, 1.0)  # the decision's margin
+        if d2 <= 1.0:  # |h| <= 1 only
+            t = _cross(acc, h)
+            nb = min(slow * min(c["b_lp"] * s["beta"], 1.0), 1.0)
+            r0, r1 = rows[0], rows[1]
+            s["lpx"] += nb * _dot(r0, t)
+            s["lpy"] += nb * _dot(r1, t)
     dv = boost(s, c, acc, w2, mg)
     flags &= ~FLAG_STILL
     if mg.lt(w2, c["rest_gyr2"]):
