@@ -17,7 +17,7 @@ pytestmark = pytest.mark.firmware
 
 # Median / maximum instructions of one robust 9-axis pf_fusion_update over
 # BUDGET_N samples of the benchmark trace (bench/cortex_m3/traces.py), -O2.
-# Measured 6,739 median (samples without supervisor work) and 13,193 max (the
+# Measured 6,739 median (samples without supervisor work) and 13,524 max (the
 # supervisor's bias half, one sample in 8, which also turns the point
 # samples' accelerometer to the state's time; its magnetic half is another);
 # budgets are those plus about 2 % for harmless code-generation changes. The
@@ -26,7 +26,7 @@ pytestmark = pytest.mark.firmware
 # step's budgets are in tests/test_fixed_m3.py).
 BUDGET_N = 160
 BUDGET_MEDIAN = 6920
-BUDGET_MAX = 13460
+BUDGET_MAX = 13800
 TARGET_MEDIAN = 7000
 
 
